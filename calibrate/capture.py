@@ -396,6 +396,9 @@ def _extract(path: Path) -> dict:
 
 
 def _extract_in_child(path: str, connection) -> None:
+    import faulthandler
+
+    faulthandler.disable()  # a crash of the C3D library is reported by the parent, in words
     try:
         connection.send(_extract(Path(path)))
     finally:

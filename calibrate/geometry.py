@@ -1,0 +1,92 @@
+"""Rotations, rigid transforms and lines in 3D.
+
+A pose is a 4x4 homogeneous matrix ``A2B`` that maps coordinates in frame A to frame B; stacks
+of poses have shape ``(n, 4, 4)``. Angles are radians, lengths metres. A line is a point and a
+unit direction, both ``(3,)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rotation_about(axis, angles) -> np.ndarray:
+    """Rotations about a unit ``axis`` (3,) by ``angles`` (...,), shape (..., 3, 3) (Rodrigues)."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    angles = np.asarray(angles, dtype=float)
+    c, s = np.cos(angles)[..., None, None], np.sin(angles)[..., None, None]
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) * c + s * k + (1.0 - c) * np.outer(axis, axis)
+
+
+def rot_x(angle) -> np.ndarray:
+    return rotation_about([1.0, 0.0, 0.0], angle)
+
+
+def rot_y(angle) -> np.ndarray:
+    return rotation_about([0.0, 1.0, 0.0], angle)
+
+
+def rot_z(angle) -> np.ndarray:
+    return rotation_about([0.0, 0.0, 1.0], angle)
+
+
+def transform(rotation=None, translation=None) -> np.ndarray:
+    """A 4x4 pose from a rotation (3, 3) and a translation (3,)."""
+    pose = np.eye(4)
+    if rotation is not None:
+        pose[:3, :3] = rotation
+    if translation is not None:
+        pose[:3, 3] = translation
+    return pose
+
+
+def invert_transform(A2B) -> np.ndarray:
+    """Inverse of a pose (..., 4, 4) without a general matrix inverse."""
+    A2B = np.asarray(A2B, dtype=float)
+    B2A = np.zeros_like(A2B)
+    rotation_t = np.swapaxes(A2B[..., :3, :3], -1, -2)
+    B2A[..., :3, :3] = rotation_t
+    B2A[..., :3, 3] = -np.einsum("...ij,...j->...i", rotation_t, A2B[..., :3, 3])
+    B2A[..., 3, 3] = 1.0
+    return B2A
+
+
+def transform_from_dh(a: float, alpha: float, d: float, theta: float, beta: float = 0.0) -> np.ndarray:
+    """The constant pose of a DH (or Hayati) row: ``Rz(theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)``.
+
+    With ``beta = 0`` this is standard Denavit-Hartenberg (eq. 5.2 of the seed thesis); with
+    ``d = 0`` and ``beta`` set it is the Hayati modification for near-parallel axes (eq. 5.3).
+    The joint variable is added to ``theta`` (revolute) or ``d`` (prismatic) by the caller.
+    """
+    pose = transform(rot_z(theta))
+    pose = pose @ transform(translation=[0.0, 0.0, d])
+    pose = pose @ transform(translation=[a, 0.0, 0.0])
+    pose = pose @ transform(rot_x(alpha))
+    return pose @ transform(rot_y(beta))
+
+
+def rpy_from_matrix(rotation) -> np.ndarray:
+    """Roll, pitch, yaw (URDF convention, ``R = Rz(yaw) Ry(pitch) Rx(roll)``), shape (3,)."""
+    r = np.asarray(rotation, dtype=float)
+    pitch = np.arctan2(-r[2, 0], np.hypot(r[0, 0], r[1, 0]))
+    if np.hypot(r[0, 0], r[1, 0]) < 1e-12:  # gimbal lock: put everything in yaw
+        return np.array([0.0, pitch, np.arctan2(-r[0, 1], r[1, 1])])
+    return np.array([np.arctan2(r[2, 1], r[2, 2]), pitch, np.arctan2(r[1, 0], r[0, 0])])
+
+
+def matrix_from_rpy(rpy) -> np.ndarray:
+    """Rotation from roll, pitch, yaw (URDF convention), shape (3, 3)."""
+    roll, pitch, yaw = rpy
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def orthonormal_basis(direction) -> np.ndarray:
+    """Two unit vectors (2, 3) that complete the unit ``direction`` to a right-handed basis."""
+    z = np.asarray(direction, dtype=float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x)])

@@ -1,0 +1,260 @@
+"""Calibration sessions: ``session.toml`` and the C3D files it names (a contract; see README).
+
+An :class:`ArmSession` is a validated session: the nominal model is loaded, every reading is
+converted to SI (rad for revolute joints, m for prismatic ones), every named file exists.
+Anything malformed is refused with a :class:`~calibrate.errors.SessionError` that names the
+file, the key and what was expected. This is the only module that parses session files; it
+also renders them (:func:`session_toml_text`), so both directions follow one contract.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ModelError, SessionError
+from .models import REVOLUTE, SerialChain, load_model
+
+SESSION_FILE = "session.toml"
+_TOP_KEYS = {"robot", "root", "tip", "joint_units", "home", "tcp_marker", "sweep", "validation", "markers"}
+_SWEEP_KEYS = {"joint", "capture", "end"}
+_VALIDATION_KEYS = {"capture", "poses"}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One joint moved alone from home.
+
+    Attributes
+    ----------
+    joint : int
+        0-based index of the moving joint along the chain.
+    capture : Path
+        The C3D file of the sweep.
+    start, end : float
+        Readings (rad or m) at the first and last frame; ``start`` is the home reading.
+    """
+
+    joint: int
+    capture: Path
+    start: float
+    end: float
+
+
+@dataclass(frozen=True, eq=False)
+class Validation:
+    """Held-out static poses: frame k of ``capture`` shows the robot at ``poses[k]`` (SI)."""
+
+    capture: Path
+    poses: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class ArmSession:
+    """A validated arm calibration session."""
+
+    path: Path
+    robot: str
+    model: SerialChain
+    home: np.ndarray
+    sweeps: tuple[Sweep, ...]
+    joint_units: str = "deg"
+    tcp_marker: str | None = None
+    validation: Validation | None = None
+    markers: dict[int, tuple[str, ...]] = field(default_factory=dict)  #: link index (1-based) -> labels
+    root: str | None = None
+    tip: str | None = None
+
+    @property
+    def directory(self) -> Path:
+        return self.path.parent
+
+    def sweep_for(self, joint: int) -> Sweep | None:
+        return next((sweep for sweep in self.sweeps if sweep.joint == joint), None)
+
+
+def _fail(path: Path, key: str, message: str) -> SessionError:
+    return SessionError(f"{path}: {key}: {message}")
+
+
+def _reading_scale(model: SerialChain, joint: int, joint_units: str) -> float:
+    if model.joints[joint].kind != REVOLUTE:
+        return 1.0
+    return math.pi / 180.0 if joint_units == "deg" else 1.0
+
+
+def _readings(path: Path, key: str, value, model: SerialChain, joint_units: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != model.n_joints:
+        found = f"{len(value)} values" if isinstance(value, list) else repr(value)
+        raise _fail(path, key, f"expected {model.n_joints} readings (one per joint of {model.name}), found {found}")
+    out = np.empty(model.n_joints)
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise _fail(path, key, f"reading {i + 1} must be a finite number, found {v!r}")
+        out[i] = v * _reading_scale(model, i, joint_units)
+    return out
+
+
+def _existing_file(path: Path, key: str, value) -> Path:
+    if not isinstance(value, str) or not value:
+        raise _fail(path, key, f"expected a file name, found {value!r}")
+    target = path.parent / value
+    if not target.is_file():
+        raise _fail(path, key, f"file '{value}' does not exist in {path.parent}")
+    return target
+
+
+def _joint_index(path: Path, key: str, value, model: SerialChain) -> int:
+    if isinstance(value, bool):
+        raise _fail(path, key, f"expected a joint number 1..{model.n_joints} or a joint name, found {value!r}")
+    if isinstance(value, int):
+        if not 1 <= value <= model.n_joints:
+            raise _fail(path, key, f"joint {value} is out of range: {model.name} has joints 1..{model.n_joints}")
+        return value - 1
+    if isinstance(value, str) and value in model.joint_names:
+        return model.joint_names.index(value)
+    raise _fail(path, key, f"expected a joint number 1..{model.n_joints} or one of {', '.join(model.joint_names)}, found {value!r}")
+
+
+def load_arm_session(path) -> ArmSession:
+    """Read and validate an arm session.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``session.toml`` file or the directory holding it.
+
+    Raises
+    ------
+    SessionError
+        Missing or unreadable file, unknown key, missing key, wrong number of readings, joint
+        out of range, missing capture file, two sweeps of one joint, or an unknown robot.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / SESSION_FILE
+    if not path.is_file():
+        raise SessionError(f"{path}: no such session file (a session is a directory with {SESSION_FILE})")
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SessionError(f"{path}: not valid TOML ({exc})") from exc
+    unknown = set(doc) - _TOP_KEYS
+    if unknown:
+        raise _fail(path, ", ".join(sorted(unknown)), f"unknown key; expected {', '.join(sorted(_TOP_KEYS))}")
+    for key in ("robot", "home", "sweep"):
+        if key not in doc:
+            raise _fail(path, key, "missing (required)")
+    robot = doc["robot"]
+    if not isinstance(robot, str):
+        raise _fail(path, "robot", f"expected a robot name or path, found {robot!r}")
+    root, tip = doc.get("root"), doc.get("tip")
+    try:
+        model = load_model(robot, root=root, tip=tip, base_dir=path.parent)
+    except ModelError as exc:
+        raise _fail(path, "robot", str(exc)) from exc
+    joint_units = doc.get("joint_units", "deg")
+    if joint_units not in ("deg", "rad"):
+        raise _fail(path, "joint_units", f"expected 'deg' or 'rad', found {joint_units!r}")
+    home = _readings(path, "home", doc["home"], model, joint_units)
+    tcp_marker = doc.get("tcp_marker")
+    if tcp_marker is not None and (not isinstance(tcp_marker, str) or not tcp_marker):
+        raise _fail(path, "tcp_marker", f"expected a marker label, found {tcp_marker!r}")
+
+    entries = doc["sweep"]
+    if not isinstance(entries, list) or not entries:
+        raise _fail(path, "sweep", "expected one [[sweep]] table per joint")
+    sweeps: list[Sweep] = []
+    for k, entry in enumerate(entries, start=1):
+        key = f"sweep {k}"
+        if not isinstance(entry, dict):
+            raise _fail(path, key, "expected a [[sweep]] table")
+        unknown = set(entry) - _SWEEP_KEYS
+        if unknown:
+            raise _fail(path, f"{key}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_SWEEP_KEYS))}")
+        for required in _SWEEP_KEYS:
+            if required not in entry:
+                raise _fail(path, f"{key}: {required}", "missing (required)")
+        joint = _joint_index(path, f"{key}: joint", entry["joint"], model)
+        if any(s.joint == joint for s in sweeps):
+            raise _fail(path, f"{key}: joint", f"joint {joint + 1} ({model.joint_names[joint]}) is swept twice; expected one sweep per joint")
+        end = entry["end"]
+        if isinstance(end, bool) or not isinstance(end, (int, float)) or not math.isfinite(end):
+            raise _fail(path, f"{key}: end", f"expected the reading at the last frame, found {end!r}")
+        sweeps.append(Sweep(joint=joint, capture=_existing_file(path, f"{key}: capture", entry["capture"]),
+                            start=float(home[joint]), end=float(end) * _reading_scale(model, joint, joint_units)))
+
+    validation = None
+    if "validation" in doc:
+        table = doc["validation"]
+        if not isinstance(table, dict):
+            raise _fail(path, "validation", "expected a [validation] table")
+        unknown = set(table) - _VALIDATION_KEYS
+        if unknown:
+            raise _fail(path, f"validation: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_VALIDATION_KEYS))}")
+        for required in _VALIDATION_KEYS:
+            if required not in table:
+                raise _fail(path, f"validation: {required}", "missing (required)")
+        poses = table["poses"]
+        if not isinstance(poses, list) or not poses:
+            raise _fail(path, "validation: poses", "expected a list of poses, one list of readings each")
+        validation = Validation(capture=_existing_file(path, "validation: capture", table["capture"]),
+                                poses=np.stack([_readings(path, f"validation: poses[{i}]", pose, model, joint_units)
+                                                for i, pose in enumerate(poses)]))
+
+    markers: dict[int, tuple[str, ...]] = {}
+    for key, labels in doc.get("markers", {}).items():
+        if not (key.startswith("link") and key[4:].isdigit() and 1 <= int(key[4:]) <= model.n_joints):
+            raise _fail(path, f"markers: {key}", f"expected link1..link{model.n_joints}")
+        if not isinstance(labels, list) or not all(isinstance(label, str) and label for label in labels):
+            raise _fail(path, f"markers: {key}", f"expected a list of marker labels, found {labels!r}")
+        markers[int(key[4:])] = tuple(labels)
+    return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
+                      tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return repr(float(value))
+
+
+def session_toml_text(*, robot: str, home, sweeps, joint_units: str = "deg", tcp_marker: str | None = None,
+                      validation: tuple[str, list] | None = None, root: str | None = None,
+                      tip: str | None = None, markers: dict[int, list[str]] | None = None,
+                      comment: str = "") -> str:
+    """Render a ``session.toml`` (readings already in ``joint_units``; prismatic in m).
+
+    ``sweeps`` is a sequence of ``(joint, capture file name, end reading)`` with 1-based joints;
+    ``validation`` a ``(capture file name, poses)`` pair.
+    """
+    lines = [f"# {line}" for line in comment.splitlines()]
+    lines.append(f"robot = {_toml_value(robot)}")
+    if root:
+        lines.append(f"root = {_toml_value(root)}")
+    if tip:
+        lines.append(f"tip = {_toml_value(tip)}")
+    lines.append(f"joint_units = {_toml_value(joint_units)}")
+    lines.append(f"home = {_toml_value(list(home))}")
+    if tcp_marker:
+        lines.append(f"tcp_marker = {_toml_value(tcp_marker)}")
+    for joint, capture, end in sweeps:
+        lines += ["", "[[sweep]]", f"joint = {int(joint)}", f"capture = {_toml_value(capture)}", f"end = {_toml_value(end)}"]
+    if validation is not None:
+        capture, poses = validation
+        lines += ["", "[validation]", f"capture = {_toml_value(capture)}", "poses = ["]
+        lines += [f"  {_toml_value(list(pose))}," for pose in poses]
+        lines.append("]")
+    if markers:
+        lines += ["", "[markers]"] + [f"link{k} = {_toml_value(list(v))}" for k, v in sorted(markers.items())]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,188 @@
+"""The ``calibrate`` command line: each command parses, calls one library function, prints.
+
+Library errors (:class:`calibrate.errors.CalibrationError`) become one clear line on stderr and
+exit status 1. Heavy imports happen inside the commands so ``--help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+
+class _LibraryErrors(click.Group):
+    """Turn the library's own errors into a one-line message and exit status 1."""
+
+    def invoke(self, ctx):
+        from calibrate.errors import CalibrationError
+
+        try:
+            return super().invoke(ctx)
+        except CalibrationError as exc:
+            raise click.ClickException(str(exc)) from exc
+
+
+@click.group(cls=_LibraryErrors)
+@click.version_option(package_name="calibrate")
+def main() -> None:
+    """Calibrate robot arms and human hands from motion-capture recordings."""
+
+
+def _fmt(value: float, digits: int = 3) -> str:
+    return f"{value:.{digits}f}"
+
+
+def _print_table(rows: list[list[str]], header: list[str]) -> None:
+    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
+    click.echo("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+    click.echo("  ".join("-" * w for w in widths))
+    for row in rows:
+        click.echo("  ".join(str(cell).ljust(w) for cell, w in zip(row, widths)))
+
+
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of tables.")
+@click.option("--allow-truncated", is_flag=True, help="Read the whole frames of truncated files instead of refusing them.")
+def inspect(files, as_json, allow_truncated):
+    """Summarise C3D files: markers, frames, rate, units, missing samples, analogs, events."""
+    from calibrate.capture import describe, read_c3d
+    from calibrate.errors import CaptureFormatError
+
+    summaries, failed = [], 0
+    for path in files:
+        try:
+            summaries.append(describe(read_c3d(path, allow_truncated=allow_truncated)))
+        except CaptureFormatError as exc:
+            failed += 1
+            click.echo(f"error: {exc}", err=True)
+            if as_json:
+                summaries.append({"file": path, "error": str(exc)})
+    if as_json:
+        click.echo(json.dumps(summaries, indent=1))
+    else:
+        for summary in summaries:
+            _print_capture_summary(summary)
+    sys.exit(1 if failed else 0)
+
+
+def _print_capture_summary(s: dict) -> None:
+    click.echo(f"{s['file']}")
+    click.echo(f"  {s['markers']} markers, {s['frames']} frames at {s['rate_hz']:g} Hz "
+               f"({s['duration_s']:.2f} s from frame {s['first_frame']}); units '{s['units_read']}' -> m; "
+               f"{100 * s['missing_share']:.1f}% samples missing")
+    rows = [[m["label"], m["original"] if m["original"] != m["label"] else "", f"{100 * m['missing_share']:.1f}"]
+            for m in s["marker_missing"]]
+    if rows:
+        _print_table(rows, ["  marker", "as written", "missing %"])
+    if s["analogs"]:
+        click.echo(f"  {len(s['analogs'])} analog channels: " + ", ".join(
+            f"{a['name']} [{a['unit'] or '-'}] {a['rate_hz']:g} Hz" for a in s["analogs"]))
+    if s["events"]:
+        click.echo("  events: " + ", ".join(f"{e['label']}{' (' + e['context'] + ')' if e['context'] else ''} "
+                                            f"{e['time_s']:.3f} s" for e in s["events"]))
+    for warning in s["warnings"]:
+        click.echo(f"  warning: {warning}")
+    click.echo("")
+
+
+@main.command()
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def robots(as_json):
+    """List the nominal robots available: shipped DH tables and example-robot-data arms."""
+    from calibrate.errors import ModelError
+    from calibrate.models import EXAMPLE_ROBOTS, load_model, shipped_robots
+
+    rows = []
+    for name in sorted(shipped_robots()):
+        chain = load_model(name)
+        rows.append({"name": name, "source": "robots/ (DH table)", "joints": chain.n_joints,
+                     "types": "".join(j.kind[0].upper() for j in chain.joints)})
+    for name in EXAMPLE_ROBOTS:
+        try:
+            chain = load_model(name)
+            rows.append({"name": name, "source": f"example-robot-data ({chain.root_link} -> {chain.tip_link})",
+                         "joints": chain.n_joints, "types": "".join(j.kind[0].upper() for j in chain.joints)})
+        except ModelError as exc:
+            rows.append({"name": name, "source": f"unavailable: {exc}", "joints": 0, "types": ""})
+    if as_json:
+        click.echo(json.dumps(rows, indent=1))
+    else:
+        _print_table([[r["name"], str(r["joints"]), r["types"], r["source"]] for r in rows],
+                     ["name", "joints", "types", "source"])
+
+
+@main.group()
+def simulate():
+    """Make synthetic calibration sessions with known truth."""
+
+
+def _floats(text: str | None, what: str) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        raise click.BadParameter(f"expected numbers separated by commas, found '{text}'", param_hint=what)
+
+
+@simulate.command("arm")
+@click.argument("robot")
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Session directory to write.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of every random choice.")
+@click.option("--frames", type=click.IntRange(10, 65535), default=500, show_default=True, help="Frames per sweep.")
+@click.option("--rate", type=click.FloatRange(min=1.0), default=100.0, show_default=True, help="Frame rate, Hz.")
+@click.option("--markers-per-link", type=click.IntRange(0, 20), default=2, show_default=True)
+@click.option("--last-link-markers", type=click.IntRange(0, 20), default=None,
+              help="Markers on the last link besides TCP (default: --markers-per-link).")
+@click.option("--tcp/--no-tcp", default=True, show_default=True, help="A marker 'TCP' at the tool point.")
+@click.option("--noise-mm", type=click.FloatRange(min=0.0), default=0.5, show_default=True, help="Marker noise per coordinate.")
+@click.option("--placement-mm", type=click.FloatRange(min=0.0), default=2.0, show_default=True, help="Joint placement error (std).")
+@click.option("--placement-deg", type=click.FloatRange(min=0.0), default=0.5, show_default=True, help="Joint placement rotation error (std).")
+@click.option("--max-sweep-deg", type=click.FloatRange(min=1.0, max=360.0), default=170.0, show_default=True)
+@click.option("--dropout", type=click.FloatRange(0.0, 0.9), default=0.0, show_default=True, help="Share of samples missing at random.")
+@click.option("--occlusions", type=click.IntRange(0, 100), default=0, show_default=True, help="Occlusion bursts per marker per sweep.")
+@click.option("--frame-offset-mm", default=None, help="Constant offset of the capture frame, 'x,y,z'.")
+@click.option("--validation-poses", type=click.IntRange(0, 10000), default=0, show_default=True)
+@click.option("--readings", is_flag=True, help="Record per-frame joint readings as analog channels q1..qn.")
+@click.option("--home", default=None, help="Home readings, comma-separated (deg; m for prismatic joints).")
+@click.option("--root", default=None, help="URDF only: first link of the chain.")
+@click.option("--tip", default=None, help="URDF only: last link of the chain.")
+def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
+                         placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
+                         readings, home, root, tip):
+    """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
+    import math
+
+    import numpy as np
+
+    from calibrate.models import load_model
+    from calibrate.simulate import ArmSimulationOptions, simulate_arm, write_arm_session
+
+    nominal = load_model(robot, root=root, tip=tip)
+    offset = _floats(frame_offset_mm, "--frame-offset-mm") or [0.0, 0.0, 0.0]
+    if len(offset) != 3:
+        raise click.BadParameter("expected three numbers x,y,z", param_hint="--frame-offset-mm")
+    home_values = _floats(home, "--home")
+    if home_values is not None:
+        if len(home_values) != nominal.n_joints:
+            raise click.BadParameter(f"expected {nominal.n_joints} readings, found {len(home_values)}", param_hint="--home")
+        home_values = [math.radians(v) if j.kind == "revolute" else v for v, j in zip(home_values, nominal.joints)]
+    options = ArmSimulationOptions(frames=frames, rate=rate, markers_per_link=markers_per_link,
+                                   last_link_markers=last_link_markers, tcp_marker=tcp,
+                                   noise=noise_mm * 1e-3, placement_translation=placement_mm * 1e-3,
+                                   placement_rotation=math.radians(placement_deg),
+                                   max_sweep=math.radians(max_sweep_deg), dropout=dropout,
+                                   occlusion_bursts=occlusions, frame_offset=tuple(v * 1e-3 for v in offset),
+                                   validation_poses=validation_poses, readings=readings)
+    sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
+    command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
+    path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
+    click.echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "
+               f"({frames} frames per sweep, noise {noise_mm:g} mm)")
+
+
+if __name__ == "__main__":
+    main()
