@@ -86,10 +86,7 @@ class DHRow:
     theta: float
     beta: float = 0.0
     limits: tuple[float, float] = (-math.pi, math.pi)
-
-    @property
-    def convention(self) -> str:
-        return "Hayati" if self.beta != 0.0 else "DH"
+    convention: str = "DH"  #: "DH" or "Hayati" (near-parallel axes: d fixed at 0, beta identified)
 
     def constant_pose(self) -> np.ndarray:
         return transform_from_dh(self.a, self.alpha, self.d, self.theta, self.beta)
@@ -285,7 +282,7 @@ def load_dh_toml(path: str | os.PathLike) -> SerialChain:
                           d=_number(entry["d"], f"{where}, d") * to_m,
                           theta=_number(entry["theta"], f"{where}, theta") * to_rad,
                           beta=_number(entry.get("beta", 0.0), f"{where}, beta") * to_rad,
-                          limits=(lower, upper)))
+                          limits=(lower, upper), convention="Hayati" if "beta" in entry else "DH"))
     tool = doc.get("tool", {})
     if set(tool) - {"point"}:
         raise ModelError(f"{path}: [tool] takes only 'point', found {', '.join(sorted(set(tool) - {'point'}))}")
