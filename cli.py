@@ -114,6 +114,41 @@ def robots(as_json):
                      ["name", "joints", "types", "source"])
 
 
+@main.command()
+@click.argument("session", type=click.Path(exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Folder for the results.")
+@click.option("--method", type=click.Choice(["fused", "thesis"]), default="fused", show_default=True,
+              help="fused: all markers of a sweep in one maximum-likelihood fit; thesis: the seed's procedure.")
+@click.option("--circle-fit", type=click.Choice(["kasa", "pratt", "taubin", "hyper", "geometric"]), default=None,
+              help="With --method thesis: the circle fit per marker (default kasa, the seed's).")
+@click.option("--nominal", default=None, help="Nominal model for the gauge and the comparison (default: the session's robot).")
+@click.option("--parallel", type=float, default=1e-6, show_default=True, help="| |cos| - 1 | below which axes are parallel.")
+@click.option("--near-parallel", type=float, default=1e-3, show_default=True,
+              help="| |cos| - 1 | up to which axes are near parallel (Hayati rows).")
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
+def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, quiet):
+    """Calibrate an arm from a SESSION folder (session.toml + one C3D file per joint sweep)."""
+    from calibrate.arm import ArmOptions, calibrate_arm
+    from calibrate.dh import ParallelThresholds
+    from calibrate.models import load_model
+    from calibrate.outputs import summary_lines, write_arm_outputs
+    from calibrate.session import load_arm_session
+
+    if circle_fit and method != "thesis":
+        raise click.BadParameter("--circle-fit applies to --method thesis (the fused fit needs no circle fit)",
+                                 param_hint="--circle-fit")
+    loaded = load_arm_session(session)
+    nominal_model = load_model(nominal, base_dir=".") if nominal else None
+    options = ArmOptions(method=method, circle_fit=circle_fit,
+                         thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
+    calibration = calibrate_arm(loaded, options, nominal=nominal_model)
+    out = write_arm_outputs(calibration, output)
+    if not quiet:
+        for line in summary_lines(calibration):
+            click.echo(line)
+        click.echo(f"wrote {out}/calibration.json, dh.csv, dh.md, robot.urdf")
+
+
 @main.group()
 def simulate():
     """Make synthetic calibration sessions with known truth."""

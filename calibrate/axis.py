@@ -88,17 +88,27 @@ class AxisFit:
 # ---------------------------------------------------------------------------------------------
 # which markers move
 
-def noise_level(path: np.ndarray) -> float:
-    """Robust per-coordinate noise of one marker path (n_frames, 3) from its second differences, m.
+def noise_level(path: np.ndarray, *, max_span: int = 30) -> float:
+    """Robust per-coordinate noise of one marker path (n_frames, 3), m; 0 when it cannot be told.
 
-    For white noise of standard deviation s the second difference has standard deviation
-    s * sqrt(6); a smooth motion sampled densely adds almost nothing to it.
+    Each run of three consecutive valid samples (frames i < j < k, at most ``max_span`` frames
+    apart) gives the residual of the middle sample from the straight line through the outer
+    two, scaled to unit variance under white noise. Adjacent frames give the classic second
+    difference (standard deviation sigma * sqrt(6) before scaling). A smooth motion adds little
+    and can only inflate the estimate, which errs towards calling a marker still.
     """
-    second = path[2:] - 2 * path[1:-1] + path[:-2]
-    second = second[np.isfinite(second).all(axis=1)].ravel()
-    if second.size < 6:
+    index = np.flatnonzero(np.isfinite(path).all(axis=1))
+    if index.size < 12:
         return 0.0
-    return float(np.median(np.abs(second)) / 0.6745 / math.sqrt(6.0))
+    i, j, k = index[:-2], index[1:-1], index[2:]
+    keep = (k - i) <= max_span
+    i, j, k = i[keep], j[keep], k[keep]
+    if i.size < 10:  # fewer than 10 runs of three samples: no estimate
+        return 0.0
+    a = ((k - j) / (k - i))[:, None]
+    b = ((j - i) / (k - i))[:, None]
+    residual = (path[j] - a * path[i] - b * path[k]) / np.sqrt(1.0 + a * a + b * b)
+    return float(np.median(np.abs(residual)) / 0.6745)
 
 
 def motion_spread(path: np.ndarray) -> float:
@@ -109,12 +119,20 @@ def motion_spread(path: np.ndarray) -> float:
     return float(np.sqrt(((valid - valid.mean(axis=0)) ** 2).sum(axis=1).mean()))
 
 
-def is_moving(path: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6) -> bool:
+def is_moving(path: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6, noise: float | None = None) -> bool:
     """Whether a marker moves in a sweep: its spread exceeds ``factor`` times its noise (and a floor).
 
-    A still marker spreads about sqrt(3) = 1.7 times its per-coordinate noise.
+    A still marker spreads about sqrt(3) = 1.7 times its per-coordinate noise. ``noise``
+    replaces the marker's own estimate when given (e.g. the capture's, for sparse paths).
     """
-    return motion_spread(path) > max(factor * noise_level(path), floor)
+    return motion_spread(path) > max(factor * (noise_level(path) if noise is None else noise), floor)
+
+
+def capture_noise(paths: np.ndarray) -> float:
+    """Median of the markers' noise levels (n_frames, n_markers, 3), over the markers that allow one."""
+    levels = [noise_level(paths[:, m]) for m in range(paths.shape[1])]
+    levels = [level for level in levels if level > 0]
+    return float(np.median(levels)) if levels else 0.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -438,3 +456,30 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
                    radii={label: float(r) for label, r in zip(labels, state.radius)},
                    heights={label: float((state.point + h * state.v - point) @ state.v)
                             for label, h in zip(labels, state.height)})
+
+
+def angles_about_line(paths: np.ndarray, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Per-frame angle turned about a line since the first frame, from all markers together.
+
+    Parameters
+    ----------
+    paths : ndarray, shape (n_frames, n_markers, 3)
+    point, direction : ndarray, shape (3,)
+        The line; angles are right-handed about ``direction``.
+
+    Returns
+    -------
+    ndarray, shape (n_frames,)
+        Unwrapped angles (rad), NaN in frames that show no marker.
+    """
+    u, w = orthonormal_basis(direction)
+    rel = paths - point
+    z = (rel @ u) + 1j * (rel @ w)                       # (T, M)
+    valid = np.isfinite(z)
+    z = np.where(valid, z, 0)
+    reference = np.array([z[np.flatnonzero(valid[:, m])[0], m] if valid[:, m].any() else 0 for m in range(z.shape[1])])
+    total = (z * np.conj(reference)[None, :]).sum(axis=1)
+    angles = np.full(paths.shape[0], np.nan)
+    seen = valid.any(axis=1)
+    angles[seen] = np.unwrap(np.angle(total[seen]))
+    return angles

@@ -512,7 +512,7 @@ def read_c3d(path: str | os.PathLike, *, allow_truncated: bool = False, isolate:
     xyz = np.where(missing[:, :, None], np.nan, xyz)
 
     units = _as_strings(_param(parameters, "POINT", "UNITS"))
-    scales, units_read, unit_warnings = _unit_scale(units, xyz.transpose(1, 0, 2).reshape(n_points, -1), name)
+    scales, units_read, unit_warnings = _unit_scale(units, xyz.transpose(1, 0, 2).reshape(n_points, 3 * n_frames), name)
     warnings += unit_warnings
     positions = xyz * scales[None, :, None]
 

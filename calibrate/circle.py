@@ -80,6 +80,9 @@ def fit_kasa(points) -> CircleFit:
     xy = points - mean
     design = np.column_stack([xy, np.ones(len(xy))])
     rhs = -(xy ** 2).sum(axis=1)
+    singular = np.linalg.svd(design / np.abs(design).max(axis=0).clip(1e-300), compute_uv=False)
+    if singular[-1] < 1e-10 * singular[0]:
+        raise FitError("Kasa fit failed: the points lie on a line (infinite radius)")
     (d, e, f), *_ = np.linalg.lstsq(design, rhs, rcond=None)
     center = np.array([-d / 2, -e / 2])
     radius_sq = center @ center - f

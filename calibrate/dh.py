@@ -149,7 +149,7 @@ def _place_prismatic_lines(points, directions, kinds, near_parallel: float) -> n
     """Give each prismatic axis a location (section 5.3.3: the motion alone has none).
 
     Parallel to the next axis: on that axis (the thesis' "axis of the first following revolute
-    joint"). Otherwise through the point where the neighbouring axes, projected along the
+    joint"), through its foot of the common normal with the previous axis. Otherwise through the point where the neighbouring axes, projected along the
     prismatic direction, cross, so both neighbouring ``a`` are as small as the geometry allows.
     A last prismatic joint keeps its point (the mean of a marker on the last link).
     """
@@ -160,7 +160,12 @@ def _place_prismatic_lines(points, directions, kinds, near_parallel: float) -> n
             continue
         v = directions[j]
         if j + 1 < n and parallelism(v, directions[j + 1]) <= near_parallel:
-            points[j] = points[j + 1]
+            # on axis j+1, at a point the lines fix: its foot of the common normal with axis j-1
+            nxt, nxt_dir = points[j + 1], directions[j + 1]
+            if j > 0 and parallelism(directions[j - 1], nxt_dir) > near_parallel:
+                _, points[j] = common_normal(points[j - 1], directions[j - 1], nxt, nxt_dir)
+            else:
+                points[j] = nxt + ((points[j] - nxt) @ nxt_dir) * nxt_dir
             continue
         u, w = orthonormal_basis(v)
         lines2d = []

@@ -251,3 +251,10 @@ def test_describe_counts_missing_per_marker():
     summary = describe(Capture(labels=("a", "b"), positions=positions, rate=50.0))
     assert [m["missing_share"] for m in summary["marker_missing"]] == [0.0, 0.5]
     assert summary["duration_s"] == pytest.approx(0.08)
+
+
+def test_capture_without_markers_round_trips_with_a_warning(tmp_path):
+    write_c3d(Capture(labels=(), positions=np.zeros((30, 0, 3)), rate=50.0), tmp_path / "empty_points.c3d")
+    back = read_c3d(tmp_path / "empty_points.c3d")
+    assert back.n_markers == 0 and back.n_frames == 30
+    assert any("holds no 3D points" in w for w in back.warnings)

@@ -1,0 +1,427 @@
+"""The arm pipeline: a session's sweeps to an :class:`ArmCalibration` (seed, section 5.3).
+
+1. Markers to links: a marker moved by sweep i but not by sweep i+1 is on link i; the
+   ``[markers]`` table overrides, ``tcp_marker`` is on the last link. A marker that does not
+   move in an earlier sweep must lie on that joint's axis, else the session contradicts itself.
+2. One axis line per sweep (:mod:`calibrate.axis`): ``thesis`` or ``fused``.
+3. DH/Hayati rows from the lines at home (:mod:`calibrate.dh`), gauge from the nominal model.
+4. Tool point from the TCP marker; uncertainties propagated from the fits' covariances.
+5. Forward check: the calibrated model predicts every marker's path; per-sweep RMS.
+
+Nothing here reads or writes files except the captures the session names (through
+:func:`calibrate.capture.read_c3d`); :mod:`calibrate.outputs` writes the results.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from .axis import (AxisFit, PRISMATIC, angles_about_line, capture_noise, fit_axis_fused, fit_axis_thesis, is_moving,
+                   noise_level)
+from .capture import Capture, read_c3d
+from .circle import METHODS as CIRCLE_METHODS
+from .dh import DHResult, ParallelThresholds, dh_chain_rows, dh_from_axes, parallelism
+from .errors import FitError, SessionError
+from .geometry import rotation_about
+from .models import REVOLUTE, DHRow, SerialChain, chain_from_dh
+from .session import ArmSession, Sweep
+
+MIN_ARC = math.radians(3.0)         #: a revolute sweep below this is refused
+WEAK_ARC = math.radians(30.0)       #: below this, a warning
+MIN_RADIUS = 2e-3                   #: every moving marker closer than this to the axis: refused
+WEAK_RADIUS = 0.02                  #: the farthest moving marker closer than this: a warning
+MIN_FRAMES = 20                     #: fewer frames showing a moving marker: refused
+WEAK_FRAMES = 100
+
+
+@dataclass(frozen=True)
+class ArmOptions:
+    """How :func:`calibrate_arm` works."""
+
+    method: str = "fused"                  #: "fused" (default) or "thesis"
+    circle_fit: str | None = None          #: thesis: the circle fit (default Kasa, the seed's)
+    thresholds: ParallelThresholds = ParallelThresholds()
+    motion_factor: float = 6.0             #: a marker moves when its spread exceeds this many noise sigmas
+
+
+@dataclass(frozen=True, eq=False)
+class ArmCalibration:
+    """The identified kinematics of an arm, with the evidence behind them.
+
+    Attributes
+    ----------
+    rows : tuple of DHRow
+        Calibrated DH/Hayati table (SI), row by row against ``nominal_rows``.
+    std : list of dict
+        Per row, the standard deviation of each identified parameter (``a``, ``alpha``,
+        ``d``, ``theta``, ``beta``); ``None`` where the data does not determine it or the
+        method has no error model.
+    base : ndarray, shape (4, 4)
+        DH frame 0 in the capture frame.
+    tool_point : ndarray, shape (3,)
+        Tool point in the last DH frame, m.
+    axes : tuple of AxisFit
+        One per joint, in the capture frame at home.
+    marker_links : dict
+        Marker label -> link index (0: base, not moved by any sweep).
+    moved_by : dict
+        Marker label -> 1-based joints whose sweeps moved it.
+    forward_rms : tuple of float
+        Per sweep, RMS of measured minus predicted marker positions, m.
+    """
+
+    session: ArmSession
+    nominal: SerialChain
+    nominal_rows: tuple[DHRow, ...]
+    nominal_tool_point: np.ndarray
+    rows: tuple[DHRow, ...]
+    std: list
+    base: np.ndarray
+    tool_point: np.ndarray
+    axes: tuple[AxisFit, ...]
+    marker_links: dict
+    moved_by: dict
+    method: str
+    dh: DHResult
+    forward_rms: tuple[float, ...]
+    warnings: tuple[str, ...]
+    inputs: tuple[Path, ...]
+    tool_from_marker: bool = False
+    options: ArmOptions = field(default_factory=ArmOptions)
+
+    def chain(self) -> SerialChain:
+        """The calibrated robot as a chain from DH frame 0 to the tool point."""
+        return chain_from_dh(self.rows, name=f"{self.nominal.name} (calibrated)", tool_point=self.tool_point,
+                             home=self.session.home)
+
+    def tool_positions(self, q) -> np.ndarray:
+        """Tool point in the capture frame for readings ``q`` (m, n), shape (m, 3)."""
+        return (self.base @ self.chain().tool_pose(q))[:, :3, 3]
+
+
+def _where(sweep: Sweep) -> str:
+    return f"sweep of joint {sweep.joint + 1} ({sweep.capture.name})"
+
+
+def _load_captures(session: ArmSession, captures: dict | None) -> dict[int, Capture]:
+    out = {}
+    for sweep in session.sweeps:
+        if captures is not None and sweep.capture.name in captures:
+            out[sweep.joint] = captures[sweep.capture.name]
+        else:
+            out[sweep.joint] = read_c3d(sweep.capture)
+        if out[sweep.joint].n_markers == 0:
+            raise FitError(f"{_where(sweep)}: the capture holds no markers; expected markers on links "
+                           f"{sweep.joint + 1}..{session.model.n_joints}")
+    return out
+
+
+def _movement(session: ArmSession, captures: dict[int, Capture], factor: float):
+    """Which sweeps move which marker: label -> set of 0-based joints; and every label seen."""
+    labels = list(dict.fromkeys(label for c in captures.values() for label in c.labels))
+    moved = {label: set() for label in labels}
+    for sweep in session.sweeps:
+        capture = captures[sweep.joint]
+        shared = capture_noise(capture.positions)
+        for label in capture.labels:
+            path = capture.marker(label)
+            own = noise_level(path)
+            if np.isfinite(path).all(axis=1).sum() >= 3 and is_moving(path, factor=factor, noise=own if own > 0 else shared):
+                moved[label].add(sweep.joint)
+    return labels, moved
+
+
+def _assign_links(session: ArmSession, labels, moved) -> dict[str, int]:
+    n = session.model.n_joints
+    links = {}
+    overridden = {label: link for link, group in session.markers.items() for label in group}
+    for label in labels:
+        if label in overridden:
+            links[label] = overridden[label]
+        elif session.tcp_marker and label == session.tcp_marker:
+            links[label] = n
+        else:
+            links[label] = max(moved[label]) + 1 if moved[label] else 0
+    for label in overridden:
+        if label not in labels:
+            raise SessionError(f"{session.path}: markers: '{label}' is in no capture of the session")
+    if session.tcp_marker and session.tcp_marker not in labels:
+        raise SessionError(f"{session.path}: tcp_marker: '{session.tcp_marker}' is in no capture of the session")
+    return links
+
+
+def _check_arc(sweep: Sweep, fit: AxisFit, warnings: list[str]) -> None:
+    commanded = abs(sweep.end - sweep.start)
+    if fit.kind == PRISMATIC:
+        if fit.arc < 1e-3:
+            raise FitError(f"{_where(sweep)}: the markers travelled {fit.arc * 1e3:.2f} mm; a prismatic sweep of "
+                           "at least a few mm is needed")
+        if abs(fit.arc - commanded) > 0.2 * commanded + 2e-3:
+            raise FitError(f"{_where(sweep)}: the readings say the joint travelled {commanded * 1e3:.1f} mm but the "
+                           f"markers travelled {fit.arc * 1e3:.1f} mm; check 'end' and the joint units")
+        return
+    if fit.arc < MIN_ARC:
+        raise FitError(f"{_where(sweep)}: the markers turned {math.degrees(fit.arc):.2f} deg about the axis; at "
+                       f"least {math.degrees(MIN_ARC):.0f} deg are needed to locate it")
+    if abs(fit.arc - commanded) > 0.2 * commanded + math.radians(2.0):
+        raise FitError(f"{_where(sweep)}: the readings say the joint turned {math.degrees(commanded):.1f} deg but the "
+                       f"markers turned {math.degrees(fit.arc):.1f} deg; check 'end', 'home' and joint_units")
+    if fit.arc < WEAK_ARC:
+        warnings.append(f"joint {sweep.joint + 1} swept only {math.degrees(fit.arc):.0f} deg: the axis is poorly "
+                        "located; sweep at least 60 deg where the cell allows")
+    radius = max(fit.radii.values()) if fit.radii else 0.0
+    if radius < MIN_RADIUS:
+        raise FitError(f"{_where(sweep)}: every moving marker is within {radius * 1e3:.1f} mm of the axis (marker on "
+                       "the axis?); place at least one marker a few cm from it")
+    if radius < WEAK_RADIUS:
+        warnings.append(f"joint {sweep.joint + 1}: the farthest moving marker is {radius * 1e3:.0f} mm from the axis; "
+                        "markers 5-15 cm from the axis locate it better")
+
+
+def _fit_sweep(session: ArmSession, sweep: Sweep, capture: Capture, movers: list[str], options: ArmOptions,
+               warnings: list[str]) -> AxisFit:
+    joint = session.model.joints[sweep.joint]
+    if not movers:
+        raise FitError(f"{_where(sweep)}: no marker moves; expected the markers of links {sweep.joint + 1}.."
+                       f"{session.model.n_joints} to turn about joint {sweep.joint + 1} (does the joint move?)")
+    paths = np.stack([capture.marker(label) for label in movers], axis=1)
+    frames_seen = int(np.isfinite(paths).all(axis=2).any(axis=1).sum())
+    if frames_seen < MIN_FRAMES:
+        raise FitError(f"{_where(sweep)}: only {frames_seen} frames show a moving marker; at least {MIN_FRAMES} are needed")
+    if frames_seen < WEAK_FRAMES:
+        warnings.append(f"joint {sweep.joint + 1}: only {frames_seen} frames show a moving marker; 1000-3000 are advised")
+    try:
+        if options.method == "thesis":
+            fit = fit_axis_thesis(sweep.joint, joint.kind, paths, movers, sweep.start, sweep.end,
+                                  circle_method=options.circle_fit or "kasa")
+        else:
+            fit = fit_axis_fused(sweep.joint, joint.kind, paths, movers, sweep.start, sweep.end)
+    except FitError as exc:
+        raise FitError(f"{_where(sweep)}: {exc}") from exc
+    _check_arc(sweep, fit, warnings)
+    return fit
+
+
+def _distance_to_line(point, line_point, direction) -> float:
+    offset = point - line_point
+    return float(np.linalg.norm(offset - (offset @ direction) * direction))
+
+
+def _check_contradictions(session, captures, links, moved, fits) -> None:
+    """A marker on link k not moved by sweep j < k must lie on axis j at home."""
+    for label, link in links.items():
+        for j in range(link):
+            if j in moved[label] or j not in captures or label not in captures[j].labels:
+                continue
+            path = captures[j].marker(label)
+            valid = path[np.isfinite(path).all(axis=1)]
+            if not len(valid):
+                continue
+            tolerance = max(3e-3, 20 * noise_level(path))
+            distance = _distance_to_line(valid.mean(axis=0), fits[j].point, fits[j].direction)
+            if distance > tolerance:
+                later = sorted(k + 1 for k in moved[label] if k > j)
+                raise FitError(
+                    f"marker '{label}' is moved by the sweep of joint {later[0] if later else link} but not by the sweep "
+                    f"of joint {j + 1} ({captures[j].name}), and it is {distance * 1e3:.1f} mm from axis {j + 1}: a "
+                    "marker on a link moves in every earlier sweep unless it lies on that axis; check the sweep "
+                    "order, the marker labels or the [markers] table")
+
+
+def _sweep_angles(fit: AxisFit, capture: Capture) -> np.ndarray:
+    """Per-frame motion of the sweep since its first frame (rad or m), NaN where unknown."""
+    if fit.angles is not None:
+        return fit.angles
+    paths = np.stack([capture.marker(label) for label in fit.markers], axis=1)
+    return angles_about_line(paths, fit.point, fit.direction)
+
+
+def _home_samples(path: np.ndarray, fit: AxisFit, angles: np.ndarray, on_moving_link: bool) -> np.ndarray:
+    """Samples of a marker path brought back to the home configuration (undo the sweep's motion)."""
+    valid = np.isfinite(path).all(axis=1) & np.isfinite(angles)
+    samples, motion = path[valid], angles[valid]
+    if not on_moving_link or not len(samples):
+        return path[np.isfinite(path).all(axis=1)]
+    if fit.kind == PRISMATIC:
+        return samples - motion[:, None] * fit.direction
+    rel = samples - fit.point
+    rotations = rotation_about(fit.direction, -motion)
+    return np.einsum("nij,nj->ni", rotations, rel) + fit.point
+
+
+def _home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, AxisFit]) -> dict[str, np.ndarray]:
+    """Each marker's position at home from every sample of every sweep, each turned back to home.
+
+    A marker on link k moves with sweeps j < k (even when it lies near axis j and was judged
+    still): its samples are rotated back by the sweep's measured angle about the fitted axis j,
+    so all of them estimate the same point without the bias of averaging a small circle.
+    """
+    angles = {joint: _sweep_angles(fits[joint], capture) for joint, capture in captures.items()}
+    out = {}
+    for label, link in links.items():
+        gathered = [_home_samples(capture.marker(label), fits[joint], angles[joint], link > joint)
+                    for joint, capture in captures.items() if label in capture.labels]
+        gathered = [g for g in gathered if len(g)]
+        if gathered:
+            out[label] = np.concatenate(gathered).mean(axis=0)
+    return out
+
+
+def _forward_check(calibration_chain: SerialChain, base: np.ndarray, session: ArmSession, captures, links,
+                   home_positions, fits) -> tuple[float, ...]:
+    """Per sweep RMS of measured minus predicted marker positions (model at the measured angles)."""
+    home = session.home
+    poses_home = base @ calibration_chain.link_poses(home)[0]
+    local = {label: (links[label], np.linalg.solve(poses_home[links[label]], np.append(position, 1.0)))
+             for label, position in home_positions.items() if links[label] > 0}
+    rms = []
+    for sweep in session.sweeps:
+        capture = captures[sweep.joint]
+        angles = _sweep_angles(fits[sweep.joint], capture)
+        q = np.tile(home, (capture.n_frames, 1))
+        q[:, sweep.joint] = sweep.start + np.nan_to_num(angles)
+        poses = base @ calibration_chain.link_poses(q)
+        errors = []
+        for label in capture.labels:
+            if label not in local:
+                continue
+            link, point = local[label]
+            predicted = (poses[:, link] @ point)[:, :3]
+            error = capture.marker(label) - predicted
+            errors.append(error[np.isfinite(error).all(axis=1) & np.isfinite(angles)])
+        errors = np.concatenate(errors) if errors else np.zeros((0, 3))
+        rms.append(float(np.sqrt((errors ** 2).sum(axis=1).mean())) if len(errors) else float("nan"))
+    return tuple(rms)
+
+
+def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
+    """Standard deviations of the DH parameters from the line covariances (first order, sweeps independent)."""
+    n = len(fits)
+    if any(fit.covariance is None for fit in fits if fit.kind != PRISMATIC):
+        return [None] * n
+
+    def table(points, directions):
+        result = dh_from_axes(points, directions, [f.kind for f in fits], session.home, reference=nominal_rows,
+                              thresholds=thresholds)
+        return np.array([[r.a, r.alpha, r.d, r.theta, r.beta] for r in result.rows])
+
+    points = np.array([f.point for f in fits])
+    directions = np.array([f.direction for f in fits])
+    base_table = table(points, directions)
+    columns, variances = [], []
+    step = 1e-7
+    for j, fit in enumerate(fits):
+        if fit.kind == PRISMATIC or fit.covariance is None:
+            continue
+        u, w = fit.basis
+        for k, delta in enumerate(([u, 0], [w, 0], [0, u], [0, w])):
+            p, d = points.copy(), directions.copy()
+            if k < 2:
+                p[j] = p[j] + step * delta[0]
+            else:
+                d[j] = d[j] + step * delta[1]
+                d[j] /= np.linalg.norm(d[j])
+            diff = table(p, d) - base_table
+            diff[:, [1, 3, 4]] = (diff[:, [1, 3, 4]] + math.pi) % (2 * math.pi) - math.pi
+            columns.append(diff.ravel() / step)
+        variances.append(fit.covariance)
+    jacobian = np.column_stack(columns)
+    from scipy.linalg import block_diag
+
+    covariance = jacobian @ block_diag(*variances) @ jacobian.T
+    std = np.sqrt(np.maximum(np.diag(covariance), 0.0)).reshape(n, 5)
+    out = []
+    for j, row in enumerate(rows):
+        entry = dict(zip(("a", "alpha", "d", "theta", "beta"), std[j].tolist()))
+        if j == n - 1:
+            entry = {key: None for key in entry}  # the last row is the nominal's gauge
+        if j == 0:
+            entry["d"] = entry["theta"] = None     # frame 0 is placed by the nominal's d1 and theta1
+        if row.convention == "Hayati" or (j < n - 1 and fits[j].kind == REVOLUTE and
+                                          parallelism(fits[j].direction, fits[j + 1].direction) < thresholds.parallel):
+            entry["d"] = None                      # fixed at 0 by the convention for (near-)parallel axes
+        if row.convention != "Hayati" and row.beta == 0.0:
+            entry["beta"] = None
+        out.append(entry)
+    return out
+
+
+def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, captures: dict | None = None,
+                  nominal: SerialChain | None = None) -> ArmCalibration:
+    """Calibrate an arm from a validated session.
+
+    Parameters
+    ----------
+    session : ArmSession
+    options : ArmOptions
+    captures : dict, optional
+        Capture file name -> :class:`Capture`, to use in place of reading the files (the
+        simulator's exact in-memory captures, for tests).
+    nominal : SerialChain, optional
+        Nominal model for the gauge and the comparison (default: the session's robot).
+    """
+    if options.method not in ("fused", "thesis"):
+        raise ValueError(f"unknown method '{options.method}'; expected 'fused' or 'thesis'")
+    if options.circle_fit is not None and options.circle_fit not in CIRCLE_METHODS:
+        raise ValueError(f"unknown circle fit '{options.circle_fit}'; expected one of {', '.join(CIRCLE_METHODS)}")
+    nominal = nominal or session.model
+    if nominal.n_joints != session.model.n_joints:
+        raise SessionError(f"the nominal model has {nominal.n_joints} joints, the session's robot {session.model.n_joints}")
+    n = nominal.n_joints
+    swept = {sweep.joint for sweep in session.sweeps}
+    missing = [j + 1 for j in range(n) if j not in swept]
+    if missing:
+        raise SessionError(f"{session.path}: no [[sweep]] for joint(s) {', '.join(map(str, missing))}; every joint "
+                           "must be swept once to locate its axis")
+    for sweep in session.sweeps:
+        if sweep.end == sweep.start:
+            raise SessionError(f"{session.path}: {_where(sweep)}: 'end' equals the home reading, so the readings say the "
+                               "joint did not move")
+    captures_by_joint = _load_captures(session, captures)
+    labels, moved = _movement(session, captures_by_joint, options.motion_factor)
+    links = _assign_links(session, labels, moved)
+    warnings: list[str] = []
+    for capture in captures_by_joint.values():
+        warnings += list(capture.warnings)
+    fits: dict[int, AxisFit] = {}
+    for sweep in sorted(session.sweeps, key=lambda s: s.joint):
+        capture = captures_by_joint[sweep.joint]
+        movers = [label for label in capture.labels if links.get(label, 0) > sweep.joint and sweep.joint in moved[label]]
+        fits[sweep.joint] = _fit_sweep(session, sweep, capture, movers, options, warnings)
+    _check_contradictions(session, captures_by_joint, links, moved, fits)
+    ordered = tuple(fits[j] for j in range(n))
+    nominal_rows, nominal_tool = dh_chain_rows(nominal, session.home)
+    points = np.array([f.point for f in ordered])
+    directions = np.array([f.direction for f in ordered])
+    dh = dh_from_axes(points, directions, [j.kind for j in nominal.joints], session.home, names=nominal.joint_names,
+                      limits=[j.limits for j in nominal.joints], reference=nominal_rows, thresholds=options.thresholds)
+    tool_point = np.asarray(nominal_tool, dtype=float)
+    from_marker = False
+    home_positions = _home_positions(links, captures_by_joint, fits)
+    if session.tcp_marker:
+        if session.tcp_marker not in home_positions:
+            raise FitError(f"tcp_marker '{session.tcp_marker}' has no valid sample in any sweep")
+        tool_point = np.linalg.solve(dh.frames[-1], np.append(home_positions[session.tcp_marker], 1.0))[:3]
+        from_marker = True
+    for j, kind in enumerate(dh.kinds[:-1]):
+        if kind == "Hayati":
+            warnings.append(f"axes {j + 1} and {j + 2} are near parallel (|1 - |cos|| = {dh.parallelism[j]:.1e}): "
+                            f"row {j + 1} uses the Hayati convention (d fixed at 0, beta identified)")
+        elif kind == "DH-parallel":
+            warnings.append(f"axes {j + 1} and {j + 2} are parallel: d{j + 1} is fixed at 0 by the convention")
+    calibrated = chain_from_dh(dh.rows, tool_point=tool_point)
+    forward = _forward_check(calibrated, dh.base, session, captures_by_joint, links, home_positions, fits)
+    std = _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
+    method = options.method if options.method == "fused" else ("thesis" if not options.circle_fit or options.circle_fit == "kasa"
+                                                                else f"thesis-{options.circle_fit}")
+    return ArmCalibration(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),
+                          nominal_tool_point=np.asarray(nominal_tool, dtype=float), rows=dh.rows, std=std, base=dh.base,
+                          tool_point=tool_point, axes=ordered, marker_links=links,
+                          moved_by={label: sorted(j + 1 for j in moved[label]) for label in labels}, method=method,
+                          dh=dh, forward_rms=forward, warnings=tuple(dict.fromkeys(warnings)),
+                          inputs=tuple(sweep.capture for sweep in session.sweeps), tool_from_marker=from_marker,
+                          options=options)

@@ -1,0 +1,51 @@
+"""Helpers shared by the tests: simulated sessions on disk and the truth to score against."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from calibrate.dh import dh_chain_rows, dh_from_axes
+from calibrate.models import load_model
+from calibrate.session import load_arm_session
+from calibrate.simulate import ArmSimulationOptions, simulate_arm, write_arm_session
+
+UR5_HOME = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
+
+
+def simulated(tmp_path, robot="melfa_rv2a", seed=0, *, nominal=None, home=None, **options):
+    """A simulated session written to ``tmp_path``: (simulation, loaded session)."""
+    nominal = nominal or load_model(robot)
+    if home is None and robot == "ur5":
+        home = UR5_HOME
+    sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=ArmSimulationOptions(**options),
+                       home=home, seed=seed)
+    write_arm_session(sim, tmp_path)
+    return sim, load_arm_session(tmp_path)
+
+
+def truth_table(sim):
+    """The true robot's DH table in this project's conventions (nominal gauge), and its frames."""
+    points, directions = sim.true_chain.axis_lines(sim.home)
+    points = points @ sim.base[:3, :3].T + sim.base[:3, 3]
+    directions = directions @ sim.base[:3, :3].T
+    reference, _ = dh_chain_rows(sim.nominal, sim.home)
+    return dh_from_axes(points, directions, [j.kind for j in sim.nominal.joints], sim.home, reference=reference)
+
+
+def wrap(angle):
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def row_errors(rows, truth_rows):
+    """Per row: (a, alpha, d, theta, beta) calibrated minus true, angles wrapped."""
+    return np.array([[r.a - t.a, wrap(r.alpha - t.alpha), r.d - t.d, wrap(r.theta - t.theta), wrap(r.beta - t.beta)]
+                     for r, t in zip(rows, truth_rows)])
+
+
+def tcp_rms(sim, calibration, count=1000, seed=9):
+    """RMS over random configurations of the calibrated tool point minus the true one, m."""
+    q = sim.true_chain.random_configurations(count, np.random.default_rng(seed))
+    true = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
+    return float(np.sqrt(((calibration.tool_positions(q) - true) ** 2).sum(axis=1).mean()))
