@@ -125,8 +125,10 @@ def robots(as_json):
 @click.option("--parallel", type=float, default=1e-6, show_default=True, help="| |cos| - 1 | below which axes are parallel.")
 @click.option("--near-parallel", type=float, default=1e-3, show_default=True,
               help="| |cos| - 1 | up to which axes are near parallel (Hayati rows).")
+@click.option("--refine/--no-refine", default=True, show_default=True,
+              help="fused only: refine everything at once over all samples of all sweeps.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, quiet):
+def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, refine, quiet):
     """Calibrate an arm from a SESSION folder (session.toml + one C3D file per joint sweep)."""
     from calibrate.arm import ArmOptions, calibrate_arm
     from calibrate.dh import ParallelThresholds
@@ -139,7 +141,7 @@ def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, q
                                  param_hint="--circle-fit")
     loaded = load_arm_session(session)
     nominal_model = load_model(nominal, base_dir=".") if nominal else None
-    options = ArmOptions(method=method, circle_fit=circle_fit,
+    options = ArmOptions(method=method, circle_fit=circle_fit, refine=refine,
                          thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
     calibration = calibrate_arm(loaded, options, nominal=nominal_model)
     out = write_arm_outputs(calibration, output)

@@ -46,6 +46,7 @@ class ArmOptions:
     circle_fit: str | None = None          #: thesis: the circle fit (default Kasa, the seed's)
     thresholds: ParallelThresholds = ParallelThresholds()
     motion_factor: float = 6.0             #: a marker moves when its spread exceeds this many noise sigmas
+    refine: bool = True                    #: fused only: session-wide maximum likelihood over all samples
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +93,7 @@ class ArmCalibration:
     inputs: tuple[Path, ...]
     tool_from_marker: bool = False
     options: ArmOptions = field(default_factory=ArmOptions)
+    refinement: object | None = None       #: the :class:`calibrate.refine.Refinement`, when it ran
 
     def chain(self) -> SerialChain:
         """The calibrated robot as a chain from DH frame 0 to the tool point."""
@@ -298,6 +300,22 @@ def _forward_check(calibration_chain: SerialChain, base: np.ndarray, session: Ar
     return tuple(rms)
 
 
+def fixed_parameters(rows, directions, thresholds: ParallelThresholds) -> set[tuple[int, str]]:
+    """(row, parameter) pairs the data cannot determine: gauge and convention.
+
+    Frame 0 takes d1 and theta1 from the nominal; the last row is the nominal's; ``d`` is fixed
+    where consecutive axes are (near) parallel; ``beta`` exists only on Hayati rows.
+    """
+    n = len(rows)
+    fixed = {(0, "d"), (0, "theta")} | {(n - 1, key) for key in ("a", "alpha", "d", "theta", "beta")}
+    for j in range(n - 1):
+        if parallelism(directions[j], directions[j + 1]) <= thresholds.near_parallel:
+            fixed.add((j, "d"))
+        if rows[j].convention != "Hayati" and parallelism(directions[j], directions[j + 1]) >= thresholds.parallel:
+            fixed.add((j, "beta"))
+    return fixed
+
+
 def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
     """Standard deviations of the DH parameters from the line covariances (first order, sweeps independent)."""
     n = len(fits)
@@ -334,20 +352,40 @@ def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
 
     covariance = jacobian @ block_diag(*variances) @ jacobian.T
     std = np.sqrt(np.maximum(np.diag(covariance), 0.0)).reshape(n, 5)
+    fixed = fixed_parameters(rows, directions, thresholds)
     out = []
     for j, row in enumerate(rows):
-        entry = dict(zip(("a", "alpha", "d", "theta", "beta"), std[j].tolist()))
-        if j == n - 1:
-            entry = {key: None for key in entry}  # the last row is the nominal's gauge
-        if j == 0:
-            entry["d"] = entry["theta"] = None     # frame 0 is placed by the nominal's d1 and theta1
-        if row.convention == "Hayati" or (j < n - 1 and fits[j].kind == REVOLUTE and
-                                          parallelism(fits[j].direction, fits[j + 1].direction) < thresholds.parallel):
-            entry["d"] = None                      # fixed at 0 by the convention for (near-)parallel axes
-        if row.convention != "Hayati" and row.beta == 0.0:
-            entry["beta"] = None
+        entry = {key: (None if (j, key) in fixed else value)
+                 for key, value in zip(("a", "alpha", "d", "theta", "beta"), std[j].tolist())}
         out.append(entry)
     return out
+
+
+def _refine(session, captures, links, home_positions, fits, dh, tool_point, directions, options):
+    """Set up and run :func:`calibrate.refine.refine_arm` from the closed-form result."""
+    from .refine import refine_arm
+
+    chain = chain_from_dh(dh.rows, tool_point=tool_point)
+    poses_home = dh.base @ chain.link_poses(session.home)[0]
+    labels = [label for label, link in links.items() if link > 0 and label in home_positions]
+    local = {label: np.linalg.solve(poses_home[links[label]], np.append(home_positions[label], 1.0))[:3] for label in labels}
+    sweeps, observations, angles = [], [], []
+    for sweep in sorted(session.sweeps, key=lambda s: s.joint):
+        capture = captures[sweep.joint]
+        positions = np.full((capture.n_frames, len(labels), 3), np.nan)
+        for m, label in enumerate(labels):
+            if label in capture.labels:
+                positions[:, m] = capture.marker(label)
+        motion = _sweep_angles(fits[sweep.joint], capture)
+        frames = np.arange(capture.n_frames)
+        known = np.isfinite(motion)
+        motion = np.interp(frames, frames[known], motion[known]) if known.any() else np.zeros(capture.n_frames)
+        sweeps.append(sweep.joint)
+        observations.append(positions)
+        angles.append(sweep.start + motion)
+    fixed = fixed_parameters(dh.rows, directions, options.thresholds)
+    return refine_arm(dh.rows, dh.base, fixed, home=session.home, sweeps=sweeps, observations=observations,
+                      marker_links=[links[label] for label in labels], local=local, angles=angles)
 
 
 def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, captures: dict | None = None,
@@ -413,15 +451,32 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                             f"row {j + 1} uses the Hayati convention (d fixed at 0, beta identified)")
         elif kind == "DH-parallel":
             warnings.append(f"axes {j + 1} and {j + 2} are parallel: d{j + 1} is fixed at 0 by the convention")
-    calibrated = chain_from_dh(dh.rows, tool_point=tool_point)
-    forward = _forward_check(calibrated, dh.base, session, captures_by_joint, links, home_positions, fits)
+    rows, base = dh.rows, dh.base
     std = _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
-    method = options.method if options.method == "fused" else ("thesis" if not options.circle_fit or options.circle_fit == "kasa"
+    refinement = None
+    if options.method == "fused" and options.refine:
+        if any(j.kind == PRISMATIC for j in nominal.joints):
+            warnings.append("session-wide refinement skipped: the chain has a prismatic joint (its axis has no "
+                            "location of its own); the closed-form result is kept")
+        else:
+            refinement = _refine(session, captures_by_joint, links, home_positions, fits, dh, tool_point, directions,
+                                 options)
+            if refinement.rms <= refinement.initial_rms:
+                rows, base, std = refinement.rows, refinement.base, refinement.std
+                if session.tcp_marker:
+                    tool_point = np.linalg.solve(rows[-1].constant_pose(),
+                                                 np.append(refinement.local[session.tcp_marker], 1.0))[:3]
+            else:
+                warnings.append("session-wide refinement did not improve on the closed form; the closed form is kept")
+                refinement = None
+    calibrated = chain_from_dh(rows, tool_point=tool_point)
+    forward = _forward_check(calibrated, base, session, captures_by_joint, links, home_positions, fits)
+    method = ("fused+refine" if refinement is not None else "fused") if options.method == "fused" else ("thesis" if not options.circle_fit or options.circle_fit == "kasa"
                                                                 else f"thesis-{options.circle_fit}")
     return ArmCalibration(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),
-                          nominal_tool_point=np.asarray(nominal_tool, dtype=float), rows=dh.rows, std=std, base=dh.base,
+                          nominal_tool_point=np.asarray(nominal_tool, dtype=float), rows=rows, std=std, base=base,
                           tool_point=tool_point, axes=ordered, marker_links=links,
                           moved_by={label: sorted(j + 1 for j in moved[label]) for label in labels}, method=method,
                           dh=dh, forward_rms=forward, warnings=tuple(dict.fromkeys(warnings)),
                           inputs=tuple(sweep.capture for sweep in session.sweeps), tool_from_marker=from_marker,
-                          options=options)
+                          options=options, refinement=refinement)

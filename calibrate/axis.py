@@ -366,13 +366,14 @@ def _normal_equations(jg, jt, residual):
     jg_f = jg.reshape(T, -1, jg.shape[-1])        # (T, 3M, G)
     jt_f = jt.reshape(T, -1)                      # (T, 3M)
     e_f = residual.reshape(T, -1)
-    a = np.einsum("tkg,tkh->gh", jg_f, jg_f)
-    b = np.einsum("tkg,tk->tg", jg_f, jt_f)       # (T, G)
-    d = np.einsum("tk,tk->t", jt_f, jt_f)         # (T,)
-    gg = np.einsum("tkg,tk->g", jg_f, e_f)
-    gt = np.einsum("tk,tk->t", jt_f, e_f)
+    flat = jg_f.reshape(-1, jg_f.shape[-1])
+    a = flat.T @ flat
+    b = np.matmul(jg_f.transpose(0, 2, 1), jt_f[..., None])[..., 0]   # (T, G)
+    d = (jt_f * jt_f).sum(axis=1)                                    # (T,)
+    gg = flat.T @ e_f.ravel()
+    gt = (jt_f * e_f).sum(axis=1)
     d_safe = np.where(d > 0, d, 1.0)
-    schur = a - np.einsum("tg,th->gh", b / d_safe[:, None], b)
+    schur = a - (b / d_safe[:, None]).T @ b
     rhs = gg - (b * (gt / d_safe)[:, None]).sum(axis=0)
     return schur, rhs, b, d_safe, gt
 

@@ -109,3 +109,25 @@ def test_uncertainties_are_reported_and_gauges_have_none(tmp_path):
     assert calibration.std[2]["d"] > 0
     thesis = calibrate_arm(session, ArmOptions(method="thesis"), captures=sim.captures)
     assert thesis.std == [None] * 6  # the seed's procedure has no error model
+
+
+def test_refine_lowers_the_ur5_tcp_error(tmp_path):
+    sim, session = simulated(tmp_path, "ur5", seed=2, noise=0.3e-3)
+    closed = calibrate_arm(session, ArmOptions(refine=False), captures=sim.captures)
+    refined = calibrate_arm(session, captures=sim.captures)
+    assert refined.method == "fused+refine" and closed.method == "fused"
+    assert refined.refinement.converged and refined.refinement.iterations <= 10
+    assert refined.refinement.rms < refined.refinement.initial_rms
+    assert tcp_rms(sim, refined) < tcp_rms(sim, closed)
+
+
+def test_refine_converges_from_the_closed_form_when_the_nominal_is_far_off(tmp_path):
+    """Nominal off by 20 mm / 2 deg per joint: the closed form needs no guess, the refinement starts from it."""
+    sim, session = simulated(tmp_path, "ur5", seed=7, noise=0.3e-3, placement_translation=20e-3,
+                             placement_rotation=math.radians(2.0))
+    closed = calibrate_arm(session, ArmOptions(refine=False), captures=sim.captures)
+    refined = calibrate_arm(session, captures=sim.captures)
+    assert refined.refinement is not None and refined.refinement.converged
+    assert tcp_rms(sim, refined) < tcp_rms(sim, closed) < 0.2e-3
+    # the residual reaches the noise: 3D RMS of 0.3 mm per coordinate is 0.52 mm
+    assert refined.refinement.rms == pytest.approx(math.sqrt(3) * 0.3e-3, rel=0.05)

@@ -83,9 +83,9 @@ def test_too_few_valid_samples(tmp_path, good_out):
 def test_heavy_dropout_is_still_calibrated(tmp_path):
     """85% of samples missing: noise comes from the capture's other markers; the assignment holds."""
     sim, session = simulated(tmp_path, "melfa_rv2a", seed=1, noise=0.5e-3, frames=600, dropout=0.85)
-    from calibrate.arm import calibrate_arm
+    from calibrate.arm import ArmOptions, calibrate_arm
 
-    calibration = calibrate_arm(session, captures=sim.captures)
+    calibration = calibrate_arm(session, ArmOptions(refine=False), captures=sim.captures)
     assert calibration.marker_links == sim.marker_links
 
 

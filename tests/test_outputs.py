@@ -65,7 +65,7 @@ def test_robot_urdf_loads_in_yourdfpy_and_passes_check_urdf(calibrated):
 def test_calibration_json_holds_the_contract(calibrated):
     sim, calibration, out = calibrated
     document = json.loads((out / "calibration.json").read_text())
-    assert document["format"] == 1 and document["method"] == "fused" and document["units"] == {"length": "m", "angle": "rad"}
+    assert document["format"] == 1 and document["method"] == "fused+refine" and document["units"] == {"length": "m", "angle": "rad"}
     assert [j["name"] for j in document["joints"]] == sim.nominal.joint_names
     for joint, row in zip(document["joints"], calibration.rows):
         assert joint["a"] == row.a and joint["alpha"] == row.alpha and joint["convention"] == row.convention
@@ -98,7 +98,7 @@ def test_dh_csv_rows_line_up_with_the_nominal(calibrated):
 def test_calibrate_arm_command_on_the_shipped_sample(tmp_path):
     result = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
-    assert "melfa_rv2a: fused calibration from 6 sweeps" in result.stdout
+    assert "melfa_rv2a: fused+refine calibration from 6 sweeps" in result.stdout
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["calibration.json", "dh.csv", "dh.md", "robot.urdf"]
     truth = json.loads(open(REPO / "samples/rv2a/truth.json").read())
     assert json.loads((tmp_path / "out" / "calibration.json").read_text())["markers"]["L5_B"]["link"] == truth["markers"]["L5_B"]["link"]

@@ -1,0 +1,247 @@
+"""Session-wide maximum-likelihood refinement of an arm calibration.
+
+The per-sweep fits ignore what the sweeps share: every sweep starts from the same home
+configuration, so each marker sits at one point of its link in all of them. This module fits
+everything at once over all samples of all sweeps:
+
+- the identified DH/Hayati parameters (the same rows and conventions as the closed form; the
+  gauge parameters stay fixed) and the base pose,
+- each marker's position in its link frame,
+- the joint angle of every frame (the first frame of each sweep is the home reading),
+
+by Levenberg-Marquardt from the closed-form solution. The per-frame angles enter only their own
+frame, so they are eliminated by a Schur complement: each iteration solves a system the size of
+the kinematic and marker parameters. Every derivative is analytic: a DH parameter is a screw
+about (or along) a line known from the current frames.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .geometry import rotation_about, transform
+from .models import PRISMATIC, DHRow, chain_from_dh
+
+KEYS = ("a", "alpha", "d", "theta", "beta")
+
+
+@dataclass(frozen=True, eq=False)
+class Refinement:
+    """The result of :func:`refine_arm`.
+
+    Attributes
+    ----------
+    rows : tuple of DHRow
+    base : ndarray, shape (4, 4)
+    local : dict
+        Marker label -> position in its link frame, m.
+    std : list of dict
+        Per row and parameter, the standard deviation (None for fixed parameters).
+    rms : float
+        RMS of the 3D residuals over all samples, m.
+    initial_rms : float
+    iterations : int
+    converged : bool
+    samples : int
+    """
+
+    rows: tuple[DHRow, ...]
+    base: np.ndarray
+    local: dict
+    std: list
+    rms: float
+    initial_rms: float
+    iterations: int
+    converged: bool
+    samples: int
+
+
+def _free_parameters(rows, fixed) -> list[tuple[int, str]]:
+    return [(j, key) for j in range(len(rows) - 1) for key in KEYS if (j, key) not in fixed]
+
+
+def _with(rows, free, values):
+    rows = list(rows)
+    for (j, key), value in zip(free, values):
+        rows[j] = replace(rows[j], **{key: float(value)})
+    return tuple(rows)
+
+
+def _base_from(base0, delta):
+    rotation = rotation_about(delta[:3], np.linalg.norm(delta[:3])) if np.linalg.norm(delta[:3]) > 0 else np.eye(3)
+    return transform(rotation @ base0[:3, :3], base0[:3, 3] + delta[3:6])
+
+
+def _screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.ndarray:
+    """d(point)/d(parameter) of one DH row for points beyond it.
+
+    ``frame`` (F, 4, 4) is the world pose of the frame the row starts from (the link frame after
+    the joint's motion); the row is ``Rz(theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)``, so each
+    parameter is a screw about (or along) a known line. ``points`` is (F, M, 3).
+    """
+    rotation, origin = frame[:, :3, :3], frame[:, :3, 3]
+    z = rotation[:, :, 2]
+    if key == "theta":
+        return np.cross(z[:, None, :], points - origin[:, None, :])
+    if key == "d":
+        return np.broadcast_to(z[:, None, :], points.shape)
+    c, s_ = math.cos(row.theta), math.sin(row.theta)
+    x = rotation @ np.array([c, s_, 0.0])
+    if key == "a":
+        return np.broadcast_to(x[:, None, :], points.shape)
+    centre = origin + row.d * z + row.a * x
+    if key == "alpha":
+        return np.cross(x[:, None, :], points - centre[:, None, :])
+    y = rotation @ (np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+        [0.0, math.cos(row.alpha), math.sin(row.alpha)]))
+    return np.cross(y[:, None, :], points - centre[:, None, :])
+
+
+def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, local, angles,
+               max_iterations: int = 30) -> Refinement:
+    """Refine rows, base, marker positions and frame angles over every sample.
+
+    Parameters
+    ----------
+    rows : sequence of DHRow
+        Closed-form table (the seed); its last row and the ``fixed`` (row, key) pairs stay fixed.
+    base : ndarray, shape (4, 4)
+        DH frame 0 in the capture frame.
+    fixed : set of (int, str)
+        Parameters the data cannot determine (gauge, convention).
+    home : ndarray, shape (n,)
+    sweeps : sequence of int
+        0-based joint of each sweep, aligned with ``observations`` and ``angles``.
+    observations : sequence of ndarray, shape (T_s, M, 3)
+        Marker positions per sweep (capture frame, NaN missing); markers in the order of ``local``.
+    marker_links : sequence of int
+        Link (1..n) of each marker, in the order of ``local``.
+    local : dict
+        Label -> initial position in the link frame.
+    angles : sequence of ndarray, shape (T_s,)
+        Initial reading of the moving joint per frame; frame 0 stays at ``home``.
+    """
+    rows = tuple(rows)
+    n = len(rows)
+    kinds = [row.kind for row in rows]
+    labels = list(local)
+    links = np.asarray(marker_links, dtype=int)
+    points = np.array([local[label] for label in labels])                    # (M, 3)
+    free = _free_parameters(rows, fixed)
+    values = np.array([getattr(rows[j], key) for j, key in free])
+    obs = np.concatenate(observations)                                        # (F, M, 3)
+    mask = np.isfinite(obs).all(axis=2)
+    obs = np.where(mask[..., None], obs, 0.0)
+    sweep_of = np.concatenate([np.full(len(o), s) for s, o in zip(sweeps, observations)])
+    theta = np.concatenate([np.asarray(a, dtype=float).copy() for a in angles])
+    starts = np.cumsum([0] + [len(o) for o in observations])[:-1]
+    pinned = np.zeros(len(theta), dtype=bool)
+    pinned[starts] = True
+    theta[starts] = home[np.asarray(sweeps)]
+    F, M = mask.shape
+    K = 6 + len(free)
+    G = K + 3 * M
+
+    def configurations(theta_values):
+        q = np.tile(home, (F, 1))
+        q[np.arange(F), sweep_of] = theta_values
+        return q
+
+    def predict(row_values, base_matrix, marker_points, theta_values, with_poses=False):
+        chain = chain_from_dh(_with(rows, free, row_values))
+        poses = base_matrix @ chain.link_poses(configurations(theta_values))     # (F, n+1, 4, 4)
+        link_poses = poses[:, links]                                              # (F, M, 4, 4)
+        predicted = np.matmul(link_poses[..., :3, :3], marker_points[None, :, :, None])[..., 0] + link_poses[..., :3, 3]
+        return (predicted, link_poses, poses, chain) if with_poses else predicted
+
+    def residual_of(row_values, base_matrix, marker_points, theta_values):
+        return np.where(mask[..., None], obs - predict(row_values, base_matrix, marker_points, theta_values), 0.0)
+
+    residual = residual_of(values, base, points, theta)
+    cost = float((residual ** 2).sum())
+    initial_cost = cost
+    n_samples = int(mask.sum())
+    damping = 1e-4
+    converged = False
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):
+        predicted, link_poses, poses, chain = predict(values, base, points, theta, with_poses=True)
+        jg = np.zeros((F, M, 3, G))
+        # base: a small rotation about the capture axes through its origin, then a translation
+        lever = predicted - base[:3, 3]
+        for k in range(3):
+            jg[..., k] = np.cross(np.eye(3)[k], lever)
+            jg[..., 3 + k] = np.eye(3)[k]
+        current = _with(rows, free, values)
+        for column, (r, key) in enumerate(free, start=6):
+            affected = (links >= r + 2)[None, :, None]
+            jg[..., column] = np.where(affected, _screw(poses[:, r + 1], current[r], key, predicted), 0.0)
+        for m in range(M):
+            jg[:, m, :, K + 3 * m:K + 3 * m + 3] = link_poses[:, m, :3, :3]
+        # d(prediction)/d(angle of the moving joint): rotation about (translation along) its axis
+        joint_frames = poses[np.arange(F), sweep_of] @ np.stack([chain.joints[s].origin for s in sweep_of])
+        omega = joint_frames[:, :3, 2]
+        centre = joint_frames[:, :3, 3]
+        moves = links[None, :] > sweep_of[:, None]                               # (F, M)
+        prismatic = np.array([kinds[s] == PRISMATIC for s in sweep_of])
+        jt = np.where(prismatic[:, None, None], omega[:, None, :],
+                      np.cross(omega[:, None, :], predicted - centre[:, None, :]))
+        jt = jt * (moves & mask)[..., None]
+        jt[pinned] = 0.0
+        jg *= mask[..., None, None]
+        jg_f = jg.reshape(F, -1, G)
+        jt_f = jt.reshape(F, -1)
+        e_f = residual.reshape(F, -1)
+        flat = jg_f.reshape(-1, G)
+        a = flat.T @ flat                                            # BLAS, not einsum: the hot spot
+        b = np.matmul(jg_f.transpose(0, 2, 1), jt_f[..., None])[..., 0]
+        d = (jt_f * jt_f).sum(axis=1)
+        gg = flat.T @ e_f.ravel()
+        gt = (jt_f * e_f).sum(axis=1)
+        free_angle = d > 1e-300
+        d_safe = np.where(free_angle, d, 1.0)
+        schur = a - (b / d_safe[:, None]).T @ b
+        rhs = gg - (b * (gt / d_safe)[:, None]).sum(axis=0)
+        scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
+        accepted = False
+        for _ in range(20):
+            try:
+                dg = np.linalg.solve(schur / np.outer(scale, scale) + damping * np.eye(G), rhs / scale) / scale
+            except np.linalg.LinAlgError:
+                damping *= 10
+                continue
+            dtheta = np.where(free_angle, (gt - b @ dg) / d_safe, 0.0)
+            new_base = _base_from(base, dg[:6])
+            new_values = values + dg[6:K]
+            new_points = points + dg[K:].reshape(M, 3)
+            new_theta = theta + dtheta
+            new_residual = residual_of(new_values, new_base, new_points, new_theta)
+            new_cost = float((new_residual ** 2).sum())
+            if new_cost <= cost:
+                accepted = True
+                improvement = cost - new_cost
+                base, values, points, theta, residual = new_base, new_values, new_points, new_theta, new_residual
+                cost = new_cost
+                damping = max(damping / 10, 1e-12)
+                break
+            damping *= 10
+        if not accepted or improvement <= 1e-10 * cost:
+            converged = True
+            break
+    dof = max(3 * n_samples - G - int(free_angle.sum()), 1)
+    variance = cost / dof
+    try:
+        covariance = variance * np.linalg.inv(schur)
+        spread = np.sqrt(np.maximum(np.diag(covariance)[6:K], 0.0))
+    except np.linalg.LinAlgError:
+        spread = np.full(len(free), np.nan)
+    std = [{key: None for key in KEYS} for _ in range(n)]
+    for (j, key), s in zip(free, spread):
+        std[j][key] = float(s)
+    return Refinement(rows=_with(rows, free, values), base=base,
+                      local={label: points[m].copy() for m, label in enumerate(labels)}, std=std,
+                      rms=math.sqrt(cost / max(n_samples, 1)), initial_rms=math.sqrt(initial_cost / max(n_samples, 1)),
+                      iterations=iterations, converged=converged, samples=n_samples)
