@@ -184,6 +184,31 @@ def _check_arc(sweep: Sweep, fit: AxisFit, warnings: list[str]) -> None:
                         "markers 5-15 cm from the axis locate it better")
 
 
+_ANGLE_UNITS = {"deg": math.pi / 180.0, "degree": math.pi / 180.0, "degrees": math.pi / 180.0, "rad": 1.0,
+                "radian": 1.0, "radians": 1.0}
+_LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
+
+
+def frame_readings(session: ArmSession, sweep: Sweep, capture: Capture) -> np.ndarray | None:
+    """The moving joint's reading per frame (rad or m) from the analog channel ``q<joint>``, if any.
+
+    The channel's ANALOG:UNITS decides the unit (deg, rad; m, mm for prismatic joints); an empty
+    unit means the session's ``joint_units``.
+    """
+    name = f"q{sweep.joint + 1}"
+    try:
+        channel = capture.analog(name)
+    except KeyError:
+        return None
+    joint = session.model.joints[sweep.joint]
+    unit = channel.unit.strip().lower() or (session.joint_units if joint.kind == REVOLUTE else "m")
+    table = _ANGLE_UNITS if joint.kind == REVOLUTE else _LENGTH_UNITS
+    if unit not in table:
+        raise FitError(f"{_where(sweep)}: analog channel '{name}' has unit '{channel.unit}'; expected one of "
+                       f"{', '.join(table)} for a {joint.kind} joint")
+    return capture.analog_at_frames(name) * table[unit]
+
+
 def _fit_sweep(session: ArmSession, sweep: Sweep, capture: Capture, movers: list[str], options: ArmOptions,
                warnings: list[str]) -> AxisFit:
     joint = session.model.joints[sweep.joint]
@@ -196,15 +221,20 @@ def _fit_sweep(session: ArmSession, sweep: Sweep, capture: Capture, movers: list
         raise FitError(f"{_where(sweep)}: only {frames_seen} frames show a moving marker; at least {MIN_FRAMES} are needed")
     if frames_seen < WEAK_FRAMES:
         warnings.append(f"joint {sweep.joint + 1}: only {frames_seen} frames show a moving marker; 1000-3000 are advised")
+    readings = frame_readings(session, sweep, capture)
+    start, end = (sweep.start, sweep.end) if readings is None else (float(readings[0]), float(readings[-1]))
+    if readings is not None and abs(start - sweep.start) > max(0.01 * abs(sweep.end - sweep.start), 1e-6):
+        raise FitError(f"{_where(sweep)}: channel q{sweep.joint + 1} starts at {start:.6g} but home says {sweep.start:.6g} "
+                       "(rad or m); the capture must start at the home configuration")
     try:
         if options.method == "thesis":
-            fit = fit_axis_thesis(sweep.joint, joint.kind, paths, movers, sweep.start, sweep.end,
+            fit = fit_axis_thesis(sweep.joint, joint.kind, paths, movers, start, end,
                                   circle_method=options.circle_fit or "kasa")
         else:
-            fit = fit_axis_fused(sweep.joint, joint.kind, paths, movers, sweep.start, sweep.end)
+            fit = fit_axis_fused(sweep.joint, joint.kind, paths, movers, start, end)
     except FitError as exc:
         raise FitError(f"{_where(sweep)}: {exc}") from exc
-    _check_arc(sweep, fit, warnings)
+    _check_arc(replace(sweep, start=start, end=end), fit, warnings)
     return fit
 
 
@@ -369,23 +399,29 @@ def _refine(session, captures, links, home_positions, fits, dh, tool_point, dire
     poses_home = dh.base @ chain.link_poses(session.home)[0]
     labels = [label for label, link in links.items() if link > 0 and label in home_positions]
     local = {label: np.linalg.solve(poses_home[links[label]], np.append(home_positions[label], 1.0))[:3] for label in labels}
-    sweeps, observations, angles = [], [], []
+    sweeps, observations, angles, pinned = [], [], [], []
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):
         capture = captures[sweep.joint]
         positions = np.full((capture.n_frames, len(labels), 3), np.nan)
         for m, label in enumerate(labels):
             if label in capture.labels:
                 positions[:, m] = capture.marker(label)
-        motion = _sweep_angles(fits[sweep.joint], capture)
-        frames = np.arange(capture.n_frames)
-        known = np.isfinite(motion)
-        motion = np.interp(frames, frames[known], motion[known]) if known.any() else np.zeros(capture.n_frames)
+        readings = frame_readings(session, sweep, capture)
+        if readings is not None:
+            angles.append(readings)
+            pinned.append(np.ones(capture.n_frames, dtype=bool))
+        else:
+            motion = _sweep_angles(fits[sweep.joint], capture)
+            frames = np.arange(capture.n_frames)
+            known = np.isfinite(motion)
+            motion = np.interp(frames, frames[known], motion[known]) if known.any() else np.zeros(capture.n_frames)
+            angles.append(sweep.start + motion)
+            pinned.append(np.zeros(capture.n_frames, dtype=bool))
         sweeps.append(sweep.joint)
         observations.append(positions)
-        angles.append(sweep.start + motion)
     fixed = fixed_parameters(dh.rows, directions, options.thresholds)
     return refine_arm(dh.rows, dh.base, fixed, home=session.home, sweeps=sweeps, observations=observations,
-                      marker_links=[links[label] for label in labels], local=local, angles=angles)
+                      marker_links=[links[label] for label in labels], local=local, angles=angles, pinned=pinned)
 
 
 def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, captures: dict | None = None,

@@ -123,6 +123,15 @@ def summary_lines(cal: ArmCalibration) -> list[str]:
                      f"{math.degrees(row.theta):>10.4f}{math.degrees(diff('theta')):>9.4f}{math.degrees(row.beta):>8.4f}  "
                      f"{(math.degrees(fit.arc) if fit.kind == 'revolute' else fit.arc * 1e3):>6.1f}{fit.rms * 1e3:>8.3f}"
                      f"{len(fit.markers):>8}")
+    by_link: dict[int, list[str]] = {}
+    for label, link in cal.marker_links.items():
+        by_link.setdefault(link, []).append(label)
+    lines.append("markers: " + "; ".join(f"{'base' if link == 0 else 'link' + str(link)}: {', '.join(labels)}"
+                                          for link, labels in sorted(by_link.items())))
+    if cal.refinement is not None:
+        r = cal.refinement
+        lines.append(f"refinement: {r.iterations} iterations over {r.samples} samples, residual RMS "
+                     f"{r.initial_rms * 1e3:.3f} -> {r.rms * 1e3:.3f} mm")
     lines.append("forward check (RMS measured - predicted marker position): " +
                  ", ".join(f"j{s.joint + 1} {r * 1e3:.3f} mm" for s, r in zip(cal.session.sweeps, cal.forward_rms)))
     lines += [f"warning: {w}" for w in cal.warnings]

@@ -100,7 +100,7 @@ def _screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.nd
     return np.cross(y[:, None, :], points - centre[:, None, :])
 
 
-def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, local, angles,
+def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, local, angles, pinned=None,
                max_iterations: int = 30) -> Refinement:
     """Refine rows, base, marker positions and frame angles over every sample.
 
@@ -123,6 +123,8 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
         Label -> initial position in the link frame.
     angles : sequence of ndarray, shape (T_s,)
         Initial reading of the moving joint per frame; frame 0 stays at ``home``.
+    pinned : sequence of ndarray of bool, shape (T_s,), optional
+        Frames whose reading is known (per-frame readings in the capture) and stays fixed.
     """
     rows = tuple(rows)
     n = len(rows)
@@ -138,9 +140,11 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
     sweep_of = np.concatenate([np.full(len(o), s) for s, o in zip(sweeps, observations)])
     theta = np.concatenate([np.asarray(a, dtype=float).copy() for a in angles])
     starts = np.cumsum([0] + [len(o) for o in observations])[:-1]
-    pinned = np.zeros(len(theta), dtype=bool)
+    pinned = (np.concatenate([np.asarray(p, dtype=bool) for p in pinned]) if pinned is not None
+              else np.zeros(len(theta), dtype=bool))
+    unknown_start = ~pinned[starts]
+    theta[starts[unknown_start]] = home[np.asarray(sweeps)][unknown_start]
     pinned[starts] = True
-    theta[starts] = home[np.asarray(sweeps)]
     F, M = mask.shape
     K = 6 + len(free)
     G = K + 3 * M

@@ -131,3 +131,15 @@ def test_refine_converges_from_the_closed_form_when_the_nominal_is_far_off(tmp_p
     assert tcp_rms(sim, refined) < tcp_rms(sim, closed) < 0.2e-3
     # the residual reaches the noise: 3D RMS of 0.3 mm per coordinate is 0.52 mm
     assert refined.refinement.rms == pytest.approx(math.sqrt(3) * 0.3e-3, rel=0.05)
+
+
+def test_per_frame_readings_are_used_when_the_captures_carry_them(tmp_path):
+    sim, session = simulated(tmp_path, "ur5", seed=8, noise=0.3e-3, readings=True)
+    from calibrate.arm import frame_readings
+
+    sweep = session.sweeps[1]
+    readings = frame_readings(session, sweep, sim.captures[sweep.capture.name])
+    assert readings[0] == pytest.approx(sweep.start) and readings[-1] == pytest.approx(sweep.end)
+    with_readings = calibrate_arm(session, captures=sim.captures)
+    assert with_readings.refinement.converged
+    assert tcp_rms(sim, with_readings) <= 0.2e-3
