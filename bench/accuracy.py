@@ -24,10 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from calibrate.arm import ArmOptions, calibrate_arm
-from calibrate.dh import dh_chain_rows, dh_from_axes
 from calibrate.models import load_model
 from calibrate.session import load_arm_session
-from calibrate.simulate import ArmSimulationOptions, simulate_arm, write_arm_session
+from calibrate.simulate import ArmSimulationOptions, simulate_arm, true_dh_table, write_arm_session
 
 SCENARIOS = {
     "seed setup: melfa_rv2a, 1 mm, 2 markers/link (1 on the last), 500 frames": dict(
@@ -44,14 +43,6 @@ def _wrap(angle):
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def _truth(sim):
-    points, directions = sim.true_chain.axis_lines(sim.home)
-    points = points @ sim.base[:3, :3].T + sim.base[:3, 3]
-    directions = directions @ sim.base[:3, :3].T
-    reference, _ = dh_chain_rows(sim.nominal, sim.home)
-    return dh_from_axes(points, directions, [j.kind for j in sim.nominal.joints], sim.home, reference=reference)
-
-
 def run_scenario(spec: dict, seeds: int) -> dict:
     nominal = load_model(spec["robot"])
     home = None if spec["home"] is None else np.radians(spec["home"])
@@ -62,7 +53,7 @@ def run_scenario(spec: dict, seeds: int) -> dict:
         with tempfile.TemporaryDirectory() as folder:
             write_arm_session(sim, folder)
             session = load_arm_session(folder)
-            truth = _truth(sim)
+            truth = true_dh_table(sim)
             q = sim.true_chain.random_configurations(1000, np.random.default_rng(10_000 + seed))
             true_tcp = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
             for name, options in METHODS.items():

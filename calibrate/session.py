@@ -81,6 +81,16 @@ def _fail(path: Path, key: str, message: str) -> SessionError:
     return SessionError(f"{path}: {key}: {message}")
 
 
+def _check_keys(path: Path, where: str, table: dict, allowed: set[str]) -> None:
+    """Refuse unknown keys and require every allowed one (tables whose keys are all required)."""
+    unknown = set(table) - allowed
+    if unknown:
+        raise _fail(path, f"{where}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(allowed))}")
+    for required in sorted(allowed):
+        if required not in table:
+            raise _fail(path, f"{where}: {required}", "missing (required)")
+
+
 def _reading_scale(model: SerialChain, joint: int, joint_units: str) -> float:
     if model.joints[joint].kind != REVOLUTE:
         return 1.0
@@ -173,12 +183,7 @@ def load_arm_session(path) -> ArmSession:
         key = f"sweep {k}"
         if not isinstance(entry, dict):
             raise _fail(path, key, "expected a [[sweep]] table")
-        unknown = set(entry) - _SWEEP_KEYS
-        if unknown:
-            raise _fail(path, f"{key}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_SWEEP_KEYS))}")
-        for required in _SWEEP_KEYS:
-            if required not in entry:
-                raise _fail(path, f"{key}: {required}", "missing (required)")
+        _check_keys(path, key, entry, _SWEEP_KEYS)
         joint = _joint_index(path, f"{key}: joint", entry["joint"], model)
         if any(s.joint == joint for s in sweeps):
             raise _fail(path, f"{key}: joint", f"joint {joint + 1} ({model.joint_names[joint]}) is swept twice; expected one sweep per joint")
@@ -193,12 +198,7 @@ def load_arm_session(path) -> ArmSession:
         table = doc["validation"]
         if not isinstance(table, dict):
             raise _fail(path, "validation", "expected a [validation] table")
-        unknown = set(table) - _VALIDATION_KEYS
-        if unknown:
-            raise _fail(path, f"validation: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_VALIDATION_KEYS))}")
-        for required in _VALIDATION_KEYS:
-            if required not in table:
-                raise _fail(path, f"validation: {required}", "missing (required)")
+        _check_keys(path, "validation", table, _VALIDATION_KEYS)
         poses = table["poses"]
         if not isinstance(poses, list) or not poses:
             raise _fail(path, "validation: poses", "expected a list of poses, one list of readings each")

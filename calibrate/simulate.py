@@ -233,10 +233,29 @@ def _readings_in_units(chain: SerialChain, q) -> list[float]:
     return [round(math.degrees(v), 12) if j.kind == REVOLUTE else float(v) for v, j in zip(q, chain.joints)]
 
 
+def true_dh_table(sim: SimulatedArm):
+    """The true robot's DH/Hayati table in this project's conventions (the nominal's gauge).
+
+    Returns the :class:`calibrate.dh.DHResult` of the true axis lines at home in the capture
+    frame, so a calibration of the session can be compared with it row by row.
+    """
+    from .dh import dh_chain_rows, dh_from_axes
+
+    points, directions = sim.true_chain.axis_lines(sim.home)
+    points = points @ sim.base[:3, :3].T + sim.base[:3, 3]
+    directions = directions @ sim.base[:3, :3].T
+    reference, _ = dh_chain_rows(sim.nominal, sim.home)
+    return dh_from_axes(points, directions, [j.kind for j in sim.nominal.joints], sim.home,
+                        names=sim.nominal.joint_names, limits=[j.limits for j in sim.nominal.joints], reference=reference)
+
+
 def truth_dict(sim: SimulatedArm) -> dict:
     """The truth of a simulated session, SI units (what ``truth.json`` holds)."""
     points, directions = sim.true_chain.axis_lines(sim.home)
     rotation, origin = sim.base[:3, :3], sim.base[:3, 3]
+    table = true_dh_table(sim)
+    tool_home = sim.base @ sim.true_chain.tool_pose(sim.home)[0]        # tool frame at home, capture frame
+    tool_point = np.linalg.solve(table.frames[-1], tool_home[:, 3])[:3]  # the tool point in DH frame n
     return {
         "format": TRUTH_FORMAT,
         "robot": sim.robot,
@@ -252,6 +271,10 @@ def truth_dict(sim: SimulatedArm) -> dict:
                          for j, p, d in zip(sim.true_chain.joints, points, directions)],
         "markers": {label: {"link": sim.marker_links[label], "position": sim.marker_points[label].tolist()}
                     for label in sim.marker_links},
+        "dh": {"base": table.base.tolist(), "tool_point": tool_point.tolist(),
+               "gauge": "frame 0 and the last row follow the nominal model, as in calibrate arm",
+               "joints": [{"name": r.name, "type": r.kind, "convention": r.convention, "a": r.a, "alpha": r.alpha,
+                           "d": r.d, "theta": r.theta, "beta": r.beta} for r in table.rows]},
         "noise": sim.options.noise,
         "frame_offset": list(sim.options.frame_offset),
     }

@@ -6,10 +6,9 @@ import math
 
 import numpy as np
 
-from calibrate.dh import dh_chain_rows, dh_from_axes
 from calibrate.models import load_model
 from calibrate.session import load_arm_session
-from calibrate.simulate import ArmSimulationOptions, simulate_arm, write_arm_session
+from calibrate.simulate import ArmSimulationOptions, simulate_arm, true_dh_table, write_arm_session
 
 UR5_HOME = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
 
@@ -27,11 +26,7 @@ def simulated(tmp_path, robot="melfa_rv2a", seed=0, *, nominal=None, home=None, 
 
 def truth_table(sim):
     """The true robot's DH table in this project's conventions (nominal gauge), and its frames."""
-    points, directions = sim.true_chain.axis_lines(sim.home)
-    points = points @ sim.base[:3, :3].T + sim.base[:3, 3]
-    directions = directions @ sim.base[:3, :3].T
-    reference, _ = dh_chain_rows(sim.nominal, sim.home)
-    return dh_from_axes(points, directions, [j.kind for j in sim.nominal.joints], sim.home, reference=reference)
+    return true_dh_table(sim)
 
 
 def wrap(angle):

@@ -105,3 +105,18 @@ def test_truth_json_holds_the_true_robot(tmp_path):
     # the perturbation is of the requested size: not zero, a few mm at most
     offsets = [np.linalg.norm(np.array(t["origin"])[:3, 3] - j.origin[:3, 3]) for t, j in zip(truth["joints"], sim.nominal.joints)]
     assert 0 < max(offsets) < 0.02
+
+
+def test_truth_json_carries_the_true_dh_table_in_the_nominal_gauge(tmp_path):
+    from calibrate.models import chain_from_dh, DHRow
+
+    sim = _sim(8, frames=40)
+    write_arm_session(sim, tmp_path)
+    table = json.loads((tmp_path / "truth.json").read_text())["dh"]
+    rows = [DHRow(j["name"], j["type"], j["a"], j["alpha"], j["d"], j["theta"], j["beta"], convention=j["convention"])
+            for j in table["joints"]]
+    chain = chain_from_dh(rows, tool_point=table["tool_point"])
+    q = sim.true_chain.random_configurations(50, np.random.default_rng(0))
+    expected = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
+    np.testing.assert_allclose((np.array(table["base"]) @ chain.tool_pose(q))[:, :3, 3], expected, atol=1e-12)
+    assert rows[-1].a == sim.nominal.dh[-1].a  # the last row is the nominal's gauge
