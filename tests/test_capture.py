@@ -258,3 +258,16 @@ def test_capture_without_markers_round_trips_with_a_warning(tmp_path):
     back = read_c3d(tmp_path / "empty_points.c3d")
     assert back.n_markers == 0 and back.n_frames == 30
     assert any("holds no 3D points" in w for w in back.warnings)
+
+
+def test_labels_continue_in_labels2_beyond_255_markers(tmp_path):
+    import ezc3d
+
+    count = 300
+    original = Capture(labels=tuple(f"M{i}" for i in range(count)),
+                       positions=np.random.default_rng(4).uniform(0.1, 1.0, (5, count, 3)), rate=100.0)
+    write_c3d(original, tmp_path / "many.c3d")
+    raw = ezc3d.c3d(str(tmp_path / "many.c3d"))["parameters"]["POINT"]
+    assert len(raw["LABELS"]["value"]) == 255 and "LABELS2" in raw  # the file really splits them
+    back = read_c3d(tmp_path / "many.c3d")
+    assert back.labels == original.labels
