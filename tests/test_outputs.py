@@ -111,3 +111,35 @@ def test_calibrate_arm_command_rejects_circle_fit_with_fused(tmp_path):
     result = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "o"), "--circle-fit", "hyper"])
     assert result.exit_code == 2 and "--circle-fit applies to --method thesis" in result.stderr
     assert not (tmp_path / "o").exists()
+
+
+def _true_chain_from_truth(truth):
+    from calibrate.models import Joint, SerialChain
+
+    joints = tuple(Joint(j["name"], j["type"], np.array(j["origin"]), np.array(j["axis"]), tuple(j["limits"]))
+                   for j in truth["joints"])
+    return SerialChain(name="true", joints=joints, tool=np.array(truth["tool"]))
+
+
+def test_ur5_sample_urdf_predicts_the_true_tcp_within_0_2_mm(tmp_path):
+    result = CliRunner().invoke(main, ["arm", str(REPO / "samples/ur5"), "-o", str(tmp_path / "out"), "--quiet"])
+    assert result.exit_code == 0, result.output
+    truth = json.loads((REPO / "samples/ur5/truth.json").read_text())
+    true_chain = _true_chain_from_truth(truth)
+    base = np.array(truth["base"])
+    q = true_chain.random_configurations(1000, np.random.default_rng(11))
+    true_tcp = (base @ true_chain.tool_pose(q))[:, :3, 3]
+    model = pin.buildModelFromUrdf(str(tmp_path / "out" / "robot.urdf"))
+    data = model.createData()
+    tcp = model.getFrameId("tcp")
+    predicted = []
+    for qi in q:
+        pin.framesForwardKinematics(model, data, qi)
+        predicted.append(data.oMf[tcp].translation.copy())
+    calibrated_rms = float(np.sqrt(((np.array(predicted) - true_tcp) ** 2).sum(axis=1).mean()))
+    from calibrate.models import load_model
+
+    nominal = load_model("ur5")
+    nominal_rms = float(np.sqrt((((base @ nominal.tool_pose(q))[:, :3, 3] - true_tcp) ** 2).sum(axis=1).mean()))
+    assert calibrated_rms <= 0.2e-3
+    assert nominal_rms >= 10 * calibrated_rms
