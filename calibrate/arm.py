@@ -94,6 +94,8 @@ class ArmCalibration:
     tool_from_marker: bool = False
     options: ArmOptions = field(default_factory=ArmOptions)
     refinement: object | None = None       #: the :class:`calibrate.refine.Refinement`, when it ran
+    base_std: dict | None = None           #: {"rotation_rad": (3,), "translation_m": (3,)} about the capture axes
+    tool_std: np.ndarray | None = None     #: (3,) standard deviation of the tool point in frame n, m
 
     def chain(self) -> SerialChain:
         """The calibrated robot as a chain from DH frame 0 to the tool point."""
@@ -103,6 +105,33 @@ class ArmCalibration:
     def tool_positions(self, q) -> np.ndarray:
         """Tool point in the capture frame for readings ``q`` (m, n), shape (m, 3)."""
         return (self.base @ self.chain().tool_pose(q))[:, :3, 3]
+
+    def tool_covariance(self, q) -> np.ndarray | None:
+        """Covariance of the predicted tool point for readings ``q`` (m, n), shape (m, 3, 3), m^2.
+
+        First-order propagation of the refinement's covariance of the base, the free DH
+        parameters and the TCP marker's position on its link; None without a refinement or
+        without a TCP marker.
+        """
+        refinement = self.refinement
+        if refinement is None or refinement.covariance is None or not self.tool_from_marker:
+            return None
+        from .refine import _screw
+
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        chain = self.chain()
+        poses = self.base @ chain.link_poses(q)                       # (m, n+1, 4, 4)
+        tip = (poses[:, -1] @ chain.tool)[:, :3, 3]                    # (m, 3)
+        columns = [np.cross(np.eye(3)[k], tip - self.base[:3, 3]) for k in range(3)]
+        columns += [np.broadcast_to(np.eye(3)[k], tip.shape) for k in range(3)]
+        for r, key in refinement.free:
+            columns.append(_screw(poses[:, r + 1], self.rows[r], key, tip[:, None, :])[:, 0, :])
+        jacobian = np.stack(columns, axis=-1)                           # (m, 3, 6 + free)
+        local = refinement.block(self.session.tcp_marker)
+        jacobian = np.concatenate([jacobian, poses[:, self.nominal.n_joints, :3, :3]], axis=-1)
+        index = np.r_[refinement.block("base"), refinement.block("rows"), np.arange(local.start, local.stop)]
+        covariance = refinement.covariance[np.ix_(index, index)]
+        return jacobian @ covariance @ np.swapaxes(jacobian, 1, 2)
 
 
 def _where(sweep: Sweep) -> str:
@@ -490,6 +519,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     rows, base = dh.rows, dh.base
     std = _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
     refinement = None
+    base_std, tool_std = None, None
     if options.method == "fused" and options.refine:
         if any(j.kind == PRISMATIC for j in nominal.joints):
             warnings.append("session-wide refinement skipped: the chain has a prismatic joint (its axis has no "
@@ -499,9 +529,17 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                                  options)
             if refinement.rms <= refinement.initial_rms:
                 rows, base, std = refinement.rows, refinement.base, refinement.std
+                if refinement.covariance is not None:
+                    spread = np.sqrt(np.maximum(np.diag(refinement.covariance[refinement.block("base"),
+                                                                              refinement.block("base")]), 0.0))
+                    base_std = {"rotation_rad": spread[:3], "translation_m": spread[3:]}
                 if session.tcp_marker:
-                    tool_point = np.linalg.solve(rows[-1].constant_pose(),
-                                                 np.append(refinement.local[session.tcp_marker], 1.0))[:3]
+                    last = rows[-1].constant_pose()
+                    tool_point = np.linalg.solve(last, np.append(refinement.local[session.tcp_marker], 1.0))[:3]
+                    if refinement.covariance is not None:
+                        block = refinement.block(session.tcp_marker)
+                        local_cov = refinement.covariance[block, block]
+                        tool_std = np.sqrt(np.maximum(np.diag(last[:3, :3].T @ local_cov @ last[:3, :3]), 0.0))
             else:
                 warnings.append("session-wide refinement did not improve on the closed form; the closed form is kept")
                 refinement = None
@@ -515,4 +553,4 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                           moved_by={label: sorted(j + 1 for j in moved[label]) for label in labels}, method=method,
                           dh=dh, forward_rms=forward, warnings=tuple(dict.fromkeys(warnings)),
                           inputs=tuple(sweep.capture for sweep in session.sweeps), tool_from_marker=from_marker,
-                          options=options, refinement=refinement)
+                          options=options, refinement=refinement, base_std=base_std, tool_std=tool_std)

@@ -57,6 +57,20 @@ class Refinement:
     iterations: int
     converged: bool
     samples: int
+    covariance: np.ndarray | None = None     #: (G, G): base (rotation 3, translation 3), free rows, markers
+    free: tuple = ()                         #: the (row, key) pairs of the free row parameters, in order
+    labels: tuple = ()                       #: marker labels, in the order of their 3 columns each
+    correlation_factor: float = 1.0          #: variance inflation for correlated samples (>= 1)
+
+    def block(self, name: str) -> slice:
+        """Columns of ``covariance``: "base", "rows" or a marker label."""
+        k = 6 + len(self.free)
+        if name == "base":
+            return slice(0, 6)
+        if name == "rows":
+            return slice(6, k)
+        m = self.labels.index(name)
+        return slice(k + 3 * m, k + 3 * m + 3)
 
 
 def _free_parameters(rows, fixed) -> list[tuple[int, str]]:
@@ -236,11 +250,13 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
             converged = True
             break
     dof = max(3 * n_samples - G - int(free_angle.sum()), 1)
-    variance = cost / dof
+    factor = correlation_factor(residual, mask, starts)
+    variance = factor * cost / dof
     try:
         covariance = variance * np.linalg.inv(schur)
         spread = np.sqrt(np.maximum(np.diag(covariance)[6:K], 0.0))
     except np.linalg.LinAlgError:
+        covariance = None
         spread = np.full(len(free), np.nan)
     std = [{key: None for key in KEYS} for _ in range(n)]
     for (j, key), s in zip(free, spread):
@@ -248,4 +264,24 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
     return Refinement(rows=_with(rows, free, values), base=base,
                       local={label: points[m].copy() for m, label in enumerate(labels)}, std=std,
                       rms=math.sqrt(cost / max(n_samples, 1)), initial_rms=math.sqrt(initial_cost / max(n_samples, 1)),
-                      iterations=iterations, converged=converged, samples=n_samples)
+                      iterations=iterations, converged=converged, samples=n_samples, covariance=covariance,
+                      free=tuple(free), labels=tuple(labels), correlation_factor=factor)
+
+
+def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts) -> float:
+    """Variance inflation for serially correlated samples: (1 + rho) / (1 - rho), at least 1.
+
+    ``rho`` is the lag-1 autocorrelation of the residuals of consecutive frames of one marker
+    within one sweep, pooled over markers, sweeps and coordinates (the AR(1) effective sample
+    count: n_eff = n (1 - rho) / (1 + rho)). Motion-capture noise is often smoothed by the
+    capture software's filters; white noise gives a factor of about 1.
+    """
+    boundaries = np.zeros(len(residual), dtype=bool)
+    boundaries[np.asarray(starts)] = True
+    pair = mask[1:] & mask[:-1] & ~boundaries[1:, None]          # (F-1, M): consecutive, same sweep
+    if pair.sum() < 10:
+        return 1.0
+    a, b = residual[1:][pair], residual[:-1][pair]                # (P, 3)
+    rho = float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum()))
+    rho = min(max(rho, 0.0), 0.95)
+    return (1.0 + rho) / (1.0 - rho)

@@ -39,6 +39,7 @@ class ArmSimulationOptions:
     last_link_markers: int | None = None  #: markers on the last link besides TCP (default markers_per_link)
     tcp_marker: bool = True            #: a marker named TCP at the tool point
     noise: float = 0.5e-3              #: marker noise, standard deviation per coordinate
+    noise_correlation: float = 0.0     #: AR(1) coefficient of the noise from frame to frame (0: white)
     placement_translation: float = 2e-3  #: standard deviation of each placement translation error
     placement_rotation: float = math.radians(0.5)  #: standard deviation of each placement rotation error
     max_sweep: float = math.radians(170.0)  #: largest revolute sweep from home
@@ -156,7 +157,12 @@ def _place_markers(chain: SerialChain, home: np.ndarray, options: ArmSimulationO
 
 def _observe(true_positions: np.ndarray, options: ArmSimulationOptions, rng: np.random.Generator) -> np.ndarray:
     """Noise, dropouts, occlusion bursts and the capture-frame offset on (n_frames, n_markers, 3)."""
-    observed = true_positions + rng.normal(0.0, 1.0, size=true_positions.shape) * options.noise
+    white = rng.normal(0.0, 1.0, size=true_positions.shape)
+    rho = options.noise_correlation
+    if rho:  # stationary AR(1) with unit variance: e_t = rho e_{t-1} + sqrt(1 - rho^2) w_t
+        for t in range(1, len(white)):
+            white[t] = rho * white[t - 1] + math.sqrt(1.0 - rho * rho) * white[t]
+    observed = true_positions + white * options.noise
     observed = observed + np.asarray(options.frame_offset)
     n_frames, n_markers, _ = observed.shape
     if options.dropout > 0:
