@@ -148,7 +148,24 @@ def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, r
     if not quiet:
         for line in summary_lines(calibration):
             click.echo(line)
-        click.echo(f"wrote {out}/calibration.json, dh.csv, dh.md, robot.urdf")
+        click.echo(f"wrote {out}/calibration.json, dh.csv, dh.md, robot.urdf, report.html, report.json")
+
+
+@main.command()
+@click.argument("out", type=click.Path(file_okay=False))
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
+def report(out, quiet):
+    """Rewrite report.html and report.json of OUT from its calibration.json alone."""
+    import json as json_module
+
+    from calibrate.report import summary_lines, write_report
+
+    folder = write_report(out)
+    if not quiet:
+        document = json_module.loads((folder / "calibration.json").read_text(encoding="utf-8"))
+        for line in summary_lines(document):
+            click.echo(line)
+        click.echo(f"wrote {folder}/report.html, report.json")
 
 
 @main.group()

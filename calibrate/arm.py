@@ -92,6 +92,9 @@ class ArmCalibration:
     warnings: tuple[str, ...]
     inputs: tuple[Path, ...]
     tool_from_marker: bool = False
+    status: list = field(default_factory=list)  #: per row and parameter: identified / convention / gauge
+    validation: dict | None = None         #: held-out poses: measured vs predicted TCP (see :func:`validation_errors`)
+    plots: list = field(default_factory=list)  #: per joint, decimated marker paths in the PCA plane and the circles
     options: ArmOptions = field(default_factory=ArmOptions)
     refinement: object | None = None       #: the :class:`calibrate.refine.Refinement`, when it ran
     base_std: dict | None = None           #: {"rotation_rad": (3,), "translation_m": (3,)} about the capture axes
@@ -359,20 +362,31 @@ def _forward_check(calibration_chain: SerialChain, base: np.ndarray, session: Ar
     return tuple(rms)
 
 
-def fixed_parameters(rows, directions, thresholds: ParallelThresholds) -> set[tuple[int, str]]:
-    """(row, parameter) pairs the data cannot determine: gauge and convention.
+def parameter_status(rows, directions, thresholds: ParallelThresholds) -> list[dict[str, str]]:
+    """Per row and parameter: "identified", "convention" or "gauge".
 
-    Frame 0 takes d1 and theta1 from the nominal; the last row is the nominal's; ``d`` is fixed
-    where consecutive axes are (near) parallel; ``beta`` exists only on Hayati rows.
+    Gauge (the data cannot fix it; the nominal's value is used): ``d1`` and ``theta1`` (where frame
+    0 sits on axis 1) and the whole last row (no axis follows it). Convention: ``d`` between
+    (near-)parallel axes, fixed at 0 (or at the nominal's for a prismatic joint); ``beta`` on
+    rows that are not Hayati rows.
     """
     n = len(rows)
-    fixed = {(0, "d"), (0, "theta")} | {(n - 1, key) for key in ("a", "alpha", "d", "theta", "beta")}
+    status = [{key: "identified" for key in ("a", "alpha", "d", "theta", "beta")} for _ in range(n)]
+    status[0]["d"] = status[0]["theta"] = "gauge"
+    status[-1] = {key: "gauge" for key in status[-1]}
     for j in range(n - 1):
-        if parallelism(directions[j], directions[j + 1]) <= thresholds.near_parallel:
-            fixed.add((j, "d"))
-        if rows[j].convention != "Hayati" and parallelism(directions[j], directions[j + 1]) >= thresholds.parallel:
-            fixed.add((j, "beta"))
-    return fixed
+        par = parallelism(directions[j], directions[j + 1])
+        if par <= thresholds.near_parallel:
+            status[j]["d"] = "convention" if j > 0 else "gauge"
+        if rows[j].convention != "Hayati" and par >= thresholds.parallel:
+            status[j]["beta"] = "convention"
+    return status
+
+
+def fixed_parameters(rows, directions, thresholds: ParallelThresholds) -> set[tuple[int, str]]:
+    """(row, parameter) pairs the data cannot determine (see :func:`parameter_status`)."""
+    return {(j, key) for j, entry in enumerate(parameter_status(rows, directions, thresholds))
+            for key, value in entry.items() if value != "identified"}
 
 
 def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
@@ -453,6 +467,62 @@ def _refine(session, captures, links, home_positions, fits, dh, tool_point, dire
                       marker_links=[links[label] for label in labels], local=local, angles=angles, pinned=pinned)
 
 
+PLOT_SAMPLES = 150  #: samples kept per marker and sweep for the report's pictures
+
+
+def _plot_data(fits: dict[int, AxisFit], captures: dict[int, Capture]) -> list[dict]:
+    """Per joint: each moving marker's path in the PCA plane (decimated) and its fitted circle."""
+    plots = []
+    for joint in sorted(fits):
+        fit, capture = fits[joint], captures[joint]
+        markers = {}
+        for label in fit.markers:
+            path = capture.marker(label)
+            valid = path[np.isfinite(path).all(axis=1)]
+            step = max(1, len(valid) // PLOT_SAMPLES)
+            xy = (valid[::step] @ fit.plane)[:, :2]
+            circle = fit.circles.get(label)
+            entry = {"xy": xy.tolist(), "samples": int(len(valid))}
+            if circle is not None and fit.kind != PRISMATIC:
+                entry.update(center=np.asarray(circle.center).tolist(), radius=float(circle.radius),
+                             mse_m2=float(circle.mse))
+            markers[label] = entry
+        plots.append({"joint": joint + 1, "kind": fit.kind, "method": fit.method, "markers": markers})
+    return plots
+
+
+def validation_errors(session: ArmSession, chain: SerialChain, base: np.ndarray, nominal_chain: SerialChain,
+                      capture: Capture, covariance=None) -> dict:
+    """Measured TCP marker vs the calibrated and the nominal model at the held-out poses.
+
+    The nominal prediction is the nominal DH table placed at the identified base with the nominal
+    tool point (what the controller computes, for the robot where it really stands).
+    """
+    label = session.tcp_marker
+    poses = session.validation.poses
+    if capture.n_frames < len(poses):
+        raise FitError(f"{capture.name}: {len(poses)} validation poses but only {capture.n_frames} frames")
+    measured = capture.marker(label)[:len(poses)]
+    calibrated = (base @ chain.tool_pose(poses))[:, :3, 3]
+    nominal = (base @ nominal_chain.tool_pose(poses))[:, :3, 3]
+    seen = np.isfinite(measured).all(axis=1)
+    error_cal = np.linalg.norm(measured - calibrated, axis=1)
+    error_nom = np.linalg.norm(measured - nominal, axis=1)
+
+    def stats(errors):
+        e = errors[seen]
+        return {"mean_m": float(e.mean()), "rms_m": float(np.sqrt((e ** 2).mean())), "max_m": float(e.max())}
+
+    result = {"capture": capture.name, "poses": len(poses), "seen": int(seen.sum()), "marker": label,
+              "errors_calibrated_m": [float(e) if ok else None for e, ok in zip(error_cal, seen)],
+              "errors_nominal_m": [float(e) if ok else None for e, ok in zip(error_nom, seen)],
+              "calibrated": stats(error_cal), "nominal": stats(error_nom)}
+    result["improvement_percent"] = 100.0 * (1.0 - result["calibrated"]["rms_m"] / result["nominal"]["rms_m"])
+    if covariance is not None:
+        result["predicted_std_m"] = np.sqrt(np.einsum("mii->m", covariance)).tolist()
+    return result
+
+
 def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, captures: dict | None = None,
                   nominal: SerialChain | None = None) -> ArmCalibration:
     """Calibrate an arm from a validated session.
@@ -513,9 +583,11 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     for j, kind in enumerate(dh.kinds[:-1]):
         if kind == "Hayati":
             warnings.append(f"axes {j + 1} and {j + 2} are near parallel (|1 - |cos|| = {dh.parallelism[j]:.1e}): "
-                            f"row {j + 1} uses the Hayati convention (d fixed at 0, beta identified)")
+                            f"row {j + 1} uses the Hayati convention (d fixed at 0, beta identified); expected where the design "
+                            "has parallel axes, no action needed")
         elif kind == "DH-parallel":
-            warnings.append(f"axes {j + 1} and {j + 2} are parallel: d{j + 1} is fixed at 0 by the convention")
+            warnings.append(f"axes {j + 1} and {j + 2} are parallel: d{j + 1} is fixed at 0 by the convention "
+                            "(not measurable); no action needed")
     rows, base = dh.rows, dh.base
     std = _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
     refinement = None
@@ -545,6 +617,14 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                 refinement = None
     calibrated = chain_from_dh(rows, tool_point=tool_point)
     forward = _forward_check(calibrated, base, session, captures_by_joint, links, home_positions, fits)
+    validation = None
+    if session.validation is not None:
+        if not session.tcp_marker:
+            warnings.append("the session has validation poses but no tcp_marker: they cannot be checked")
+        else:
+            vcapture = (captures or {}).get(session.validation.capture.name) or read_c3d(session.validation.capture)
+            nominal_chain = chain_from_dh(nominal_rows, tool_point=nominal_tool)
+            validation = validation_errors(session, calibrated, base, nominal_chain, vcapture)
     method = ("fused+refine" if refinement is not None else "fused") if options.method == "fused" else ("thesis" if not options.circle_fit or options.circle_fit == "kasa"
                                                                 else f"thesis-{options.circle_fit}")
     return ArmCalibration(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),
@@ -553,4 +633,6 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                           moved_by={label: sorted(j + 1 for j in moved[label]) for label in labels}, method=method,
                           dh=dh, forward_rms=forward, warnings=tuple(dict.fromkeys(warnings)),
                           inputs=tuple(sweep.capture for sweep in session.sweeps), tool_from_marker=from_marker,
-                          options=options, refinement=refinement, base_std=base_std, tool_std=tool_std)
+                          options=options, refinement=refinement, base_std=base_std, tool_std=tool_std,
+                          status=parameter_status(dh.rows, directions, options.thresholds), validation=validation,
+                          plots=_plot_data(fits, captures_by_joint))

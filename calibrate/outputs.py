@@ -17,6 +17,7 @@ import numpy as np
 from . import __version__
 from .arm import ArmCalibration
 from .files import atomic_directory, sha256_of
+from .report import report_texts
 from .geometry import transform
 from .tables import dh_csv_text, dh_markdown_text
 from .urdf import urdf_text
@@ -39,7 +40,7 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         joints.append({"name": row.name, "type": row.kind, "convention": row.convention, "a": row.a, "alpha": row.alpha,
                        "d": row.d, "theta": row.theta, "beta": row.beta, "limits": list(row.limits),
                        "std": spread if spread is not None else {key: None for key in ("a", "alpha", "d", "theta", "beta")},
-                       "identified": k < len(cal.rows) - 1,
+                       "status": cal.status[k],
                        "construction": cal.dh.kinds[k]})
     axes = []
     for fit, joint in zip(cal.axes, cal.nominal.joints):
@@ -70,12 +71,20 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "nominal_joints": [{"name": r.name, "type": r.kind, "convention": r.convention, "a": r.a, "alpha": r.alpha,
                             "d": r.d, "theta": r.theta, "beta": r.beta} for r in cal.nominal_rows],
         "base": cal.base.tolist(),
+        "base_std": None if cal.base_std is None else {key: np.asarray(value).tolist() for key, value in cal.base_std.items()},
+        "tool_std_m": None if cal.tool_std is None else cal.tool_std.tolist(),
         "tool": transform(translation=cal.tool_point).tolist(),
         "tool_source": f"marker {session.tcp_marker}" if cal.tool_from_marker else "nominal model",
         "axes": axes,
         "markers": {label: {"link": link, "moved_by": cal.moved_by.get(label, [])} for label, link in cal.marker_links.items()},
         "forward_check": [{"joint": s.joint + 1, "file": s.capture.name, "rms_m": rms}
                           for s, rms in zip(cal.session.sweeps, cal.forward_rms)],
+        "refinement": None if cal.refinement is None else {
+            "iterations": cal.refinement.iterations, "converged": cal.refinement.converged,
+            "samples": cal.refinement.samples, "initial_rms_m": cal.refinement.initial_rms,
+            "rms_m": cal.refinement.rms, "correlation_factor": cal.refinement.correlation_factor},
+        "validation": cal.validation,
+        "plots": cal.plots,
         "warnings": list(cal.warnings),
         "inputs": inputs,
     }
@@ -92,17 +101,18 @@ def _notes(cal: ArmCalibration) -> list[str]:
 
 
 def write_arm_outputs(cal: ArmCalibration, out) -> Path:
-    """Write calibration.json, dh.csv, dh.md and robot.urdf into ``out`` atomically."""
+    """Write calibration.json, dh.csv, dh.md, robot.urdf, report.html and report.json into ``out`` atomically."""
     out = Path(out)
     document = calibration_dict(cal)
     tip = "tcp" if cal.tool_from_marker else "flange"
     texts = {
         "calibration.json": json.dumps(document, indent=1) + "\n",
         "dh.csv": dh_csv_text(list(cal.rows), list(cal.nominal_rows), cal.std),
-        "dh.md": dh_markdown_text(list(cal.rows), list(cal.nominal_rows), cal.std,
+        "dh.md": dh_markdown_text(list(cal.rows), list(cal.nominal_rows), cal.std, status=cal.status,
                                   title=f"DH table of {cal.nominal.name}, calibrated", notes=_notes(cal)),
         "robot.urdf": urdf_text(cal.chain(), cal.base, name=f"{cal.nominal.name}_calibrated", tip_link=tip),
     }
+    texts.update(report_texts(json.loads(texts["calibration.json"])))
     with atomic_directory(out) as staging:
         for name, text in texts.items():
             (staging / name).write_text(text, encoding="utf-8")

@@ -47,8 +47,16 @@ def dh_csv_text(rows: list[DHRow], nominal: list[DHRow], std: list) -> str:
     return buffer.getvalue()
 
 
-def dh_markdown_text(rows: list[DHRow], nominal: list[DHRow], std: list, *, title: str, notes: list[str]) -> str:
-    """Markdown tables: nominal, calibrated (with standard deviations) and the difference."""
+_MARKS = {"convention": " (c)", "gauge": " (g)", "identified": ""}
+
+
+def dh_markdown_text(rows: list[DHRow], nominal: list[DHRow], std: list, *, title: str, notes: list[str],
+                     status: list | None = None) -> str:
+    """Markdown tables: nominal, calibrated (with standard deviations) and the difference.
+
+    A calibrated value the data does not determine is marked (c), fixed by the convention, or
+    (g), the gauge taken from the nominal model.
+    """
     def table(caption, values, with_std=False):
         lines = [f"### {caption}", "", "| joint | a [mm] | alpha [deg] | d [mm] | theta [deg] | beta [deg] | convention |",
                  "|---|---|---|---|---|---|---|"]
@@ -61,6 +69,8 @@ def dh_markdown_text(rows: list[DHRow], nominal: list[DHRow], std: list, *, titl
                 cell = f"{value:.{digits}f}"
                 if deviation is not None:
                     cell += f" ± {deviation * scale:.{digits}f}"
+                if with_std and status:
+                    cell += _MARKS[status[k][name]]
                 cells.append(cell)
             lines.append(f"| {k + 1} {row.name} | " + " | ".join(cells) + f" | {row.convention} |")
         return lines
@@ -74,6 +84,8 @@ def dh_markdown_text(rows: list[DHRow], nominal: list[DHRow], std: list, *, titl
         cells = [f"{_difference(name, getattr(row, name), getattr(ref, name)) * scale:.{3 if name in ('a', 'd') else 4}f}"
                  for name, _, scale in _PARAMS]
         lines.append(f"| {k + 1} {row.name} | " + " | ".join(cells) + " |")
+    lines += ["", "(c) fixed by the convention (d between parallel axes, beta outside Hayati rows); (g) gauge: the "
+              "nominal's value, which the data cannot fix (where frame 0 sits on axis 1, and the last row). Neither is measured."]
     lines += [""] + [f"- {note}" for note in notes]
     kinds = {row.kind for row in rows}
     if kinds != {REVOLUTE}:
