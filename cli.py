@@ -30,6 +30,17 @@ def main() -> None:
     """Calibrate robot arms and human hands from motion-capture recordings."""
 
 
+def _stderr_is_tty() -> bool:
+    return sys.stderr.isatty()
+
+
+def _progress(quiet: bool):
+    """A progress printer for stderr on a terminal; None in scripts or with --quiet."""
+    if quiet or not _stderr_is_tty():
+        return None
+    return lambda message: click.echo(f"... {message}", err=True)
+
+
 def _fmt(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
@@ -143,7 +154,10 @@ def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, r
     nominal_model = load_model(nominal, base_dir=".") if nominal else None
     options = ArmOptions(method=method, circle_fit=circle_fit, refine=refine,
                          thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
-    calibration = calibrate_arm(loaded, options, nominal=nominal_model)
+    progress = _progress(quiet)
+    calibration = calibrate_arm(loaded, options, nominal=nominal_model, progress=progress)
+    if progress:
+        progress(f"writing {output}")
     out = write_arm_outputs(calibration, output)
     if not quiet:
         for line in summary_lines(calibration):
@@ -166,6 +180,49 @@ def report(out, quiet):
         for line in summary_lines(document):
             click.echo(line)
         click.echo(f"wrote {folder}/report.html, report.json")
+
+
+@main.command("validate")
+@click.argument("out", type=click.Path())
+@click.option("--against", default=None, help="Nominal model: a robots/ name, an example-robot-data name, a URDF or DH file.")
+@click.option("--poses", default=None, type=click.Path(), help="Held-out poses: a session folder or a C3D with channels q1..qn.")
+@click.option("--tol-mm", type=click.FloatRange(min=0.0), default=1.0, show_default=True)
+@click.option("--tol-deg", type=click.FloatRange(min=0.0), default=0.1, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+def validate_command(out, against, poses, tol_mm, tol_deg, as_json):
+    """Check a calibration (OUT of calibrate arm); exit 0 within tolerance, 1 not, 2 on bad input."""
+    from calibrate.errors import CalibrationError
+    from calibrate.validate import validate
+
+    try:
+        result = validate(out, against=against, poses=poses, tol_mm=tol_mm, tol_deg=tol_deg)
+    except CalibrationError as exc:
+        click.echo(f"Error: {exc}", err=True)
+        sys.exit(2)
+    if as_json:
+        click.echo(json.dumps(result.to_dict(), indent=1))
+    else:
+        _print_validation(result)
+    sys.exit(0 if result.passed else 1)
+
+
+def _print_validation(result) -> None:
+    verdict = "PASS" if result.passed else "FAIL"
+    click.echo(f"{verdict}: {result.kind} check against {result.against} (tolerance {result.tolerance.mm:g} mm, "
+               f"{result.tolerance.deg:g} deg)")
+    if result.joints:
+        rows = [[str(j.joint), j.name, _fmt(j.direction_deg, 4), "-" if j.position_mm is None else _fmt(j.position_mm, 3),
+                 _fmt(j.differences["a"], 3), _fmt(j.differences["alpha"], 4), _fmt(j.differences["d"], 3),
+                 _fmt(j.differences["theta"], 4), _fmt(j.differences["beta"], 4), "ok" if j.passed else "FAIL"]
+                for j in result.joints]
+        _print_table(rows, ["joint", "name", "axis dir deg", "axis pos mm", "da mm", "dalpha deg", "dd mm", "dtheta deg",
+                            "dbeta deg", "verdict"])
+        click.echo(f"base alignment removed: {result.alignment['translation_mm']:.3f} mm, "
+                   f"{result.alignment['rotation_deg']:.4f} deg")
+    tcp = result.tcp
+    click.echo(f"TCP deviation: mean {tcp['mean']:.3f} mm, RMS {tcp['rms']:.3f} mm, max {tcp['max']:.3f} mm")
+    for failure in result.failures:
+        click.echo(f"  fails: {failure}")
 
 
 @main.group()

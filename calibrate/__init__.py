@@ -7,8 +7,10 @@ from .capture import Capture, read_c3d, write_c3d
 from .errors import CalibrationError, CaptureFormatError, FitError, ModelError, SessionError
 from .models import SerialChain, load_model
 from .session import ArmSession, load_arm_session
+from .validate import ValidationResult, validate
 
 __version__ = "0.1.0"
 
 __all__ = ["ArmSession", "CalibrationError", "Capture", "CaptureFormatError", "FitError", "ModelError",
-           "SerialChain", "SessionError", "load_arm_session", "load_model", "read_c3d", "write_c3d", "__version__"]
+           "SerialChain", "SessionError", "ValidationResult", "load_arm_session", "load_model", "read_c3d", "validate",
+           "write_c3d", "__version__"]

@@ -524,7 +524,7 @@ def validation_errors(session: ArmSession, chain: SerialChain, base: np.ndarray,
 
 
 def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, captures: dict | None = None,
-                  nominal: SerialChain | None = None) -> ArmCalibration:
+                  nominal: SerialChain | None = None, progress=None) -> ArmCalibration:
     """Calibrate an arm from a validated session.
 
     Parameters
@@ -536,7 +536,10 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
         simulator's exact in-memory captures, for tests).
     nominal : SerialChain, optional
         Nominal model for the gauge and the comparison (default: the session's robot).
+    progress : callable, optional
+        Called with a short message as each stage starts (the CLI prints them on a terminal).
     """
+    report = progress or (lambda message: None)
     if options.method not in ("fused", "thesis"):
         raise ValueError(f"unknown method '{options.method}'; expected 'fused' or 'thesis'")
     if options.circle_fit is not None and options.circle_fit not in CIRCLE_METHODS:
@@ -554,6 +557,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
         if sweep.end == sweep.start:
             raise SessionError(f"{session.path}: {_where(sweep)}: 'end' equals the home reading, so the readings say the "
                                "joint did not move")
+    report(f"reading {len(session.sweeps)} captures")
     captures_by_joint = _load_captures(session, captures)
     labels, moved = _movement(session, captures_by_joint, options.motion_factor)
     links = _assign_links(session, labels, moved)
@@ -563,6 +567,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     fits: dict[int, AxisFit] = {}
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):
         capture = captures_by_joint[sweep.joint]
+        report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
         movers = [label for label in capture.labels if links.get(label, 0) > sweep.joint and sweep.joint in moved[label]]
         fits[sweep.joint] = _fit_sweep(session, sweep, capture, movers, options, warnings)
     _check_contradictions(session, captures_by_joint, links, moved, fits)
@@ -597,6 +602,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
             warnings.append("session-wide refinement skipped: the chain has a prismatic joint (its axis has no "
                             "location of its own); the closed-form result is kept")
         else:
+            report("refining over all samples of all sweeps")
             refinement = _refine(session, captures_by_joint, links, home_positions, fits, dh, tool_point, directions,
                                  options)
             if refinement.rms <= refinement.initial_rms:

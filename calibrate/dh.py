@@ -183,7 +183,8 @@ def _place_prismatic_lines(points, directions, kinds, near_parallel: float) -> n
 
 
 def dh_from_axes(points, directions, kinds, home, *, names=None, limits=None, reference=None,
-                 root_pose=None, tool_pose=None, thresholds: ParallelThresholds = ParallelThresholds()) -> DHResult:
+                 root_pose=None, tool_pose=None, sign_reference=None,
+                 thresholds: ParallelThresholds = ParallelThresholds()) -> DHResult:
     """DH/Hayati rows from joint axis lines at the home configuration.
 
     Parameters
@@ -200,6 +201,9 @@ def dh_from_axes(points, directions, kinds, home, *, names=None, limits=None, re
     root_pose, tool_pose : ndarray, shape (4, 4), optional
         Without a reference: the frame whose origin (projected on axis 1) and x axis fix frame 0,
         and the tool frame that fixes frame n in the same way.
+    sign_reference : sequence of DHRow, optional
+        With root and tool poses: a table whose rows choose the sign of each ``x`` (not the
+        gauge), so two descriptions of one robot line up row by row.
     """
     points = np.asarray(points, dtype=float)
     directions = np.asarray(directions, dtype=float)
@@ -246,9 +250,10 @@ def dh_from_axes(points, directions, kinds, home, *, names=None, limits=None, re
     rows = []
     row_kinds = []
     for j in range(n - 1):
-        ref = reference[j] if reference is not None else None
+        ref = reference[j] if reference is not None else (sign_reference[j] if sign_reference is not None else None)
         theta, a, alpha, beta, d, frame = _next_frame(frames[-1], points[j + 1], directions[j + 1], par[j],
-                                                     thresholds, ref, j, kinds, home)
+                                                     thresholds, ref, j, kinds, home,
+                                                     use_theta=reference is not None or j > 0)
         frames.append(frame)
         add_theta, add_d = _joint_home_value(kinds[j], home[j])
         row_kind = "Hayati" if thresholds.parallel <= par[j] <= thresholds.near_parallel else (
@@ -316,17 +321,19 @@ def _next_frame(previous, point, direction, par, thresholds, ref, j, kinds, home
     return min(options, key=distance)
 
 
-def dh_chain_rows(chain: SerialChain, q=None) -> tuple[tuple[DHRow, ...], np.ndarray]:
+def dh_chain_rows(chain: SerialChain, q=None, sign_reference=None) -> tuple[tuple[DHRow, ...], np.ndarray]:
     """The DH table of a chain and its tool point in the last DH frame.
 
     A chain built from a DH table returns that table; any other chain (a URDF) is converted
-    from its axis lines with frame 0 following the chain's root frame and frame n its tool.
+    from its axis lines with frame 0 following the chain's root frame and frame n its tool (the
+    signs of ``x`` following ``sign_reference`` when given).
     """
     if chain.dh is not None:
         return chain.dh, chain.dh_tool
     q = np.zeros(chain.n_joints) if q is None else np.asarray(q, dtype=float)
     points, directions = chain.axis_lines(q)
     result = dh_from_axes(points, directions, [j.kind for j in chain.joints], q, names=chain.joint_names,
-                          limits=[j.limits for j in chain.joints], root_pose=np.eye(4), tool_pose=chain.tool_pose(q)[0])
+                          limits=[j.limits for j in chain.joints], root_pose=np.eye(4), tool_pose=chain.tool_pose(q)[0],
+                          sign_reference=sign_reference)
     tool_point = np.linalg.solve(result.frames[-1], chain.tool_pose(q)[0][:, 3])[:3]
     return result.rows, tool_point

@@ -82,7 +82,7 @@ def report_dict(document: dict) -> dict:
 
 def _png(figure) -> str:
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
+    figure.savefig(buffer, format="png", dpi=80)
     import matplotlib.pyplot as plt
 
     plt.close(figure)
@@ -95,7 +95,7 @@ def _joint_figure(plot: dict) -> str:
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    figure, (paths, residuals) = plt.subplots(1, 2, figsize=(9.5, 3.8))
+    figure, (paths, residuals) = plt.subplots(1, 2, figsize=(10.5, 4.2), layout="constrained")
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     drawn_centres = set()
     for k, (label, entry) in enumerate(plot["markers"].items()):
@@ -134,7 +134,7 @@ def _validation_figure(validation: dict) -> str:
     nominal = np.array([np.nan if e is None else e for e in validation["errors_nominal_mm"]], dtype=float)
     calibrated = np.array([np.nan if e is None else e for e in validation["errors_calibrated_mm"]], dtype=float)
     index = np.arange(1, len(nominal) + 1)
-    figure, axes = plt.subplots(figsize=(9.5, 3.5))
+    figure, axes = plt.subplots(figsize=(10.5, 3.8), layout="constrained")
     axes.bar(index - 0.2, nominal, width=0.4, label=f"nominal (RMS {validation['nominal_mm']['rms']:.2f} mm)")
     axes.bar(index + 0.2, calibrated, width=0.4, label=f"calibrated (RMS {validation['calibrated_mm']['rms']:.2f} mm)")
     axes.set_xlabel("validation pose")

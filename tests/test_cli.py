@@ -72,3 +72,17 @@ def test_simulate_arm_bad_input(runner, tmp_path):
     result = runner.invoke(main, ["simulate", "arm", "melfa_rv2a", "-o", str(tmp_path / "y"), "--home", "1,2"])
     assert result.exit_code == 2 and "expected 6 readings, found 2" in result.stderr
     assert not (tmp_path / "y").exists()
+
+
+def test_arm_shows_progress_on_a_terminal_only(tmp_path, monkeypatch):
+    import cli
+    from conftest import REPO
+
+    quiet = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "a")])
+    assert quiet.exit_code == 0 and "..." not in quiet.stderr  # stderr is not a terminal here
+    monkeypatch.setattr(cli, "_stderr_is_tty", lambda: True)
+    shown = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "b")])
+    assert "... fitting axis 3 of 6 (joint3.c3d, 500 frames)" in shown.stderr
+    assert "... refining over all samples of all sweeps" in shown.stderr
+    silenced = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "c"), "--quiet"])
+    assert silenced.stderr == "" and silenced.stdout == ""

@@ -99,7 +99,8 @@ def test_calibrate_arm_command_on_the_shipped_sample(tmp_path):
     result = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     assert "melfa_rv2a: fused+refine calibration from 6 sweeps" in result.stdout
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["calibration.json", "dh.csv", "dh.md", "robot.urdf"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["calibration.json", "dh.csv", "dh.md", "report.html",
+                                                                  "report.json", "robot.urdf"]
     truth = json.loads(open(REPO / "samples/rv2a/truth.json").read())
     assert json.loads((tmp_path / "out" / "calibration.json").read_text())["markers"]["L5_B"]["link"] == truth["markers"]["L5_B"]["link"]
     thesis = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "thesis"), "--method", "thesis", "--quiet"])
