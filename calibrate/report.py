@@ -69,7 +69,9 @@ def report_dict(document: dict) -> dict:
         "forward_check_mm": [{"joint": f["joint"], "rms_mm": f["rms_m"] * 1e3} for f in document["forward_check"]],
         "refinement": document.get("refinement"),
         "validation": validation,
-        "base_std": document.get("base_std"),
+        "base_std": None if not document.get("base_std") else {
+            "translation_mm": [x * 1e3 for x in document["base_std"]["translation_m"]],
+            "rotation_deg": [math.degrees(x) for x in document["base_std"]["rotation_rad"]]},
         "tool_std_mm": None if document.get("tool_std_m") is None else [x * 1e3 for x in document["tool_std_m"]],
         "tool_source": document.get("tool_source"),
         "warnings": document.get("warnings", []),
@@ -210,8 +212,8 @@ def report_html(document: dict) -> str:
                  "parallel axes; beta outside Hayati rows); (g): gauge, the nominal's value, which the data cannot fix "
                  "(where frame 0 sits on axis 1, and the last row). Neither is measured.</p>")
     if figures["base_std"]:
-        translation = ", ".join(f"{x * 1e3:.3f}" for x in figures["base_std"]["translation_m"])
-        rotation = ", ".join(f"{math.degrees(x):.4f}" for x in figures["base_std"]["rotation_rad"])
+        translation = ", ".join(f"{x:.3f}" for x in figures["base_std"]["translation_mm"])
+        rotation = ", ".join(f"{x:.4f}" for x in figures["base_std"]["rotation_deg"])
         parts.append(f"<p class='note'>Base (frame 0 in the capture frame): standard deviation of the translation "
                      f"({translation}) mm and of the rotation about x, y, z ({rotation}) deg.")
         if figures["tool_std_mm"]:

@@ -42,6 +42,10 @@ def test_report_json_carries_every_number_the_html_shows(out):
                 assert f"&plusmn; {row[key]['std']:.{digits}f}" in page
     for fit in figures["fits"]:
         assert f"{fit['rms_mm']:.3f}" in page
+    for value in figures["base_std"]["translation_mm"] + figures["tool_std_mm"]:
+        assert f"{value:.3f}" in page
+    for check in figures["forward_check_mm"]:
+        assert f"{check['rms_mm']:.3f}" in page
     assert figures["parameters"][0]["d"]["status"] == "gauge"
 
 
