@@ -1,13 +1,15 @@
-"""Accuracy of the calibration methods on simulated sessions with known truth.
+"""Accuracy of the calibration methods against the physical limit, on simulated sessions.
 
-Prints, per scenario and method, the RMS error over seeded sessions of the identified `a` and
-`d` (all rows but the gauge row), of `alpha`, and of the tool point over 1000 random
-configurations within the joint limits. Methods: the seed's procedure (`thesis`), the fused
-per-sweep fit (`fused`, closed form) and the fused fit with the session-wide refinement
-(`fused+refine`, the default).
+Per scenario and method: RMS over seeded sessions of the error of each joint axis line (direction
+in deg, position perpendicular to the axis in mm at the markers), of the identified a, alpha, d
+and offsets theta, and of the tool point over 300 random configurations within the limits; and
+the Cramér-Rao bound of the per-sweep measurement model (calibrate.bounds) for the same
+quantities, with each method's error as a ratio to it. Methods: the seed's procedure (`thesis`,
+Kasa), the same with each other circle fit, the fused per-sweep fit (`fused`) and the default
+`fused+refine`, which uses what the sweeps share and can go below the per-sweep bound.
 
-    python bench/accuracy.py            # full run
-    python bench/accuracy.py --quick    # 2 seeds per scenario (under a minute)
+    python bench/accuracy.py              # all scenarios, 10 seeds each
+    python bench/accuracy.py --quick      # two scenarios, 2 seeds (under a minute)
     python bench/accuracy.py --json out.json
 """
 
@@ -24,68 +26,171 @@ from pathlib import Path
 import numpy as np
 
 from calibrate.arm import ArmOptions, calibrate_arm
+from calibrate.bounds import session_bound
+from calibrate.errors import FitError
 from calibrate.models import load_model
 from calibrate.session import load_arm_session
 from calibrate.simulate import ArmSimulationOptions, simulate_arm, true_dh_table, write_arm_session
 
+UR5_HOME = [20.0, -70.0, 80.0, -100.0, -90.0, 30.0]
+BASE = dict(robot="ur5", home=UR5_HOME, options=dict(noise=1e-3, frames=500, markers_per_link=2,
+                                                      max_sweep=math.radians(170)))
+
+
+def _variant(**changes):
+    spec = {"robot": BASE["robot"], "home": BASE["home"], "options": dict(BASE["options"])}
+    for key, value in changes.items():
+        if key in ("robot", "home"):
+            spec[key] = value
+        else:
+            spec["options"][key] = value
+    return spec
+
+
+#: one factor at a time around a base scenario (UR5, 170 deg sweeps, 2 markers/link + TCP, 500 frames, 1 mm)
 SCENARIOS = {
-    "seed setup: melfa_rv2a, 1 mm, 2 markers/link (1 on the last), 500 frames": dict(
-        robot="melfa_rv2a", home=None, seeds=20,
-        options=dict(noise=1e-3, last_link_markers=1, frames=500)),
-    "ur5, 0.3 mm, 2 markers/link + TCP, 500 frames": dict(
-        robot="ur5", home=[20.0, -70.0, 80.0, -100.0, -90.0, 30.0], seeds=10,
-        options=dict(noise=0.3e-3, frames=500)),
+    "base: ur5, 170 deg, 2 markers/link, 500 frames, 1 mm": _variant(),
+    "sweep 90 deg": _variant(max_sweep=math.radians(90)),
+    "sweep 40 deg": _variant(max_sweep=math.radians(40)),
+    "1 marker/link": _variant(markers_per_link=1),
+    "4 markers/link": _variant(markers_per_link=4),
+    "3000 frames": _variant(frames=3000),
+    "noise 0.1 mm": _variant(noise=0.1e-3),
+    "melfa_rv2a (Table 5.4 ranges)": _variant(robot="melfa_rv2a", home=None),
+    "seed Table 5.3: melfa, 1 marker/link, 1 mm": _variant(robot="melfa_rv2a", home=None, markers_per_link=1,
+                                                           tcp_marker=False),
 }
-METHODS = {"thesis": ArmOptions(method="thesis"), "fused": ArmOptions(refine=False), "fused+refine": ArmOptions()}
+#: the seed's Table 5.3 (section 5.4): errors of one simulated run, mm and deg, rows 1..6
+SEED_TABLE_5_3 = {"a": [0.2, 0.2, 0.1, 0.1, 0.1, 0.0], "alpha": [0.0, 0.0057, 0.0172, 0.0115, 0.0115, 0.0],
+                  "d": [0.0, 0.0, 0.0, 0.2, 0.1, 0.0]}
+METHODS = {"thesis": ArmOptions(method="thesis"),
+           **{f"thesis-{fit}": ArmOptions(method="thesis", circle_fit=fit) for fit in ("pratt", "taubin", "hyper", "geometric")},
+           "fused": ArmOptions(refine=False), "fused+refine": ArmOptions()}
+METRICS = ("dir", "pos", "a", "alpha", "d", "theta", "tcp")
 
 
 def _wrap(angle):
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
+def _axis_errors(lines, bound):
+    """Direction (rad) and position (m, at the bound's reference point) errors of estimated lines."""
+    out = []
+    for (point, direction), true_point, true_direction in zip(lines, bound.points, bound.directions):
+        angle = math.acos(max(-1.0, min(1.0, float(direction @ true_direction))))
+        on_line = point + ((true_point - point) @ direction) * direction
+        offset = on_line - true_point
+        out.append((angle, float(np.linalg.norm(offset - (offset @ true_direction) * true_direction))))
+    return out
+
+
+def _calibrated_lines(calibration):
+    """Axis lines at home in the capture frame: the refined model's, else the per-sweep fits'."""
+    if calibration.refinement is None:
+        return [(fit.point, fit.direction) for fit in calibration.axes]
+    points, directions = calibration.chain().axis_lines(calibration.session.home)
+    rotation, origin = calibration.base[:3, :3], calibration.base[:3, 3]
+    return [(rotation @ p + origin, rotation @ d) for p, d in zip(points, directions)]
+
+
 def run_scenario(spec: dict, seeds: int) -> dict:
+    """Errors of every method and the Cramér-Rao bound, squared and summed over seeds."""
     nominal = load_model(spec["robot"])
     home = None if spec["home"] is None else np.radians(spec["home"])
-    errors = {name: {"ad": [], "alpha": [], "tcp": [], "seconds": []} for name in METHODS}
+    sums = {name: {metric: [] for metric in METRICS} | {"seconds": []} for name in METHODS}
+    bound_sums = {metric: [] for metric in METRICS}
+    per_row = {name: {key: [] for key in ("a", "alpha", "d")} for name in METHODS}
+    failures = {name: [] for name in METHODS}
     for seed in range(seeds):
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=spec["robot"], home=home,
                            options=ArmSimulationOptions(**spec["options"]))
+        sigma = spec["options"]["noise"]
+        q = sim.true_chain.random_configurations(300, np.random.default_rng(10_000 + seed))
+        bound = session_bound(sim, sigma, q)
         with tempfile.TemporaryDirectory() as folder:
             write_arm_session(sim, folder)
             session = load_arm_session(folder)
             truth = true_dh_table(sim)
-            q = sim.true_chain.random_configurations(1000, np.random.default_rng(10_000 + seed))
             true_tcp = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
+            identified = [(j, key) for j in range(len(truth.rows) - 1) for key in ("a", "alpha", "d", "theta")]
+            for (j, key) in identified:
+                bound_sums[key].append(bound.row_std[j][key] ** 2)
+            bound_sums["dir"] += list(bound.direction_std ** 2)
+            bound_sums["pos"] += list(bound.position_std ** 2)
+            bound_sums["tcp"].append(bound.tcp_rms_std ** 2)
             for name, options in METHODS.items():
                 start = time.perf_counter()
-                calibration = calibrate_arm(session, options, captures=sim.captures)
-                errors[name]["seconds"].append(time.perf_counter() - start)
-                rows = list(zip(calibration.rows, truth.rows))[:-1]
-                errors[name]["ad"] += [r.a - t.a for r, t in rows] + [r.d - t.d for r, t in rows]
-                errors[name]["alpha"] += [_wrap(r.alpha - t.alpha) for r, t in rows]
-                errors[name]["tcp"].append(float(np.sqrt(((calibration.tool_positions(q) - true_tcp) ** 2).sum(axis=1).mean())))
-    return {name: {"rms_a_d_mm": float(np.sqrt(np.mean(np.square(e["ad"])))) * 1e3,
-                   "rms_alpha_deg": math.degrees(float(np.sqrt(np.mean(np.square(e["alpha"]))))),
-                   "rms_tcp_mm": float(np.sqrt(np.mean(np.square(e["tcp"])))) * 1e3,
-                   "mean_seconds": float(np.mean(e["seconds"])), "seeds": seeds}
-            for name, e in errors.items()}
+                try:
+                    calibration = calibrate_arm(session, options, captures=sim.captures)
+                except FitError as exc:
+                    failures[name].append(f"seed {seed}: {exc}")
+                    continue
+                sums[name]["seconds"].append(time.perf_counter() - start)
+                for angle, offset in _axis_errors(_calibrated_lines(calibration), bound):
+                    sums[name]["dir"].append(angle ** 2)
+                    sums[name]["pos"].append(offset ** 2)
+                for j, key in identified:
+                    row, true = calibration.rows[j], truth.rows[j]
+                    error = getattr(row, key) - getattr(true, key)
+                    error = _wrap(error) if key in ("alpha", "theta") else error
+                    if row.convention == true.convention:
+                        sums[name][key].append(error ** 2)
+                        if key in per_row[name]:
+                            per_row[name][key].append((j, abs(error)))
+                error = calibration.tool_positions(q) - true_tcp
+                sums[name]["tcp"].append(float((error ** 2).sum(axis=1).mean()))
+    table = {}
+    bound_rms = {metric: float(np.sqrt(np.mean(values))) for metric, values in bound_sums.items()}
+    for name, values in sums.items():
+        rms = {metric: float(np.sqrt(np.mean(values[metric]))) for metric in METRICS}
+        table[name] = {"rms": rms, "ratio": {metric: rms[metric] / bound_rms[metric] for metric in METRICS},
+                       "mean_seconds": float(np.mean(values["seconds"])), "seeds": seeds, "failures": failures[name],
+                       "per_row_rms": {key: [float(np.sqrt(np.mean([e ** 2 for k, e in per_row[name][key] if k == j] or [np.nan])))
+                                             for j in range(len(nominal.joints) - 1)] for key in ("a", "alpha", "d")}}
+    table["bound"] = {"rms": bound_rms}
+    return table
+
+
+_UNITS = {"dir": ("deg", 180 / math.pi), "pos": ("mm", 1e3), "a": ("mm", 1e3), "alpha": ("deg", 180 / math.pi),
+          "d": ("mm", 1e3), "theta": ("deg", 180 / math.pi), "tcp": ("mm", 1e3)}
+
+
+def _print(title: str, table: dict, tcp_marker: bool = True) -> None:
+    seeds = table["fused"]["seeds"]
+    print(f"\n{title} ({seeds} seeds)" + ("" if tcp_marker else
+          "; no TCP marker: every method keeps the nominal tool point, so its TCP error is not the method's"))
+    head = "".join(f"{m + ' ' + _UNITS[m][0]:>12}" for m in METRICS)
+    print(f"{'method':<18}{head}   ratio to bound: {'pos':>5}{'a':>6}{'d':>6}{'tcp':>6}{'s':>7}")
+    bound = table["bound"]["rms"]
+    print(f"{'Cramer-Rao bound':<18}" + "".join(f"{bound[m] * _UNITS[m][1]:>12.5f}" for m in METRICS))
+    for name in METHODS:
+        row = table[name]
+        print(f"{name:<18}" + "".join(f"{row['rms'][m] * _UNITS[m][1]:>12.5f}" for m in METRICS) +
+              f"   {'':15}{row['ratio']['pos']:>5.2f}{row['ratio']['a']:>6.2f}{row['ratio']['d']:>6.2f}"
+              f"{row['ratio']['tcp']:>6.2f}{row['mean_seconds']:>7.2f}" +
+              (f"  ({len(row['failures'])} sessions refused)" if row["failures"] else ""))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="2 seeds per scenario")
-    parser.add_argument("--json", type=Path, help="also write the table as JSON")
+    parser.add_argument("--quick", action="store_true", help="two scenarios, 2 seeds each (under a minute)")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds per scenario (default 10)")
+    parser.add_argument("--json", type=Path, help="also write the tables as JSON")
     args = parser.parse_args(argv)
+    chosen = dict(list(SCENARIOS.items())[:1] + list(SCENARIOS.items())[-1:]) if args.quick else SCENARIOS
+    seeds = 2 if args.quick else args.seeds
     results = {}
-    for title, spec in SCENARIOS.items():
-        results[title] = run_scenario(spec, 2 if args.quick else spec["seeds"])
-    header = f"{'method':<14}{'a,d RMS mm':>12}{'alpha RMS deg':>15}{'TCP RMS mm':>12}{'s/robot':>9}"
-    for title, table in results.items():
-        print(f"\n{title} ({next(iter(table.values()))['seeds']} seeds)")
-        print(header)
-        for name, row in table.items():
-            print(f"{name:<14}{row['rms_a_d_mm']:>12.4f}{row['rms_alpha_deg']:>15.4f}{row['rms_tcp_mm']:>12.4f}"
-                  f"{row['mean_seconds']:>9.2f}")
+    for title, spec in chosen.items():
+        results[title] = run_scenario(spec, seeds)
+        _print(title, results[title], spec["options"].get("tcp_marker", True))
+    seed_row = [title for title in results if title.startswith("seed Table 5.3")]
+    if seed_row:
+        ours = results[seed_row[0]]
+        print("\nseed Table 5.3 (one run) beside ours (RMS over seeds), per row 1..5:")
+        for key, unit, scale in (("a", "mm", 1e3), ("alpha", "deg", 180 / math.pi), ("d", "mm", 1e3)):
+            print(f"  {key} [{unit}] seed   " + " ".join(f"{v:8.4f}" for v in SEED_TABLE_5_3[key][:5]))
+            for name in ("thesis", "fused+refine"):
+                print(f"  {key} [{unit}] {name:<12}" + " ".join(f"{v * scale:8.4f}" for v in ours[name]["per_row_rms"][key]))
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + "\n")
     return 0

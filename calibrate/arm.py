@@ -201,7 +201,12 @@ def _check_arc(sweep: Sweep, fit: AxisFit, warnings: list[str]) -> None:
     if fit.arc < MIN_ARC:
         raise FitError(f"{_where(sweep)}: the markers turned {math.degrees(fit.arc):.2f} deg about the axis; at "
                        f"least {math.degrees(MIN_ARC):.0f} deg are needed to locate it")
-    if abs(fit.arc - commanded) > 0.2 * commanded + math.radians(2.0):
+    # On arcs of 60 deg and more the fitted angle is sharp: 20 % + 2 deg. On shorter, noisy arcs the
+    # angle scale trades against the radius, so only a gross mismatch (units, a wrong 'end') is refused.
+    long_arc = commanded >= math.radians(60.0)
+    mismatch = (abs(fit.arc - commanded) > 0.2 * commanded + math.radians(2.0) if long_arc
+                else not 0.5 <= fit.arc / commanded <= 2.0)
+    if mismatch:
         raise FitError(f"{_where(sweep)}: the readings say the joint turned {math.degrees(commanded):.1f} deg but the "
                        f"markers turned {math.degrees(fit.arc):.1f} deg; check 'end', 'home' and joint_units")
     if fit.arc < WEAK_ARC:

@@ -115,7 +115,7 @@ def _screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.nd
 
 
 def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, local, angles, pinned=None,
-               max_iterations: int = 30) -> Refinement:
+               max_iterations: int = 30, block_frames: int = 4096) -> Refinement:
     """Refine rows, base, marker positions and frame angles over every sample.
 
     Parameters
@@ -139,6 +139,8 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
         Initial reading of the moving joint per frame; frame 0 stays at ``home``.
     pinned : sequence of ndarray of bool, shape (T_s,), optional
         Frames whose reading is known (per-frame readings in the capture) and stays fixed.
+    block_frames : int
+        Frames whose Jacobian is held in memory at once (the normal equations are accumulated).
     """
     rows = tuple(rows)
     n = len(rows)
@@ -163,20 +165,21 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
     K = 6 + len(free)
     G = K + 3 * M
 
-    def configurations(theta_values):
-        q = np.tile(home, (F, 1))
-        q[np.arange(F), sweep_of] = theta_values
-        return q
+    blocks = [slice(start, min(start + block_frames, F)) for start in range(0, F, block_frames)]
 
-    def predict(row_values, base_matrix, marker_points, theta_values, with_poses=False):
+    def predict_block(row_values, base_matrix, marker_points, theta_values, frames, with_poses=False):
         chain = chain_from_dh(_with(rows, free, row_values))
-        poses = base_matrix @ chain.link_poses(configurations(theta_values))     # (F, n+1, 4, 4)
-        link_poses = poses[:, links]                                              # (F, M, 4, 4)
+        q = np.tile(home, (frames.stop - frames.start, 1))
+        q[np.arange(len(q)), sweep_of[frames]] = theta_values[frames]
+        poses = base_matrix @ chain.link_poses(q)                                 # (B, n+1, 4, 4)
+        link_poses = poses[:, links]                                              # (B, M, 4, 4)
         predicted = np.matmul(link_poses[..., :3, :3], marker_points[None, :, :, None])[..., 0] + link_poses[..., :3, 3]
         return (predicted, link_poses, poses, chain) if with_poses else predicted
 
     def residual_of(row_values, base_matrix, marker_points, theta_values):
-        return np.where(mask[..., None], obs - predict(row_values, base_matrix, marker_points, theta_values), 0.0)
+        predicted = np.concatenate([predict_block(row_values, base_matrix, marker_points, theta_values, frames)
+                                    for frames in blocks])
+        return np.where(mask[..., None], obs - predicted, 0.0)
 
     residual = residual_of(values, base, points, theta)
     cost = float((residual ** 2).sum())
@@ -186,39 +189,48 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
     converged = False
     iterations = 0
     for iterations in range(1, max_iterations + 1):
-        predicted, link_poses, poses, chain = predict(values, base, points, theta, with_poses=True)
-        jg = np.zeros((F, M, 3, G))
-        # base: a small rotation about the capture axes through its origin, then a translation
-        lever = predicted - base[:3, 3]
-        for k in range(3):
-            jg[..., k] = np.cross(np.eye(3)[k], lever)
-            jg[..., 3 + k] = np.eye(3)[k]
+        # Jacobians block by block (memory stays bounded); the normal equations are accumulated
+        a = np.zeros((G, G))
+        gg = np.zeros(G)
+        b = np.zeros((F, G))
+        d = np.zeros(F)
+        gt = np.zeros(F)
         current = _with(rows, free, values)
-        for column, (r, key) in enumerate(free, start=6):
-            affected = (links >= r + 2)[None, :, None]
-            jg[..., column] = np.where(affected, _screw(poses[:, r + 1], current[r], key, predicted), 0.0)
-        for m in range(M):
-            jg[:, m, :, K + 3 * m:K + 3 * m + 3] = link_poses[:, m, :3, :3]
-        # d(prediction)/d(angle of the moving joint): rotation about (translation along) its axis
-        joint_frames = poses[np.arange(F), sweep_of] @ np.stack([chain.joints[s].origin for s in sweep_of])
-        omega = joint_frames[:, :3, 2]
-        centre = joint_frames[:, :3, 3]
-        moves = links[None, :] > sweep_of[:, None]                               # (F, M)
-        prismatic = np.array([kinds[s] == PRISMATIC for s in sweep_of])
-        jt = np.where(prismatic[:, None, None], omega[:, None, :],
-                      np.cross(omega[:, None, :], predicted - centre[:, None, :]))
-        jt = jt * (moves & mask)[..., None]
-        jt[pinned] = 0.0
-        jg *= mask[..., None, None]
-        jg_f = jg.reshape(F, -1, G)
-        jt_f = jt.reshape(F, -1)
-        e_f = residual.reshape(F, -1)
-        flat = jg_f.reshape(-1, G)
-        a = flat.T @ flat                                            # BLAS, not einsum: the hot spot
-        b = np.matmul(jg_f.transpose(0, 2, 1), jt_f[..., None])[..., 0]
-        d = (jt_f * jt_f).sum(axis=1)
-        gg = flat.T @ e_f.ravel()
-        gt = (jt_f * e_f).sum(axis=1)
+        for frames in blocks:
+            predicted, link_poses, poses, chain = predict_block(values, base, points, theta, frames, with_poses=True)
+            block_mask = mask[frames]
+            size = len(predicted)
+            jg = np.zeros((size, M, 3, G))
+            lever = predicted - base[:3, 3]   # base: a small rotation about the capture axes, then a translation
+            for k in range(3):
+                jg[..., k] = np.cross(np.eye(3)[k], lever)
+                jg[..., 3 + k] = np.eye(3)[k]
+            for column, (r, key) in enumerate(free, start=6):
+                affected = (links >= r + 2)[None, :, None]
+                jg[..., column] = np.where(affected, _screw(poses[:, r + 1], current[r], key, predicted), 0.0)
+            for m in range(M):
+                jg[:, m, :, K + 3 * m:K + 3 * m + 3] = link_poses[:, m, :3, :3]
+            # d(prediction)/d(angle of the moving joint): rotation about (translation along) its axis
+            moving = sweep_of[frames]
+            joint_frames = poses[np.arange(size), moving] @ np.stack([chain.joints[s].origin for s in moving])
+            omega = joint_frames[:, :3, 2]
+            centre = joint_frames[:, :3, 3]
+            moves = links[None, :] > moving[:, None]                               # (B, M)
+            prismatic = np.array([kinds[s] == PRISMATIC for s in moving])
+            jt = np.where(prismatic[:, None, None], omega[:, None, :],
+                          np.cross(omega[:, None, :], predicted - centre[:, None, :]))
+            jt = jt * (moves & block_mask)[..., None]
+            jt[pinned[frames]] = 0.0
+            jg *= block_mask[..., None, None]
+            jg_f = jg.reshape(size, -1, G)
+            jt_f = jt.reshape(size, -1)
+            e_f = residual[frames].reshape(size, -1)
+            flat = jg_f.reshape(-1, G)
+            a += flat.T @ flat                                            # BLAS, not einsum: the hot spot
+            gg += flat.T @ e_f.ravel()
+            b[frames] = np.matmul(jg_f.transpose(0, 2, 1), jt_f[..., None])[..., 0]
+            d[frames] = (jt_f * jt_f).sum(axis=1)
+            gt[frames] = (jt_f * e_f).sum(axis=1)
         free_angle = d > 1e-300
         d_safe = np.where(free_angle, d, 1.0)
         schur = a - (b / d_safe[:, None]).T @ b

@@ -126,3 +126,20 @@ def test_an_unreadable_capture(tmp_path, good_out):
     simulated(tmp_path / "s", "melfa_rv2a", seed=1, noise=0.5e-3, frames=200)
     (tmp_path / "s" / "joint4.c3d").write_bytes(b"not a c3d file at all" * 40)
     _fails(tmp_path / "s", good_out, "joint4.c3d: not a C3D file")
+
+
+def test_short_noisy_arcs_are_calibrated_but_gross_reading_errors_are_refused(tmp_path):
+    """On a 40 deg arc at 1 mm noise the fitted angle scale is loose; a factor-2 reading error is not."""
+    from calibrate.arm import calibrate_arm
+
+    for seed in range(6):
+        sim, session = simulated(tmp_path / str(seed), "ur5", seed=seed, noise=1e-3, frames=300,
+                                 max_sweep=math.radians(40))
+        calibrate_arm(session, captures=sim.captures)  # must not raise
+    text = (tmp_path / "0" / "session.toml").read_text()
+    first_end = text.split("end = ")[1].split("\n")[0]
+    home_1 = float(text.split("home = [")[1].split(",")[0])
+    wrong = home_1 + 2.5 * (float(first_end) - home_1)
+    (tmp_path / "0" / "session.toml").write_text(text.replace(f"end = {first_end}", f"end = {wrong}", 1))
+    (tmp_path / "empty_out").mkdir()
+    _fails(tmp_path / "0", (tmp_path / "empty_out", {}), "sweep of joint 1 (joint1.c3d): the readings say the joint turned 100.0 deg")

@@ -19,9 +19,23 @@ def test_accuracy_quick_prints_a_table_and_writes_json(tmp_path, capsys):
     accuracy = _load("accuracy")
     assert accuracy.main(["--quick", "--json", str(tmp_path / "acc.json")]) == 0
     printed = capsys.readouterr().out
-    assert "fused+refine" in printed and "TCP RMS mm" in printed
+    assert "Cramer-Rao bound" in printed and "fused+refine" in printed and "seed Table 5.3 (one run)" in printed
     results = json.loads((tmp_path / "acc.json").read_text())
+    assert len(results) == 2
     for table in results.values():
-        assert set(table) == {"thesis", "fused", "fused+refine"}
-        assert all(row["rms_tcp_mm"] > 0 and row["seeds"] == 2 for row in table.values())
-        assert table["fused+refine"]["rms_tcp_mm"] < table["thesis"]["rms_tcp_mm"]
+        assert set(table) == set(accuracy.METHODS) | {"bound"}
+        assert all(value > 0 for value in table["bound"]["rms"].values())
+        for name in accuracy.METHODS:
+            assert table[name]["seeds"] == 2 and table[name]["ratio"]["pos"] > 0
+        assert table["fused+refine"]["rms"]["pos"] < table["thesis"]["rms"]["pos"]
+
+
+def test_speed_quick_prints_stages_scaling_and_batch(tmp_path, capsys):
+    speed = _load("speed")
+    assert speed.main(["--quick", "--jobs", "2", "--json", str(tmp_path / "speed.json")]) == 0
+    printed = capsys.readouterr().out
+    assert "read (ezc3d in-process: the floor)" in printed and "robots per hour" in printed
+    results = json.loads((tmp_path / "speed.json").read_text())
+    assert [round(r["samples"], -3) for r in results["scaling"]] == [10000, 100000]
+    assert results["batch"]["robots"] == 4 and results["batch"]["robots_per_hour"] > 0
+    assert results["stages"]["refinement"][0] > 0

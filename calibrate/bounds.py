@@ -1,0 +1,143 @@
+"""The physical limit of a calibration: Cramér-Rao bounds from the per-sweep measurement model.
+
+During sweep j every marker on the moving links turns rigidly about one line by one angle per
+frame, with Gaussian noise of standard deviation sigma per coordinate. The Fisher information of
+that model, evaluated at the true parameters (line, each marker's radius, height and phase, each
+frame's angle), bounds the covariance of any unbiased estimate of the line; its inverse, with the
+per-frame angles marginalised, is the bound on the line. Propagated to first order through the
+closed-form DH extraction, it bounds the DH parameters and the tool point (with the tool point in
+the last frame held at its true value: the bound on the TCP covers the kinematic part only, so it
+is a lower bound of a lower bound).
+
+Estimators that use information the per-sweep model does not have (the session-wide refinement
+uses the shared home configuration) can go below these bounds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .axis import REVOLUTE, AxisFit, _jacobians, _normal_equations, _State
+from .dh import dh_chain_rows, dh_from_axes
+from .geometry import orthonormal_basis
+from .models import chain_from_dh
+
+
+@dataclass(frozen=True, eq=False)
+class SessionBound:
+    """Cramér-Rao bounds for one simulated session (standard deviations, SI units)."""
+
+    line_covariances: tuple          #: per joint (4, 4): point offsets along the basis, tilts
+    bases: tuple                     #: per joint (2, 3): the basis of the covariance
+    points: np.ndarray               #: (n, 3) true line points (closest to the markers)
+    directions: np.ndarray           #: (n, 3)
+    direction_std: np.ndarray        #: (n,) rad, total tilt
+    position_std: np.ndarray         #: (n,) m, at the line point
+    row_std: list                    #: per row {"a", "alpha", "d", "theta", "beta"}
+    tcp_rms_std: float               #: m, RMS over the configurations of sqrt(trace(cov))
+
+
+def _sweep_bound(sim, joint: int, sigma: float, q: np.ndarray, mask: np.ndarray, labels) -> tuple:
+    """Line bound of one revolute sweep: the fused model's Fisher information at the truth."""
+    points, directions = sim.true_chain.axis_lines(sim.home)
+    rotation, origin = sim.base[:3, :3], sim.base[:3, 3]
+    v = rotation @ directions[joint]
+    p_axis = rotation @ points[joint] + origin
+    home_positions = sim.true_marker_positions(sim.home[None])
+    positions = np.stack([home_positions[label][0] for label in labels])          # (M, 3)
+    centroid = positions.mean(axis=0)
+    point = p_axis + ((centroid - p_axis) @ v) * v
+    u, w = orthonormal_basis(v)
+    rel = positions - point
+    height = rel @ v
+    radial = rel - height[:, None] * v
+    radius = np.linalg.norm(radial, axis=1)
+    phase = np.arctan2(radial @ w, radial @ u)
+    theta = q[:, joint] - q[0, joint] + phase[0]
+    state = _State(u=u, w=w, v=v, point=point, radius=radius, height=height, phase=phase - phase[0], theta=theta)
+    jg, jt = _jacobians(state, mask)
+    schur, *_ = _normal_equations(jg, jt, np.zeros(mask.shape + (3,)))
+    covariance = sigma ** 2 * np.linalg.inv(schur)[:4, :4]
+    return point, v, covariance, np.stack([u, w])
+
+
+def session_bound(sim, sigma: float, configurations: np.ndarray) -> SessionBound:
+    """Bounds for a simulated session (noise sigma per coordinate) at its true parameters.
+
+    Parameters
+    ----------
+    sim : calibrate.simulate.SimulatedArm
+    sigma : float
+        Noise standard deviation per coordinate, m.
+    configurations : ndarray, shape (m, n)
+        Readings at which the TCP bound is evaluated.
+    """
+    n = sim.true_chain.n_joints
+    frames = sim.options.frames
+    from .simulate import smooth_profile
+
+    profile = smooth_profile(frames)
+    fits, points, directions, covariances, bases = [], [], [], [], []
+    for j in range(n):
+        q = np.tile(sim.home, (frames, 1))
+        q[:, j] = sim.home[j] + (sim.sweep_ends[j] - sim.home[j]) * profile
+        labels = [label for label, link in sim.marker_links.items() if link > j]
+        capture = sim.captures[sim.sweep_file(j)]
+        true_paths = sim.true_marker_positions(q)
+        labels = [label for label in labels if np.ptp(true_paths[label], axis=0).max() > 1e-9]  # not on the axis
+        mask = np.stack([np.isfinite(capture.marker(label)).all(axis=1) for label in labels], axis=1)
+        point, v, covariance, basis = _sweep_bound(sim, j, sigma, q, mask, labels)
+        points.append(point)
+        directions.append(v)
+        covariances.append(covariance)
+        bases.append(basis)
+        fits.append(AxisFit(joint=j, kind=REVOLUTE, direction=v, point=point, markers=tuple(labels), samples=int(mask.sum()),
+                            arc=0.0, rms=0.0, method="bound", plane=np.eye(3), covariance=covariance, basis=basis))
+    points, directions = np.array(points), np.array(directions)
+    reference, _ = dh_chain_rows(sim.nominal, sim.home)
+    kinds = [j.kind for j in sim.nominal.joints]
+
+    def table_and_tcp(line_points, line_directions):
+        result = dh_from_axes(line_points, line_directions, kinds, sim.home, reference=reference)
+        return result
+
+    truth = table_and_tcp(points, directions)
+    tool_point = np.linalg.solve(truth.frames[-1], (sim.base @ sim.true_chain.tool_pose(sim.home)[0])[:, 3])[:3]
+
+    def tcp(result):
+        return (result.base @ chain_from_dh(result.rows, tool_point=tool_point).tool_pose(configurations))[:, :3, 3]
+
+    base_table = np.array([[r.a, r.alpha, r.d, r.theta, r.beta] for r in truth.rows])
+    base_tcp = tcp(truth)
+    step = 1e-7
+    row_columns, tcp_columns = [], []
+    for j in range(n):
+        u, w = bases[j]
+        for k, delta in enumerate((u, w, u, w)):
+            p, d = points.copy(), directions.copy()
+            if k < 2:
+                p[j] = p[j] + step * delta
+            else:
+                d[j] = d[j] + step * delta
+                d[j] /= np.linalg.norm(d[j])
+            result = table_and_tcp(p, d)
+            table = np.array([[r.a, r.alpha, r.d, r.theta, r.beta] for r in result.rows])
+            diff = table - base_table
+            diff[:, [1, 3, 4]] = (diff[:, [1, 3, 4]] + math.pi) % (2 * math.pi) - math.pi
+            row_columns.append(diff.ravel() / step)
+            tcp_columns.append((tcp(result) - base_tcp).reshape(-1) / step)
+    from scipy.linalg import block_diag
+
+    lines = block_diag(*covariances)
+    rows_jacobian = np.column_stack(row_columns)
+    row_variance = np.einsum("ij,jk,ik->i", rows_jacobian, lines, rows_jacobian).reshape(n, 5)
+    tcp_jacobian = np.column_stack(tcp_columns).reshape(len(configurations), 3, -1)
+    tcp_variance = np.einsum("mij,jk,mik->m", tcp_jacobian, lines, tcp_jacobian)
+    row_std = [dict(zip(("a", "alpha", "d", "theta", "beta"), np.sqrt(np.maximum(v, 0.0)).tolist())) for v in row_variance]
+    return SessionBound(line_covariances=tuple(covariances), bases=tuple(bases), points=points, directions=directions,
+                        direction_std=np.array([math.sqrt(c[2, 2] + c[3, 3]) for c in covariances]),
+                        position_std=np.array([math.sqrt(c[0, 0] + c[1, 1]) for c in covariances]),
+                        row_std=row_std, tcp_rms_std=float(np.sqrt(tcp_variance.mean())))
