@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import sys
 
 from conftest import REPO
 
@@ -11,6 +12,7 @@ from conftest import REPO
 def _load(name):
     spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # worker processes find functions by module name
     spec.loader.exec_module(module)
     return module
 
@@ -39,3 +41,14 @@ def test_speed_quick_prints_stages_scaling_and_batch(tmp_path, capsys):
     assert [round(r["samples"], -3) for r in results["scaling"]] == [10000, 100000]
     assert results["batch"]["robots"] == 4 and results["batch"]["robots_per_hour"] > 0
     assert results["stages"]["refinement"][0] > 0
+
+
+def test_peer_quick_compares_both_starting_points(tmp_path, capsys):
+    peer = _load("peer")
+    assert peer.main(["--quick", "--json", str(tmp_path / "peer.json")]) == 0
+    assert "peer conv" in capsys.readouterr().out
+    table = json.loads((tmp_path / "peer.json").read_text())
+    assert [row["nominal_error_mm"] for row in table] == [2.0, 30.0]
+    for row in table:
+        assert row["seeds"] == 2 and row["ours_tcp_rms_mm"] < 0.2  # ours needs no initial guess
+        assert 0.0 <= row["peer_converged"] <= 1.0 and row["peer_tcp_rms_mm"] > 0
