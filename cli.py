@@ -126,8 +126,11 @@ def robots(as_json):
 
 
 @main.command()
-@click.argument("session", type=click.Path(exists=True))
-@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Folder for the results.")
+@click.argument("sessions", nargs=-1, required=True, type=click.Path(exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              help="Folder for the results (with several sessions: one sub-folder per session).")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes when several sessions are given.")
 @click.option("--method", type=click.Choice(["fused", "thesis"]), default="fused", show_default=True,
               help="fused: all markers of a sweep in one maximum-likelihood fit; thesis: the seed's procedure.")
 @click.option("--circle-fit", type=click.Choice(["kasa", "pratt", "taubin", "hyper", "geometric"]), default=None,
@@ -139,8 +142,12 @@ def robots(as_json):
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="fused only: refine everything at once over all samples of all sweeps.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, refine, quiet):
-    """Calibrate an arm from a SESSION folder (session.toml + one C3D file per joint sweep)."""
+def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, quiet):
+    """Calibrate an arm from SESSION folders (session.toml + one C3D file per joint sweep).
+
+    One session writes into OUTPUT; several write into OUTPUT/<session folder name> each, a
+    failing session does not stop the others, and the exit status is 1 if any failed.
+    """
     from calibrate.arm import ArmOptions, calibrate_arm
     from calibrate.dh import ParallelThresholds
     from calibrate.models import load_model
@@ -150,10 +157,25 @@ def arm(session, output, method, circle_fit, nominal, parallel, near_parallel, r
     if circle_fit and method != "thesis":
         raise click.BadParameter("--circle-fit applies to --method thesis (the fused fit needs no circle fit)",
                                  param_hint="--circle-fit")
-    loaded = load_arm_session(session)
-    nominal_model = load_model(nominal, base_dir=".") if nominal else None
     options = ArmOptions(method=method, circle_fit=circle_fit, refine=refine,
                          thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
+    if len(sessions) > 1:
+        if nominal:
+            raise click.BadParameter("--nominal applies to one session at a time", param_hint="--nominal")
+        from calibrate.batch import calibrate_sessions
+
+        results = calibrate_sessions(sessions, output, options, jobs=jobs)
+        for result in results:
+            if result.error:
+                click.echo(f"error: {result.session}: {result.error}", err=True)
+            elif not quiet:
+                click.echo(f"{result.session} -> {result.out} ({result.method})")
+        failed = sum(1 for r in results if r.error)
+        if not quiet:
+            click.echo(f"{len(results) - failed} of {len(results)} sessions calibrated")
+        sys.exit(1 if failed else 0)
+    loaded = load_arm_session(sessions[0])
+    nominal_model = load_model(nominal, base_dir=".") if nominal else None
     progress = _progress(quiet)
     calibration = calibrate_arm(loaded, options, nominal=nominal_model, progress=progress)
     if progress:

@@ -34,6 +34,7 @@ import numpy as np
 from calibrate.arm import ArmOptions, calibrate_arm, frame_readings
 from calibrate.dh import dh_chain_rows, parallelism
 from calibrate.errors import FitError
+from calibrate.geometry import transform_from_points
 from calibrate.models import chain_from_dh, load_model
 from calibrate.refine import refine_arm
 from calibrate.session import load_arm_session
@@ -42,15 +43,6 @@ from calibrate.simulate import ArmSimulationOptions, simulate_arm, write_arm_ses
 UR5_HOME = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
 ERRORS = [(2e-3, 0.5), (5e-3, 1.0), (10e-3, 2.0), (20e-3, 3.0), (30e-3, 5.0)]
 CONVERGED_MM = 0.2
-
-
-def _kabsch(source, target):
-    cs, ct = source.mean(axis=0), target.mean(axis=0)
-    u, _, vt = np.linalg.svd((source - cs).T @ (target - ct))
-    rotation = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
-    pose = np.eye(4)
-    pose[:3, :3], pose[:3, 3] = rotation, ct - rotation @ cs
-    return pose
 
 
 def peer_fit(session, captures, calibration):
@@ -78,7 +70,7 @@ def peer_fit(session, captures, calibration):
         observations.append(positions)
         angles.append(readings)
         pinned.append(np.ones(capture.n_frames, dtype=bool))
-    base = _kabsch(np.concatenate(nominal_tcp), np.concatenate(measured_tcp))
+    base = transform_from_points(np.concatenate(nominal_tcp), np.concatenate(measured_tcp))
     poses = base @ chain.link_poses(session.home)[0]
     local = {}
     for m, label in enumerate(labels):

@@ -90,3 +90,17 @@ def orthonormal_basis(direction) -> np.ndarray:
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)
     return np.stack([x, np.cross(z, x)])
+
+
+def transform_from_points(source, target) -> np.ndarray:
+    """The rigid pose (4, 4) that best maps points ``source`` (n, 3) onto ``target`` (n, 3).
+
+    Least squares over the point pairs (Kabsch / Umeyama without scale); a reflection is never
+    returned.
+    """
+    source, target = np.asarray(source, dtype=float), np.asarray(target, dtype=float)
+    cs, ct = source.mean(axis=0), target.mean(axis=0)
+    u, _, vt = np.linalg.svd((source - cs).T @ (target - ct))
+    sign = np.sign(np.linalg.det(vt.T @ u.T))
+    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+    return transform(rotation, ct - rotation @ cs)

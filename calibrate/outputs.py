@@ -16,6 +16,7 @@ import numpy as np
 
 from . import __version__
 from .arm import ArmCalibration
+from .errors import CalibrationError
 from .files import atomic_directory, sha256_of
 from .report import report_texts
 from .geometry import transform
@@ -88,6 +89,22 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "warnings": list(cal.warnings),
         "inputs": inputs,
     }
+
+
+def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:
+    """Read ``calibration.json`` (or the folder holding it); refuse it with ``error`` when unreadable."""
+    path = Path(out)
+    if path.is_dir() or not path.suffix:
+        path = path / "calibration.json"
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise error(f"{path}: no such file; expected the output folder of calibrate arm (run calibrate arm first)") from exc
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid JSON ({exc})") from exc
+    if document.get("format") != FORMAT:
+        raise error(f"{path}: format {document.get('format')!r}; this version reads format {FORMAT}")
+    return path, document
 
 
 def _notes(cal: ArmCalibration) -> list[str]:

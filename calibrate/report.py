@@ -269,18 +269,10 @@ def report_texts(document: dict) -> dict[str, str]:
 
 def write_report(out) -> Path:
     """Rewrite ``report.html`` and ``report.json`` in ``out`` from its ``calibration.json`` alone."""
-    from .errors import CalibrationError
+    from .outputs import read_calibration_document
 
     out = Path(out)
-    source = out / "calibration.json"
-    try:
-        document = json.loads(source.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise CalibrationError(f"{source}: no such file; run calibrate arm first") from exc
-    except json.JSONDecodeError as exc:
-        raise CalibrationError(f"{source}: not valid JSON ({exc})") from exc
-    if document.get("format") != 1:
-        raise CalibrationError(f"{source}: format {document.get('format')!r}; this version reads format 1")
+    _, document = read_calibration_document(out)
     texts = report_texts(document)
     with atomic_directory(out) as staging:
         for name, text in texts.items():

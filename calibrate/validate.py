@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CalibrationError
+from .geometry import transform_from_points
 from .models import DHRow, chain_from_dh, load_model
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
@@ -101,17 +102,9 @@ class ValidationResult:
 
 def load_calibration(out) -> CalibratedRobot:
     """Read an output folder (or its ``calibration.json``) of ``calibrate arm``."""
-    path = Path(out)
-    if path.is_dir():
-        path = path / "calibration.json"
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise ValidationInputError(f"{path}: no such file; expected the output folder of calibrate arm") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValidationInputError(f"{path}: not valid JSON ({exc})") from exc
-    if document.get("format") != 1:
-        raise ValidationInputError(f"{path}: format {document.get('format')!r}; this version reads format 1")
+    from .outputs import read_calibration_document
+
+    path, document = read_calibration_document(out, error=ValidationInputError)
     try:
         rows = tuple(DHRow(name=j["name"], kind=j["type"], a=j["a"], alpha=j["alpha"], d=j["d"], theta=j["theta"],
                            beta=j["beta"], limits=tuple(j["limits"]), convention=j["convention"]) for j in document["joints"])
@@ -124,17 +117,6 @@ def load_calibration(out) -> CalibratedRobot:
                                axis_points=np.array([a["point"] for a in document["axes"]], dtype=float))
     except (KeyError, TypeError, ValueError) as exc:
         raise ValidationInputError(f"{path}: missing or malformed entry ({exc})") from exc
-
-
-def _kabsch(source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """The rigid transform (4, 4) that best maps points ``source`` onto ``target`` (least squares)."""
-    cs, ct = source.mean(axis=0), target.mean(axis=0)
-    u, _, vt = np.linalg.svd((source - cs).T @ (target - ct))
-    sign = np.sign(np.linalg.det(vt.T @ u.T))
-    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
-    pose = np.eye(4)
-    pose[:3, :3], pose[:3, 3] = rotation, ct - rotation @ cs
-    return pose
 
 
 def _wrap(angle: float) -> float:
@@ -164,7 +146,7 @@ def validate_against(robot: CalibratedRobot, nominal_spec: str, tolerance: Toler
     q = lower + (upper - lower) * rng.random((configurations, len(robot.rows)))
     target = (robot.base @ calibrated.tool_pose(q))[:, :3, 3]
     placed = (robot.base @ nominal.tool_pose(q))[:, :3, 3]
-    alignment = _kabsch(placed, target)
+    alignment = transform_from_points(placed, target)
     nominal_base = alignment @ robot.base
     predicted = (nominal_base @ nominal.tool_pose(q))[:, :3, 3]
     deviation = np.linalg.norm(target - predicted, axis=1) * 1e3

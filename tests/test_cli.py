@@ -86,3 +86,20 @@ def test_arm_shows_progress_on_a_terminal_only(tmp_path, monkeypatch):
     assert "... refining over all samples of all sweeps" in shown.stderr
     silenced = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), "-o", str(tmp_path / "c"), "--quiet"])
     assert silenced.stderr == "" and silenced.stdout == ""
+
+
+def test_arm_over_several_sessions_with_jobs(tmp_path):
+    from conftest import REPO
+
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    for item in (REPO / "samples/ur5").iterdir():
+        (broken / item.name).write_bytes(item.read_bytes())
+    (broken / "joint2.c3d").write_bytes(b"junk" * 300)
+    result = CliRunner().invoke(main, ["arm", str(REPO / "samples/rv2a"), str(REPO / "samples/ur5"), str(broken),
+                                       "-o", str(tmp_path / "out"), "--jobs", "2"])
+    assert result.exit_code == 1
+    assert "2 of 3 sessions calibrated" in result.stdout
+    assert "joint2.c3d: not a C3D file" in result.stderr
+    assert (tmp_path / "out" / "rv2a" / "robot.urdf").is_file() and (tmp_path / "out" / "ur5" / "report.html").is_file()
+    assert not (tmp_path / "out" / "broken").exists()

@@ -173,3 +173,13 @@ def test_load_model_errors_name_the_problem(tmp_path):
         load_model("ur5", tip="nolink")
     with pytest.raises(ModelError, match="is not an ancestor"):
         load_model("ur5", root="tool0", tip="base_link")
+
+
+def test_transform_from_points_recovers_a_rigid_motion():
+    from calibrate.geometry import transform, transform_from_points
+
+    rng = np.random.default_rng(8)
+    pose = transform(rotation_about(rng.normal(size=3), 2.0), rng.normal(size=3))
+    points = rng.normal(size=(50, 3))
+    moved = points @ pose[:3, :3].T + pose[:3, 3]
+    np.testing.assert_allclose(transform_from_points(points, moved), pose, atol=1e-12)

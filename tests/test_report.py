@@ -67,7 +67,7 @@ def test_calibrate_report_rewrites_from_calibration_json_alone(out, tmp_path):
 
 def test_calibrate_report_refuses_a_folder_without_calibration(tmp_path):
     result = CliRunner().invoke(main, ["report", str(tmp_path)])
-    assert result.exit_code == 1 and "calibration.json: no such file; run calibrate arm first" in result.stderr
+    assert result.exit_code == 1 and "calibration.json: no such file; expected the output folder of calibrate arm (run calibrate arm first)" in result.stderr
 
 
 def test_report_opens_in_headless_chromium_with_every_picture(out, tmp_path):
