@@ -200,16 +200,17 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
             predicted, link_poses, poses, chain = predict_block(values, base, points, theta, frames, with_poses=True)
             block_mask = mask[frames]
             size = len(predicted)
-            jg = np.zeros((size, M, 3, G))
+            # kinematic columns (base, free DH parameters) are dense; each marker's three columns
+            # are its link's rotation on its own rows only, so their blocks are assembled directly
+            jk = np.zeros((K, size, M, 3))    # parameter axis first: every column is contiguous
             lever = predicted - base[:3, 3]   # base: a small rotation about the capture axes, then a translation
             for k in range(3):
-                jg[..., k] = np.cross(np.eye(3)[k], lever)
-                jg[..., 3 + k] = np.eye(3)[k]
+                jk[k] = np.cross(np.eye(3)[k], lever)
+                jk[3 + k, ..., k] = 1.0
             for column, (r, key) in enumerate(free, start=6):
-                affected = (links >= r + 2)[None, :, None]
-                jg[..., column] = np.where(affected, _screw(poses[:, r + 1], current[r], key, predicted), 0.0)
-            for m in range(M):
-                jg[:, m, :, K + 3 * m:K + 3 * m + 3] = link_poses[:, m, :3, :3]
+                affected = links >= r + 2
+                jk[column][:, affected] = _screw(poses[:, r + 1], current[r], key, predicted[:, affected])
+            rotations = link_poses[..., :3, :3] * block_mask[..., None, None]      # (B, M, 3, 3)
             # d(prediction)/d(angle of the moving joint): rotation about (translation along) its axis
             moving = sweep_of[frames]
             joint_frames = poses[np.arange(size), moving] @ np.stack([chain.joints[s].origin for s in moving])
@@ -221,16 +222,21 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
                           np.cross(omega[:, None, :], predicted - centre[:, None, :]))
             jt = jt * (moves & block_mask)[..., None]
             jt[pinned[frames]] = 0.0
-            jg *= block_mask[..., None, None]
-            jg_f = jg.reshape(size, -1, G)
-            jt_f = jt.reshape(size, -1)
-            e_f = residual[frames].reshape(size, -1)
-            flat = jg_f.reshape(-1, G)
-            a += flat.T @ flat                                            # BLAS, not einsum: the hot spot
-            gg += flat.T @ e_f.ravel()
-            b[frames] = np.matmul(jg_f.transpose(0, 2, 1), jt_f[..., None])[..., 0]
-            d[frames] = (jt_f * jt_f).sum(axis=1)
-            gt[frames] = (jt_f * e_f).sum(axis=1)
+            jk *= block_mask[None, ..., None]
+            e = residual[frames]                                                     # (B, M, 3), 0 where missing
+            flat = jk.reshape(K, -1)
+            a[:K, :K] += flat @ flat.T                                               # BLAS: the hot spot
+            a[:K, K:] += np.einsum("kbmc,bmcj->kmj", jk, rotations, optimize=True).reshape(K, 3 * M)
+            counts = block_mask.sum(axis=0)
+            for m in range(M):  # R^T R = I: the marker's own block is its sample count
+                a[K + 3 * m:K + 3 * m + 3, K + 3 * m:K + 3 * m + 3] += counts[m] * np.eye(3)
+            gg[:K] += flat @ e.ravel()
+            gg[K:] += np.einsum("bmcj,bmc->mj", rotations, e).ravel()
+            b[frames, :K] = np.einsum("kbmc,bmc->bk", jk, jt, optimize=True)
+            b[frames, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
+            d[frames] = (jt * jt).sum(axis=(1, 2))
+            gt[frames] = (jt * e).sum(axis=(1, 2))
+        a[K:, :K] = a[:K, K:].T
         free_angle = d > 1e-300
         d_safe = np.where(free_angle, d, 1.0)
         schur = a - (b / d_safe[:, None]).T @ b
