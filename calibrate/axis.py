@@ -315,32 +315,6 @@ def _seed(paths: np.ndarray, mask: np.ndarray, frame: np.ndarray, direction: np.
     return _State(u=u, w=w, v=v, point=point, radius=radius, height=heights - heights.mean(), phase=phase, theta=theta)
 
 
-def _jacobians(state: _State, mask: np.ndarray):
-    """Jacobians of the model positions: global (T, M, 3, G) and per-frame angle (T, M, 3)."""
-    _, psi = _model(state)
-    c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
-    T, M = psi.shape
-    r = state.radius[None, :, None]
-    h = state.height[None, :, None]
-    tangent = r * (-s * state.u + c * state.w)            # d/dpsi
-    n_global = 4 + 3 * M - 1
-    jg = np.zeros((T, M, 3, n_global))
-    jg[..., 0] = np.broadcast_to(state.u, (T, M, 3))        # point along u
-    jg[..., 1] = np.broadcast_to(state.w, (T, M, 3))        # point along w
-    jg[..., 2] = h * state.u - r * c * state.v             # tilt of v towards u
-    jg[..., 3] = h * state.w - r * s * state.v             # tilt of v towards w
-    radial = c * state.u + s * state.w
-    for m in range(M):
-        jg[:, m, :, 4 + m] = radial[:, m]                  # radius
-        jg[:, m, :, 4 + M + m] = state.v                   # height
-        if m > 0:
-            jg[:, m, :, 4 + 2 * M + m - 1] = tangent[:, m]  # phase (marker 0's is the gauge)
-    jt = tangent
-    jg *= mask[..., None, None]
-    jt = jt * mask[..., None]
-    return jg, jt
-
-
 def _apply(state: _State, dg: np.ndarray, dtheta: np.ndarray) -> _State:
     M = state.radius.size
     a, b = dg[2], dg[3]
@@ -360,18 +334,53 @@ def _apply(state: _State, dg: np.ndarray, dtheta: np.ndarray) -> _State:
                   height=state.height + dg[4 + M:4 + 2 * M], phase=phase, theta=state.theta + dtheta)
 
 
-def _normal_equations(jg, jt, residual):
-    """Reduced normal equations of the global parameters with the per-frame angles eliminated."""
-    T = jt.shape[0]
-    jg_f = jg.reshape(T, -1, jg.shape[-1])        # (T, 3M, G)
-    jt_f = jt.reshape(T, -1)                      # (T, 3M)
-    e_f = residual.reshape(T, -1)
-    flat = jg_f.reshape(-1, jg_f.shape[-1])
-    a = flat.T @ flat
-    b = np.matmul(jg_f.transpose(0, 2, 1), jt_f[..., None])[..., 0]   # (T, G)
-    d = (jt_f * jt_f).sum(axis=1)                                    # (T,)
-    gg = flat.T @ e_f.ravel()
-    gt = (jt_f * e_f).sum(axis=1)
+def _parameter_index(M: int) -> list[list[int]]:
+    """Columns of marker m's radius, height and phase (marker 0 has no phase: the gauge)."""
+    return [[4 + m, 4 + M + m] + ([4 + 2 * M + m - 1] if m > 0 else []) for m in range(M)]
+
+
+def normal_equations(state: _State, mask: np.ndarray, residual: np.ndarray):
+    """Reduced normal equations of the global parameters, the per-frame angles eliminated.
+
+    The line's four columns are dense; a marker's radius, height and phase columns are non-zero
+    on that marker's rows only, so J^T J is assembled block by block and the dense Jacobian is
+    never built. Returns (schur, rhs, b, d, gt): the reduced system and, per frame, the coupling
+    ``b`` (T, G), the angle's own curvature ``d`` (T,) and gradient ``gt`` (T,).
+    """
+    _, psi = _model(state)
+    c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
+    T, M = psi.shape
+    weight = mask[..., None].astype(float)
+    r = state.radius[None, :, None]
+    h = state.height[None, :, None]
+    radial = (c * state.u + s * state.w) * weight                   # (T, M, 3): d/d radius
+    along = np.broadcast_to(state.v, (T, M, 3)) * weight             # d/d height
+    tangent = r * (-s * state.u + c * state.w) * weight              # d/d phase and d/d angle
+    line = np.stack([np.broadcast_to(state.u, (T, M, 3)) * weight, np.broadcast_to(state.w, (T, M, 3)) * weight,
+                     (h * state.u - r * c * state.v) * weight, (h * state.w - r * s * state.v) * weight])  # (4, T, M, 3)
+    local = np.stack([radial, along, tangent])                       # (3, T, M, 3)
+    G = 4 + 3 * M - 1
+    index = _parameter_index(M)
+    a = np.zeros((G, G))
+    flat = line.reshape(4, -1)
+    a[:4, :4] = flat @ flat.T
+    line_local = np.einsum("ltmc,ktmc->mlk", line, local, optimize=True)        # (M, 4, 3)
+    local_local = np.einsum("itmc,jtmc->mij", local, local, optimize=True)      # (M, 3, 3)
+    gg = np.zeros(G)
+    gg[:4] = flat @ residual.ravel()
+    local_residual = np.einsum("ktmc,tmc->mk", local, residual, optimize=True)  # (M, 3)
+    b = np.zeros((T, G))
+    b[:, :4] = np.einsum("ltmc,tmc->tl", line, tangent, optimize=True)
+    local_tangent = np.einsum("ktmc,tmc->tmk", local, tangent, optimize=True)   # (T, M, 3)
+    for m, columns in enumerate(index):
+        keep = len(columns)
+        a[:4, columns] = line_local[m][:, :keep]
+        a[columns, :4] = line_local[m][:, :keep].T
+        a[np.ix_(columns, columns)] = local_local[m][:keep, :keep]
+        gg[columns] = local_residual[m][:keep]
+        b[:, columns] = local_tangent[:, m, :keep]
+    d = (tangent * tangent).sum(axis=(1, 2))
+    gt = (tangent * residual).sum(axis=(1, 2))
     d_safe = np.where(d > 0, d, 1.0)
     schur = a - (b / d_safe[:, None]).T @ b
     rhs = gg - (b * (gt / d_safe)[:, None]).sum(axis=0)
@@ -400,8 +409,7 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
     cost = float((residual ** 2).sum())
     damping = 1e-6
     for _ in range(max_iterations):
-        jg, jt = _jacobians(state, mask)
-        schur, rhs, b, d, gt = _normal_equations(jg, jt, residual)
+        schur, rhs, b, d, gt = normal_equations(state, mask, residual)
         scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
         improved = False
         for _ in range(30):
@@ -424,8 +432,7 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
             damping *= 10
         if not improved or converged:
             break
-    jg, jt = _jacobians(state, mask)
-    schur, *_ = _normal_equations(jg, jt, residual)
+    schur, *_ = normal_equations(state, mask, residual)
     n_samples = int(mask.sum())
     dof = max(3 * n_samples - (schur.shape[0] + mask.shape[0]), 1)
     variance = cost / dof

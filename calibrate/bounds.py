@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .axis import REVOLUTE, AxisFit, _jacobians, _normal_equations, _State
+from .axis import REVOLUTE, AxisFit, _State, normal_equations
 from .dh import dh_chain_rows, dh_from_axes
 from .geometry import orthonormal_basis
 from .models import chain_from_dh
@@ -58,8 +58,7 @@ def _sweep_bound(sim, joint: int, sigma: float, q: np.ndarray, mask: np.ndarray,
     phase = np.arctan2(radial @ w, radial @ u)
     theta = q[:, joint] - q[0, joint] + phase[0]
     state = _State(u=u, w=w, v=v, point=point, radius=radius, height=height, phase=phase - phase[0], theta=theta)
-    jg, jt = _jacobians(state, mask)
-    schur, *_ = _normal_equations(jg, jt, np.zeros(mask.shape + (3,)))
+    schur, *_ = normal_equations(state, mask, np.zeros(mask.shape + (3,)))
     covariance = sigma ** 2 * np.linalg.inv(schur)[:4, :4]
     return point, v, covariance, np.stack([u, w])
 
