@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate.arm import ArmOptions, calibrate_arm
+from calibrate.arm import calibrate_arm
 from calibrate.capture import read_c3d
 from calibrate.models import load_model
 from calibrate.outputs import write_arm_outputs

@@ -59,7 +59,7 @@ def calibration_dict(cal: ArmCalibration) -> dict:
     inputs += [{"file": path.name, "sha256": sha256_of(path)} for path in cal.inputs if Path(path).is_file()]
     return {
         "format": FORMAT,
-        "tool": {"name": "calibrate", "version": __version__},
+        "software": {"name": "calibrate", "version": __version__},
         "created_utc": datetime.now(timezone.utc).replace(microsecond=0).isoformat(),
         "method": cal.method,
         "units": {"length": "m", "angle": "rad"},

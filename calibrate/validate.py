@@ -16,7 +16,6 @@ At held-out poses, the measured TCP marker is compared with the calibrated model
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path

@@ -6,10 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from support import UR5_HOME, row_errors, simulated, tcp_rms, truth_table
+from support import row_errors, simulated, tcp_rms, truth_table
 
 from calibrate.arm import ArmOptions, calibrate_arm
-from calibrate.dh import dh_chain_rows
 from calibrate.models import DHRow, chain_from_dh, load_model
 
 

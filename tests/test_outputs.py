@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -17,6 +16,8 @@ import yourdfpy
 from click.testing import CliRunner
 from conftest import REPO
 from support import simulated
+
+import calibrate
 
 from calibrate.arm import calibrate_arm
 from calibrate.outputs import write_arm_outputs
@@ -65,6 +66,7 @@ def test_robot_urdf_loads_in_yourdfpy_and_passes_check_urdf(calibrated):
 def test_calibration_json_holds_the_contract(calibrated):
     sim, calibration, out = calibrated
     document = json.loads((out / "calibration.json").read_text())
+    assert document["software"] == {"name": "calibrate", "version": calibrate.__version__}
     assert document["format"] == 1 and document["method"] == "fused+refine" and document["units"] == {"length": "m", "angle": "rad"}
     assert [j["name"] for j in document["joints"]] == sim.nominal.joint_names
     for joint, row in zip(document["joints"], calibration.rows):

@@ -6,7 +6,6 @@ import json
 import math
 
 import numpy as np
-import pytest
 
 from calibrate.capture import read_c3d
 from calibrate.models import load_model
