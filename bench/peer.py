@@ -11,8 +11,9 @@ squares from the nominal parameters (FIGAROH's approach). On the same simulated 
   marker's position on its link taken from the nominal model at the first frame,
 
 as the nominal model's error grows from 2 mm / 0.5 deg to 30 mm / 5 deg per joint: the TCP error
-on 1000 held-out configurations, the wall time, and how often each converges (TCP RMS within 3x
-of the noise-limited result: 0.2 mm here). FIGAROH itself is not installed here (no network
+on 1000 held-out configurations, the wall time, and how often each converges (TCP RMS under
+0.2 mm here). A third column runs the peer on FIGAROH's usual data instead: static random poses
+within the limits, with as many marker samples as the sweeps hold. FIGAROH itself is not installed here (no network
 beyond the package registries is needed for it, but it pulls a large stack); the model and
 optimiser are ours for both columns, so the comparison isolates the starting point.
 
@@ -94,11 +95,41 @@ def peer_fit(session, captures, calibration):
     return result, chain_from_dh(result.rows, tool_point=tool_point)
 
 
+def static_poses_fit(sim, session, calibration, samples: int, rng):
+    """The peer on FIGAROH's usual data: static random poses, as many marker samples as the sweeps."""
+    nominal = session.model
+    rows, tool = dh_chain_rows(nominal, session.home)
+    chain = chain_from_dh(rows, tool_point=tool)
+    labels = [label for label, link in calibration.marker_links.items() if link > 0]
+    links = [calibration.marker_links[label] for label in labels]
+    count = max(10, samples // len(labels))
+    q = sim.true_chain.random_configurations(count, rng)
+    truth = sim.true_marker_positions(q)
+    observed = np.stack([truth[label] for label in labels], axis=1) + rng.normal(0.0, sim.options.noise,
+                                                                                  (count, len(labels), 3))
+    tcp = labels.index(session.tcp_marker)
+    base = transform_from_points(chain.tool_pose(q)[:, :3, 3], observed[:, tcp])
+    poses = base @ chain.link_poses(q[:1])[0]
+    local = {label: np.linalg.solve(poses[links[m]], np.append(observed[0, m], 1.0))[:3] for m, label in enumerate(labels)}
+    _, nominal_directions = chain.axis_lines(session.home)
+    thresholds = ArmOptions().thresholds
+    fixed = {(0, "d"), (0, "theta")} | {(len(rows) - 1, key) for key in ("a", "alpha", "d", "theta", "beta")}
+    for j in range(len(rows) - 1):
+        fixed.add((j, "d") if parallelism(nominal_directions[j], nominal_directions[j + 1]) <= thresholds.near_parallel
+                  else (j, "beta"))
+    result = refine_arm(rows, base, fixed, home=session.home, sweeps=[0], observations=[observed], marker_links=links,
+                        local=local, angles=[np.zeros(count)], configurations=q, max_iterations=100)
+    last = result.rows[-1].constant_pose()
+    tool_point = np.linalg.solve(last, np.append(result.local[session.tcp_marker], 1.0))[:3]
+    return result, chain_from_dh(result.rows, tool_point=tool_point)
+
+
 def run(seeds: int) -> list[dict]:
     nominal = load_model("ur5")
     table = []
     for translation, degrees in ERRORS:
         ours_err, peer_err, ours_time, peer_time, failures = [], [], [], [], []
+        static_err, static_time = [], []
         for seed in range(seeds):
             sim = simulate_arm(nominal, np.random.default_rng(seed), robot="ur5", home=UR5_HOME,
                                options=ArmSimulationOptions(noise=0.3e-3, frames=300, readings=True,
@@ -122,12 +153,23 @@ def run(seeds: int) -> list[dict]:
                 peer_time.append(time.perf_counter() - start)
                 predicted = (result.base @ peer_chain.tool_pose(q))[:, :3, 3]
                 peer_err.append(float(np.sqrt(((predicted - true) ** 2).sum(axis=1).mean())))
+                samples = int(sum(np.isfinite(c.positions).all(axis=2).sum() for name, c in sim.captures.items()
+                                  if name.startswith("joint")))
+                start = time.perf_counter()
+                result, static_chain = static_poses_fit(sim, session, ours, samples, np.random.default_rng(500 + seed))
+                static_time.append(time.perf_counter() - start)
+                predicted = (result.base @ static_chain.tool_pose(q))[:, :3, 3]
+                static_err.append(float(np.sqrt(((predicted - true) ** 2).sum(axis=1).mean())))
         ours_err, peer_err = np.array(ours_err) * 1e3, np.array(peer_err) * 1e3
+        static_err = np.array(static_err) * 1e3
         table.append({"nominal_error_mm": translation * 1e3, "nominal_error_deg": degrees, "seeds": len(ours_err),
                       "ours_tcp_rms_mm": float(np.median(ours_err)), "peer_tcp_rms_mm": float(np.median(peer_err)),
                       "ours_converged": float(np.mean(ours_err < CONVERGED_MM)),
                       "peer_converged": float(np.mean(peer_err < CONVERGED_MM)),
                       "ours_seconds": float(np.mean(ours_time)), "peer_seconds": float(np.mean(peer_time)),
+                      "static_tcp_rms_mm": float(np.median(static_err)),
+                      "static_converged": float(np.mean(static_err < CONVERGED_MM)),
+                      "static_seconds": float(np.mean(static_time)),
                       "failures": failures})
     return table
 
@@ -143,11 +185,14 @@ def main(argv=None) -> int:
         ERRORS = [ERRORS[0], ERRORS[-1]]
     table = run(2 if args.quick else args.seeds)
     print("UR5, 0.3 mm noise, 300 frames/sweep with readings; TCP RMS over 1000 held-out configurations (median over seeds)")
-    print(f"{'nominal error':>16}{'ours mm':>10}{'peer mm':>10}{'ours conv':>11}{'peer conv':>11}{'ours s':>8}{'peer s':>8}")
+    print("peer on static random poses: same model from the nominal, as many marker samples as the sweeps")
+    print(f"{'nominal error':>16}{'ours mm':>10}{'peer mm':>10}{'static mm':>11}{'ours conv':>11}{'peer conv':>11}"
+          f"{'static conv':>13}{'ours s':>8}{'peer s':>8}{'static s':>10}")
     for row in table:
         print(f"{row['nominal_error_mm']:>7.0f} mm/{row['nominal_error_deg']:>3.1f} deg{row['ours_tcp_rms_mm']:>10.3f}"
-              f"{row['peer_tcp_rms_mm']:>10.3f}{row['ours_converged']:>11.0%}{row['peer_converged']:>11.0%}"
-              f"{row['ours_seconds']:>8.2f}{row['peer_seconds']:>8.2f}")
+              f"{row['peer_tcp_rms_mm']:>10.3f}{row['static_tcp_rms_mm']:>11.3f}{row['ours_converged']:>11.0%}"
+              f"{row['peer_converged']:>11.0%}{row['static_converged']:>13.0%}{row['ours_seconds']:>8.2f}"
+              f"{row['peer_seconds']:>8.2f}{row['static_seconds']:>10.2f}")
     if args.json:
         args.json.write_text(json.dumps(table, indent=1) + "\n")
     return 0

@@ -115,7 +115,7 @@ def _screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.nd
 
 
 def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, local, angles, pinned=None,
-               max_iterations: int = 30, block_frames: int = 4096) -> Refinement:
+               max_iterations: int = 30, block_frames: int = 4096, configurations=None) -> Refinement:
     """Refine rows, base, marker positions and frame angles over every sample.
 
     Parameters
@@ -141,6 +141,9 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
         Frames whose reading is known (per-frame readings in the capture) and stays fixed.
     block_frames : int
         Frames whose Jacobian is held in memory at once (the normal equations are accumulated).
+    configurations : ndarray, shape (F, n), optional
+        Known readings of every joint in every frame (static poses rather than sweeps); the
+        frames' angles are then all fixed and ``sweeps``/``angles`` only give the shapes.
     """
     rows = tuple(rows)
     n = len(rows)
@@ -158,6 +161,8 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
     starts = np.cumsum([0] + [len(o) for o in observations])[:-1]
     pinned = (np.concatenate([np.asarray(p, dtype=bool) for p in pinned]) if pinned is not None
               else np.zeros(len(theta), dtype=bool))
+    if configurations is not None:
+        pinned[:] = True
     unknown_start = ~pinned[starts]
     theta[starts[unknown_start]] = home[np.asarray(sweeps)][unknown_start]
     pinned[starts] = True
@@ -169,8 +174,11 @@ def refine_arm(rows, base, fixed, *, home, sweeps, observations, marker_links, l
 
     def predict_block(row_values, base_matrix, marker_points, theta_values, frames, with_poses=False):
         chain = chain_from_dh(_with(rows, free, row_values))
-        q = np.tile(home, (frames.stop - frames.start, 1))
-        q[np.arange(len(q)), sweep_of[frames]] = theta_values[frames]
+        if configurations is not None:
+            q = np.asarray(configurations, dtype=float)[frames]
+        else:
+            q = np.tile(home, (frames.stop - frames.start, 1))
+            q[np.arange(len(q)), sweep_of[frames]] = theta_values[frames]
         poses = base_matrix @ chain.link_poses(q)                                 # (B, n+1, 4, 4)
         link_poses = poses[:, links]                                              # (B, M, 4, 4)
         predicted = np.matmul(link_poses[..., :3, :3], marker_points[None, :, :, None])[..., 0] + link_poses[..., :3, 3]

@@ -52,3 +52,4 @@ def test_peer_quick_compares_both_starting_points(tmp_path, capsys):
     for row in table:
         assert row["seeds"] == 2 and row["ours_tcp_rms_mm"] < 0.2  # ours needs no initial guess
         assert 0.0 <= row["peer_converged"] <= 1.0 and row["peer_tcp_rms_mm"] > 0
+        assert row["static_tcp_rms_mm"] > 0 and 0.0 <= row["static_converged"] <= 1.0
