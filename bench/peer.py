@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate.arm import ArmOptions, calibrate_arm, frame_readings
-from calibrate.dh import dh_chain_rows, parallelism
+from calibrate.arm import ArmOptions, calibrate_arm, fixed_parameters, frame_readings
+from calibrate.dh import dh_chain_rows
 from calibrate.errors import FitError
 from calibrate.geometry import transform_from_points
 from calibrate.models import chain_from_dh, load_model
@@ -44,6 +44,17 @@ from calibrate.simulate import ArmSimulationOptions, simulate_arm, write_arm_ses
 UR5_HOME = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
 ERRORS = [(2e-3, 0.5), (5e-3, 1.0), (10e-3, 2.0), (20e-3, 3.0), (30e-3, 5.0)]
 CONVERGED_MM = 0.2
+
+
+def _nominal_structure(rows, chain, home) -> set:
+    """Fixed parameters of a fit in the nominal's structure, Hayati's modification included.
+
+    The nominal's own (exactly parallel) axes decide: beta is free and d fixed where they are
+    parallel. Without beta there, a fit started from a parallel-axis design cannot represent the
+    real robot's slight tilt and stalls at about 1.4 mm on UR5.
+    """
+    _, directions = chain.axis_lines(home)
+    return fixed_parameters(rows, directions, ArmOptions().thresholds)
 
 
 def peer_fit(session, captures, calibration):
@@ -78,16 +89,7 @@ def peer_fit(session, captures, calibration):
         first = next((o[np.flatnonzero(np.isfinite(o[:, m]).all(axis=1))[0], m] for o in observations
                       if np.isfinite(o[:, m]).all(axis=1).any()), None)
         local[label] = np.linalg.solve(poses[links[m]], np.append(first, 1.0))[:3]
-    # the nominal's structure with Hayati's modification where its axes are (near) parallel: beta free,
-    # d fixed; otherwise a fit started from a parallel-axis design cannot represent the real tilt
-    _, nominal_directions = chain.axis_lines(session.home)
-    thresholds = ArmOptions().thresholds
-    fixed = {(0, "d"), (0, "theta")} | {(len(rows) - 1, key) for key in ("a", "alpha", "d", "theta", "beta")}
-    for j in range(len(rows) - 1):
-        if parallelism(nominal_directions[j], nominal_directions[j + 1]) <= thresholds.near_parallel:
-            fixed.add((j, "d"))
-        else:
-            fixed.add((j, "beta"))
+    fixed = _nominal_structure(rows, chain, session.home)
     result = refine_arm(rows, base, fixed, home=session.home, sweeps=sweeps, observations=observations,
                         marker_links=links, local=local, angles=angles, pinned=pinned, max_iterations=100)
     last = result.rows[-1].constant_pose()
@@ -111,12 +113,7 @@ def static_poses_fit(sim, session, calibration, samples: int, rng):
     base = transform_from_points(chain.tool_pose(q)[:, :3, 3], observed[:, tcp])
     poses = base @ chain.link_poses(q[:1])[0]
     local = {label: np.linalg.solve(poses[links[m]], np.append(observed[0, m], 1.0))[:3] for m, label in enumerate(labels)}
-    _, nominal_directions = chain.axis_lines(session.home)
-    thresholds = ArmOptions().thresholds
-    fixed = {(0, "d"), (0, "theta")} | {(len(rows) - 1, key) for key in ("a", "alpha", "d", "theta", "beta")}
-    for j in range(len(rows) - 1):
-        fixed.add((j, "d") if parallelism(nominal_directions[j], nominal_directions[j + 1]) <= thresholds.near_parallel
-                  else (j, "beta"))
+    fixed = _nominal_structure(rows, chain, session.home)
     result = refine_arm(rows, base, fixed, home=session.home, sweeps=[0], observations=[observed], marker_links=links,
                         local=local, angles=[np.zeros(count)], configurations=q, max_iterations=100)
     last = result.rows[-1].constant_pose()
