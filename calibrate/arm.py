@@ -24,7 +24,8 @@ from .axis import (AxisFit, PRISMATIC, angles_about_line, capture_noise, fit_axi
                    noise_level)
 from .capture import Capture, read_c3d
 from .circle import METHODS as CIRCLE_METHODS
-from .dh import DHResult, ParallelThresholds, dh_chain_rows, dh_from_axes, parallelism
+from .dh import (DHResult, ParallelThresholds, dh_chain_rows, dh_from_axes, line_jacobian, parallelism, row_angle_mask,
+                 rows_vector)
 from .errors import FitError, SessionError
 from .geometry import rotation_about
 from .models import REVOLUTE, DHRow, SerialChain, chain_from_dh
@@ -322,14 +323,14 @@ def _home_samples(path: np.ndarray, fit: AxisFit, angles: np.ndarray, on_moving_
     return np.einsum("nij,nj->ni", rotations, rel) + fit.point
 
 
-def _home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, AxisFit]) -> dict[str, np.ndarray]:
+def _home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, AxisFit],
+                    angles: dict[int, np.ndarray]) -> dict[str, np.ndarray]:
     """Each marker's position at home from every sample of every sweep, each turned back to home.
 
     A marker on link k moves with sweeps j < k (even when it lies near axis j and was judged
     still): its samples are rotated back by the sweep's measured angle about the fitted axis j,
     so all of them estimate the same point without the bias of averaging a small circle.
     """
-    angles = {joint: _sweep_angles(fits[joint], capture) for joint, capture in captures.items()}
     out = {}
     for label, link in links.items():
         gathered = [_home_samples(capture.marker(label), fits[joint], angles[joint], link > joint)
@@ -341,7 +342,7 @@ def _home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, A
 
 
 def _forward_check(calibration_chain: SerialChain, base: np.ndarray, session: ArmSession, captures, links,
-                   home_positions, fits) -> tuple[float, ...]:
+                   home_positions, sweep_angles) -> tuple[float, ...]:
     """Per sweep RMS of measured minus predicted marker positions (model at the measured angles)."""
     home = session.home
     poses_home = base @ calibration_chain.link_poses(home)[0]
@@ -350,7 +351,7 @@ def _forward_check(calibration_chain: SerialChain, base: np.ndarray, session: Ar
     rms = []
     for sweep in session.sweeps:
         capture = captures[sweep.joint]
-        angles = _sweep_angles(fits[sweep.joint], capture)
+        angles = sweep_angles[sweep.joint]
         q = np.tile(home, (capture.n_frames, 1))
         q[:, sweep.joint] = sweep.start + np.nan_to_num(angles)
         poses = base @ calibration_chain.link_poses(q)
@@ -401,31 +402,15 @@ def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
         return [None] * n
 
     def table(points, directions):
-        result = dh_from_axes(points, directions, [f.kind for f in fits], session.home, reference=nominal_rows,
-                              thresholds=thresholds)
-        return np.array([[r.a, r.alpha, r.d, r.theta, r.beta] for r in result.rows])
+        return rows_vector(dh_from_axes(points, directions, [f.kind for f in fits], session.home, reference=nominal_rows,
+                                        thresholds=thresholds).rows)
 
     points = np.array([f.point for f in fits])
     directions = np.array([f.direction for f in fits])
-    base_table = table(points, directions)
-    columns, variances = [], []
-    step = 1e-7
-    for j, fit in enumerate(fits):
-        if fit.kind == PRISMATIC or fit.covariance is None:
-            continue
-        u, w = fit.basis
-        for k, delta in enumerate(([u, 0], [w, 0], [0, u], [0, w])):
-            p, d = points.copy(), directions.copy()
-            if k < 2:
-                p[j] = p[j] + step * delta[0]
-            else:
-                d[j] = d[j] + step * delta[1]
-                d[j] /= np.linalg.norm(d[j])
-            diff = table(p, d) - base_table
-            diff[:, [1, 3, 4]] = (diff[:, [1, 3, 4]] + math.pi) % (2 * math.pi) - math.pi
-            columns.append(diff.ravel() / step)
-        variances.append(fit.covariance)
-    jacobian = np.column_stack(columns)
+    identified = [j for j, fit in enumerate(fits) if fit.kind != PRISMATIC and fit.covariance is not None]
+    jacobian = line_jacobian(points, directions, [fit.basis for fit in fits], table, joints=identified,
+                             angles=row_angle_mask(n))
+    variances = [fits[j].covariance for j in identified]
     from scipy.linalg import block_diag
 
     covariance = jacobian @ block_diag(*variances) @ jacobian.T
@@ -439,7 +424,7 @@ def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
     return out
 
 
-def _refine(session, captures, links, home_positions, fits, dh, tool_point, directions, options):
+def _refine(session, captures, links, home_positions, sweep_angles, dh, tool_point, directions, options):
     """Set up and run :func:`calibrate.refine.refine_arm` from the closed-form result."""
     from .refine import refine_arm
 
@@ -459,7 +444,7 @@ def _refine(session, captures, links, home_positions, fits, dh, tool_point, dire
             angles.append(readings)
             pinned.append(np.ones(capture.n_frames, dtype=bool))
         else:
-            motion = _sweep_angles(fits[sweep.joint], capture)
+            motion = sweep_angles[sweep.joint]
             frames = np.arange(capture.n_frames)
             known = np.isfinite(motion)
             motion = np.interp(frames, frames[known], motion[known]) if known.any() else np.zeros(capture.n_frames)
@@ -584,7 +569,8 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                       limits=[j.limits for j in nominal.joints], reference=nominal_rows, thresholds=options.thresholds)
     tool_point = np.asarray(nominal_tool, dtype=float)
     from_marker = False
-    home_positions = _home_positions(links, captures_by_joint, fits)
+    sweep_angles = {joint: _sweep_angles(fits[joint], capture) for joint, capture in captures_by_joint.items()}
+    home_positions = _home_positions(links, captures_by_joint, fits, sweep_angles)
     if session.tcp_marker:
         if session.tcp_marker not in home_positions:
             raise FitError(f"tcp_marker '{session.tcp_marker}' has no valid sample in any sweep")
@@ -608,8 +594,8 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                             "location of its own); the closed-form result is kept")
         else:
             report("refining over all samples of all sweeps")
-            refinement = _refine(session, captures_by_joint, links, home_positions, fits, dh, tool_point, directions,
-                                 options)
+            refinement = _refine(session, captures_by_joint, links, home_positions, sweep_angles, dh, tool_point,
+                                 directions, options)
             if refinement.rms <= refinement.initial_rms:
                 rows, base, std = refinement.rows, refinement.base, refinement.std
                 if refinement.covariance is not None:
@@ -627,7 +613,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                 warnings.append("session-wide refinement did not improve on the closed form; the closed form is kept")
                 refinement = None
     calibrated = chain_from_dh(rows, tool_point=tool_point)
-    forward = _forward_check(calibrated, base, session, captures_by_joint, links, home_positions, fits)
+    forward = _forward_check(calibrated, base, session, captures_by_joint, links, home_positions, sweep_angles)
     validation = None
     if session.validation is not None:
         if not session.tcp_marker:

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .axis import REVOLUTE, AxisFit, _State, normal_equations
-from .dh import dh_chain_rows, dh_from_axes
+from .axis import _State, normal_equations
+from .dh import dh_chain_rows, dh_from_axes, line_jacobian, row_angle_mask, rows_vector
 from .geometry import orthonormal_basis
 from .models import chain_from_dh
 
@@ -79,7 +79,7 @@ def session_bound(sim, sigma: float, configurations: np.ndarray) -> SessionBound
     from .simulate import smooth_profile
 
     profile = smooth_profile(frames)
-    fits, points, directions, covariances, bases = [], [], [], [], []
+    points, directions, covariances, bases = [], [], [], []
     for j in range(n):
         q = np.tile(sim.home, (frames, 1))
         q[:, j] = sim.home[j] + (sim.sweep_ends[j] - sim.home[j]) * profile
@@ -93,47 +93,26 @@ def session_bound(sim, sigma: float, configurations: np.ndarray) -> SessionBound
         directions.append(v)
         covariances.append(covariance)
         bases.append(basis)
-        fits.append(AxisFit(joint=j, kind=REVOLUTE, direction=v, point=point, markers=tuple(labels), samples=int(mask.sum()),
-                            arc=0.0, rms=0.0, method="bound", plane=np.eye(3), covariance=covariance, basis=basis))
     points, directions = np.array(points), np.array(directions)
     reference, _ = dh_chain_rows(sim.nominal, sim.home)
     kinds = [j.kind for j in sim.nominal.joints]
 
-    def table_and_tcp(line_points, line_directions):
-        result = dh_from_axes(line_points, line_directions, kinds, sim.home, reference=reference)
-        return result
-
-    truth = table_and_tcp(points, directions)
+    truth = dh_from_axes(points, directions, kinds, sim.home, reference=reference)
     tool_point = np.linalg.solve(truth.frames[-1], (sim.base @ sim.true_chain.tool_pose(sim.home)[0])[:, 3])[:3]
+    m = len(configurations)
 
-    def tcp(result):
-        return (result.base @ chain_from_dh(result.rows, tool_point=tool_point).tool_pose(configurations))[:, :3, 3]
+    def rows_and_tcp(line_points, line_directions):
+        result = dh_from_axes(line_points, line_directions, kinds, sim.home, reference=reference)
+        tcp = (result.base @ chain_from_dh(result.rows, tool_point=tool_point).tool_pose(configurations))[:, :3, 3]
+        return np.concatenate([rows_vector(result.rows), tcp.ravel()])
 
-    base_table = np.array([[r.a, r.alpha, r.d, r.theta, r.beta] for r in truth.rows])
-    base_tcp = tcp(truth)
-    step = 1e-7
-    row_columns, tcp_columns = [], []
-    for j in range(n):
-        u, w = bases[j]
-        for k, delta in enumerate((u, w, u, w)):
-            p, d = points.copy(), directions.copy()
-            if k < 2:
-                p[j] = p[j] + step * delta
-            else:
-                d[j] = d[j] + step * delta
-                d[j] /= np.linalg.norm(d[j])
-            result = table_and_tcp(p, d)
-            table = np.array([[r.a, r.alpha, r.d, r.theta, r.beta] for r in result.rows])
-            diff = table - base_table
-            diff[:, [1, 3, 4]] = (diff[:, [1, 3, 4]] + math.pi) % (2 * math.pi) - math.pi
-            row_columns.append(diff.ravel() / step)
-            tcp_columns.append((tcp(result) - base_tcp).reshape(-1) / step)
+    angles = np.concatenate([row_angle_mask(n), np.zeros(3 * m, dtype=bool)])
+    jacobian = line_jacobian(points, directions, bases, rows_and_tcp, angles=angles)
+    rows_jacobian, tcp_jacobian = jacobian[:5 * n], jacobian[5 * n:].reshape(m, 3, -1)
     from scipy.linalg import block_diag
 
     lines = block_diag(*covariances)
-    rows_jacobian = np.column_stack(row_columns)
     row_variance = np.einsum("ij,jk,ik->i", rows_jacobian, lines, rows_jacobian).reshape(n, 5)
-    tcp_jacobian = np.column_stack(tcp_columns).reshape(len(configurations), 3, -1)
     tcp_variance = np.einsum("mij,jk,mik->m", tcp_jacobian, lines, tcp_jacobian)
     row_std = [dict(zip(("a", "alpha", "d", "theta", "beta"), np.sqrt(np.maximum(v, 0.0)).tolist())) for v in row_variance]
     return SessionBound(line_covariances=tuple(covariances), bases=tuple(bases), points=points, directions=directions,

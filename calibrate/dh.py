@@ -321,6 +321,52 @@ def _next_frame(previous, point, direction, par, thresholds, ref, j, kinds, home
     return min(options, key=distance)
 
 
+PARAMETERS = ("a", "alpha", "d", "theta", "beta")
+_ANGLE = np.array([False, True, False, True, True])
+
+
+def rows_vector(rows) -> np.ndarray:
+    """The parameters of DH rows as one vector, row by row in the order of :data:`PARAMETERS`."""
+    return np.array([[getattr(row, key) for key in PARAMETERS] for row in rows]).ravel()
+
+
+def line_jacobian(points, directions, bases, evaluate, *, joints=None, angles=None, step: float = 1e-7) -> np.ndarray:
+    """Forward-difference Jacobian of ``evaluate(points, directions)`` with respect to axis lines.
+
+    Each line has four parameters: offsets of its point along ``bases[j][0]`` and ``bases[j][1]``
+    (m) and tilts of its direction towards them (rad), the parametrisation of the axis fits'
+    covariances. ``joints`` limits the lines perturbed (default all); ``angles`` is a boolean mask
+    of the entries of ``evaluate``'s vector that are angles, whose differences are wrapped.
+
+    Returns
+    -------
+    ndarray, shape (len(evaluate(...)), 4 * len(joints))
+    """
+    points, directions = np.asarray(points, dtype=float), np.asarray(directions, dtype=float)
+    joints = range(len(points)) if joints is None else joints
+    reference = evaluate(points, directions)
+    columns = []
+    for j in joints:
+        u, w = bases[j]
+        for k, delta in enumerate((u, w, u, w)):
+            p, d = points.copy(), directions.copy()
+            if k < 2:
+                p[j] = p[j] + step * delta
+            else:
+                d[j] = d[j] + step * delta
+                d[j] /= np.linalg.norm(d[j])
+            difference = evaluate(p, d) - reference
+            if angles is not None:
+                difference[angles] = (difference[angles] + math.pi) % (2 * math.pi) - math.pi
+            columns.append(difference / step)
+    return np.column_stack(columns)
+
+
+def row_angle_mask(n_rows: int) -> np.ndarray:
+    """Which entries of :func:`rows_vector` of ``n_rows`` rows are angles."""
+    return np.tile(_ANGLE, n_rows)
+
+
 def dh_chain_rows(chain: SerialChain, q=None, sign_reference=None) -> tuple[tuple[DHRow, ...], np.ndarray]:
     """The DH table of a chain and its tool point in the last DH frame.
 
