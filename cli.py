@@ -188,6 +188,41 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
 
 
 @main.command()
+@click.argument("session", type=click.Path(exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Folder for the results.")
+@click.option("--method", type=click.Choice(["fused", "thesis"]), default="fused", show_default=True,
+              help="fused: the whole hand in one maximum-likelihood fit; thesis: the seed's recursive circle fits.")
+@click.option("--circle-fit", type=click.Choice(["kasa", "pratt", "taubin", "hyper", "geometric"]), default=None,
+              help="Circle fit of the recursion (default: kasa for thesis, the seed's; hyper for the fused start).")
+@click.option("--degree", type=click.IntRange(1, 9), default=None,
+              help="Degree of the sensor curves (default: chosen by cross-validation).")
+@click.option("--max-degree", type=click.IntRange(1, 9), default=5, show_default=True,
+              help="Largest degree the cross-validation tries.")
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
+def hand(session, output, method, circle_fit, degree, max_degree, quiet):
+    """Calibrate a glove user's hand model and glove sensors from SESSION (hand.toml + one C3D file).
+
+    Writes hand.json, hand.urdf, dh.md and report.html into OUTPUT; nothing is written when the
+    calibration fails.
+    """
+    from calibrate.hand import HandOptions, calibrate_hand
+    from calibrate.hand_outputs import summary_lines, write_hand_outputs
+    from calibrate.session import load_hand_session
+
+    loaded = load_hand_session(session)
+    progress = _progress(quiet)
+    calibration = calibrate_hand(loaded, HandOptions(method=method, circle_fit=circle_fit, degree=degree,
+                                                     max_degree=max_degree), progress=progress)
+    if progress:
+        progress(f"writing {output}")
+    out = write_hand_outputs(calibration, output)
+    if not quiet:
+        for line in summary_lines(calibration):
+            click.echo(line)
+        click.echo(f"wrote {out}/hand.json, hand.urdf, dh.md, report.html")
+
+
+@main.command()
 @click.argument("out", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def report(out, quiet):
@@ -315,6 +350,53 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
     path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
     click.echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "
                f"({frames} frames per sweep, noise {noise_mm:g} mm)")
+
+
+@simulate.command("hand")
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Session directory to write.")
+@click.option("--hand", "hand_name", default="hand_default", show_default=True, help="A robots/ hand or a hand TOML file.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of every random choice.")
+@click.option("--frames", type=click.IntRange(100, 65535), default=1200, show_default=True)
+@click.option("--rate", type=click.FloatRange(min=1.0), default=60.0, show_default=True, help="Frame rate, Hz (the glove's too).")
+@click.option("--cycles", type=click.IntRange(1, 1000), default=5, show_default=True, help="Flexion cycles.")
+@click.option("--noise-mm", type=click.FloatRange(min=0.0), default=0.3, show_default=True, help="Marker noise per coordinate.")
+@click.option("--slip-mm", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+              help="Largest slip of a marker along its phalanx (grows with the flexion of its joint).")
+@click.option("--abduction-deg", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+              help="Amplitude of abduction during flexion.")
+@click.option("--occlusions", type=click.IntRange(0, 100), default=0, show_default=True, help="Occlusion bursts per finger marker.")
+@click.option("--dorsum-gaps", type=click.IntRange(min=0), default=0, show_default=True, help="Frames without dorsum marker U.")
+@click.option("--characteristic", type=click.Choice(["exponential", "polynomial", "nonmonotonic", "constant"]),
+              default="exponential", show_default=True, help="Voltage characteristic of the glove sensors.")
+@click.option("--sensor-noise", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
+              help="Multiplies the sensor noise standard deviations of the seed's eq. 3.48.")
+@click.option("--sensors/--no-sensors", default=True, show_default=True, help="Record the glove channels.")
+@click.option("--wrist-motion/--no-wrist-motion", default=True, show_default=True, help="Let the back of the hand drift.")
+@click.option("--still", multiple=True, help="A finger that never flexes (repeatable).")
+def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, noise_mm, slip_mm, abduction_deg, occlusions,
+                          dorsum_gaps, characteristic, sensor_noise, sensors, wrist_motion, still):
+    """Simulate a glove calibration session of a hand and write it with its truth."""
+    import math
+
+    import numpy as np
+
+    from calibrate.hand_model import load_hand
+    from calibrate.simulate_hand import HandSimulationOptions, simulate_hand, write_hand_session
+
+    model = load_hand(hand_name)
+    unknown = [name for name in still if name not in [f.name for f in model.fingers]]
+    if unknown:
+        raise click.BadParameter(f"no finger {', '.join(unknown)} in {model.name} "
+                                 f"({', '.join(f.name for f in model.fingers)})", param_hint="--still")
+    options = HandSimulationOptions(frames=frames, rate=rate, cycles=cycles, noise=noise_mm * 1e-3, slip=slip_mm * 1e-3,
+                                    abduction=math.radians(abduction_deg), occlusions=occlusions, dorsum_gaps=dorsum_gaps,
+                                    wrist_motion=wrist_motion, sensors=sensors, characteristic=characteristic,
+                                    sensor_noise=sensor_noise, still_fingers=tuple(still))
+    sim = simulate_hand(model, np.random.default_rng(seed), options, seed=seed)
+    command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
+    path = write_hand_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
+    click.echo(f"wrote {path} with {len(model.fingers)} fingers, {frames} frames at {rate:g} Hz "
+               f"(noise {noise_mm:g} mm{', glove sensors ' + characteristic if sensors else ''})")
 
 
 if __name__ == "__main__":

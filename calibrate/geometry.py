@@ -104,3 +104,22 @@ def transform_from_points(source, target) -> np.ndarray:
     sign = np.sign(np.linalg.det(vt.T @ u.T))
     rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
     return transform(rotation, ct - rotation @ cs)
+
+
+def matrix_from_xyz(angles) -> np.ndarray:
+    """Rotation ``Rx(phi) Ry(theta) Rz(psi)`` from ``(phi, theta, psi)``, shape (3, 3).
+
+    The reading of the seed's Table 3.4 "RPY" angles under which its fingers point away from
+    the wrist and its abduction axes stand normal to the dorsum (see README, hand model).
+    """
+    phi, theta, psi = angles
+    return rot_x(phi) @ rot_y(theta) @ rot_z(psi)
+
+
+def xyz_from_matrix(rotation) -> np.ndarray:
+    """``(phi, theta, psi)`` with ``R = Rx(phi) Ry(theta) Rz(psi)``, shape (3,)."""
+    r = np.asarray(rotation, dtype=float)
+    theta = np.arctan2(r[0, 2], np.hypot(r[0, 0], r[0, 1]))
+    if np.hypot(r[0, 0], r[0, 1]) < 1e-12:  # gimbal lock: put everything in phi
+        return np.array([np.arctan2(r[2, 1], r[1, 1]), theta, 0.0])
+    return np.array([np.arctan2(-r[1, 2], r[2, 2]), theta, np.arctan2(-r[0, 1], r[0, 0])])

@@ -10,6 +10,7 @@ also renders them (:func:`session_toml_text`), so both directions follow one con
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -257,4 +258,110 @@ def session_toml_text(*, robot: str, home, sweeps, joint_units: str = "deg", tcp
         lines.append("]")
     if markers:
         lines += ["", "[markers]"] + [f"link{k} = {_toml_value(list(v))}" for k, v in sorted(markers.items())]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# hand sessions (hand.toml)
+
+HAND_FILE = "hand.toml"
+_HAND_TOP_KEYS = {"capture", "dorsum", "fingers"}
+_FINGER_KEYS = {"markers", "sensors"}
+#: top-level keys of hand.json, which finger names must not take
+RESERVED_FINGER_NAMES = {"format", "kind", "software", "created_utc", "session", "capture", "method", "model", "dorsum",
+                         "time", "hand_position", "hand_orientation", "fingers", "fit", "warnings", "plots"}
+
+
+@dataclass(frozen=True)
+class FingerSpec:
+    """One finger of a hand session: markers m1, m2, m3 and the glove channels of joints 2, 3, 4."""
+
+    name: str
+    markers: tuple[str, str, str]
+    sensors: tuple[str | None, str | None, str | None] = (None, None, None)
+
+
+@dataclass(frozen=True)
+class HandSession:
+    """A validated hand calibration session (one capture of repeated flexion of every finger)."""
+
+    path: Path
+    capture: Path
+    dorsum: tuple[str, str, str]          #: labels of l, r, u
+    fingers: tuple[FingerSpec, ...]
+
+    @property
+    def directory(self) -> Path:
+        return self.path.parent
+
+
+def _labels(path: Path, key: str, value, count: int, *, empty_ok: bool = False) -> tuple:
+    if not isinstance(value, list) or len(value) != count or not all(isinstance(v, str) for v in value):
+        raise _fail(path, key, f"expected a list of {count} labels, found {value!r}")
+    if not empty_ok and not all(value):
+        raise _fail(path, key, f"labels must not be empty, found {value!r}")
+    return tuple(v if v else None for v in value)
+
+
+def load_hand_session(path) -> HandSession:
+    """Read and validate a hand session (``hand.toml`` or the directory holding it).
+
+    Raises
+    ------
+    SessionError
+        Missing or unreadable file, unknown or missing key, a marker list that is not three
+        labels, a label used twice, or a missing capture file.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / HAND_FILE
+    if not path.is_file():
+        raise SessionError(f"{path}: no such hand session file (a hand session is a directory with {HAND_FILE})")
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SessionError(f"{path}: not valid TOML ({exc})") from exc
+    _check_keys(path, "top level", doc, _HAND_TOP_KEYS)
+    capture = _existing_file(path, "capture", doc["capture"])
+    dorsum = doc["dorsum"]
+    if not isinstance(dorsum, dict):
+        raise _fail(path, "dorsum", f"expected a table {{ l = ..., r = ..., u = ... }}, found {dorsum!r}")
+    _check_keys(path, "dorsum", dorsum, {"l", "r", "u"})
+    dorsum_labels = _labels(path, "dorsum", [dorsum[k] for k in ("l", "r", "u")], 3)
+    fingers_doc = doc["fingers"]
+    if not isinstance(fingers_doc, dict) or not fingers_doc:
+        raise _fail(path, "fingers", "expected at least one [fingers.<name>] table")
+    fingers, used = [], {label: "dorsum" for label in dorsum_labels}
+    for name, table in fingers_doc.items():
+        where = f"fingers.{name}"
+        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name) or name in RESERVED_FINGER_NAMES:
+            raise _fail(path, where, "a finger name must be a letter then letters, digits or _, and not one of "
+                        f"{', '.join(sorted(RESERVED_FINGER_NAMES))}")
+        if not isinstance(table, dict):
+            raise _fail(path, where, f"expected a table, found {table!r}")
+        unknown = set(table) - _FINGER_KEYS
+        if unknown:
+            raise _fail(path, f"{where}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_FINGER_KEYS))}")
+        if "markers" not in table:
+            raise _fail(path, f"{where}.markers", "missing (required): the labels of m1, m2, m3")
+        markers = _labels(path, f"{where}.markers", table["markers"], 3)
+        sensors = (_labels(path, f"{where}.sensors", table["sensors"], 3, empty_ok=True)
+                   if "sensors" in table else (None, None, None))
+        for label in markers + tuple(s for s in sensors if s):
+            if label in used:
+                raise _fail(path, where, f"label '{label}' is already used by {used[label]}")
+            used[label] = where
+        fingers.append(FingerSpec(name=name, markers=markers, sensors=sensors))
+    return HandSession(path=path, capture=capture, dorsum=dorsum_labels, fingers=tuple(fingers))
+
+
+def hand_session_toml_text(*, capture: str, dorsum, fingers, comment: str = "") -> str:
+    """Render a ``hand.toml``: ``dorsum`` is (l, r, u); ``fingers`` maps a name to (markers, sensors or None)."""
+    lines = [f"# {line}" for line in comment.splitlines()]
+    lines.append(f"capture = {_toml_value(capture)}")
+    lines.append("dorsum = {{ l = {}, r = {}, u = {} }}".format(*(_toml_value(v) for v in dorsum)))
+    for name, (markers, sensors) in fingers.items():
+        lines += ["", f"[fingers.{name}]", f"markers = {_toml_value(list(markers))}"]
+        if sensors is not None:
+            lines.append(f"sensors = {_toml_value([s or '' for s in sensors])}")
     return "\n".join(lines) + "\n"

@@ -44,3 +44,12 @@ def tcp_rms(sim, calibration, count=1000, seed=9):
     q = sim.true_chain.random_configurations(count, np.random.default_rng(seed))
     true = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
     return float(np.sqrt(((calibration.tool_positions(q) - true) ** 2).sum(axis=1).mean()))
+
+
+def hand_simulated(seed=0, **options):
+    """A simulated hand session in memory: (simulation, session, calibrate_hand keyword arguments)."""
+    from calibrate.hand_model import load_hand
+    from calibrate.simulate_hand import HandSimulationOptions, session_of, simulate_hand
+
+    sim = simulate_hand(load_hand(), np.random.default_rng(seed), HandSimulationOptions(**options), seed=seed)
+    return sim, session_of(sim), {"capture": sim.capture}
