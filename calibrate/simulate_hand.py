@@ -226,7 +226,7 @@ def truth_dict(sim: SimulatedHand) -> dict:
            "fingers": {}}
     for finger in sim.hand.fingers:
         entry = _finger_truth(finger)
-        entry["angles"] = {"values": np.round(np.degrees(sim.angles[finger.name]), 9).tolist(), "meas_unit": "deg"}
+        entry["angles"] = {"values": np.round(np.degrees(sim.angles[finger.name]), 6).tolist(), "meas_unit": "deg"}
         if sim.sensors[finger.name]:
             entry["sensors"] = [{"channel": s.channel, "kind": s.kind, "v0": s.v0, "span_v": s.span,
                                  "angle_max_deg": math.degrees(s.angle_max),

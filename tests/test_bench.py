@@ -53,3 +53,15 @@ def test_peer_quick_compares_both_starting_points(tmp_path, capsys):
         assert row["seeds"] == 2 and row["ours_tcp_rms_mm"] < 0.2  # ours needs no initial guess
         assert 0.0 <= row["peer_converged"] <= 1.0 and row["peer_tcp_rms_mm"] > 0
         assert row["static_tcp_rms_mm"] > 0 and 0.0 <= row["static_converged"] <= 1.0
+
+
+def test_hand_quick_prints_every_method_and_writes_json(tmp_path, capsys):
+    hand = _load("hand")
+    assert hand.main(["--quick", "--json", str(tmp_path / "hand.json")]) == 0
+    printed = capsys.readouterr().out
+    assert "default / thesis on a2-a4" in printed
+    results = json.loads((tmp_path / "hand.json").read_text())
+    (table,) = results.values()
+    assert set(table) == set(hand.METHODS)
+    assert table["default"]["a_mm"] < table["thesis"]["a_mm"]
+    assert table["default"]["angles_deg"] < table["default"]["rik_deg"]
