@@ -226,11 +226,19 @@ def hand(session, output, method, circle_fit, degree, max_degree, quiet):
 @click.argument("out", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def report(out, quiet):
-    """Rewrite report.html and report.json of OUT from its calibration.json alone."""
+    """Rewrite the report of OUT from its calibration.json (arm) or hand.json (hand) alone."""
     import json as json_module
+    from pathlib import Path
 
     from calibrate.report import summary_lines, write_report
 
+    if (Path(out) / "hand.json").is_file() and not (Path(out) / "calibration.json").is_file():
+        from calibrate.hand_outputs import write_hand_report
+
+        folder = write_hand_report(out)
+        if not quiet:
+            click.echo(f"wrote {folder}/report.html")
+        return
     folder = write_report(out)
     if not quiet:
         document = json_module.loads((folder / "calibration.json").read_text(encoding="utf-8"))

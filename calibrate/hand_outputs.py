@@ -23,6 +23,7 @@ from .errors import CalibrationError
 from .files import atomic_directory
 from .geometry import xyz_from_matrix
 from .hand import HandCalibration
+from .outputs import read_json_document
 from .urdf import hand_urdf_text
 
 FORMAT = 1
@@ -161,6 +162,15 @@ def _fmt(value, digits: int = 2, std=None) -> str:
     return text + (f" ± {std:.{digits}f}" if std is not None else "")
 
 
+def _base_rows(document: dict, key: str, std_key: str) -> list[str]:
+    rows = []
+    for name in document["fingers"]:
+        base = document[name]["base"]
+        std = base[std_key] or [None] * 3
+        rows.append(f"| {name} | " + " | ".join(_fmt(v, 2, s) for v, s in zip(base[key], std)) + " |")
+    return rows
+
+
 def hand_markdown_text(document: dict) -> str:
     """``dh.md``: the seed's Tables 3.2-3.4 for this hand, the markers and the sensor curves."""
     fingers = document["fingers"]
@@ -173,16 +183,10 @@ def hand_markdown_text(document: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(_fmt(v, 2, s) for v, s in zip(dh["values"], std)) + " |")
     lines += ["", "## Position of each finger in the palm-fixed frame w (Table 3.3 layout)", "",
               "| Finger | c_x^w [mm] | c_y^w [mm] | c_z^w [mm] |", "|---|---|---|---|"]
-    for name in fingers:
-        base = document[name]["base"]
-        std = base["position_std"] or [None] * 3
-        lines.append(f"| {name} | " + " | ".join(_fmt(v, 2, s) for v, s in zip(base["position"], std)) + " |")
+    lines += _base_rows(document, "position", "position_std")
     lines += ["", "## Orientation of the fingers in w as RPY angles (Table 3.4 layout)", "",
               f"Convention: {RPY_CONVENTION}.", "", "| Finger | phi [deg] | theta [deg] | psi [deg] |", "|---|---|---|---|"]
-    for name in fingers:
-        base = document[name]["base"]
-        std = base["rpy_std"] or [None] * 3
-        lines.append(f"| {name} | " + " | ".join(_fmt(v, 2, s) for v, s in zip(base["rpy"], std)) + " |")
+    lines += _base_rows(document, "rpy", "rpy_std")
     lines += ["", "## Markers in their link frames (eqs. 3.31-3.32; z: sideways offset)", "",
               "| Finger | marker | frame | x = l [mm] | y = h [mm] | z [mm] |", "|---|---|---|---|---|---|"]
     for name in fingers:
@@ -211,18 +215,22 @@ def hand_markdown_text(document: dict) -> str:
 
 def read_hand_document(out, *, error=CalibrationError) -> tuple[Path, dict]:
     """Read ``hand.json`` (or the folder holding it); refuse it with ``error`` when unreadable."""
-    path = Path(out)
-    if path.is_dir() or not path.suffix:
-        path = path / "hand.json"
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise error(f"{path}: no such file; expected the output folder of calibrate hand") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"{path}: not valid JSON ({exc})") from exc
+    path, document = read_json_document(out, "hand.json", "calibrate hand", error=error)
     if document.get("format") != FORMAT or document.get("kind") != KIND:
         raise error(f"{path}: not a hand calibration of format {FORMAT}")
     return path, document
+
+
+def write_hand_report(out) -> Path:
+    """Rewrite ``report.html`` in ``out`` from its ``hand.json`` alone."""
+    from .hand_report import hand_report_html
+
+    out = Path(out)
+    _, document = read_hand_document(out)
+    text = hand_report_html(document)
+    with atomic_directory(out) as staging:
+        (staging / "report.html").write_text(text, encoding="utf-8")
+    return out
 
 
 def write_hand_outputs(cal: HandCalibration, out) -> Path:

@@ -91,17 +91,22 @@ def calibration_dict(cal: ArmCalibration) -> dict:
     }
 
 
-def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:
-    """Read ``calibration.json`` (or the folder holding it); refuse it with ``error`` when unreadable."""
+def read_json_document(out, name: str, producer: str, *, error=CalibrationError) -> tuple[Path, dict]:
+    """Read the JSON file ``name`` of an output folder (or the file itself); ``error`` when unreadable."""
     path = Path(out)
     if path.is_dir() or not path.suffix:
-        path = path / "calibration.json"
+        path = path / name
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        return path, json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
-        raise error(f"{path}: no such file; expected the output folder of calibrate arm (run calibrate arm first)") from exc
+        raise error(f"{path}: no such file; expected the output folder of {producer} (run {producer} first)") from exc
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise error(f"{path}: not valid JSON ({exc})") from exc
+
+
+def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:
+    """Read ``calibration.json`` (or the folder holding it); refuse it with ``error`` when unreadable."""
+    path, document = read_json_document(out, "calibration.json", "calibrate arm", error=error)
     if document.get("format") != FORMAT:
         raise error(f"{path}: format {document.get('format')!r}; this version reads format {FORMAT}")
     return path, document

@@ -78,6 +78,19 @@ class ArmSession:
         return next((sweep for sweep in self.sweeps if sweep.joint == joint), None)
 
 
+def _read_toml(path, name: str, what: str) -> tuple[Path, dict]:
+    """The session file ``name`` (or ``path`` itself) parsed; SessionError when missing or not TOML."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / name
+    if not path.is_file():
+        raise SessionError(f"{path}: no such {what} file (a {what} is a directory with {name})")
+    try:
+        return path, tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SessionError(f"{path}: not valid TOML ({exc})") from exc
+
+
 def _fail(path: Path, key: str, message: str) -> SessionError:
     return SessionError(f"{path}: {key}: {message}")
 
@@ -145,15 +158,7 @@ def load_arm_session(path) -> ArmSession:
         Missing or unreadable file, unknown key, missing key, wrong number of readings, joint
         out of range, missing capture file, two sweeps of one joint, or an unknown robot.
     """
-    path = Path(path)
-    if path.is_dir():
-        path = path / SESSION_FILE
-    if not path.is_file():
-        raise SessionError(f"{path}: no such session file (a session is a directory with {SESSION_FILE})")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SessionError(f"{path}: not valid TOML ({exc})") from exc
+    path, doc = _read_toml(path, SESSION_FILE, "session")
     unknown = set(doc) - _TOP_KEYS
     if unknown:
         raise _fail(path, ", ".join(sorted(unknown)), f"unknown key; expected {', '.join(sorted(_TOP_KEYS))}")
@@ -312,15 +317,7 @@ def load_hand_session(path) -> HandSession:
         Missing or unreadable file, unknown or missing key, a marker list that is not three
         labels, a label used twice, or a missing capture file.
     """
-    path = Path(path)
-    if path.is_dir():
-        path = path / HAND_FILE
-    if not path.is_file():
-        raise SessionError(f"{path}: no such hand session file (a hand session is a directory with {HAND_FILE})")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SessionError(f"{path}: not valid TOML ({exc})") from exc
+    path, doc = _read_toml(path, HAND_FILE, "hand session")
     _check_keys(path, "top level", doc, _HAND_TOP_KEYS)
     capture = _existing_file(path, "capture", doc["capture"])
     dorsum = doc["dorsum"]

@@ -187,3 +187,16 @@ def test_the_hand_sample_calibrates_close_to_its_truth(tmp_path):
         angles += list(fitted[ok] - true[ok])
     assert np.sqrt(np.mean(np.square(errors))) < 1.0       # mm
     assert np.sqrt(np.mean(np.square(angles))) < 1.0       # deg: markers and glove together
+
+
+def test_calibrate_report_rewrites_a_hand_report_from_hand_json_alone(out, tmp_path):
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    shutil.copy(out / "hand.json", copy / "hand.json")
+    result = CliRunner().invoke(main, ["report", str(copy)])
+    assert result.exit_code == 0, result.output
+    text = (copy / "report.html").read_text()
+    assert text.count("<img") == 5 and "Hand calibration" in text
+    (copy / "hand.json").write_text("{not json")
+    result = CliRunner().invoke(main, ["report", str(copy)])
+    assert result.exit_code == 1 and "hand.json: not valid JSON" in result.output
