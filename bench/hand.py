@@ -54,6 +54,20 @@ METHODS = {"thesis": HandOptions(method="thesis"),
 KEYS = ("a_mm", "base_mm", "markers_mm", "angles_deg", "rik_deg", "curves_deg", "z_a")
 
 
+def _rik_bound(sim) -> float:
+    """RMS over frames and fingers of the per-frame Cramer-Rao bound of theta2-theta4 from the
+    markers alone (true model and angles, dorsum known exactly: a lower bound), deg."""
+    from calibrate.finger import _predict
+
+    spreads = []
+    for finger in sim.hand.fingers:
+        _, jl, _ = _predict(finger.base, finger.lengths, finger.markers, sim.angles[finger.name], True)
+        jl = jl.reshape(len(jl), 9, 4)
+        covariance = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), hermitian=True) * sim.options.noise ** 2
+        spreads.append(np.diagonal(covariance, axis1=1, axis2=2)[:, 1:])
+    return float(np.degrees(np.sqrt(np.mean(np.concatenate(spreads)))))
+
+
 def _errors(sim, cal) -> dict:
     a, base, markers, angles, rik, curves, z = [], [], [], [], [], [], []
     for fc in cal.fingers:
@@ -90,9 +104,11 @@ def run(scenarios, seeds: int) -> dict:
     for name in scenarios:
         options = HandSimulationOptions(**(SCENARIOS | SCENARIOS_QUICK)[name])
         table = {method: {key: [] for key in KEYS} | {"seconds": []} for method in METHODS}
+        bounds = []
         for seed in range(seeds):
             sim = simulate_hand(hand, np.random.default_rng(seed), options, seed=seed)
             session = session_of(sim)
+            bounds.append(_rik_bound(sim))
             for method, method_options in METHODS.items():
                 start = time.perf_counter()
                 cal = calibrate_hand(session, method_options, capture=sim.capture)
@@ -102,6 +118,7 @@ def run(scenarios, seeds: int) -> dict:
         results[name] = {method: {key: _pooled(values) if key != "seconds" else float(np.mean(values))
                                   for key, values in entry.items()} | {"seeds": seeds}
                          for method, entry in table.items()}
+        results[name]["rik_bound_deg"] = _pooled(bounds)
     return results
 
 
@@ -109,6 +126,8 @@ def _print(results: dict) -> None:
     header = ["method", "a2-a4 [mm]", "base [mm]", "markers [mm]", "theta2-4 [deg]", "RIK [deg]", "curves [deg]", "z(a)",
               "s/session"]
     for name, table in results.items():
+        table = dict(table)
+        bound = table.pop("rik_bound_deg")
         print(f"\n{name} ({table['default']['seeds']} seeds; RMS over sessions and fingers)")
         rows = [[method, f"{t['a_mm']:.3f}", f"{t['base_mm']:.3f}", f"{t['markers_mm']:.3f}", f"{t['angles_deg']:.2f}",
                  f"{t['rik_deg']:.2f}", f"{t['curves_deg']:.2f}", "-" if math.isnan(t["z_a"]) else f"{t['z_a']:.2f}", f"{t['seconds']:.2f}"]
@@ -118,7 +137,7 @@ def _print(results: dict) -> None:
         for row in rows:
             print("  ".join(c.ljust(w) for c, w in zip(row, widths)))
         ratio = table["default"]["a_mm"] / table["thesis"]["a_mm"]
-        print(f"default / thesis on a2-a4: {ratio:.3f}")
+        print(f"default / thesis on a2-a4: {ratio:.3f}; per-frame bound of the markers-only (RIK) angles: {bound:.2f} deg")
 
 
 def main(argv=None) -> int:

@@ -62,6 +62,7 @@ def test_hand_quick_prints_every_method_and_writes_json(tmp_path, capsys):
     assert "default / thesis on a2-a4" in printed
     results = json.loads((tmp_path / "hand.json").read_text())
     (table,) = results.values()
-    assert set(table) == set(hand.METHODS)
+    assert set(table) == set(hand.METHODS) | {"rik_bound_deg"}
+    assert 0.7 < table["default"]["rik_deg"] / table["rik_bound_deg"] < 1.5  # markers-only angles at their bound
     assert table["default"]["a_mm"] < table["thesis"]["a_mm"]
     assert table["default"]["angles_deg"] < table["default"]["rik_deg"]

@@ -51,6 +51,14 @@ def test_noise_free_session_is_recovered_exactly(exact, options):
             assert curve.monotonic and curve.residual_rms < 1e-9
 
 
+def test_noise_free_geometry_is_exact_with_a_non_polynomial_sensor_characteristic():
+    # the glove sensors join the fit only as much as their curves' misfit allows: without marker noise, not at all
+    sim, session, kw = hand_simulated(seed=2, noise=0.0, sensor_noise=0.0, characteristic="exponential", frames=600,
+                                      cycles=3)
+    worst = _worst(sim, calibrate_hand(session, **kw))
+    assert worst["a"] < 1e-9 and worst["base"] < 1e-9 and worst["markers"] < 1e-9 and worst["angles"] < 1e-9
+
+
 def test_noise_free_abduction_and_occlusions_are_exact_for_the_default_only():
     sim, session, kw = hand_simulated(seed=5, noise=0.0, sensor_noise=0.0, abduction=math.radians(4), occlusions=4)
     cal = calibrate_hand(session, **kw)
@@ -200,3 +208,15 @@ def test_short_flexion_and_occlusions_are_warned():
     sim, session, kw = hand_simulated(seed=10, noise=0.1e-3, frames=600, cycles=3, occlusions=12)
     cal = calibrate_hand(session, **kw)
     assert any("markers occluded in" in w and "finger 'index'" in w for w in cal.warnings)
+    from dataclasses import replace
+
+    from calibrate.hand_model import load_hand
+    from calibrate.simulate_hand import HandSimulationOptions, session_of, simulate_hand
+
+    hand = load_hand()
+    flexion = dict(hand.flexion, ring=np.radians([80.0, 95.0, 20.0]))
+    sim = simulate_hand(replace(hand, flexion=flexion), np.random.default_rng(11),
+                        HandSimulationOptions(noise=0.1e-3, frames=600, cycles=3))
+    cal = calibrate_hand(session_of(sim), capture=sim.capture)
+    short = [w for w in cal.warnings if "flexes over only" in w]
+    assert len(short) == 1 and "finger 'ring': joint 4 flexes over only" in short[0]
