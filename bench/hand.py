@@ -57,11 +57,11 @@ KEYS = ("a_mm", "base_mm", "markers_mm", "angles_deg", "rik_deg", "curves_deg", 
 def _rik_bound(sim) -> float:
     """RMS over frames and fingers of the per-frame Cramer-Rao bound of theta2-theta4 from the
     markers alone (true model and angles, dorsum known exactly: a lower bound), deg."""
-    from calibrate.finger import _predict
+    from calibrate.finger import marker_model
 
     spreads = []
     for finger in sim.hand.fingers:
-        _, jl, _ = _predict(finger.base, finger.lengths, finger.markers, sim.angles[finger.name], True)
+        _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, sim.angles[finger.name], True)
         jl = jl.reshape(len(jl), 9, 4)
         covariance = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), hermitian=True) * sim.options.noise ** 2
         spreads.append(np.diagonal(covariance, axis1=1, axis2=2)[:, 1:])

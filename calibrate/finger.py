@@ -191,10 +191,12 @@ def fit_finger_thesis(paths, *, name: str, labels=("m1", "m2", "m3"), circle: st
 # ---------------------------------------------------------------------------------------------
 # maximum likelihood
 
-_G = 15  # base rotation 3, base translation 3, a2 a3 a4, l1 h1, l2 h2 z2, z3
+FINGER_PARAMETERS = 15  # base rotation 3, base translation 3, a2 a3 a4, l1 h1, l2 h2 z2, z3
 
 
-def _predict(base, lengths, markers, angles, want_jacobians: bool):
+def marker_model(base, lengths, markers, angles, want_jacobians: bool):
+    """m1, m2, m3 in w (F, 3, 3) for ``angles`` (F, 4), and when asked their derivatives (F, 3, 3, 4)
+    by the angles and (F, 3, 3, 15) by the finger parameters (see :data:`FINGER_PARAMETERS`)."""
     frames = finger_frames(base, lengths, angles)                              # (F, 5, 4, 4)
     linked = frames[:, list(MARKER_LINKS)]
     points = np.matmul(linked[..., :3, :3], markers[..., None])[..., 0] + linked[..., :3, 3]
@@ -207,7 +209,7 @@ def _predict(base, lengths, markers, angles, want_jacobians: bool):
         for m, link in enumerate(MARKER_LINKS):
             if link >= i + 1:
                 jl[:, m, :, i] = np.cross(z, points[:, m] - o)
-    jg = np.zeros((F, 3, 3, _G))
+    jg = np.zeros((F, 3, 3, FINGER_PARAMETERS))
     lever = points - base[:3, 3]
     for k in range(3):
         jg[..., k] = np.cross(np.eye(3)[k], lever)
@@ -224,7 +226,9 @@ def _predict(base, lengths, markers, angles, want_jacobians: bool):
     return points, jl, jg
 
 
-def _unpack(base, lengths, markers, dg):
+def finger_step(base, lengths, markers, dg):
+    """The finger parameters after the step ``dg`` (15,): a small rotation of the base about the w
+    axes, a translation, then a2-a4 and the free marker coordinates."""
     rotation = rotation_about(dg[:3], np.linalg.norm(dg[:3])) if np.linalg.norm(dg[:3]) > 0 else np.eye(3)
     new_base = transform(rotation @ base[:3, :3], base[:3, 3] + dg[3:6])
     new_markers = markers.copy()
@@ -264,21 +268,21 @@ def fit_finger(paths, *, name: str, labels=("m1", "m2", "m3"), circle: str = "hy
 
     def evaluate(state):
         b_, l_, m_, a_ = state
-        points, _, _ = _predict(b_, l_, m_, a_, False)
+        points, _, _ = marker_model(b_, l_, m_, a_, False)
         r = (obs - points) * mask[..., None]
         return float((r ** 2).sum()), r
 
     def linearise(state, residual):
-        _, jl, jg = _predict(*state, True)
+        _, jl, jg = marker_model(*state, True)
         jl = jl * mask[..., None, None]
         jl[pinned_mask] = 0.0
         jg = jg * mask[..., None, None]
-        return jg.reshape(n, 9, _G), jl.reshape(n, 9, 4), residual.reshape(n, 9)
+        return jg.reshape(n, 9, FINGER_PARAMETERS), jl.reshape(n, 9, 4), residual.reshape(n, 9)
 
     def apply(state, dg, dl):
-        return _unpack(*state[:3], dg) + (state[3] + dl,)
+        return finger_step(*state[:3], dg) + (state[3] + dl,)
 
-    rough_dof = max(3 * mask.sum() - _G - 4 * n, 1.0)
+    rough_dof = max(3 * mask.sum() - FINGER_PARAMETERS - 4 * n, 1.0)
     state, cost, residual, (a, b, d), iterations, converged = levenberg_marquardt(
         (start.base, start.lengths.copy(), start.markers.copy(), angles), evaluate, linearise, apply,
         rough_dof=rough_dof, max_iterations=max_iterations)
@@ -289,7 +293,7 @@ def fit_finger(paths, *, name: str, labels=("m1", "m2", "m3"), circle: str = "hy
     residuals = _residuals(finger, all_angles, paths, used)
     all_angles[~visible[:, 2], 3] = np.nan    # theta4 needs the fingertip marker
     n_samples = int(mask.sum())
-    dof = max(3 * n_samples - _G - free_local_count(d), 1)
+    dof = max(3 * n_samples - FINGER_PARAMETERS - free_local_count(d), 1)
     factor = correlation_factor(np.where(mask[..., None] > 0, residual, 0.0), mask > 0, [0])
     variance = factor * cost / dof
     std, angle_std, covariance = None, None, None
@@ -328,12 +332,12 @@ def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> np
     weight = visible[idx].astype(float)[..., None]
 
     def misfit(a):
-        points, _, _ = _predict(finger.base, finger.lengths, finger.markers, a, False)
+        points, _, _ = marker_model(finger.base, finger.lengths, finger.markers, a, False)
         return ((obs - points) * weight).reshape(len(idx), 9)
 
     residual = misfit(angles)
     for _ in range(iterations):
-        _, jl, _ = _predict(finger.base, finger.lengths, finger.markers, angles, True)
+        _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, angles, True)
         jl = (jl * weight[..., None]).reshape(len(idx), 9, 4)
         normal = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10, hermitian=True)
         step = np.matmul(normal, np.matmul(jl.transpose(0, 2, 1), residual[..., None]))[..., 0]

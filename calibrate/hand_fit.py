@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .finger import _G, _predict, _unpack, usable_frames
+from .finger import FINGER_PARAMETERS, marker_model, finger_step, usable_frames
 from .hand_model import Finger
 from .refine import correlation_factor
 from .schur import covariance_blocks, free_local_count, levenberg_marquardt
@@ -135,7 +135,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
     dorsum_seen = np.isfinite(dorsum_samples).all(axis=(1, 2))
     idx = np.flatnonzero(dorsum_seen)
     sizes = [len(s.coefficients) for s in sensors]
-    offsets = np.cumsum([_G * n] + sizes)
+    offsets = np.cumsum([FINGER_PARAMETERS * n] + sizes)
     F, L, G, S = len(idx), 6 + 4 * n, int(offsets[-1]), len(sensors)
     M = 3 + 3 * n
     obs = [np.where(np.isfinite(dorsum_samples[idx]), dorsum_samples[idx], 0.0)]
@@ -177,12 +177,12 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         jl = np.zeros((F, M, 3, L)) if jacobians else None
         jg = np.zeros((F, M, 3, G)) if jacobians else None
         for f, finger in enumerate(fingers):
-            points, fl, fg = _predict(finger.base, finger.lengths, finger.markers, angles[f], jacobians)
+            points, fl, fg = marker_model(finger.base, finger.lengths, finger.markers, angles[f], jacobians)
             parts.append(np.matmul(points, rotation.transpose(0, 2, 1)) + origin[:, None])
             if jacobians:
                 rows = slice(3 + 3 * f, 6 + 3 * f)
                 jl[:, rows, :, 6 + 4 * f:10 + 4 * f] = np.matmul(rotation[:, None], fl)
-                jg[:, rows, :, _G * f:_G * (f + 1)] = np.matmul(rotation[:, None], fg)
+                jg[:, rows, :, FINGER_PARAMETERS * f:FINGER_PARAMETERS * (f + 1)] = np.matmul(rotation[:, None], fg)
         predicted = np.concatenate(parts, axis=1)
         if jacobians:
             lever = predicted - origin[:, None]
@@ -222,7 +222,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         fingers, angles, poses, coefficients = state
         new_fingers = []
         for f, finger in enumerate(fingers):
-            base, lengths, markers = _unpack(finger.base, finger.lengths, finger.markers, dg[_G * f:_G * (f + 1)])
+            base, lengths, markers = finger_step(finger.base, finger.lengths, finger.markers, dg[FINGER_PARAMETERS * f:FINGER_PARAMETERS * (f + 1)])
             new_fingers.append(Finger(name=finger.name, base=base, lengths=lengths, markers=markers, labels=finger.labels))
         new_angles = [a_ + dl[:, 6 + 4 * f:10 + 4 * f] for f, a_ in enumerate(angles)]
         new_coefficients = [c + dg[offsets[k]:offsets[k + 1]] for k, c in enumerate(coefficients)]
@@ -245,7 +245,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         covariance = variance * inverse
         spread = np.sqrt(np.maximum(np.diag(covariance), 0.0))
         for f in range(n):
-            s = spread[_G * f:_G * (f + 1)]
+            s = spread[FINGER_PARAMETERS * f:FINGER_PARAMETERS * (f + 1)]
             markers_std = np.zeros((3, 3))
             markers_std[0, :2], markers_std[1], markers_std[2, 2] = s[9:11], s[11:14], s[14]
             stds.append({"rotation": s[0:3], "position": s[3:6], "lengths": s[6:9], "markers": markers_std})
