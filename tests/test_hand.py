@@ -70,7 +70,8 @@ def test_noise_free_abduction_and_occlusions_are_exact_for_the_default_only():
     assert cal.fingers[1].frames_used > complete.sum()
     thesis = calibrate_hand(session, THESIS, **kw)
     assert _worst(sim, thesis)["a"] > 1e-5  # the seed's model assumes no abduction
-    assert any("abduction" in w for w in cal.warnings)
+    assert any("moved in abduction during the session" in w for w in cal.warnings)
+    assert any("leave the flexion plane" in w and "abduction" in w for w in thesis.warnings)
 
 
 @pytest.fixture(scope="module")
