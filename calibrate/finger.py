@@ -316,8 +316,9 @@ def fit_finger(paths, *, name: str, labels=("m1", "m2", "m3"), circle: str = "hy
                      iterations=iterations, converged=converged, correlation_factor=factor, variance=cost / dof)
 
 
-def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> np.ndarray:
-    """The joint angles (F, 4) of every frame from the markers alone, with the finger model fixed.
+def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """The joint angles (F, 4) of every frame from the markers alone, with the finger model fixed,
+    and their standard deviations (F, 4) for unit marker noise (the per-frame bound).
 
     Paths (F, 3, 3) in w; a Gauss-Newton solve per frame (theta1..theta4), from ``start`` or
     from the extended pose. NaN in frames :func:`usable_frames` leaves out, and for theta4
@@ -349,9 +350,13 @@ def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> np
         if np.abs(step[better]).max(initial=0.0) < 1e-13:
             break
     out = np.full((len(paths), 4), np.nan)
+    spread = np.full((len(paths), 4), np.nan)
     out[idx] = angles
+    if len(idx):
+        spread[idx] = np.sqrt(np.maximum(np.diagonal(normal, axis1=1, axis2=2), 0.0))
     out[~visible[:, 2], 3] = np.nan
-    return out
+    spread[np.isnan(out)] = np.nan
+    return out, spread
 
 
 def model_circles(finger: Finger, angles: np.ndarray, paths: np.ndarray, used: np.ndarray) -> tuple:

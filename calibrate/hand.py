@@ -40,6 +40,8 @@ OCCLUDED_SHARE = 0.05
 MIN_DORSUM_SHARE = 0.5
 #: the smallest angle noise a glove sensor is credited with in the joint fit, rad
 SENSOR_FLOOR = 1e-4
+#: per-frame bound of the markers-only theta3/theta4 above which the session is warned of, rad
+WEAK_ANGLES = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -324,7 +326,7 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
         residuals = np.concatenate([f.residuals for f in fits], axis=1)
         finite = np.isfinite(residuals).all(axis=2)
         rms = float(np.sqrt(np.mean(np.sum(residuals[finite] ** 2, axis=1))))
-    results = []
+    results, weak = [], []
     for k, (spec, fit, paths) in enumerate(zip(session.fingers, fits, paths_w)):
         if joint_fit:
             finger, angles, std, angle_std = joint.fingers[k], joint.angles[k], joint.std[k], joint.angle_std[k]
@@ -333,7 +335,10 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
             resid = joint.residuals[:, 3 + 3 * k:6 + 3 * k]
             finite = np.isfinite(resid).all(axis=2)
             finger_rms = float(np.sqrt(np.mean(np.sum(resid[finite] ** 2, axis=1)))) if finite.any() else float("nan")
-            rik = rik_angles(finger, paths, start=angles)
+            rik, spread = rik_angles(finger, paths, start=angles)
+            bound = math.degrees(math.sqrt(max(joint.variance, 0.0)) * float(np.sqrt(np.nanmean(spread[:, 2:] ** 2))))
+            if bound > math.degrees(WEAK_ANGLES):
+                weak.append(f"{spec.name} {bound:.1f} deg")
         else:
             finger, angles, std, angle_std, circles, finger_rms = (fit.finger, fit.angles, fit.std, fit.angle_std,
                                                                    fit.circles, fit.rms)
@@ -348,6 +353,11 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
                                          plane_rms=fit.plane_rms, warnings=tuple(finger_warnings), rik_angles=rik,
                                          fused_sensors=tuple((spec.name, j) in fused for j in range(3))))
         warnings += finger_warnings
+    if weak:
+        warnings.append("the markers alone fix theta3 and theta4 of a frame only to " + ", ".join(weak) + " (RMS of "
+                        f"the per-frame bound, marker noise {noise * 1e3:.2f} mm): above {math.degrees(WEAK_ANGLES):.0f} deg "
+                        "the fit leans on the glove sensors and can drift by millimetres (bench/hand.py: 1 mm noise); "
+                        "reduce the marker noise, or place the markers further from the joints they turn about")
     return HandCalibration(session=session, method=options.method, fingers=tuple(results), dorsum_poses=poses,
                            dorsum_shape=shape if shape is not None else _thesis_shape(samples, poses),
                            times=capture.times, capture_file=session.capture.name, capture_sha256=digest, noise=noise,

@@ -221,3 +221,12 @@ def test_short_flexion_and_occlusions_are_warned():
     cal = calibrate_hand(session_of(sim), capture=sim.capture)
     short = [w for w in cal.warnings if "flexes over only" in w]
     assert len(short) == 1 and "finger 'ring': joint 4 flexes over only" in short[0]
+
+
+def test_marker_noise_too_high_for_one_marker_per_phalanx_is_warned():
+    _, session, kw = hand_simulated(seed=0, noise=1e-3, frames=600, cycles=3)
+    cal = calibrate_hand(session, **kw)
+    weak = [w for w in cal.warnings if "the markers alone fix theta3 and theta4 of a frame only to" in w]
+    assert len(weak) == 1 and "index" in weak[0]
+    _, session, kw = hand_simulated(seed=0, noise=0.3e-3, frames=600, cycles=3)
+    assert not [w for w in calibrate_hand(session, **kw).warnings if "fix theta3" in w]
