@@ -191,11 +191,13 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
 @click.argument("session", type=click.Path(exists=True))
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Folder for the results.")
 @click.option("--method", type=click.Choice(["fused", "thesis"]), default="fused", show_default=True,
-              help="fused: the whole hand in one maximum-likelihood fit; thesis: the seed's recursive circle fits.")
+              help="fused: the whole hand and the glove sensors in one maximum-likelihood fit; thesis: the seed's "
+                   "recursive circle fits.")
 @click.option("--circle-fit", type=click.Choice(["kasa", "pratt", "taubin", "hyper", "geometric"]), default=None,
               help="Circle fit of the recursion (default: kasa for thesis, the seed's; hyper for the fused start).")
 @click.option("--degree", type=click.IntRange(1, 9), default=None,
-              help="Degree of the sensor curves (default: chosen by cross-validation).")
+              help="Degree of the sensor curves (default: chosen by cross-validation; sensors in the joint fit "
+                   "use --max-degree).")
 @click.option("--max-degree", type=click.IntRange(1, 9), default=5, show_default=True,
               help="Largest degree the cross-validation tries.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
