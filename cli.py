@@ -196,8 +196,8 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
 @click.option("--circle-fit", type=click.Choice(["kasa", "pratt", "taubin", "hyper", "geometric"]), default=None,
               help="Circle fit of the recursion (default: kasa for thesis, the seed's; hyper for the fused start).")
 @click.option("--degree", type=click.IntRange(1, 9), default=None,
-              help="Degree of the sensor curves (default: chosen by cross-validation; sensors in the joint fit "
-                   "use --max-degree).")
+              help="Degree of every sensor curve (default: cross-validated up to --max-degree; the sensors in "
+                   "the joint fit take --max-degree).")
 @click.option("--max-degree", type=click.IntRange(1, 9), default=5, show_default=True,
               help="Largest degree the cross-validation tries.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
