@@ -208,9 +208,11 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
 
     def linearise(state, residual):
         fingers, angles, poses, _ = state
-        _, jl, jg = predict(fingers, angles, poses, True)
-        jl = np.concatenate([(jl * mask[..., None, None]).reshape(F, -1, L), np.zeros((F, S, L))], axis=1)
-        jg = np.concatenate([(jg * mask[..., None, None]).reshape(F, -1, G), np.zeros((F, S, G))], axis=1)
+        _, marker_jl, marker_jg = predict(fingers, angles, poses, True)
+        jl, jg = np.zeros((F, 3 * M + S, L)), np.zeros((F, 3 * M + S, G))
+        weight = np.repeat(mask, 3, axis=1)[..., None]                      # (F, 3M, 1)
+        np.multiply(marker_jl.reshape(F, -1, L), weight, out=jl[:, :3 * M])
+        np.multiply(marker_jg.reshape(F, -1, G), weight, out=jg[:, :3 * M])
         for k, sensor in enumerate(sensors):   # prediction w (theta - P(x)); observation 0
             row = 3 * M + k
             jl[:, row, 6 + 4 * sensor.finger + sensor.joint] = weights[k] * sensor_mask[:, k]

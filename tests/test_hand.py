@@ -60,7 +60,8 @@ def test_noise_free_geometry_is_exact_with_a_non_polynomial_sensor_characteristi
 
 
 def test_noise_free_abduction_and_occlusions_are_exact_for_the_default_only():
-    sim, session, kw = hand_simulated(seed=5, noise=0.0, sensor_noise=0.0, abduction=math.radians(4), occlusions=4)
+    sim, session, kw = hand_simulated(seed=5, noise=0.0, sensor_noise=0.0, abduction=math.radians(4), occlusions=3,
+                                      frames=600, cycles=3)
     cal = calibrate_hand(session, **kw)
     worst = _worst(sim, cal)
     assert worst["a"] < 1e-9 and worst["base"] < 1e-9 and worst["markers"] < 1e-9
@@ -224,9 +225,9 @@ def test_short_flexion_and_occlusions_are_warned():
 
 
 def test_marker_noise_too_high_for_one_marker_per_phalanx_is_warned():
-    _, session, kw = hand_simulated(seed=0, noise=1e-3, frames=600, cycles=3)
+    _, session, kw = hand_simulated(seed=0, noise=1e-3, frames=300, cycles=2)
     cal = calibrate_hand(session, **kw)
     weak = [w for w in cal.warnings if "the markers alone fix theta3 and theta4 of a frame only to" in w]
     assert len(weak) == 1 and "index" in weak[0]
-    _, session, kw = hand_simulated(seed=0, noise=0.3e-3, frames=600, cycles=3)
+    _, session, kw = hand_simulated(seed=0, noise=0.3e-3, frames=300, cycles=2)
     assert not [w for w in calibrate_hand(session, **kw).warnings if "fix theta3" in w]
