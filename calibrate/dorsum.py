@@ -39,10 +39,8 @@ def dorsum_shape(l, r, u) -> np.ndarray:
     ok = np.isfinite(poses).all(axis=(1, 2))
     if not ok.any():
         raise FitError("no frame shows all three dorsum markers")
-    inverse = np.linalg.inv(poses[ok])
-    local = [np.einsum("fij,fj->fi", inverse[:, :3, :3], np.asarray(v, dtype=float)[ok]) + inverse[:, :3, 3]
-             for v in (l, r, u)]
-    shape = np.stack([p.mean(axis=0) for p in local])
+    samples = np.stack([np.asarray(v, dtype=float) for v in (l, r, u)], axis=1)   # (F, 3, 3)
+    shape = to_dorsum(poses[ok], samples[ok]).mean(axis=0)
     # re-express the mean shape in its own eq. 3.1 frame, so w keeps the seed's definition
     own = dorsum_frames_thesis(shape[None, 0], shape[None, 1], shape[None, 2])[0]
     inv = np.linalg.inv(own)

@@ -174,7 +174,8 @@ def _residuals(finger: Finger, angles: np.ndarray, paths: np.ndarray, used: np.n
     return out
 
 
-def _rms(residuals: np.ndarray) -> float:
+def residual_rms(residuals: np.ndarray) -> float:
+    """RMS length of the finite 3D residuals (..., 3), m (NaN when there is none)."""
     finite = np.isfinite(residuals).all(axis=-1)
     return float(np.sqrt(np.mean(np.sum(residuals[finite] ** 2, axis=-1)))) if finite.any() else float("nan")
 
@@ -184,7 +185,7 @@ def fit_finger_thesis(paths, *, name: str, labels=("m1", "m2", "m3"), circle: st
     paths = np.asarray(paths, dtype=float)
     finger, angles, used, circles, plane_rms, reference = _recursion(paths, name, labels, circle=circle, pooled=True)
     residuals = _residuals(finger, angles, paths, used)
-    return FingerFit(finger=finger, angles=angles, used=used, residuals=residuals, rms=_rms(residuals),
+    return FingerFit(finger=finger, angles=angles, used=used, residuals=residuals, rms=residual_rms(residuals),
                      circles=circles, method=f"thesis ({circle})", plane_rms=plane_rms, reference=reference)
 
 
@@ -192,6 +193,14 @@ def fit_finger_thesis(paths, *, name: str, labels=("m1", "m2", "m3"), circle: st
 # maximum likelihood
 
 FINGER_PARAMETERS = 15  # base rotation 3, base translation 3, a2 a3 a4, l1 h1, l2 h2 z2, z3
+
+
+def parameter_std(spread: np.ndarray) -> dict:
+    """The standard deviations (15,) of a finger's parameters as FingerFit.std: ``rotation``,
+    ``position``, ``lengths`` and ``markers`` (3, 3; 0 where a coordinate is fixed by the gauge)."""
+    markers = np.zeros((3, 3))
+    markers[0, :2], markers[1], markers[2, 2] = spread[9:11], spread[11:14], spread[14]
+    return {"rotation": spread[0:3], "position": spread[3:6], "lengths": spread[6:9], "markers": markers}
 
 
 def marker_model(base, lengths, markers, angles, want_jacobians: bool):
@@ -300,17 +309,14 @@ def fit_finger(paths, *, name: str, labels=("m1", "m2", "m3"), circle: str = "hy
     try:
         inverse, per_frame = covariance_blocks(a, b, d)
         covariance = variance * inverse
-        spread = np.sqrt(np.maximum(np.diag(covariance), 0.0))
-        markers_std = np.zeros((3, 3))
-        markers_std[0, :2], markers_std[1], markers_std[2, 2] = spread[9:11], spread[11:14], spread[14]
-        std = {"rotation": spread[0:3], "position": spread[3:6], "lengths": spread[6:9], "markers": markers_std}
+        std = parameter_std(np.sqrt(np.maximum(np.diag(covariance), 0.0)))
         angle_std = np.full((len(paths), 4), np.nan)
         angle_std[idx] = np.sqrt(np.maximum(variance * per_frame, 0.0))
         angle_std[idx[0], :2] = 0.0
         angle_std[np.isnan(all_angles)] = np.nan
     except np.linalg.LinAlgError:
         pass
-    return FingerFit(finger=finger, angles=all_angles, used=used, residuals=residuals, rms=_rms(residuals),
+    return FingerFit(finger=finger, angles=all_angles, used=used, residuals=residuals, rms=residual_rms(residuals),
                      circles=model_circles(finger, all_angles, paths, used), method=f"fused ({circle} start)",
                      plane_rms=plane_rms, reference=reference, std=std, angle_std=angle_std, covariance=covariance,
                      iterations=iterations, converged=converged, correlation_factor=factor, variance=cost / dof)

@@ -21,10 +21,10 @@ import numpy as np
 
 from .axis import capture_noise, motion_spread
 from .capture import Capture, read_c3d
-from .dorsum import dorsum_frames, dorsum_frames_thesis, to_dorsum
+from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, to_dorsum
 from .errors import FitError, SessionError
 from .files import sha256_of
-from .finger import fit_finger, fit_finger_thesis, model_circles, rik_angles
+from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .hand_fit import SensorRows, fit_hand
 from .hand_model import Finger
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve
@@ -207,38 +207,44 @@ def _volts(capture: Capture, spec: FingerSpec, j: int, channel: str) -> np.ndarr
                            f"(channels: {names})") from None
 
 
-def _sensor_curves(spec: FingerSpec, angles: np.ndarray, volts: dict, options: HandOptions, warnings: list, *,
+def _sensor_curves(spec: FingerSpec, angles: np.ndarray, volts: dict, options: HandOptions, *,
                    fused: dict | None = None, first=None) -> tuple:
-    """The three curves of a finger (None where no sensor): fitted to ``angles``, or, for the sensors
-    that joined the joint fit (``fused``), its coefficients scored on ``angles``."""
+    """The three curves of a finger (None where no sensor): fitted to ``angles`` (at the degrees of
+    ``first`` when given), or, for the sensors that joined the joint fit (``fused``), its
+    coefficients scored on ``angles``."""
     curves: list[SensorCurve | None] = []
     for j, channel in enumerate(spec.sensors):
         if channel is None:
             curves.append(None)
-            continue
-        where = f"finger '{spec.name}'"
-        if fused and (spec.name, j) in fused:
+        elif fused and (spec.name, j) in fused:
             start = first[j]
-            curve = curve_from(fused[(spec.name, j)], centre=start.centre, half=start.half, channel=channel, joint=j + 2,
-                               voltages=volts[(spec.name, j)], angles=angles[:, j + 1], cv_rms=start.cv_rms,
-                               voltage_noise=start.voltage_noise)
+            curves.append(curve_from(fused[(spec.name, j)], centre=start.centre, half=start.half, channel=channel,
+                                     joint=j + 2, voltages=volts[(spec.name, j)], angles=angles[:, j + 1],
+                                     cv_rms=start.cv_rms, voltage_noise=start.voltage_noise))
         else:
             degree = options.degree if first is None else first[j].degree
-            curve = fit_sensor_curve(volts[(spec.name, j)], angles[:, j + 1], channel=channel, joint=j + 2, where=where,
-                                     degree=degree, max_degree=options.max_degree)
-            if first is not None:
-                curve = replace(curve, cv_rms=first[j].cv_rms)
+            curve = fit_sensor_curve(volts[(spec.name, j)], angles[:, j + 1], channel=channel, joint=j + 2,
+                                     where=f"finger '{spec.name}'", degree=degree, max_degree=options.max_degree)
+            curves.append(curve if first is None else replace(curve, cv_rms=first[j].cv_rms))
+    return tuple(curves)
+
+
+def _curve_warnings(spec: FingerSpec, curves) -> list[str]:
+    """A warning per curve that does not follow its joint or is not monotonic."""
+    warnings = []
+    for curve in curves:
+        if curve is None:
+            continue
         if curve.explained < MIN_EXPLAINED:
-            warnings.append(f"finger '{spec.name}': sensor '{channel}' (joint {j + 2}) does not follow the joint angle: "
-                            f"its curve explains {100 * max(curve.explained, 0.0):.0f}% of the angle variance (at least "
-                            f"{100 * MIN_EXPLAINED:.0f}% expected); check the channel name and the sensor")
+            warnings.append(f"finger '{spec.name}': sensor '{curve.channel}' (joint {curve.joint}) does not follow the "
+                            f"joint angle: its curve explains {100 * max(curve.explained, 0.0):.0f}% of the angle variance "
+                            f"(at least {100 * MIN_EXPLAINED:.0f}% expected); check the channel name and the sensor")
         if not curve.monotonic:
             turns = ", ".join(f"{v:.3f}" for v in curve.turning_voltages)
-            warnings.append(f"finger '{spec.name}': sensor '{channel}' (joint {j + 2}) is not monotonic over "
+            warnings.append(f"finger '{spec.name}': sensor '{curve.channel}' (joint {curve.joint}) is not monotonic over "
                             f"{curve.voltage_range[0]:.3f}-{curve.voltage_range[1]:.3f} V (the slope changes sign at "
                             f"{turns} V): one voltage maps to several angles; check the sensor's mounting")
-        curves.append(curve)
-    return tuple(curves)
+    return warnings
 
 
 def _sensor_rows(session: HandSession, fits, first, volts, options: HandOptions) -> list:
@@ -291,7 +297,7 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
     noise = capture_noise(np.concatenate([samples] + finger_paths, axis=1))
     if options.method == "thesis":
         poses = dorsum_frames_thesis(*samples.transpose(1, 0, 2))
-        shape = None
+        shape = dorsum_shape(*samples.transpose(1, 0, 2))
     else:
         poses, shape = dorsum_frames(*samples.transpose(1, 0, 2))
     paths_w = [to_dorsum(poses, paths) for paths in finger_paths]
@@ -312,7 +318,7 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
             if channel is not None:
                 volts[(spec.name, j)] = _volts(capture, spec, j, channel)
     # first curves, from each finger's own fit: refuse dead sensors before any long fit
-    first = [_sensor_curves(spec, fit.angles, volts, options, []) for spec, fit in zip(session.fingers, fits)]
+    first = [_sensor_curves(spec, fit.angles, volts, options) for spec, fit in zip(session.fingers, fits)]
     fused: dict = {}
     if joint_fit:
         rows = _sensor_rows(session, fits, first, volts, options) if options.fuse_sensors else []
@@ -323,18 +329,14 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
         poses, iterations, factor, rms = joint.dorsum_poses, joint.iterations, joint.correlation_factor, joint.rms
         paths_w = [to_dorsum(poses, paths) for paths in finger_paths]
     else:
-        residuals = np.concatenate([f.residuals for f in fits], axis=1)
-        finite = np.isfinite(residuals).all(axis=2)
-        rms = float(np.sqrt(np.mean(np.sum(residuals[finite] ** 2, axis=1))))
+        rms = residual_rms(np.concatenate([f.residuals for f in fits], axis=1))
     results, weak = [], []
     for k, (spec, fit, paths) in enumerate(zip(session.fingers, fits, paths_w)):
         if joint_fit:
             finger, angles, std, angle_std = joint.fingers[k], joint.angles[k], joint.std[k], joint.angle_std[k]
             used = np.isfinite(angles[:, :3]).all(axis=1)
             circles = model_circles(finger, angles, paths, used)
-            resid = joint.residuals[:, 3 + 3 * k:6 + 3 * k]
-            finite = np.isfinite(resid).all(axis=2)
-            finger_rms = float(np.sqrt(np.mean(np.sum(resid[finite] ** 2, axis=1)))) if finite.any() else float("nan")
+            finger_rms = residual_rms(joint.residuals[:, 3 + 3 * k:6 + 3 * k])
             rik, spread = rik_angles(finger, paths, start=angles)
             bound = math.degrees(math.sqrt(max(joint.variance, 0.0)) * float(np.sqrt(np.nanmean(spread[:, 2:] ** 2))))
             if bound > math.degrees(WEAK_ANGLES):
@@ -346,8 +348,9 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
             rik = angles
         finger_warnings = _finger_warnings(spec.name, spec, angles, paths, fit.reference, options.method,
                                            fit.plane_rms, noise)
-        say(f"sensor curves of {spec.name}")
-        sensors = _sensor_curves(spec, rik, volts, options, finger_warnings, fused=fused, first=first[k])
+        # without the joint fit, the first curves were fitted to these very angles
+        sensors = _sensor_curves(spec, rik, volts, options, fused=fused, first=first[k]) if joint_fit else first[k]
+        finger_warnings += _curve_warnings(spec, sensors)
         results.append(FingerCalibration(spec=spec, finger=finger, angles=angles, angle_std=angle_std, std=std,
                                          circles=circles, sensors=sensors, rms=finger_rms, frames_used=int(used.sum()),
                                          plane_rms=fit.plane_rms, warnings=tuple(finger_warnings), rik_angles=rik,
@@ -359,13 +362,9 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
                         "the fit leans on the glove sensors and can drift by millimetres (bench/hand.py: 1 mm noise); "
                         "reduce the marker noise, or place the markers further from the joints they turn about")
     return HandCalibration(session=session, method=options.method, fingers=tuple(results), dorsum_poses=poses,
-                           dorsum_shape=shape if shape is not None else _thesis_shape(samples, poses),
+                           dorsum_shape=shape,
                            times=capture.times, capture_file=session.capture.name, capture_sha256=digest, noise=noise,
                            rms=rms, iterations=iterations, correlation_factor=factor, warnings=tuple(warnings),
                            options=options)
 
-
-def _thesis_shape(samples: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    local = to_dorsum(poses, samples)
-    return np.nanmean(local, axis=0)
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .finger import FINGER_PARAMETERS, marker_model, finger_step, usable_frames
+from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, usable_frames
 from .hand_model import Finger
 from .refine import correlation_factor
 from .schur import covariance_blocks, free_local_count, levenberg_marquardt
@@ -247,10 +247,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         covariance = variance * inverse
         spread = np.sqrt(np.maximum(np.diag(covariance), 0.0))
         for f in range(n):
-            s = spread[FINGER_PARAMETERS * f:FINGER_PARAMETERS * (f + 1)]
-            markers_std = np.zeros((3, 3))
-            markers_std[0, :2], markers_std[1], markers_std[2, 2] = s[9:11], s[11:14], s[14]
-            stds.append({"rotation": s[0:3], "position": s[3:6], "lengths": s[6:9], "markers": markers_std})
+            stds.append(parameter_std(spread[FINGER_PARAMETERS * f:FINGER_PARAMETERS * (f + 1)]))
             local = np.full((len(dorsum_samples), 4), np.nan)
             local[idx] = np.sqrt(np.maximum(variance * per_frame[:, 6 + 4 * f:10 + 4 * f], 0.0))
             angle_stds.append(local)
