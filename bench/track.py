@@ -13,8 +13,8 @@ error is within the reported standard deviation (nominal 68.3 %); the normalised
 the markers and of the glove (1 for an honest noise model); during the full-occlusion gaps: the
 RMS error per joint and what each filter does with the unobserved abduction theta1 (how much its
 estimate moves over a gap, against how much the truth moves); speed against real time (CPU and
-wall time of ``track_trial`` on 12 s and 60 s trials; the load average is printed: the machine
-may be shared).
+wall time of ``track_trial`` on 12 s and 60 s trials, after one untimed call per method on a 1 s
+trial that pays the imports; the load average is printed: the machine may be shared).
 
     python bench/track.py                 # 3 seeds, calibrated models (minutes: each calibration is a joint fit)
     python bench/track.py --model truth   # the true model
@@ -135,6 +135,9 @@ def run_speed(durations, say, methods=tuple(METHODS)) -> list[dict]:
     truth = hand_truth_of(sim)
     model = true_track_model(truth)
     rows = []
+    warm = simulate_trial(truth, np.random.default_rng(9), TrialOptions(duration=1.0, occlusion="m1m3"))
+    for method in methods:   # the first call pays for imports (scipy.linalg) a command pays once: not timed
+        track_trial(model, warm.capture, METHODS[method])
     for duration in durations:
         trial = simulate_trial(truth, np.random.default_rng(8), TrialOptions(duration=duration, occlusion="m1m3"))
         for method in methods:

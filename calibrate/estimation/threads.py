@@ -7,6 +7,11 @@ threading against 68 s with one thread (issue 14). :func:`one_blas_thread` limit
 libraries loaded in the process to one thread for the duration of a ``with`` block
 (threadpoolctl, which changes the libraries' own setting and restores it afterwards), whatever
 ``OMP_NUM_THREADS`` says.
+
+threadpoolctl limits the libraries loaded when the block starts: scipy ships its own OpenBLAS,
+loaded on the first ``import scipy.linalg``, which inside the block would keep its default
+threads (seen: the tracker's CPU time twice its wall time, one thread spinning). So scipy.linalg
+is imported before the limit is set.
 """
 
 from __future__ import annotations
@@ -22,5 +27,9 @@ def one_blas_thread():
     except ImportError:  # a dependency; an installation without it only runs slower
         yield
         return
+    try:
+        import scipy.linalg  # noqa: F401  (loads scipy's own BLAS so that the limit covers it)
+    except ImportError:
+        pass
     with threadpool_limits(limits=1, user_api="blas"):
         yield
