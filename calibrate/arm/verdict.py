@@ -21,7 +21,7 @@ without, the angle found at the last frame is compared with the sweep's ``end`` 
 
 The verdict is ``ok``, ``suspect`` or ``failed`` with every reason that applies; the thresholds
 are module constants, chosen from simulated sessions (clean ones stay below the suspect limits
-with a wide margin; see ``tests/arm/test_verdict.py``).
+with a wide margin; see ``tests/arm/test_faults.py``; the scale reading: ``tests/arm/test_verdict.py``).
 """
 
 from __future__ import annotations
@@ -54,6 +54,9 @@ FLOOR = 1e-6
 PLAUSIBLE_LENGTH, PLAUSIBLE_ANGLE = 0.02, math.radians(5.0)
 #: ... and beyond which it is another robot or a wrong session
 WRONG_LENGTH, WRONG_ANGLE = 0.1, math.radians(45.0)
+#: the common scale of the calibrated lengths to the nominal's: judged over this many lengths of at least
+#: SCALE_LENGTH; suspect when it is off 1 by SCALE_SUSPECT and explains SCALE_EXPLAINED of the deviations' power
+SCALE_COUNT, SCALE_LENGTH, SCALE_SUSPECT, SCALE_EXPLAINED = 4, 0.05, 0.005, 0.95
 
 
 @dataclass(frozen=True)
@@ -201,7 +204,33 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
             elif abs(delta) > (PLAUSIBLE_ANGLE if angle else PLAUSIBLE_LENGTH):
                 suspect.append(f"row {j + 1} ({row.name}): {key} differs from the nominal by {shown}, far beyond "
                                "assembly tolerances")
-    return verdict_from(failed, suspect + list(extras_notes) + list(sense_notes))
+    return verdict_from(failed, suspect + scale_notes(rows, nominal_rows, status) + list(extras_notes)
+                        + list(sense_notes))
+
+
+def scale_notes(rows, nominal_rows, status) -> list[str]:
+    """A capture system off in scale (a wrong wand length, a mis-scaled tracker) scales every marker path, so a
+    marker-only calibration fits a robot scaled as a whole, as well as the true one: nothing in the residuals
+    shows it. Assembly errors do not scale: they are millimetres of either sign, unrelated to the lengths. So
+    when the identified lengths of at least ``SCALE_COUNT`` rows (nominal at least ``SCALE_LENGTH``) are
+    ``s`` times the nominal's, with ``|s - 1|`` beyond ``SCALE_SUSPECT`` and the common scale explaining
+    ``SCALE_EXPLAINED`` of the squared deviations, the calibration is suspect with that reading."""
+    pairs = [(getattr(row, key), getattr(ref, key)) for j, (row, ref) in enumerate(zip(rows, nominal_rows))
+             for key in ("a", "d") if status[j].get(key, "identified") == "identified"
+             and abs(getattr(ref, key)) >= SCALE_LENGTH]
+    if len(pairs) < SCALE_COUNT:
+        return []
+    measured, nominal = np.array(pairs).T
+    scale = float(measured @ nominal / (nominal @ nominal))
+    before = float(((measured - nominal) ** 2).sum())
+    after = float(((measured - scale * nominal) ** 2).sum())
+    if not (math.isfinite(scale) and abs(scale - 1.0) > SCALE_SUSPECT and before > 0
+            and after <= (1.0 - SCALE_EXPLAINED) * before):
+        return []
+    return [f"the {len(pairs)} identified lengths of {SCALE_LENGTH * 1e3:.0f} mm or more are {100 * (scale - 1):+.2f} % "
+            f"of the nominal's in common (one scale explains {100 * (1 - after / before):.0f} % of their deviations): "
+            "a capture system off in scale is likelier than a robot built to scale; check the capture system's "
+            "calibration (wand length) or measure a known length"]
 
 
 #: this many markers on at least two links shifted at the same change of sweep: the capture frame moved
