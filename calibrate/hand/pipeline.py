@@ -436,6 +436,7 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                            times=capture.times, capture_file=session.capture.name, capture_sha256=digest, noise=noise,
                            rms=rms, iterations=iterations, correlation_factor=factor, warnings=tuple(warnings),
                            options=options, cleaning=cleaning,
-                           verdict=judge_hand(judged, noise, extra=[w for w in hysteresis_warnings]))
+                           verdict=judge_hand(judged, noise, depths=[f.finger.base[2, 3] for f in results],
+                                              extra=[w for w in hysteresis_warnings]))
 
 

@@ -5,6 +5,13 @@ squares over 3 per sample less the four angles of every frame) over the noise of
 samples: about 1 when the finger's chain explains its markers. Markers given in the wrong order,
 on the wrong finger or under exchanged labels raise it. The phalanx lengths a2-a4 of an adult hand
 lie within :data:`PLAUSIBLE` (m); outside :data:`POSSIBLE` they cannot be a finger.
+
+The dorsum markers sit on the skin of the back of the hand and the finger joints lie inside it,
+so every finger's first joint centre lies on the palm's side of the markers' plane: at z > 0 of
+the dorsum frame w, whose z is ``(r - l) x (u - l)`` (eqs. 3.1-3.4). With the labels of l and r
+exchanged (or a left hand labelled as a right one) the frame turns half a turn about its y axis:
+the model fits as well and the angles come out the same, but every finger base lies outside the
+hand, mirrored. All of them there fails the calibration; some of them is suspect.
 """
 
 from __future__ import annotations
@@ -31,13 +38,25 @@ def finger_ratio(rms: float, samples: int, frames: int, noise: float) -> float |
     return rms * math.sqrt(samples / dof) / noise
 
 
-def judge_hand(fingers, noise: float, *, extra=()) -> Verdict:
+def judge_hand(fingers, noise: float, *, depths=None, extra=()) -> Verdict:
     """The verdict of a hand calibration.
 
     ``fingers`` holds per finger (name, marker residual RMS m, samples used, frames used, lengths
-    a2-a4 (3,) m); ``extra`` further suspect reasons, already worded.
+    a2-a4 (3,) m); ``depths`` (optional) per finger the z of its base in the dorsum frame w (m);
+    ``extra`` further suspect reasons, already worded.
     """
     failed, suspect = [], []
+    if depths is not None:
+        outside = [(name, depth) for (name, *_), depth in zip(fingers, depths) if depth < 0]
+        if outside:
+            shown = ", ".join(f"'{name}' {-depth * 1e3:.0f} mm" for name, depth in outside)
+            text = (f"the first joint of {len(outside)} of the {len(fingers)} fingers lies on the back of the hand's "
+                    f"side of the dorsum markers' plane ({shown}), outside the hand")
+            if len(outside) == len(fingers):
+                failed.append(text + ": the dorsum labels l and r look exchanged (z = (r - l) x (u - l) must point "
+                              "into the hand; for a left hand, declare as l the marker a right hand has as r)")
+            else:
+                suspect.append(text + ": is that finger's base right?")
     for name, rms, samples, frames, lengths in fingers:
         ratio = finger_ratio(rms, samples, frames, noise)
         if ratio is not None and rms > 1e-6:

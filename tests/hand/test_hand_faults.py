@@ -48,3 +48,24 @@ def test_finger_markers_in_the_wrong_order_fail_naming_the_finger():
     calibration = calibrate_hand(replace(session, fingers=tuple(fingers)), HandOptions(method="thesis"), **kw)
     assert calibration.verdict.status == "failed"
     assert any(reason.startswith(f"finger '{fingers[1].name}'") for reason in calibration.verdict.reasons)
+
+
+def test_dorsum_labels_l_and_r_exchanged_fail_with_the_fingers_outside_the_hand():
+    """l and r exchanged for the whole capture: the fit is as good and the angles the same, but every finger base
+    comes out on the back of the hand's side of the dorsum plane (mirrored): failed, naming the labels; the clean
+    session has every base inside the hand (both methods)."""
+    sim, session, kw = hand_simulated(seed=1, **SHORT)
+    l, r, _ = session.dorsum
+    labels = list(sim.capture.labels)
+    i, j = labels.index(l), labels.index(r)
+    positions = sim.capture.positions.copy()
+    positions[:, [i, j]] = positions[:, [j, i]]
+    swapped = replace(sim.capture, positions=positions)
+    for method in ("fused", "thesis"):
+        clean = calibrate_hand(session, HandOptions(method=method), **kw)
+        assert not any("back of the hand" in reason for reason in clean.verdict.reasons), (method, clean.verdict)
+        assert all(fc.finger.base[2, 3] > 0.01 for fc in clean.fingers)
+        bad = calibrate_hand(session, HandOptions(method=method), capture=swapped)
+        assert bad.verdict.status == "failed", (method, bad.verdict)
+        assert any("dorsum labels l and r look exchanged" in reason and "5 of the 5 fingers" in reason
+                   for reason in bad.verdict.reasons)
