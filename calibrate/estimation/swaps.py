@@ -1,12 +1,18 @@
 """Label swaps: two markers whose labels the capture system exchanged for a stretch of frames.
 
 Model-free, from continuity alone: at a swap both markers jump, each to where the other just
-was. A frame t is a swap event of markers a and b when the jumps from their previous samples
-are large (beyond :data:`JUMP_SIGMAS` noise sigmas and :data:`JUMP_STEPS` typical frame-to-frame
-steps) and the crossed continuations (a now where b was, b now where a was) are short compared
-with them. Between an event and the next event of the same pair the labels are exchanged;
-:func:`repair_swaps` swaps them back and says where. Stepwise captures (stops) have no continuity
-and are not searched.
+was. A marker's jump at a sample is its distance from its previous sample (however many frames
+back); a jump is large beyond :data:`JUMP_SIGMAS` noise sigmas, :data:`JUMP_STEPS` typical
+frame-to-frame steps and, across a gap of g frames, :data:`JUMP_STEPS` times the marker's motion
+in g frames at its typical speed. A swap
+event of markers a and b is a large jump of each, the later of the two being the marker's first
+sample since the earlier (a marker missing at the event, in a dropout or an occlusion, shows its
+jump at its next sample), whose crossed continuations (a now where b was, b now where a was, before
+the event) are short compared with the jumps. Missing the closing event of a swap would leave the
+labels exchanged to the end of the capture and every fit after it on the wrong paths; a swap that
+ends while one marker is occluded is the common case in real captures. Between an event and the
+next event of the same pair the labels are exchanged; :func:`repair_swaps` swaps them back and
+says where. Stepwise captures (stops) have no continuity and are not searched.
 """
 
 from __future__ import annotations
@@ -21,10 +27,8 @@ JUMP_SIGMAS = 20.0
 JUMP_STEPS = 5.0
 #: the crossed continuations are shorter than this share of the direct jumps
 CROSS_SHARE = 0.25
-#: a previous sample is looked for at most this many frames back (short gaps)
-LOOK_BACK = 5
-
-
+#: a marker's speed (what a gap of g frames lets it move: g times that) from samples this many frames apart
+SPEED_FRAMES = 10
 @dataclass(frozen=True)
 class Swap:
     """Markers ``a`` and ``b`` (indices) exchanged from frame ``first`` to ``last`` (inclusive, 0-based)."""
@@ -35,26 +39,33 @@ class Swap:
     last: int
 
 
-def _previous(path: np.ndarray) -> np.ndarray:
-    """For each frame, the last valid sample before it (within LOOK_BACK frames), NaN if none.
-
-    ``path`` is (T, 3) or (T, M, 3) (every marker at once).
-    """
+def _last_valid(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each frame and marker of ``path`` (T, M, 3), the last valid sample strictly before it and its frame
+    (NaN and -1 where there is none)."""
     frames = np.arange(len(path))
     valid = np.isfinite(path).all(axis=-1)
-    if path.ndim == 2:
-        return _previous(path[:, None])[:, 0]
     latest = np.maximum.accumulate(np.where(valid, frames[:, None], -1), axis=0)   # last valid at or before t
     before = np.vstack([np.full((1, path.shape[1]), -1), latest[:-1]])           # ... strictly before t
-    ok = (before >= 0) & (frames[:, None] - before <= LOOK_BACK)
     out = np.full_like(path, np.nan)
-    rows, markers = np.nonzero(ok)
+    rows, markers = np.nonzero(before >= 0)
     out[rows, markers] = path[before[rows, markers], markers]
-    return out
+    return out, before
 
 
-def _typical_step(path: np.ndarray) -> float:
-    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+def _next_valid(path: np.ndarray) -> np.ndarray:
+    """For each frame and marker, the first frame at or after it with a valid sample (len(path) if none)."""
+    T = len(path)
+    valid = np.isfinite(path).all(axis=-1)
+    later = np.where(valid, np.arange(T)[:, None], T)
+    return np.minimum.accumulate(later[::-1], axis=0)[::-1]
+
+
+def _typical_step(path: np.ndarray, frames: int = 1) -> float:
+    """Median distance between samples ``frames`` apart, per frame (with ``frames`` > 1 the noise weighs less:
+    the marker's speed, what a gap lets it move)."""
+    if len(path) <= frames:
+        return 0.0
+    steps = np.linalg.norm(path[frames:] - path[:-frames], axis=1) / frames
     steps = steps[np.isfinite(steps)]
     return float(np.median(steps)) if steps.size else 0.0
 
@@ -72,20 +83,34 @@ def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
     T, M, _ = positions.shape
     if T < 3 or M < 2:
         return []
-    previous = _previous(positions)                                                  # (T, M, 3)
-    direct = np.linalg.norm(positions - previous, axis=2)                            # (T, M)
+    previous, before = _last_valid(positions)                                        # (T, M, 3), (T, M)
+    direct = np.linalg.norm(positions - previous, axis=2)                            # (T, M), NaN: no jump
     steps = np.array([_typical_step(positions[:, m]) for m in range(M)])
-    limit = np.maximum(JUMP_SIGMAS * noise, JUMP_STEPS * steps)                      # (M,)
-    jumped = direct > limit[None, :]
+    speeds = np.array([_typical_step(positions[:, m], SPEED_FRAMES) for m in range(M)])
+    gap = np.maximum(np.arange(T)[:, None] - before, 1)
+    limit = np.maximum(np.maximum(JUMP_SIGMAS * noise, JUMP_STEPS * steps), JUMP_STEPS * speeds * gap)   # (T, M)
+    jumped = direct > limit
+    following = _next_valid(positions)                                               # (T, M)
     swaps = []
     for a in range(M):
         for b in range(a + 1, M):
-            candidates = np.flatnonzero(jumped[:, a] & jumped[:, b])
-            if not candidates.size:
+            ja, jb = np.flatnonzero(jumped[:, a]), np.flatnonzero(jumped[:, b])
+            if not ja.size or not jb.size:
                 continue
-            cross = (np.linalg.norm(positions[candidates, a] - previous[candidates, b], axis=1)
-                     + np.linalg.norm(positions[candidates, b] - previous[candidates, a], axis=1))
-            events = candidates[cross < CROSS_SHARE * (direct[candidates, a] + direct[candidates, b])]
+            # pairs (a's jump, b's jump): b's first sample at or after a's jump, or a's first after b's
+            nb = following[ja, b]
+            nb_ok = nb < T
+            na = following[jb, a]
+            na_ok = na < T
+            pairs = {(int(t), int(u)) for t, u in zip(ja[nb_ok], nb[nb_ok]) if jumped[u, b]}
+            pairs |= {(int(t), int(u)) for t, u in zip(na[na_ok], jb[na_ok]) if jumped[t, a]}
+            if not pairs:
+                continue
+            ta, tb = np.array(sorted(pairs, key=lambda p: (min(p), p))).T
+            start = np.minimum(ta, tb)          # the event: the later jump is that marker's first sample since
+            cross = (np.linalg.norm(positions[ta, a] - previous[start, b], axis=1)
+                     + np.linalg.norm(positions[tb, b] - previous[start, a], axis=1))
+            events = np.unique(start[cross < CROSS_SHARE * (direct[ta, a] + direct[tb, b])])
             bounds = list(events) + ([T] if len(events) % 2 else [])
             swaps += [Swap(a, b, int(start), int(stop) - 1) for start, stop in zip(bounds[::2], bounds[1::2])]
     return swaps

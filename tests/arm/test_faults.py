@@ -83,6 +83,23 @@ def test_label_swaps_are_swapped_back_and_named(tmp_path):
         assert named and f"frames {first + 1}-{last + 1}" in named[0], (fault, bad.warnings)
 
 
+def test_every_fault_at_once_and_a_swap_ending_inside_an_occlusion(tmp_path):
+    """Gaps, bursts, spikes and swaps together (UR5, seed 5; the last review's session): a swap of the TCP marker
+    ended while it was occluded and its partner's burst began at once, so no sample showed the swap end; the
+    swap was read as lasting to the end of the capture and the session refused ("the markers turned 18.2 deg").
+    Now the swap is exchanged back over exactly its frames and the TCP error stays within 1.5 times the clean
+    session's."""
+    sim, session = simulated(tmp_path, "ur5", seed=5)
+    faulty = with_faults(sim, np.random.default_rng(5), dropout=0.05, bursts=1, spikes=0.005, swaps=1)
+    clean = calibrate_arm(session, captures=sim.captures)
+    bad = calibrate_arm(session, captures=faulty.captures)
+    assert bad.verdict.status != "failed", bad.verdict.reasons
+    assert tcp_rms(faulty, bad) < 1.5 * tcp_rms(sim, clean)
+    swap = next(f for f in faulty.faults if f["kind"] == "swap" and f["sweep"] == 4)
+    first, last = swap["frames"]
+    assert any("sweep of joint 4 " in w and f"frames {first + 1}-{last + 1}" in w for w in bad.warnings), bad.warnings
+
+
 def test_a_joint_off_home_during_another_sweep_is_estimated_and_named(tmp_path):
     offset = math.radians(0.2)
     sim, session = simulated(tmp_path / "clean", "ur5", seed=2, noise=0.5e-3, frames=300)
