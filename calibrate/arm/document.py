@@ -13,14 +13,16 @@ from pathlib import Path
 
 from ..errors import CalibrationError
 from ..io.files import read_json_document
-from ..io.shape import NUMBER, Each, Length, Nullable, Optional, check_shape
+from ..io.shape import NUMBER, Each, Length, Nullable, Optional, Within, check_shape
 
 #: the format number of calibration.json (a contract: changed only compatibly)
 FORMAT = 1
 #: the JSON Schema calibration.json follows (``calibrate/schemas/calibration.schema.json``, its ``$id``)
 SCHEMA = f"urn:calibrate:schema:calibration:{FORMAT}"
 
-_ROW = {"a": NUMBER, "alpha": NUMBER, "d": NUMBER, "theta": NUMBER, "beta": NUMBER}
+#: no arm is a kilometre long, no DH angle is beyond a thousand radians: such a value is damage
+LENGTH, ANGLE = Within(1e3), Within(1e3)
+_ROW = {"a": LENGTH, "alpha": ANGLE, "d": LENGTH, "theta": ANGLE, "beta": ANGLE}
 _STATS = {"mean_m": NUMBER, "rms_m": NUMBER, "max_m": NUMBER}
 #: what a calibration.json must hold for its readers (see :mod:`calibrate.io.shape`)
 SHAPE = {
@@ -30,8 +32,8 @@ SHAPE = {
     "joints": [{"name": str, "type": str, "convention": str, **_ROW, "std": Each(Nullable(NUMBER)),
                 "status": Optional(Each(str)), "limits": Optional(Length(2, NUMBER))}],
     "nominal_joints": [_ROW],
-    "base": Length(4, Length(4, NUMBER)),
-    "tool": Optional(Length(4, Length(4, NUMBER))),
+    "base": Length(4, Length(4, Within(1e4))),
+    "tool": Optional(Length(4, Length(4, Within(1e4)))),
     "axes": [{"joint": int, "name": str, "type": str, "method": str, "markers": [str], "samples": int, "rms_m": NUMBER,
               "arc_deg": Optional(Nullable(NUMBER)), "travel_m": Optional(NUMBER)}],
     "plots": Optional([{"joint": int, "markers": Each({"xy": [Length(2, NUMBER)], "center": Optional(Length(2, NUMBER)),

@@ -152,6 +152,22 @@ def reading_scale(model: SerialChain, joint: int, joint_units: str, length_unit:
     return LENGTH_UNITS[length_unit]
 
 
+#: the largest reading taken for a joint: 100 turns (a continuous joint's multi-turn counter) or 1 km of travel
+MAX_ANGLE, MAX_TRAVEL = 200.0 * math.pi, 1000.0
+
+
+def bounded(path, key: str, values, model: SerialChain, joints) -> None:
+    """Refuse SI readings ``values`` of ``joints`` (0-based, one per value) beyond any robot's reach: a unit
+    or a typing error (1e300 would otherwise overflow every product downstream)."""
+    for value, joint in zip(np.ravel(values), joints):
+        revolute = model.joints[joint].kind == REVOLUTE
+        if not abs(value) <= (MAX_ANGLE if revolute else MAX_TRAVEL):   # NaN is refused too
+            shown_value = f"{math.degrees(value):.6g} deg" if revolute else f"{value:.6g} m"
+            limit = f"{math.degrees(MAX_ANGLE):.0f} deg (100 turns)" if revolute else f"{MAX_TRAVEL:g} m"
+            raise fail(path, key, f"joint {joint + 1}'s reading is {shown_value}, beyond {limit}; expected a reading "
+                                  "in the session's units")
+
+
 def _readings(path: Path, key: str, value, model: SerialChain, units: tuple[str, str]) -> np.ndarray:
     if not isinstance(value, list) or len(value) != model.n_joints:
         found = f"{len(value)} values" if isinstance(value, list) else shown(value)
@@ -161,6 +177,7 @@ def _readings(path: Path, key: str, value, model: SerialChain, units: tuple[str,
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise fail(path, key, f"reading {i + 1} must be a finite number, found {shown(v)}")
         out[i] = v * reading_scale(model, i, *units)
+    bounded(path, key, out, model, range(model.n_joints))
     return out
 
 
@@ -251,6 +268,9 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -
         captured = _read(path, f"{key}: capture", source)
         readings = channel_readings(captured, joint, model.joints[joint].kind)
     if readings is not None:
+        finite = readings[np.isfinite(readings)]
+        if finite.size:
+            bounded(path, f"{key}: capture", [finite[np.argmax(np.abs(finite))]], model, [joint])
         ends = {"start": float(readings[0]), "end": float(readings[-1])}
         for name, value in declared.items():
             if abs(value * scale - ends[name]) > 1e-9 * max(1.0, abs(ends[name])):
@@ -263,6 +283,8 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -
                                             "readings of this joint)")
         start = declared["start"] * scale if "start" in declared else float(home[joint])
         end = declared["end"] * scale
+        for name in declared:
+            bounded(path, f"{key}: {name}", [start if name == "start" else end], model, [joint])
     return Sweep(joint=joint, capture=capture, start=start, end=end, table=source)
 
 
@@ -292,6 +314,8 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
             raise fail(path, key, f"{where} no reading of joint(s) {', '.join(map(str, missing))}; static poses need "
                                   f"every joint's (or readings = [[...], ...] in the session)")
         poses = np.column_stack(columns)
+        worst = np.nanmax(np.where(np.isfinite(poses), np.abs(poses), 0.0), axis=0)
+        bounded(path, f"{key}: capture", worst, model, range(model.n_joints))
     markers = marker_links(path, f"{key}: markers", entry["markers"], model.n_joints) if "markers" in entry else {}
     tcp = text(path, f"{key}: tcp_marker", entry["tcp_marker"], "a marker label") if "tcp_marker" in entry else tcp_default
     _check_tcp(path, f"{key}: markers", markers, tcp, model.n_joints)

@@ -14,7 +14,9 @@ A description is built from:
   that may be absent);
 - a one-item ``list`` ``[description]``: an array whose items all match;
 - ``Each(description)``: an object whose values (any keys) all match;
-- ``Nullable(description)``: ``null`` or a match; ``Length(n, description)``: an array of n.
+- ``Nullable(description)``: ``null`` or a match; ``Length(n, description)``: an array of n;
+- ``Within(limit)``: a finite number of magnitude at most ``limit`` (a length in metres, an angle
+  in radians: a value no robot or hand has is damage, and would overflow the products downstream).
 """
 
 from __future__ import annotations
@@ -48,6 +50,11 @@ class Length:
     shape: object
 
 
+@dataclass(frozen=True)
+class Within:
+    limit: float
+
+
 _NAMES = {str: "a string", int: "an integer", float: "a number", bool: "true or false", dict: "an object",
           list: "an array", type(None): "null"}
 
@@ -57,8 +64,11 @@ def _found(value) -> str:
         return "null"
     if isinstance(value, bool):
         return str(value).lower()
+    if isinstance(value, int) and abs(value) >= 10 ** 15:
+        digits = len(str(abs(value)))
+        return f"the number {'-' if value < 0 else ''}{str(abs(value))[0]}.{str(abs(value))[1:6]}e+{digits - 1}"
     if isinstance(value, (int, float)):
-        return f"the number {value}"
+        return f"the number {value:.12g}" if isinstance(value, float) else f"the number {value}"
     if isinstance(value, str):
         shown = value if len(value) <= 40 else value[:37] + "..."
         return f"the string {shown!r}"
@@ -72,6 +82,8 @@ def _expected(shape) -> str:
         return f"{_expected(shape.shape)} or null"
     if isinstance(shape, Length):
         return f"an array of {shape.count}"
+    if isinstance(shape, Within):
+        return f"a number within +-{shape.limit:g}"
     if isinstance(shape, (dict, Each)):
         return "an object"
     if isinstance(shape, list):
@@ -95,7 +107,7 @@ def _matches_type(value, kinds) -> bool:
     if isinstance(value, bool):
         return bool in kinds
     if float in kinds and isinstance(value, (int, float)):
-        return math.isfinite(value)
+        return math.isfinite(value) if isinstance(value, float) else abs(value) < 1e300   # an int beyond floats too
     return isinstance(value, kinds)
 
 
@@ -135,6 +147,9 @@ def check_shape(document, shape, name: str, *, error=CalibrationError, at: tuple
                 problem = f"expected {expected}"
             else:
                 stack += [(parts + [i], v, inner, False) for i, v in reversed(list(enumerate(value)))]
+        elif isinstance(want, Within):
+            if not (_matches_type(value, NUMBER) and abs(value) <= want.limit):
+                problem = f"expected {expected}"
         elif not _matches_type(value, want):
             finite = isinstance(value, float) and not math.isfinite(value)
             problem = f"expected {expected}" + (" (finite)" if finite else "")

@@ -180,7 +180,10 @@ def _damaged(document, edit):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d.clear() or d.update(format=1), "calibration.json: method is missing; expected a string"),
-    (lambda d: d["joints"][1].update(a="x"), r"joints\[1\]\.a: expected a number, found the string 'x'"),
+    (lambda d: d["joints"][1].update(a="x"), r"joints\[1\]\.a: expected a number within \+-1000, found the string 'x'"),
+    (lambda d: d["joints"][1].update(a=1e300), r"joints\[1\]\.a: expected a number within \+-1000, found the number 1e\+300$"),
+    (lambda d: d["joints"][2].update(d=-10 ** 400), r"joints\[2\]\.d: .* found the number -1\.00000e\+400$"),
+    (lambda d: d["base"][1].__setitem__(3, 2e4), r"base\[1\]\[3\]: expected a number within \+-10000, found the number 20000"),
     (lambda d: d["plots"][0].update(joint="<h3>"), r"plots\[0\]\.joint: expected an integer, found the string '<h3>'"),
     (lambda d: d["joints"][0]["std"].update(a=float("nan")), r"joints\[0\]\.std\.a: expected a number or null \(finite\)"),
     (lambda d: d.update(markers=[]), "markers: expected an object, found an array of 0"),

@@ -51,6 +51,17 @@ def test_session_values_of_the_wrong_type_are_refused(tmp_path, addition, messag
     _refused(_session(tmp_path, text), message)
 
 
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: t.replace("home = [-41.0", "home = [1e300"), r"home: joint 1's reading is 1e\+300 deg, beyond 36000 deg"),
+    (lambda t: t.replace("end = 100.0", "end = -1e20", 1), r"sweep 1: end: joint 1's reading is -1e\+20 deg"),
+    (lambda t: t.replace("end = 100.0", "start = 36001\nend = 100.0", 1), r"sweep 1: start: .* 36001 deg"),
+])
+def test_readings_beyond_any_robot_are_refused_with_the_number_short(tmp_path, edit, message):
+    """A reading of 1e300 (a typing or unit error) used to reach the fits and come back 300 digits long."""
+    text = _refused(_session(tmp_path, edit(MELFA + SWEEPS)), message)
+    assert len(text) < 300
+
+
 def test_root_and_tip_must_be_link_names(tmp_path):
     _refused(_session(tmp_path, 'root = [1]\n' + MELFA + SWEEPS), r"root: expected a link name, found \[1\]")
     _refused(_session(tmp_path, 'robot = "ur5"\ntip = ""\nhome = [0, 0, 0, 0, 0, 0]\n' + SWEEPS),
