@@ -268,6 +268,8 @@ def validate_against(robot: CalibratedRobot, nominal_spec: str, tolerance: Toler
     except CalibrationError as exc:
         raise ValidationInputError(str(exc)) from exc
     what = f"the calibrated robot ({robot.nominal})"
+    if robot.nominal in (str(nominal_spec), nominal_model.name):   # one name, two geometries: say so, not "ur5 is not ur5"
+        what = "the robot calibrated under the same name (the name agrees, the geometry does not)"
     _check_joints([row.kind for row in robot.rows], nominal_model, str(nominal_spec), what)
     _check_geometry(robot.rows, robot.status, nominal_model, robot.home, str(nominal_spec), what)
     rng = rng or np.random.default_rng(0)

@@ -144,6 +144,20 @@ def test_another_robot_of_the_same_joint_count_is_the_wrong_robot(outs, nominal,
     assert result.exit_code == 2 and message in result.stderr
 
 
+def test_a_model_under_the_calibrated_robots_name_with_other_geometry_is_said_so(outs, tmp_path):
+    """A file named like the calibrated robot (ur5) holding another geometry (the RV-2A's): the message says
+    the names agree and the geometry does not, instead of "ur5 is not the calibrated robot (ur5)"."""
+    from conftest import REPO
+
+    _, typical = outs
+    model = tmp_path / "ur5.toml"
+    model.write_text((REPO / "robots/melfa_rv2a.toml").read_text().replace('name = "melfa_rv2a"', 'name = "ur5"'))
+    result = CliRunner().invoke(main, ["validate", str(typical), "--against", str(model)])
+    assert result.exit_code == 2
+    assert "is not the robot calibrated under the same name (the name agrees, the geometry does not)" in result.stderr
+    assert "differs by" in result.stderr and "(ur5)" not in result.stderr
+
+
 def test_calibrate_arm_refuses_a_nominal_that_is_another_robot(tmp_path):
     from conftest import REPO
 
