@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..errors import CalibrationError
-from ..io.files import write_text_atomic
+from ..io.files import output_lock, write_text_atomic
 from ..io.html import CSS
 from .pipeline import ArmOptions
 from .spec import Spec
@@ -201,8 +201,17 @@ def calibrate_sessions(sessions, out_root, options: ArmOptions = ArmOptions(), *
     -------
     list of BatchResult
         In the order of ``sessions``. ``summary.csv`` and ``summary.html`` list them in that order too.
+
+    Raises
+    ------
+    OutputError
+        When another process holds ``out_root``'s lock (another batch or run writing it).
     """
-    sessions = [str(s) for s in sessions]
+    with output_lock(out_root):    # two batches into one OUT would overwrite each other's summary rows
+        return _calibrate_sessions([str(s) for s in sessions], out_root, options, jobs, spec, urdf_root, on_result)
+
+
+def _calibrate_sessions(sessions, out_root, options, jobs, spec, urdf_root, on_result) -> list[BatchResult]:
     folders = [str(f) for f in output_folders(sessions, out_root)]
     results: dict[int, BatchResult] = {}
 

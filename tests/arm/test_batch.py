@@ -127,3 +127,28 @@ def test_a_batch_exits_1_on_any_failure_else_3_for_a_spec_fail_else_4_for_not_ju
     assert result.exit_code == code, result.output
     failed = sum(1 for verdict, _ in outcomes if verdict in (None, "failed"))
     assert f"{2 - failed} of 2 sessions calibrated" in result.stdout
+
+
+def _hold(out, ready, release):
+    from calibrate.io.files import output_lock
+
+    with output_lock(out):
+        ready.set()
+        release.wait(30)
+
+
+def test_a_batch_refuses_an_out_another_batch_is_writing(sessions, tmp_path):
+    """summary.csv is rewritten as sessions finish: two batches into one OUT would overwrite each other's rows."""
+    context = multiprocessing.get_context("fork")
+    ready, release = context.Event(), context.Event()
+    holder = context.Process(target=_hold, args=(tmp_path / "out", ready, release))
+    holder.start()
+    try:
+        assert ready.wait(30)
+        result = CliRunner().invoke(main, ["arm", str(sessions["good"]), str(sessions["bug"]), "-o", str(tmp_path / "out")])
+        assert result.exit_code != 0
+        assert f"another calibrate run (process {holder.pid}) is writing this output folder" in result.output
+        assert not (tmp_path / "out" / "summary.csv").exists()
+    finally:
+        release.set()
+        holder.join(10)
