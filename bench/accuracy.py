@@ -134,11 +134,13 @@ def run_scenario(spec: dict, seeds: int) -> dict:
             session = load_arm_session(folder)
             truth = true_dh_table(sim)
             true_tcp = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
-            identified = [(j, key) for j in range(len(truth.rows) - 1) for key in ("a", "alpha", "d", "theta")]
+            # the parameters the session determines (the session bound's): a Hayati row's d and the gauge are fixed
+            # by convention, and counting their zero errors beside the bound's omitted entries made ratios below 1
+            identified = [(j, key) for j in range(len(truth.rows) - 1) for key in ("a", "alpha", "d", "theta")
+                          if model_bound.row_std[j][key] is not None]
             for (j, key) in identified:
                 bound_sums[key].append(bound.row_std[j][key] ** 2)
-                if model_bound.row_std[j][key] is not None:
-                    model_sums[key].append(model_bound.row_std[j][key] ** 2)
+                model_sums[key].append(model_bound.row_std[j][key] ** 2)
             bound_sums["dir"] += list(bound.direction_std ** 2)
             bound_sums["pos"] += list(bound.position_std ** 2)
             bound_sums["tcp"].append(bound.tcp_rms_std ** 2)
