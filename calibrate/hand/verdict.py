@@ -38,14 +38,14 @@ def finger_ratio(rms: float, samples: int, frames: int, noise: float) -> float |
     return rms * math.sqrt(samples / dof) / noise
 
 
-def judge_hand(fingers, noise: float, *, depths=None, extra=()) -> Verdict:
+def judge_hand(fingers, noise: float, *, depths=None, extra=(), failed=()) -> Verdict:
     """The verdict of a hand calibration.
 
     ``fingers`` holds per finger (name, marker residual RMS m, samples used, frames used, lengths
     a2-a4 (3,) m); ``depths`` (optional) per finger the z of its base in the dorsum frame w (m);
-    ``extra`` further suspect reasons, already worded.
+    ``extra`` further suspect reasons, ``failed`` further failing ones, already worded.
     """
-    failed, suspect = [], []
+    failed, suspect = list(failed), []
     if depths is not None:
         outside = [(name, depth) for (name, *_), depth in zip(fingers, depths) if depth < 0]
         if outside:

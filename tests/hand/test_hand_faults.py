@@ -69,3 +69,25 @@ def test_dorsum_labels_l_and_r_exchanged_fail_with_the_fingers_outside_the_hand(
         assert bad.verdict.status == "failed", (method, bad.verdict)
         assert any("dorsum labels l and r look exchanged" in reason and "5 of the 5 fingers" in reason
                    for reason in bad.verdict.reasons)
+
+
+def test_two_glove_channels_of_a_finger_exchanged_fail_naming_both():
+    """V_I2 and V_I3 exchanged for the whole capture: each still correlates with its declared joint (the joints
+    flex together) and looked like a hysteresis band (suspect); now failed naming both channels and the joints
+    they follow. The clean session and one with 3 deg of hysteresis in every sensor are not flagged."""
+    sim, session, kw = hand_simulated(seed=2, **SHORT)
+    capture = sim.capture
+    index = {a.name: k for k, a in enumerate(capture.analogs)}
+    analogs = list(capture.analogs)
+    i, j = index["V_I2"], index["V_I3"]
+    analogs[i] = replace(analogs[i], samples=capture.analogs[j].samples)
+    analogs[j] = replace(analogs[j], samples=capture.analogs[i].samples)
+    bad = calibrate_hand(session, capture=replace(capture, analogs=tuple(analogs)))
+    assert bad.verdict.status == "failed"
+    reasons = [r for r in bad.verdict.reasons if "glove channels look exchanged" in r]
+    assert len(reasons) == 1 and reasons[0].startswith("finger 'index'")
+    assert "'V_I2' follows joint 3" in reasons[0] and "'V_I3' follows joint 2" in reasons[0]
+    for options in ({}, {"hysteresis": math.radians(3.0)}):
+        _, clean_session, clean_kw = hand_simulated(seed=2, **SHORT, **options)
+        clean = calibrate_hand(clean_session, **clean_kw)
+        assert not any("exchanged" in r for r in clean.verdict.reasons), (options, clean.verdict.reasons)
