@@ -62,3 +62,64 @@ def to_dorsum(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     inverse = np.linalg.inv(np.where(np.isfinite(poses), poses, np.eye(4)))
     out = np.einsum("fij,fmj->fmi", inverse[:, :3, :3], points) + inverse[:, None, :3, 3]
     return np.where(np.isfinite(poses).all(axis=(1, 2))[:, None, None], out, np.nan)
+
+
+#: a step in a dorsum marker distance beyond this (m) and STEP_SPREAD times its segments' own spread is a slip
+STEP_LENGTH, STEP_SPREAD = 2e-3, 4.0
+#: the shortest stretch of frames on either side of a step
+STEP_FRAMES = 30
+_PAIRS = ((0, 1), (0, 2), (1, 2))
+
+
+def _best_step(distance: np.ndarray) -> tuple[int, float, float]:
+    """The split of a distance series (finite samples, time order) that best separates two constant levels:
+    (index of the first sample after it, the step in the means, the larger of the two segments' robust spreads)."""
+    n = len(distance)
+    if n < 2 * STEP_FRAMES:
+        return 0, 0.0, float("inf")
+    total = np.cumsum(distance)
+    split = np.arange(STEP_FRAMES, n - STEP_FRAMES + 1)
+    before = total[split - 1] / split
+    after = (total[-1] - total[split - 1]) / (n - split)
+    score = np.abs(after - before) * np.sqrt(split * (n - split))
+    k = int(split[np.argmax(score)])
+    spread = max(1.4826 * np.median(np.abs(part - np.median(part))) for part in (distance[:k], distance[k:]))
+    return k, float(np.median(distance[k:]) - np.median(distance[:k])), float(spread)
+
+
+def dorsum_slips(samples: np.ndarray, labels) -> list[str]:
+    """Reasons (failed) for a dorsum marker that moved on the hand during the capture.
+
+    The three dorsum markers are rigid on the back of the hand (the model's assumption): their
+    distances stay constant up to noise and the skin's small stretch. A marker that slips or is
+    re-attached changes its distances to the other two and keeps them changed; the frame w
+    follows it from there on and every finger base with it. A step of at least
+    :data:`STEP_LENGTH` and :data:`STEP_SPREAD` times the spread on either side in one distance
+    fails the calibration, naming the pair; when both distances of one marker step (and the third
+    does not), that marker. A slip that keeps all three distances (along the plane's normal) is
+    not seen here.
+    """
+    samples = np.asarray(samples, dtype=float)
+    seen = np.flatnonzero(np.isfinite(samples).all(axis=(1, 2)))
+    if len(seen) < 2 * STEP_FRAMES:
+        return []
+    steps = []
+    for a, b in _PAIRS:
+        distance = np.linalg.norm(samples[seen, a] - samples[seen, b], axis=1)
+        k, step, spread = _best_step(distance)
+        steps.append((k, step, abs(step) > max(STEP_LENGTH, STEP_SPREAD * spread)))
+    stepped = [(pair, s) for pair, s in zip(_PAIRS, steps) if s[2]]
+    if not stepped:
+        return []
+    shown = ", ".join(f"'{labels[a]}'-'{labels[b]}' {s[1] * 1e3:+.1f} mm at frame {int(seen[s[0]]) + 1}"
+                      for (a, b), s in stepped)
+    common = set.intersection(*(set(pair) for pair, _ in stepped)) if len(stepped) == 2 else set()
+    if len(common) == 1:
+        who = f"dorsum marker '{labels[common.pop()]}' moved on the hand"
+    elif len(stepped) == 1:
+        a, b = stepped[0][0]
+        who = f"dorsum marker '{labels[a]}' or '{labels[b]}' moved on the hand"
+    else:
+        who = "dorsum markers moved on the hand"
+    return [f"{who}: the distances between the dorsum markers stepped and stayed ({shown}); the dorsum frame "
+            "moved with it and every finger base would be wrong: fix the marker and capture again"]

@@ -29,7 +29,7 @@ from ..io.files import sha256_of
 from ..io.reader import read_capture
 from ..io.session import FingerSpec, HandSession
 from .channels import exchanged_channels
-from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, to_dorsum
+from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
 from .model import Finger
@@ -384,7 +384,7 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                 volts[(spec.name, j)] = _volts(capture, spec, j, channel)
     # first curves, from each finger's own fit: refuse dead sensors before any long fit
     first = [_sensor_curves(spec, fit.angles, volts, options) for spec, fit in zip(session.fingers, fits)]
-    exchanged = [reason for spec, fit in zip(session.fingers, fits) for reason in
+    failing = dorsum_slips(samples, session.dorsum) + [reason for spec, fit in zip(session.fingers, fits) for reason in
                  exchanged_channels(spec.name, spec.sensors, {j: volts[(spec.name, j)] for j, c in enumerate(spec.sensors)
                                                               if c is not None}, fit.angles)]
     fused: dict = {}
@@ -441,6 +441,6 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                            rms=rms, iterations=iterations, correlation_factor=factor, warnings=tuple(warnings),
                            options=options, cleaning=cleaning,
                            verdict=judge_hand(judged, noise, depths=[f.finger.base[2, 3] for f in results],
-                                              extra=[w for w in hysteresis_warnings], failed=exchanged))
+                                              extra=[w for w in hysteresis_warnings], failed=failing))
 
 

@@ -91,3 +91,20 @@ def test_two_glove_channels_of_a_finger_exchanged_fail_naming_both():
         _, clean_session, clean_kw = hand_simulated(seed=2, **SHORT, **options)
         clean = calibrate_hand(clean_session, **clean_kw)
         assert not any("exchanged" in r for r in clean.verdict.reasons), (options, clean.verdict.reasons)
+
+
+def test_a_dorsum_marker_that_slips_mid_capture_fails_naming_the_pair():
+    """Dorsum marker u moved 5 mm on the hand (in the dorsum frame) at frame 301 of 600: a2-a4 came out up to 5 mm
+    wrong with the verdict ok; now failed, naming the markers and the frame. The clean session is not flagged."""
+    sim, session, kw = hand_simulated(seed=0, **SHORT)
+    capture = sim.capture
+    labels = list(capture.labels)
+    positions = capture.positions.copy()
+    u = labels.index(session.dorsum[2])
+    positions[300:, u] += np.einsum("fij,j->fi", sim.dorsum_poses[300:, :3, :3], [0.004, -0.003, 0.0])
+    bad = calibrate_hand(session, capture=replace(capture, positions=positions))
+    assert bad.verdict.status == "failed"
+    reasons = [r for r in bad.verdict.reasons if "moved on the hand" in r]
+    assert len(reasons) == 1 and f"'{session.dorsum[2]}'" in reasons[0] and "at frame 301" in reasons[0], reasons
+    clean = calibrate_hand(session, **kw)
+    assert not any("moved on the hand" in r for r in clean.verdict.reasons)
