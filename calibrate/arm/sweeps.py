@@ -23,6 +23,7 @@ from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, angles_about_line, fit_axis_fused, fit_axis_thesis
 from ..estimation.cleaning import Cleaning, clean
 from ..estimation.noise import capture_noise, is_moving, noise_level
+from ..estimation.rigid_labels import apply_swaps, rigid_swaps
 from ..io.capture import Capture
 from ..io.reader import read_captures
 from ..io.session import ArmSession, Sweep
@@ -72,14 +73,39 @@ def duplicates(session: ArmSession, captures: dict[int, Capture]) -> None:
 
 
 def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[dict[int, Capture], dict[int, Cleaning]]:
-    """Every sweep's capture with label swaps exchanged back and spikes set missing, and what changed."""
+    """Every sweep's capture with label swaps exchanged back and spikes set missing, and what changed.
+
+    A sweep moves one rigid body, so swaps are found by rigidity first
+    (:mod:`calibrate.estimation.rigid_labels`, sample by sample: also those that begin or end
+    while a marker is occluded, which continuity cannot see), then by continuity with the
+    spikes (:func:`calibrate.estimation.cleaning.clean`) in what is left. Continuity alone pairs
+    its events in order, and one event missed left the labels exchanged for the rest of the sweep.
+    """
     cleaned, notes = {}, {}
     for sweep in session.sweeps:
         capture = captures[sweep.joint]
-        positions, note = clean(capture.positions, capture.labels, stepwise=getattr(capture, "stops", False))
+        stops = getattr(capture, "stops", False)
+        positions, runs = capture.positions, ()
+        noise = 0.0 if stops else capture_noise(positions)
+        if noise > 0:
+            swaps = rigid_swaps(positions, noise)
+            if swaps:
+                positions = apply_swaps(positions, swaps)
+                runs = tuple((capture.labels[a], capture.labels[b], int(first), int(last))
+                             for a, b, frames in swaps for first, last in _runs(frames))
+        positions, note = clean(positions, capture.labels, stepwise=stops)
+        note = replace(note, swaps=runs + note.swaps) if runs else note
         cleaned[sweep.joint] = replace(capture, positions=positions) if note.changed else capture
         notes[sweep.joint] = note
     return cleaned, notes
+
+
+def _runs(frames: np.ndarray) -> list[tuple[int, int]]:
+    """Consecutive runs [first, last] of sorted frame indices."""
+    breaks = np.flatnonzero(np.diff(frames) > 1)
+    starts = np.r_[frames[0], frames[breaks + 1]]
+    ends = np.r_[frames[breaks], frames[-1]]
+    return list(zip(starts.tolist(), ends.tolist()))
 
 
 def cleaning_warnings(session: ArmSession, notes: dict[int, Cleaning]) -> list[str]:

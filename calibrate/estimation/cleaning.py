@@ -41,7 +41,8 @@ class Cleaning:
     def warnings(self, where: str) -> list[str]:
         """One line per swap and one for the spikes, for a capture described as ``where``."""
         out = [f"{where}: markers '{a}' and '{b}' had their labels exchanged in frames {first + 1}-{last + 1} "
-               "(each jumped to where the other was); they were swapped back" for a, b, first, last in self.swaps]
+               "(by continuity, or by the rigid distances of a sweep); they were swapped back"
+               for a, b, first, last in self.swaps]
         if self.spikes:
             total = sum(len(frames) for frames in self.spikes.values())
             worst = sorted(self.spikes.items(), key=lambda item: -len(item[1]))

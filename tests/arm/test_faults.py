@@ -100,6 +100,27 @@ def test_every_fault_at_once_and_a_swap_ending_inside_an_occlusion(tmp_path):
     assert any("sweep of joint 4 " in w and f"frames {first + 1}-{last + 1}" in w for w in bad.warnings), bad.warnings
 
 
+@pytest.mark.parametrize("robot", ["ur3", "xarm7", "kuka_kr6_r900"])
+def test_swaps_with_occlusions_on_other_robots_keep_the_calibration(tmp_path, robot):
+    """3 % missing, a burst per marker, spikes and a swap per sweep (most swaps begin or end while a marker is
+    occluded, as optical systems swap labels): no verdict fails; the default keeps its clean accuracy within 1.6
+    times in every session, the thesis method (which loses more with the missing samples alone) within 2 times
+    over the two seeds. Before the rigid-distance search: UR3, xArm7, KUKA with the default's TCP as good but the
+    verdict failed (markers 'contradicting the model'), the thesis method 5-30 mm off."""
+    errors = {"fused": [], "thesis": []}
+    for seed in (11, 12):
+        sim, session = simulated(tmp_path / f"{robot}{seed}", robot, seed=seed, noise=0.3e-3, frames=300)
+        faulty = with_faults(sim, np.random.default_rng(seed), dropout=0.03, bursts=1, spikes=0.003, swaps=1)
+        for method in errors:
+            clean = calibrate_arm(session, ArmOptions(method=method), captures=sim.captures)
+            bad = calibrate_arm(session, ArmOptions(method=method), captures=faulty.captures)
+            assert bad.verdict.status != "failed", (robot, seed, method, bad.verdict.reasons)
+            errors[method].append((tcp_rms(sim, clean, count=300), tcp_rms(sim, bad, count=300)))
+    assert all(bad < 1.6 * clean for clean, bad in errors["fused"]), errors
+    clean, bad = np.square(errors["thesis"]).mean(axis=0) ** 0.5
+    assert bad < 2.0 * clean, errors
+
+
 def test_a_joint_off_home_during_another_sweep_is_estimated_and_named(tmp_path):
     offset = math.radians(0.2)
     sim, session = simulated(tmp_path / "clean", "ur5", seed=2, noise=0.5e-3, frames=300)

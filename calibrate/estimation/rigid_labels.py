@@ -1,0 +1,137 @@
+"""Label swaps found from rigidity: in a one-joint sweep the markers it moves form one rigid body and the others stand still.
+
+Continuity (:mod:`calibrate.estimation.swaps`) cannot tell a swap that begins or ends while one
+of the two markers is occluded: a marker reappearing after a gap of g frames may have moved g
+steps, so a relabelled reappearance looks like an ordinary one; this is how optical systems swap
+labels most often. Rigidity decides it sample by sample, with no continuity and no parity of
+events: a sample of label a is *explained as* marker n when, if it were n, its distances to the
+other moving markers seen in the same frame would match n's (their medians over the sweep; all of
+them, or all but one with five or more), or,
+for a marker that stands still, when it lies at n's median position. A sample that its own label
+does not explain but another label n does, while n's sample of that frame is missing or is
+explained as a, is a swap of a and n in that frame; frames between two swapped ones in which no
+sample shows the labels right (both missing, or not judged) are taken as swapped too. :func:`rigid_swaps` lists them and
+:func:`apply_swaps` exchanges them back.
+
+It applies to captures of one joint at a time (a sweep, or the stops of a stepwise one), not to
+a hand. The groups come from the paths themselves: a marker whose median distance from its median
+position exceeds the limit moves. Medians keep the references right while fewer than half of a
+marker's samples are swapped. Frames with fewer than :data:`MIN_OTHERS` other moving markers
+seen decide nothing for the moving group.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+#: a sample is explained when its residual is within this many noise sigmas ...
+RIGID_SIGMAS = 10.0
+#: ... and at least this (m): the skin of a marker, a stage's small bow
+RIGID_FLOOR = 2e-3
+#: other moving markers seen in the frame needed to judge a moving marker's sample by its distances (three
+#: distances fix a point up to a mirror image; two leave a circle, on which a spike can match by chance)
+MIN_OTHERS = 3
+#: with this many others, one distance may disagree (another marker's own fault); with fewer, none may
+ROBUST_OTHERS = 5
+#: frames (evenly spread) whose distances give the moving markers' reference distances; frames judged per block
+REFERENCE_FRAMES, BLOCK_FRAMES = 5000, 8192
+
+
+def _distances(points: np.ndarray) -> np.ndarray:
+    """Pairwise distances of points (B, G, 3) in each frame, (B, G, G)."""
+    return np.linalg.norm(points[:, :, None] - points[:, None, :], axis=3)
+
+
+def _residual_as(sample: np.ndarray, n: int, frame: np.ndarray, moving: np.ndarray, median: np.ndarray,
+                 distances: np.ndarray, exclude: tuple[int, int]) -> float:
+    """How far ``sample`` (3,) is from being marker ``n`` in ``frame`` (M, 3): inf when it cannot be judged."""
+    if not np.isfinite(sample).all():
+        return np.inf
+    if not moving[n]:
+        return float(np.linalg.norm(sample - median[n]))
+    others = [k for k in np.flatnonzero(moving) if k not in exclude and np.isfinite(frame[k]).all()]
+    if len(others) < MIN_OTHERS:
+        return np.inf
+    errors = np.sort(np.abs(np.linalg.norm(frame[others] - sample, axis=1) - distances[n, others]))
+    return float(errors[-2] if len(errors) >= ROBUST_OTHERS else errors[-1])
+
+
+def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.ndarray]]:
+    """Swapped samples of a one-joint capture: (marker a, marker b, frames) with a < b, frames sorted (0-based).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_frames, n_markers, 3)
+        Marker paths, m, NaN where missing (spikes already left out).
+    noise : float
+        Per-coordinate noise, m.
+    """
+    T, M, _ = positions.shape
+    if T < 3 or M < 2:
+        return []
+    limit = max(RIGID_SIGMAS * noise, RIGID_FLOOR)
+    valid = np.isfinite(positions).all(axis=2)
+    keep = valid.sum(axis=0) >= 3                                               # markers seen enough to judge
+    median = np.full((M, 3), np.nan)
+    spread = np.full(M, np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        median[keep] = np.nanmedian(positions[:, keep], axis=0)
+        deviation = np.linalg.norm(positions - median, axis=2)                  # (T, M)
+        spread[keep] = np.nanmedian(deviation[:, keep], axis=0)
+    moving = keep & (spread > limit)
+    groups = np.flatnonzero(moving)
+    distances = np.full((M, M), np.nan)
+    own = np.where(valid & keep & ~moving, deviation, 0.0)     # a still marker's sample: by its position
+    judgeable = valid & keep & ~moving
+    if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
+        sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            reference = np.nanmedian(_distances(positions[sample][:, groups]), axis=0)     # (G, G)
+            distances[np.ix_(groups, groups)] = reference
+            for start in range(0, T, BLOCK_FRAMES):             # bounded memory on long captures
+                block = slice(start, min(start + BLOCK_FRAMES, T))
+                errors = np.abs(_distances(positions[block][:, groups]) - reference[None])
+                errors[:, np.arange(len(groups)), np.arange(len(groups))] = np.nan
+                counts = np.isfinite(errors).sum(axis=2)
+                ranked = np.sort(np.where(np.isfinite(errors), errors, -np.inf), axis=2)          # missing first
+                judged = np.where(counts >= ROBUST_OTHERS, ranked[..., -2], ranked[..., -1])
+                own[block, groups] = np.where(counts >= MIN_OTHERS, judged, 0.0)
+                judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
+    bad = valid & keep & (own > limit)
+    found: dict[tuple[int, int], set[int]] = {}
+    for t, a in zip(*np.nonzero(bad)):
+        frame = positions[t]
+        scores = [(_residual_as(frame[a], n, frame, moving, median, distances, (a, n)), n)
+                  for n in range(M) if n != a and keep[n]]
+        fitting = [(score, n) for score, n in scores if score <= limit]
+        if len(fitting) != 1:
+            continue                       # no label or several explain it: an outlier, left to the robust fits
+        n = fitting[0][1]
+        if valid[t, n] and _residual_as(frame[n], a, frame, moving, median, distances, (a, n)) > limit:
+            continue                       # n's own sample is not a's: a ghost of n, not a swap
+        found.setdefault((min(a, n), max(a, n)), set()).add(int(t))
+    right = judgeable & (own <= limit)                          # samples their own label explains
+    return [(a, b, _bridged(np.array(sorted(frames)), right[:, a] | right[:, b])) for (a, b), frames in sorted(found.items())]
+
+
+def _bridged(frames: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Swapped frames with the gaps between them filled where no frame shows the labels right (both markers
+    missing or not judged: the labels stay exchanged until a sample says otherwise)."""
+    out = [frames[:1]]
+    for first, second in zip(frames[:-1], frames[1:]):
+        if second > first + 1 and not right[first + 1:second].any():
+            out.append(np.arange(first + 1, second))
+        out.append(np.array([second]))
+    return np.concatenate(out)
+
+
+def apply_swaps(positions: np.ndarray, swaps) -> np.ndarray:
+    """A copy of ``positions`` with each swap's markers exchanged in its frames."""
+    out = positions.copy()
+    for a, b, frames in swaps:
+        out[frames, a], out[frames, b] = positions[frames, b], positions[frames, a]
+    return out
