@@ -338,22 +338,31 @@ def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> tu
     obs = np.where(visible[idx][..., None], paths[idx], 0.0)
     weight = visible[idx].astype(float)[..., None]
 
-    def misfit(a):
+    def misfit(obs, weight, a):
         points, _, _ = marker_model(finger.base, finger.lengths, finger.markers, a, False)
-        return ((obs - points) * weight).reshape(len(idx), 9)
+        return ((obs - points) * weight).reshape(len(a), 9)
 
-    residual = misfit(angles)
+    residual = misfit(obs, weight, angles)
+    normal = np.zeros((len(idx), 4, 4))
+    active = np.arange(len(idx))   # frames still moving: a rejected step would be the same step again
     for _ in range(iterations):
-        _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, angles, True)
-        jl = (jl * weight[..., None]).reshape(len(idx), 9, 4)
-        normal = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10, hermitian=True)
-        step = np.matmul(normal, np.matmul(jl.transpose(0, 2, 1), residual[..., None]))[..., 0]
-        trial = angles + step
-        new = misfit(trial)
-        better = (new ** 2).sum(axis=1) <= (residual ** 2).sum(axis=1)
-        angles = np.where(better[:, None], trial, angles)
-        residual = np.where(better[:, None], new, residual)
+        a, r, w = angles[active], residual[active], weight[active]
+        _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, a, True)
+        jl = (jl * w[..., None]).reshape(len(active), 9, 4)
+        inverse = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10, hermitian=True)
+        normal[active] = inverse
+        step = np.matmul(inverse, np.matmul(jl.transpose(0, 2, 1), r[..., None]))[..., 0]
+        trial = a + step
+        new = misfit(obs[active], w, trial)
+        better = (new ** 2).sum(axis=1) <= (r ** 2).sum(axis=1)
+        angles[active[better]] = trial[better]
+        residual[active[better]] = new[better]
         if np.abs(step[better]).max(initial=0.0) < 1e-13:
+            break
+        # a frame whose step was rejected, or too small to change its angles, would repeat it
+        moved = better & (np.abs(step).max(axis=1) >= 1e-13)
+        active = active[moved]
+        if not len(active):
             break
     out = np.full((len(paths), 4), np.nan)
     spread = np.full((len(paths), 4), np.nan)
