@@ -51,13 +51,22 @@ def _row_groups(jg: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(np.array(rows), np.flatnonzero(support[rows[0]])) for rows in groups.values()]
 
 
+#: global columns up to which :func:`normal_blocks` multiplies the whole Jacobian at once
+_SMALL = 32
+
+
 def normal_blocks(jg: np.ndarray, jl: np.ndarray, residual: np.ndarray):
     """The blocks A, B, D, g_g, g_l from Jacobians (F, R, G), (F, R, L) and residuals (F, R).
 
-    ``jg`` is multiplied by groups of rows that touch the same global columns (:func:`_row_groups`).
+    A few global columns (a finger's 15): one product over all rows. Many (a hand's): ``jg`` is
+    multiplied by groups of rows that touch the same global columns (:func:`_row_groups`).
     """
     F, _, G = jg.shape
     L = jl.shape[-1]
+    if G <= _SMALL:
+        flat = jg.reshape(-1, G)
+        return (flat.T @ flat, np.matmul(jg.transpose(0, 2, 1), jl), np.matmul(jl.transpose(0, 2, 1), jl),
+                flat.T @ residual.ravel(), np.matmul(residual[:, None, :], jl)[:, 0])
     a, gg, b = np.zeros((G, G)), np.zeros(G), np.zeros((F, G, L))
     for rows, columns in _row_groups(jg):
         part = jg[:, rows][:, :, columns]                              # (F, r, c)
@@ -70,24 +79,65 @@ def normal_blocks(jg: np.ndarray, jl: np.ndarray, residual: np.ndarray):
     return a, b, d, gg, gl
 
 
-def damped_step(a, b, d, gg, gl, damping: float):
-    """The step (dg (G,), dl (F, L)) of the damped normal equations."""
-    d_inv = np.linalg.pinv(_damped(d, damping), rcond=RCOND, hermitian=True)
-    bd = np.matmul(b, d_inv)                                   # (F, G, L)
-    local = np.matmul(d_inv, gl[..., None])[..., 0]            # D^-1 g_l
-    schur = _damped(a, damping) - np.tensordot(b, bd, axes=([0, 2], [0, 2]))
-    rhs = gg - np.tensordot(b, local, axes=([0, 2], [0, 1]))
+def psd_pinv(matrices: np.ndarray, rcond: float = RCOND) -> np.ndarray:
+    """``np.linalg.pinv(matrices, rcond, hermitian=True)`` of a stack (F, L, L) of positive
+    semi-definite matrices (Gram matrices: a zero diagonal entry has a zero row and column).
+
+    The eigendecomposition is the slow part, so each matrix is inverted by LU on its non-empty
+    rows and columns instead, wherever that is provably the same pseudo-inverse: where
+    trace(M) trace(M^-1), which bounds the condition number from above, is below
+    ``1e-2 / rcond`` (no eigenvalue can then fall under the cut-off ``rcond * max``). The others
+    (and every matrix when one is singular) go through ``np.linalg.pinv``.
+    """
+    idx = np.arange(matrices.shape[-1])
+    diagonal = matrices[..., idx, idx]
+    empty = diagonal == 0
+    work = matrices.copy()
+    work[..., idx, idx] = np.where(empty, 1.0, diagonal)
+    try:
+        inverse = np.linalg.inv(work)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(matrices, rcond=rcond, hermitian=True)
+    inverse *= ~empty[..., :, None]
+    inverse *= ~empty[..., None, :]
+    bound = diagonal.sum(axis=-1) * inverse[..., idx, idx].sum(axis=-1)
+    doubtful = ~(bound < 1e-2 / rcond)
+    if doubtful.any():
+        inverse[doubtful] = np.linalg.pinv(matrices[doubtful], rcond=rcond, hermitian=True)
+    return inverse
+
+
+def _eliminated(a, bt, d_inv, gg, gl):
+    """Reduced system (A - sum B D^-1 B^T, g_g - sum B D^-1 g_l), (D^-1 B^T (F, L, G), D^-1 g_l (F, L))
+    for B given transposed, ``bt`` (F, L, G) contiguous (the sums over frames are then one product)."""
+    F, L, G = bt.shape
+    dbt = np.matmul(d_inv.transpose(0, 2, 1), bt)                       # (B D^-1)^T per frame
+    local = np.matmul(d_inv, gl[..., None])[..., 0]                    # D^-1 g_l
+    flat = bt.reshape(F * L, G)
+    return a - flat.T @ dbt.reshape(F * L, G), gg - flat.T @ local.ravel(), dbt, local
+
+
+def _step(a, bt, d, gg, gl, damping: float):
+    d_inv = psd_pinv(_damped(d, damping))
+    schur, rhs, dbt, local = _eliminated(_damped(a, damping), bt, d_inv, gg, gl)
     scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
     dg = np.linalg.lstsq(schur / np.outer(scale, scale), rhs / scale, rcond=1e-14)[0] / scale
-    return dg, local - np.matmul(dg, bd)
+    return dg, local - np.matmul(dbt, dg)
+
+
+def damped_step(a, b, d, gg, gl, damping: float):
+    """The step (dg (G,), dl (F, L)) of the damped normal equations."""
+    return _step(a, np.ascontiguousarray(b.transpose(0, 2, 1)), d, gg, gl, damping)
 
 
 def covariance_blocks(a, b, d):
     """(A - sum B D^-1 B^T)^-1 and the diagonal (F, L) of the per-frame parameters' covariance,
     both for unit noise variance. Raises LinAlgError when the globals are not determined."""
-    d_inv = np.linalg.pinv(d, rcond=RCOND, hermitian=True)
-    bd = np.matmul(b, d_inv)
-    inverse = np.linalg.inv(a - np.tensordot(b, bd, axes=([0, 2], [0, 2])))
+    d_inv = psd_pinv(d)
+    schur, _, dbt, _ = _eliminated(a, np.ascontiguousarray(b.transpose(0, 2, 1)), d_inv, np.zeros(len(a)),
+                                   np.zeros(d.shape[:2]))
+    inverse = np.linalg.inv(schur)
+    bd = dbt.transpose(0, 2, 1)
     per_frame = np.diagonal(d_inv, axis1=1, axis2=2) + (np.matmul(inverse, bd) * bd).sum(axis=1)
     return inverse, per_frame
 
@@ -103,9 +153,10 @@ class FrameBlocks:
 
     def __init__(self, a, b, d, gg, gl):
         self.a, self.b, self.d, self.gg, self.gl = a, b, d, gg, gl
+        self._bt = np.ascontiguousarray(b.transpose(0, 2, 1))   # (F, L, G): every try's sums in one product
 
     def step(self, damping: float):
-        return damped_step(self.a, self.b, self.d, self.gg, self.gl, damping)
+        return _step(self.a, self._bt, self.d, self.gg, self.gl, damping)
 
 
 class ScalarFrames:
@@ -175,7 +226,8 @@ def levenberg_marquardt(state, evaluate, linearise, apply, *, rough_dof: float, 
 
     ``evaluate(state) -> (cost, residual)``; ``linearise(state, residual) -> (jg, jl, r)`` with
     shapes (F, R, G), (F, R, L), (F, R) (d prediction / d parameter, residual = observed -
-    predicted); ``apply(state, dg, dl) -> state``. Stops when a step lowers chi-square
+    predicted), or the normal-equation blocks directly as a :class:`FrameBlocks` (a caller that knows
+    its Jacobians' zero blocks); ``apply(state, dg, dl) -> state``. Stops when a step lowers chi-square
     (cost / (cost / rough_dof)) by less than ``chi2_step``: with noise the convergence is linear
     and the parameters are then within a few hundredths of a standard deviation of the optimum;
     without noise it stops once the RMS residual is below 1e-14.
@@ -188,7 +240,8 @@ def levenberg_marquardt(state, evaluate, linearise, apply, *, rough_dof: float, 
     def blocks(state, residual):
         nonlocal rounding
         rounding = residual.size * _ROUNDING ** 2  # an RMS residual this small is exact
-        return FrameBlocks(*normal_blocks(*linearise(state, residual)))
+        system = linearise(state, residual)
+        return system if isinstance(system, FrameBlocks) else FrameBlocks(*normal_blocks(*system))
 
     def converged(before, after, dg):
         return (before - after) * rough_dof <= chi2_step * after or after < rounding
