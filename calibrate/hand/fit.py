@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..estimation.noise import correlation_factor
-from ..estimation.schur import covariance_blocks, free_local_count, levenberg_marquardt
+from ..estimation.schur import FrameBlocks, covariance_blocks, free_local_count, levenberg_marquardt
 from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, usable_frames
 from .model import Finger
 
@@ -178,25 +178,22 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
     fingers = list(starts)
     poses = poses[idx].copy()
 
-    def predict(fingers, angles, poses, jacobians):
+    def predict(fingers, angles, poses):
         rotation, origin = poses[:, :3, :3], poses[:, :3, 3]
         parts = [np.matmul(shape, rotation.transpose(0, 2, 1)) + origin[:, None]]
-        jl = np.zeros((F, M, 3, L)) if jacobians else None
-        jg = np.zeros((F, M, 3, G)) if jacobians else None
         for f, finger in enumerate(fingers):
-            points, fl, fg = marker_model(finger.base, finger.lengths, finger.markers, angles[f], jacobians)
+            points, _, _ = marker_model(finger.base, finger.lengths, finger.markers, angles[f], False)
             parts.append(np.matmul(points, rotation.transpose(0, 2, 1)) + origin[:, None])
-            if jacobians:
-                rows = slice(3 + 3 * f, 6 + 3 * f)
-                jl[:, rows, :, 6 + 4 * f:10 + 4 * f] = np.matmul(rotation[:, None], fl)
-                jg[:, rows, :, FINGER_PARAMETERS * f:FINGER_PARAMETERS * (f + 1)] = np.matmul(rotation[:, None], fg)
-        predicted = np.concatenate(parts, axis=1)
-        if jacobians:
-            lever = predicted - origin[:, None]
-            for k in range(3):
-                jl[..., k] = np.cross(np.eye(3)[k], lever)
-                jl[..., k, 3 + k] = 1.0
-        return predicted, jl, jg
+        return np.concatenate(parts, axis=1)
+
+    def pose_jacobian(points, origin):
+        """d points (F, m, 3) / d (small rotation, translation) of the dorsum pose: (F, m, 3, 6)."""
+        out = np.zeros(points.shape + (6,))
+        lever = points - origin[:, None]
+        for k in range(3):
+            out[..., k] = np.cross(np.eye(3)[k], lever)
+            out[..., k, 3 + k] = 1.0
+        return out
 
     def sensor_residuals(angles, coefficients):
         out = np.zeros((F, S))
@@ -206,26 +203,58 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
 
     def evaluate(state):
         fingers, angles, poses, coefficients = state
-        predicted, _, _ = predict(fingers, angles, poses, False)
-        r = ((obs - predicted) * mask[..., None]).reshape(F, -1)
+        r = ((obs - predict(fingers, angles, poses)) * mask[..., None]).reshape(F, -1)
         r = np.concatenate([r, sensor_residuals(angles, coefficients)], axis=1)
         return float((r ** 2).sum()), r
 
-    active = pinned.any(axis=0)
+    keep = (~pinned).astype(float)   # a pinned angle of a frame takes no step
 
     def linearise(state, residual):
+        """The normal-equation blocks, built finger by finger: a finger's rows touch only the dorsum
+        pose, its own angles and its own parameters, a sensor's only one angle and its curve, so
+        no Jacobian over all parameters is formed."""
         fingers, angles, poses, _ = state
-        _, marker_jl, marker_jg = predict(fingers, angles, poses, True)
-        jl, jg = np.zeros((F, 3 * M + S, L)), np.zeros((F, 3 * M + S, G))
+        rotation, origin = poses[:, :3, :3], poses[:, :3, 3]
+        a, gg = np.zeros((G, G)), np.zeros(G)
+        b, d, gl = np.zeros((F, G, L)), np.zeros((F, L, L)), np.zeros((F, L))
         weight = np.repeat(mask, 3, axis=1)[..., None]                      # (F, 3M, 1)
-        np.multiply(marker_jl.reshape(F, -1, L), weight, out=jl[:, :3 * M])
-        np.multiply(marker_jg.reshape(F, -1, G), weight, out=jg[:, :3 * M])
+        dorsum = pose_jacobian(np.matmul(shape, rotation.transpose(0, 2, 1)) + origin[:, None], origin)
+        jp = dorsum.reshape(F, 9, 6) * weight[:, :9]
+        d[:, :6, :6] += np.matmul(jp.transpose(0, 2, 1), jp)
+        gl[:, :6] += np.matmul(residual[:, None, :9], jp)[:, 0]
+        for f, finger in enumerate(fingers):
+            points, fl, fg = marker_model(finger.base, finger.lengths, finger.markers, angles[f], True)
+            rows, own, mine = slice(9 + 9 * f, 18 + 9 * f), slice(6 + 4 * f, 10 + 4 * f), slice(15 * f, 15 * f + 15)
+            moved = np.matmul(points, rotation.transpose(0, 2, 1)) + origin[:, None]
+            jl = np.concatenate([pose_jacobian(moved, origin), np.matmul(rotation[:, None], fl)], axis=-1)
+            jl = jl.reshape(F, 9, 10) * weight[:, rows]                       # dorsum pose, own angles
+            jg = np.matmul(rotation[:, None], fg).reshape(F, 9, FINGER_PARAMETERS) * weight[:, rows]
+            r = residual[:, rows]
+            n = np.matmul(jl.transpose(0, 2, 1), jl)
+            d[:, :6, :6] += n[:, :6, :6]
+            d[:, :6, own], d[:, own, :6], d[:, own, own] = n[:, :6, 6:], n[:, 6:, :6], n[:, 6:, 6:]
+            g = np.matmul(r[:, None, :], jl)[:, 0]
+            gl[:, :6] += g[:, :6]
+            gl[:, own] = g[:, 6:]
+            flat = jg.reshape(-1, FINGER_PARAMETERS)
+            a[mine, mine] = flat.T @ flat
+            gg[mine] = flat.T @ r.ravel()
+            coupling = np.matmul(jg.transpose(0, 2, 1), jl)
+            b[:, mine, :6], b[:, mine, own] = coupling[..., :6], coupling[..., 6:]
         for k, sensor in enumerate(sensors):   # prediction w (theta - P(x)); observation 0
-            row = 3 * M + k
-            jl[:, row, 6 + 4 * sensor.finger + sensor.joint] = weights[k] * sensor_mask[:, k]
-            jg[:, row, offsets[k]:offsets[k + 1]] = -weights[k] * sensor_mask[:, k, None] * powers[k]
-        jl[:, :, active] *= ~pinned[:, None, active]
-        return jg, jl, residual
+            column, curve = 6 + 4 * sensor.finger + sensor.joint, slice(offsets[k], offsets[k + 1])
+            local = weights[k] * sensor_mask[:, k]
+            coefficient = -weights[k] * sensor_mask[:, k, None] * powers[k]
+            r = residual[:, 3 * M + k]
+            d[:, column, column] += local ** 2
+            gl[:, column] += local * r
+            a[curve, curve] += coefficient.T @ coefficient
+            gg[curve] += coefficient.T @ r
+            b[:, curve, column] += coefficient * local[:, None]
+        d *= keep[:, :, None] * keep[:, None, :]
+        b *= keep[:, None, :]
+        gl *= keep
+        return FrameBlocks(a, b, d, gg, gl)
 
     def apply(state, dg, dl):
         fingers, angles, poses, coefficients = state
