@@ -79,16 +79,9 @@ def normal_blocks(jg: np.ndarray, jl: np.ndarray, residual: np.ndarray):
     return a, b, d, gg, gl
 
 
-def psd_pinv(matrices: np.ndarray, rcond: float = RCOND) -> np.ndarray:
-    """``np.linalg.pinv(matrices, rcond, hermitian=True)`` of a stack (F, L, L) of positive
-    semi-definite matrices (Gram matrices: a zero diagonal entry has a zero row and column).
-
-    The eigendecomposition is the slow part, so each matrix is inverted by LU on its non-empty
-    rows and columns instead, wherever that is provably the same pseudo-inverse: where
-    trace(M) trace(M^-1), which bounds the condition number from above, is below
-    ``1e-2 / rcond`` (no eigenvalue can then fall under the cut-off ``rcond * max``). The others
-    (and every matrix when one is singular) go through ``np.linalg.pinv``.
-    """
+def _inverse_on_support(matrices: np.ndarray):
+    """LU inverses of a stack (..., n, n) of Gram matrices on their non-empty rows and columns (zero
+    elsewhere), with their diagonals (..., n); the inverse is None when one of them is singular."""
     idx = np.arange(matrices.shape[-1])
     diagonal = matrices[..., idx, idx]
     empty = diagonal == 0
@@ -97,11 +90,30 @@ def psd_pinv(matrices: np.ndarray, rcond: float = RCOND) -> np.ndarray:
     try:
         inverse = np.linalg.inv(work)
     except np.linalg.LinAlgError:
-        return np.linalg.pinv(matrices, rcond=rcond, hermitian=True)
+        return None, diagonal
     inverse *= ~empty[..., :, None]
     inverse *= ~empty[..., None, :]
-    bound = diagonal.sum(axis=-1) * inverse[..., idx, idx].sum(axis=-1)
-    doubtful = ~(bound < 1e-2 / rcond)
+    return inverse, diagonal
+
+
+def _proved(trace: np.ndarray, inverse_trace: np.ndarray, rcond: float) -> np.ndarray:
+    """Where trace(M) trace(M^-1) (>= the condition number of a positive definite M) shows that no
+    eigenvalue falls below pinv's cut-off ``rcond * max``: the inverse is then the pseudo-inverse."""
+    return trace * inverse_trace < 1e-2 / rcond
+
+
+def psd_pinv(matrices: np.ndarray, rcond: float = RCOND) -> np.ndarray:
+    """``np.linalg.pinv(matrices, rcond, hermitian=True)`` of a stack (F, L, L) of positive
+    semi-definite matrices (Gram matrices: a zero diagonal entry has a zero row and column).
+
+    The eigendecomposition is the slow part, so each matrix is inverted by LU on its non-empty
+    rows and columns instead, wherever that is provably the same pseudo-inverse (:func:`_proved`).
+    The others (and every matrix when one is singular) go through ``np.linalg.pinv``.
+    """
+    inverse, diagonal = _inverse_on_support(matrices)
+    if inverse is None:
+        return np.linalg.pinv(matrices, rcond=rcond, hermitian=True)
+    doubtful = ~_proved(diagonal.sum(axis=-1), np.trace(inverse, axis1=-2, axis2=-1), rcond)
     if doubtful.any():
         inverse[doubtful] = np.linalg.pinv(matrices[doubtful], rcond=rcond, hermitian=True)
     return inverse
@@ -153,10 +165,74 @@ class FrameBlocks:
 
     def __init__(self, a, b, d, gg, gl):
         self.a, self.b, self.d, self.gg, self.gl = a, b, d, gg, gl
-        self._bt = np.ascontiguousarray(b.transpose(0, 2, 1))   # (F, L, G): every try's sums in one product
+        self._bt = None
 
     def step(self, damping: float):
+        if self._bt is None:   # (F, L, G): every try's sums in one product
+            self._bt = np.ascontiguousarray(self.b.transpose(0, 2, 1))
         return _step(self.a, self._bt, self.d, self.gg, self.gl, damping)
+
+
+class ArrowBlocks(FrameBlocks):
+    """:class:`FrameBlocks` whose per-frame parameters are a shared block (the first ``shared``)
+    and groups that couple with nothing but it and their own global parameters: ``groups`` is a
+    list of (slice of per-frame parameters, index array of global parameters). A hand: the dorsum
+    pose, then each finger's angles, which only that finger's parameters and sensor curves touch.
+
+    Each frame's block D is then an arrow; a step eliminates the groups' small blocks first,
+    then the shared one, and the frame sums shrink from G x L x G to G x shared x G per frame. The
+    step is the one :class:`FrameBlocks` takes (the same pseudo-inverse, up to rounding) wherever
+    :func:`_proved` shows that D's inverse is its pseudo-inverse; if a frame is not shown so (or
+    a block is singular), the step is the dense one.
+    """
+
+    def __init__(self, a, b, d, gg, gl, *, shared: int, groups):
+        super().__init__(a, b, d, gg, gl)
+        self.shared = shared
+        self.bp = np.ascontiguousarray(b[:, :, :shared].transpose(0, 2, 1))                 # (F, s, G)
+        self.groups = [(local, glob, b[:, glob][:, :, local]) for local, glob in groups]     # B of each group
+
+    def step(self, damping: float):
+        s, F = self.shared, len(self.d)
+        d, a = _damped(self.d, damping), _damped(self.a, damping)
+        gl = self.gl
+        reduced, bp, gp = d[:, :s, :s].copy(), self.bp.copy(), gl[:, :s].copy()
+        a, gg = a.copy(), self.gg.copy()
+        solved, inverse_trace = [], 0.0
+        for local, glob, ba in self.groups:
+            ei, _ = _inverse_on_support(d[:, local, local])
+            if ei is None:
+                return super().step(damping)
+            c, ga = d[:, :s, local], gl[:, local]
+            w = np.matmul(c, ei)                                                   # C E^-1
+            reduced -= np.matmul(w, c.transpose(0, 2, 1))
+            bp[:, :, glob] -= np.matmul(w, ba.transpose(0, 2, 1))
+            gp -= np.matmul(w, ga[..., None])[..., 0]
+            y = np.matmul(ba, ei)                                                  # B_group E^-1
+            gg[glob] -= np.matmul(y, ga[..., None])[..., 0].sum(axis=0)
+            a[np.ix_(glob, glob)] -= np.tensordot(y, ba, axes=([0, 2], [0, 2]))
+            inverse_trace = inverse_trace + np.trace(ei, axis1=1, axis2=2)
+            solved.append((local, glob, ba, ei, w, c, ga))
+        si, _ = _inverse_on_support(reduced)
+        if si is None:
+            return super().step(damping)
+        for *_, w, _, _ in solved:   # trace of D^-1 = tr S^-1 + sum tr E^-1 + tr(W^T S^-1 W)
+            inverse_trace = inverse_trace + (w * np.matmul(si, w)).sum(axis=(1, 2))
+        inverse_trace = inverse_trace + np.trace(si, axis1=1, axis2=2)
+        if not _proved(np.trace(d, axis1=1, axis2=2), inverse_trace, RCOND).all():
+            return super().step(damping)
+        z = np.matmul(si, bp)                                                      # S^-1 B_shared^T
+        flat = bp.reshape(F * s, -1)
+        schur = a - flat.T @ z.reshape(F * s, -1)
+        rhs = gg - flat.T @ np.matmul(si, gp[..., None]).ravel()
+        scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
+        dg = np.linalg.lstsq(schur / np.outer(scale, scale), rhs / scale, rcond=1e-14)[0] / scale
+        dl = np.zeros_like(gl)
+        dl[:, :s] = np.matmul(si, (gp - np.matmul(bp, dg))[..., None])[..., 0]
+        for local, glob, ba, ei, _, c, ga in solved:
+            rest = ga - np.matmul(dg[glob], ba) - np.matmul(dl[:, None, :s], c)[:, 0]
+            dl[:, local] = np.matmul(ei, rest[..., None])[..., 0]
+        return dg, dl
 
 
 class ScalarFrames:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..estimation.noise import correlation_factor
-from ..estimation.schur import FrameBlocks, covariance_blocks, free_local_count, levenberg_marquardt
+from ..estimation.schur import ArrowBlocks, covariance_blocks, free_local_count, levenberg_marquardt
 from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, usable_frames
 from .model import Finger
 
@@ -208,6 +208,10 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         return float((r ** 2).sum()), r
 
     keep = (~pinned).astype(float)   # a pinned angle of a frame takes no step
+    groups = [(slice(6 + 4 * f, 10 + 4 * f),   # a finger's angles: its parameters and its sensors' curves
+               np.concatenate([np.arange(FINGER_PARAMETERS * f, FINGER_PARAMETERS * (f + 1))] +
+                              [np.arange(offsets[k], offsets[k + 1]) for k, s in enumerate(sensors) if s.finger == f]))
+              for f in range(n)]
 
     def linearise(state, residual):
         """The normal-equation blocks, built finger by finger: a finger's rows touch only the dorsum
@@ -254,7 +258,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         d *= keep[:, :, None] * keep[:, None, :]
         b *= keep[:, None, :]
         gl *= keep
-        return FrameBlocks(a, b, d, gg, gl)
+        return ArrowBlocks(a, b, d, gg, gl, shared=6, groups=groups)
 
     def apply(state, dg, dl):
         fingers, angles, poses, coefficients = state
