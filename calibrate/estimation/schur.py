@@ -174,10 +174,10 @@ class FrameBlocks:
 
 
 class ArrowBlocks(FrameBlocks):
-    """:class:`FrameBlocks` whose per-frame parameters are a shared block (the first ``shared``)
-    and groups that couple with nothing but it and their own global parameters: ``groups`` is a
-    list of (slice of per-frame parameters, index array of global parameters). A hand: the dorsum
-    pose, then each finger's angles, which only that finger's parameters and sensor curves touch.
+    """:class:`FrameBlocks` whose per-frame parameters are a shared block (the first s) and groups
+    that couple with nothing but it and their own global parameters. A hand: the dorsum pose,
+    then each finger's angles, which only that finger's parameters and sensor curves touch. B is
+    given by its parts (the whole B is assembled only when asked for, :attr:`b`).
 
     Each frame's block D is then an arrow; a step eliminates the groups' small blocks first,
     then the shared one, and the frame sums shrink from G x L x G to G x shared x G per frame. The
@@ -186,11 +186,23 @@ class ArrowBlocks(FrameBlocks):
     a block is singular), the step is the dense one.
     """
 
-    def __init__(self, a, b, d, gg, gl, *, shared: int, groups):
-        super().__init__(a, b, d, gg, gl)
-        self.shared = shared
-        self.bp = np.ascontiguousarray(b[:, :, :shared].transpose(0, 2, 1))                 # (F, s, G)
-        self.groups = [(local, glob, b[:, glob][:, :, local]) for local, glob in groups]     # B of each group
+    def __init__(self, a, shared_b, groups, d, gg, gl):
+        """``shared_b`` (F, s, G): B's columns of the shared block, transposed; ``groups``: per group
+        (slice of per-frame parameters, index array of global parameters, B's block (F, g, l))."""
+        self.a, self.d, self.gg, self.gl = a, d, gg, gl
+        self.shared, self.bp, self.groups = shared_b.shape[1], shared_b, groups
+        self._bt, self._b = None, None
+
+    @property
+    def b(self) -> np.ndarray:
+        """The whole B (F, G, L), assembled when asked (the covariance, a dense step)."""
+        if self._b is None:
+            b = np.zeros((len(self.d), len(self.a), self.d.shape[-1]))
+            b[:, :, :self.shared] = self.bp.transpose(0, 2, 1)
+            for local, glob, block in self.groups:
+                b[:, glob, local] = block
+            self._b = b
+        return self._b
 
     def step(self, damping: float):
         s, F = self.shared, len(self.d)

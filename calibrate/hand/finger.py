@@ -203,6 +203,25 @@ def parameter_std(spread: np.ndarray) -> dict:
     return {"rotation": spread[0:3], "position": spread[3:6], "lengths": spread[6:9], "markers": markers}
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of vectors on the last axis (the same products), without its axis handling."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def rotation_jacobian(lever: np.ndarray) -> np.ndarray:
+    """d (R p) / d (small rotation about the axes) at R = I: (..., 3, 3), column k = e_k x ``lever`` (..., 3)."""
+    out = np.zeros(lever.shape + (3,))
+    x, y, z = lever[..., 0], lever[..., 1], lever[..., 2]
+    out[..., 1, 0], out[..., 2, 0] = -z, y
+    out[..., 0, 1], out[..., 2, 1] = z, -x
+    out[..., 0, 2], out[..., 1, 2] = -y, x
+    return out
+
+
 def marker_model(base, lengths, markers, angles, want_jacobians: bool):
     """m1, m2, m3 in w (F, 3, 3) for ``angles`` (F, 4), and when asked their derivatives (F, 3, 3, 4)
     by the angles and (F, 3, 3, 15) by the finger parameters (see :data:`FINGER_PARAMETERS`)."""
@@ -215,13 +234,11 @@ def marker_model(base, lengths, markers, angles, want_jacobians: bool):
     jl = np.zeros((F, 3, 3, 4))
     for i in range(4):  # joint i+1 turns about z of frame i, through its origin
         z, o = frames[:, i, :3, 2], frames[:, i, :3, 3]
-        for m, link in enumerate(MARKER_LINKS):
-            if link >= i + 1:
-                jl[:, m, :, i] = np.cross(z, points[:, m] - o)
+        moved = [m for m, link in enumerate(MARKER_LINKS) if link >= i + 1]
+        jl[:, moved[0]:, :, i] = cross(z[:, None], points[:, moved[0]:] - o[:, None])
     jg = np.zeros((F, 3, 3, FINGER_PARAMETERS))
-    lever = points - base[:3, 3]
+    jg[..., :3] = rotation_jacobian(points - base[:3, 3])
     for k in range(3):
-        jg[..., k] = np.cross(np.eye(3)[k], lever)
         jg[..., k, 3 + k] = 1.0
     for i, link in enumerate((2, 3, 4)):  # a_link moves everything beyond along x of frame `link`
         x = frames[:, link, :3, 0]

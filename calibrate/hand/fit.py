@@ -32,7 +32,7 @@ import numpy as np
 
 from ..estimation.noise import correlation_factor
 from ..estimation.schur import ArrowBlocks, covariance_blocks, free_local_count, levenberg_marquardt
-from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, usable_frames
+from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, rotation_jacobian, usable_frames
 from .model import Finger
 
 
@@ -189,9 +189,8 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
     def pose_jacobian(points, origin):
         """d points (F, m, 3) / d (small rotation, translation) of the dorsum pose: (F, m, 3, 6)."""
         out = np.zeros(points.shape + (6,))
-        lever = points - origin[:, None]
+        out[..., :3] = rotation_jacobian(points - origin[:, None])
         for k in range(3):
-            out[..., k] = np.cross(np.eye(3)[k], lever)
             out[..., k, 3 + k] = 1.0
         return out
 
@@ -208,10 +207,16 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         return float((r ** 2).sum()), r
 
     keep = (~pinned).astype(float)   # a pinned angle of a frame takes no step
-    groups = [(slice(6 + 4 * f, 10 + 4 * f),   # a finger's angles: its parameters and its sensors' curves
-               np.concatenate([np.arange(FINGER_PARAMETERS * f, FINGER_PARAMETERS * (f + 1))] +
-                              [np.arange(offsets[k], offsets[k + 1]) for k, s in enumerate(sensors) if s.finger == f]))
-              for f in range(n)]
+    # a finger's angles touch its parameters and its sensors' curves (at `within` of its group) only
+    groups, within = [], {}
+    for f in range(n):
+        columns = [np.arange(FINGER_PARAMETERS * f, FINGER_PARAMETERS * (f + 1))]
+        for k, sensor in enumerate(sensors):
+            if sensor.finger == f:
+                start = sum(len(c) for c in columns)
+                within[k] = slice(start, start + sizes[k])
+                columns.append(np.arange(offsets[k], offsets[k + 1]))
+        groups.append((slice(6 + 4 * f, 10 + 4 * f), np.concatenate(columns)))
 
     def linearise(state, residual):
         """The normal-equation blocks, built finger by finger: a finger's rows touch only the dorsum
@@ -220,7 +225,9 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         fingers, angles, poses, _ = state
         rotation, origin = poses[:, :3, :3], poses[:, :3, 3]
         a, gg = np.zeros((G, G)), np.zeros(G)
-        b, d, gl = np.zeros((F, G, L)), np.zeros((F, L, L)), np.zeros((F, L))
+        d, gl = np.zeros((F, L, L)), np.zeros((F, L))
+        shared_b = np.zeros((F, 6, G))                                       # B's dorsum-pose columns, transposed
+        own_b = [np.zeros((F, len(columns), 4)) for _, columns in groups]    # B's columns of each finger's angles
         weight = np.repeat(mask, 3, axis=1)[..., None]                      # (F, 3M, 1)
         dorsum = pose_jacobian(np.matmul(shape, rotation.transpose(0, 2, 1)) + origin[:, None], origin)
         jp = dorsum.reshape(F, 9, 6) * weight[:, :9]
@@ -244,7 +251,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
             a[mine, mine] = flat.T @ flat
             gg[mine] = flat.T @ r.ravel()
             coupling = np.matmul(jg.transpose(0, 2, 1), jl)
-            b[:, mine, :6], b[:, mine, own] = coupling[..., :6], coupling[..., 6:]
+            shared_b[:, :, mine], own_b[f][:, :FINGER_PARAMETERS] = coupling[..., :6].transpose(0, 2, 1), coupling[..., 6:]
         for k, sensor in enumerate(sensors):   # prediction w (theta - P(x)); observation 0
             column, curve = 6 + 4 * sensor.finger + sensor.joint, slice(offsets[k], offsets[k + 1])
             local = weights[k] * sensor_mask[:, k]
@@ -254,11 +261,11 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
             gl[:, column] += local * r
             a[curve, curve] += coefficient.T @ coefficient
             gg[curve] += coefficient.T @ r
-            b[:, curve, column] += coefficient * local[:, None]
+            own_b[sensor.finger][:, within[k], sensor.joint] += coefficient * local[:, None]
         d *= keep[:, :, None] * keep[:, None, :]
-        b *= keep[:, None, :]
         gl *= keep
-        return ArrowBlocks(a, b, d, gg, gl, shared=6, groups=groups)
+        blocks = [(own, columns, block * keep[:, None, own]) for (own, columns), block in zip(groups, own_b)]
+        return ArrowBlocks(a, shared_b, blocks, d, gg, gl)
 
     def apply(state, dg, dl):
         fingers, angles, poses, coefficients = state
