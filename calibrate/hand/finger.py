@@ -30,7 +30,7 @@ from ..errors import FitError
 from ..estimation.axis import pca_frame
 from ..estimation.circle import fit_circle
 from ..estimation.noise import correlation_factor
-from ..estimation.schur import covariance_blocks, free_local_count, levenberg_marquardt
+from ..estimation.schur import covariance_blocks, free_local_count, levenberg_marquardt, psd_pinv
 from ..kinematics.geometry import rot_x, rotation_about, transform
 from .model import MARKER_LINKS, Finger, finger_frames
 
@@ -366,7 +366,7 @@ def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> tu
         a, r, w = angles[active], residual[active], weight[active]
         _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, a, True)
         jl = (jl * w[..., None]).reshape(len(active), 9, 4)
-        inverse = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10, hermitian=True)
+        inverse = psd_pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10)
         normal[active] = inverse
         step = np.matmul(inverse, np.matmul(jl.transpose(0, 2, 1), r[..., None]))[..., 0]
         trial = a + step
