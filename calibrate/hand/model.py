@@ -89,11 +89,11 @@ def dh_matrices(lengths, angles) -> np.ndarray:
 def finger_frames(base, lengths, angles) -> np.ndarray:
     """DH frames 0..4 of a finger in w, shape (F, 5, 4, 4)."""
     matrices = dh_matrices(lengths, angles)
-    frames = np.empty((matrices.shape[0], 5, 4, 4))
-    frames[:, 0] = base
+    frames = np.empty((5, matrices.shape[0], 4, 4))   # frame-major: each product writes one contiguous block
+    frames[0] = base
     for i in range(4):
-        frames[:, i + 1] = frames[:, i] @ matrices[:, i]
-    return frames
+        np.matmul(frames[i], matrices[:, i], out=frames[i + 1])
+    return np.ascontiguousarray(frames.transpose(1, 0, 2, 3))
 
 
 @dataclass(frozen=True, eq=False)
