@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import FitError
-from ..kinematics.geometry import transform_from_points
 
 
 def dorsum_frames_thesis(l, r, u) -> np.ndarray:
@@ -52,9 +51,25 @@ def dorsum_frames(l, r, u) -> tuple[np.ndarray, np.ndarray]:
     shape = dorsum_shape(l, r, u)
     samples = np.stack([np.asarray(v, dtype=float) for v in (l, r, u)], axis=1)   # (F, 3, 3)
     poses = np.full((len(samples), 4, 4), np.nan)
-    for k in np.flatnonzero(np.isfinite(samples).all(axis=(1, 2))):
-        poses[k] = transform_from_points(shape, samples[k])
+    seen = np.isfinite(samples).all(axis=(1, 2))
+    poses[seen] = _rigid_fits(shape, samples[seen])
     return poses, shape
+
+
+def _rigid_fits(source: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """:func:`calibrate.kinematics.geometry.transform_from_points` of ``source`` (n, 3) onto each of
+    ``targets`` (F, n, 3), all frames at once (the same operations): poses (F, 4, 4)."""
+    cs, ct = source.mean(axis=0), targets.mean(axis=1)
+    u, _, vt = np.linalg.svd(np.matmul((source - cs).T, targets - ct[:, None]))
+    v, ut = vt.transpose(0, 2, 1), u.transpose(0, 2, 1)
+    flip = np.ones((len(targets), 3))
+    flip[:, 2] = np.sign(np.linalg.det(np.matmul(v, ut)))
+    rotation = np.matmul(v * flip[:, None, :], ut)
+    out = np.zeros((len(targets), 4, 4))
+    out[:, :3, :3] = rotation
+    out[:, :3, 3] = ct - np.matmul(rotation, cs)
+    out[:, 3, 3] = 1.0
+    return out
 
 
 def to_dorsum(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
