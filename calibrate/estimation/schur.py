@@ -190,41 +190,50 @@ class ArrowBlocks(FrameBlocks):
         """``shared_b`` (F, s, G): B's columns of the shared block, transposed; ``groups``: per group
         (slice of per-frame parameters, index array of global parameters, B's block (F, g, l))."""
         self.a, self.d, self.gg, self.gl = a, d, gg, gl
-        self.shared, self.bp, self.groups = shared_b.shape[1], shared_b, groups
+        self.shared, self._shared_b, self._parts = shared_b.shape[1], shared_b, groups
         self._bt, self._b = None, None
+        # the step works on the globals reordered group by group, so that a group's are a slice
+        grouped = np.concatenate([glob for _, glob, _ in groups])
+        self._order = np.concatenate([grouped, np.setdiff1d(np.arange(len(a)), grouped)])
+        self._bp = np.ascontiguousarray(shared_b[:, :, self._order])
+        self._a, self._gg = a[np.ix_(self._order, self._order)], gg[self._order]
+        self._blocks, start = [], 0
+        for local, glob, block in groups:   # B^T of each group, (F, l, g)
+            self._blocks.append((local, slice(start, start + len(glob)), np.ascontiguousarray(block.transpose(0, 2, 1))))
+            start += len(glob)
 
     @property
     def b(self) -> np.ndarray:
         """The whole B (F, G, L), assembled when asked (the covariance, a dense step)."""
         if self._b is None:
             b = np.zeros((len(self.d), len(self.a), self.d.shape[-1]))
-            b[:, :, :self.shared] = self.bp.transpose(0, 2, 1)
-            for local, glob, block in self.groups:
+            b[:, :, :self.shared] = self._shared_b.transpose(0, 2, 1)
+            for local, glob, block in self._parts:
                 b[:, glob, local] = block
             self._b = b
         return self._b
 
     def step(self, damping: float):
         s, F = self.shared, len(self.d)
-        d, a = _damped(self.d, damping), _damped(self.a, damping)
+        d, a = _damped(self.d, damping), _damped(self._a, damping)
         gl = self.gl
-        reduced, bp, gp = d[:, :s, :s].copy(), self.bp.copy(), gl[:, :s].copy()
-        a, gg = a.copy(), self.gg.copy()
+        reduced, bp, gp, gg = d[:, :s, :s].copy(), self._bp.copy(), gl[:, :s].copy(), self._gg.copy()
         solved, inverse_trace = [], 0.0
-        for local, glob, ba in self.groups:
+        for local, span, bt in self._blocks:
             ei, _ = _inverse_on_support(d[:, local, local])
             if ei is None:
                 return super().step(damping)
             c, ga = d[:, :s, local], gl[:, local]
             w = np.matmul(c, ei)                                                   # C E^-1
             reduced -= np.matmul(w, c.transpose(0, 2, 1))
-            bp[:, :, glob] -= np.matmul(w, ba.transpose(0, 2, 1))
+            bp[:, :, span] -= np.matmul(w, bt)
             gp -= np.matmul(w, ga[..., None])[..., 0]
-            y = np.matmul(ba, ei)                                                  # B_group E^-1
-            gg[glob] -= np.matmul(y, ga[..., None])[..., 0].sum(axis=0)
-            a[np.ix_(glob, glob)] -= np.tensordot(y, ba, axes=([0, 2], [0, 2]))
+            yt = np.matmul(ei.transpose(0, 2, 1), bt)                              # (B_group E^-1)^T
+            flat = yt.reshape(-1, yt.shape[-1])
+            gg[span] -= ga.ravel() @ flat
+            a[span, span] -= flat.T @ bt.reshape(flat.shape)
             inverse_trace = inverse_trace + np.trace(ei, axis1=1, axis2=2)
-            solved.append((local, glob, ba, ei, w, c, ga))
+            solved.append((local, span, bt, ei, w, c, ga))
         si, _ = _inverse_on_support(reduced)
         if si is None:
             return super().step(damping)
@@ -238,12 +247,14 @@ class ArrowBlocks(FrameBlocks):
         schur = a - flat.T @ z.reshape(F * s, -1)
         rhs = gg - flat.T @ np.matmul(si, gp[..., None]).ravel()
         scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
-        dg = np.linalg.lstsq(schur / np.outer(scale, scale), rhs / scale, rcond=1e-14)[0] / scale
+        ordered = np.linalg.lstsq(schur / np.outer(scale, scale), rhs / scale, rcond=1e-14)[0] / scale
         dl = np.zeros_like(gl)
-        dl[:, :s] = np.matmul(si, (gp - np.matmul(bp, dg))[..., None])[..., 0]
-        for local, glob, ba, ei, _, c, ga in solved:
-            rest = ga - np.matmul(dg[glob], ba) - np.matmul(dl[:, None, :s], c)[:, 0]
+        dl[:, :s] = np.matmul(si, (gp - np.matmul(bp, ordered))[..., None])[..., 0]
+        for local, span, bt, ei, _, c, ga in solved:
+            rest = ga - np.matmul(bt, ordered[span]) - np.matmul(dl[:, None, :s], c)[:, 0]
             dl[:, local] = np.matmul(ei, rest[..., None])[..., 0]
+        dg = np.empty_like(ordered)
+        dg[self._order] = ordered
         return dg, dl
 
 
