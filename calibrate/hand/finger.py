@@ -30,7 +30,7 @@ from ..errors import FitError
 from ..estimation.axis import pca_frame
 from ..estimation.circle import fit_circle
 from ..estimation.noise import correlation_factor
-from ..estimation.schur import covariance_blocks, free_local_count, levenberg_marquardt
+from ..estimation.schur import covariance_blocks, free_local_count, levenberg_marquardt, psd_pinv
 from ..kinematics.geometry import rot_x, rotation_about, transform
 from .model import MARKER_LINKS, Finger, finger_frames
 
@@ -203,6 +203,25 @@ def parameter_std(spread: np.ndarray) -> dict:
     return {"rotation": spread[0:3], "position": spread[3:6], "lengths": spread[6:9], "markers": markers}
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of vectors on the last axis (the same products), without its axis handling."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def rotation_jacobian(lever: np.ndarray) -> np.ndarray:
+    """d (R p) / d (small rotation about the axes) at R = I: (..., 3, 3), column k = e_k x ``lever`` (..., 3)."""
+    out = np.zeros(lever.shape + (3,))
+    x, y, z = lever[..., 0], lever[..., 1], lever[..., 2]
+    out[..., 1, 0], out[..., 2, 0] = -z, y
+    out[..., 0, 1], out[..., 2, 1] = z, -x
+    out[..., 0, 2], out[..., 1, 2] = -y, x
+    return out
+
+
 def marker_model(base, lengths, markers, angles, want_jacobians: bool):
     """m1, m2, m3 in w (F, 3, 3) for ``angles`` (F, 4), and when asked their derivatives (F, 3, 3, 4)
     by the angles and (F, 3, 3, 15) by the finger parameters (see :data:`FINGER_PARAMETERS`)."""
@@ -215,13 +234,11 @@ def marker_model(base, lengths, markers, angles, want_jacobians: bool):
     jl = np.zeros((F, 3, 3, 4))
     for i in range(4):  # joint i+1 turns about z of frame i, through its origin
         z, o = frames[:, i, :3, 2], frames[:, i, :3, 3]
-        for m, link in enumerate(MARKER_LINKS):
-            if link >= i + 1:
-                jl[:, m, :, i] = np.cross(z, points[:, m] - o)
+        moved = [m for m, link in enumerate(MARKER_LINKS) if link >= i + 1]
+        jl[:, moved[0]:, :, i] = cross(z[:, None], points[:, moved[0]:] - o[:, None])
     jg = np.zeros((F, 3, 3, FINGER_PARAMETERS))
-    lever = points - base[:3, 3]
+    jg[..., :3] = rotation_jacobian(points - base[:3, 3])
     for k in range(3):
-        jg[..., k] = np.cross(np.eye(3)[k], lever)
         jg[..., k, 3 + k] = 1.0
     for i, link in enumerate((2, 3, 4)):  # a_link moves everything beyond along x of frame `link`
         x = frames[:, link, :3, 0]
@@ -338,22 +355,31 @@ def rik_angles(finger: Finger, paths, start=None, *, iterations: int = 30) -> tu
     obs = np.where(visible[idx][..., None], paths[idx], 0.0)
     weight = visible[idx].astype(float)[..., None]
 
-    def misfit(a):
+    def misfit(obs, weight, a):
         points, _, _ = marker_model(finger.base, finger.lengths, finger.markers, a, False)
-        return ((obs - points) * weight).reshape(len(idx), 9)
+        return ((obs - points) * weight).reshape(len(a), 9)
 
-    residual = misfit(angles)
+    residual = misfit(obs, weight, angles)
+    normal = np.zeros((len(idx), 4, 4))
+    active = np.arange(len(idx))   # frames still moving: a rejected step would be the same step again
     for _ in range(iterations):
-        _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, angles, True)
-        jl = (jl * weight[..., None]).reshape(len(idx), 9, 4)
-        normal = np.linalg.pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10, hermitian=True)
-        step = np.matmul(normal, np.matmul(jl.transpose(0, 2, 1), residual[..., None]))[..., 0]
-        trial = angles + step
-        new = misfit(trial)
-        better = (new ** 2).sum(axis=1) <= (residual ** 2).sum(axis=1)
-        angles = np.where(better[:, None], trial, angles)
-        residual = np.where(better[:, None], new, residual)
+        a, r, w = angles[active], residual[active], weight[active]
+        _, jl, _ = marker_model(finger.base, finger.lengths, finger.markers, a, True)
+        jl = (jl * w[..., None]).reshape(len(active), 9, 4)
+        inverse = psd_pinv(np.matmul(jl.transpose(0, 2, 1), jl), rcond=1e-10)
+        normal[active] = inverse
+        step = np.matmul(inverse, np.matmul(jl.transpose(0, 2, 1), r[..., None]))[..., 0]
+        trial = a + step
+        new = misfit(obs[active], w, trial)
+        better = (new ** 2).sum(axis=1) <= (r ** 2).sum(axis=1)
+        angles[active[better]] = trial[better]
+        residual[active[better]] = new[better]
         if np.abs(step[better]).max(initial=0.0) < 1e-13:
+            break
+        # a frame whose step was rejected, or too small to change its angles, would repeat it
+        moved = better & (np.abs(step).max(axis=1) >= 1e-13)
+        active = active[moved]
+        if not len(active):
             break
     out = np.full((len(paths), 4), np.nan)
     spread = np.full((len(paths), 4), np.nan)
