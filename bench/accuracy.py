@@ -119,6 +119,9 @@ def run_scenario(spec: dict, seeds: int) -> dict:
     bound_sums = {metric: [] for metric in METRICS}
     model_sums = {metric: [] for metric in ("a", "alpha", "d", "theta", "tcp")}
     per_row = {name: {key: [] for key in ("a", "alpha", "d")} for name in METHODS}
+    # each method's yardstick over exactly the entries its errors have (a refused seed, a row in another
+    # convention leave both out)
+    yard = {name: {metric: [] for metric in METRICS} for name in METHODS}
     failures = {name: [] for name in METHODS}
     for seed in range(seeds):
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=spec["robot"], home=home,
@@ -153,25 +156,30 @@ def run_scenario(spec: dict, seeds: int) -> dict:
                     failures[name].append(f"seed {seed}: {exc}")
                     continue
                 sums[name]["seconds"].append(time.perf_counter() - start)
-                for angle, offset in _axis_errors(_calibrated_lines(calibration), bound):
+                session_yardstick = name == "fused+refine"
+                for k, (angle, offset) in enumerate(_axis_errors(_calibrated_lines(calibration), bound)):
                     sums[name]["dir"].append(angle ** 2)
                     sums[name]["pos"].append(offset ** 2)
+                    yard[name]["dir"].append(bound.direction_std[k] ** 2)
+                    yard[name]["pos"].append(bound.position_std[k] ** 2)
                 for j, key in identified:
                     row, true = calibration.rows[j], truth.rows[j]
                     error = getattr(row, key) - getattr(true, key)
                     error = _wrap(error) if key in ("alpha", "theta") else error
                     if row.convention == true.convention:
                         sums[name][key].append(error ** 2)
+                        yard[name][key].append((model_bound if session_yardstick else bound).row_std[j][key] ** 2)
                         if key in per_row[name]:
                             per_row[name][key].append((j, abs(error)))
                 error = calibration.tool_positions(q) - true_tcp
                 sums[name]["tcp"].append(float((error ** 2).sum(axis=1).mean()))
+                yard[name]["tcp"].append((model_bound if session_yardstick else bound).tcp_rms_std ** 2)
     table = {}
     bound_rms = {metric: float(np.sqrt(np.mean(values))) for metric, values in bound_sums.items()}
     model_rms = {metric: float(np.sqrt(np.mean(values))) if values else float("nan") for metric, values in model_sums.items()}
     for name, values in sums.items():
         rms = {metric: float(np.sqrt(np.mean(values[metric]))) if values[metric] else float("nan") for metric in METRICS}
-        yardstick = {**bound_rms, **model_rms} if name == "fused+refine" else bound_rms
+        yardstick = {metric: float(np.sqrt(np.mean(v))) if v else float("nan") for metric, v in yard[name].items()}
         table[name] = {"rms": rms, "ratio": {metric: rms[metric] / yardstick[metric] for metric in METRICS},
                        "yardstick": "session" if name == "fused+refine" else "per-sweep",
                        "mean_seconds": float(np.mean(values["seconds"])), "seeds": seeds, "failures": failures[name],
