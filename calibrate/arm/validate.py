@@ -268,10 +268,12 @@ def validate_against(robot: CalibratedRobot, nominal_spec: str, tolerance: Toler
     except CalibrationError as exc:
         raise ValidationInputError(str(exc)) from exc
     what = f"the calibrated robot ({robot.nominal})"
-    if robot.nominal in (str(nominal_spec), nominal_model.name):   # one name, two geometries: say so, not "ur5 is not ur5"
-        what = "the robot calibrated under the same name (the name agrees, the geometry does not)"
-    _check_joints([row.kind for row in robot.rows], nominal_model, str(nominal_spec), what)
-    _check_geometry(robot.rows, robot.status, nominal_model, robot.home, str(nominal_spec), what)
+    same_name = robot.nominal in (str(nominal_spec), nominal_model.name)   # say so, not "ur5 is not ... (ur5)"
+    _check_joints([row.kind for row in robot.rows], nominal_model, str(nominal_spec),
+                  "the robot calibrated under the same name" if same_name else what)
+    _check_geometry(robot.rows, robot.status, nominal_model, robot.home, str(nominal_spec),
+                    "the robot calibrated under the same name (the name agrees, the geometry does not)" if same_name
+                    else what)
     rng = rng or np.random.default_rng(0)
     nominal_rows, nominal_tool = dh_chain_rows(nominal_model, robot.home, sign_reference=robot.rows)
     nominal = chain_from_dh(nominal_rows, tool_point=nominal_tool)

@@ -227,8 +227,9 @@ def scale_notes(rows, nominal_rows, status) -> list[str]:
     if not (math.isfinite(scale) and abs(scale - 1.0) > SCALE_SUSPECT and before > 0
             and after <= (1.0 - SCALE_EXPLAINED) * before):
         return []
-    return [f"the {len(pairs)} identified lengths of {SCALE_LENGTH * 1e3:.0f} mm or more are {100 * (scale - 1):+.2f} % "
-            f"of the nominal's in common (one scale explains {100 * (1 - after / before):.0f} % of their deviations): "
+    return [f"the {len(pairs)} identified lengths of {SCALE_LENGTH * 1e3:.0f} mm or more are {100 * abs(scale - 1):.2f} % "
+            f"{'longer' if scale > 1 else 'shorter'} than the nominal's in common (scale {scale:.4f}; it explains "
+            f"{100 * (1 - after / before):.0f} % of their deviations): "
             "a capture system off in scale is likelier than a robot built to scale; check the capture system's "
             "calibration (wand length) or measure a known length"]
 

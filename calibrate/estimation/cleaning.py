@@ -33,16 +33,20 @@ class Cleaning:
     swaps: tuple = ()
     spikes: dict = field(default_factory=dict)
     noise: float = 0.0
+    unresolved: tuple = ()   #: (label a, label b, first frame): an exchange with no exchange back seen, not repaired
 
     @property
     def changed(self) -> bool:
-        return bool(self.swaps or self.spikes)
+        return bool(self.swaps or self.spikes)   # an unresolved exchange changes nothing
 
     def warnings(self, where: str) -> list[str]:
         """One line per swap and one for the spikes, for a capture described as ``where``."""
         out = [f"{where}: markers '{a}' and '{b}' had their labels exchanged in frames {first + 1}-{last + 1} "
                "(by continuity, or by the rigid distances of a sweep); they were swapped back"
                for a, b, first, last in self.swaps]
+        out += [f"{where}: markers '{a}' and '{b}' look exchanged from frame {first + 1} on, and no exchange back was "
+                "seen (it may have ended while one of them was occluded): not repaired; check their labels there"
+                for a, b, first in self.unresolved]
         if self.spikes:
             total = sum(len(frames) for frames in self.spikes.values())
             worst = sorted(self.spikes.items(), key=lambda item: -len(item[1]))
@@ -68,5 +72,7 @@ def clean(positions: np.ndarray, labels, *, stepwise: bool = False) -> tuple[np.
         if mask.any():
             flagged[label] = np.flatnonzero(mask)
             repaired[mask, m] = np.nan
-    note = Cleaning(swaps=tuple((labels[s.a], labels[s.b], s.first, s.last) for s in swaps), spikes=flagged, noise=noise)
+    note = Cleaning(swaps=tuple((labels[s.a], labels[s.b], s.first, s.last) for s in swaps if s.closed),
+                    spikes=flagged, noise=noise,
+                    unresolved=tuple((labels[s.a], labels[s.b], s.first) for s in swaps if not s.closed))
     return (repaired if note.changed else positions), note

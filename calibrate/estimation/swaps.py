@@ -8,11 +8,14 @@ in g frames at its typical speed. A swap
 event of markers a and b is a large jump of each, the later of the two being the marker's first
 sample since the earlier (a marker missing at the event, in a dropout or an occlusion, shows its
 jump at its next sample), whose crossed continuations (a now where b was, b now where a was, before
-the event) are short compared with the jumps. Missing the closing event of a swap would leave the
+the event) are short compared with the jumps; or a jump of one marker, seen the frame before, to
+where the other was seen at most :data:`HANDOVER_FRAMES` frames ago, the other now missing (a
+hand-over: the exchange back while one marker is occluded). Missing the closing event of a swap would leave the
 labels exchanged to the end of the capture and every fit after it on the wrong paths; a swap that
 ends while one marker is occluded is the common case in real captures. Between an event and the
 next event of the same pair the labels are exchanged; :func:`repair_swaps` swaps them back and
-says where. Stepwise captures (stops) have no continuity and are not searched.
+says where. An event with no exchange back after it is reported, not repaired (the end may have
+been hidden by an occlusion, where continuity cannot see it). Stepwise captures (stops) have no continuity and are not searched.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ JUMP_STEPS = 5.0
 CROSS_SHARE = 0.25
 #: a marker's speed (what a gap of g frames lets it move: g times that) from samples this many frames apart
 SPEED_FRAMES = 10
+#: a hand-over (one marker jumps to where the other, now missing, was) counts when the other was seen this recently
+HANDOVER_FRAMES = 3
 @dataclass(frozen=True)
 class Swap:
     """Markers ``a`` and ``b`` (indices) exchanged from frame ``first`` to ``last`` (inclusive, 0-based)."""
@@ -37,6 +42,7 @@ class Swap:
     b: int
     first: int
     last: int
+    closed: bool = True   #: False: no exchange back was seen after ``first`` (``last`` is the capture's end)
 
 
 def _last_valid(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -70,6 +76,22 @@ def _typical_step(path: np.ndarray, frames: int = 1) -> float:
     return float(np.median(steps)) if steps.size else 0.0
 
 
+def _handovers(positions, previous, before, direct, jumped, steps, noise, a, b) -> np.ndarray:
+    """Frames where one of a, b jumps from the frame before to where the other was just seen, the other being
+    missing: an exchange (most often the exchange back) while the other is occluded, which shows no jump of it."""
+    T = len(positions)
+    out = []
+    for x, y in ((a, b), (b, a)):
+        frames = np.flatnonzero(jumped[:, x] & (before[:, x] == np.arange(T) - 1) & ~np.isfinite(positions[:, y]).all(axis=1)
+                                & (before[:, y] >= np.arange(T) - HANDOVER_FRAMES) & (before[:, y] >= 0))
+        if not frames.size:
+            continue
+        cross = np.linalg.norm(positions[frames, x] - previous[frames, y], axis=1)
+        allowed = np.maximum(JUMP_SIGMAS * noise, JUMP_STEPS * steps[x] * (frames - before[frames, y]))
+        out += list(frames[(cross <= CROSS_SHARE * direct[frames, x]) & (cross <= allowed)])
+    return np.array(sorted(out), dtype=int)
+
+
 def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
     """Stretches of frames where two markers' labels are exchanged.
 
@@ -95,7 +117,8 @@ def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
     for a in range(M):
         for b in range(a + 1, M):
             ja, jb = np.flatnonzero(jumped[:, a]), np.flatnonzero(jumped[:, b])
-            if not ja.size or not jb.size:
+            handovers = _handovers(positions, previous, before, direct, jumped, steps, noise, a, b)
+            if not handovers.size and (not ja.size or not jb.size):
                 continue
             # pairs (a's jump, b's jump): b's first sample at or after a's jump, or a's first after b's
             nb = following[ja, b]
@@ -104,23 +127,28 @@ def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
             na_ok = na < T
             pairs = {(int(t), int(u)) for t, u in zip(ja[nb_ok], nb[nb_ok]) if jumped[u, b]}
             pairs |= {(int(t), int(u)) for t, u in zip(na[na_ok], jb[na_ok]) if jumped[t, a]}
-            if not pairs:
+            events = handovers
+            if pairs:
+                ta, tb = np.array(sorted(pairs, key=lambda p: (min(p), p))).T
+                start = np.minimum(ta, tb)      # the event: the later jump is that marker's first sample since
+                cross = (np.linalg.norm(positions[ta, a] - previous[start, b], axis=1)
+                         + np.linalg.norm(positions[tb, b] - previous[start, a], axis=1))
+                events = np.union1d(events, start[cross < CROSS_SHARE * (direct[ta, a] + direct[tb, b])])
+            if not events.size:
                 continue
-            ta, tb = np.array(sorted(pairs, key=lambda p: (min(p), p))).T
-            start = np.minimum(ta, tb)          # the event: the later jump is that marker's first sample since
-            cross = (np.linalg.norm(positions[ta, a] - previous[start, b], axis=1)
-                     + np.linalg.norm(positions[tb, b] - previous[start, a], axis=1))
-            events = np.unique(start[cross < CROSS_SHARE * (direct[ta, a] + direct[tb, b])])
-            bounds = list(events) + ([T] if len(events) % 2 else [])
-            swaps += [Swap(a, b, int(start), int(stop) - 1) for start, stop in zip(bounds[::2], bounds[1::2])]
+            swaps += [Swap(a, b, int(start), int(stop) - 1) for start, stop in zip(events[::2], events[1::2])]
+            if len(events) % 2:       # no exchange back seen: ended inside an occlusion, or runs to the end
+                swaps.append(Swap(a, b, int(events[-1]), T - 1, closed=False))
     return swaps
 
 
 def repair_swaps(positions: np.ndarray, noise: float) -> tuple[np.ndarray, list[Swap]]:
-    """Positions with every detected swap exchanged back (a copy), and the swaps."""
+    """Positions with every closed swap exchanged back (a copy), and the swaps found (open ones too, not repaired:
+    a swap whose exchange back was not seen may have ended while a marker was occluded; exchanging to the end
+    of the capture would then mislabel every later frame)."""
     swaps = find_swaps(positions, noise)
     repaired = positions.copy()
-    for swap in swaps:
+    for swap in (s for s in swaps if s.closed):
         frames = slice(swap.first, swap.last + 1)
         repaired[frames, [swap.a, swap.b]] = repaired[frames, [swap.b, swap.a]]
     return repaired, swaps

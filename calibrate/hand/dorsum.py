@@ -79,50 +79,54 @@ def to_dorsum(poses: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(poses).all(axis=(1, 2))[:, None, None], out, np.nan)
 
 
-#: a step in a dorsum marker distance beyond this (m) and STEP_SPREAD times its segments' own spread is a slip
-STEP_LENGTH, STEP_SPREAD = 2e-3, 4.0
-#: the shortest stretch of frames on either side of a step
-STEP_FRAMES = 30
+#: a step in a dorsum marker distance beyond this (m) and STEP_SIGMAS standard errors of the two levels is a slip
+STEP_LENGTH, STEP_SIGMAS = 2e-3, 10.0
+#: ... when it stays: at most this share of the samples on either side lies nearer the other side's level
+STAY_SHARE = 0.1
+#: the shortest stretch on either side of a step: this many frames and this share of the frames seen
+STEP_FRAMES, STEP_SHARE = 30, 0.1
 _PAIRS = ((0, 1), (0, 2), (1, 2))
 
 
-def _best_step(distance: np.ndarray) -> tuple[int, float, float]:
+def _step(distance: np.ndarray) -> tuple[int, float, bool]:
     """The split of a distance series (finite samples, time order) that best separates two constant levels:
-    (index of the first sample after it, the step in the means, the larger of the two segments' robust spreads)."""
+    (index of the first sample after it, the step between the levels' medians, whether it is a kept step)."""
     n = len(distance)
-    if n < 2 * STEP_FRAMES:
-        return 0, 0.0, float("inf")
+    shortest = max(STEP_FRAMES, int(STEP_SHARE * n))
+    if n < 2 * shortest:
+        return 0, 0.0, False
     total = np.cumsum(distance)
-    split = np.arange(STEP_FRAMES, n - STEP_FRAMES + 1)
+    split = np.arange(shortest, n - shortest + 1)
     before = total[split - 1] / split
     after = (total[-1] - total[split - 1]) / (n - split)
-    score = np.abs(after - before) * np.sqrt(split * (n - split))
-    k = int(split[np.argmax(score)])
-    spread = max(1.4826 * np.median(np.abs(part - np.median(part))) for part in (distance[:k], distance[k:]))
-    return k, float(np.median(distance[k:]) - np.median(distance[:k])), float(spread)
+    k = int(split[np.argmax(np.abs(after - before) * np.sqrt(split * (n - split)))])
+    first, second = distance[:k], distance[k:]
+    low, high = np.median(first), np.median(second)
+    step = float(high - low)
+    spread = max(1.4826 * np.median(np.abs(part - np.median(part))) for part in (first, second))
+    error = spread * np.sqrt(1.0 / len(first) + 1.0 / len(second))
+    middle = 0.5 * (low + high)
+    crossed = max(np.mean((first - middle) * np.sign(step) > 0), np.mean((second - middle) * np.sign(step) < 0))
+    kept = abs(step) >= max(STEP_LENGTH, STEP_SIGMAS * error) and crossed <= STAY_SHARE
+    return k, step, bool(kept)
 
 
 def dorsum_slips(samples: np.ndarray, labels) -> list[str]:
     """Reasons (failed) for a dorsum marker that moved on the hand during the capture.
 
     The three dorsum markers are rigid on the back of the hand (the model's assumption): their
-    distances stay constant up to noise and the skin's small stretch. A marker that slips or is
+    distances stay constant up to noise and the skin's stretch. A marker that slips or is
     re-attached changes its distances to the other two and keeps them changed; the frame w
-    follows it from there on and every finger base with it. A step of at least
-    :data:`STEP_LENGTH` and :data:`STEP_SPREAD` times the spread on either side in one distance
-    fails the calibration, naming the pair; when both distances of one marker step (and the third
-    does not), that marker. A slip that keeps all three distances (along the plane's normal) is
-    not seen here.
+    follows it from there on and every finger base with it. A distance that steps by at least
+    :data:`STEP_LENGTH` and :data:`STEP_SIGMAS` standard errors of the two levels, and stays
+    (on either side at most :data:`STAY_SHARE` of the samples nearer the other level: a distance
+    that toggles or drifts, as skin does, is no slip), fails the calibration, naming the pair;
+    when both distances of one marker step, that marker. Not seen: a slip along the plane's
+    normal (it keeps the distances), under 2 mm along a distance, or one that comes back.
     """
     samples = np.asarray(samples, dtype=float)
     seen = np.flatnonzero(np.isfinite(samples).all(axis=(1, 2)))
-    if len(seen) < 2 * STEP_FRAMES:
-        return []
-    steps = []
-    for a, b in _PAIRS:
-        distance = np.linalg.norm(samples[seen, a] - samples[seen, b], axis=1)
-        k, step, spread = _best_step(distance)
-        steps.append((k, step, abs(step) > max(STEP_LENGTH, STEP_SPREAD * spread)))
+    steps = [_step(np.linalg.norm(samples[seen, a] - samples[seen, b], axis=1)) for a, b in _PAIRS]
     stepped = [(pair, s) for pair, s in zip(_PAIRS, steps) if s[2]]
     if not stepped:
         return []

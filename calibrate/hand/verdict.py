@@ -53,10 +53,12 @@ def judge_hand(fingers, noise: float, *, depths=None, extra=(), failed=()) -> Ve
             text = (f"the first joint of {len(outside)} of the {len(fingers)} fingers lies on the back of the hand's "
                     f"side of the dorsum markers' plane ({shown}), outside the hand")
             if len(outside) == len(fingers):
-                failed.append(text + ": the dorsum labels l and r look exchanged (z = (r - l) x (u - l) must point "
-                              "into the hand; for a left hand, declare as l the marker a right hand has as r)")
+                failed.append(text + ": two of the dorsum labels l, r, u look exchanged, most often l and r "
+                              "(z = (r - l) x (u - l) must point into the hand; for a left hand, declare as l the marker "
+                              "a right hand has as r)")
             else:
-                suspect.append(text + ": is that finger's base right?")
+                suspect.append(text + (": are those fingers' bases right?" if len(outside) > 1 else
+                                       ": is that finger's base right?"))
     for name, rms, samples, frames, lengths in fingers:
         ratio = finger_ratio(rms, samples, frames, noise)
         if ratio is not None and rms > 1e-6:

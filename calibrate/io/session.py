@@ -270,7 +270,7 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -
     if readings is not None:
         finite = readings[np.isfinite(readings)]
         if finite.size:
-            bounded(path, f"{key}: capture", [finite[np.argmax(np.abs(finite))]], model, [joint])
+            bounded(path, f"{key}: capture '{capture.name}'", [finite[np.argmax(np.abs(finite))]], model, [joint])
         ends = {"start": float(readings[0]), "end": float(readings[-1])}
         for name, value in declared.items():
             if abs(value * scale - ends[name]) > 1e-9 * max(1.0, abs(ends[name])):
@@ -315,7 +315,7 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
                                   f"every joint's (or readings = [[...], ...] in the session)")
         poses = np.column_stack(columns)
         worst = np.nanmax(np.where(np.isfinite(poses), np.abs(poses), 0.0), axis=0)
-        bounded(path, f"{key}: capture", worst, model, range(model.n_joints))
+        bounded(path, f"{key}: capture '{capture.name}'", worst, model, range(model.n_joints))
     markers = marker_links(path, f"{key}: markers", entry["markers"], model.n_joints) if "markers" in entry else {}
     tcp = text(path, f"{key}: tcp_marker", entry["tcp_marker"], "a marker label") if "tcp_marker" in entry else tcp_default
     _check_tcp(path, f"{key}: markers", markers, tcp, model.n_joints)

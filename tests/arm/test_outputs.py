@@ -108,6 +108,10 @@ def test_calibrate_arm_command_on_the_shipped_sample(tmp_path):
     assert " +- " in stdout and "  da  " in stdout  # the ASCII names of the ± and Δ columns
     assert_valid(tmp_path / "out" / "calibration.json", "calibration")
     assert_valid(tmp_path / "out" / "report.json", "report")
+    damaged = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    damaged["joints"][1]["a"] = 2000.0       # beyond what the readers accept: the schema says so too
+    with pytest.raises(AssertionError):
+        assert_valid(damaged, "calibration")
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["calibration.json", "dh.csv", "dh.md",
                                                                   "joint_origins.csv", "report.html", "report.json",
                                                                   "robot.urdf"]  # no calibration.yaml: not a UR

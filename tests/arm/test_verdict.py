@@ -53,5 +53,5 @@ def test_a_scaled_capture_makes_the_calibration_suspect_and_names_the_scale(tmp_
     calibration = calibrate_arm(session, captures=scaled)
     notes = [reason for reason in calibration.verdict.reasons if "in scale" in reason]
     assert calibration.verdict.status == "suspect" and len(notes) == 1, calibration.verdict.reasons
-    shown = float(re.search(r"are ([+-][0-9.]+) %", notes[0]).group(1))
+    shown = float(re.search(r"are ([0-9.]+) % longer than the nominal's", notes[0]).group(1))
     assert abs(shown - 2.0) < 0.25 and "wand" in notes[0]     # 2 % less the assembly errors' share

@@ -46,3 +46,22 @@ def test_occlusions_and_spikes_alone_are_no_swap():
     positions[150:175, 1] = np.nan
     positions[300, 0] += [0.05, 0.0, 0.0]
     assert find_swaps(positions, NOISE) == []
+
+
+@pytest.mark.parametrize("gap", [5, 10, 30])
+def test_a_swap_ending_while_one_marker_is_occluded_is_closed_by_the_hand_over(gap):
+    """Marker 1 occluded from frame 158 for ``gap`` frames: the exchange back at 160 shows only marker 0 jumping to
+    where marker 1 was last seen; before, the swap was taken to run to the end of the capture."""
+    positions = _swapped(_paths(np.random.default_rng(2)), 100, 159)
+    positions[158:158 + gap, 1] = np.nan
+    assert find_swaps(positions, NOISE) == [Swap(0, 1, 100, 159)]
+
+
+def test_an_exchange_never_seen_back_is_reported_open_and_not_repaired():
+    from calibrate.estimation.swaps import repair_swaps
+
+    positions = _swapped(_paths(np.random.default_rng(3)), 300, 399)
+    swaps = find_swaps(positions, NOISE)
+    assert swaps == [Swap(0, 1, 300, 399, closed=False)]
+    repaired, _ = repair_swaps(positions, NOISE)
+    assert np.array_equal(repaired, positions, equal_nan=True)

@@ -67,7 +67,8 @@ def test_dorsum_labels_l_and_r_exchanged_fail_with_the_fingers_outside_the_hand(
         assert all(fc.finger.base[2, 3] > 0.01 for fc in clean.fingers)
         bad = calibrate_hand(session, HandOptions(method=method), capture=swapped)
         assert bad.verdict.status == "failed", (method, bad.verdict)
-        assert any("dorsum labels l and r look exchanged" in reason and "5 of the 5 fingers" in reason
+        assert any("two of the dorsum labels l, r, u look exchanged, most often l and r" in reason
+                   and "5 of the 5 fingers" in reason
                    for reason in bad.verdict.reasons)
 
 
@@ -108,3 +109,29 @@ def test_a_dorsum_marker_that_slips_mid_capture_fails_naming_the_pair():
     assert len(reasons) == 1 and f"'{session.dorsum[2]}'" in reasons[0] and "at frame 301" in reasons[0], reasons
     clean = calibrate_hand(session, **kw)
     assert not any("moved on the hand" in r for r in clean.verdict.reasons)
+
+
+def test_a_swap_that_ends_while_a_marker_is_occluded_is_swapped_back_over_its_frames():
+    """m2 and m3 of the index exchanged in frames 301-400, m3 occluded in frames 399-408 (the exchange back unseen
+    by m3): swapped back over exactly those frames, verdict ok; before, the labels were exchanged to the end."""
+    sim, session, kw = hand_simulated(seed=3, frames=1200, cycles=5, marker_swaps=(("index", 1, 2, 300, 100),))
+    positions = sim.capture.positions.copy()
+    i2, i3 = sim.marker_labels["index"][1:]
+    positions[398:408, list(sim.capture.labels).index(i3)] = np.nan
+    calibration = calibrate_hand(session, capture=replace(sim.capture, positions=positions))
+    assert any(f"markers '{i2}' and '{i3}' had their labels exchanged in frames 301-400" in w for w in calibration.warnings)
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+
+
+def test_some_finger_bases_outside_the_hand_are_suspect_all_of_them_failed():
+    from calibrate.hand.verdict import judge_hand
+
+    fingers = [(name, 0.3e-3, 1000, 400, np.array([0.045, 0.025, 0.02])) for name in ("a", "b", "c", "d")]
+    one = judge_hand(fingers, 0.3e-3, depths=[0.02, -0.004, 0.02, 0.02])
+    assert one.status == "suspect" and any("1 of the 4 fingers" in r and "'b' 4 mm" in r and "that finger's" in r
+                                           for r in one.reasons)
+    two = judge_hand(fingers, 0.3e-3, depths=[0.02, -0.004, -0.003, 0.02])
+    assert two.status == "suspect" and any("those fingers'" in r for r in two.reasons)
+    every = judge_hand(fingers, 0.3e-3, depths=[-0.02] * 4)
+    assert every.status == "failed"
+    assert judge_hand(fingers, 0.3e-3, depths=[0.02] * 4).status == "ok"

@@ -167,6 +167,15 @@ def test_static_pose_declarations_that_are_refused(tmp_path):
             load_arm_session(_folder(tmp_path, 'robot = "melfa_rv2a"\n' + body, files=()))
 
 
+def test_a_table_reading_beyond_any_robot_is_refused_naming_the_file(tmp_path):
+    rows = "".join(f"1 {x} 0 0 {r}\n" for r, x in [(0, 1), (1e9, 2), (90, 3)])
+    (tmp_path / "stops.txt").write_text(rows)
+    layout = '\n[tables.t]\nrows = "stops"\nsweep_column = 1\nreading = 5\n[tables.t.markers]\nP = [2, 3, 4]\n'
+    text = 'robot = "melfa_rv2a"\n' + MELFA_HOME + layout + '\n[[sweep]]\njoint = 1\ncapture = "stops.txt"\ntable = "t"\n'
+    with pytest.raises(SessionError, match=r"sweep 1: capture 'stops.txt': joint 1's reading is 1e\+09 deg, beyond 36000"):
+        load_arm_session(_folder(tmp_path, text, files=()))
+
+
 def test_table_sweeps_take_start_and_end_from_their_readings(tmp_path):
     rows = "".join(f"{j} {x} 0 0 {r}\n" for j, r, x in [(1, 0, 1), (1, 45, 2), (1, 90, 3), (2, 10, 1), (2, 30, 2)])
     (tmp_path / "stops.txt").write_text(rows)
