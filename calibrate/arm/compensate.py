@@ -21,6 +21,11 @@ a program's nominal poses need no base at all (both models share frame 0).
 nominal's) on the calibrated last link; its orientation is that of the nominal tool frame, fixed
 in the last DH frame as the nominal model fixes it (the last DH row is the nominal's: the gauge).
 
+**Coupled readings** (FANUC's J2/J3): the chains take physical joint values; the file edge maps
+a table's readings to physical values through the controller's coupling (calibration.json's
+declared one), and the compensating joints back to readings through the calibrated robot's (its
+identified ratios), so the written ``q1..qn`` are what the controller commands.
+
 The file edge (:func:`compensate`) reads ``calibration.json``, a CSV table (``q1..qn`` in the
 session's joint units, prismatic joints in m; ``x, y, z`` in mm; ``rx, ry, rz`` in deg, URDF
 roll-pitch-yaw: ``R = Rz(rz) Ry(ry) Rx(rx)`` about the fixed base axes) and writes the corrected
@@ -39,6 +44,7 @@ from ..ik import CLIKOptions, IKResult, pose_task, position_task, solve_ik
 from ..ik.clik import gain_warnings, row_warnings
 from ..io.files import write_text_atomic
 from ..kinematics.chain import REVOLUTE, DHRow, SerialChain, chain_from_dh, load_model
+from ..kinematics.coupling import Coupling
 from ..kinematics.dh import dh_from_axes
 from ..kinematics.geometry import matrix_from_rpy, transform
 from .document import read_calibration_document
@@ -73,6 +79,10 @@ class CompensationModel:
         The nominal frame 0 in the nominal model's root frame (identity for a DH table).
     joint_units : str
         ``"deg"`` or ``"rad"``: how tables give revolute readings (prismatic ones in m).
+    coupling, nominal_coupling : Coupling or None
+        Controller readings to physical joint values (:mod:`calibrate.kinematics.coupling`): the
+        calibrated robot's (identified entries at their values) and the controller's (as declared).
+        Both chains take physical values; programs and results are readings.
     """
 
     calibrated: SerialChain
@@ -83,6 +93,17 @@ class CompensationModel:
     home: np.ndarray
     source: str = ""
     warnings: tuple[str, ...] = ()  #: about the calibration itself (a suspect verdict)
+    coupling: Coupling | None = None
+    nominal_coupling: Coupling | None = None
+
+    def physical(self, readings: np.ndarray, *, nominal: bool) -> np.ndarray:
+        """Physical joint values of readings (m, n), through the controller's coupling or the calibrated one."""
+        coupling = self.nominal_coupling if nominal else self.coupling
+        return readings if coupling is None else coupling.physical(readings)
+
+    def readings(self, physical: np.ndarray, *, nominal: bool) -> np.ndarray:
+        coupling = self.nominal_coupling if nominal else self.coupling
+        return physical if coupling is None else coupling.readings(physical)
 
     @property
     def n_joints(self) -> int:
@@ -143,21 +164,34 @@ def _verdict_notes(status, reasons, where) -> tuple[str, ...]:
     return (f"the calibration's verdict is 'suspect' ({text})",) if status == "suspect" else ()
 
 
-def _refuse_coupling(coupled: bool, where) -> None:
-    """Programs and results are controller readings; a coupled calibration's model is in physical joint values."""
-    if coupled:
-        raise CompensationError(f"{where}: the calibration's joint readings are coupled (physical = matrix @ readings "
-                                "+ offset); calibrate compensate does not map readings to physical joint values and "
-                                "back yet, and would write wrong joint commands, so it refuses")
-
-
 def model_from_calibration(cal) -> CompensationModel:
     """The compensation model of an in-memory :class:`ArmCalibration` (refused when its verdict failed)."""
-    _refuse_coupling(getattr(cal.session, "coupling", None) is not None, cal.session.path)
     verdict = getattr(cal, "verdict", None)
     notes = () if verdict is None else _verdict_notes(verdict.status, verdict.reasons, cal.session.path)
+    coupling = getattr(cal.session, "coupling", None)
+    declared = getattr(cal, "declared_coupling", None) or coupling
     return replace(_model(cal.rows, cal.tool_point, cal.nominal, cal.base, cal.session.joint_units, cal.session.home,
-                          str(cal.session.path)), warnings=notes)
+                          str(cal.session.path)), warnings=notes, coupling=coupling, nominal_coupling=declared)
+
+
+def _couplings(document: dict, n: int, path) -> tuple[Coupling | None, Coupling | None]:
+    """calibration.json's coupling (the calibrated robot's) and its declared one (the controller's; the same when
+    the file has none, as files written before it was recorded)."""
+    entry = document.get("coupling")
+    if entry is None:
+        return None, None
+    try:
+        def one(table):
+            matrix, offset = np.array(table["matrix"], dtype=float), np.array(table["offset"], dtype=float)
+            if matrix.shape != (n, n) or offset.shape != (n,) or not (np.isfinite(matrix).all() and np.isfinite(offset).all()):
+                raise ValueError(f"expected a {n} x {n} matrix and {n} offsets")
+            if abs(np.linalg.det(matrix)) < 1e-9:
+                raise ValueError("the matrix is singular: readings cannot be recovered from physical values")
+            return Coupling(matrix=matrix, offset=offset, source=str(path))
+        calibrated = one(entry)
+        return calibrated, one(entry["declared"]) if entry.get("declared") is not None else calibrated
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CompensationError(f"{path}: coupling: {exc}") from exc
 
 
 def read_compensation_model(out) -> CompensationModel:
@@ -183,7 +217,7 @@ def read_compensation_model(out) -> CompensationModel:
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise CompensationError(f"{path}: missing or malformed entry ({exc!r}); expected a calibration.json of "
                                 "calibrate arm") from exc
-    _refuse_coupling(document.get("coupling") is not None, path)
+    coupling, declared = _couplings(document, len(rows), path)
     verdict = document.get("verdict") or {}
     notes = _verdict_notes(verdict.get("status"), verdict.get("reasons", []), path)
     if joint_units not in ("deg", "rad"):
@@ -205,7 +239,7 @@ def read_compensation_model(out) -> CompensationModel:
             continue
         try:
             return replace(_model(rows, tool_point, nominal, base, joint_units, home, str(path), nominal_rows=nominal_rows),
-                           warnings=notes)
+                           warnings=notes, coupling=coupling, nominal_coupling=declared)
         except CompensationError as exc:
             tried.append(str(exc))
     raise CompensationError(f"{path}: the nominal model of the calibration could not be loaded (needed for the nominal "
@@ -300,7 +334,9 @@ def compensate_program(model: CompensationModel, q_program, *, position_only: bo
     Parameters
     ----------
     q_program : array-like, shape (m, n)
-        Joint configurations written with the nominal model (rad or m).
+        Joint configurations written with the nominal model (rad or m), as physical joint values (a
+        coupled robot's readings through ``model.physical(..., nominal=True)`` first; the result's
+        ``q`` back through ``model.readings(..., nominal=False)``, as :func:`compensate` does).
     position_only : bool
         Only the tool point is asked for (3 rows; the orientation is free).
     null_space : str or None
@@ -513,7 +549,7 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
         raise CompensationError(f"{table.path.name}: column(s) {', '.join(taken)} are names of output columns; rename them")
     if program is not None:
         joints = _joint_columns(table, n, required=True)
-        q_in = np.column_stack([table.numbers(c) for c in joints]) * scale
+        q_in = model.physical(np.column_stack([table.numbers(c) for c in joints]) * scale, nominal=True)
         _check_limits(table, model, q_in)
         result = compensate_program(model, q_in, position_only=position_only, null_space=null_space, options=options)
     else:
@@ -534,11 +570,14 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
         joints = _joint_columns(table, n, required=False)
         start = None
         if joints is not None:
-            start = np.column_stack([table.numbers(c) for c in joints]) * scale
+            start = model.physical(np.column_stack([table.numbers(c) for c in joints]) * scale, nominal=True)
             _check_limits(table, model, start)
         result = compensate_targets(model, poses, start=start, position_only=position_only, null_space=null_space,
                                     options=options, orientation_given=all(has_rotation))
     _refuse_failures(table, model, result)
+    if model.coupling is not None:   # what the controllers read: the program's through its own coupling, ours through ours
+        result = replace(result, q_input=model.readings(result.q_input, nominal=True),
+                         q=model.readings(result.q, nominal=False))
     write_text_atomic(output, output_text(table, model, result))
     return result
 

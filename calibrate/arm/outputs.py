@@ -40,6 +40,15 @@ def _line_std(fit) -> dict:
     return {"point_m": np.sqrt(variances[:2]).tolist(), "direction_rad": np.sqrt(variances[2:]).tolist()}
 
 
+def _coupling_dict(coupling, declared) -> dict:
+    """The coupling the calibration used (identified entries at their values) and the one declared (what the
+    controller computes with: ``calibrate compensate`` maps the program's readings through it)."""
+    out = {"matrix": np.asarray(coupling.matrix).tolist(), "offset": np.asarray(coupling.offset).tolist()}
+    if declared is not None:
+        out["declared"] = {"matrix": np.asarray(declared.matrix).tolist(), "offset": np.asarray(declared.offset).tolist()}
+    return out
+
+
 def calibration_dict(cal: ArmCalibration) -> dict:
     """Everything ``calibration.json`` holds (SI units)."""
     session = cal.session
@@ -74,8 +83,8 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "home": session.home.tolist(),
         "joint_units": session.joint_units,
         # physical joint values = matrix @ readings + offset (SI); every joint value in this file is physical
-        "coupling": None if session.coupling is None else {"matrix": np.asarray(session.coupling.matrix).tolist(),
-                                                            "offset": np.asarray(session.coupling.offset).tolist()},
+        "coupling": None if session.coupling is None else _coupling_dict(session.coupling,
+                                                                          getattr(cal, "declared_coupling", None)),
         "gauge": ("frame 0 lies on axis 1 with d1 and theta1 of the nominal table; the last row (a, alpha, d, theta) "
                   "is the nominal's: the data cannot fix them"),
         "joints": joints,

@@ -135,6 +135,7 @@ class ArmCalibration:
     rejected: tuple = ()                   #: per sweep and marker, the samples left out (see :func:`_rejected`)
     swaps: tuple = ()                      #: per sweep, label swaps exchanged back (joint, label a, label b, first, last)
     poses: object | None = None            #: the :class:`calibrate.arm.posed.PoseFit` of the session's [[poses]]
+    declared_coupling: object | None = None  #: the coupling as declared (the controller's), before any identification
 
     def refinement_group_joint(self, group: int) -> int | None:
         """The 1-based joint swept by the refinement's frame group ``group`` (sweeps in joint order; None: poses)."""
@@ -537,7 +538,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                           plots=_plot_data(fits, captures_by_joint), residuals=tuple(residuals), verdict=verdict,
                           rejected=tuple(_rejected(in_order, notes, refinement, fits, spans)),
                           swaps=tuple((s.joint + 1,) + swap for s in in_order for swap in notes[s.joint].swaps),
-                          poses=pose_fit)
+                          poses=pose_fit, declared_coupling=declared.coupling)
 
 
 def _residual_table(session, ordered, captures, notes, fits, refinement, spans, calibrated, base, links, homes, angles):

@@ -335,17 +335,42 @@ def test_a_failed_calibration_is_refused_and_a_suspect_one_is_flagged(calibrated
     assert result.exit_code == 0 and "warning: the calibration's verdict is 'suspect'" in result.output
 
 
-def test_a_calibration_of_coupled_readings_is_refused_not_compensated_wrongly(calibrated, tmp_path):
-    """Programs are controller readings; a coupled calibration's model is in physical joint values (FANUC J2/J3):
-    until the mapping exists, refusing is the only answer that cannot move the robot to the wrong place."""
-    _, calibration, folder = calibrated["melfa_rv2a"]
-    document = json.loads((folder / "calibration.json").read_text(encoding="utf-8"))
-    assert document["coupling"] is None                     # an uncoupled session says so
-    matrix = np.eye(6)
-    matrix[2, 1] = 1.0                                     # physical J3 = J3 + J2
-    document["coupling"] = {"matrix": matrix.tolist(), "offset": [0.0] * 6}
-    (tmp_path / "coupled").mkdir()
-    (tmp_path / "coupled" / "calibration.json").write_text(json.dumps(document), encoding="utf-8")
-    program = _write_csv(tmp_path / "p.csv", [f"q{k}" for k in range(1, 7)], [[0, 10, 20, 0, 30, 0]])
-    output = _run_failing(tmp_path / "coupled", ["--program", str(program)], tmp_path)
-    assert "coupled" in output and "refuses" in output
+def test_coupled_readings_are_compensated_through_both_couplings_end_to_end(tmp_path):
+    """A FANUC-type tracker CPA whose real J3/J2 coupling is 1.006 while the controller computes with 1 (identified
+    by the calibration): ``calibrate compensate`` reads the program's readings through the controller's coupling
+    and writes readings through the real one. Pushed through the true robot (its chain, mount and coupling), the
+    compensated readings reach what the nominal model meant at the programmed readings (the controller's
+    coupling) within a few times the calibration's own TCP error; the programmed readings miss by millimetres."""
+    from calibrate.simulate.tracker import write_tracker_session
+
+    (tmp_path / "cpa").mkdir()
+    written = write_tracker_session(tmp_path / "cpa", np.random.default_rng(4), ratio=1.006, identify=True)
+    out = tmp_path / "out"
+    done = CliRunner().invoke(main, ["arm", str(written.folder), "-o", str(out), "--quiet"])
+    assert done.exit_code == 0, done.output
+    document = json.loads((out / "calibration.json").read_text(encoding="utf-8"))
+    assert document["coupling"]["matrix"][2][1] == pytest.approx(1.006, abs=3e-4)
+    assert document["coupling"]["declared"]["matrix"][2][1] == 1.0
+    sim, nominal = written.sim, load_model("fanuc_lrmate200id")
+    declared = np.array(document["coupling"]["declared"]["matrix"])
+    home_readings = np.linalg.solve(declared, np.array(document["home"]))
+    rng = np.random.default_rng(5)
+    readings = home_readings + np.radians(rng.uniform(-25.0, 25.0, (40, 6)))
+    program = _write_csv(tmp_path / "p.csv", [f"q{k}" for k in range(1, 7)], np.degrees(readings).tolist())
+    done = CliRunner().invoke(main, ["compensate", str(out), "--program", str(program), "-o", str(tmp_path / "c.csv"),
+                                     "--position-only"])
+    assert done.exit_code == 0, done.output
+    with open(tmp_path / "c.csv", newline="", encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    compensated = np.radians([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
+    dh = chain_from_dh(tuple(nominal.dh), tool_point=np.asarray(nominal.dh_tool))
+    truth = truth_table(sim)
+    meant = (truth.base @ dh.tool_pose(readings @ declared.T))[:, :3, 3]          # the controller's idea, true mount
+    true_chain = chain_from_dh(sim.true_chain.dh, tool_point=sim.true_chain.dh_tool)
+
+    def rms(q_readings):
+        reached = (sim.base @ true_chain.tool_pose(q_readings @ written.matrix.T))[:, :3, 3]
+        return float(np.sqrt((np.linalg.norm(reached - meant, axis=1) ** 2).mean()))
+
+    assert rms(readings) > 1e-3
+    assert rms(compensated) < 0.1 * rms(readings) and rms(compensated) < 0.2e-3, (rms(readings), rms(compensated))
