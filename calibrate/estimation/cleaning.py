@@ -44,8 +44,9 @@ class Cleaning:
         out = [f"{where}: markers '{a}' and '{b}' had their labels exchanged in frames {first + 1}-{last + 1} "
                "(by continuity, or by the rigid distances of a sweep); they were swapped back"
                for a, b, first, last in self.swaps]
-        out += [f"{where}: markers '{a}' and '{b}' look exchanged from frame {first + 1} on, and no exchange back was "
-                "seen (it may have ended while one of them was occluded): not repaired; check their labels there"
+        out += [f"{where}: markers '{a}' and '{b}' exchanged their labels once, at frame {first + 1}, and no second "
+                "exchange was seen: the labels are wrong either before or after it (from the start of the capture, or "
+                "to its end, or until an exchange hidden by an occlusion); not repaired: check their labels"
                 for a, b, first in self.unresolved]
         if self.spikes:
             total = sum(len(frames) for frames in self.spikes.values())
