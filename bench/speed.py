@@ -200,28 +200,64 @@ def _samples(sim) -> int:
     return total
 
 
+def _rss_mb() -> float:
+    """This process's resident set now, MB (Linux; NaN elsewhere)."""
+    try:
+        return int(Path("/proc/self/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def _peak_mb() -> float:
+    """This process's peak resident set so far, MB (ru_maxrss is KB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def scaling_point(target: float) -> dict:
+    """One scaling point, in this process (run it in a fresh one: ``--scaling-point``, see :func:`scaling`).
+
+    Simulates a session of about ``target`` samples, then calibrates it (captures in memory).
+    Peak memory is this process's: ``sim_peak_mb`` after the simulation (the simulator's own
+    footprint), ``sim_rss_mb`` what stays resident of it, ``peak_rss_mb`` at the end, so the
+    calibration adds ``peak_rss_mb - sim_rss_mb`` at most.
+    """
+    markers = 2 if target <= 1e6 else 3
+    per_frame = markers * 21 + 6  # moving markers summed over the 6 sweeps (+TCP in each)
+    frames = max(20, int(round(target / per_frame)))
+    sim = _session(frames, markers)
+    sim_peak, sim_rss = _peak_mb(), _rss_mb()
+    with tempfile.TemporaryDirectory() as folder:
+        write_arm_session(sim, folder) if frames <= 65535 else _write_session_toml_only(sim, folder)
+        session = load_arm_session(folder)
+        start, cpu = time.perf_counter(), time.process_time()
+        calibrate_arm(session, captures=sim.captures)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    samples = _samples(sim)
+    return {"samples": samples, "frames_per_sweep": frames, "markers_per_link": markers, "seconds": wall,
+            "cpu_seconds": cpu, "us_per_sample": wall / samples * 1e6, "sim_peak_mb": sim_peak, "sim_rss_mb": sim_rss,
+            "peak_rss_mb": _peak_mb(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS", "unset")}
+
+
 def scaling(targets) -> list[dict]:
-    """Compute time of calibrate_arm (captures in memory) against total samples."""
+    """Compute time and peak memory of calibrate_arm (captures in memory) against total samples.
+
+    Each point runs in a child process of its own (:func:`scaling_point`), so its peak memory is
+    its own, not the bench's earlier stages'; its time is the calibration's alone (CPU: that child's
+    ``process_time`` over the calibration).
+    """
     rows = []
     for target in targets:
-        markers = 2 if target <= 1e6 else 3
-        per_frame = markers * 21 + 6  # moving markers summed over the 6 sweeps (+TCP in each)
-        frames = max(20, int(round(target / per_frame)))
-        sim = _session(frames, markers)
-        with tempfile.TemporaryDirectory() as folder:
-            write_arm_session(sim, folder) if frames <= 65535 else _write_session_toml_only(sim, folder)
-            session = load_arm_session(folder)
-            start, cpu = time.perf_counter(), _cpu()
-            calibrate_arm(session, captures=sim.captures)
-            wall = time.perf_counter() - start
-        samples = _samples(sim)
-        rows.append({"samples": samples, "frames_per_sweep": frames, "markers_per_link": markers, "seconds": wall,
-                     "cpu_seconds": _cpu() - cpu, "us_per_sample": wall / samples * 1e6,
-                     "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
+        done = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--scaling-point", repr(float(target))],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"scaling point {target:g} failed: {done.stderr.strip()}")
+        rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
     if len(rows) >= 2:
         slope = np.polyfit(np.log([r["samples"] for r in rows]), np.log([r["seconds"] for r in rows]), 1)[0]
+        cpu_slope = np.polyfit(np.log([r["samples"] for r in rows]), np.log([r["cpu_seconds"] for r in rows]), 1)[0]
         for r in rows:
             r["fitted_exponent"] = float(slope)
+            r["fitted_exponent_cpu"] = float(cpu_slope)
     return rows
 
 
@@ -275,7 +311,12 @@ def main(argv=None) -> int:
     parser.add_argument("--robots", type=int, default=40, help="sessions in the batch (default 40)")
     parser.add_argument("--repeat", type=int, help="runs per stage row, the median shown (default 3, --quick 1)")
     parser.add_argument("--json", type=Path, help="also write the results as JSON")
+    parser.add_argument("--scaling-point", type=float, metavar="SAMPLES",
+                        help="only one scaling point, in this process: print its row as JSON (what scaling() runs)")
     args = parser.parse_args(argv)
+    if args.scaling_point is not None:
+        print(json.dumps(scaling_point(args.scaling_point)))
+        return 0
     repeat = args.repeat or (1 if args.quick else 3)
     results = {"machine": {"cores": os.cpu_count(), "load_before": _load(),
                            "omp_num_threads": os.environ.get("OMP_NUM_THREADS", "unset")}}
@@ -303,12 +344,15 @@ def main(argv=None) -> int:
     targets_ = [1e4, 1e5] if args.quick else [t for t in (1e4, 1e5, 1e6, 1e7) if t <= args.max_samples]
     results["scaling"] = scaling(targets_)
     print("\nscaling (UR5, captures in memory)")
-    print(f"{'samples':>10}{'frames/sweep':>14}{'wall s':>9}{'us/sample':>11}{'peak MB':>9}")
+    print("(each point in its own process: peak MB is that process's, the simulator's own peak beside it)")
+    print(f"{'samples':>10}{'frames/sweep':>14}{'wall s':>9}{'cpu s':>9}{'us/sample':>11}{'sim peak MB':>13}"
+          f"{'peak MB':>9}")
     for r in results["scaling"]:
-        print(f"{r['samples']:>10}{r['frames_per_sweep']:>14}{r['seconds']:>9.2f}{r['us_per_sample']:>11.3f}"
-              f"{r['peak_rss_mb']:>9.0f}")
+        print(f"{r['samples']:>10}{r['frames_per_sweep']:>14}{r['seconds']:>9.2f}{r['cpu_seconds']:>9.2f}"
+              f"{r['us_per_sample']:>11.3f}{r['sim_peak_mb']:>13.0f}{r['peak_rss_mb']:>9.0f}")
     if results["scaling"] and "fitted_exponent" in results["scaling"][0]:
-        print(f"fitted exponent of time vs samples: {results['scaling'][0]['fitted_exponent']:.2f} (1 is linear)")
+        print(f"fitted exponent of time vs samples: {results['scaling'][0]['fitted_exponent']:.2f} wall, "
+              f"{results['scaling'][0]['fitted_exponent_cpu']:.2f} CPU (1 is linear)")
     count = 4 if args.quick else args.robots
     results["batch"] = batch(count, args.jobs)
     b = results["batch"]
