@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Parameters, SessionModel, normal_equations
+from .model import Parameters, SessionModel, cost_of, normal_equations
 
 #: chi-square quantiles 1 - 1e-6 with 1 and 3 degrees of freedom
 CHI2_1, CHI2_3 = 23.93, 30.66
@@ -108,14 +108,13 @@ def test_extras(model: SessionModel, p: Parameters, residual: np.ndarray, mask: 
     ``estimate`` (rad or m; (3,) m for a shift) and ``std``.
     """
     fs = model.frames
-    weighted = residual * mask[..., None]
     sums = getattr(system, "sums", None)
     if sums is None or sums.model is not model or sums.mask is not mask:
         sums = _Sums(model, residual, mask)
-        system = normal_equations(model, p, weighted, mask, block_frames, visit=sums.add)
+        system = normal_equations(model, p, residual, mask, block_frames, visit=sums.add)
     n_samples = int(mask.sum())
     dof = max(3 * n_samples - model.G - int(system.free.sum()), 1)
-    sigma2 = float((weighted ** 2).sum()) / dof
+    sigma2 = cost_of(residual, mask, block_frames) / dof
     if not sigma2 > 0:
         return []
     off, sh = sums.off, sums.sh

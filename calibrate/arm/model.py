@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..estimation.schur import ScalarFrames
+from ..estimation.schur import ScalarFrames, eliminate
 from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
 
@@ -328,7 +328,11 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
 
     Assembled block by block of frames (memory stays bounded): the dense columns (base, rows,
     extras) by BLAS; each marker's three columns are its link's rotation on its own rows, so
-    their blocks are built directly (R^T R = I: a marker's own block is its sample count).
+    their blocks are built directly (R^T R = I: a marker's own block is its sample count). Each
+    block's frame angles are eliminated as it is assembled (:func:`~calibrate.estimation.schur.eliminate`),
+    so only the reduced system (G x G) and each frame's coupling row (for the back-substitution)
+    are kept. ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not
+    count, whatever it holds there.
     ``visit(frames, columns, b, d, gt)``, when given, is called with every block's columns (``dense``
     already masked) and its frames' rows of ``b``, ``d``, ``gt`` (so a caller needing more sums
     makes no second pass).
@@ -340,6 +344,8 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
     b = np.zeros((F, G))
     d = np.zeros(F)
     gt = np.zeros(F)
+    reduction = np.zeros((G, G))
+    reduction_rhs = np.zeros(G)
     for start in range(0, F, block_frames):
         frames = slice(start, min(start + block_frames, F))
         c = model.columns(p, frames)
@@ -350,7 +356,7 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
             dense *= block_mask[None, ..., None]
         rotations = c.rotations * block_mask[..., None, None]
         jt = c.angle * block_mask[..., None]
-        e = residual[frames]
+        e = residual[frames] * block_mask[..., None]
         flat = dense.reshape(K, -1)
         a[:K, :K] += flat @ flat.T                                               # BLAS: the hot spot
         a[:K, K:] += np.einsum("kbmc,bmcj->kmj", dense, rotations, optimize=True).reshape(K, 3 * M)
@@ -359,22 +365,47 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
             a[K + 3 * m:K + 3 * m + 3, K + 3 * m:K + 3 * m + 3] += counts[m] * np.eye(3)
         gg[:K] += flat @ e.ravel()
         gg[K:] += np.einsum("bmcj,bmc->mj", rotations, e).ravel()
-        b[frames, :K] = np.einsum("kbmc,bmc->bk", dense, jt, optimize=True)
-        b[frames, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
+        b_c = b[frames]
+        b_c[:, :K] = np.einsum("kbmc,bmc->bk", dense, jt, optimize=True)
+        b_c[:, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
         d[frames] = (jt * jt).sum(axis=(1, 2))
         gt[frames] = (jt * e).sum(axis=(1, 2))
+        taken, taken_rhs = eliminate(b_c, d[frames], gt[frames])
+        reduction += taken
+        reduction_rhs += taken_rhs
         if visit is not None:
-            visit(frames, c, b[frames], d[frames], gt[frames])
+            visit(frames, c, b_c, d[frames], gt[frames])
     a[K:, :K] = a[:K, K:].T
-    return ScalarFrames(a, b, d, gg, gt)
+    return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
 
 
-def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096) -> np.ndarray:
-    """Observed minus predicted for every frame, (F, M, 3); 0 where a sample is missing."""
+def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None):
+    """Observed minus predicted for every frame, (F, M, 3); 0 where a sample is missing.
+
+    Built block by block in one output array; with ``mask`` (F, M) also the cost, the sum of the
+    squared residuals of the ``mask`` samples: then ``(residual, cost)``.
+    """
     obs = model.frames.observations
     F = len(obs)
-    predicted = np.concatenate([model.predict(p, slice(s, min(s + block_frames, F))) for s in range(0, F, block_frames)])
-    return np.where(np.isfinite(obs), obs - predicted, 0.0)
+    out = np.empty(obs.shape)
+    cost = 0.0
+    for s in range(0, F, block_frames):
+        frames = slice(s, min(s + block_frames, F))
+        part = out[frames]
+        np.subtract(obs[frames], model.predict(p, frames), out=part)
+        part[~np.isfinite(obs[frames])] = 0.0
+        if mask is not None:
+            cost += cost_of(part, mask[frames])
+    return out if mask is None else (out, cost)
+
+
+def cost_of(residual: np.ndarray, mask: np.ndarray, block_frames: int = 4096) -> float:
+    """Sum of the squared residuals (F, M, 3) of the ``mask`` (F, M) samples, block by block (no full-size copy)."""
+    cost = 0.0
+    for s in range(0, len(residual), block_frames):
+        frames = slice(s, s + block_frames)
+        cost += float(((residual[frames] * mask[frames][..., None]) ** 2).sum())
+    return cost
 
 
 def tool_jacobian(rows, free, base: np.ndarray, tool_point: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -135,21 +135,19 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
     (noise-free data), where the variance estimate is zero. With ``collect``, the linearisations
     after the first also gather what :func:`test_extras` needs (``system.sums``).
     """
-    weight = mask[..., None]
     dof = max(3 * int(mask.sum()) - model.G - int(np.count_nonzero(~model.frames.pinned)), 1)
     decreases = []
 
     def evaluate(state):
-        residual = residual_of(model, state, block_frames)
-        return float(((residual * weight) ** 2).sum()), residual
+        residual, cost = residual_of(model, state, block_frames, mask)
+        return cost, residual
 
     def linearise(state, residual):
         # from the second iteration on a linearisation may be the last: it then also gathers the
         # assumption tests' sums (the score test on the last linearisation is the test at the
         # linearised optimum, so no further pass over the samples is needed for it)
         sums = _Sums(model, residual, mask) if collect and decreases else None
-        system = normal_equations(model, state, residual * weight, mask, block_frames,
-                                  visit=None if sums is None else sums.add)
+        system = normal_equations(model, state, residual, mask, block_frames, visit=None if sums is None else sums.add)
         system.sums = sums
         return system
 
@@ -205,8 +203,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     finite = np.isfinite(frames.observations).all(axis=2)
     found = np.zeros_like(finite) if rejected is None else (np.asarray(rejected, dtype=bool) & finite)
     mask = finite & ~found
-    initial = residual_of(model, p, block_frames)
-    initial_cost = float(((initial * mask[..., None]) ** 2).sum())
+    initial_cost = residual_of(model, p, block_frames, mask)[1]
     initial_samples = max(int(mask.sum()), 1)
     iterations, tests = 0, []
     for _ in range(8):
@@ -238,7 +235,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     free_angles = int(system.free.sum())
     dof = max(3 * n_samples - model.G - free_angles, 1)
     starts = np.flatnonzero(np.r_[True, frames.groups[1:] != frames.groups[:-1]])
-    factor = correlation_factor(residual * mask[..., None], mask, starts)
+    factor = correlation_factor(residual, mask, starts)      # it reads the mask samples only
     variance = factor * cost / dof
     covariance = _covariance(system.schur, variance)
     diagonal = np.full(model.G, np.nan) if covariance is None else np.diag(covariance)

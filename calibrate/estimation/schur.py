@@ -108,6 +108,16 @@ class FrameBlocks:
         return damped_step(self.a, self.b, self.d, self.gg, self.gl, damping)
 
 
+def eliminate(b, d, gt):
+    """What a block of frames with one parameter each takes off the global system: (sum b b^T / d, sum b gt / d).
+
+    ``b`` (F, G), ``d`` (F,) (0 for a pinned frame, which takes nothing off), ``gt`` (F,); the sums
+    of :class:`ScalarFrames`, for a caller that eliminates its frames block by block.
+    """
+    d = np.where(d > 1e-300, d, 1.0)
+    return (b / d[:, None]).T @ b, (b * (gt / d)[:, None]).sum(axis=0)
+
+
 class ScalarFrames:
     """Normal equations with one parameter per frame, the frames eliminated before damping.
 
@@ -122,6 +132,21 @@ class ScalarFrames:
         self.schur = a - (b / self.d[:, None]).T @ b
         self.rhs = gg - (b * (gt / self.d)[:, None]).sum(axis=0)
         self.scale = np.sqrt(np.maximum(np.diag(self.schur), 1e-300))
+
+    @classmethod
+    def reduced(cls, schur, rhs, b, d, gt) -> "ScalarFrames":
+        """The system from its reduced form, the frames already eliminated (block by block, :func:`eliminate`).
+
+        ``schur`` = A - sum b_f b_f^T / d_f and ``rhs`` = g_g - sum b_f gt_f / d_f over the free
+        frames; ``b``, ``d``, ``gt`` as for the constructor (for the back-substitution).
+        """
+        system = cls.__new__(cls)
+        system.b, system.gt = b, gt
+        system.free = d > 1e-300
+        system.d = np.where(system.free, d, 1.0)
+        system.schur, system.rhs = schur, rhs
+        system.scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
+        return system
 
     def step(self, damping: float):
         """(dg (G,), dl (F,)); raises LinAlgError when the damped system is singular."""

@@ -34,3 +34,69 @@ def test_link_poses_of_sweeps_and_static_poses_equal_the_chain():
     np.testing.assert_allclose(model.link_poses(chain, q, slice(None)), chain.link_poses(q), atol=1e-12)
     some = np.r_[5:70, 200:250]                  # a block across groups, by index
     np.testing.assert_allclose(model.link_poses(chain, q[some], some), chain.link_poses(q[some]), atol=1e-12)
+
+
+def _small_session(rng):
+    """A UR5 session model with sweeps, static poses, pinned frames, missing samples and both kinds of extras."""
+    from calibrate.arm.model import Extras
+    from calibrate.kinematics.dh import ParallelThresholds, fixed_parameters
+
+    nominal = load_model("ur5")
+    home = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
+    rows, _ = dh_chain_rows(nominal, home)
+    T = 6
+    q = np.tile(home, (6 * T + 4, 1))
+    moving = np.r_[np.repeat(np.arange(6), T), [-1] * 4]
+    groups = np.r_[np.repeat(np.arange(6), T), [6] * 4]
+    for j in range(6):
+        q[j * T:(j + 1) * T, j] += np.linspace(0.0, 1.0, T)
+    q[6 * T:] += rng.uniform(-0.5, 0.5, (4, 6))
+    links = [1, 2, 2, 3, 4, 5, 6, 6]
+    local = rng.uniform(-0.1, 0.1, (len(links), 3))
+    pinned = (np.arange(len(q)) % T == 0) & (moving >= 0)
+    frames = FrameSet(observations=np.zeros((len(q), len(links), 3)), configurations=q, moving=moving, pinned=pinned,
+                      groups=groups, group_names=tuple("abcdefg"))
+    _, directions = chain_from_dh(rows).axis_lines(home)
+    fixed = fixed_parameters(rows, directions, ParallelThresholds())
+    model = SessionModel(rows, fixed, frames, links, Extras(offsets=((2, 4),), shifts=((5, 3),)))
+    theta = np.where(moving >= 0, q[np.arange(len(q)), np.maximum(moving, 0)], 0.0)
+    p = model.parameters(rows, np.eye(4), local, theta)
+    p = model.step(p, rng.normal(0, 1e-3, model.G), np.zeros(len(q)))          # extras away from 0
+    residual = rng.normal(0.0, 1e-3, (len(q), len(links), 3))
+    mask = rng.random((len(q), len(links))) > 0.1
+    return model, p, residual, mask
+
+
+def test_normal_equations_by_blocks_equal_the_finite_difference_system():
+    """Schur complement, gradient and step of normal_equations (small blocks, missing samples, pinned frames,
+    extras) equal those of the full Jacobian built from predictions by finite differences."""
+    from calibrate.arm.model import normal_equations
+
+    model, p, residual, mask = _small_session(np.random.default_rng(5))
+    F, G = model.frames.n_frames, model.G
+    free = ~model.frames.pinned & (model.frames.moving >= 0)
+
+    def predict(vector):
+        dtheta = np.zeros(F)
+        dtheta[free] = vector[G:]
+        return model.predict(model.step(p, vector[:G], dtheta), slice(None))
+
+    size = G + int(free.sum())
+    step = 1e-6
+    jacobian = np.stack([(predict(step * e) - predict(-step * e)) / (2 * step) for e in np.eye(size)], axis=-1)
+    jacobian = jacobian[mask]                                                   # (samples, 3, size)
+    full = np.einsum("sci,scj->ij", jacobian, jacobian)
+    gradient = np.einsum("sci,sc->i", jacobian, residual[mask])
+    a, b, l_ = full[:G, :G], full[:G, G:], full[G:, G:]
+    schur = a - b @ np.linalg.solve(l_, b.T)
+    rhs = gradient[:G] - b @ np.linalg.solve(l_, gradient[G:])
+    for block_frames in (5, 4096):
+        system = normal_equations(model, p, residual, mask, block_frames)
+        np.testing.assert_allclose(system.schur, schur, rtol=1e-6, atol=1e-7 * np.abs(schur).max())
+        np.testing.assert_allclose(system.rhs, rhs, rtol=1e-6, atol=1e-7 * np.abs(rhs).max())
+        np.testing.assert_array_equal(system.free, free)
+        dg, dtheta = system.step(0.0)
+        exact = np.linalg.solve(full, gradient)
+        np.testing.assert_allclose(dg, exact[:G], rtol=1e-4, atol=1e-6 * np.abs(exact[:G]).max())
+        np.testing.assert_allclose(dtheta[free], exact[G:], rtol=1e-4, atol=1e-6 * np.abs(exact[G:]).max())
+        np.testing.assert_array_equal(dtheta[~free], 0.0)
