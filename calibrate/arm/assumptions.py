@@ -52,47 +52,48 @@ class _Sums:
         self.sh = {"count": np.zeros((groups, M)), "ac": np.zeros((groups, M, 3, G)), "d": np.zeros((groups, M, 3, 3)),
                    "u": np.zeros((groups, M, 3))}
 
-    def add(self, frames, c, b_c, d_c, gt) -> None:
+    def add(self, block) -> None:
+        """Add one :class:`~calibrate.arm.model.Block` of :func:`normal_equations`' assembly."""
         model, off, sh = self.model, self.off, self.sh
-        n, M, K = len(model.rows), model.M, model.K
-        predicted, poses, chain = c.predicted, c.poses, c.chain
-        w = self.mask[frames]
-        scale = np.where(d_c > 1e-300, 1.0 / np.where(d_c > 1e-300, d_c, 1.0), 0.0)
-        dense = c.dense                                      # masked by normal_equations
-        rotations = c.rotations * w[..., None, None]
-        jt = c.angle * w[..., None]
-        e = self.residual[frames] * w[..., None]
-        g_of = model.frames.groups[frames]
+        n, M, K, G = len(model.rows), model.M, model.K, model.G
+        c, b_c, gt = block.columns, block.b, block.gt
+        w = self.mask[block.frames]
+        size = len(w)
+        scale = np.where(block.d > 1e-300, 1.0 / np.where(block.d > 1e-300, block.d, 1.0), 0.0)
+        g_of = model.frames.groups[block.frames]
         # shifts: a marker's three columns are its link's rotation on its own rows
-        rt_dense = np.einsum("bmji,kbmj->bmik", rotations, dense, optimize=True)      # (B, M, 3, K)
-        coupling = np.einsum("bmji,bmj->bmi", rotations, jt)                          # (B, M, 3)
-        gradient = np.einsum("bmji,bmj->bmi", rotations, e)                           # (B, M, 3)
-        for group in np.unique(g_of):
-            inside = g_of == group
-            sh["count"][group] += w[inside].sum(axis=0)
-            sh["ac"][group, :, :, :K] += rt_dense[inside].sum(axis=0)
+        coupling = b_c[:, K:].reshape(size, M, 3)                                      # R^T (angle column)
+        weighted = coupling * scale[:, None, None]                                     # (B, M, 3)
+        counts = w.sum(axis=0) if len(block.runs) == 1 else None
+        for (first, last), marker_dense in zip(block.runs, block.marker_dense):
+            group, inside = g_of[first], slice(first, last)
+            count = counts if counts is not None else w[inside].sum(axis=0)
+            sh["count"][group] += count
+            sh["ac"][group, :, :, :K] += marker_dense.transpose(0, 2, 1)
             for m in range(M):
-                sh["ac"][group, m, :, K + 3 * m:K + 3 * m + 3] += w[inside, m].sum() * np.eye(3)
-            weighted = coupling[inside] * scale[inside, None, None]                    # (b, M, 3)
-            sh["d"][group] += np.einsum("bmi,bmj->mij", weighted, coupling[inside])
-            sh["ac"][group] -= np.einsum("bmi,bg->mig", weighted, b_c[inside])
-            sh["u"][group] += gradient[inside].sum(axis=0) - (weighted * gt[inside, None, None]).sum(axis=0)
-        # offsets: a joint's column during a group
-        for joint in range(n):
-            column = model.joint_column(poses, chain, joint, predicted) * w[..., None]    # (B, M, 3)
-            if not column.any():
-                continue
-            flat_ac = np.concatenate([np.einsum("bmc,kbmc->bk", column, dense, optimize=True),
-                                      np.einsum("bmc,bmcj->bmj", column, rotations).reshape(len(column), 3 * M)], axis=1)
-            a = (column ** 2).sum(axis=(1, 2))
-            u = (column * e).sum(axis=(1, 2))
-            coupling_k = (column * jt).sum(axis=(1, 2))
-            for group in np.unique(g_of):
-                inside = g_of == group
-                weighted = coupling_k[inside] * scale[inside]
-                off["a"][group, joint] += a[inside].sum() - (weighted * coupling_k[inside]).sum()
-                off["ac"][group, joint] += flat_ac[inside].sum(axis=0) - weighted @ b_c[inside]
-                off["u"][group, joint] += u[inside].sum() - (weighted * gt[inside]).sum()
+                sh["ac"][group, m, :, K + 3 * m:K + 3 * m + 3] += count[m] * np.eye(3)
+            sh["d"][group] += np.einsum("bmi,bmj->mij", weighted[inside], coupling[inside])
+            sh["ac"][group] -= (weighted[inside].reshape(last - first, 3 * M).T @ b_c[inside]).reshape(M, 3, G)
+            sh["u"][group] += block.gradient[inside].sum(axis=0) - (weighted[inside] * gt[inside, None, None]).sum(axis=0)
+        # offsets: a joint's column during a group, every joint at once
+        columns = np.stack([model.joint_column(c.poses, c.chain, joint, c.predicted) for joint in range(n)])
+        columns *= w[None, ..., None]                                                  # (n, B, M, 3)
+        a = (columns ** 2).sum(axis=(2, 3))                                            # (n, B)
+        u = np.einsum("nbmc,bmc->nb", columns, block.residual)
+        coupling_k = np.einsum("nbmc,bmc->nb", columns, block.angle)
+        by_marker = np.ascontiguousarray(columns.transpose(2, 0, 1, 3))                # (M, n, B, 3)
+        dense = c.dense.transpose(1, 0, 2, 3)                                          # (M, K, B, 3)
+        for (first, last) in block.runs:
+            group, inside = g_of[first], slice(first, last)
+            rows = by_marker[:, :, inside].reshape(M, n, 3 * (last - first))
+            with_dense = np.matmul(dense[:, :, inside].reshape(M, K, -1), rows.transpose(0, 2, 1)).sum(axis=0)  # (K, n)
+            with_markers = np.matmul(rows, block.marker_rows[:, 3 * first:3 * last])                         # (M, n, 3)
+            weighted_k = coupling_k[:, inside] * scale[inside]                                                # (n, b)
+            off["a"][group] += a[:, inside].sum(axis=1) - (weighted_k * coupling_k[:, inside]).sum(axis=1)
+            off["ac"][group, :, :K] += with_dense.T
+            off["ac"][group, :, K:] += with_markers.transpose(1, 0, 2).reshape(n, 3 * M)
+            off["ac"][group] -= weighted_k @ b_c[inside]
+            off["u"][group] += u[:, inside].sum(axis=1) - (weighted_k * gt[inside]).sum(axis=1)
 
 
 def test_extras(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, system=None, *,

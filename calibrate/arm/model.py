@@ -121,24 +121,25 @@ def screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.nda
 
     ``frame`` (F, 4, 4) is the world pose of the frame the row starts from (the link frame after
     the joint's motion); the row is ``Rz(theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)``, so each
-    parameter is a screw about (or along) a known line. ``points`` is (F, M, 3).
+    parameter is a screw about (or along) a known line. ``points`` is (..., F, 3) (frames on the
+    second last axis: (M, F, 3) for the markers of a block, marker first).
     """
     rotation, origin = frame[:, :3, :3], frame[:, :3, 3]
     z = rotation[:, :, 2]
     if key == "theta":
-        return np.cross(z[:, None, :], points - origin[:, None, :])
+        return np.cross(z, points - origin)
     if key == "d":
-        return np.broadcast_to(z[:, None, :], points.shape)
+        return np.broadcast_to(z, points.shape)
     c, s_ = math.cos(row.theta), math.sin(row.theta)
     x = rotation @ np.array([c, s_, 0.0])
     if key == "a":
-        return np.broadcast_to(x[:, None, :], points.shape)
+        return np.broadcast_to(x, points.shape)
     centre = origin + row.d * z + row.a * x
     if key == "alpha":
-        return np.cross(x[:, None, :], points - centre[:, None, :])
+        return np.cross(x, points - centre)
     y = rotation @ (np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
         [0.0, math.cos(row.alpha), math.sin(row.alpha)]))
-    return np.cross(y[:, None, :], points - centre[:, None, :])
+    return np.cross(y, points - centre)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,7 +147,8 @@ class Columns:
     """The Jacobian of one block of frames (d prediction / d parameter), by kind of column."""
 
     predicted: np.ndarray       #: (B, M, 3)
-    dense: np.ndarray           #: (K, B, M, 3): base (6), free rows, extras
+    dense: np.ndarray           #: (K, M, B, 3): base (6), free rows, extras; marker before frame, so a marker's
+    #: column block (K, B*3) is a matrix without a copy
     rotations: np.ndarray       #: (B, M, 3, 3): each marker's own three columns (its link's rotation)
     angle: np.ndarray           #: (B, M, 3): the frame's own angle (zero where pinned or none)
     poses: np.ndarray | None = None  #: (B, n+1, 4, 4): every link frame in the capture frame
@@ -258,15 +260,16 @@ class SessionModel:
         fs = self.frames
         predicted, link_poses, poses, chain = self.predict(p, frames, with_poses=True)
         size = len(predicted)
-        dense = np.zeros((self.K, size, self.M, 3))      # parameter axis first: every column is contiguous
-        lever = predicted - p.base[:3, 3]                  # base: small rotation about the capture axes, then translation
+        points = predicted.transpose(1, 0, 2)             # (M, B, 3), the dense columns' layout
+        dense = np.zeros((self.K, self.M, size, 3))      # parameter axis first: every column is contiguous
+        lever = points - p.base[:3, 3]                     # base: small rotation about the capture axes, then translation
         for k in range(3):
             dense[k] = np.cross(np.eye(3)[k], lever)
             dense[3 + k, ..., k] = 1.0
         current = rows_with(self.rows, self.free, p.values)
         for column, (r, key) in enumerate(self.free, start=6):
             affected = self.links >= r + 2
-            dense[column][:, affected] = screw(poses[:, r + 1], current[r], key, predicted[:, affected])
+            dense[column][affected] = screw(poses[:, r + 1], current[r], key, points[affected])
         column = 6 + len(self.free)
         dense[column:self.K] = self.extra_columns(self.extras, frames, poses, chain, predicted, link_poses)
         angle = np.zeros((size, self.M, 3))
@@ -279,9 +282,9 @@ class SessionModel:
                        chain=chain)
 
     def extra_columns(self, extras: Extras, frames, poses, chain, predicted, link_poses) -> np.ndarray:
-        """Columns of ``extras`` (offsets, then three per shift) for a block of frames, shape (E, B, M, 3)."""
+        """Columns of ``extras`` (offsets, then three per shift) for a block of frames, shape (E, M, B, 3)."""
         groups = self.frames.groups[frames]
-        out = np.zeros((extras.size,) + predicted.shape)
+        out = np.zeros((extras.size, predicted.shape[1], predicted.shape[0], 3))
         joints: dict[int, np.ndarray] = {}
         column = 0
         for group, joint in extras.offsets:
@@ -289,11 +292,11 @@ class SessionModel:
             if inside.any():
                 if joint not in joints:
                     joints[joint] = self.joint_column(poses, chain, joint, predicted)
-                out[column][inside] = joints[joint][inside]
+                out[column][:, inside] = joints[joint][inside].transpose(1, 0, 2)
             column += 1
         for m, first in extras.shifts:
             inside = groups >= first
-            out[column:column + 3, inside, m, :] = np.moveaxis(link_poses[inside, m, :3, :3], -1, 0)
+            out[column:column + 3, m, inside, :] = np.moveaxis(link_poses[inside, m, :3, :3], -1, 0)
             column += 3
         return out
 
@@ -322,23 +325,41 @@ class SessionModel:
                        shifts=np.array([shifts.get(key, np.zeros(3)) for key in extras.shifts]).reshape(-1, 3))
 
 
+@dataclass(frozen=True, eq=False)
+class Block:
+    """One block of frames of :func:`normal_equations`, as its ``visit`` callback sees it (masked products)."""
+
+    frames: slice               #: the block's frames
+    columns: Columns            #: its Jacobian; ``dense`` masked
+    rotations: np.ndarray       #: (B, M, 3, 3) the markers' columns, masked
+    marker_rows: np.ndarray     #: (M, 3B, 3) the same, marker first: rows (frame, coordinate) of a marker's block
+    angle: np.ndarray           #: (B, M, 3) the frame angles' column, masked
+    residual: np.ndarray        #: (B, M, 3) masked
+    gradient: np.ndarray        #: (B, M, 3) per frame, each marker's rotation transposed times its residual
+    b: np.ndarray               #: (B, G) the frames' coupling rows
+    d: np.ndarray               #: (B,) their curvatures
+    gt: np.ndarray              #: (B,) their gradients
+    runs: tuple                 #: (first, last) of each run of frames of one group, block indices
+    marker_dense: tuple         #: per run (M, K, 3): sum over its frames of a marker's dense columns times its rotation
+
+
 def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray,
                      block_frames: int = 4096, visit=None) -> ScalarFrames:
     """The normal equations of the session model over the ``mask`` samples, one angle per frame.
 
     Assembled block by block of frames (memory stays bounded): the dense columns (base, rows,
-    extras) by BLAS; each marker's three columns are its link's rotation on its own rows, so
-    their blocks are built directly (R^T R = I: a marker's own block is its sample count). Each
-    block's frame angles are eliminated as it is assembled (:func:`~calibrate.estimation.schur.eliminate`),
-    so only the reduced system (G x G) and each frame's coupling row (for the back-substitution)
-    are kept. ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not
-    count, whatever it holds there.
-    ``visit(frames, columns, b, d, gt)``, when given, is called with every block's columns (``dense``
-    already masked) and its frames' rows of ``b``, ``d``, ``gt`` (so a caller needing more sums
-    makes no second pass).
+    extras) by BLAS, a marker's block of them against its three columns (its link's rotation on
+    its own rows) by one product per marker (the dense layout puts a marker's rows together), and
+    each marker's own block directly (R^T R = I: its sample count). Each block's frame angles are
+    eliminated as it is assembled (:func:`~calibrate.estimation.schur.eliminate`), so only the
+    reduced system (G x G) and each frame's coupling row (for the back-substitution) are kept.
+    ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not count,
+    whatever it holds there. ``visit(block)``, when given, is called with every :class:`Block`
+    (so a caller needing more sums makes no second pass).
     """
     K, G, M = model.K, model.G, model.M
     F = model.frames.n_frames
+    groups = model.frames.groups
     a = np.zeros((G, G))
     gg = np.zeros(G)
     b = np.zeros((F, G))
@@ -351,30 +372,41 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
         c = model.columns(p, frames)
         block_mask = mask[frames]
         size = len(c.predicted)
-        dense = c.dense                                   # masked in place (a copy costs as much as the products)
+        dense = c.dense                                   # (K, M, B, 3), masked in place
         if not block_mask.all():
-            dense *= block_mask[None, ..., None]
+            dense *= block_mask.T[None, :, :, None]
         rotations = c.rotations * block_mask[..., None, None]
         jt = c.angle * block_mask[..., None]
         e = residual[frames] * block_mask[..., None]
         flat = dense.reshape(K, -1)
         a[:K, :K] += flat @ flat.T                                               # BLAS: the hot spot
-        a[:K, K:] += np.einsum("kbmc,bmcj->kmj", dense, rotations, optimize=True).reshape(K, 3 * M)
+        marker_rows = np.ascontiguousarray(rotations.transpose(1, 0, 2, 3)).reshape(M, 3 * size, 3)
+        by_marker = dense.transpose(1, 0, 2, 3).reshape(M, K, 3 * size)          # a view: (b, c) rows together
+        g_block = groups[frames]
+        edges = np.flatnonzero(np.r_[True, g_block[1:] != g_block[:-1], True])
+        runs = tuple(zip(edges[:-1].tolist(), edges[1:].tolist()))
+        marker_dense = tuple(np.matmul(by_marker[:, :, 3 * first:3 * last], marker_rows[:, 3 * first:3 * last])
+                             for first, last in runs)                             # (M, K, 3) each
+        a[:K, K:] += sum(marker_dense).transpose(1, 0, 2).reshape(K, 3 * M)
         counts = block_mask.sum(axis=0)
         for m in range(M):
             a[K + 3 * m:K + 3 * m + 3, K + 3 * m:K + 3 * m + 3] += counts[m] * np.eye(3)
-        gg[:K] += flat @ e.ravel()
-        gg[K:] += np.einsum("bmcj,bmc->mj", rotations, e).ravel()
+        gg[:K] += flat @ e.transpose(1, 0, 2).ravel()
+        gradient = np.einsum("bmcj,bmc->bmj", rotations, e)
+        gg[K:] += gradient.sum(axis=0).ravel()
         b_c = b[frames]
-        b_c[:, :K] = np.einsum("kbmc,bmc->bk", dense, jt, optimize=True)
+        b_c[:, :K] = np.einsum("kmbc,mbc->bk", dense, jt.transpose(1, 0, 2))
         b_c[:, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
-        d[frames] = (jt * jt).sum(axis=(1, 2))
-        gt[frames] = (jt * e).sum(axis=(1, 2))
-        taken, taken_rhs = eliminate(b_c, d[frames], gt[frames])
+        d_c = d[frames]
+        d_c[:] = (jt * jt).sum(axis=(1, 2))
+        gt_c = gt[frames]
+        gt_c[:] = (jt * e).sum(axis=(1, 2))
+        taken, taken_rhs = eliminate(b_c, d_c, gt_c)
         reduction += taken
         reduction_rhs += taken_rhs
         if visit is not None:
-            visit(frames, c, b_c, d[frames], gt[frames])
+            visit(Block(frames=frames, columns=c, rotations=rotations, marker_rows=marker_rows, angle=jt, residual=e,
+                        gradient=gradient, b=b_c, d=d_c, gt=gt_c, runs=runs, marker_dense=marker_dense))
     a[K:, :K] = a[:K, K:].T
     return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
 
@@ -421,6 +453,6 @@ def tool_jacobian(rows, free, base: np.ndarray, tool_point: np.ndarray, q: np.nd
     columns = [np.cross(np.eye(3)[k], tip - base[:3, 3]) for k in range(3)]
     columns += [np.broadcast_to(np.eye(3)[k], tip.shape) for k in range(3)]
     for r, key in free:
-        columns.append(screw(poses[:, r + 1], rows[r], key, tip[:, None, :])[:, 0, :])
+        columns.append(screw(poses[:, r + 1], rows[r], key, tip))
     jacobian = np.stack(columns, axis=-1)
     return np.concatenate([jacobian, poses[:, len(rows), :3, :3]], axis=-1)
