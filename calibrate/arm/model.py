@@ -209,15 +209,19 @@ class SessionModel:
             points[groups >= first, m] += shift
         return points
 
-    def link_poses(self, chain, q: np.ndarray, frames) -> np.ndarray:
-        """``chain.link_poses(q)`` for the frames of a block, (B, n+1, 4, 4), by the sweeps' structure.
+    def link_poses(self, chain, q: np.ndarray, frames, base: np.ndarray | None = None) -> np.ndarray:
+        """``base @ chain.link_poses(q)`` for the frames of a block, (B, n+1, 4, 4), by the sweeps' structure.
 
         In a group where one joint moves and every other reading is constant (a sweep), the links
         before the moving joint do not move and the ones after it all turn by the same screw
-        motion about its axis: one rotation per frame and one product per link, instead of two
-        products per joint of the general chain. Other frames (static poses) take the general way.
+        motion about its axis: link k (beyond the joint) is ``base @ frame @ motion(q) @
+        inv(frame) @ still_k`` with ``frame`` the joint's frame at reading 0 and ``still_k`` the
+        link at that reading, so two matrix products (BLAS) per group instead of two per joint and
+        frame of the general chain. Other frames (static poses) take the general way.
+        ``base`` (4, 4), default the identity.
         """
         moving, groups = self.frames.moving[frames], self.frames.groups[frames]
+        base = np.eye(4) if base is None else np.asarray(base, dtype=float)
         out = np.empty((len(q), len(self.rows) + 1, 4, 4))
         edges = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1], True])
         for first, last in zip(edges[:-1], edges[1:]):
@@ -225,23 +229,43 @@ class SessionModel:
             joint = int(moving[first])
             others = np.delete(run, joint, axis=1) if joint >= 0 else run
             if joint < 0 or len(run) < 8 or np.any(others != others[0]):
-                out[first:last] = chain.link_poses(run)
+                out[first:last] = base @ chain.link_poses(run)
                 continue
+            size, beyond = last - first, len(self.rows) - joint
             rest = run[0].copy()
             rest[joint] = 0.0
             still = chain.link_poses(rest)[0]                                   # (n+1, 4, 4)
             frame = still[joint] @ chain.joints[joint].origin                   # the joint's frame at reading 0
-            screw = frame @ chain.joints[joint].motion(run[:, joint]) @ np.linalg.inv(frame)   # (b, 4, 4)
-            out[first:last, :joint + 1] = still[:joint + 1]
-            out[first:last, joint + 1:] = np.matmul(screw[:, None], still[None, joint + 1:])
+            motion = chain.joints[joint].motion(run[:, joint])                  # (b, 4, 4)
+            turned = (base @ frame) @ motion.transpose(1, 0, 2).reshape(4, 4 * size)     # (4, b*4): [i, (b, j)]
+            turned = turned.reshape(4, size, 4).transpose(1, 0, 2).reshape(4 * size, 4)  # rows (b, i)
+            after = (np.linalg.inv(frame) @ still[joint + 1:]).transpose(1, 0, 2).reshape(4, 4 * beyond)
+            out[first:last, :joint + 1] = base @ still[:joint + 1]
+            out[first:last, joint + 1:] = (turned @ after).reshape(size, 4, beyond, 4).transpose(0, 2, 1, 3)
         return out
 
     def predict(self, p: Parameters, frames, *, with_poses: bool = False):
+        """Every marker's predicted position in the frames of a block, (B, M, 3), capture frame, m.
+
+        With ``with_poses``: (predicted, each marker's link pose (B, M, 4, 4), every link pose
+        (B, n+1, 4, 4), the chain). Without marker shifts the markers of one link are one product
+        of its poses (B x 3 rows, homogeneous) with their positions.
+        """
         chain = chain_from_dh(rows_with(self.rows, self.free, p.values))
-        poses = p.base @ self.link_poses(chain, self.configurations(p, frames), frames)   # (B, n+1, 4, 4)
-        link_poses = poses[:, self.links]                                         # (B, M, 4, 4)
-        points = self.marker_points(p, frames)
-        predicted = np.einsum("bmij,bmj->bmi", link_poses[..., :3, :3], points) + link_poses[..., :3, 3]
+        poses = self.link_poses(chain, self.configurations(p, frames), frames, base=p.base)   # (B, n+1, 4, 4)
+        if self.extras.shifts:
+            link_poses = poses[:, self.links]                                     # (B, M, 4, 4)
+            points = self.marker_points(p, frames)
+            predicted = np.einsum("bmij,bmj->bmi", link_poses[..., :3, :3], points) + link_poses[..., :3, 3]
+        else:
+            size = len(poses)
+            predicted = np.empty((size, self.M, 3))
+            homogeneous = np.c_[p.points, np.ones(self.M)]                       # (M, 4)
+            for link in np.unique(self.links):
+                ms = np.flatnonzero(self.links == link)
+                rows = np.ascontiguousarray(poses[:, link, :3, :]).reshape(3 * size, 4)
+                predicted[:, ms] = (rows @ homogeneous[ms].T).reshape(size, 3, len(ms)).transpose(0, 2, 1)
+            link_poses = poses[:, self.links] if with_poses else None
         return (predicted, link_poses, poses, chain) if with_poses else predicted
 
     def joint_column(self, poses, chain, joint: int, predicted: np.ndarray) -> np.ndarray:
