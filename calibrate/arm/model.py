@@ -142,6 +142,39 @@ def screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.nda
     return np.cross(y, points - centre)
 
 
+def _cross_into(out: np.ndarray, axis: np.ndarray, vectors: np.ndarray) -> None:
+    """``out[:] = np.cross(axis, vectors)`` (same operations, so the same numbers) without temporaries of
+    the full size: ``axis`` (B, 3), ``vectors`` and ``out`` (..., B, 3)."""
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
+        np.multiply(axis[:, j], vectors[..., k], out=out[..., i])
+        out[..., i] -= axis[:, k] * vectors[..., j]
+
+
+def _screw_columns(frame: np.ndarray, row: DHRow, keys, points: np.ndarray, outs) -> None:
+    """:func:`screw` of several parameters of one row at once, written into ``outs`` (one (..., B, 3) each)."""
+    rotation, origin = frame[:, :3, :3], frame[:, :3, 3]
+    z = rotation[:, :, 2]
+    c, s_ = math.cos(row.theta), math.sin(row.theta)
+    x = rotation @ np.array([c, s_, 0.0])
+    from_centre = None
+    for key, out in zip(keys, outs):
+        if key == "theta":
+            _cross_into(out, z, points - origin)
+        elif key == "d":
+            out[:] = z
+        elif key == "a":
+            out[:] = x
+        else:
+            if from_centre is None:
+                from_centre = points - (origin + row.d * z + row.a * x)
+            if key == "alpha":
+                _cross_into(out, x, from_centre)
+            else:
+                y = rotation @ (np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+                    [0.0, math.cos(row.alpha), math.sin(row.alpha)]))
+                _cross_into(out, y, from_centre)
+
+
 @dataclass(frozen=True, eq=False)
 class Columns:
     """The Jacobian of one block of frames (d prediction / d parameter), by kind of column."""
@@ -287,13 +320,25 @@ class SessionModel:
         points = predicted.transpose(1, 0, 2)             # (M, B, 3), the dense columns' layout
         dense = np.zeros((self.K, self.M, size, 3))      # parameter axis first: every column is contiguous
         lever = points - p.base[:3, 3]                     # base: small rotation about the capture axes, then translation
-        for k in range(3):
-            dense[k] = np.cross(np.eye(3)[k], lever)
+        for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):  # e_k x lever
+            dense[k, ..., i] = -lever[..., j]
+            dense[k, ..., j] = lever[..., i]
             dense[3 + k, ..., k] = 1.0
         current = rows_with(self.rows, self.free, p.values)
-        for column, (r, key) in enumerate(self.free, start=6):
-            affected = self.links >= r + 2
-            dense[column][affected] = screw(poses[:, r + 1], current[r], key, points[affected])
+        for r in sorted({r for r, _ in self.free}):
+            columns = [column for column, (row, _) in enumerate(self.free, start=6) if row == r]
+            keys = [self.free[column - 6][1] for column in columns]
+            affected = np.flatnonzero(self.links >= r + 2)
+            if affected.size == 0:
+                continue
+            if affected[-1] - affected[0] + 1 == affected.size:     # markers in link order: the columns in place
+                inside = slice(int(affected[0]), int(affected[-1]) + 1)
+                _screw_columns(poses[:, r + 1], current[r], keys, points[inside], [dense[k, inside] for k in columns])
+            else:
+                parts = [np.empty((affected.size, size, 3)) for _ in columns]
+                _screw_columns(poses[:, r + 1], current[r], keys, points[affected], parts)
+                for k, part in zip(columns, parts):
+                    dense[k, affected] = part
         column = 6 + len(self.free)
         dense[column:self.K] = self.extra_columns(self.extras, frames, poses, chain, predicted, link_poses)
         angle = np.zeros((size, self.M, 3))
