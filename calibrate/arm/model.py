@@ -27,6 +27,9 @@ from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
+#: above this size (bytes) the frames' coupling rows (F x G) are not kept: each solver step recomputes
+#: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)
+COUPLING_BYTES = 256 * 2 ** 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -413,7 +416,7 @@ class Block:
 
 
 def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray,
-                     block_frames: int = 4096, visit=None) -> ScalarFrames:
+                     block_frames: int = 4096, visit=None, coupling_bytes: int = COUPLING_BYTES) -> ScalarFrames:
     """The normal equations of the session model over the ``mask`` samples, one angle per frame.
 
     Assembled block by block of frames (memory stays bounded): the dense columns (base, rows,
@@ -424,14 +427,17 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
     reduced system (G x G) and each frame's coupling row (for the back-substitution) are kept.
     ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not count,
     whatever it holds there. ``visit(block)``, when given, is called with every :class:`Block`
-    (so a caller needing more sums makes no second pass).
+    (so a caller needing more sums makes no second pass). When the coupling rows would take more
+    than ``coupling_bytes``, only a block's are held at a time and the system's back-substitution
+    recomputes ``b @ dg`` (:func:`coupling_times`).
     """
     K, G, M = model.K, model.G, model.M
     F = model.frames.n_frames
     groups = model.frames.groups
     a = np.zeros((G, G))
     gg = np.zeros(G)
-    b = np.zeros((F, G))
+    keep = F * G * 8 <= coupling_bytes
+    b = np.zeros((F if keep else min(block_frames, F), G))
     d = np.zeros(F)
     gt = np.zeros(F)
     reduction = np.zeros((G, G))
@@ -463,7 +469,7 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
         gg[:K] += flat @ e.transpose(1, 0, 2).ravel()
         gradient = np.einsum("bmcj,bmc->bmj", rotations, e)
         gg[K:] += gradient.sum(axis=0).ravel()
-        b_c = b[frames]
+        b_c = b[frames] if keep else b[:size]
         b_c[:, :K] = np.einsum("kmbc,mbc->bk", dense, jt.transpose(1, 0, 2))
         b_c[:, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
         d_c = d[frames]
@@ -477,7 +483,31 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
             visit(Block(frames=frames, columns=c, rotations=rotations, marker_rows=marker_rows, angle=jt, residual=e,
                         gradient=gradient, b=b_c, d=d_c, gt=gt_c, runs=runs, marker_dense=marker_dense))
     a[K:, :K] = a[:K, K:].T
+    if not keep:
+        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames):
+            return coupling_times(model, p, mask, dg, block_frames)
     return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
+
+
+def coupling_times(model: SessionModel, p: Parameters, mask: np.ndarray, dg: np.ndarray,
+                   block_frames: int = 4096) -> np.ndarray:
+    """``b @ dg`` (F,) for the coupling rows ``b`` of :func:`normal_equations` at ``p``, recomputed block by block.
+
+    Each frame's row is its angle column against every global column, so ``b_f @ dg`` is the angle
+    column against the Jacobian applied to ``dg``: one pass over the columns, no (F, G) array.
+    """
+    K, M = model.K, model.M
+    F = model.frames.n_frames
+    out = np.zeros(F)
+    markers = dg[K:].reshape(M, 3)
+    for start in range(0, F, block_frames):
+        frames = slice(start, min(start + block_frames, F))
+        c = model.columns(p, frames)
+        block_mask = mask[frames]
+        moved = np.tensordot(dg[:K], c.dense, axes=1).transpose(1, 0, 2)              # (B, M, 3)
+        moved += np.einsum("bmcj,mj->bmc", c.rotations, markers)
+        out[frames] = ((c.angle * block_mask[..., None]) * moved).sum(axis=(1, 2))
+    return out
 
 
 def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None):

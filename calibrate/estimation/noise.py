@@ -94,7 +94,7 @@ def capture_noise(paths: np.ndarray) -> float:
     return float(np.median(levels)) if levels else 0.0
 
 
-def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts) -> float:
+def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts, block_frames: int = 4096) -> float:
     """Variance inflation for serially correlated samples: (1 + rho) / (1 - rho), at least 1.
 
     ``rho`` is the lag-1 autocorrelation of the residuals of consecutive frames of one marker
@@ -107,7 +107,12 @@ def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts) -> float:
     pair = mask[1:] & mask[:-1] & ~boundaries[1:, None]          # (F-1, M): consecutive, same sweep
     if pair.sum() < 10:
         return 1.0
-    a, b = residual[1:][pair], residual[:-1][pair]                # (P, 3)
-    rho = float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum()))
+    ab = aa = bb = 0.0
+    for first in range(0, len(pair), block_frames):              # by blocks of frames: no full-size copies
+        inside = pair[first:first + block_frames]
+        a = residual[first + 1:first + 1 + len(inside)][inside]   # (P, 3)
+        b = residual[first:first + len(inside)][inside]
+        ab, aa, bb = ab + float((a * b).sum()), aa + float((a * a).sum()), bb + float((b * b).sum())
+    rho = ab / np.sqrt(aa * bb)
     rho = min(max(rho, 0.0), 0.95)
     return (1.0 + rho) / (1.0 - rho)

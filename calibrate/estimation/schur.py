@@ -138,7 +138,9 @@ class ScalarFrames:
         """The system from its reduced form, the frames already eliminated (block by block, :func:`eliminate`).
 
         ``schur`` = A - sum b_f b_f^T / d_f and ``rhs`` = g_g - sum b_f gt_f / d_f over the free
-        frames; ``b``, ``d``, ``gt`` as for the constructor (for the back-substitution).
+        frames; ``d``, ``gt`` as for the constructor; ``b`` the (F, G) coupling rows as there or,
+        where they would not fit in memory, a function ``dg -> b @ dg`` (F,) that recomputes them
+        (for the back-substitution).
         """
         system = cls.__new__(cls)
         system.b, system.gt = b, gt
@@ -152,7 +154,8 @@ class ScalarFrames:
         """(dg (G,), dl (F,)); raises LinAlgError when the damped system is singular."""
         scale = self.scale
         dg = np.linalg.solve(self.schur / np.outer(scale, scale) + damping * np.eye(len(scale)), self.rhs / scale) / scale
-        return dg, np.where(self.free, (self.gt - self.b @ dg) / self.d, 0.0)
+        coupled = self.b(dg) if callable(self.b) else self.b @ dg
+        return dg, np.where(self.free, (self.gt - coupled) / self.d, 0.0)
 
 
 def minimise(state, evaluate, linearise, apply, *, converged, damping: float = 1e-6, tries: int = 12,
@@ -172,6 +175,7 @@ def minimise(state, evaluate, linearise, apply, *, converged, damping: float = 1
     cost, residual = evaluate(state)
     system, iterations, done = None, 0, False
     for iterations in range(1, max_iterations + 1):
+        system = None                      # the last system's memory is free while the next one is assembled
         system = linearise(state, residual)
         accepted, stop = False, False
         for _ in range(tries):

@@ -69,7 +69,8 @@ def _small_session(rng):
 
 def test_normal_equations_by_blocks_equal_the_finite_difference_system():
     """Schur complement, gradient and step of normal_equations (small blocks, missing samples, pinned frames,
-    extras) equal those of the full Jacobian built from predictions by finite differences."""
+    extras; coupling rows kept or recomputed) equal those of the full Jacobian built from predictions by
+    finite differences."""
     from calibrate.arm.model import normal_equations
 
     model, p, residual, mask = _small_session(np.random.default_rng(5))
@@ -90,8 +91,9 @@ def test_normal_equations_by_blocks_equal_the_finite_difference_system():
     a, b, l_ = full[:G, :G], full[:G, G:], full[G:, G:]
     schur = a - b @ np.linalg.solve(l_, b.T)
     rhs = gradient[:G] - b @ np.linalg.solve(l_, gradient[G:])
-    for block_frames in (5, 4096):
-        system = normal_equations(model, p, residual, mask, block_frames)
+    for block_frames, coupling_bytes in ((5, 2 ** 30), (4096, 2 ** 30), (5, 0)):   # 0: coupling rows recomputed
+        system = normal_equations(model, p, residual, mask, block_frames, coupling_bytes=coupling_bytes)
+        assert callable(system.b) == (coupling_bytes == 0)
         np.testing.assert_allclose(system.schur, schur, rtol=1e-6, atol=1e-7 * np.abs(schur).max())
         np.testing.assert_allclose(system.rhs, rhs, rtol=1e-6, atol=1e-7 * np.abs(rhs).max())
         np.testing.assert_array_equal(system.free, free)
