@@ -482,6 +482,7 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
         if visit is not None:
             visit(Block(frames=frames, columns=c, rotations=rotations, marker_rows=marker_rows, angle=jt, residual=e,
                         gradient=gradient, b=b_c, d=d_c, gt=gt_c, runs=runs, marker_dense=marker_dense))
+        del c, dense, flat, by_marker            # free this block's columns before the next one's are built
     a[K:, :K] = a[:K, K:].T
     if not keep:
         def b(dg, model=model, p=p, mask=mask, block_frames=block_frames):
@@ -507,6 +508,7 @@ def coupling_times(model: SessionModel, p: Parameters, mask: np.ndarray, dg: np.
         moved = np.tensordot(dg[:K], c.dense, axes=1).transpose(1, 0, 2)              # (B, M, 3)
         moved += np.einsum("bmcj,mj->bmc", c.rotations, markers)
         out[frames] = ((c.angle * block_mask[..., None]) * moved).sum(axis=(1, 2))
+        del c
     return out
 
 

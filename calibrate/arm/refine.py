@@ -207,6 +207,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     initial_samples = max(int(mask.sum()), 1)
     iterations, tests = 0, []
     for _ in range(8):
+        residual = system = None       # the last round's arrays are free while the next is solved
         p, cost, residual, system, used_iterations, converged = solve(model, p, mask, max_iterations=max_iterations,
                                                                       block_frames=block_frames, collect=assumptions)
         iterations += used_iterations
@@ -228,6 +229,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
             break
     else:
         # the last round changed the model or the outlier set: the system must describe what is returned
+        residual = system = None
         p, cost, residual, system, used_iterations, converged = solve(model, p, mask, max_iterations=max_iterations,
                                                                       block_frames=block_frames)
         iterations += used_iterations
