@@ -436,47 +436,59 @@ def _parameter_index(M: int) -> list[list[int]]:
     return [[4 + m, 4 + M + m] + ([4 + 2 * M + m - 1] if m > 0 else []) for m in range(M)]
 
 
-def normal_equations(state: _State, mask: np.ndarray, residual: np.ndarray):
+def normal_equations(state: _State, mask: np.ndarray, residual: np.ndarray, block_frames: int = 4096):
     """Normal equations of the fused model, one angle per frame (a :class:`~calibrate.estimation.schur.ScalarFrames`).
 
     The line's four columns are dense; a marker's radius, height and phase columns are non-zero
     on that marker's rows only, so J^T J is assembled block by block and the dense Jacobian is
-    never built; the per-frame angles are eliminated (``.schur``, ``.rhs``).
+    never built; the per-frame angles are eliminated (``.schur``, ``.rhs``). Frames are taken
+    ``block_frames`` at a time, so the columns of a long sweep are never all in memory.
     """
     _, psi = _model(state)
-    c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
     T, M = psi.shape
-    weight = mask[..., None].astype(float)
-    r = state.radius[None, :, None]
-    h = state.height[None, :, None]
-    radial = (c * state.u + s * state.w) * weight                   # (T, M, 3): d/d radius
-    along = np.broadcast_to(state.v, (T, M, 3)) * weight             # d/d height
-    tangent = r * (-s * state.u + c * state.w) * weight              # d/d phase and d/d angle
-    line = np.stack([np.broadcast_to(state.u, (T, M, 3)) * weight, np.broadcast_to(state.w, (T, M, 3)) * weight,
-                     (h * state.u - r * c * state.v) * weight, (h * state.w - r * s * state.v) * weight])  # (4, T, M, 3)
-    local = np.stack([radial, along, tangent])                       # (3, T, M, 3)
     G = 4 + 3 * M - 1
     index = _parameter_index(M)
     a = np.zeros((G, G))
-    flat = line.reshape(4, -1)
-    a[:4, :4] = flat @ flat.T
-    line_local = np.einsum("ltmc,ktmc->mlk", line, local, optimize=True)        # (M, 4, 3)
-    local_local = np.einsum("itmc,jtmc->mij", local, local, optimize=True)      # (M, 3, 3)
+    line_local = np.zeros((M, 4, 3))
+    local_local = np.zeros((M, 3, 3))
     gg = np.zeros(G)
-    gg[:4] = flat @ residual.ravel()
-    local_residual = np.einsum("ktmc,tmc->mk", local, residual, optimize=True)  # (M, 3)
+    local_residual = np.zeros((M, 3))
     b = np.zeros((T, G))
-    b[:, :4] = np.einsum("ltmc,tmc->tl", line, tangent, optimize=True)
-    local_tangent = np.einsum("ktmc,tmc->tmk", local, tangent, optimize=True)   # (T, M, 3)
+    d = np.zeros(T)
+    gt = np.zeros(T)
+    r = state.radius[None, :, None]
+    h = state.height[None, :, None]
+    for first in range(0, T, block_frames):
+        frames = slice(first, min(first + block_frames, T))
+        size = frames.stop - frames.start
+        c, s = np.cos(psi[frames])[..., None], np.sin(psi[frames])[..., None]
+        weight = mask[frames][..., None].astype(float)
+        e = residual[frames]
+        radial = (c * state.u + s * state.w) * weight                   # (B, M, 3): d/d radius
+        along = np.broadcast_to(state.v, (size, M, 3)) * weight          # d/d height
+        tangent = r * (-s * state.u + c * state.w) * weight              # d/d phase and d/d angle
+        line = np.stack([np.broadcast_to(state.u, (size, M, 3)) * weight,
+                         np.broadcast_to(state.w, (size, M, 3)) * weight,
+                         (h * state.u - r * c * state.v) * weight, (h * state.w - r * s * state.v) * weight])  # (4, B, M, 3)
+        local = np.stack([radial, along, tangent])                       # (3, B, M, 3)
+        flat = line.reshape(4, -1)
+        a[:4, :4] += flat @ flat.T
+        line_local += np.einsum("ltmc,ktmc->mlk", line, local, optimize=True)        # (M, 4, 3)
+        local_local += np.einsum("itmc,jtmc->mij", local, local, optimize=True)      # (M, 3, 3)
+        gg[:4] += flat @ e.ravel()
+        local_residual += np.einsum("ktmc,tmc->mk", local, e, optimize=True)         # (M, 3)
+        b[frames, :4] = np.einsum("ltmc,tmc->tl", line, tangent, optimize=True)
+        local_tangent = np.einsum("ktmc,tmc->tmk", local, tangent, optimize=True)    # (B, M, 3)
+        for m, columns in enumerate(index):
+            b[frames, columns] = local_tangent[:, m, :len(columns)]
+        d[frames] = (tangent * tangent).sum(axis=(1, 2))
+        gt[frames] = (tangent * e).sum(axis=(1, 2))
     for m, columns in enumerate(index):
         keep = len(columns)
         a[:4, columns] = line_local[m][:, :keep]
         a[columns, :4] = line_local[m][:, :keep].T
         a[np.ix_(columns, columns)] = local_local[m][:keep, :keep]
         gg[columns] = local_residual[m][:keep]
-        b[:, columns] = local_tangent[:, m, :keep]
-    d = (tangent * tangent).sum(axis=(1, 2))
-    gt = (tangent * residual).sum(axis=(1, 2))
     return ScalarFrames(a, b, d, gg, gt)
 
 

@@ -132,3 +132,20 @@ def test_session_information_is_the_finite_difference_gauss_newton_matrix():
     b = full[:n_global, n_global:]
     reduced = g - b @ np.linalg.solve(l_, b.T)
     np.testing.assert_allclose(analytic, reduced, rtol=1e-5, atol=1e-7 * np.abs(reduced).max())
+
+
+def test_fused_normal_equations_by_blocks_of_frames_equal_the_whole_sweep():
+    """The fused fit's normal equations taken 7 frames at a time (missing samples too) equal the one-block ones."""
+    from calibrate.estimation.axis import _seed, normal_equations
+
+    rng = np.random.default_rng(4)
+    paths = _sweep(np.radians(np.linspace(0.0, 120.0, 50)), rng, 1e-3)
+    mask = rng.random(paths.shape[:2]) > 0.1
+    mask[:, 0] |= ~mask.any(axis=1)                                   # every frame shows a marker
+    observed = np.where(mask[..., None], paths, 0.0)
+    state = _seed(observed, mask, AXIS)
+    residual = np.where(mask[..., None], rng.normal(0.0, 1e-3, paths.shape), 0.0)
+    whole, blocks = normal_equations(state, mask, residual), normal_equations(state, mask, residual, block_frames=7)
+    for name in ("schur", "rhs", "b", "d", "gt"):
+        np.testing.assert_allclose(getattr(blocks, name), getattr(whole, name), rtol=1e-12,
+                                   atol=1e-12 * np.abs(getattr(whole, name)).max(), err_msg=name)
