@@ -449,7 +449,7 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
         size = len(c.predicted)
         dense = c.dense                                   # (K, M, B, 3), masked in place
         if not block_mask.all():
-            dense *= block_mask.T[None, :, :, None]
+            dense[:, ~block_mask.T] = 0.0                 # only the missing samples are touched
         rotations = c.rotations * block_mask[..., None, None]
         jt = c.angle * block_mask[..., None]
         e = residual[frames] * block_mask[..., None]
