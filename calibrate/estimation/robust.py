@@ -29,15 +29,24 @@ SPIKE_SIGMAS = 10.0
 FLOOR = 1e-7
 
 
-def robust_sigma(residual: np.ndarray, mask: np.ndarray | None = None) -> float:
-    """Per-coordinate noise from 3D residuals (..., 3), robust to a minority of outliers, m."""
-    squared = (np.asarray(residual, dtype=float) ** 2).sum(axis=-1)
+def _squared_norms(residual) -> np.ndarray:
+    """|r|^2 of 3D residuals (..., 3) without a full-size temporary of the squares."""
+    residual = np.asarray(residual, dtype=float)
+    return np.einsum("...c,...c->...", residual, residual)
+
+
+def _sigma_of_squared(squared: np.ndarray, mask: np.ndarray | None) -> float:
     if mask is not None:
         squared = squared[mask]
     squared = squared[np.isfinite(squared)]
     if squared.size == 0:
         return 0.0
     return float(np.sqrt(np.median(squared) / CHI2_3_MEDIAN))
+
+
+def robust_sigma(residual: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """Per-coordinate noise from 3D residuals (..., 3), robust to a minority of outliers, m."""
+    return _sigma_of_squared(_squared_norms(residual), mask)
 
 
 def outliers(residual: np.ndarray, mask: np.ndarray, *, sigma: float | None = None,
@@ -53,9 +62,9 @@ def outliers(residual: np.ndarray, mask: np.ndarray, *, sigma: float | None = No
     sigma : float, optional
         Per-coordinate noise; default :func:`robust_sigma` of the judged residuals.
     """
-    sigma = robust_sigma(residual, mask) if sigma is None else sigma
-    norm = np.sqrt((np.asarray(residual, dtype=float) ** 2).sum(axis=-1))
-    return mask & (norm > max(threshold * sigma, FLOOR))
+    squared = _squared_norms(residual)
+    sigma = _sigma_of_squared(squared, mask) if sigma is None else sigma
+    return mask & (np.sqrt(squared) > max(threshold * sigma, FLOOR))
 
 
 def spikes(path: np.ndarray, noise: float, *, sigmas: float = SPIKE_SIGMAS) -> np.ndarray:
