@@ -7,7 +7,9 @@
    process; wall and CPU time, the median of ``--repeat`` runs; the ratios to the warm read that
    the issue sets as targets. Then a glove session (1800 frames x 5 fingers).
 2. Scaling: in-memory UR5 sessions whose total samples (frames x moving markers, summed over the
-   sweeps) run from 1e4 to 1e7; time per sample and the fitted exponent of time vs samples.
+   sweeps) run from 1e4 to 1e7, each simulated and calibrated in a process of its own; the
+   calibration's wall and CPU time, time per sample, the fitted exponent of time vs samples, that
+   process's peak memory and the simulator's share of it.
 3. Batch: many simulated sessions calibrated by worker processes (--jobs); robots per hour.
 
     python bench/speed.py            # full run (1e7 samples needs several GB and minutes)
