@@ -22,11 +22,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..estimation.schur import ScalarFrames
+from ..estimation.schur import ScalarFrames, eliminate
 from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
+#: above this size (bytes) the frames' coupling rows (F x G) are not kept: each solver step recomputes
+#: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)
+COUPLING_BYTES = 256 * 2 ** 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,24 +124,58 @@ def screw(frame: np.ndarray, row: DHRow, key: str, points: np.ndarray) -> np.nda
 
     ``frame`` (F, 4, 4) is the world pose of the frame the row starts from (the link frame after
     the joint's motion); the row is ``Rz(theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)``, so each
-    parameter is a screw about (or along) a known line. ``points`` is (F, M, 3).
+    parameter is a screw about (or along) a known line. ``points`` is (..., F, 3) (frames on the
+    second last axis: (M, F, 3) for the markers of a block, marker first).
     """
     rotation, origin = frame[:, :3, :3], frame[:, :3, 3]
     z = rotation[:, :, 2]
     if key == "theta":
-        return np.cross(z[:, None, :], points - origin[:, None, :])
+        return np.cross(z, points - origin)
     if key == "d":
-        return np.broadcast_to(z[:, None, :], points.shape)
+        return np.broadcast_to(z, points.shape)
     c, s_ = math.cos(row.theta), math.sin(row.theta)
     x = rotation @ np.array([c, s_, 0.0])
     if key == "a":
-        return np.broadcast_to(x[:, None, :], points.shape)
+        return np.broadcast_to(x, points.shape)
     centre = origin + row.d * z + row.a * x
     if key == "alpha":
-        return np.cross(x[:, None, :], points - centre[:, None, :])
+        return np.cross(x, points - centre)
     y = rotation @ (np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
         [0.0, math.cos(row.alpha), math.sin(row.alpha)]))
-    return np.cross(y[:, None, :], points - centre[:, None, :])
+    return np.cross(y, points - centre)
+
+
+def _cross_into(out: np.ndarray, axis: np.ndarray, vectors: np.ndarray) -> None:
+    """``out[:] = np.cross(axis, vectors)`` (same operations, so the same numbers) without temporaries of
+    the full size: ``axis`` (B, 3), ``vectors`` and ``out`` (..., B, 3)."""
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
+        np.multiply(axis[:, j], vectors[..., k], out=out[..., i])
+        out[..., i] -= axis[:, k] * vectors[..., j]
+
+
+def _screw_columns(frame: np.ndarray, row: DHRow, keys, points: np.ndarray, outs) -> None:
+    """:func:`screw` of several parameters of one row at once, written into ``outs`` (one (..., B, 3) each)."""
+    rotation, origin = frame[:, :3, :3], frame[:, :3, 3]
+    z = rotation[:, :, 2]
+    c, s_ = math.cos(row.theta), math.sin(row.theta)
+    x = rotation @ np.array([c, s_, 0.0])
+    from_centre = None
+    for key, out in zip(keys, outs):
+        if key == "theta":
+            _cross_into(out, z, points - origin)
+        elif key == "d":
+            out[:] = z
+        elif key == "a":
+            out[:] = x
+        else:
+            if from_centre is None:
+                from_centre = points - (origin + row.d * z + row.a * x)
+            if key == "alpha":
+                _cross_into(out, x, from_centre)
+            else:
+                y = rotation @ (np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+                    [0.0, math.cos(row.alpha), math.sin(row.alpha)]))
+                _cross_into(out, y, from_centre)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,7 +183,8 @@ class Columns:
     """The Jacobian of one block of frames (d prediction / d parameter), by kind of column."""
 
     predicted: np.ndarray       #: (B, M, 3)
-    dense: np.ndarray           #: (K, B, M, 3): base (6), free rows, extras
+    dense: np.ndarray           #: (K, M, B, 3): base (6), free rows, extras; marker before frame, so a marker's
+    #: column block (K, B*3) is a matrix without a copy
     rotations: np.ndarray       #: (B, M, 3, 3): each marker's own three columns (its link's rotation)
     angle: np.ndarray           #: (B, M, 3): the frame's own angle (zero where pinned or none)
     poses: np.ndarray | None = None  #: (B, n+1, 4, 4): every link frame in the capture frame
@@ -207,15 +245,19 @@ class SessionModel:
             points[groups >= first, m] += shift
         return points
 
-    def link_poses(self, chain, q: np.ndarray, frames) -> np.ndarray:
-        """``chain.link_poses(q)`` for the frames of a block, (B, n+1, 4, 4), by the sweeps' structure.
+    def link_poses(self, chain, q: np.ndarray, frames, base: np.ndarray | None = None) -> np.ndarray:
+        """``base @ chain.link_poses(q)`` for the frames of a block, (B, n+1, 4, 4), by the sweeps' structure.
 
         In a group where one joint moves and every other reading is constant (a sweep), the links
         before the moving joint do not move and the ones after it all turn by the same screw
-        motion about its axis: one rotation per frame and one product per link, instead of two
-        products per joint of the general chain. Other frames (static poses) take the general way.
+        motion about its axis: link k (beyond the joint) is ``base @ frame @ motion(q) @
+        inv(frame) @ still_k`` with ``frame`` the joint's frame at reading 0 and ``still_k`` the
+        link at that reading, so two matrix products (BLAS) per group instead of two per joint and
+        frame of the general chain. Other frames (static poses) take the general way.
+        ``base`` (4, 4), default the identity.
         """
         moving, groups = self.frames.moving[frames], self.frames.groups[frames]
+        base = np.eye(4) if base is None else np.asarray(base, dtype=float)
         out = np.empty((len(q), len(self.rows) + 1, 4, 4))
         edges = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1], True])
         for first, last in zip(edges[:-1], edges[1:]):
@@ -223,23 +265,43 @@ class SessionModel:
             joint = int(moving[first])
             others = np.delete(run, joint, axis=1) if joint >= 0 else run
             if joint < 0 or len(run) < 8 or np.any(others != others[0]):
-                out[first:last] = chain.link_poses(run)
+                out[first:last] = base @ chain.link_poses(run)
                 continue
+            size, beyond = last - first, len(self.rows) - joint
             rest = run[0].copy()
             rest[joint] = 0.0
             still = chain.link_poses(rest)[0]                                   # (n+1, 4, 4)
             frame = still[joint] @ chain.joints[joint].origin                   # the joint's frame at reading 0
-            screw = frame @ chain.joints[joint].motion(run[:, joint]) @ np.linalg.inv(frame)   # (b, 4, 4)
-            out[first:last, :joint + 1] = still[:joint + 1]
-            out[first:last, joint + 1:] = np.matmul(screw[:, None], still[None, joint + 1:])
+            motion = chain.joints[joint].motion(run[:, joint])                  # (b, 4, 4)
+            turned = (base @ frame) @ motion.transpose(1, 0, 2).reshape(4, 4 * size)     # (4, b*4): [i, (b, j)]
+            turned = turned.reshape(4, size, 4).transpose(1, 0, 2).reshape(4 * size, 4)  # rows (b, i)
+            after = (np.linalg.inv(frame) @ still[joint + 1:]).transpose(1, 0, 2).reshape(4, 4 * beyond)
+            out[first:last, :joint + 1] = base @ still[:joint + 1]
+            out[first:last, joint + 1:] = (turned @ after).reshape(size, 4, beyond, 4).transpose(0, 2, 1, 3)
         return out
 
     def predict(self, p: Parameters, frames, *, with_poses: bool = False):
+        """Every marker's predicted position in the frames of a block, (B, M, 3), capture frame, m.
+
+        With ``with_poses``: (predicted, each marker's link pose (B, M, 4, 4), every link pose
+        (B, n+1, 4, 4), the chain). Without marker shifts the markers of one link are one product
+        of its poses (B x 3 rows, homogeneous) with their positions.
+        """
         chain = chain_from_dh(rows_with(self.rows, self.free, p.values))
-        poses = p.base @ self.link_poses(chain, self.configurations(p, frames), frames)   # (B, n+1, 4, 4)
-        link_poses = poses[:, self.links]                                         # (B, M, 4, 4)
-        points = self.marker_points(p, frames)
-        predicted = np.einsum("bmij,bmj->bmi", link_poses[..., :3, :3], points) + link_poses[..., :3, 3]
+        poses = self.link_poses(chain, self.configurations(p, frames), frames, base=p.base)   # (B, n+1, 4, 4)
+        if self.extras.shifts:
+            link_poses = poses[:, self.links]                                     # (B, M, 4, 4)
+            points = self.marker_points(p, frames)
+            predicted = np.einsum("bmij,bmj->bmi", link_poses[..., :3, :3], points) + link_poses[..., :3, 3]
+        else:
+            size = len(poses)
+            predicted = np.empty((size, self.M, 3))
+            homogeneous = np.c_[p.points, np.ones(self.M)]                       # (M, 4)
+            for link in np.unique(self.links):
+                ms = np.flatnonzero(self.links == link)
+                rows = np.ascontiguousarray(poses[:, link, :3, :]).reshape(3 * size, 4)
+                predicted[:, ms] = (rows @ homogeneous[ms].T).reshape(size, 3, len(ms)).transpose(0, 2, 1)
+            link_poses = poses[:, self.links] if with_poses else None
         return (predicted, link_poses, poses, chain) if with_poses else predicted
 
     def joint_column(self, poses, chain, joint: int, predicted: np.ndarray) -> np.ndarray:
@@ -258,15 +320,28 @@ class SessionModel:
         fs = self.frames
         predicted, link_poses, poses, chain = self.predict(p, frames, with_poses=True)
         size = len(predicted)
-        dense = np.zeros((self.K, size, self.M, 3))      # parameter axis first: every column is contiguous
-        lever = predicted - p.base[:3, 3]                  # base: small rotation about the capture axes, then translation
-        for k in range(3):
-            dense[k] = np.cross(np.eye(3)[k], lever)
+        points = predicted.transpose(1, 0, 2)             # (M, B, 3), the dense columns' layout
+        dense = np.zeros((self.K, self.M, size, 3))      # parameter axis first: every column is contiguous
+        lever = points - p.base[:3, 3]                     # base: small rotation about the capture axes, then translation
+        for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):  # e_k x lever
+            dense[k, ..., i] = -lever[..., j]
+            dense[k, ..., j] = lever[..., i]
             dense[3 + k, ..., k] = 1.0
         current = rows_with(self.rows, self.free, p.values)
-        for column, (r, key) in enumerate(self.free, start=6):
-            affected = self.links >= r + 2
-            dense[column][:, affected] = screw(poses[:, r + 1], current[r], key, predicted[:, affected])
+        for r in sorted({r for r, _ in self.free}):
+            columns = [column for column, (row, _) in enumerate(self.free, start=6) if row == r]
+            keys = [self.free[column - 6][1] for column in columns]
+            affected = np.flatnonzero(self.links >= r + 2)
+            if affected.size == 0:
+                continue
+            if affected[-1] - affected[0] + 1 == affected.size:     # markers in link order: the columns in place
+                inside = slice(int(affected[0]), int(affected[-1]) + 1)
+                _screw_columns(poses[:, r + 1], current[r], keys, points[inside], [dense[k, inside] for k in columns])
+            else:
+                parts = [np.empty((affected.size, size, 3)) for _ in columns]
+                _screw_columns(poses[:, r + 1], current[r], keys, points[affected], parts)
+                for k, part in zip(columns, parts):
+                    dense[k, affected] = part
         column = 6 + len(self.free)
         dense[column:self.K] = self.extra_columns(self.extras, frames, poses, chain, predicted, link_poses)
         angle = np.zeros((size, self.M, 3))
@@ -279,9 +354,9 @@ class SessionModel:
                        chain=chain)
 
     def extra_columns(self, extras: Extras, frames, poses, chain, predicted, link_poses) -> np.ndarray:
-        """Columns of ``extras`` (offsets, then three per shift) for a block of frames, shape (E, B, M, 3)."""
+        """Columns of ``extras`` (offsets, then three per shift) for a block of frames, shape (E, M, B, 3)."""
         groups = self.frames.groups[frames]
-        out = np.zeros((extras.size,) + predicted.shape)
+        out = np.zeros((extras.size, predicted.shape[1], predicted.shape[0], 3))
         joints: dict[int, np.ndarray] = {}
         column = 0
         for group, joint in extras.offsets:
@@ -289,11 +364,11 @@ class SessionModel:
             if inside.any():
                 if joint not in joints:
                     joints[joint] = self.joint_column(poses, chain, joint, predicted)
-                out[column][inside] = joints[joint][inside]
+                out[column][:, inside] = joints[joint][inside].transpose(1, 0, 2)
             column += 1
         for m, first in extras.shifts:
             inside = groups >= first
-            out[column:column + 3, inside, m, :] = np.moveaxis(link_poses[inside, m, :3, :3], -1, 0)
+            out[column:column + 3, m, inside, :] = np.moveaxis(link_poses[inside, m, :3, :3], -1, 0)
             column += 3
         return out
 
@@ -322,59 +397,148 @@ class SessionModel:
                        shifts=np.array([shifts.get(key, np.zeros(3)) for key in extras.shifts]).reshape(-1, 3))
 
 
+@dataclass(frozen=True, eq=False)
+class Block:
+    """One block of frames of :func:`normal_equations`, as its ``visit`` callback sees it (masked products)."""
+
+    frames: slice               #: the block's frames
+    columns: Columns            #: its Jacobian; ``dense`` masked
+    rotations: np.ndarray       #: (B, M, 3, 3) the markers' columns, masked
+    marker_rows: np.ndarray     #: (M, 3B, 3) the same, marker first: rows (frame, coordinate) of a marker's block
+    angle: np.ndarray           #: (B, M, 3) the frame angles' column, masked
+    residual: np.ndarray        #: (B, M, 3) masked
+    gradient: np.ndarray        #: (B, M, 3) per frame, each marker's rotation transposed times its residual
+    b: np.ndarray               #: (B, G) the frames' coupling rows
+    d: np.ndarray               #: (B,) their curvatures
+    gt: np.ndarray              #: (B,) their gradients
+    runs: tuple                 #: (first, last) of each run of frames of one group, block indices
+    marker_dense: tuple         #: per run (M, K, 3): sum over its frames of a marker's dense columns times its rotation
+
+
 def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray,
-                     block_frames: int = 4096, visit=None) -> ScalarFrames:
+                     block_frames: int = 4096, visit=None, coupling_bytes: int = COUPLING_BYTES) -> ScalarFrames:
     """The normal equations of the session model over the ``mask`` samples, one angle per frame.
 
     Assembled block by block of frames (memory stays bounded): the dense columns (base, rows,
-    extras) by BLAS; each marker's three columns are its link's rotation on its own rows, so
-    their blocks are built directly (R^T R = I: a marker's own block is its sample count).
-    ``visit(frames, columns, b, d, gt)``, when given, is called with every block's columns (``dense``
-    already masked) and its frames' rows of ``b``, ``d``, ``gt`` (so a caller needing more sums
-    makes no second pass).
+    extras) by BLAS, a marker's block of them against its three columns (its link's rotation on
+    its own rows) by one product per marker (the dense layout puts a marker's rows together), and
+    each marker's own block directly (R^T R = I: its sample count). Each block's frame angles are
+    eliminated as it is assembled (:func:`~calibrate.estimation.schur.eliminate`), so only the
+    reduced system (G x G) and each frame's coupling row (for the back-substitution) are kept.
+    ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not count,
+    whatever it holds there. ``visit(block)``, when given, is called with every :class:`Block`
+    (so a caller needing more sums makes no second pass). When the coupling rows would take more
+    than ``coupling_bytes``, only a block's are held at a time and the system's back-substitution
+    recomputes ``b @ dg`` (:func:`coupling_times`).
     """
     K, G, M = model.K, model.G, model.M
     F = model.frames.n_frames
+    groups = model.frames.groups
     a = np.zeros((G, G))
     gg = np.zeros(G)
-    b = np.zeros((F, G))
+    keep = F * G * 8 <= coupling_bytes
+    b = np.zeros((F if keep else min(block_frames, F), G))
     d = np.zeros(F)
     gt = np.zeros(F)
+    reduction = np.zeros((G, G))
+    reduction_rhs = np.zeros(G)
     for start in range(0, F, block_frames):
         frames = slice(start, min(start + block_frames, F))
         c = model.columns(p, frames)
         block_mask = mask[frames]
         size = len(c.predicted)
-        dense = c.dense                                   # masked in place (a copy costs as much as the products)
+        dense = c.dense                                   # (K, M, B, 3), masked in place
         if not block_mask.all():
-            dense *= block_mask[None, ..., None]
+            dense[:, ~block_mask.T] = 0.0                 # only the missing samples are touched
         rotations = c.rotations * block_mask[..., None, None]
         jt = c.angle * block_mask[..., None]
-        e = residual[frames]
+        e = residual[frames] * block_mask[..., None]
         flat = dense.reshape(K, -1)
         a[:K, :K] += flat @ flat.T                                               # BLAS: the hot spot
-        a[:K, K:] += np.einsum("kbmc,bmcj->kmj", dense, rotations, optimize=True).reshape(K, 3 * M)
+        marker_rows = np.ascontiguousarray(rotations.transpose(1, 0, 2, 3)).reshape(M, 3 * size, 3)
+        by_marker = dense.transpose(1, 0, 2, 3).reshape(M, K, 3 * size)          # a view: (b, c) rows together
+        g_block = groups[frames]
+        edges = np.flatnonzero(np.r_[True, g_block[1:] != g_block[:-1], True])
+        runs = tuple(zip(edges[:-1].tolist(), edges[1:].tolist()))
+        marker_dense = tuple(np.matmul(by_marker[:, :, 3 * first:3 * last], marker_rows[:, 3 * first:3 * last])
+                             for first, last in runs)                             # (M, K, 3) each
+        a[:K, K:] += sum(marker_dense).transpose(1, 0, 2).reshape(K, 3 * M)
         counts = block_mask.sum(axis=0)
         for m in range(M):
             a[K + 3 * m:K + 3 * m + 3, K + 3 * m:K + 3 * m + 3] += counts[m] * np.eye(3)
-        gg[:K] += flat @ e.ravel()
-        gg[K:] += np.einsum("bmcj,bmc->mj", rotations, e).ravel()
-        b[frames, :K] = np.einsum("kbmc,bmc->bk", dense, jt, optimize=True)
-        b[frames, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
-        d[frames] = (jt * jt).sum(axis=(1, 2))
-        gt[frames] = (jt * e).sum(axis=(1, 2))
+        gg[:K] += flat @ e.transpose(1, 0, 2).ravel()
+        gradient = np.einsum("bmcj,bmc->bmj", rotations, e)
+        gg[K:] += gradient.sum(axis=0).ravel()
+        b_c = b[frames] if keep else b[:size]
+        b_c[:, :K] = np.einsum("kmbc,mbc->bk", dense, jt.transpose(1, 0, 2))
+        b_c[:, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
+        d_c = d[frames]
+        d_c[:] = (jt * jt).sum(axis=(1, 2))
+        gt_c = gt[frames]
+        gt_c[:] = (jt * e).sum(axis=(1, 2))
+        taken, taken_rhs = eliminate(b_c, d_c, gt_c)
+        reduction += taken
+        reduction_rhs += taken_rhs
         if visit is not None:
-            visit(frames, c, b[frames], d[frames], gt[frames])
+            visit(Block(frames=frames, columns=c, rotations=rotations, marker_rows=marker_rows, angle=jt, residual=e,
+                        gradient=gradient, b=b_c, d=d_c, gt=gt_c, runs=runs, marker_dense=marker_dense))
+        del c, dense, flat, by_marker            # free this block's columns before the next one's are built
     a[K:, :K] = a[:K, K:].T
-    return ScalarFrames(a, b, d, gg, gt)
+    if not keep:
+        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames):
+            return coupling_times(model, p, mask, dg, block_frames)
+    return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
 
 
-def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096) -> np.ndarray:
-    """Observed minus predicted for every frame, (F, M, 3); 0 where a sample is missing."""
+def coupling_times(model: SessionModel, p: Parameters, mask: np.ndarray, dg: np.ndarray,
+                   block_frames: int = 4096) -> np.ndarray:
+    """``b @ dg`` (F,) for the coupling rows ``b`` of :func:`normal_equations` at ``p``, recomputed block by block.
+
+    Each frame's row is its angle column against every global column, so ``b_f @ dg`` is the angle
+    column against the Jacobian applied to ``dg``: one pass over the columns, no (F, G) array.
+    """
+    K, M = model.K, model.M
+    F = model.frames.n_frames
+    out = np.zeros(F)
+    markers = dg[K:].reshape(M, 3)
+    for start in range(0, F, block_frames):
+        frames = slice(start, min(start + block_frames, F))
+        c = model.columns(p, frames)
+        block_mask = mask[frames]
+        moved = np.tensordot(dg[:K], c.dense, axes=1).transpose(1, 0, 2)              # (B, M, 3)
+        moved += np.einsum("bmcj,mj->bmc", c.rotations, markers)
+        out[frames] = ((c.angle * block_mask[..., None]) * moved).sum(axis=(1, 2))
+        del c
+    return out
+
+
+def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None):
+    """Observed minus predicted for every frame, (F, M, 3); 0 where a sample is missing.
+
+    Built block by block in one output array; with ``mask`` (F, M) also the cost, the sum of the
+    squared residuals of the ``mask`` samples: then ``(residual, cost)``.
+    """
     obs = model.frames.observations
     F = len(obs)
-    predicted = np.concatenate([model.predict(p, slice(s, min(s + block_frames, F))) for s in range(0, F, block_frames)])
-    return np.where(np.isfinite(obs), obs - predicted, 0.0)
+    out = np.empty(obs.shape)
+    cost = 0.0
+    for s in range(0, F, block_frames):
+        frames = slice(s, min(s + block_frames, F))
+        part = out[frames]
+        np.subtract(obs[frames], model.predict(p, frames), out=part)
+        part[~np.isfinite(obs[frames])] = 0.0
+        if mask is not None:
+            cost += cost_of(part, mask[frames])
+    return out if mask is None else (out, cost)
+
+
+def cost_of(residual: np.ndarray, mask: np.ndarray, block_frames: int = 4096) -> float:
+    """Sum of the squared residuals (F, M, 3) of the ``mask`` (F, M) samples, block by block (no full-size copy)."""
+    cost = 0.0
+    for s in range(0, len(residual), block_frames):
+        frames = slice(s, s + block_frames)
+        cost += float(((residual[frames] * mask[frames][..., None]) ** 2).sum())
+    return cost
 
 
 def tool_jacobian(rows, free, base: np.ndarray, tool_point: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -390,6 +554,6 @@ def tool_jacobian(rows, free, base: np.ndarray, tool_point: np.ndarray, q: np.nd
     columns = [np.cross(np.eye(3)[k], tip - base[:3, 3]) for k in range(3)]
     columns += [np.broadcast_to(np.eye(3)[k], tip.shape) for k in range(3)]
     for r, key in free:
-        columns.append(screw(poses[:, r + 1], rows[r], key, tip[:, None, :])[:, 0, :])
+        columns.append(screw(poses[:, r + 1], rows[r], key, tip))
     jacobian = np.stack(columns, axis=-1)
     return np.concatenate([jacobian, poses[:, len(rows), :3, :3]], axis=-1)

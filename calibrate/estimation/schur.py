@@ -258,6 +258,16 @@ class ArrowBlocks(FrameBlocks):
         return dg, dl
 
 
+def eliminate(b, d, gt):
+    """What a block of frames with one parameter each takes off the global system: (sum b b^T / d, sum b gt / d).
+
+    ``b`` (F, G), ``d`` (F,) (0 for a pinned frame, which takes nothing off), ``gt`` (F,); the sums
+    of :class:`ScalarFrames`, for a caller that eliminates its frames block by block.
+    """
+    d = np.where(d > 1e-300, d, 1.0)
+    return (b / d[:, None]).T @ b, (b * (gt / d)[:, None]).sum(axis=0)
+
+
 class ScalarFrames:
     """Normal equations with one parameter per frame, the frames eliminated before damping.
 
@@ -273,11 +283,29 @@ class ScalarFrames:
         self.rhs = gg - (b * (gt / self.d)[:, None]).sum(axis=0)
         self.scale = np.sqrt(np.maximum(np.diag(self.schur), 1e-300))
 
+    @classmethod
+    def reduced(cls, schur, rhs, b, d, gt) -> "ScalarFrames":
+        """The system from its reduced form, the frames already eliminated (block by block, :func:`eliminate`).
+
+        ``schur`` = A - sum b_f b_f^T / d_f and ``rhs`` = g_g - sum b_f gt_f / d_f over the free
+        frames; ``d``, ``gt`` as for the constructor; ``b`` the (F, G) coupling rows as there or,
+        where they would not fit in memory, a function ``dg -> b @ dg`` (F,) that recomputes them
+        (for the back-substitution).
+        """
+        system = cls.__new__(cls)
+        system.b, system.gt = b, gt
+        system.free = d > 1e-300
+        system.d = np.where(system.free, d, 1.0)
+        system.schur, system.rhs = schur, rhs
+        system.scale = np.sqrt(np.maximum(np.diag(schur), 1e-300))
+        return system
+
     def step(self, damping: float):
         """(dg (G,), dl (F,)); raises LinAlgError when the damped system is singular."""
         scale = self.scale
         dg = np.linalg.solve(self.schur / np.outer(scale, scale) + damping * np.eye(len(scale)), self.rhs / scale) / scale
-        return dg, np.where(self.free, (self.gt - self.b @ dg) / self.d, 0.0)
+        coupled = self.b(dg) if callable(self.b) else self.b @ dg
+        return dg, np.where(self.free, (self.gt - coupled) / self.d, 0.0)
 
 
 def minimise(state, evaluate, linearise, apply, *, converged, damping: float = 1e-6, tries: int = 12,
@@ -297,6 +325,7 @@ def minimise(state, evaluate, linearise, apply, *, converged, damping: float = 1
     cost, residual = evaluate(state)
     system, iterations, done = None, 0, False
     for iterations in range(1, max_iterations + 1):
+        system = None                      # the last system's memory is free while the next one is assembled
         system = linearise(state, residual)
         accepted, stop = False, False
         for _ in range(tries):
