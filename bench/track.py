@@ -30,7 +30,6 @@ import math
 import os
 import sys
 import time
-from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -45,12 +44,10 @@ METHODS = {"thesis": TrackOptions(method="thesis"), "default": TrackOptions(), "
 
 
 def _blas_limits():
-    """Pin BLAS to one thread when threadpoolctl is installed (never a requirement)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
+    """One BLAS thread for every BLAS library, scipy's own included (what ``calibrate track`` runs with)."""
+    from calibrate.estimation.threads import one_blas_thread
+
+    return one_blas_thread()
 
 
 def calibrated_model(sim):
