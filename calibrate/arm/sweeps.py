@@ -86,14 +86,14 @@ def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[d
         capture = captures[sweep.joint]
         stops = getattr(capture, "stops", False)
         positions, runs = capture.positions, ()
-        noise = 0.0 if stops else capture_noise(positions)
-        if noise > 0:
+        noise = None if stops else capture_noise(positions)
+        if noise:
             swaps = rigid_swaps(positions, noise)
             if swaps:
-                positions = apply_swaps(positions, swaps)
+                positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
                 runs = tuple((capture.labels[a], capture.labels[b], int(first), int(last))
                              for a, b, frames in swaps for first, last in _runs(frames))
-        positions, note = clean(positions, capture.labels, stepwise=stops)
+        positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise)
         note = replace(note, swaps=runs + note.swaps) if runs else note
         cleaned[sweep.joint] = replace(capture, positions=positions) if note.changed else capture
         notes[sweep.joint] = note

@@ -57,12 +57,13 @@ class Cleaning:
         return out
 
 
-def clean(positions: np.ndarray, labels, *, stepwise: bool = False) -> tuple[np.ndarray, Cleaning]:
+def clean(positions: np.ndarray, labels, *, stepwise: bool = False, noise: float | None = None) -> tuple[np.ndarray, Cleaning]:
     """Positions (n_frames, n_markers, 3) with swaps exchanged back and spikes set missing, and what changed.
 
-    The input is not modified; it is returned as is when nothing changed.
+    The input is not modified; it is returned as is when nothing changed. ``noise``: the capture's
+    :func:`capture_noise` when the caller has it for these very positions.
     """
-    noise = capture_noise(positions)
+    noise = capture_noise(positions) if noise is None else noise
     if stepwise or len(positions) < 5 or not noise > 0:
         return positions, Cleaning(noise=noise)
     repaired, swaps = repair_swaps(positions, noise)
