@@ -188,8 +188,10 @@ def _couplings(document: dict, n: int, path) -> tuple[Coupling | None, Coupling 
             if abs(np.linalg.det(matrix)) < 1e-9:
                 raise ValueError("the matrix is singular: readings cannot be recovered from physical values")
             return Coupling(matrix=matrix, offset=offset, source=str(path))
-        calibrated = one(entry)
-        return calibrated, one(entry["declared"]) if entry.get("declared") is not None else calibrated
+        if entry.get("declared") is None:   # files before it was recorded hold the identified matrix only
+            raise ValueError("the file records the coupling used but not the one declared (the controller's): it "
+                             "was written by an earlier version; run calibrate arm again to compensate")
+        return one(entry), one(entry["declared"])
     except (KeyError, TypeError, ValueError) as exc:
         raise CompensationError(f"{path}: coupling: {exc}") from exc
 
@@ -487,7 +489,9 @@ def _check_limits(table: Table, model: CompensationModel, q: np.ndarray) -> None
         bad = np.flatnonzero((q[:, i] < lower - 1e-12) | (q[:, i] > upper + 1e-12))
         if bad.size:
             r = bad[0]
-            raise CompensationError(f"{table.where(r)}, column q{i + 1}: {q[r, i] / scale[i]:.6g} is beyond the joint's "
+            what = (f"physical joint {i + 1} = {q[r, i] / scale[i]:.6g} (the readings through the controller's coupling)"
+                    if model.coupling is not None else f"{q[r, i] / scale[i]:.6g}")
+            raise CompensationError(f"{table.where(r)}, column q{i + 1}: {what} is beyond the joint's "
                                     f"limits [{lower / scale[i]:.6g}, {upper / scale[i]:.6g}] ({_unit(model, i)})")
 
 
@@ -505,7 +509,8 @@ def _refuse_failures(table: Table, model: CompensationModel, result: Compensatio
         if status == "limit":
             i, value = ik.violations[r][0]
             lower, upper = model.calibrated.limits[i]
-            problems.append(f"{table.where(r)}: {which} needs column q{i + 1} = {value / scale[i]:.6g} {_unit(model, i)}, "
+            needed = f"physical joint {i + 1}" if model.coupling is not None else f"column q{i + 1}"
+            problems.append(f"{table.where(r)}: {which} needs {needed} = {value / scale[i]:.6g} {_unit(model, i)}, "
                             f"beyond its limits [{lower / scale[i]:.6g}, {upper / scale[i]:.6g}]")
         else:
             closest = f"{np.linalg.norm(ik.error[r][:3]) * 1e3:.4g} mm"
@@ -576,8 +581,11 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
                                     options=options, orientation_given=all(has_rotation))
     _refuse_failures(table, model, result)
     if model.coupling is not None:   # what the controllers read: the program's through its own coupling, ours through ours
-        result = replace(result, q_input=model.readings(result.q_input, nominal=True),
-                         q=model.readings(result.q, nominal=False))
+        readings_in, readings_out = model.readings(result.q_input, nominal=True), model.readings(result.q, nominal=False)
+        before = _errors(model.calibrated, model.physical(readings_in, nominal=False), result.targets)  # the real robot
+        corrected = model.root2frame0 @ model.nominal.tool_pose(model.physical(readings_out, nominal=True))
+        result = replace(result, q_input=readings_in, q=readings_out, before_position=before[0], before_angle=before[1],
+                         corrected_targets=corrected)
     write_text_atomic(output, output_text(table, model, result))
     return result
 

@@ -503,7 +503,8 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
                     status=parameter_status(dh.rows, directions, options.thresholds),
                     extras_notes=freed_extras_notes(refinement, dict(enumerate([where(s) for s in in_order] + list(
                         pose_data.names if pose_data is not None else [])))),
-                    sense_notes=_senses(nominal, session.home, directions),
+                    sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
+                        w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
                     end_sigmas=[end_sigma(fits[s.joint]) for s in in_order],
                     failed_notes=frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(

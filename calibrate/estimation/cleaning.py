@@ -39,15 +39,19 @@ class Cleaning:
     def changed(self) -> bool:
         return bool(self.swaps or self.spikes)   # an unresolved exchange changes nothing
 
-    def warnings(self, where: str) -> list[str]:
-        """One line per swap and one for the spikes, for a capture described as ``where``."""
-        out = [f"{where}: markers '{a}' and '{b}' had their labels exchanged in frames {first + 1}-{last + 1} "
-               "(by continuity, or by the rigid distances of a sweep); they were swapped back"
-               for a, b, first, last in self.swaps]
-        out += [f"{where}: markers '{a}' and '{b}' exchanged their labels once, at frame {first + 1}, and no second "
+    def unresolved_warnings(self, where: str) -> list[str]:
+        """One line per label exchange left unrepaired (a reason for a suspect verdict too)."""
+        return [f"{where}: markers '{a}' and '{b}' exchanged their labels once, at frame {first + 1}, and no second "
                 "exchange was seen: the labels are wrong either before or after it (from the start of the capture, or "
                 "to its end, or until an exchange hidden by an occlusion); not repaired: check their labels"
                 for a, b, first in self.unresolved]
+
+    def warnings(self, where: str) -> list[str]:
+        """One line per swap and one for the spikes, for a capture described as ``where``."""
+        out = [f"{where}: markers '{a}' and '{b}' had their labels exchanged in frames {first + 1}-{last + 1}; "
+               "they were swapped back"
+               for a, b, first, last in self.swaps]
+        out += self.unresolved_warnings(where)
         if self.spikes:
             total = sum(len(frames) for frames in self.spikes.values())
             worst = sorted(self.spikes.items(), key=lambda item: -len(item[1]))

@@ -14,7 +14,10 @@ sample shows the labels right (both missing, or not judged) are taken as swapped
 :func:`apply_swaps` exchanges them back.
 
 It applies to captures of one joint at a time (a sweep, or the stops of a stepwise one), not to
-a hand. The groups come from the paths themselves: a marker whose median distance from its median
+a hand, and decides nothing when over :data:`NOT_RIGID` of the moving markers' samples are off
+their own distances (the sweep is not one rigid body: a coupled joint). A run of swapped frames reaching the pair's first
+or last frame seen is left to continuity: with a swap over most of a sweep, the medians are the
+swapped labels' and the correct frames look swapped. The groups come from the paths themselves: a marker whose median distance from its median
 position exceeds the limit moves. Medians keep the references right while fewer than half of a
 marker's samples are swapped. Frames with fewer than :data:`MIN_OTHERS` other moving markers
 seen decide nothing for the moving group.
@@ -33,6 +36,10 @@ RIGID_FLOOR = 2e-3
 #: other moving markers seen in the frame needed to judge a moving marker's sample by its distances (three
 #: distances fix a point up to a mirror image; two leave a circle, on which a spike can match by chance)
 MIN_OTHERS = 3
+#: above this share of the moving markers' judged samples off their own distances (the median over the others),
+#: the sweep is not one rigid body (a coupled joint) and rigidity decides nothing: a swap puts only its own two
+#: markers off, over its frames (longer swaps are left to continuity)
+NOT_RIGID = 0.1
 #: with this many others, one distance may disagree (another marker's own fault); with fewer, none may
 ROBUST_OTHERS = 5
 #: frames (evenly spread) whose distances give the moving markers' reference distances; frames judged per block
@@ -97,11 +104,12 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
                 errors = np.abs(_distances(positions[block][:, groups]) - reference[None])
                 errors[:, np.arange(len(groups)), np.arange(len(groups))] = np.nan
                 counts = np.isfinite(errors).sum(axis=2)
-                ranked = np.sort(np.where(np.isfinite(errors), errors, -np.inf), axis=2)          # missing first
-                judged = np.where(counts >= ROBUST_OTHERS, ranked[..., -2], ranked[..., -1])
-                own[block, groups] = np.where(counts >= MIN_OTHERS, judged, 0.0)
+                judged = np.nanmedian(errors, axis=2)       # a swap spoils 2 of a bystander's distances, not most
+                own[block, groups] = np.where(counts >= MIN_OTHERS, np.nan_to_num(judged, nan=0.0), 0.0)
                 judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
     bad = valid & keep & (own > limit)
+    if np.count_nonzero(bad[:, moving]) > NOT_RIGID * max(1, np.count_nonzero(judgeable[:, moving])):
+        return []           # the moving markers are not one rigid body (a coupled sweep, skin): nothing to judge by
     found: dict[tuple[int, int], set[int]] = {}
     for t, a in zip(*np.nonzero(bad)):
         frame = positions[t]
@@ -115,7 +123,25 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
             continue                       # n's own sample is not a's: a ghost of n, not a swap
         found.setdefault((min(a, n), max(a, n)), set()).add(int(t))
     right = judgeable & (own <= limit)                          # samples their own label explains
-    return [(a, b, _bridged(np.array(sorted(frames)), right[:, a] | right[:, b])) for (a, b), frames in sorted(found.items())]
+    out = []
+    for (a, b), frames in sorted(found.items()):
+        frames = _inner(_bridged(np.array(sorted(frames)), right[:, a] | right[:, b]), valid[:, a] | valid[:, b])
+        if frames.size:
+            out.append((a, b, frames))
+    return out
+
+
+def _inner(frames: np.ndarray, seen: np.ndarray) -> np.ndarray:
+    """The swapped frames without the runs that reach the pair's first or last frame seen: the references are
+    medians, so a swap over most of a capture makes its correct frames look swapped, and those run to the
+    capture's ends; such a run is left to continuity (which pairs the swap's own events)."""
+    if not frames.size:
+        return frames
+    first, last = np.flatnonzero(seen)[[0, -1]]
+    breaks = np.flatnonzero(np.diff(frames) > 1)
+    runs = np.split(frames, breaks + 1)
+    kept = [run for run in runs if run[0] > first and run[-1] < last]
+    return np.concatenate(kept) if kept else frames[:0]
 
 
 def _bridged(frames: np.ndarray, right: np.ndarray) -> np.ndarray:

@@ -374,3 +374,23 @@ def test_coupled_readings_are_compensated_through_both_couplings_end_to_end(tmp_
 
     assert rms(readings) > 1e-3
     assert rms(compensated) < 0.1 * rms(readings) and rms(compensated) < 0.2e-3, (rms(readings), rms(compensated))
+    # targets mode: the corrected targets are where the controller's model puts the written readings (through
+    # its own coupling), and those readings bring the true robot to the targets (given in frame 0 of the nominal)
+    aimed = dh.tool_pose(readings @ declared.T)[:, :3, 3]
+    table = _write_csv(tmp_path / "t.csv", ["x", "y", "z"] + [f"q{k}" for k in range(1, 7)],
+                       np.column_stack([aimed * 1e3, np.degrees(readings)]).tolist())
+    done = CliRunner().invoke(main, ["compensate", str(out), "--targets", str(table), "-o", str(tmp_path / "tc.csv"),
+                                     "--position-only"])
+    assert done.exit_code == 0, done.output
+    with open(tmp_path / "tc.csv", newline="", encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    commanded = np.radians([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
+    corrected = np.array([[float(r[c]) for c in "xyz"] for r in rows]) * 1e-3
+    assert np.abs(corrected - dh.tool_pose(commanded @ declared.T)[:, :3, 3]).max() < 1e-8
+    assert rms(commanded) < 0.2e-3                   # the same meant points: the targets are the program's
+    # a file from before the declared coupling was recorded is refused, not compensated through the identified one
+    document["coupling"].pop("declared")
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "calibration.json").write_text(json.dumps(document), encoding="utf-8")
+    output = _run_failing(tmp_path / "old", ["--program", str(program)], tmp_path)
+    assert "not the one declared" in output and "run calibrate arm again" in output
