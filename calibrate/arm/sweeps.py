@@ -24,6 +24,7 @@ from ..estimation.axis import PRISMATIC, AxisFit, angles_about_line, fit_axis_fu
 from ..estimation.cleaning import Cleaning, clean
 from ..estimation.noise import capture_noise, is_moving, noise_level
 from ..estimation.rigid_labels import apply_swaps, rigid_swaps
+from ..estimation.robust import runs
 from ..io.capture import Capture
 from ..io.reader import read_captures
 from ..io.session import ArmSession, Sweep
@@ -85,27 +86,19 @@ def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[d
     for sweep in session.sweeps:
         capture = captures[sweep.joint]
         stops = getattr(capture, "stops", False)
-        positions, runs = capture.positions, ()
+        positions, rigid = capture.positions, ()
         noise = None if stops else capture_noise(positions)
         if noise:
             swaps = rigid_swaps(positions, noise)
             if swaps:
                 positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
-                runs = tuple((capture.labels[a], capture.labels[b], int(first), int(last))
-                             for a, b, frames in swaps for first, last in _runs(frames))
+                rigid = tuple((capture.labels[a], capture.labels[b], first, last)
+                              for a, b, frames in swaps for first, last in runs(frames))
         positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise)
-        note = replace(note, swaps=runs + note.swaps) if runs else note
+        note = replace(note, swaps=rigid + note.swaps) if rigid else note
         cleaned[sweep.joint] = replace(capture, positions=positions) if note.changed else capture
         notes[sweep.joint] = note
     return cleaned, notes
-
-
-def _runs(frames: np.ndarray) -> list[tuple[int, int]]:
-    """Consecutive runs [first, last] of sorted frame indices."""
-    breaks = np.flatnonzero(np.diff(frames) > 1)
-    starts = np.r_[frames[0], frames[breaks + 1]]
-    ends = np.r_[frames[breaks], frames[-1]]
-    return list(zip(starts.tolist(), ends.tolist()))
 
 
 def cleaning_warnings(session: ArmSession, notes: dict[int, Cleaning]) -> list[str]:

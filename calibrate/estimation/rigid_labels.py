@@ -1,26 +1,26 @@
-"""Label swaps found from rigidity: in a one-joint sweep the markers it moves form one rigid body and the others stand still.
+"""Label swaps found from rigidity: a one-joint sweep moves one rigid body, the other markers stand still.
 
 Continuity (:mod:`calibrate.estimation.swaps`) cannot tell a swap that begins or ends while one
 of the two markers is occluded: a marker reappearing after a gap of g frames may have moved g
 steps, so a relabelled reappearance looks like an ordinary one; this is how optical systems swap
 labels most often. Rigidity decides it sample by sample, with no continuity and no parity of
 events: a sample of label a is *explained as* marker n when, if it were n, its distances to the
-other moving markers seen in the same frame would match n's (their medians over the sweep; all of
-them, or all but one with five or more), or,
-for a marker that stands still, when it lies at n's median position. A sample that its own label
-does not explain but another label n does, while n's sample of that frame is missing or is
-explained as a, is a swap of a and n in that frame; frames between two swapped ones in which no
-sample shows the labels right (both missing, or not judged) are taken as swapped too. :func:`rigid_swaps` lists them and
-:func:`apply_swaps` exchanges them back.
+other moving markers seen in the same frame would match n's (their medians over the sweep; all
+of them, or all but one with five or more), or, for a marker that stands still, when it lies at
+n's median position. A sample that its own label does not explain but another label n does,
+while n's sample of that frame is missing or is explained as a, is a swap of a and n in that
+frame; frames between two swapped ones in which no sample shows the labels right (both missing,
+or not judged) are taken as swapped too. :func:`rigid_swaps` lists them and :func:`apply_swaps`
+exchanges them back.
 
 It applies to captures of one joint at a time (a sweep, or the stops of a stepwise one), not to
 a hand, and decides nothing when over :data:`NOT_RIGID` of the moving markers' samples are off
-their own distances (the sweep is not one rigid body: a coupled joint). A run of swapped frames reaching the pair's first
-or last frame seen is left to continuity: with a swap over most of a sweep, the medians are the
-swapped labels' and the correct frames look swapped. The groups come from the paths themselves: a marker whose median distance from its median
-position exceeds the limit moves. Medians keep the references right while fewer than half of a
-marker's samples are swapped. Frames with fewer than :data:`MIN_OTHERS` other moving markers
-seen decide nothing for the moving group.
+their own distances (the sweep is not one rigid body: a coupled joint). A run of swapped frames
+reaching the pair's first or last frame seen is left to continuity: with a swap over most of a
+sweep, the medians are the swapped labels' and the correct frames look swapped. The groups come
+from the paths themselves: a marker whose median distance from its median position exceeds the
+limit moves. Frames with fewer than :data:`MIN_OTHERS` other moving markers seen decide nothing
+for the moving group.
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+
+from .robust import runs
 
 #: a sample is explained when its residual is within this many noise sigmas ...
 RIGID_SIGMAS = 10.0
@@ -138,9 +140,7 @@ def _inner(frames: np.ndarray, seen: np.ndarray) -> np.ndarray:
     if not frames.size:
         return frames
     first, last = np.flatnonzero(seen)[[0, -1]]
-    breaks = np.flatnonzero(np.diff(frames) > 1)
-    runs = np.split(frames, breaks + 1)
-    kept = [run for run in runs if run[0] > first and run[-1] < last]
+    kept = [np.arange(start, end + 1) for start, end in runs(frames) if start > first and end < last]
     return np.concatenate(kept) if kept else frames[:0]
 
 

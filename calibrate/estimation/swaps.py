@@ -4,18 +4,17 @@ Model-free, from continuity alone: at a swap both markers jump, each to where th
 was. A marker's jump at a sample is its distance from its previous sample (however many frames
 back); a jump is large beyond :data:`JUMP_SIGMAS` noise sigmas, :data:`JUMP_STEPS` typical
 frame-to-frame steps and, across a gap of g frames, :data:`JUMP_STEPS` times the marker's motion
-in g frames at its typical speed. A swap
-event of markers a and b is a large jump of each, the later of the two being the marker's first
-sample since the earlier (a marker missing at the event, in a dropout or an occlusion, shows its
-jump at its next sample), whose crossed continuations (a now where b was, b now where a was, before
-the event) are short compared with the jumps; or a jump of one marker, seen the frame before, to
-where the other was seen at most :data:`HANDOVER_FRAMES` frames ago, the other now missing (a
-hand-over: the exchange back while one marker is occluded). Missing the closing event of a swap would leave the
-labels exchanged to the end of the capture and every fit after it on the wrong paths; a swap that
-ends while one marker is occluded is the common case in real captures. Between an event and the
-next event of the same pair the labels are exchanged; :func:`repair_swaps` swaps them back and
-says where. An event with no exchange back after it is reported, not repaired (the end may have
-been hidden by an occlusion, where continuity cannot see it). Stepwise captures (stops) have no continuity and are not searched.
+in g frames at its typical speed. A swap event of markers a and b is a large jump of each, the
+later of the two being the marker's first sample since the earlier (a marker missing at the
+event, in a dropout or an occlusion, shows its jump at its next sample), whose crossed
+continuations (a now where b was, b now where a was, before the event) are short compared with
+the jumps; or a jump of one marker, seen the frame before, to where the other was seen at most
+:data:`HANDOVER_FRAMES` frames ago, the other now missing (a hand-over: the exchange back while
+one marker is occluded, the common case in real captures). Between an event and the next event
+of the same pair the labels are exchanged; :func:`repair_swaps` swaps them back and says where.
+An event with no exchange back after it is reported, not repaired: the end may have been hidden
+by an occlusion, and exchanging to the end of the capture would mislabel every later frame.
+Stepwise captures (stops) have no continuity and are not searched.
 """
 
 from __future__ import annotations
@@ -34,6 +33,8 @@ CROSS_SHARE = 0.25
 SPEED_FRAMES = 10
 #: a hand-over (one marker jumps to where the other, now missing, was) counts when the other was seen this recently
 HANDOVER_FRAMES = 3
+
+
 @dataclass(frozen=True)
 class Swap:
     """Markers ``a`` and ``b`` (indices) exchanged from frame ``first`` to ``last`` (inclusive, 0-based)."""

@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.cleaning import Cleaning, clean
 from ..estimation.noise import capture_noise, motion_spread
+from ..estimation.robust import runs_text
 from ..estimation.threads import one_blas_thread
 from ..estimation.verdict import Verdict
 from ..io.capture import Capture
@@ -122,20 +123,6 @@ def _paths(capture: Capture, labels, where: str) -> np.ndarray:
     return np.stack(out, axis=1)
 
 
-def _runs(frames: np.ndarray, limit: int = 4) -> str:
-    """Frame numbers (1-based) as ranges: '45-48, 102, ...'."""
-    if not len(frames):
-        return ""
-    runs, start = [], frames[0]
-    for a, b in zip(frames[:-1], frames[1:]):
-        if b != a + 1:
-            runs.append((start, a))
-            start = b
-    runs.append((start, frames[-1]))
-    text = ", ".join(f"{s + 1}" if s == e else f"{s + 1}-{e + 1}" for s, e in runs[:limit])
-    return text + (", ..." if len(runs) > limit else "")
-
-
 def _cleaned(capture: Capture, session: HandSession) -> tuple[Capture, Cleaning]:
     """The capture with the session's markers cleaned (:func:`calibrate.estimation.cleaning.clean`)."""
     labels = list(session.dorsum) + [label for spec in session.fingers for label in spec.markers]
@@ -161,7 +148,7 @@ def _dorsum(capture: Capture, session: HandSession, warnings: list) -> np.ndarra
                            "the dorsum frame w cannot be built")
         if len(missing):
             warnings.append(f"dorsum marker '{label}' ({'lru'[k]}) is missing in {len(missing)} of {capture.n_frames} "
-                            f"frames ({_runs(missing)}); those frames are left out")
+                            f"frames ({runs_text(missing)}); those frames are left out")
     share = seen.all(axis=1).mean()
     if share < MIN_DORSUM_SHARE:
         worst = session.dorsum[int(np.argmin(seen.sum(axis=0)))]

@@ -195,6 +195,14 @@ def test_cli_targets_position_only(calibrated, tmp_path):
     assert np.abs(load_model("ur5").tool_pose(np.radians(values[:, 3:9]))[:, :3, 3] * 1e3 - values[:, :3]).max() < 1e-5
 
 
+def _compensated_rows(folder, args, output):
+    """``calibrate compensate FOLDER ARGS -o OUTPUT`` (it must succeed): the written rows as dicts by column."""
+    result = CliRunner().invoke(main, ["compensate", str(folder), *args, "-o", str(output)])
+    assert result.exit_code == 0, result.output
+    header, rows = _read_csv(output)
+    return [dict(zip(header, row)) for row in rows]
+
+
 def _run_failing(folder, args, tmp_path):
     out = tmp_path / "kept.csv"
     out.write_text("an earlier output\n", encoding="utf-8")
@@ -357,11 +365,7 @@ def test_coupled_readings_are_compensated_through_both_couplings_end_to_end(tmp_
     rng = np.random.default_rng(5)
     readings = home_readings + np.radians(rng.uniform(-25.0, 25.0, (40, 6)))
     program = _write_csv(tmp_path / "p.csv", [f"q{k}" for k in range(1, 7)], np.degrees(readings).tolist())
-    done = CliRunner().invoke(main, ["compensate", str(out), "--program", str(program), "-o", str(tmp_path / "c.csv"),
-                                     "--position-only"])
-    assert done.exit_code == 0, done.output
-    with open(tmp_path / "c.csv", newline="", encoding="utf-8") as handle:
-        rows = list(csv.DictReader(handle))
+    rows = _compensated_rows(out, ["--program", str(program), "--position-only"], tmp_path / "c.csv")
     compensated = np.radians([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
     dh = chain_from_dh(tuple(nominal.dh), tool_point=np.asarray(nominal.dh_tool))
     truth = truth_table(sim)
@@ -379,11 +383,7 @@ def test_coupled_readings_are_compensated_through_both_couplings_end_to_end(tmp_
     aimed = dh.tool_pose(readings @ declared.T)[:, :3, 3]
     table = _write_csv(tmp_path / "t.csv", ["x", "y", "z"] + [f"q{k}" for k in range(1, 7)],
                        np.column_stack([aimed * 1e3, np.degrees(readings)]).tolist())
-    done = CliRunner().invoke(main, ["compensate", str(out), "--targets", str(table), "-o", str(tmp_path / "tc.csv"),
-                                     "--position-only"])
-    assert done.exit_code == 0, done.output
-    with open(tmp_path / "tc.csv", newline="", encoding="utf-8") as handle:
-        rows = list(csv.DictReader(handle))
+    rows = _compensated_rows(out, ["--targets", str(table), "--position-only"], tmp_path / "tc.csv")
     commanded = np.radians([[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows])
     corrected = np.array([[float(r[c]) for c in "xyz"] for r in rows]) * 1e-3
     assert np.abs(corrected - dh.tool_pose(commanded @ declared.T)[:, :3, 3]).max() < 1e-8
