@@ -175,8 +175,9 @@ def model_from_calibration(cal) -> CompensationModel:
 
 
 def _couplings(document: dict, n: int, path) -> tuple[Coupling | None, Coupling | None]:
-    """calibration.json's coupling (the calibrated robot's) and its declared one (the controller's; the same when
-    the file has none, as files written before it was recorded)."""
+    """calibration.json's coupling (the calibrated robot's) and its declared one (the controller's); a file that
+    records only the first (written before the declared one was) is refused: its matrix may hold identified
+    ratios, and compensating through them as the controller's would write wrong commands."""
     entry = document.get("coupling")
     if entry is None:
         return None, None

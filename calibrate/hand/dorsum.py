@@ -122,7 +122,8 @@ def dorsum_slips(samples: np.ndarray, labels) -> list[str]:
     (on either side at most :data:`STAY_SHARE` of the samples nearer the other level: a distance
     that toggles or drifts, as skin does, is no slip), fails the calibration, naming the pair;
     when both distances of one marker step, that marker. Not seen: a slip along the plane's
-    normal (it keeps the distances), under 2 mm along a distance, or one that comes back.
+    normal (it keeps the distances), under 2 mm along a distance (about 4 mm at 1 mm marker
+    noise), in the first or last tenth of the capture, or one that comes back.
     """
     samples = np.asarray(samples, dtype=float)
     seen = np.flatnonzero(np.isfinite(samples).all(axis=(1, 2)))

@@ -428,8 +428,7 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                            rms=rms, iterations=iterations, correlation_factor=factor, warnings=tuple(warnings),
                            options=options, cleaning=cleaning,
                            verdict=judge_hand(judged, noise, depths=[f.finger.base[2, 3] for f in results],
-                                              extra=[w for w in hysteresis_warnings] + [
-                                                  w for w in cleaning.unresolved_warnings(capture.name)],
+                                              extra=list(hysteresis_warnings) + cleaning.unresolved_warnings(capture.name),
                                               failed=failing))
 
 
