@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Parameters, SessionModel, cost_of, normal_equations
+from .model import Parameters, SessionModel, cost_of
+from .normal import dense_dot, normal_equations
 
 #: chi-square quantiles 1 - 1e-6 with 1 and 3 degrees of freedom
 CHI2_1, CHI2_3 = 23.93, 30.66
@@ -76,12 +77,13 @@ class _Sums:
             sh["ac"][group] -= (weighted[inside].reshape(last - first, 3 * M).T @ b_c[inside]).reshape(M, 3, G)
             sh["u"][group] += block.gradient[inside].sum(axis=0) - (weighted[inside] * gt[inside, None, None]).sum(axis=0)
         # offsets: a joint's column during a group, every joint at once
-        columns = np.stack([model.joint_column(c.poses, c.chain, joint, c.predicted) for joint in range(n)])
-        columns *= w[None, ..., None]                                                  # (n, B, M, 3)
-        a = (columns ** 2).sum(axis=(2, 3))                                            # (n, B)
-        u = np.einsum("nbmc,bmc->nb", columns, block.residual)
-        coupling_k = np.einsum("nbmc,bmc->nb", columns, block.angle)
-        by_marker = np.ascontiguousarray(columns.transpose(2, 0, 1, 3))                # (M, n, B, 3)
+        columns = model.joint_columns(c)                                               # (n, M, B, 3)
+        if not w.all():
+            columns *= w.T[None, :, :, None]
+        a = np.square(columns).sum(axis=1).sum(axis=-1)                                # (n, B)
+        u = dense_dot(columns, block.residual).T
+        coupling_k = dense_dot(columns, block.angle).T
+        by_marker = columns.transpose(1, 0, 2, 3)                                      # (M, n, B, 3), a view
         dense = c.dense.transpose(1, 0, 2, 3)                                          # (M, K, B, 3)
         for (first, last) in block.runs:
             group, inside = g_of[first], slice(first, last)

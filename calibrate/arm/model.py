@@ -22,14 +22,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..estimation.schur import ScalarFrames, eliminate
+from ..estimation.parallel import ordered_map
 from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
-#: above this size (bytes) the frames' coupling rows (F x G) are not kept: each solver step recomputes
-#: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)
-COUPLING_BYTES = 256 * 2 ** 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,6 +277,13 @@ class SessionModel:
             out[first:last, joint + 1:] = (turned @ after).reshape(size, 4, beyond, 4).transpose(0, 2, 1, 3)
         return out
 
+    def chain(self, p: Parameters):
+        """The chain of ``p``'s rows; the last one is kept, as every block of a pass asks for the same."""
+        last = self.__dict__.get("_chain")
+        if last is None or last[0] is not p:
+            last = self._chain = (p, chain_from_dh(rows_with(self.rows, self.free, p.values)))
+        return last[1]
+
     def predict(self, p: Parameters, frames, *, with_poses: bool = False):
         """Every marker's predicted position in the frames of a block, (B, M, 3), capture frame, m.
 
@@ -287,7 +291,7 @@ class SessionModel:
         (B, n+1, 4, 4), the chain). Without marker shifts the markers of one link are one product
         of its poses (B x 3 rows, homogeneous) with their positions.
         """
-        chain = chain_from_dh(rows_with(self.rows, self.free, p.values))
+        chain = self.chain(p)
         poses = self.link_poses(chain, self.configurations(p, frames), frames, base=p.base)   # (B, n+1, 4, 4)
         if self.extras.shifts:
             link_poses = poses[:, self.links]                                     # (B, M, 4, 4)
@@ -311,9 +315,39 @@ class SessionModel:
         if self.kinds[joint] == PRISMATIC:
             column = np.broadcast_to(omega[:, None, :], predicted.shape).copy()
         else:
-            column = np.cross(omega[:, None, :], predicted - centre[:, None, :])
+            column = np.empty(predicted.shape)
+            _cross_into(column.transpose(1, 0, 2), omega, (predicted - centre[:, None, :]).transpose(1, 0, 2))
         column[:, self.links <= joint] = 0.0
         return column
+
+    def joint_columns(self, c: Columns) -> np.ndarray:
+        """d prediction / d reading of every joint for the frames of ``c``, marker first: (n, M, B, 3).
+
+        A revolute joint j turns the markers beyond it about the z axis of link frame j + 1, the
+        line the theta of row j also turns the markers beyond row j about (links >= j + 2): where
+        that theta is free its dense column is the joint's column there, and only the markers of
+        link j + 1 are computed. Zero on links <= j. ``c.dense`` as it is (masked or not).
+        """
+        points = c.predicted.transpose(1, 0, 2)
+        return np.stack([self._marker_first(joint, c.dense, c.poses, points, c.chain, c.predicted)
+                         for joint in range(len(self.rows))])
+
+    def _marker_first(self, joint: int, dense, poses, points, chain, predicted) -> np.ndarray:
+        """:meth:`joint_columns` of one joint, (M, B, 3), from the dense columns (K, M, B, 3) of the same frames."""
+        if self.kinds[joint] == PRISMATIC:
+            return self.joint_column(poses, chain, joint, predicted).transpose(1, 0, 2)
+        out = np.zeros(points.shape)
+        theta = (joint, "theta")
+        own = self.links == joint + 1 if theta in self.free else self.links > joint
+        if theta in self.free:
+            beyond = self.links >= joint + 2
+            out[beyond] = dense[6 + self.free.index(theta), beyond]
+        if own.any():
+            frame = poses[:, joint + 1]
+            part = np.empty((int(own.sum()),) + points.shape[1:])
+            _cross_into(part, frame[:, :3, 2], points[own] - frame[:, None, :3, 3].transpose(1, 0, 2))
+            out[own] = part
+        return out
 
     def columns(self, p: Parameters, frames) -> Columns:
         """Every Jacobian column for a block of frames (index array or slice); missing samples not masked."""
@@ -348,8 +382,11 @@ class SessionModel:
         moving = fs.moving[frames]
         active = (moving >= 0) & ~fs.pinned[frames]
         for joint in np.unique(moving[active]):
-            these = active & (moving == joint)
-            angle[these] = self.joint_column(poses[these], chain, int(joint), predicted[these])
+            these = np.flatnonzero(active & (moving == joint))
+            if these.size and these[-1] - these[0] + 1 == these.size:    # a run of frames: views
+                these = slice(int(these[0]), int(these[-1]) + 1)
+            angle[these] = self._marker_first(int(joint), dense[:, :, these], poses[these], points[:, these], chain,
+                                              predicted[these]).transpose(1, 0, 2)
         return Columns(predicted=predicted, dense=dense, rotations=link_poses[..., :3, :3], angle=angle, poses=poses,
                        chain=chain)
 
@@ -397,138 +434,27 @@ class SessionModel:
                        shifts=np.array([shifts.get(key, np.zeros(3)) for key in extras.shifts]).reshape(-1, 3))
 
 
-@dataclass(frozen=True, eq=False)
-class Block:
-    """One block of frames of :func:`normal_equations`, as its ``visit`` callback sees it (masked products)."""
-
-    frames: slice               #: the block's frames
-    columns: Columns            #: its Jacobian; ``dense`` masked
-    rotations: np.ndarray       #: (B, M, 3, 3) the markers' columns, masked
-    marker_rows: np.ndarray     #: (M, 3B, 3) the same, marker first: rows (frame, coordinate) of a marker's block
-    angle: np.ndarray           #: (B, M, 3) the frame angles' column, masked
-    residual: np.ndarray        #: (B, M, 3) masked
-    gradient: np.ndarray        #: (B, M, 3) per frame, each marker's rotation transposed times its residual
-    b: np.ndarray               #: (B, G) the frames' coupling rows
-    d: np.ndarray               #: (B,) their curvatures
-    gt: np.ndarray              #: (B,) their gradients
-    runs: tuple                 #: (first, last) of each run of frames of one group, block indices
-    marker_dense: tuple         #: per run (M, K, 3): sum over its frames of a marker's dense columns times its rotation
-
-
-def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray,
-                     block_frames: int = 4096, visit=None, coupling_bytes: int = COUPLING_BYTES) -> ScalarFrames:
-    """The normal equations of the session model over the ``mask`` samples, one angle per frame.
-
-    Assembled block by block of frames (memory stays bounded): the dense columns (base, rows,
-    extras) by BLAS, a marker's block of them against its three columns (its link's rotation on
-    its own rows) by one product per marker (the dense layout puts a marker's rows together), and
-    each marker's own block directly (R^T R = I: its sample count). Each block's frame angles are
-    eliminated as it is assembled (:func:`~calibrate.estimation.schur.eliminate`), so only the
-    reduced system (G x G) and each frame's coupling row (for the back-substitution) are kept.
-    ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not count,
-    whatever it holds there. ``visit(block)``, when given, is called with every :class:`Block`
-    (so a caller needing more sums makes no second pass). When the coupling rows would take more
-    than ``coupling_bytes``, only a block's are held at a time and the system's back-substitution
-    recomputes ``b @ dg`` (:func:`coupling_times`).
-    """
-    K, G, M = model.K, model.G, model.M
-    F = model.frames.n_frames
-    groups = model.frames.groups
-    a = np.zeros((G, G))
-    gg = np.zeros(G)
-    keep = F * G * 8 <= coupling_bytes
-    b = np.zeros((F if keep else min(block_frames, F), G))
-    d = np.zeros(F)
-    gt = np.zeros(F)
-    reduction = np.zeros((G, G))
-    reduction_rhs = np.zeros(G)
-    for start in range(0, F, block_frames):
-        frames = slice(start, min(start + block_frames, F))
-        c = model.columns(p, frames)
-        block_mask = mask[frames]
-        size = len(c.predicted)
-        dense = c.dense                                   # (K, M, B, 3), masked in place
-        if not block_mask.all():
-            dense[:, ~block_mask.T] = 0.0                 # only the missing samples are touched
-        rotations = c.rotations * block_mask[..., None, None]
-        jt = c.angle * block_mask[..., None]
-        e = residual[frames] * block_mask[..., None]
-        flat = dense.reshape(K, -1)
-        a[:K, :K] += flat @ flat.T                                               # BLAS: the hot spot
-        marker_rows = np.ascontiguousarray(rotations.transpose(1, 0, 2, 3)).reshape(M, 3 * size, 3)
-        by_marker = dense.transpose(1, 0, 2, 3).reshape(M, K, 3 * size)          # a view: (b, c) rows together
-        g_block = groups[frames]
-        edges = np.flatnonzero(np.r_[True, g_block[1:] != g_block[:-1], True])
-        runs = tuple(zip(edges[:-1].tolist(), edges[1:].tolist()))
-        marker_dense = tuple(np.matmul(by_marker[:, :, 3 * first:3 * last], marker_rows[:, 3 * first:3 * last])
-                             for first, last in runs)                             # (M, K, 3) each
-        a[:K, K:] += sum(marker_dense).transpose(1, 0, 2).reshape(K, 3 * M)
-        counts = block_mask.sum(axis=0)
-        for m in range(M):
-            a[K + 3 * m:K + 3 * m + 3, K + 3 * m:K + 3 * m + 3] += counts[m] * np.eye(3)
-        gg[:K] += flat @ e.transpose(1, 0, 2).ravel()
-        gradient = np.einsum("bmcj,bmc->bmj", rotations, e)
-        gg[K:] += gradient.sum(axis=0).ravel()
-        b_c = b[frames] if keep else b[:size]
-        b_c[:, :K] = np.einsum("kmbc,mbc->bk", dense, jt.transpose(1, 0, 2))
-        b_c[:, K:] = np.einsum("bmcj,bmc->bmj", rotations, jt).reshape(size, 3 * M)
-        d_c = d[frames]
-        d_c[:] = (jt * jt).sum(axis=(1, 2))
-        gt_c = gt[frames]
-        gt_c[:] = (jt * e).sum(axis=(1, 2))
-        taken, taken_rhs = eliminate(b_c, d_c, gt_c)
-        reduction += taken
-        reduction_rhs += taken_rhs
-        if visit is not None:
-            visit(Block(frames=frames, columns=c, rotations=rotations, marker_rows=marker_rows, angle=jt, residual=e,
-                        gradient=gradient, b=b_c, d=d_c, gt=gt_c, runs=runs, marker_dense=marker_dense))
-        del c, dense, flat, by_marker            # free this block's columns before the next one's are built
-    a[K:, :K] = a[:K, K:].T
-    if not keep:
-        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames):
-            return coupling_times(model, p, mask, dg, block_frames)
-    return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
-
-
-def coupling_times(model: SessionModel, p: Parameters, mask: np.ndarray, dg: np.ndarray,
-                   block_frames: int = 4096) -> np.ndarray:
-    """``b @ dg`` (F,) for the coupling rows ``b`` of :func:`normal_equations` at ``p``, recomputed block by block.
-
-    Each frame's row is its angle column against every global column, so ``b_f @ dg`` is the angle
-    column against the Jacobian applied to ``dg``: one pass over the columns, no (F, G) array.
-    """
-    K, M = model.K, model.M
-    F = model.frames.n_frames
-    out = np.zeros(F)
-    markers = dg[K:].reshape(M, 3)
-    for start in range(0, F, block_frames):
-        frames = slice(start, min(start + block_frames, F))
-        c = model.columns(p, frames)
-        block_mask = mask[frames]
-        moved = np.tensordot(dg[:K], c.dense, axes=1).transpose(1, 0, 2)              # (B, M, 3)
-        moved += np.einsum("bmcj,mj->bmc", c.rotations, markers)
-        out[frames] = ((c.angle * block_mask[..., None]) * moved).sum(axis=(1, 2))
-        del c
-    return out
-
-
 def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None):
     """Observed minus predicted for every frame, (F, M, 3); 0 where a sample is missing.
 
-    Built block by block in one output array; with ``mask`` (F, M) also the cost, the sum of the
-    squared residuals of the ``mask`` samples: then ``(residual, cost)``.
+    Built block by block in one output array (blocks side by side on threads, their costs added
+    in order); with ``mask`` (F, M) also the cost, the sum of the squared residuals of the
+    ``mask`` samples: then ``(residual, cost)``.
     """
     obs = model.frames.observations
     F = len(obs)
     out = np.empty(obs.shape)
-    cost = 0.0
-    for s in range(0, F, block_frames):
-        frames = slice(s, min(s + block_frames, F))
+
+    def block(start):
+        frames = slice(start, min(start + block_frames, F))
         part = out[frames]
         np.subtract(obs[frames], model.predict(p, frames), out=part)
         part[~np.isfinite(obs[frames])] = 0.0
-        if mask is not None:
-            cost += cost_of(part, mask[frames])
+        return 0.0 if mask is None else cost_of(part, mask[frames])
+
+    cost = 0.0
+    for share in ordered_map(block, range(0, F, block_frames)):
+        cost += share
     return out if mask is None else (out, cost)
 
 

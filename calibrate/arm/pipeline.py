@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, fit_axis_fused
 from ..estimation.circle import METHODS as CIRCLE_METHODS
+from ..estimation.parallel import blas_one_thread, ordered_map
 from ..estimation.robust import runs_text
 from ..estimation.verdict import Verdict
 from ..io.capture import Capture
@@ -380,8 +381,17 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     nominal : SerialChain, optional
         Nominal model for the gauge and the comparison (default: the session's robot).
     progress : callable, optional
-        Called with a short message as each stage starts (the CLI prints them on a terminal).
+        Called with a short message as each stage starts (the CLI prints them on a terminal), from
+        worker threads where stages run side by side.
+
+    The work uses the cores by threads of its own (:mod:`calibrate.estimation.parallel`; the
+    results do not depend on their number), each BLAS product on one thread.
     """
+    with blas_one_thread():
+        return _calibrate(session, options, captures, nominal, progress)
+
+
+def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, progress) -> ArmCalibration:
     report = progress or (lambda message: None)
     declared = session
     session = physical_session(session)       # home, start and end as physical joint values (a coupling maps them)
@@ -417,15 +427,25 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     warnings += cleaning_warnings(session, notes)
     fits: dict[int, AxisFit] = {}
     reach, registered = coupled_reach(session, options, nominal), []
+    planned = []
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):
         capture = captures_by_joint[sweep.joint]
-        report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
         movers = [label for label in capture.labels if reach.get(sweep.joint, n) >= links.get(label, 0) > sweep.joint
                   and sweep.joint in moved[label]]
         if not movers and sweep.joint in reach:
             registered.append(sweep)      # no marker turns about this axis alone: started from the nominal below
             continue
-        fits[sweep.joint] = fit_sweep(session, sweep, capture, movers, options, warnings)
+        planned.append((sweep, capture, movers))
+
+    def fit(plan):                        # the sweeps' fits are independent: side by side, results in order
+        sweep, capture, movers = plan
+        report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
+        own: list[str] = []
+        return fit_sweep(session, sweep, capture, movers, options, own), own
+
+    for (sweep, _, _), (fitted, own) in zip(planned, ordered_map(fit, planned)):
+        fits[sweep.joint] = fitted
+        warnings += own
     register_coupled(session, nominal, fits, registered, captures_by_joint, reach, warnings)
     check_contradictions(session, captures_by_joint, links, moved, fits)
     pose_data = load_pose_sets(session, captures, known_links=links)

@@ -71,7 +71,7 @@ def test_normal_equations_by_blocks_equal_the_finite_difference_system():
     """Schur complement, gradient and step of normal_equations (small blocks, missing samples, pinned frames,
     extras; coupling rows kept or recomputed) equal those of the full Jacobian built from predictions by
     finite differences."""
-    from calibrate.arm.model import normal_equations
+    from calibrate.arm.normal import normal_equations
 
     model, p, residual, mask = _small_session(np.random.default_rng(5))
     F, G = model.frames.n_frames, model.G
@@ -102,3 +102,22 @@ def test_normal_equations_by_blocks_equal_the_finite_difference_system():
         np.testing.assert_allclose(dg, exact[:G], rtol=1e-4, atol=1e-6 * np.abs(exact[:G]).max())
         np.testing.assert_allclose(dtheta[free], exact[G:], rtol=1e-4, atol=1e-6 * np.abs(exact[G:]).max())
         np.testing.assert_array_equal(dtheta[~free], 0.0)
+
+
+def test_joint_columns_from_the_theta_columns_equal_the_joint_columns():
+    """joint_columns reuses a free theta's dense column beyond the joint's link; with that theta fixed it
+    computes the whole column: both equal joint_column (d prediction / d reading by the axis)."""
+    from calibrate.arm.model import SessionModel as Model
+
+    model, p, _, _ = _small_session(np.random.default_rng(8))
+    for fixed in (set(), {(1, "theta"), (3, "theta")}):
+        other = Model(model.rows, set(fixed) | {key for key in [(j, k) for j in range(6) for k in ("a", "alpha", "d",
+                      "theta", "beta")] if key not in model.free}, model.frames, model.links, model.extras)
+        q = other.parameters(model.rows, p.base, p.points, p.theta)
+        c = other.columns(q, slice(3, 30))
+        columns = other.joint_columns(c)
+        assert ((1, "theta") in other.free) == (not fixed)
+        for joint in range(6):
+            expected = other.joint_column(c.poses, c.chain, joint, c.predicted).transpose(1, 0, 2)
+            np.testing.assert_allclose(columns[joint], expected, rtol=0, atol=1e-14)
+            assert np.abs(expected).max() > 0.01

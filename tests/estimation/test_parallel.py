@@ -1,0 +1,141 @@
+"""ordered_map: results in order, bounded pieces in flight, nested calls inline, errors in turn; the
+refinement's sums do not depend on the number of threads."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from calibrate.estimation import parallel
+from calibrate.estimation.parallel import ordered_map, set_workers, workers
+
+
+@pytest.fixture
+def two_workers():
+    set_workers(2)
+    yield
+    set_workers(None)
+
+
+def test_results_come_in_the_items_order_whatever_finishes_first(two_workers):
+    def slow_first(i):
+        time.sleep(0.05 if i == 0 else 0.0)
+        return i * i
+
+    assert list(ordered_map(slow_first, range(7))) == [i * i for i in range(7)]
+
+
+def test_pieces_run_on_other_threads_and_at_most_workers_plus_one_are_in_flight(two_workers):
+    names, lock, live, peak = set(), threading.Lock(), [0], [0]
+
+    def piece(i):
+        with lock:
+            live[0] += 1
+            peak[0] = max(peak[0], live[0])
+            names.add(threading.current_thread().name)
+        time.sleep(0.01)
+        with lock:
+            live[0] -= 1
+        return i
+
+    consumed = []
+    for value in ordered_map(piece, range(12)):
+        consumed.append(value)
+        time.sleep(0.01)                        # a slow consumer: submitted pieces wait for it
+    assert consumed == list(range(12))
+    assert all(name.startswith("calibrate") for name in names)
+    assert peak[0] <= workers()
+
+
+def test_a_nested_map_runs_inline_and_does_not_deadlock(two_workers):
+    def outer(i):
+        inner = list(ordered_map(lambda j: (threading.current_thread().name, i * 10 + j), range(3)))
+        assert len({name for name, _ in inner}) == 1                 # all in the piece's own thread
+        return [value for _, value in inner]
+
+    assert list(ordered_map(outer, range(4))) == [[i * 10 + j for j in range(3)] for i in range(4)]
+
+
+def test_an_error_is_raised_in_its_turn(two_workers):
+    def piece(i):
+        if i == 2:
+            raise ValueError("piece 2")
+        return i
+
+    seen = []
+    with pytest.raises(ValueError, match="piece 2"):
+        for value in ordered_map(piece, range(6)):
+            seen.append(value)
+    assert seen == [0, 1]
+
+
+def test_one_worker_runs_in_the_calling_thread():
+    set_workers(1)
+    try:
+        names = list(ordered_map(lambda i: threading.current_thread().name, range(3)))
+    finally:
+        set_workers(None)
+    assert names == [threading.current_thread().name] * 3
+
+
+def test_the_environment_sets_the_workers(monkeypatch):
+    monkeypatch.setattr(parallel, "_override", None)
+    monkeypatch.setenv("CALIBRATE_THREADS", "3")
+    assert workers() == 3
+    monkeypatch.setenv("CALIBRATE_THREADS", "1")
+    assert workers() == 1
+
+
+def test_normal_equations_are_the_same_with_one_and_two_threads():
+    """Block shares are added in the blocks' order: bit for bit the same system (BLAS on one thread)."""
+    from calibrate.arm.model import Extras, FrameSet, SessionModel
+    from calibrate.arm.normal import normal_equations
+    from calibrate.estimation.parallel import blas_one_thread
+    from calibrate.kinematics.chain import load_model
+    from calibrate.kinematics.dh import dh_chain_rows
+
+    rng = np.random.default_rng(3)
+    rows, _ = dh_chain_rows(load_model("ur5"), np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0]))
+    frames_per_group, n = 700, len(rows)
+    moving = np.repeat(np.arange(n), frames_per_group)
+    configurations = np.tile(rng.uniform(-0.3, 0.3, n), (len(moving), 1))
+    links = np.array([1, 2, 2, 3, 4, 5, 6, 6])
+    observations = rng.normal(size=(len(moving), len(links), 3))
+    observations[rng.random(observations.shape[:2]) < 0.02] = np.nan
+    fs = FrameSet(observations=observations, configurations=configurations, moving=moving,
+                  pinned=np.zeros(len(moving), bool), groups=moving.copy(), group_names=tuple(f"g{g}" for g in range(n)))
+    model = SessionModel(rows, {(0, "d"), (0, "theta")}, fs, links, Extras(offsets=((1, 0),), shifts=((2, 2),)))
+    p = model.parameters(rows, np.eye(4), rng.normal(scale=0.1, size=(len(links), 3)),
+                         rng.uniform(-1, 1, len(moving)))
+    mask = np.isfinite(observations).all(axis=2)
+    residual = np.where(mask[..., None], rng.normal(size=observations.shape), 0.0)
+    systems = []
+    for count in (1, 2):
+        set_workers(count)
+        try:
+            with blas_one_thread():
+                systems.append(normal_equations(model, p, residual, mask, block_frames=256))
+        finally:
+            set_workers(None)
+    one, two = systems
+    assert np.array_equal(one.schur, two.schur) and np.array_equal(one.rhs, two.rhs)
+    assert np.array_equal(one.b, two.b) and np.array_equal(one.d, two.d) and np.array_equal(one.gt, two.gt)
+
+
+def test_a_forked_child_maps_with_pools_of_its_own(two_workers):
+    """A pool made before a fork has no threads in the child: the child must not wait on it."""
+    import multiprocessing
+
+    assert list(ordered_map(lambda i: i, range(4))) == [0, 1, 2, 3]      # the parent's pool exists
+    context = multiprocessing.get_context("fork")
+    with context.Pool(1) as pool:
+        result = pool.apply_async(_map_in_child).get(timeout=30)
+    assert result == [0, 2, 4, 6]
+
+
+def _map_in_child():
+    set_workers(2)
+    return list(ordered_map(lambda i: 2 * i, range(4)))
