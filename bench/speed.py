@@ -130,17 +130,22 @@ def stages(session_dir: Path, repeat: int = 3) -> dict:
         wall, cpu, _ = _timed(lambda: write_arm_outputs(calibration, Path(folder, "out")), repeat)
     out["all outputs written (atomic folder)"] = (wall, cpu)
     walls, cpus = [], []
+    # as an installed tool runs: its modules byte-compiled (pip compiles them at install; an untimed
+    # first run writes them here, whatever PYTHONDONTWRITEBYTECODE this shell has)
+    compiled = {key: value for key, value in os.environ.items() if key != "PYTHONDONTWRITEBYTECODE"}
     with tempfile.TemporaryDirectory() as folder:
-        for k in range(repeat):
+        for k in range(-1, repeat):
             start, cpu = time.perf_counter(), _cpu()
             done = subprocess.run([sys.executable, "-m", "calibrate", "arm", str(session_dir), "-o",
-                                   str(Path(folder, f"out{k}")), "--quiet"], capture_output=True, text=True)
+                                   str(Path(folder, f"out{k}")), "--quiet"], capture_output=True, text=True, env=compiled)
+            if k < 0:
+                continue
             walls.append(time.perf_counter() - start)
             cpus.append(_cpu() - cpu)                # the child's CPU time (and its reader's)
             if done.returncode != 0:
                 raise RuntimeError(f"calibrate arm failed: {done.stderr.strip()}")
         wall, cpu, _ = _timed(lambda: subprocess.run([sys.executable, "-c", "import cli, calibrate.arm.outputs"],
-                                                     check=True), repeat)
+                                                     check=True, env=compiled), repeat)
     out["process start and imports (python -c 'import cli, ...')"] = (wall, cpu)
     out["whole command: calibrate arm SESSION -o OUT (a new process)"] = (float(np.median(walls)),
                                                                            float(np.median(cpus)))

@@ -23,38 +23,25 @@ The folders are the stages of the data flow (see the README's Architecture secti
 or hands), ``arm`` and ``hand`` (the pipelines and their writers), ``simulate``.
 """
 
-from .arm import (
-    ArmCalibration,
-    ArmOptions,
-    Compensation,
-    CompensationError,
-    ValidationResult,
-    calibrate_arm,
-    compensate,
-    load_spec,
-    validate,
-    write_arm_outputs,
-)
-from .errors import CalibrationError, CaptureFormatError, FitError, ModelError, SessionError
-from .hand import (
-    HandCalibration,
-    HandOptions,
-    Track,
-    TrackOptions,
-    calibrate_hand,
-    track_hand,
-    write_hand_outputs,
-    write_track_outputs,
-)
-from .ik import CLIKOptions, GainBounds, IKResult, Task, gain_bounds, geometric_jacobian, solve_ik
-from .io import ArmSession, Capture, HandSession, load_arm_session, load_hand_session, read_c3d, read_capture, write_c3d
-from .kinematics import SerialChain, load_model
-from .version import __version__
+from __future__ import annotations
 
-__all__ = ["ArmCalibration", "ArmOptions", "ArmSession", "CLIKOptions", "CalibrationError", "Capture",
-           "CaptureFormatError", "Compensation", "CompensationError", "FitError", "GainBounds", "HandCalibration",
-           "HandOptions", "HandSession", "IKResult", "ModelError", "SerialChain", "SessionError", "Task", "Track",
-           "TrackOptions", "ValidationResult", "calibrate_arm", "calibrate_hand", "compensate", "gain_bounds",
-           "geometric_jacobian", "load_arm_session", "load_hand_session", "load_model", "load_spec", "read_c3d",
-           "read_capture", "solve_ik", "track_hand", "validate", "write_arm_outputs", "write_c3d", "write_hand_outputs",
-           "write_track_outputs", "__version__"]
+from .lazy import namespace
+
+__getattr__, __dir__, __all__ = namespace(__name__, {
+    ".arm": [
+        "ArmCalibration", "ArmOptions", "Compensation", "CompensationError", "ValidationResult", "calibrate_arm",
+        "compensate", "load_spec", "validate", "write_arm_outputs",
+    ],
+    ".errors": ["CalibrationError", "CaptureFormatError", "FitError", "ModelError", "SessionError"],
+    ".hand": [
+        "HandCalibration", "HandOptions", "Track", "TrackOptions", "calibrate_hand", "track_hand",
+        "write_hand_outputs", "write_track_outputs",
+    ],
+    ".ik": ["CLIKOptions", "GainBounds", "IKResult", "Task", "gain_bounds", "geometric_jacobian", "solve_ik"],
+    ".io": [
+        "ArmSession", "Capture", "HandSession", "load_arm_session", "load_hand_session", "read_c3d", "read_capture",
+        "write_c3d",
+    ],
+    ".kinematics": ["SerialChain", "load_model"],
+    ".version": ["__version__"],
+}, subpackages=('arm', 'estimation', 'hand', 'ik', 'io', 'kinematics', 'simulate'))

@@ -124,7 +124,7 @@ class Refinement:
 CHI2_REMAINING = 1e-3
 
 
-def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iterations: int = 30, block_frames: int = 4096,
+def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iterations: int = 30, block_frames: int = 2048,
           collect: bool = False):
     """Levenberg-Marquardt over the ``mask`` samples from ``p``: (p, cost, residual, system, iterations, converged).
 
@@ -167,7 +167,7 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
 
 
 def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, rejected=None, robust: bool = True,
-               assumptions: bool = True, max_iterations: int = 30, block_frames: int = 4096) -> Refinement:
+               assumptions: bool = True, max_iterations: int = 30, block_frames: int = 2048) -> Refinement:
     """Refine rows, base, marker positions and frame angles over every sample.
 
     Parameters

@@ -1,13 +1,15 @@
 """The hand: the model of the seed's Table 3.1, the dorsum frame, finger and whole-hand fits, glove sensors, writers;
 tracking a calibrated hand through a trial (the seed's section 3.2)."""
 
-from .model import Finger, HandModel, load_hand
-from .outputs import run_hand, write_hand_outputs, write_hand_report
-from .pipeline import HandCalibration, HandOptions, calibrate_hand
-from .track import FingerTrack, Track, TrackOptions, track_hand, track_trial
-from .track_model import TrackModel, read_track_model
-from .track_outputs import write_track_outputs
+from __future__ import annotations
 
-__all__ = ["Finger", "FingerTrack", "HandCalibration", "HandModel", "HandOptions", "Track", "TrackModel", "TrackOptions",
-           "calibrate_hand", "load_hand", "read_track_model", "run_hand", "track_hand", "track_trial", "write_hand_outputs",
-           "write_hand_report", "write_track_outputs"]
+from ..lazy import namespace
+
+__getattr__, __dir__, __all__ = namespace(__name__, {
+    ".model": ["Finger", "HandModel", "load_hand"],
+    ".outputs": ["run_hand", "write_hand_outputs", "write_hand_report"],
+    ".pipeline": ["HandCalibration", "HandOptions", "calibrate_hand"],
+    ".track": ["FingerTrack", "Track", "TrackOptions", "track_hand", "track_trial"],
+    ".track_model": ["TrackModel", "read_track_model"],
+    ".track_outputs": ["write_track_outputs"],
+})

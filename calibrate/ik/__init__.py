@@ -10,11 +10,13 @@
 A peer of ``estimation``: it knows chains (``kinematics``), nothing of arms, hands or files.
 """
 
-from .bounds import GainBounds, gain_bounds, hessians
-from .clik import CONVERGED, LIMIT, UNREACHABLE, CLIKOptions, IKResult, solve_ik
-from .jacobian import geometric_jacobian, joint_axes
-from .task import POSE_ROWS, POSITION_ROWS, Task, as_targets, pose_task, position_task, rotation_vectors
+from __future__ import annotations
 
-__all__ = ["CLIKOptions", "CONVERGED", "GainBounds", "IKResult", "LIMIT", "POSE_ROWS", "POSITION_ROWS", "Task",
-           "UNREACHABLE", "as_targets", "gain_bounds", "geometric_jacobian", "hessians", "joint_axes", "pose_task",
-           "position_task", "rotation_vectors", "solve_ik"]
+from ..lazy import namespace
+
+__getattr__, __dir__, __all__ = namespace(__name__, {
+    ".bounds": ["GainBounds", "gain_bounds", "hessians"],
+    ".clik": ["CONVERGED", "LIMIT", "UNREACHABLE", "CLIKOptions", "IKResult", "solve_ik"],
+    ".jacobian": ["geometric_jacobian", "joint_axes"],
+    ".task": ["POSE_ROWS", "POSITION_ROWS", "Task", "as_targets", "pose_task", "position_task", "rotation_vectors"],
+})

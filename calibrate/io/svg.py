@@ -15,7 +15,6 @@ from __future__ import annotations
 import base64
 import math
 from dataclasses import dataclass, field
-from xml.sax.saxutils import escape
 
 import numpy as np
 
@@ -25,7 +24,9 @@ _FONT = "font-family='DejaVu Sans,Arial,sans-serif'"
 
 
 def _text(value) -> str:
-    return escape(str(value), {"'": "&apos;", '"': "&quot;"})
+    """XML text and attribute values escaped (as xml.sax.saxutils.escape with the quotes, which imports urllib)."""
+    return (str(value).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace("'", "&apos;")
+            .replace('"', "&quot;"))
 
 
 def nice_ticks(low: float, high: float, count: int = 6) -> np.ndarray:

@@ -1,0 +1,67 @@
+"""The packages' names load on first use: the arm command's modules do not import the hand, the
+inverse kinematics, the batch's process pools or scipy; every exported name still resolves."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+ARM_COMMAND = """
+import json, sys
+import cli
+from calibrate.arm.outputs import run_arm
+from calibrate.arm.pipeline import ArmOptions
+from calibrate.arm.spec import load_spec
+from calibrate.arm.validate import check_same_robot
+from calibrate.io.session import load_arm_session
+from calibrate.kinematics.chain import load_model
+print(json.dumps(sorted(sys.modules)))
+"""
+
+
+def test_the_arm_commands_modules_leave_the_hand_ik_batch_and_scipy_unloaded():
+    done = subprocess.run([sys.executable, "-c", ARM_COMMAND], capture_output=True, text=True, check=True)
+    loaded = set(json.loads(done.stdout))
+    assert "calibrate.arm.pipeline" in loaded
+    for module in ("calibrate.hand", "calibrate.ik", "calibrate.simulate", "calibrate.arm.batch", "calibrate.arm.compensate",
+                   "scipy", "matplotlib", "concurrent.futures.process"):
+        assert module not in loaded, module
+
+
+@pytest.mark.parametrize("name", ["calibrate", "calibrate.arm", "calibrate.hand", "calibrate.ik", "calibrate.simulate"])
+def test_every_exported_name_resolves_and_is_listed(name):
+    import importlib
+
+    package = importlib.import_module(name)
+    assert package.__all__
+    for exported in package.__all__:
+        value = getattr(package, exported)
+        assert value is not None
+        assert exported in dir(package)
+    with pytest.raises(AttributeError, match="no attribute 'not_a_name'"):
+        package.not_a_name
+
+
+def test_star_import_and_subpackages_by_attribute():
+    namespace: dict = {}
+    exec("from calibrate import *", namespace)
+    assert callable(namespace["calibrate_arm"]) and callable(namespace["track_hand"])
+    import calibrate
+
+    assert callable(calibrate.simulate.simulate_arm)               # a subpackage by attribute
+
+
+def test_a_name_its_own_submodule_shares_stays_the_function():
+    """calibrate.arm exports validate and compensate, functions of the modules of those names: importing the
+    modules (as the commands do) must not turn the names into modules."""
+    code = """
+import calibrate.arm.validate, calibrate.arm.compensate
+import calibrate, calibrate.arm
+from calibrate.arm import validate, compensate
+print(callable(validate), callable(compensate), callable(calibrate.validate), callable(calibrate.arm.compensate))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["True"] * 4
