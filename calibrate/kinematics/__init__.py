@@ -1,6 +1,6 @@
 """Kinematics: rotations and frames, serial chains (DH tables, URDF, example-robot-data) and axis lines to DH/Hayati rows.
 
-The only folder that parses URDF (through Pinocchio).
+The only folder that parses URDF (a plain serial one directly, anything else through Pinocchio).
 """
 
 from .chain import PRISMATIC, REVOLUTE, DHRow, Joint, SerialChain, chain_from_dh, load_dh_toml, load_model, load_urdf

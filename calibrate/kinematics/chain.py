@@ -13,8 +13,8 @@ A standard DH table ``T_i = Rz(q_i + theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i) [Ry(be
 this with ``origin_1 = I``, ``origin_{i+1} = DH_i`` (the constant part of row i), axis z, and
 ``tool = DH_n @ tool_dh``: link frame i is then DH frame i-1 turned by q_i.
 
-Built from a DH TOML file (``robots/``), a URDF plus root and tip links (parsed by Pinocchio,
-the only module that parses URDF), or an example-robot-data name.
+Built from a DH TOML file (``robots/``), a URDF plus root and tip links (a plain serial URDF read
+directly by :mod:`.urdf_chain`, anything else parsed by Pinocchio), or an example-robot-data name.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from ..errors import ModelError
 from ..paths import MIB, file_problem, read_text
 from .coupling import Coupling, coupling_from_toml
 from .geometry import matrix_from_rpy, rotation_about, transform, transform_from_dh
+from .urdf_chain import direct_chain
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
 
@@ -385,10 +386,9 @@ def load_urdf(path: str | os.PathLike, root: str | None = None, tip: str | None 
 
     Fixed joints are folded into the placements; continuous joints become revolute joints with
     limits of +-2 pi. Without ``root``, the URDF's root link is used; without ``tip``, the
-    deepest link of the tree.
+    deepest link of the tree. A plain serial URDF is read directly (:mod:`.urdf_chain`, the
+    same chain without Pinocchio's import); anything else through Pinocchio.
     """
-    import pinocchio as pin
-
     path = Path(path)
     for key, link in (("root", root), ("tip", tip)):
         if link is not None and (not isinstance(link, str) or not link):
@@ -398,6 +398,19 @@ def load_urdf(path: str | os.PathLike, root: str | None = None, tip: str | None 
         raise ModelError(f"{path}: {problem}; expected a URDF file")
     if path.stat().st_size > URDF_LIMIT:
         raise ModelError(f"{path}: {path.stat().st_size / MIB:.1f} MiB; expected a URDF of at most {URDF_LIMIT // MIB} MiB")
+    direct = direct_chain(path, root, tip)
+    if direct is not None:
+        joints, tool, root, tip = direct
+        return SerialChain(name=name or path.stem, source=str(path), root_link=root, tip_link=tip, tool=tool,
+                           joints=tuple(Joint(name=n, kind=kind, origin=origin, axis=axis, limits=limits)
+                                        for n, kind, origin, axis, limits in joints))
+    return _pinocchio_chain(path, root, tip, name)
+
+
+def _pinocchio_chain(path: Path, root: str | None, tip: str | None, name: str | None) -> SerialChain:
+    """:func:`load_urdf` through Pinocchio's URDF parser (its messages for a file it refuses)."""
+    import pinocchio as pin
+
     try:
         with _quiet_stderr():  # urdfdom prints the file's names and lines to stderr on errors
             model = pin.buildModelFromUrdf(str(path))
