@@ -35,6 +35,7 @@ import numpy as np
 
 from calibrate.arm.outputs import write_arm_outputs
 from calibrate.arm.pipeline import calibrate_arm
+from calibrate.estimation.parallel import set_workers, workers
 from calibrate.io.c3d import read_c3d
 from calibrate.io.reader import read_captures
 from calibrate.io.session import load_arm_session
@@ -118,8 +119,14 @@ def stages(session_dir: Path, repeat: int = 3) -> dict:
             rows[name].append(t1 - t0)
     for name, values in rows.items():
         out[name] = (float(np.median(values)), None)
-    out["calibration, all stages (captures in memory)"] = (float(np.median([t[0] for t in totals])),
-                                                           float(np.median([t[1] for t in totals])))
+    out[f"calibration, all stages (captures in memory), {workers()} threads"] = (
+        float(np.median([t[0] for t in totals])), float(np.median([t[1] for t in totals])))
+    set_workers(1)                   # what one thread does (a batch worker's case)
+    try:
+        wall, cpu, _ = _timed(lambda: calibrate_arm(session, captures=captures), repeat)
+    finally:
+        set_workers(None)
+    out["calibration, all stages, one thread"] = (wall, cpu)
     texts = arm_output_texts(calibration)
     document = json.loads(texts["calibration.json"])
     wall, cpu, _ = _timed(lambda: arm_output_texts(calibration), repeat)
@@ -159,7 +166,7 @@ def targets(rows: dict) -> dict:
     """
     floor, floor_cpu = rows["read, ezc3d in-process, warm cache (the floor)"]
     whole, whole_cpu = rows["whole command: calibrate arm SESSION -o OUT (a new process)"]
-    compute, compute_cpu = rows["calibration, all stages (captures in memory)"]
+    compute, compute_cpu = next(value for key, value in rows.items() if key.startswith("calibration, all stages (captures"))
     return {"floor_seconds": floor, "whole_over_read": whole / floor, "compute_over_read": compute / floor,
             "floor_cpu_seconds": floor_cpu, "whole_over_read_cpu": whole_cpu / floor_cpu,
             "compute_over_read_cpu": compute_cpu / floor_cpu, "whole_target": 6.0, "compute_target": 3.0,
@@ -298,7 +305,8 @@ def batch(count: int, jobs: int) -> dict:
             write_arm_session(_session(500, 2, seed), folder)
             folders.append(str(folder))
         start = time.perf_counter()
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        # as calibrate_sessions does: the worker processes use the cores, each calibrates on one thread
+        with ProcessPoolExecutor(max_workers=jobs, initializer=set_workers, initargs=(1,)) as pool:
             seconds = list(pool.map(_calibrate_one, folders))
         wall = time.perf_counter() - start
     return {"robots": count, "jobs": jobs, "wall_seconds": wall, "robots_per_hour": count / wall * 3600,
