@@ -346,6 +346,22 @@ def _key_path(parts: list) -> str:
     return text
 
 
+def _finite_numbers(values) -> bool:
+    """True when ``values`` (a list, maybe nested) converts to a float array with every entry finite.
+
+    False means "look element by element" (strings, dicts, ``None``, which the conversion would make
+    NaN, or a number that is not finite): the walk then finds what it is.
+    """
+    if isinstance(values[0], (dict, str)) or values[0] is None:
+        return False
+    try:
+        with np.errstate(all="ignore"):
+            array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    return bool(np.isfinite(array).all())
+
+
 def first_non_finite(document) -> tuple[str, float] | None:
     """The key path and value of the first NaN or infinity in ``document`` (depth first), or None.
 
@@ -358,6 +374,8 @@ def first_non_finite(document) -> tuple[str, float] | None:
         if isinstance(value, dict):
             stack += [(parts + [str(k)], v) for k, v in reversed(list(value.items()))]
         elif isinstance(value, (list, tuple)):
+            if value and _finite_numbers(value):      # a list of numbers (a picture's points): one check
+                continue
             stack += [(parts + [i], v) for i, v in reversed(list(enumerate(value)))]
         elif isinstance(value, np.ndarray):
             if value.dtype.kind in "fc" and not np.isfinite(value).all():
@@ -365,8 +383,8 @@ def first_non_finite(document) -> tuple[str, float] | None:
                 return _key_path(parts + list(index)) or "the value", complex(value[index]).real
             if value.dtype.kind == "O":
                 stack.append((parts, value.tolist()))
-        elif isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
-            if not math.isfinite(float(value)):
+        elif isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_, numbers.Integral)):
+            if not math.isfinite(float(value)):                         # (an integer, however large, is finite)
                 return _key_path(parts) or "the value", float(value)
     return None
 

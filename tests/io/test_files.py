@@ -205,6 +205,8 @@ def test_output_lock_is_reentrant_in_one_process(tmp_path):
     ({"base": np.array([[1.0, 2.0], [np.inf, 0.0]])}, r"base\[1\]\[0\] is inf"),
     ({"plots": [{"xy": [[0.0, 1.0], [np.float32("-inf"), 2.0]]}]}, r"plots\[0\]\.xy\[1\]\[0\] is -inf"),
     ([1.0, math.nan], r"\[1\] is nan"),
+    ({"xy": [1.0, None, math.inf]}, r"xy\[2\] is inf"),                      # a null beside it: element by element
+    ({"xy": [[float(i), 0.5] for i in range(5000)] + [[1.0, math.nan]]}, r"xy\[5000\]\[1\] is nan"),
 ])
 def test_check_finite_names_the_key_path(document, where):
     with pytest.raises(InternalError, match=rf"^report.json: {where}: a non-finite number reached the writer"):
@@ -212,7 +214,8 @@ def test_check_finite_names_the_key_path(document, where):
 
 
 def test_check_finite_allows_null_and_what_is_not_a_number():
-    document = {"std": {"a": None}, "ok": [1, 2.5, np.float64(3.0), True], "name": "nan", "arr": np.zeros((2, 2))}
+    document = {"std": {"a": None}, "ok": [1, 2.5, np.float64(3.0), True], "name": "nan", "arr": np.zeros((2, 2)),
+                "nulls": [1.0, None], "names": ["nan", "inf"], "big": [10 ** 400, 2]}
     check_finite(document, "calibration.json")
     assert json.loads(json_text(document | {"arr": None}, "calibration.json"))["std"] == {"a": None}
 
