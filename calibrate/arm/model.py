@@ -27,6 +27,8 @@ from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
+#: at most this many bytes of one point's link poses and predictions are kept (:meth:`SessionModel.keep_predictions`)
+KEPT_BYTES = 64 * 2 ** 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -217,6 +219,7 @@ class SessionModel:
     def with_extras(self, extras: Extras) -> "SessionModel":
         model = SessionModel.__new__(SessionModel)
         model.__dict__.update(self.__dict__)
+        model.__dict__.pop("_kept", None)               # predictions of the model without these extras
         model.extras = extras
         model.K = 6 + len(self.free) + extras.size
         model.G = model.K + 3 * self.M
@@ -284,6 +287,17 @@ class SessionModel:
             last = self._chain = (p, chain_from_dh(rows_with(self.rows, self.free, p.values)))
         return last[1]
 
+    def keep_predictions(self, p: Parameters) -> None:
+        """Keep the predictions of ``p`` block by block from now on (:func:`residual_of`), where they are small.
+
+        The refinement evaluates a point and then linearises there: its columns reuse the link
+        poses and predictions of the evaluation instead of computing them again. Only the last
+        point's are kept, and only when they take at most :data:`KEPT_BYTES`.
+        """
+        F, n = self.frames.n_frames, len(self.rows)
+        if F * ((n + 1) * 16 + self.M * 3) * 8 <= KEPT_BYTES:
+            self._kept = (p, {})
+
     def predict(self, p: Parameters, frames, *, with_poses: bool = False):
         """Every marker's predicted position in the frames of a block, (B, M, 3), capture frame, m.
 
@@ -292,6 +306,19 @@ class SessionModel:
         of its poses (B x 3 rows, homogeneous) with their positions.
         """
         chain = self.chain(p)
+        kept = self.__dict__.get("_kept")
+        key = (frames.start, frames.stop) if isinstance(frames, slice) else None
+        if kept is not None and kept[0] is p and key in kept[1]:
+            predicted, poses = kept[1][key]
+        else:
+            predicted, poses = self._predicted(p, chain, frames)
+            if kept is not None and kept[0] is p and key is not None:
+                kept[1][key] = (predicted, poses)
+        if not with_poses:
+            return predicted
+        return predicted, poses[:, self.links], poses, chain
+
+    def _predicted(self, p: Parameters, chain, frames):
         poses = self.link_poses(chain, self.configurations(p, frames), frames, base=p.base)   # (B, n+1, 4, 4)
         if self.extras.shifts:
             link_poses = poses[:, self.links]                                     # (B, M, 4, 4)
@@ -305,8 +332,7 @@ class SessionModel:
                 ms = np.flatnonzero(self.links == link)
                 rows = np.ascontiguousarray(poses[:, link, :3, :]).reshape(3 * size, 4)
                 predicted[:, ms] = (rows @ homogeneous[ms].T).reshape(size, 3, len(ms)).transpose(0, 2, 1)
-            link_poses = poses[:, self.links] if with_poses else None
-        return (predicted, link_poses, poses, chain) if with_poses else predicted
+        return predicted, poses
 
     def joint_column(self, poses, chain, joint: int, predicted: np.ndarray) -> np.ndarray:
         """d prediction / d reading of ``joint`` for the frames of ``poses`` (B, n+1, 4, 4), shape (B, M, 3)."""
@@ -444,6 +470,7 @@ def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, ma
     obs = model.frames.observations
     F = len(obs)
     out = np.empty(obs.shape)
+    model.keep_predictions(p)
 
     def block(start):
         frames = slice(start, min(start + block_frames, F))
