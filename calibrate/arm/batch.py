@@ -23,9 +23,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..errors import CalibrationError
-from ..estimation.parallel import set_workers
 from ..io.files import output_lock, write_text_atomic
 from ..io.html import CSS
+from ..parallel import set_workers
 from .pipeline import ArmOptions
 from .spec import Spec
 
@@ -241,7 +241,7 @@ def _pool(indices, jobs, sessions, folders, options, spec, urdf_root, finished) 
     from concurrent.futures.process import BrokenProcessPool
 
     lost = []
-    # the workers already use the cores: each calibrates on its own thread (calibrate.estimation.parallel)
+    # the workers already use the cores: each calibrates on its own thread (calibrate.parallel)
     with ProcessPoolExecutor(max_workers=jobs, initializer=set_workers, initargs=(1,)) as pool:
         futures = {pool.submit(_one, sessions[i], folders[i], options, spec, urdf_root): i for i in indices}
         for future in as_completed(futures):

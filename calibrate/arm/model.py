@@ -22,9 +22,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..estimation.parallel import ordered_map
 from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
+from ..parallel import ordered_map
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
 #: at most this many bytes of one point's link poses and predictions are kept (:meth:`SessionModel.keep_predictions`)

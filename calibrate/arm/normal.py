@@ -4,7 +4,7 @@ Every block's Jacobian columns (:meth:`calibrate.arm.model.SessionModel.columns`
 their share of the normal equations with its frames' angles eliminated (one unknown per frame, a
 Schur complement), so only the reduced system (G x G) and each frame's coupling row are kept.
 The blocks are independent: worker threads build them side by side
-(:func:`calibrate.estimation.parallel.ordered_map`) and their shares are added in the blocks'
+(:func:`calibrate.parallel.ordered_map`) and their shares are added in the blocks'
 order, so the sums do not depend on the number of threads.
 """
 
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimation.parallel import ordered_map
 from ..estimation.schur import ScalarFrames, eliminate
+from ..parallel import ordered_map
 from .model import Columns, Parameters, SessionModel
 
 #: above this size (bytes) the frames' coupling rows (F x G) are not kept: each solver step recomputes

@@ -25,7 +25,6 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, fit_axis_fused
 from ..estimation.circle import METHODS as CIRCLE_METHODS
-from ..estimation.parallel import blas_one_thread, ordered_map
 from ..estimation.robust import runs_text
 from ..estimation.verdict import Verdict
 from ..io.capture import Capture
@@ -44,6 +43,7 @@ from ..kinematics.dh import (
     rows_vector,
 )
 from ..kinematics.geometry import transform_from_points
+from ..parallel import blas_one_thread, ordered_map
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
 from .model import FrameSet, tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect, with_poses
@@ -384,7 +384,7 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
         Called with a short message as each stage starts (the CLI prints them on a terminal), from
         worker threads where stages run side by side.
 
-    The work uses the cores by threads of its own (:mod:`calibrate.estimation.parallel`; the
+    The work uses the cores by threads of its own (:mod:`calibrate.parallel`; the
     results do not depend on their number), each BLAS product on one thread.
     """
     with blas_one_thread():

@@ -27,10 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureFormatError
+from ..parallel import workers
 from .c3d_layout import CHUNK_FRAMES, RATE_RANGE, Layout, c3d_layout
 from .capture import UNIT_SCALE, AnalogChannel, Capture, Event, usable_labels
 from .files import atomic_path
-from .sandbox import megabytes, run_isolated
+from .sandbox import megabytes, run_isolated, run_isolated_together
 from .text import one_line
 
 #: The largest frame count ezc3d writes and reads back faithfully (the header stores it in 16 bits).
@@ -321,11 +322,12 @@ def read_c3d(path: str | os.PathLike, *, allow_truncated: bool = False, isolate:
 
 
 def read_c3ds(paths, *, allow_truncated: bool = False, timeout: float | None = None) -> list[Capture]:
-    """Read several C3D files with the isolated reader in one child process: :func:`read_c3d` for each.
+    """Read several C3D files with the isolated reader: :func:`read_c3d` for each.
 
-    One child reads every file (its time limit and memory budget are the sums of the files'), so a
-    session of many captures pays for one process start instead of one per file. When the child
-    fails, each file is read again in a child of its own, so that the error names the file.
+    One child per core (:func:`calibrate.parallel.workers`) reads its share of the files, the
+    children side by side (each one's time limit and memory budget are the sums of its files'), so a
+    session of many captures pays for a process start per core instead of one per file. When a
+    child fails, each file is read again in a child of its own, so that the error names the file.
 
     Raises
     ------
@@ -335,11 +337,28 @@ def read_c3ds(paths, *, allow_truncated: bool = False, timeout: float | None = N
     plans = [_prepare(path, timeout) for path in paths]
     if len(plans) <= 1:
         return [read_c3d(path, allow_truncated=allow_truncated, timeout=timeout) for path in paths]
-    raws = run_isolated(_extract_all, ([(plan.path, plan.pieces) for plan in plans],),
-                        timeout=sum(plan.timeout for plan in plans), memory=sum(plan.memory for plan in plans))
-    if isinstance(raws, dict) or any("error" in raw for raw in raws):
-        return [read_c3d(path, allow_truncated=allow_truncated, timeout=timeout) for path in paths]
+    groups = _groups(plans, min(workers(), len(plans)))
+    answers = run_isolated_together([(_extract_all, ([(plans[i].path, plans[i].pieces) for i in group],),
+                                      sum(plans[i].timeout for i in group), sum(plans[i].memory for i in group))
+                                     for group in groups])
+    raws: list = [None] * len(plans)
+    for group, answer in zip(groups, answers):
+        if isinstance(answer, dict) or any("error" in raw for raw in answer):
+            return [read_c3d(path, allow_truncated=allow_truncated, timeout=timeout) for path in paths]
+        for i, raw in zip(group, answer):
+            raws[i] = raw
     return [_finish(plan, raw, allow_truncated) for plan, raw in zip(plans, raws)]
+
+
+def _groups(plans, count: int) -> list[list[int]]:
+    """The plans' indices in ``count`` groups of about equal bytes to read (one child each, side by side)."""
+    groups: list[list[int]] = [[] for _ in range(max(count, 1))]
+    loads = [0] * len(groups)
+    for i in sorted(range(len(plans)), key=lambda i: -plans[i].memory):
+        lightest = loads.index(min(loads))
+        groups[lightest].append(i)
+        loads[lightest] += plans[i].memory
+    return [sorted(group) for group in groups if group]
 
 
 def _extract_all(jobs) -> list | dict:

@@ -87,36 +87,57 @@ def run_isolated(function, args: tuple, *, timeout: float, memory: int) -> dict:
         ``{"error": "exception", "message": text}`` (the function raised), or
         ``{"error": "crash", "signal": name or None, "status": exit status}``.
     """
+    return run_isolated_together([(function, args, timeout, memory)])[0]
+
+
+def run_isolated_together(calls) -> list:
+    """:func:`run_isolated` of every ``(function, args, timeout, memory)`` at once: one child each, side by side.
+
+    Every child is started before any is waited for (each has its own time limit from its
+    start), so several files read in parallel on several cores; results in the calls' order.
+    """
     import multiprocessing
+    import time
 
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     context = multiprocessing.get_context(method)
-    receiver, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_child, args=(function, args, memory, sender), daemon=True)
-    process.start()
-    sender.close()
+    started = []
     try:
-        if not receiver.poll(timeout):
-            process.kill()
-            return {"error": "time", "limit": timeout}
-        try:
-            return receiver.recv()
-        except (EOFError, OSError, pickle.UnpicklingError):
-            process.join(5)
-            status = process.exitcode
-            name = None
-            if status is not None and status < 0:
-                try:
-                    name = signal.Signals(-status).name
-                except ValueError:
-                    name = f"signal {-status}"
-            return {"error": "crash", "signal": name, "status": status}
+        for function, args, timeout, memory in calls:
+            receiver, sender = context.Pipe(duplex=False)
+            process = context.Process(target=_child, args=(function, args, memory, sender), daemon=True)
+            process.start()
+            sender.close()
+            started.append((process, receiver, time.monotonic() + timeout, timeout))
+        return [_collect(process, receiver, deadline, timeout) for process, receiver, deadline, timeout in started]
     finally:
-        receiver.close()
-        process.join(5)
-        if process.is_alive():
-            process.kill()
+        for process, receiver, _, _ in started:
+            receiver.close()
             process.join(5)
+            if process.is_alive():
+                process.kill()
+                process.join(5)
+
+
+def _collect(process, receiver, deadline: float, timeout: float) -> dict:
+    """One child's result (see :func:`run_isolated`), waiting at most until ``deadline``."""
+    import time
+
+    if not receiver.poll(max(deadline - time.monotonic(), 0.0)):
+        process.kill()
+        return {"error": "time", "limit": timeout}
+    try:
+        return receiver.recv()
+    except (EOFError, OSError, pickle.UnpicklingError):
+        process.join(5)
+        status = process.exitcode
+        name = None
+        if status is not None and status < 0:
+            try:
+                name = signal.Signals(-status).name
+            except ValueError:
+                name = f"signal {-status}"
+        return {"error": "crash", "signal": name, "status": status}
 
 
 def megabytes(count: int | None) -> str:

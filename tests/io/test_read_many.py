@@ -1,5 +1,5 @@
-"""Several C3D files read by one isolated child (issue 14): the same captures as one child per file,
-one process start, and a damaged file among them still named in the error."""
+"""Several C3D files read by isolated children, one per core side by side (issue 14): the same captures
+as one child per file, one process start per core, and a damaged file among them still named in the error."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from calibrate.errors import CaptureFormatError
 from calibrate.io import c3d as c3d_module
 from calibrate.io.c3d import read_c3d, read_c3ds
 from calibrate.io.reader import read_captures
+from calibrate.parallel import set_workers
 
 
 def _files(tmp_path, count=3):
@@ -25,33 +26,45 @@ def _files(tmp_path, count=3):
 
 
 def _children(monkeypatch):
-    """Count the isolated calls (one child process each) the C3D reader makes."""
+    """Count the isolated children (one process each) the C3D reader starts."""
     started = []
-    original = c3d_module.run_isolated
+    alone, together = c3d_module.run_isolated, c3d_module.run_isolated_together
 
-    def counting(*args, **kwargs):
+    def one(*args, **kwargs):
         started.append(1)
-        return original(*args, **kwargs)
+        return alone(*args, **kwargs)
 
-    monkeypatch.setattr(c3d_module, "run_isolated", counting)
+    def several(calls):
+        started.extend([1] * len(calls))
+        return together(calls)
+
+    monkeypatch.setattr(c3d_module, "run_isolated", one)
+    monkeypatch.setattr(c3d_module, "run_isolated_together", several)
     return started
 
 
-def test_one_child_reads_every_file_as_read_c3d_does(tmp_path, monkeypatch):
+@pytest.fixture(params=[1, 2], ids=["one core", "two cores"])
+def cores(request):
+    set_workers(request.param)
+    yield request.param
+    set_workers(None)
+
+
+def test_one_child_per_core_reads_every_file_as_read_c3d_does(tmp_path, monkeypatch, cores):
     files = _files(tmp_path)
     started = _children(monkeypatch)
     together = read_c3ds([path for path, _ in files])
-    assert len(started) == 1
+    assert len(started) == cores
     for (path, points), capture in zip(files, together):
         alone = read_c3d(path)
         assert capture.labels == alone.labels and capture.warnings == alone.warnings
         np.testing.assert_array_equal(capture.positions, alone.positions)
         np.testing.assert_allclose(capture.positions, points * 1e-3, rtol=1e-6)  # float32 in the file
         assert np.isnan(capture.positions[5, 0]).all()
-    assert len(started) == 1 + len(files)
+    assert len(started) == cores + len(files)
 
 
-def test_a_damaged_file_among_several_is_named(tmp_path, monkeypatch):
+def test_a_damaged_file_among_several_is_named(tmp_path, monkeypatch, cores):
     files = [path for path, _ in _files(tmp_path)]
     original = c3d_module._extract
 
@@ -64,7 +77,7 @@ def test_a_damaged_file_among_several_is_named(tmp_path, monkeypatch):
     started = _children(monkeypatch)
     with pytest.raises(CaptureFormatError, match="take1.c3d: not a readable C3D file"):
         read_c3ds(files)
-    assert len(started) == 1 + 2   # the shared child, then take0 and take1 alone
+    assert len(started) == cores + 2   # the shared children, then take0 and take1 alone
     cut = files[2].read_bytes()[:600]
     files[2].write_bytes(cut)       # refused before any child: the parameter section is cut
     with pytest.raises(CaptureFormatError, match="take2.c3d: the file ends inside its parameter section"):

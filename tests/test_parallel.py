@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from calibrate.estimation import parallel
-from calibrate.estimation.parallel import ordered_map, set_workers, workers
+from calibrate import parallel
+from calibrate.parallel import ordered_map, set_workers, workers
 
 
 @pytest.fixture
@@ -93,9 +93,9 @@ def test_normal_equations_are_the_same_with_one_and_two_threads():
     """Block shares are added in the blocks' order: bit for bit the same system (BLAS on one thread)."""
     from calibrate.arm.model import Extras, FrameSet, SessionModel
     from calibrate.arm.normal import normal_equations
-    from calibrate.estimation.parallel import blas_one_thread
     from calibrate.kinematics.chain import load_model
     from calibrate.kinematics.dh import dh_chain_rows
+    from calibrate.parallel import blas_one_thread
 
     rng = np.random.default_rng(3)
     rows, _ = dh_chain_rows(load_model("ur5"), np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0]))
