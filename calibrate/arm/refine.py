@@ -125,7 +125,7 @@ CHI2_REMAINING = 1e-3
 
 
 def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iterations: int = 30, block_frames: int = 2048,
-          collect: bool = False):
+          collect: bool = False, start=None):
     """Levenberg-Marquardt over the ``mask`` samples from ``p``: (p, cost, residual, system, iterations, converged).
 
     Each iteration costs a pass over every sample, so it stops as soon as the decrease still to
@@ -134,12 +134,15 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
     ``decrease * r / (1 - r)``; below :data:`CHI2_REMAINING` noise variances it stops. The old
     test (a decrease below 1e-10 of the cost) still ends a fit that converges to rounding
     (noise-free data), where the variance estimate is zero. With ``collect``, the linearisations
-    after the first also gather what :func:`test_extras` needs (``system.sums``).
+    after the first also gather what :func:`test_extras` needs (``system.sums``). ``start``, when
+    given, is ``residual_of(model, p, block_frames, mask)`` (not computed again).
     """
     dof = max(3 * int(mask.sum()) - model.G - int(np.count_nonzero(~model.frames.pinned)), 1)
     decreases = []
 
     def evaluate(state):
+        if start is not None and state is p:           # ``start``: (residual, cost) of ``p``, already computed
+            return start[1], start[0]
         residual, cost = residual_of(model, state, block_frames, mask)
         return cost, residual
 
@@ -204,13 +207,16 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     finite = np.isfinite(frames.observations).all(axis=2)
     found = np.zeros_like(finite) if rejected is None else (np.asarray(rejected, dtype=bool) & finite)
     mask = finite & ~found
-    initial_cost = residual_of(model, p, block_frames, mask)[1]
+    start = residual_of(model, p, block_frames, mask)            # the first round's first evaluation too
+    initial_cost = start[1]
     initial_samples = max(int(mask.sum()), 1)
     iterations, tests = 0, []
     for _ in range(8):
         residual = system = None       # the last round's arrays are free while the next is solved
         p, cost, residual, system, used_iterations, converged = solve(model, p, mask, max_iterations=max_iterations,
-                                                                      block_frames=block_frames, collect=assumptions)
+                                                                      block_frames=block_frames, collect=assumptions,
+                                                                      start=start)
+        start = None
         iterations += used_iterations
         changed = False
         if robust:
