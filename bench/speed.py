@@ -35,11 +35,11 @@ import numpy as np
 
 from calibrate.arm.outputs import write_arm_outputs
 from calibrate.arm.pipeline import calibrate_arm
-from calibrate.estimation.parallel import set_workers, workers
 from calibrate.io.c3d import read_c3d
 from calibrate.io.reader import read_captures
 from calibrate.io.session import load_arm_session
 from calibrate.kinematics.chain import load_model
+from calibrate.parallel import set_workers, workers
 from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
 
 REPO = Path(__file__).resolve().parents[1]
