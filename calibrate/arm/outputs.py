@@ -66,7 +66,8 @@ def calibration_dict(cal: ArmCalibration) -> dict:
                  "method": fit.method, "rms_m": fit.rms, "std": _line_std(fit)}
         if fit.kind == "revolute":
             entry["arc_deg"] = math.degrees(fit.arc)
-            entry["circle_rms_m"] = float(np.sqrt(np.mean([c.mse for c in fit.circles.values()]))) if fit.circles else fit.rms
+            used = [c.mse for c in fit.circles.values() if c.n_used]    # a marker the fit left out entirely has none
+            entry["circle_rms_m"] = float(np.sqrt(np.mean(used))) if used else fit.rms
             entry["radii_m"] = {label: float(r) for label, r in fit.radii.items()}
         else:
             entry["travel_m"] = fit.arc

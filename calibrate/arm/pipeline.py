@@ -361,7 +361,7 @@ def _plot_data(fits: dict[int, AxisFit], captures: dict[int, Capture]) -> list[d
             entry = {"xy": xy.tolist(), "samples": int(len(valid))}
             if circle is not None and fit.kind != PRISMATIC:
                 entry.update(center=np.asarray(circle.center).tolist(), radius=float(circle.radius),
-                             mse_m2=float(circle.mse))
+                             mse_m2=float(circle.mse) if circle.n_used else None)   # None: every sample left out
             markers[label] = entry
         plots.append({"joint": joint + 1, "kind": fit.kind, "method": fit.method, "markers": markers})
     return plots

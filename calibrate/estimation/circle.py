@@ -15,6 +15,7 @@ samples used, and how many samples that was.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,8 +48,9 @@ class CircleFit:
 
     @property
     def mse(self) -> float:
-        """Mean square geometric residual, m^2 (the seed's MSE of eq. 5.13)."""
-        return float(np.mean(self.residuals ** 2))
+        """Mean square geometric residual, m^2 (the seed's MSE of eq. 5.13); NaN when no sample was used
+        (a marker whose every sample a robust fit left out): callers report it as not determined."""
+        return float(np.mean(self.residuals ** 2)) if self.residuals.size else math.nan
 
     @property
     def rms(self) -> float:

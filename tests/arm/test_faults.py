@@ -191,3 +191,20 @@ def test_a_clean_session_is_ok_and_its_residuals_agree(tmp_path):
         assert 0.95 < row.consistency < 1.1 and 0.85 < row.noise_ratio < 1.15
         assert row.model_rms == pytest.approx(math.sqrt(3) * 0.5e-3, rel=0.1)
     assert not calibration.rejected and not calibration.swaps
+
+
+def test_a_marker_the_fused_fit_leaves_out_entirely_is_written_as_not_determined(tmp_path):
+    """xArm7 seed 11: a swap of L7_A/L7_B that ends inside an occlusion is named, not repaired, and the robust
+    fused fit of joint 6 leaves out every sample of both markers. Before: their circles' MSE was the mean of
+    nothing (NaN), the writer refused calibration.json ('axes[5].circle_rms_m is nan') and nothing was written."""
+    sim, session = simulated(tmp_path / "x", "xarm7", seed=11, noise=0.3e-3, frames=300)
+    faulty = with_faults(sim, np.random.default_rng(11), dropout=0.03, bursts=1, spikes=0.003, swaps=1)
+    bad = calibrate_arm(session, captures=faulty.captures)
+    left_out = [label for label, circle in bad.axes[5].circles.items() if circle.n_used == 0]
+    assert left_out, "the scenario no longer leaves a marker out entirely: pick another"
+    out = write_arm_outputs(bad, tmp_path / "out")
+    document = json.loads((out / "calibration.json").read_text())
+    assert math.isfinite(document["axes"][5]["circle_rms_m"])
+    markers = next(p for p in document["plots"] if p["joint"] == 6)["markers"]
+    assert all(markers[label]["mse_m2"] is None for label in left_out)
+    assert any("no second exchange was seen" in reason for reason in bad.verdict.reasons)
