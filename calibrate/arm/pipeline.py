@@ -409,7 +409,8 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     report("cleaning the captures, assigning markers to links")
     duplicates(session, raw)
     captures_by_joint, notes = clean_captures(session, raw)
-    labels, moved = movement(session, captures_by_joint, options.motion_factor)
+    labels, moved = movement(session, captures_by_joint, options.motion_factor,
+                             {joint: note.levels for joint, note in notes.items()})
     links = assign_links(session, labels, moved)
     warnings: list[str] = []
     for capture in raw.values():

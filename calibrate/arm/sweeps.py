@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, angles_about_line, fit_axis_fused, fit_axis_thesis
 from ..estimation.cleaning import Cleaning, clean
-from ..estimation.noise import capture_noise, is_moving, noise_level
+from ..estimation.noise import capture_noise, is_moving, noise_level, noise_levels
 from ..estimation.rigid_labels import apply_swaps, rigid_swaps
 from ..estimation.robust import runs
 from ..io.capture import Capture
@@ -87,14 +87,18 @@ def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[d
         capture = captures[sweep.joint]
         stops = getattr(capture, "stops", False)
         positions, rigid = capture.positions, ()
-        noise = None if stops else capture_noise(positions)
+        levels = None if stops else noise_levels(positions)
+        noise = None if stops else capture_noise(positions, levels)
         if noise:
             swaps = rigid_swaps(positions, noise)
             if swaps:
                 positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
+                levels = levels.copy()
+                for m in sorted({m for a, b, _ in swaps for m in (a, b)}):  # ... where they changed
+                    levels[m] = noise_level(positions[:, m])
                 rigid = tuple((capture.labels[a], capture.labels[b], first, last)
                               for a, b, frames in swaps for first, last in runs(frames))
-        positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise)
+        positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise, levels=levels)
         note = replace(note, swaps=rigid + note.swaps) if rigid else note
         cleaned[sweep.joint] = replace(capture, positions=positions) if note.changed else capture
         notes[sweep.joint] = note
@@ -105,17 +109,23 @@ def cleaning_warnings(session: ArmSession, notes: dict[int, Cleaning]) -> list[s
     return [line for sweep in session.sweeps for line in notes[sweep.joint].warnings(where(sweep))]
 
 
-def movement(session: ArmSession, captures: dict[int, Capture], factor: float):
-    """Which sweeps move which marker: label -> set of 0-based joints; and every label seen."""
+def movement(session: ArmSession, captures: dict[int, Capture], factor: float, levels: dict | None = None):
+    """Which sweeps move which marker: label -> set of 0-based joints; and every label seen.
+
+    ``levels``: joint -> the capture's :func:`noise_levels` (in the order of its labels) where the
+    caller has them (:attr:`Cleaning.levels`); None entries, and missing joints, are measured here.
+    """
     labels = list(dict.fromkeys(label for c in captures.values() for label in c.labels))
     moved = {label: set() for label in labels}
     for sweep in session.sweeps:
         capture = captures[sweep.joint]
         stops = getattr(capture, "stops", False)
-        shared = 0.0 if stops else capture_noise(capture.positions)
-        for label in capture.labels:
+        own_levels = None if stops else (levels or {}).get(sweep.joint)
+        own_levels = None if stops else noise_levels(capture.positions) if own_levels is None else own_levels
+        shared = 0.0 if stops else capture_noise(capture.positions, own_levels)
+        for m, label in enumerate(capture.labels):
             path = capture.marker(label)
-            own = 0.0 if stops else noise_level(path)
+            own = 0.0 if stops else float(own_levels[m])
             noise = own if own > 0 else shared
             if np.isfinite(path).all(axis=1).sum() >= 3 and is_moving(path, factor=factor, noise=noise,
                                                                          floor=STOPS_MOTION if stops else 1e-6):

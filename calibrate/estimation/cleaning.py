@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .noise import capture_noise, noise_level
-from .robust import runs_text, spikes
+from .noise import capture_noise, noise_level, noise_levels
+from .robust import marker_spikes, runs_text
 from .swaps import repair_swaps
 
 
@@ -28,12 +28,16 @@ class Cleaning:
         Label -> frame indices (0-based) of the samples left out as spikes.
     noise : float
         The capture's per-coordinate marker noise (median over the markers), m.
+    levels : ndarray, shape (n_markers,), or None
+        Each marker's :func:`~calibrate.estimation.noise.noise_level` in the cleaned paths, m (0
+        where it cannot be told); None when the capture was not cleaned (stepwise, too short, no noise).
     """
 
     swaps: tuple = ()
     spikes: dict = field(default_factory=dict)
     noise: float = 0.0
     unresolved: tuple = ()   #: (label a, label b, first frame): an exchange with no exchange back seen, not repaired
+    levels: np.ndarray | None = None
 
     @property
     def changed(self) -> bool:
@@ -61,24 +65,32 @@ class Cleaning:
         return out
 
 
-def clean(positions: np.ndarray, labels, *, stepwise: bool = False, noise: float | None = None) -> tuple[np.ndarray, Cleaning]:
+def clean(positions: np.ndarray, labels, *, stepwise: bool = False, noise: float | None = None,
+          levels: np.ndarray | None = None) -> tuple[np.ndarray, Cleaning]:
     """Positions (n_frames, n_markers, 3) with swaps exchanged back and spikes set missing, and what changed.
 
     The input is not modified; it is returned as is when nothing changed. ``noise``: the capture's
-    :func:`capture_noise` when the caller has it for these very positions.
+    :func:`capture_noise` and ``levels`` its markers' :func:`noise_levels`, when the caller has them
+    for these very positions (each marker's spikes are judged against its own level; a marker's
+    level is measured again only where a swap or its spikes changed its path).
     """
-    noise = capture_noise(positions) if noise is None else noise
+    if noise is None:
+        levels = noise_levels(positions) if levels is None else levels
+        noise = capture_noise(positions, levels)
     if stepwise or len(positions) < 5 or not noise > 0:
         return positions, Cleaning(noise=noise)
     repaired, swaps = repair_swaps(positions, noise)
+    levels = noise_levels(positions) if levels is None else np.array(levels, dtype=float)
+    for m in sorted({m for s in swaps if s.closed for m in (s.a, s.b)}):     # their paths changed
+        levels[m] = noise_level(repaired[:, m])
+    masks = marker_spikes(repaired, np.where(levels > 0, levels, noise))
     flagged = {}
-    for m, label in enumerate(labels):
-        own = noise_level(repaired[:, m])
-        mask = spikes(repaired[:, m], own if own > 0 else noise)
-        if mask.any():
-            flagged[label] = np.flatnonzero(mask)
-            repaired[mask, m] = np.nan
+    for m in np.flatnonzero(masks.any(axis=0)):
+        flagged[labels[m]] = np.flatnonzero(masks[:, m])
+        repaired[masks[:, m], m] = np.nan
+        levels[m] = noise_level(repaired[:, m])
     note = Cleaning(swaps=tuple((labels[s.a], labels[s.b], s.first, s.last) for s in swaps if s.closed),
                     spikes=flagged, noise=noise,
-                    unresolved=tuple((labels[s.a], labels[s.b], s.first) for s in swaps if not s.closed))
+                    unresolved=tuple((labels[s.a], labels[s.b], s.first) for s in swaps if not s.closed),
+                    levels=levels)
     return (repaired if note.changed else positions), note

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .median import nanmedian
+
 #: residuals at most this large (m) are ties: quantized data (a robot's log in 0.01 mm) repeat values exactly
 TIE = 1e-9
 #: above this share of ties the median says nothing about the noise; the inner 90 % RMS is used instead
@@ -87,11 +89,40 @@ def is_moving(path: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6, noi
     return min(motion_spread(path), robust_spread(path)) > limit
 
 
-def capture_noise(paths: np.ndarray) -> float:
-    """Median of the markers' noise levels (n_frames, n_markers, 3), over the markers that allow one."""
-    levels = [noise_level(paths[:, m]) for m in range(paths.shape[1])]
-    levels = [level for level in levels if level > 0]
-    return float(np.median(levels)) if levels else 0.0
+def noise_levels(paths: np.ndarray) -> np.ndarray:
+    """:func:`noise_level` of every marker of ``paths`` (n_frames, n_markers, 3), m: the same numbers, found together.
+
+    The markers seen in every frame (the common case) share one pass: their runs of three are the
+    adjacent frames, so the residuals are the scaled second differences of all of them at once,
+    and one median per marker. A marker with gaps, or whose residuals are mostly ties, is measured
+    on its own.
+    """
+    paths = np.asarray(paths, dtype=float)
+    T, M = paths.shape[:2]
+    levels = np.zeros(M)
+    whole = np.isfinite(paths).all(axis=2).all(axis=0) if T >= 12 else np.zeros(M, dtype=bool)
+    columns = np.flatnonzero(whole)
+    if columns.size:
+        seen = paths[:, columns]
+        # noise_level's residual for i, j, k = j - 1, j, j + 1 (a = b = 1/2), with its very operations
+        residual = np.abs((seen[1:-1] - 0.5 * seen[:-2] - 0.5 * seen[2:]) / np.sqrt(1.0 + 0.25 + 0.25))
+        residual = np.moveaxis(residual, 1, 0).reshape(columns.size, -1)          # (markers, 3 (T - 2))
+        tied = np.count_nonzero(residual <= TIE, axis=1) / residual.shape[1] > TIED_SHARE
+        levels[columns] = nanmedian(residual, axis=1) / 0.6745
+        whole[columns[tied]] = False
+    for m in np.flatnonzero(~whole):
+        levels[m] = noise_level(paths[:, m])
+    return levels
+
+
+def capture_noise(paths: np.ndarray, levels: np.ndarray | None = None) -> float:
+    """Median of the markers' noise levels (n_frames, n_markers, 3), over the markers that allow one.
+
+    ``levels``: the markers' :func:`noise_levels` when the caller has them for these very paths.
+    """
+    levels = noise_levels(paths) if levels is None else np.asarray(levels)
+    levels = levels[levels > 0]
+    return float(np.median(levels)) if levels.size else 0.0
 
 
 def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts, block_frames: int = 4096) -> float:

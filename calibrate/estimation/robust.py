@@ -78,18 +78,29 @@ def spikes(path: np.ndarray, noise: float, *, sigmas: float = SPIKE_SIGMAS) -> n
     bool mask (n_frames,).
     """
     path = np.asarray(path, dtype=float)
-    n = len(path)
-    flagged = np.zeros(n, dtype=bool)
-    if n < 5 or not noise > 0:
-        return flagged
-    padded = np.full((n + 4, 3), np.nan)
-    padded[2:-2] = path
+    if len(path) < 5 or not noise > 0:
+        return np.zeros(len(path), dtype=bool)
+    return marker_spikes(path[:, None], np.array([noise]), sigmas=sigmas)[:, 0]
+
+
+def marker_spikes(paths: np.ndarray, noise: np.ndarray, *, sigmas: float = SPIKE_SIGMAS) -> np.ndarray:
+    """:func:`spikes` of every marker of ``paths`` (n_frames, n_markers, 3), each against its own
+    ``noise`` (n_markers,), m: a bool mask (n_frames, n_markers). A marker whose noise is not
+    positive has none."""
+    paths = np.asarray(paths, dtype=float)
+    n, markers = paths.shape[:2]
+    noise = np.broadcast_to(np.asarray(noise, dtype=float), (markers,))
+    if n < 5:
+        return np.zeros((n, markers), dtype=bool)
+    padded = np.full((n + 4, markers, 3), np.nan)
+    padded[2:-2] = paths
     m2, m1, p1, p2 = (padded[k:k + n] for k in (0, 1, 3, 4))
     predictions = np.stack([(-m2 + 4 * m1 + 4 * p1 - p2) / 6, (m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])
-    deviation = np.linalg.norm(predictions - path, axis=2)                    # (5, n), NaN where unavailable
+    deviation = np.linalg.norm(predictions - paths, axis=3)                   # (5, n, M), NaN where unavailable
     available = np.isfinite(deviation).any(axis=0)
     closest = np.min(np.where(np.isfinite(deviation), deviation, np.inf), axis=0)
-    return available & (closest > max(sigmas * noise, FLOOR))
+    judged = noise > 0
+    return available & judged & (closest > np.maximum(sigmas * np.where(judged, noise, 0.0), FLOOR))
 
 
 def runs(frames: np.ndarray) -> list[tuple[int, int]]:

@@ -1,0 +1,44 @@
+"""Medians over one axis of arrays with missing samples (NaN), equal to numpy's to the last bit, computed at once.
+
+``np.nanmedian`` over an axis of 600 or more samples calls ``np.median`` once per column
+(``apply_along_axis``), and over a shorter one goes through masked arrays; both are slow on the
+``(n_frames, n_markers, ...)`` arrays of a capture. Here every column is sorted (partitioned when
+nothing is missing) at once and its middle values taken: the median of the n valid values is the
+middle one (n odd) or the half sum of the middle two (n even), which is what numpy computes, so the
+results are numpy's bit for bit. A column with no valid value gives NaN, without a warning.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def nanmedian(values, axis: int = 0) -> np.ndarray:
+    """The median over ``axis`` of the values that are not NaN; NaN where there is none.
+
+    Parameters
+    ----------
+    values : array-like of float
+        Any shape; NaN where missing.
+    axis : int
+        The axis to take the median over (it is removed from the result).
+
+    Returns
+    -------
+    ndarray of float
+        ``values.shape`` without ``axis``: what ``np.nanmedian(values, axis=axis)`` returns.
+    """
+    values = np.moveaxis(np.asarray(values, dtype=float), axis, -1)
+    size = values.shape[-1]
+    if size == 0:
+        return np.full(values.shape[:-1], np.nan)
+    count = size - np.count_nonzero(np.isnan(values), axis=-1)
+    if (count == size).all():
+        ordered = np.partition(values, sorted({(size - 1) // 2, size // 2}), axis=-1)
+        low, high = ordered[..., (size - 1) // 2], ordered[..., size // 2]
+        return np.where(size % 2 == 1, low, (low + high) / 2)
+    ordered = np.sort(values, axis=-1)                       # NaN sort last
+    low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[..., None], axis=-1)[..., 0]
+    high = np.take_along_axis(ordered, np.minimum(count // 2, size - 1)[..., None], axis=-1)[..., 0]
+    middle = np.where(count % 2 == 1, low, (low + high) / 2)
+    return np.where(count > 0, middle, np.nan)

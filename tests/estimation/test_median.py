@@ -1,0 +1,34 @@
+"""Medians ignoring NaN (calibrate.estimation.median): numpy's values bit for bit, over either kind of axis."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from calibrate.estimation.median import nanmedian
+
+
+def _numpy(values, axis):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # all-NaN columns
+        return np.nanmedian(values, axis=axis)
+
+
+@pytest.mark.parametrize("shape, axis", [((1001, 4, 3), 0), ((1000, 5), 0), ((700, 11, 11), 2), ((9, 7), 1),
+                                         ((8, 6, 2), 1), ((1, 3), 0), ((2, 3), 0)])
+@pytest.mark.parametrize("missing", [0.0, 0.1, 0.6])
+def test_nanmedian_equals_numpy_bitwise(shape, axis, missing):
+    rng = np.random.default_rng(len(shape) + int(10 * missing))
+    values = rng.normal(size=shape) * 10.0 ** rng.integers(-6, 3, size=shape)
+    values[rng.random(shape) < missing] = np.nan
+    values.flat[:3] = 0.25                                   # ties
+    expected = _numpy(values, axis)
+    assert np.array_equal(nanmedian(values, axis=axis), expected, equal_nan=True)
+
+
+def test_nanmedian_all_missing_column_is_nan():
+    values = np.array([[1.0, np.nan], [3.0, np.nan], [2.0, np.nan], [4.0, np.nan]])
+    assert np.array_equal(nanmedian(values, axis=0), [2.5, np.nan], equal_nan=True)
+    assert nanmedian(np.zeros((0, 3)), axis=0).shape == (3,) and np.isnan(nanmedian(np.zeros((0, 3)), axis=0)).all()
