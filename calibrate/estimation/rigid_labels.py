@@ -25,10 +25,9 @@ for the moving group.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
+from .median import nanmedian
 from .robust import runs
 
 #: a sample is explained when its residual is within this many noise sigmas ...
@@ -51,6 +50,18 @@ REFERENCE_FRAMES, BLOCK_FRAMES = 5000, 8192
 def _distances(points: np.ndarray) -> np.ndarray:
     """Pairwise distances of points (B, G, 3) in each frame, (B, G, G)."""
     return np.linalg.norm(points[:, :, None] - points[:, None, :], axis=3)
+
+
+def _reference_distances(points: np.ndarray) -> np.ndarray:
+    """The median over the frames of each pairwise distance of points (F, G, 3), NaN where a pair is never
+    seen together, (G, G): that of :func:`_distances`, from one triangle (the distances are symmetric)."""
+    G = points.shape[1]
+    first, second = np.triu_indices(G, k=1)
+    out = np.zeros((G, G))
+    out[first, second] = out[second, first] = nanmedian(np.linalg.norm(points[:, first] - points[:, second], axis=2))
+    seen = np.isfinite(points).all(axis=2).any(axis=0)
+    out[np.diag_indices(G)] = np.where(seen, 0.0, np.nan)   # a marker's distance to itself: 0 where it is seen
+    return out
 
 
 def _residual_as(sample: np.ndarray, n: int, frame: np.ndarray, moving: np.ndarray, median: np.ndarray,
@@ -85,11 +96,9 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     keep = valid.sum(axis=0) >= 3                                               # markers seen enough to judge
     median = np.full((M, 3), np.nan)
     spread = np.full(M, np.nan)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        median[keep] = np.nanmedian(positions[:, keep], axis=0)
-        deviation = np.linalg.norm(positions - median, axis=2)                  # (T, M)
-        spread[keep] = np.nanmedian(deviation[:, keep], axis=0)
+    median[keep] = nanmedian(positions[:, keep], axis=0)
+    deviation = np.linalg.norm(positions - median, axis=2)                      # (T, M)
+    spread[keep] = nanmedian(deviation[:, keep], axis=0)
     moving = keep & (spread > limit)
     groups = np.flatnonzero(moving)
     distances = np.full((M, M), np.nan)
@@ -97,18 +106,16 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     judgeable = valid & keep & ~moving
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
         sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            reference = np.nanmedian(_distances(positions[sample][:, groups]), axis=0)     # (G, G)
-            distances[np.ix_(groups, groups)] = reference
-            for start in range(0, T, BLOCK_FRAMES):             # bounded memory on long captures
-                block = slice(start, min(start + BLOCK_FRAMES, T))
-                errors = np.abs(_distances(positions[block][:, groups]) - reference[None])
-                errors[:, np.arange(len(groups)), np.arange(len(groups))] = np.nan
-                counts = np.isfinite(errors).sum(axis=2)
-                judged = np.nanmedian(errors, axis=2)       # a swap spoils 2 of a bystander's distances, not most
-                own[block, groups] = np.where(counts >= MIN_OTHERS, np.nan_to_num(judged, nan=0.0), 0.0)
-                judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
+        reference = _reference_distances(positions[sample][:, groups])                      # (G, G)
+        distances[np.ix_(groups, groups)] = reference
+        for start in range(0, T, BLOCK_FRAMES):                 # bounded memory on long captures
+            block = slice(start, min(start + BLOCK_FRAMES, T))
+            errors = np.abs(_distances(positions[block][:, groups]) - reference[None])
+            errors[:, np.arange(len(groups)), np.arange(len(groups))] = np.nan
+            counts = np.isfinite(errors).sum(axis=2)
+            judged = nanmedian(errors, axis=2)          # a swap spoils 2 of a bystander's distances, not most
+            own[block, groups] = np.where(counts >= MIN_OTHERS, np.nan_to_num(judged, nan=0.0), 0.0)
+            judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
     bad = valid & keep & (own > limit)
     if np.count_nonzero(bad[:, moving]) > NOT_RIGID * max(1, np.count_nonzero(judgeable[:, moving])):
         return []           # the moving markers are not one rigid body (a coupled sweep, skin): nothing to judge by

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .median import nanmedian
+
 #: a swap's jumps exceed this many noise sigmas (per coordinate) ...
 JUMP_SIGMAS = 20.0
 #: ... and this many typical steps of the marker between consecutive frames
@@ -53,9 +55,8 @@ def _last_valid(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     valid = np.isfinite(path).all(axis=-1)
     latest = np.maximum.accumulate(np.where(valid, frames[:, None], -1), axis=0)   # last valid at or before t
     before = np.vstack([np.full((1, path.shape[1]), -1), latest[:-1]])           # ... strictly before t
-    out = np.full_like(path, np.nan)
-    rows, markers = np.nonzero(before >= 0)
-    out[rows, markers] = path[before[rows, markers], markers]
+    out = np.take_along_axis(path, np.maximum(before, 0)[..., None], axis=0)
+    out[before < 0] = np.nan
     return out, before
 
 
@@ -67,24 +68,33 @@ def _next_valid(path: np.ndarray) -> np.ndarray:
     return np.minimum.accumulate(later[::-1], axis=0)[::-1]
 
 
-def _typical_step(path: np.ndarray, frames: int = 1) -> float:
-    """Median distance between samples ``frames`` apart, per frame (with ``frames`` > 1 the noise weighs less:
-    the marker's speed, what a gap lets it move)."""
-    if len(path) <= frames:
-        return 0.0
-    steps = np.linalg.norm(path[frames:] - path[:-frames], axis=1) / frames
-    steps = steps[np.isfinite(steps)]
-    return float(np.median(steps)) if steps.size else 0.0
+def _typical_steps(positions: np.ndarray, frames: int = 1) -> np.ndarray:
+    """Each marker's median distance between samples ``frames`` apart, per frame, (M,) (0 where there is none;
+    with ``frames`` > 1 the noise weighs less: the marker's speed, what a gap lets it move)."""
+    if len(positions) <= frames:
+        return np.zeros(positions.shape[1])
+    steps = np.linalg.norm(positions[frames:] - positions[:-frames], axis=2) / frames
+    steps[~np.isfinite(steps)] = np.nan
+    typical = nanmedian(steps, axis=0)
+    return np.where(np.isnan(typical), 0.0, typical)
 
 
-def _handovers(positions, previous, before, direct, jumped, steps, noise, a, b) -> np.ndarray:
+def _handover_candidates(positions, before, jumped) -> tuple[np.ndarray, np.ndarray]:
+    """(T, M) masks for :func:`_handovers`: a marker jumps from the frame before; a marker is missing but was
+    seen at most :data:`HANDOVER_FRAMES` frames ago."""
+    t = np.arange(len(positions))[:, None]
+    jumps = jumped & (before == t - 1)
+    recent = ~np.isfinite(positions).all(axis=2) & (before >= t - HANDOVER_FRAMES) & (before >= 0)
+    return jumps, recent
+
+
+def _handovers(positions, previous, before, direct, candidates, steps, noise, a, b) -> np.ndarray:
     """Frames where one of a, b jumps from the frame before to where the other was just seen, the other being
     missing: an exchange (most often the exchange back) while the other is occluded, which shows no jump of it."""
-    T = len(positions)
+    jumps, recent = candidates
     out = []
     for x, y in ((a, b), (b, a)):
-        frames = np.flatnonzero(jumped[:, x] & (before[:, x] == np.arange(T) - 1) & ~np.isfinite(positions[:, y]).all(axis=1)
-                                & (before[:, y] >= np.arange(T) - HANDOVER_FRAMES) & (before[:, y] >= 0))
+        frames = np.flatnonzero(jumps[:, x] & recent[:, y])
         if not frames.size:
             continue
         cross = np.linalg.norm(positions[frames, x] - previous[frames, y], axis=1)
@@ -108,17 +118,25 @@ def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
         return []
     previous, before = _last_valid(positions)                                        # (T, M, 3), (T, M)
     direct = np.linalg.norm(positions - previous, axis=2)                            # (T, M), NaN: no jump
-    steps = np.array([_typical_step(positions[:, m]) for m in range(M)])
-    speeds = np.array([_typical_step(positions[:, m], SPEED_FRAMES) for m in range(M)])
+    steps, speeds = _typical_steps(positions), _typical_steps(positions, SPEED_FRAMES)
     gap = np.maximum(np.arange(T)[:, None] - before, 1)
     limit = np.maximum(np.maximum(JUMP_SIGMAS * noise, JUMP_STEPS * steps), JUMP_STEPS * speeds * gap)   # (T, M)
     jumped = direct > limit
     following = _next_valid(positions)                                               # (T, M)
+    candidates = _handover_candidates(positions, before, jumped)
+    # pairs with a frame where one jumps from the frame before and the other was just seen: a hand-over may be
+    # there; with none, and not both jumping, the pair has no event (most pairs: skipped without a look)
+    handing = candidates[0].T.astype(float) @ candidates[1].astype(float) > 0   # (M, M): x jumps, y just missing
+    handing |= handing.T
+    jumps = [np.flatnonzero(jumped[:, m]) for m in range(M)]
     swaps = []
     for a in range(M):
         for b in range(a + 1, M):
-            ja, jb = np.flatnonzero(jumped[:, a]), np.flatnonzero(jumped[:, b])
-            handovers = _handovers(positions, previous, before, direct, jumped, steps, noise, a, b)
+            if not handing[a, b] and (not jumps[a].size or not jumps[b].size):
+                continue
+            ja, jb = jumps[a], jumps[b]
+            handovers = (_handovers(positions, previous, before, direct, candidates, steps, noise, a, b)
+                         if handing[a, b] else np.array([], dtype=int))
             if not handovers.size and (not ja.size or not jb.size):
                 continue
             # pairs (a's jump, b's jump): b's first sample at or after a's jump, or a's first after b's
