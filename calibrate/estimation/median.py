@@ -28,15 +28,17 @@ def nanmedian(values, axis: int = 0) -> np.ndarray:
     ndarray of float
         ``values.shape`` without ``axis``: what ``np.nanmedian(values, axis=axis)`` returns.
     """
-    values = np.moveaxis(np.asarray(values, dtype=float), axis, -1)
+    values = np.ascontiguousarray(np.moveaxis(np.asarray(values, dtype=float), axis, -1))   # rows: faster selections
     size = values.shape[-1]
     if size == 0:
         return np.full(values.shape[:-1], np.nan)
     count = size - np.count_nonzero(np.isnan(values), axis=-1)
     if (count == size).all():
-        ordered = np.partition(values, sorted({(size - 1) // 2, size // 2}), axis=-1)
-        low, high = ordered[..., (size - 1) // 2], ordered[..., size // 2]
-        return np.where(size % 2 == 1, low, (low + high) / 2)
+        # one selection (numpy's two, for an even count, cost several times one): the upper middle value, and
+        # the lower one is the largest of those below it
+        ordered = np.partition(values, size // 2, axis=-1)
+        high = ordered[..., size // 2]
+        return high.copy() if size % 2 == 1 else (ordered[..., :size // 2].max(axis=-1) + high) / 2
     ordered = np.sort(values, axis=-1)                       # NaN sort last
     low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[..., None], axis=-1)[..., 0]
     high = np.take_along_axis(ordered, np.minimum(count // 2, size - 1)[..., None], axis=-1)[..., 0]

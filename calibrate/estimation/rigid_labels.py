@@ -47,21 +47,19 @@ ROBUST_OTHERS = 5
 REFERENCE_FRAMES, BLOCK_FRAMES = 5000, 8192
 
 
-def _distances(points: np.ndarray) -> np.ndarray:
-    """Pairwise distances of points (B, G, 3) in each frame, (B, G, G)."""
-    return np.linalg.norm(points[:, :, None] - points[:, None, :], axis=3)
+def _pair_distances(points: np.ndarray) -> np.ndarray:
+    """Distance of every pair of points (B, G, 3) in each frame, (B, P), the pairs of ``np.triu_indices(G, 1)``
+    (the distances are symmetric: one triangle is all of them)."""
+    first, second = np.triu_indices(points.shape[1], k=1)
+    return np.linalg.norm(points[:, first] - points[:, second], axis=2)
 
 
-def _reference_distances(points: np.ndarray) -> np.ndarray:
-    """The median over the frames of each pairwise distance of points (F, G, 3), NaN where a pair is never
-    seen together, (G, G): that of :func:`_distances`, from one triangle (the distances are symmetric)."""
-    G = points.shape[1]
+def _pairs_of(G: int) -> np.ndarray:
+    """(G, G - 1): for each of G markers, the indices (into :func:`_pair_distances`) of its pairs with the others."""
     first, second = np.triu_indices(G, k=1)
-    out = np.zeros((G, G))
-    out[first, second] = out[second, first] = nanmedian(np.linalg.norm(points[:, first] - points[:, second], axis=2))
-    seen = np.isfinite(points).all(axis=2).any(axis=0)
-    out[np.diag_indices(G)] = np.where(seen, 0.0, np.nan)   # a marker's distance to itself: 0 where it is seen
-    return out
+    index = np.zeros((G, G), dtype=int)
+    index[first, second] = index[second, first] = np.arange(len(first))
+    return index[~np.eye(G, dtype=bool)].reshape(G, G - 1)
 
 
 def _residual_as(sample: np.ndarray, n: int, frame: np.ndarray, moving: np.ndarray, median: np.ndarray,
@@ -106,12 +104,15 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     judgeable = valid & keep & ~moving
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
         sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
-        reference = _reference_distances(positions[sample][:, groups])                      # (G, G)
-        distances[np.ix_(groups, groups)] = reference
+        reference = nanmedian(_pair_distances(positions[sample][:, groups]), axis=0)         # (P,)
+        first, second = np.triu_indices(len(groups), k=1)
+        distances[groups[first], groups[second]] = distances[groups[second], groups[first]] = reference
+        # a marker's distance to itself: 0 where it is seen in the reference frames
+        distances[groups, groups] = np.where(valid[sample][:, groups].any(axis=0), 0.0, np.nan)
+        pairs = _pairs_of(len(groups))
         for start in range(0, T, BLOCK_FRAMES):                 # bounded memory on long captures
             block = slice(start, min(start + BLOCK_FRAMES, T))
-            errors = np.abs(_distances(positions[block][:, groups]) - reference[None])
-            errors[:, np.arange(len(groups)), np.arange(len(groups))] = np.nan
+            errors = np.abs(_pair_distances(positions[block][:, groups]) - reference)[:, pairs]   # (B, G, G - 1)
             counts = np.isfinite(errors).sum(axis=2)
             judged = nanmedian(errors, axis=2)          # a swap spoils 2 of a bystander's distances, not most
             own[block, groups] = np.where(counts >= MIN_OTHERS, np.nan_to_num(judged, nan=0.0), 0.0)

@@ -92,15 +92,23 @@ def marker_spikes(paths: np.ndarray, noise: np.ndarray, *, sigmas: float = SPIKE
     noise = np.broadcast_to(np.asarray(noise, dtype=float), (markers,))
     if n < 5:
         return np.zeros((n, markers), dtype=bool)
+    judged = noise > 0
+    limit = np.maximum(sigmas * np.where(judged, noise, 0.0), FLOOR)
     padded = np.full((n + 4, markers, 3), np.nan)
     padded[2:-2] = paths
     m2, m1, p1, p2 = (padded[k:k + n] for k in (0, 1, 3, 4))
-    predictions = np.stack([(-m2 + 4 * m1 + 4 * p1 - p2) / 6, (m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])
-    deviation = np.linalg.norm(predictions - paths, axis=3)                   # (5, n, M), NaN where unavailable
+    # the cubic first: a sample it predicts within the limit is no spike, whatever the other stencils say
+    # (most samples); the others are judged on the rest only
+    cubic = np.linalg.norm((-m2 + 4 * m1 + 4 * p1 - p2) / 6 - paths, axis=2)          # (n, M), NaN where unavailable
+    rows, columns = np.nonzero(~(cubic <= limit) & judged)
+    m2, m1, p1, p2, sample = (x[rows, columns] for x in (m2, m1, p1, p2, paths))
+    predictions = np.stack([(m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])
+    deviation = np.vstack([cubic[rows, columns][None], np.linalg.norm(predictions - sample, axis=2)])   # (5, k)
     available = np.isfinite(deviation).any(axis=0)
     closest = np.min(np.where(np.isfinite(deviation), deviation, np.inf), axis=0)
-    judged = noise > 0
-    return available & judged & (closest > np.maximum(sigmas * np.where(judged, noise, 0.0), FLOOR))
+    flagged = np.zeros((n, markers), dtype=bool)
+    flagged[rows, columns] = available & (closest > limit[columns])
+    return flagged
 
 
 def runs(frames: np.ndarray) -> list[tuple[int, int]]:
