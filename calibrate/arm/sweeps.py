@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, angles_about_line, fit_axis_fused, fit_axis_thesis
 from ..estimation.cleaning import Cleaning, clean
-from ..estimation.noise import capture_noise, is_moving, noise_level, noise_levels
+from ..estimation.noise import capture_noise, moving_markers, noise_level, noise_levels
 from ..estimation.rigid_labels import apply_swaps, rigid_swaps
 from ..estimation.robust import runs
 from ..io.capture import Capture
@@ -120,16 +120,16 @@ def movement(session: ArmSession, captures: dict[int, Capture], factor: float, l
     for sweep in session.sweeps:
         capture = captures[sweep.joint]
         stops = getattr(capture, "stops", False)
-        own_levels = None if stops else (levels or {}).get(sweep.joint)
-        own_levels = None if stops else noise_levels(capture.positions) if own_levels is None else own_levels
-        shared = 0.0 if stops else capture_noise(capture.positions, own_levels)
-        for m, label in enumerate(capture.labels):
-            path = capture.marker(label)
-            own = 0.0 if stops else float(own_levels[m])
-            noise = own if own > 0 else shared
-            if np.isfinite(path).all(axis=1).sum() >= 3 and is_moving(path, factor=factor, noise=noise,
-                                                                         floor=STOPS_MOTION if stops else 1e-6):
-                moved[label].add(sweep.joint)
+        if stops:
+            noise = np.zeros(capture.n_markers)
+        else:
+            own = (levels or {}).get(sweep.joint)
+            own = noise_levels(capture.positions) if own is None else own
+            noise = np.where(own > 0, own, capture_noise(capture.positions, own))
+        seen = np.isfinite(capture.positions).all(axis=2).sum(axis=0) >= 3
+        moving = seen & moving_markers(capture.positions, noise, factor=factor, floor=STOPS_MOTION if stops else 1e-6)
+        for m in np.flatnonzero(moving):
+            moved[capture.labels[m]].add(sweep.joint)
     return labels, moved
 
 

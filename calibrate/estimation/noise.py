@@ -86,7 +86,7 @@ def is_moving(path: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6, noi
     stretch of exchanged labels make a still marker move.
     """
     limit = max(factor * (noise_level(path) if noise is None else noise), floor)
-    return min(motion_spread(path), robust_spread(path)) > limit
+    return motion_spread(path) > limit and robust_spread(path) > limit    # the robust one only when it can decide
 
 
 def noise_levels(paths: np.ndarray) -> np.ndarray:
@@ -113,6 +113,33 @@ def noise_levels(paths: np.ndarray) -> np.ndarray:
     for m in np.flatnonzero(~whole):
         levels[m] = noise_level(paths[:, m])
     return levels
+
+
+def moving_markers(paths: np.ndarray, noise: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6) -> np.ndarray:
+    """:func:`is_moving` of every marker of ``paths`` (n_frames, n_markers, 3) with its ``noise`` (n_markers,), m.
+
+    The markers seen in every frame share one pass (the same operations as :func:`motion_spread`
+    and :func:`robust_spread`, over the markers at once); the others are judged one by one.
+    """
+    paths = np.asarray(paths, dtype=float)
+    T, M = paths.shape[:2]
+    limit = np.maximum(factor * np.broadcast_to(np.asarray(noise, dtype=float), (M,)), floor)
+    moving = np.zeros(M, dtype=bool)
+    whole = np.isfinite(paths).all(axis=2).all(axis=0) if T >= 2 else np.zeros(M, dtype=bool)
+    columns = np.flatnonzero(whole)
+    if columns.size:
+        # in C order, and each marker's samples then in a contiguous row, numpy's sums are the same as on one
+        # marker's samples (a C copy, as motion_spread and robust_spread take them)
+        seen = np.ascontiguousarray(paths[:, columns])
+        squared = np.ascontiguousarray(((seen - seen.mean(axis=0)) ** 2).sum(axis=2).T)         # (markers, T)
+        motion = np.sqrt(squared.mean(axis=1))
+        distance = np.sort(np.ascontiguousarray(np.linalg.norm(seen - nanmedian(seen, axis=0), axis=2).T), axis=1)
+        inner = np.ascontiguousarray(distance[:, :max(1, int(0.9 * T))])
+        robust = np.sqrt(np.mean(inner ** 2, axis=1)) * _INNER_90
+        moving[columns] = (motion > limit[columns]) & (robust > limit[columns])
+    for m in np.flatnonzero(~whole):
+        moving[m] = is_moving(paths[:, m], factor=factor, floor=floor, noise=float(noise[m]) if np.ndim(noise) else noise)
+    return moving
 
 
 def capture_noise(paths: np.ndarray, levels: np.ndarray | None = None) -> float:

@@ -62,6 +62,20 @@ def _pairs_of(G: int) -> np.ndarray:
     return index[~np.eye(G, dtype=bool)].reshape(G, G - 1)
 
 
+def _median_over(errors: np.ndarray, counts: np.ndarray, limit: float) -> np.ndarray:
+    """Whether the median of each row's values that are not NaN (B, G, K) exceeds ``limit``, (B, G): what
+    ``np.nanmedian(errors, axis=2) > limit`` says (``counts``: the values per row). The count of values above
+    the limit decides it (the middle one, or both middle ones, above it or not), except with an even count
+    exactly half of which are above: there the median itself is taken."""
+    above = np.count_nonzero(errors > limit, axis=2)
+    odd = counts % 2 == 1
+    out = np.where(odd, 2 * above >= counts + 1, 2 * above >= counts + 2)
+    undecided = ~odd & (counts > 0) & (2 * above == counts)
+    if undecided.any():
+        out[undecided] = nanmedian(errors[undecided], axis=1) > limit
+    return out
+
+
 def _residual_as(sample: np.ndarray, n: int, frame: np.ndarray, moving: np.ndarray, median: np.ndarray,
                  distances: np.ndarray, exclude: tuple[int, int]) -> float:
     """How far ``sample`` (3,) is from being marker ``n`` in ``frame`` (M, 3): inf when it cannot be judged."""
@@ -100,8 +114,8 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     moving = keep & (spread > limit)
     groups = np.flatnonzero(moving)
     distances = np.full((M, M), np.nan)
-    own = np.where(valid & keep & ~moving, deviation, 0.0)     # a still marker's sample: by its position
     judgeable = valid & keep & ~moving
+    over = judgeable & (deviation > limit)                      # a still marker's sample: by its position
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
         sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
         reference = nanmedian(_pair_distances(positions[sample][:, groups]), axis=0)         # (P,)
@@ -114,10 +128,10 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
             block = slice(start, min(start + BLOCK_FRAMES, T))
             errors = np.abs(_pair_distances(positions[block][:, groups]) - reference)[:, pairs]   # (B, G, G - 1)
             counts = np.isfinite(errors).sum(axis=2)
-            judged = nanmedian(errors, axis=2)          # a swap spoils 2 of a bystander's distances, not most
-            own[block, groups] = np.where(counts >= MIN_OTHERS, np.nan_to_num(judged, nan=0.0), 0.0)
+            # by the median error: a swap spoils 2 of a bystander's distances, not most
+            over[block, groups] = (counts >= MIN_OTHERS) & _median_over(errors, counts, limit)
             judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
-    bad = valid & keep & (own > limit)
+    bad = valid & keep & over
     if np.count_nonzero(bad[:, moving]) > NOT_RIGID * max(1, np.count_nonzero(judgeable[:, moving])):
         return []           # the moving markers are not one rigid body (a coupled sweep, skin): nothing to judge by
     found: dict[tuple[int, int], set[int]] = {}
@@ -132,7 +146,7 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
         if valid[t, n] and _residual_as(frame[n], a, frame, moving, median, distances, (a, n)) > limit:
             continue                       # n's own sample is not a's: a ghost of n, not a swap
         found.setdefault((min(a, n), max(a, n)), set()).add(int(t))
-    right = judgeable & (own <= limit)                          # samples their own label explains
+    right = judgeable & ~over                                   # samples their own label explains
     out = []
     for (a, b), frames in sorted(found.items()):
         frames = _inner(_bridged(np.array(sorted(frames)), right[:, a] | right[:, b]), valid[:, a] | valid[:, b])

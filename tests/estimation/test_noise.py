@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibrate.estimation.noise import capture_noise, noise_level, noise_levels
+from calibrate.estimation.noise import (
+    capture_noise,
+    is_moving,
+    motion_spread,
+    moving_markers,
+    noise_level,
+    noise_levels,
+    robust_spread,
+)
 
 
 def _paths(rng, frames=600, markers=6):
@@ -30,3 +38,25 @@ def test_noise_levels_equal_each_markers_noise_level_bitwise():
 
 def test_noise_levels_of_short_paths_are_zero():
     assert noise_levels(_paths(np.random.default_rng(0), frames=11)).tolist() == [0.0] * 6
+
+
+def test_moving_markers_equal_each_markers_is_moving():
+    rng = np.random.default_rng(5)
+    paths = _paths(rng, frames=3001, markers=7)         # 6 seen throughout: numpy sums their rows otherwise
+    paths[:, 0] = paths[0, 0] + rng.normal(0.0, 3e-4, (3001, 3))             # still
+    paths[:, 1] = paths[:, 0] + [0.0, 0.0, 1e-3] * (np.arange(3001)[:, None] > 2800)   # still but a late step
+    paths[rng.random(3001) < 0.1, 2] = np.nan                                 # gaps: judged alone
+    paths[rng.random(3001) < 0.05, 3] += 1.0                                  # wild samples: the robust spread is the smaller
+    expected = [is_moving(paths[:, m], noise=3e-4) for m in range(7)]
+    assert moving_markers(paths, np.full(7, 3e-4)).tolist() == expected
+    assert expected[:3] == [False, False, True] and all(expected[3:])
+    # the spreads themselves, to the last bit: limits at each marker's smaller spread, or just below it
+    smaller = np.array([min(motion_spread(paths[:, m]), robust_spread(paths[:, m])) for m in range(7)])
+    assert robust_spread(paths[:, 3]) < motion_spread(paths[:, 3]) and robust_spread(paths[:, 4]) > motion_spread(paths[:, 4])
+    for limits in (smaller, np.nextafter(smaller, 0.0)):
+        judged = [is_moving(paths[:, m], noise=limits[m], factor=1.0, floor=0.0) for m in range(7)]
+        for layout in (paths, np.asfortranarray(paths)):               # the memory layout changes numpy's sums
+            assert moving_markers(layout, limits, factor=1.0, floor=0.0).tolist() == judged
+        order = [0, 1, 3, 4, 5, 6, 2]
+        shown = moving_markers(np.ascontiguousarray(paths[:, order]), limits[order], factor=1.0, floor=0.0)
+        assert shown.tolist() == [judged[m] for m in order]

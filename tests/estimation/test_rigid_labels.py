@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from calibrate.estimation.rigid_labels import apply_swaps, rigid_swaps
@@ -62,3 +64,20 @@ def test_clean_paths_spikes_and_ghosts_are_no_swap():
     ghost = positions.copy()
     ghost[50:60, 3] = ghost[50:60, 5]
     assert rigid_swaps(ghost, NOISE) == []
+
+
+def test_median_over_says_what_the_median_says():
+    """The count of errors above the limit decides most rows; rows it leaves open take the median: the same verdict
+    as np.nanmedian > limit, with ties at the limit, missing values and rows with none."""
+    from calibrate.estimation.rigid_labels import _median_over
+
+    rng = np.random.default_rng(7)
+    errors = rng.choice([0.5, 1.0, 1.5, 2.0, 3.0], size=(4000, 3, 10)) + rng.choice([0.0, 1e-3], size=(4000, 3, 10))
+    errors[rng.random(errors.shape) < 0.2] = np.nan
+    errors[:5] = np.nan
+    counts = np.isfinite(errors).sum(axis=2)
+    for limit in (1.0, 1.5, 1.75, 2.0005):
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            expected = np.nanmedian(errors, axis=2) > limit
+        assert np.array_equal(_median_over(errors, counts, limit), expected), limit
