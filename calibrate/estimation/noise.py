@@ -132,11 +132,11 @@ def moving_markers(paths: np.ndarray, noise: np.ndarray, *, factor: float = 6.0,
         # marker's samples (a C copy, as motion_spread and robust_spread take them)
         seen = np.ascontiguousarray(paths[:, columns])
         squared = np.ascontiguousarray(((seen - seen.mean(axis=0)) ** 2).sum(axis=2).T)         # (markers, T)
-        motion = np.sqrt(squared.mean(axis=1))
+        spread = np.sqrt(squared.mean(axis=1)) > limit[columns]
+        seen, columns = np.ascontiguousarray(seen[:, spread]), columns[spread]   # the robust spread decides these
         distance = np.sort(np.ascontiguousarray(np.linalg.norm(seen - nanmedian(seen, axis=0), axis=2).T), axis=1)
         inner = np.ascontiguousarray(distance[:, :max(1, int(0.9 * T))])
-        robust = np.sqrt(np.mean(inner ** 2, axis=1)) * _INNER_90
-        moving[columns] = (motion > limit[columns]) & (robust > limit[columns])
+        moving[columns] = np.sqrt(np.mean(inner ** 2, axis=1)) * _INNER_90 > limit[columns]
     for m in np.flatnonzero(~whole):
         moving[m] = is_moving(paths[:, m], factor=factor, floor=floor, noise=float(noise[m]) if np.ndim(noise) else noise)
     return moving

@@ -118,7 +118,9 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     over = judgeable & (deviation > limit)                      # a still marker's sample: by its position
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
         sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
-        reference = nanmedian(_pair_distances(positions[sample][:, groups]), axis=0)         # (P,)
+        whole = len(sample) == T <= BLOCK_FRAMES                # every frame is a reference frame: one block
+        measured = _pair_distances(positions[:, groups]) if whole else None
+        reference = nanmedian(measured if whole else _pair_distances(positions[sample][:, groups]), axis=0)   # (P,)
         first, second = np.triu_indices(len(groups), k=1)
         distances[groups[first], groups[second]] = distances[groups[second], groups[first]] = reference
         # a marker's distance to itself: 0 where it is seen in the reference frames
@@ -126,7 +128,7 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
         pairs = _pairs_of(len(groups))
         for start in range(0, T, BLOCK_FRAMES):                 # bounded memory on long captures
             block = slice(start, min(start + BLOCK_FRAMES, T))
-            errors = np.abs(_pair_distances(positions[block][:, groups]) - reference)[:, pairs]   # (B, G, G - 1)
+            errors = np.abs((measured if whole else _pair_distances(positions[block][:, groups])) - reference)[:, pairs]
             counts = np.isfinite(errors).sum(axis=2)
             # by the median error: a swap spoils 2 of a bystander's distances, not most
             over[block, groups] = (counts >= MIN_OTHERS) & _median_over(errors, counts, limit)

@@ -68,12 +68,13 @@ def _next_valid(path: np.ndarray) -> np.ndarray:
     return np.minimum.accumulate(later[::-1], axis=0)[::-1]
 
 
-def _typical_steps(positions: np.ndarray, frames: int = 1) -> np.ndarray:
+def _typical_steps(positions: np.ndarray, frames: int = 1, steps: np.ndarray | None = None) -> np.ndarray:
     """Each marker's median distance between samples ``frames`` apart, per frame, (M,) (0 where there is none;
-    with ``frames`` > 1 the noise weighs less: the marker's speed, what a gap lets it move)."""
+    with ``frames`` > 1 the noise weighs less: the marker's speed, what a gap lets it move). ``steps``: those
+    distances (T - frames, M) when the caller has them."""
     if len(positions) <= frames:
         return np.zeros(positions.shape[1])
-    steps = np.linalg.norm(positions[frames:] - positions[:-frames], axis=2) / frames
+    steps = np.linalg.norm(positions[frames:] - positions[:-frames], axis=2) / frames if steps is None else steps.copy()
     steps[~np.isfinite(steps)] = np.nan
     typical = nanmedian(steps, axis=0)
     return np.where(np.isnan(typical), 0.0, typical)
@@ -118,7 +119,9 @@ def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
         return []
     previous, before = _last_valid(positions)                                        # (T, M, 3), (T, M)
     direct = np.linalg.norm(positions - previous, axis=2)                            # (T, M), NaN: no jump
-    steps, speeds = _typical_steps(positions), _typical_steps(positions, SPEED_FRAMES)
+    # a step between adjacent frames is the jump of a sample whose last valid one is the frame before
+    adjacent = np.where(before[1:] == np.arange(1, T)[:, None] - 1, direct[1:], np.nan)
+    steps, speeds = _typical_steps(positions, steps=adjacent), _typical_steps(positions, SPEED_FRAMES)
     gap = np.maximum(np.arange(T)[:, None] - before, 1)
     limit = np.maximum(np.maximum(JUMP_SIGMAS * noise, JUMP_STEPS * steps), JUMP_STEPS * speeds * gap)   # (T, M)
     jumped = direct > limit
