@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .median import nanmedian
+from .norms import norms
 
 #: residuals at most this large (m) are ties: quantized data (a robot's log in 0.01 mm) repeat values exactly
 TIE = 1e-9
@@ -134,7 +135,7 @@ def moving_markers(paths: np.ndarray, noise: np.ndarray, *, factor: float = 6.0,
         squared = np.ascontiguousarray(((seen - seen.mean(axis=0)) ** 2).sum(axis=2).T)         # (markers, T)
         spread = np.sqrt(squared.mean(axis=1)) > limit[columns]
         seen, columns = np.ascontiguousarray(seen[:, spread]), columns[spread]   # the robust spread decides these
-        distance = np.sort(np.ascontiguousarray(np.linalg.norm(seen - nanmedian(seen, axis=0), axis=2).T), axis=1)
+        distance = np.sort(np.ascontiguousarray(norms(seen - nanmedian(seen, axis=0)).T), axis=1)
         inner = np.ascontiguousarray(distance[:, :max(1, int(0.9 * T))])
         moving[columns] = np.sqrt(np.mean(inner ** 2, axis=1)) * _INNER_90 > limit[columns]
     for m in np.flatnonzero(~whole):

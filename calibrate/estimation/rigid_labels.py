@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from .median import nanmedian
+from .norms import norms
 from .robust import runs
 
 #: a sample is explained when its residual is within this many noise sigmas ...
@@ -51,7 +52,7 @@ def _pair_distances(points: np.ndarray) -> np.ndarray:
     """Distance of every pair of points (B, G, 3) in each frame, (B, P), the pairs of ``np.triu_indices(G, 1)``
     (the distances are symmetric: one triangle is all of them)."""
     first, second = np.triu_indices(points.shape[1], k=1)
-    return np.linalg.norm(points[:, first] - points[:, second], axis=2)
+    return norms(points[:, first] - points[:, second])
 
 
 def _pairs_of(G: int) -> np.ndarray:
@@ -109,7 +110,7 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     median = np.full((M, 3), np.nan)
     spread = np.full(M, np.nan)
     median[keep] = nanmedian(positions[:, keep], axis=0)
-    deviation = np.linalg.norm(positions - median, axis=2)                      # (T, M)
+    deviation = norms(positions - median)                                       # (T, M)
     spread[keep] = nanmedian(deviation[:, keep], axis=0)
     moving = keep & (spread > limit)
     groups = np.flatnonzero(moving)

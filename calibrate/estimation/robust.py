@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .norms import norms
+
 #: median of the chi-square distribution with 3 degrees of freedom
 CHI2_3_MEDIAN = 2.365973884375338
 #: residual norm, in units of the per-coordinate noise, beyond which a sample is an outlier:
@@ -99,11 +101,11 @@ def marker_spikes(paths: np.ndarray, noise: np.ndarray, *, sigmas: float = SPIKE
     m2, m1, p1, p2 = (padded[k:k + n] for k in (0, 1, 3, 4))
     # the cubic first: a sample it predicts within the limit is no spike, whatever the other stencils say
     # (most samples); the others are judged on the rest only
-    cubic = np.linalg.norm((-m2 + 4 * m1 + 4 * p1 - p2) / 6 - paths, axis=2)          # (n, M), NaN where unavailable
+    cubic = norms((-m2 + 4 * m1 + 4 * p1 - p2) / 6 - paths)                             # (n, M), NaN where unavailable
     rows, columns = np.nonzero(~(cubic <= limit) & judged)
     m2, m1, p1, p2, sample = (x[rows, columns] for x in (m2, m1, p1, p2, paths))
     predictions = np.stack([(m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])
-    deviation = np.vstack([cubic[rows, columns][None], np.linalg.norm(predictions - sample, axis=2)])   # (5, k)
+    deviation = np.vstack([cubic[rows, columns][None], norms(predictions - sample)])   # (5, k)
     available = np.isfinite(deviation).any(axis=0)
     closest = np.min(np.where(np.isfinite(deviation), deviation, np.inf), axis=0)
     flagged = np.zeros((n, markers), dtype=bool)

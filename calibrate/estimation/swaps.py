@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .median import nanmedian
+from .norms import norms
 
 #: a swap's jumps exceed this many noise sigmas (per coordinate) ...
 JUMP_SIGMAS = 20.0
@@ -74,7 +75,7 @@ def _typical_steps(positions: np.ndarray, frames: int = 1, steps: np.ndarray | N
     distances (T - frames, M) when the caller has them."""
     if len(positions) <= frames:
         return np.zeros(positions.shape[1])
-    steps = np.linalg.norm(positions[frames:] - positions[:-frames], axis=2) / frames if steps is None else steps.copy()
+    steps = norms(positions[frames:] - positions[:-frames]) / frames if steps is None else steps.copy()
     steps[~np.isfinite(steps)] = np.nan
     typical = nanmedian(steps, axis=0)
     return np.where(np.isnan(typical), 0.0, typical)
@@ -118,7 +119,7 @@ def find_swaps(positions: np.ndarray, noise: float) -> list[Swap]:
     if T < 3 or M < 2:
         return []
     previous, before = _last_valid(positions)                                        # (T, M, 3), (T, M)
-    direct = np.linalg.norm(positions - previous, axis=2)                            # (T, M), NaN: no jump
+    direct = norms(positions - previous)                                             # (T, M), NaN: no jump
     # a step between adjacent frames is the jump of a sample whose last valid one is the frame before
     adjacent = np.where(before[1:] == np.arange(1, T)[:, None] - 1, direct[1:], np.nan)
     steps, speeds = _typical_steps(positions, steps=adjacent), _typical_steps(positions, SPEED_FRAMES)
