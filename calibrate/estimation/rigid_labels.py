@@ -118,7 +118,8 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     judgeable = valid & keep & ~moving
     over = judgeable & (deviation > limit)                      # a still marker's sample: by its position
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
-        sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
+        # evenly spread frames; all of them (what linspace gives then, exactly) in a capture of at most that many
+        sample = np.arange(T) if T <= REFERENCE_FRAMES else np.unique(np.linspace(0, T - 1, REFERENCE_FRAMES).astype(int))
         whole = len(sample) == T <= BLOCK_FRAMES                # every frame is a reference frame: one block
         measured = _pair_distances(positions[:, groups]) if whole else None
         reference = nanmedian(measured if whole else _pair_distances(positions[sample][:, groups]), axis=0)   # (P,)

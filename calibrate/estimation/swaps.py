@@ -56,6 +56,10 @@ def _last_valid(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     valid = np.isfinite(path).all(axis=-1)
     latest = np.maximum.accumulate(np.where(valid, frames[:, None], -1), axis=0)   # last valid at or before t
     before = np.vstack([np.full((1, path.shape[1]), -1), latest[:-1]])           # ... strictly before t
+    if valid.all():                 # nothing missing (the common case): the frame before, without a gather
+        out = np.empty_like(path)
+        out[0], out[1:] = np.nan, path[:-1]
+        return out, before
     out = np.take_along_axis(path, np.maximum(before, 0)[..., None], axis=0)
     out[before < 0] = np.nan
     return out, before
