@@ -46,6 +46,8 @@ NOT_RIGID = 0.1
 ROBUST_OTHERS = 5
 #: frames (evenly spread) whose distances give the moving markers' reference distances; frames judged per block
 REFERENCE_FRAMES, BLOCK_FRAMES = 5000, 8192
+#: samples judged against every label per block
+BLOCK_SAMPLES = 4096
 
 
 def _pair_distances(points: np.ndarray) -> np.ndarray:
@@ -75,6 +77,39 @@ def _median_over(errors: np.ndarray, counts: np.ndarray, limit: float) -> np.nda
     if undecided.any():
         out[undecided] = nanmedian(errors[undecided], axis=1) > limit
     return out
+
+
+def _residuals_as(positions: np.ndarray, frames: np.ndarray, samples: np.ndarray, labels: np.ndarray,
+                  others: np.ndarray, moving: np.ndarray, median: np.ndarray, distances: np.ndarray,
+                  limit: float) -> np.ndarray:
+    """:func:`_residual_as` of many samples (K, 3), each as marker ``labels[k]`` in frame ``frames[k]`` with
+    ``others[k]`` and ``labels[k]`` excluded, (K,): the same numbers where they are compared with ``limit``.
+
+    A moving label's residual is computed as there (the distances to the other markers, the largest error, or
+    the second largest with :data:`ROBUST_OTHERS` others or more; the excluded ones are sorted first). A still
+    label's is the distance to its median position, whose length numpy computes a little differently for one
+    vector (``np.linalg.norm`` of a 3-vector is a dot product): a residual within a hair of ``limit`` is
+    therefore computed again by :func:`_residual_as`, so every comparison with ``limit`` is the same.
+    """
+    residual = np.full(len(frames), np.inf)
+    finite = np.isfinite(samples).all(axis=1)
+    still = finite & ~moving[labels]
+    residual[still] = norms(samples[still] - median[labels[still]])
+    judged = finite & moving[labels]
+    if judged.any():
+        frame, sample, label, other = positions[frames[judged]], samples[judged], labels[judged], others[judged]
+        M = positions.shape[1]
+        markers = np.arange(M)
+        used = moving & (markers != label[:, None]) & (markers != other[:, None]) & np.isfinite(frame).all(axis=2)
+        errors = np.where(used, np.abs(norms(frame - sample[:, None]) - distances[label]), -np.inf)
+        ordered = np.sort(errors, axis=1)                                   # the used ones last (NaN the very last)
+        count = used.sum(axis=1)
+        value = np.where(count >= ROBUST_OTHERS, ordered[:, M - 2], ordered[:, M - 1])
+        residual[judged] = np.where(count >= MIN_OTHERS, value, np.inf)
+    for k in np.flatnonzero(np.abs(residual - limit) <= 1e-9 * limit):
+        residual[k] = _residual_as(samples[k], labels[k], positions[frames[k]], moving, median, distances,
+                                   (others[k], labels[k]))
+    return residual
 
 
 def _residual_as(sample: np.ndarray, n: int, frame: np.ndarray, moving: np.ndarray, median: np.ndarray,
@@ -139,17 +174,23 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     if np.count_nonzero(bad[:, moving]) > NOT_RIGID * max(1, np.count_nonzero(judgeable[:, moving])):
         return []           # the moving markers are not one rigid body (a coupled sweep, skin): nothing to judge by
     found: dict[tuple[int, int], set[int]] = {}
-    for t, a in zip(*np.nonzero(bad)):
-        frame = positions[t]
-        scores = [(_residual_as(frame[a], n, frame, moving, median, distances, (a, n)), n)
-                  for n in range(M) if n != a and keep[n]]
-        fitting = [(score, n) for score, n in scores if score <= limit]
-        if len(fitting) != 1:
-            continue                       # no label or several explain it: an outlier, left to the robust fits
-        n = fitting[0][1]
-        if valid[t, n] and _residual_as(frame[n], a, frame, moving, median, distances, (a, n)) > limit:
-            continue                       # n's own sample is not a's: a ghost of n, not a swap
-        found.setdefault((min(a, n), max(a, n)), set()).add(int(t))
+    frames, labels = np.nonzero(bad)
+    for start in range(0, len(frames), BLOCK_SAMPLES):         # bounded memory on long captures
+        t, a = frames[start:start + BLOCK_SAMPLES], labels[start:start + BLOCK_SAMPLES]
+        # each bad sample's residual as every other label kept
+        t_n, a_n, n = np.repeat(t, M), np.repeat(a, M), np.tile(np.arange(M), len(t))
+        asked = (n != a_n) & keep[n]
+        scores = np.full(len(n), np.inf)
+        scores[asked] = _residuals_as(positions, t_n[asked], positions[t_n[asked], a_n[asked]], n[asked], a_n[asked],
+                                      moving, median, distances, limit)
+        fitting = (scores <= limit).reshape(len(t), M)
+        single = fitting.sum(axis=1) == 1   # no label or several explain it: an outlier, left to the robust fits
+        t, a, n = t[single], a[single], fitting[single].argmax(axis=1)
+        ghost = valid[t, n]                  # n's own sample is not a's: a ghost of n, not a swap
+        ghost[ghost] = _residuals_as(positions, t[ghost], positions[t[ghost], n[ghost]], a[ghost], n[ghost],
+                                     moving, median, distances, limit) > limit
+        for frame, x, y in zip(t[~ghost].tolist(), a[~ghost].tolist(), n[~ghost].tolist()):
+            found.setdefault((min(x, y), max(x, y)), set()).add(frame)
     right = judgeable & ~over                                   # samples their own label explains
     out = []
     for (a, b), frames in sorted(found.items()):

@@ -81,3 +81,29 @@ def test_median_over_says_what_the_median_says():
             warnings.simplefilter("ignore", RuntimeWarning)
             expected = np.nanmedian(errors, axis=2) > limit
         assert np.array_equal(_median_over(errors, counts, limit), expected), limit
+
+
+def test_residuals_as_are_residual_as_in_bulk():
+    """Many samples judged at once give _residual_as's numbers (a still label's to within its one-vector norm),
+    and the same verdict against the limit, also right at it; missing markers, unknown distances, few others."""
+    from calibrate.estimation.rigid_labels import _residual_as, _residuals_as
+
+    rng = np.random.default_rng(9)
+    T, M = 60, 9
+    positions = rng.normal(0.0, 0.3, (T, M, 3))
+    positions[rng.random((T, M)) < 0.3] = np.nan
+    moving = np.arange(M) < 7
+    median = np.nanmedian(positions, axis=0)
+    distances = np.abs(rng.normal(0.3, 0.1, (M, M)))
+    distances[1, 4] = np.nan
+    frames, labels, others = rng.integers(0, T, 3000), rng.integers(0, M, 3000), rng.integers(0, M, 3000)
+    samples = positions[frames, others] + rng.normal(0.0, 0.01, (3000, 3))
+    expected = np.array([_residual_as(samples[k], labels[k], positions[frames[k]], moving, median, distances,
+                                      (others[k], labels[k])) for k in range(3000)])
+    for limit in (0.05, float(np.nanmedian(expected)), float(expected[np.flatnonzero(~moving[labels])[0]])):
+        shown = _residuals_as(positions, frames, samples, labels, others, moving, median, distances, limit)
+        assert np.allclose(shown, expected, rtol=1e-15, atol=0.0, equal_nan=True)
+        judged = moving[labels]
+        assert np.array_equal(shown[judged], expected[judged], equal_nan=True)
+        assert np.array_equal(shown <= limit, expected <= limit) and np.array_equal(shown > limit, expected > limit)
+    assert np.isnan(expected).any() and np.isinf(expected).any() and np.isfinite(expected).sum() > 1000
