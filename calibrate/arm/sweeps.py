@@ -93,9 +93,9 @@ def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[d
             swaps = rigid_swaps(positions, noise)
             if swaps:
                 positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
+                changed = sorted({m for a, b, _ in swaps for m in (a, b)})  # ... where they changed
                 levels = levels.copy()
-                for m in sorted({m for a, b, _ in swaps for m in (a, b)}):  # ... where they changed
-                    levels[m] = noise_level(positions[:, m])
+                levels[changed] = noise_levels(positions[:, changed])
                 rigid = tuple((capture.labels[a], capture.labels[b], first, last)
                               for a, b, frames in swaps for first, last in runs(frames))
         positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise, levels=levels)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .noise import capture_noise, noise_level, noise_levels
+from .noise import capture_noise, noise_levels
 from .robust import marker_spikes, runs_text
 from .swaps import repair_swaps
 
@@ -81,14 +81,15 @@ def clean(positions: np.ndarray, labels, *, stepwise: bool = False, noise: float
         return positions, Cleaning(noise=noise)
     repaired, swaps = repair_swaps(positions, noise)
     levels = noise_levels(positions) if levels is None else np.array(levels, dtype=float)
-    for m in sorted({m for s in swaps if s.closed for m in (s.a, s.b)}):     # their paths changed
-        levels[m] = noise_level(repaired[:, m])
+    changed = sorted({m for s in swaps if s.closed for m in (s.a, s.b)})     # their paths changed
+    levels[changed] = noise_levels(repaired[:, changed])
     masks = marker_spikes(repaired, np.where(levels > 0, levels, noise))
     flagged = {}
-    for m in np.flatnonzero(masks.any(axis=0)):
+    spiked = np.flatnonzero(masks.any(axis=0))
+    for m in spiked:
         flagged[labels[m]] = np.flatnonzero(masks[:, m])
         repaired[masks[:, m], m] = np.nan
-        levels[m] = noise_level(repaired[:, m])
+    levels[spiked] = noise_levels(repaired[:, spiked])
     note = Cleaning(swaps=tuple((labels[s.a], labels[s.b], s.first, s.last) for s in swaps if s.closed),
                     spikes=flagged, noise=noise,
                     unresolved=tuple((labels[s.a], labels[s.b], s.first) for s in swaps if not s.closed),

@@ -32,13 +32,18 @@ def nanmedian(values, axis: int = 0) -> np.ndarray:
     size = values.shape[-1]
     if size == 0:
         return np.full(values.shape[:-1], np.nan)
-    count = size - np.count_nonzero(np.isnan(values), axis=-1)
-    if (count == size).all():
-        # one selection (numpy's two, for an even count, cost several times one): the upper middle value, and
+    missing = np.isnan(values)
+    count = size - np.count_nonzero(missing, axis=-1)
+    same = int(count.flat[0]) if count.size else 0
+    if same > 0 and (count == same).all():
+        # as many values in every column (all, most often): one selection, NaN taken as +inf, which sorts after
+        # them (numpy's two selections, for an even count, cost several times one): the upper middle value, and
         # the lower one is the largest of those below it
-        ordered = np.partition(values, size // 2, axis=-1)
-        high = ordered[..., size // 2]
-        return high.copy() if size % 2 == 1 else (ordered[..., :size // 2].max(axis=-1) + high) / 2
+        if same < size:
+            values = np.where(missing, np.inf, values)
+        ordered = np.partition(values, same // 2, axis=-1)
+        high = ordered[..., same // 2]
+        return high.copy() if same % 2 == 1 else (ordered[..., :same // 2].max(axis=-1) + high) / 2
     ordered = np.sort(values, axis=-1)                       # NaN sort last
     low = np.take_along_axis(ordered, np.maximum((count - 1) // 2, 0)[..., None], axis=-1)[..., 0]
     high = np.take_along_axis(ordered, np.minimum(count // 2, size - 1)[..., None], axis=-1)[..., 0]

@@ -90,29 +90,59 @@ def is_moving(path: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6, noi
     return motion_spread(path) > limit and robust_spread(path) > limit    # the robust one only when it can decide
 
 
-def noise_levels(paths: np.ndarray) -> np.ndarray:
+def noise_levels(paths: np.ndarray, *, max_span: int = 30) -> np.ndarray:
     """:func:`noise_level` of every marker of ``paths`` (n_frames, n_markers, 3), m: the same numbers, found together.
 
-    The markers seen in every frame (the common case) share one pass: their runs of three are the
-    adjacent frames, so the residuals are the scaled second differences of all of them at once,
-    and one median per marker. A marker with gaps, or whose residuals are mostly ties, is measured
-    on its own.
+    Each valid sample with a valid one before and after it (its last and next valid samples, at
+    most ``max_span`` frames apart) is the middle of one of the marker's runs of three; their
+    residuals are computed for all markers at once, with the same operations, and one median per
+    marker taken. A marker whose residuals are mostly ties is measured on its own.
     """
     paths = np.asarray(paths, dtype=float)
     T, M = paths.shape[:2]
     levels = np.zeros(M)
-    whole = np.isfinite(paths).all(axis=2).all(axis=0) if T >= 12 else np.zeros(M, dtype=bool)
-    columns = np.flatnonzero(whole)
-    if columns.size:
-        seen = paths[:, columns]
-        # noise_level's residual for i, j, k = j - 1, j, j + 1 (a = b = 1/2), with its very operations
+    if T < 12 or M == 0:
+        return levels
+    valid = np.isfinite(paths).all(axis=2)
+    whole = valid.all(axis=0)
+    if whole.any() and max_span >= 2:
+        # seen in every frame (the common case): the runs of three are adjacent frames (a = b = 1/2), by slices
+        seen = paths[:, whole]
         residual = np.abs((seen[1:-1] - 0.5 * seen[:-2] - 0.5 * seen[2:]) / np.sqrt(1.0 + 0.25 + 0.25))
-        residual = np.moveaxis(residual, 1, 0).reshape(columns.size, -1)          # (markers, 3 (T - 2))
+        residual = np.moveaxis(residual, 1, 0).reshape(len(residual[0]), -1)            # (markers, 3 (T - 2))
         tied = np.count_nonzero(residual <= TIE, axis=1) / residual.shape[1] > TIED_SHARE
-        levels[columns] = nanmedian(residual, axis=1) / 0.6745
-        whole[columns[tied]] = False
-    for m in np.flatnonzero(~whole):
-        levels[m] = noise_level(paths[:, m])
+        levels[whole] = nanmedian(residual, axis=1) / 0.6745
+        for m in np.flatnonzero(whole)[tied]:
+            levels[m] = noise_level(paths[:, m], max_span=max_span)
+        if whole.all():
+            return levels
+        rest = np.flatnonzero(~whole)
+        levels[rest] = noise_levels(paths[:, rest], max_span=max_span)
+        return levels
+    frames = np.arange(T)[:, None]
+    latest = np.maximum.accumulate(np.where(valid, frames, -1), axis=0)               # last valid at or before t
+    soonest = np.minimum.accumulate(np.where(valid, frames, T)[::-1], axis=0)[::-1]    # first valid at or after t
+    i = np.vstack([np.full((1, M), -1), latest[:-1]])                                  # last valid before t
+    k = np.vstack([soonest[1:], np.full((1, M), T)])                                   # first valid after t
+    middle = valid & (i >= 0) & (k < T) & ((k - i) <= max_span)
+    counted = (valid.sum(axis=0) >= 12) & (middle.sum(axis=0) >= 10)
+    if not counted.any():
+        return levels
+    j = np.broadcast_to(frames, (T, M))
+    i, j, k = i[middle], j[middle], k[middle]
+    marker = np.nonzero(middle)[1]
+    # noise_level's residual of every run of three, with its very operations
+    a = ((k - j) / (k - i))[:, None]
+    b = ((j - i) / (k - i))[:, None]
+    residual = np.abs((paths[j, marker] - a * paths[i, marker] - b * paths[k, marker]) / np.sqrt(1.0 + a * a + b * b))
+    table = np.full((T, M, 3), np.nan)
+    table[middle] = residual
+    table = np.moveaxis(table, 1, 0).reshape(M, -1)                                    # (markers, 3 T), NaN: no run
+    runs = 3 * middle.sum(axis=0)
+    tied = np.count_nonzero(table <= TIE, axis=1) / np.maximum(runs, 1) > TIED_SHARE
+    levels[counted] = nanmedian(table[counted], axis=1) / 0.6745
+    for m in np.flatnonzero(counted & tied):
+        levels[m] = noise_level(paths[:, m], max_span=max_span)
     return levels
 
 

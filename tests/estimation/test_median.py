@@ -32,3 +32,13 @@ def test_nanmedian_all_missing_column_is_nan():
     values = np.array([[1.0, np.nan], [3.0, np.nan], [2.0, np.nan], [4.0, np.nan]])
     assert np.array_equal(nanmedian(values, axis=0), [2.5, np.nan], equal_nan=True)
     assert nanmedian(np.zeros((0, 3)), axis=0).shape == (3,) and np.isnan(nanmedian(np.zeros((0, 3)), axis=0)).all()
+
+
+@pytest.mark.parametrize("missing", [1, 2, 5])
+def test_nanmedian_with_as_many_missing_in_every_column_equals_numpy(missing):
+    """The single-selection branch with NaN taken as +inf (genuine infinities and ties included)."""
+    rng = np.random.default_rng(missing)
+    values = rng.choice([0.5, 1.0, 2.0, np.inf], size=(40, 13)) + rng.normal(size=(40, 13)) * (rng.random((40, 13)) < 0.5)
+    for row in values:
+        row[rng.permutation(13)[:missing]] = np.nan
+    assert np.array_equal(nanmedian(values, axis=1), _numpy(values, 1), equal_nan=True)
