@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .median import nanmedian
+from .norms import norms
+
 #: residuals at most this large (m) are ties: quantized data (a robot's log in 0.01 mm) repeat values exactly
 TIE = 1e-9
 #: above this share of ties the median says nothing about the noise; the inner 90 % RMS is used instead
@@ -84,14 +87,100 @@ def is_moving(path: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6, noi
     stretch of exchanged labels make a still marker move.
     """
     limit = max(factor * (noise_level(path) if noise is None else noise), floor)
-    return min(motion_spread(path), robust_spread(path)) > limit
+    return motion_spread(path) > limit and robust_spread(path) > limit    # the robust one only when it can decide
 
 
-def capture_noise(paths: np.ndarray) -> float:
-    """Median of the markers' noise levels (n_frames, n_markers, 3), over the markers that allow one."""
-    levels = [noise_level(paths[:, m]) for m in range(paths.shape[1])]
-    levels = [level for level in levels if level > 0]
-    return float(np.median(levels)) if levels else 0.0
+def noise_levels(paths: np.ndarray, *, max_span: int = 30) -> np.ndarray:
+    """:func:`noise_level` of every marker of ``paths`` (n_frames, n_markers, 3), m: the same numbers, found together.
+
+    Each valid sample with a valid one before and after it (its last and next valid samples, at
+    most ``max_span`` frames apart) is the middle of one of the marker's runs of three; their
+    residuals are computed for all markers at once, with the same operations, and one median per
+    marker taken. A marker whose residuals are mostly ties is measured on its own.
+    """
+    paths = np.asarray(paths, dtype=float)
+    T, M = paths.shape[:2]
+    levels = np.zeros(M)
+    if T < 12 or M == 0:
+        return levels
+    valid = np.isfinite(paths).all(axis=2)
+    whole = valid.all(axis=0)
+    if whole.any() and max_span >= 2:
+        # seen in every frame (the common case): the runs of three are adjacent frames (a = b = 1/2), by slices
+        seen = paths[:, whole]
+        residual = np.abs((seen[1:-1] - 0.5 * seen[:-2] - 0.5 * seen[2:]) / np.sqrt(1.0 + 0.25 + 0.25))
+        residual = np.moveaxis(residual, 1, 0).reshape(len(residual[0]), -1)            # (markers, 3 (T - 2))
+        tied = np.count_nonzero(residual <= TIE, axis=1) / residual.shape[1] > TIED_SHARE
+        levels[whole] = nanmedian(residual, axis=1) / 0.6745
+        for m in np.flatnonzero(whole)[tied]:
+            levels[m] = noise_level(paths[:, m], max_span=max_span)
+        if whole.all():
+            return levels
+        rest = np.flatnonzero(~whole)
+        levels[rest] = noise_levels(paths[:, rest], max_span=max_span)
+        return levels
+    frames = np.arange(T)[:, None]
+    latest = np.maximum.accumulate(np.where(valid, frames, -1), axis=0)               # last valid at or before t
+    soonest = np.minimum.accumulate(np.where(valid, frames, T)[::-1], axis=0)[::-1]    # first valid at or after t
+    i = np.vstack([np.full((1, M), -1), latest[:-1]])                                  # last valid before t
+    k = np.vstack([soonest[1:], np.full((1, M), T)])                                   # first valid after t
+    middle = valid & (i >= 0) & (k < T) & ((k - i) <= max_span)
+    counted = (valid.sum(axis=0) >= 12) & (middle.sum(axis=0) >= 10)
+    if not counted.any():
+        return levels
+    j = np.broadcast_to(frames, (T, M))
+    i, j, k = i[middle], j[middle], k[middle]
+    marker = np.nonzero(middle)[1]
+    # noise_level's residual of every run of three, with its very operations
+    a = ((k - j) / (k - i))[:, None]
+    b = ((j - i) / (k - i))[:, None]
+    residual = np.abs((paths[j, marker] - a * paths[i, marker] - b * paths[k, marker]) / np.sqrt(1.0 + a * a + b * b))
+    table = np.full((T, M, 3), np.nan)
+    table[middle] = residual
+    table = np.moveaxis(table, 1, 0).reshape(M, -1)                                    # (markers, 3 T), NaN: no run
+    runs = 3 * middle.sum(axis=0)
+    tied = np.count_nonzero(table <= TIE, axis=1) / np.maximum(runs, 1) > TIED_SHARE
+    levels[counted] = nanmedian(table[counted], axis=1) / 0.6745
+    for m in np.flatnonzero(counted & tied):
+        levels[m] = noise_level(paths[:, m], max_span=max_span)
+    return levels
+
+
+def moving_markers(paths: np.ndarray, noise: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6) -> np.ndarray:
+    """:func:`is_moving` of every marker of ``paths`` (n_frames, n_markers, 3) with its ``noise`` (n_markers,), m.
+
+    The markers seen in every frame share one pass (the same operations as :func:`motion_spread`
+    and :func:`robust_spread`, over the markers at once); the others are judged one by one.
+    """
+    paths = np.asarray(paths, dtype=float)
+    T, M = paths.shape[:2]
+    limit = np.maximum(factor * np.broadcast_to(np.asarray(noise, dtype=float), (M,)), floor)
+    moving = np.zeros(M, dtype=bool)
+    whole = np.isfinite(paths).all(axis=2).all(axis=0) if T >= 2 else np.zeros(M, dtype=bool)
+    columns = np.flatnonzero(whole)
+    if columns.size:
+        # in C order, and each marker's samples then in a contiguous row, numpy's sums are the same as on one
+        # marker's samples (a C copy, as motion_spread and robust_spread take them)
+        seen = np.ascontiguousarray(paths[:, columns])
+        squared = np.ascontiguousarray(((seen - seen.mean(axis=0)) ** 2).sum(axis=2).T)         # (markers, T)
+        spread = np.sqrt(squared.mean(axis=1)) > limit[columns]
+        seen, columns = np.ascontiguousarray(seen[:, spread]), columns[spread]   # the robust spread decides these
+        distance = np.sort(np.ascontiguousarray(norms(seen - nanmedian(seen, axis=0)).T), axis=1)
+        inner = np.ascontiguousarray(distance[:, :max(1, int(0.9 * T))])
+        moving[columns] = np.sqrt(np.mean(inner ** 2, axis=1)) * _INNER_90 > limit[columns]
+    for m in np.flatnonzero(~whole):
+        moving[m] = is_moving(paths[:, m], factor=factor, floor=floor, noise=float(noise[m]) if np.ndim(noise) else noise)
+    return moving
+
+
+def capture_noise(paths: np.ndarray, levels: np.ndarray | None = None) -> float:
+    """Median of the markers' noise levels (n_frames, n_markers, 3), over the markers that allow one.
+
+    ``levels``: the markers' :func:`noise_levels` when the caller has them for these very paths.
+    """
+    levels = noise_levels(paths) if levels is None else np.asarray(levels)
+    levels = levels[levels > 0]
+    return float(np.median(levels)) if levels.size else 0.0
 
 
 def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts, block_frames: int = 4096) -> float:

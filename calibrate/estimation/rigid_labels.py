@@ -25,10 +25,10 @@ for the moving group.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
+from .median import nanmedian
+from .norms import norms
 from .robust import runs
 
 #: a sample is explained when its residual is within this many noise sigmas ...
@@ -46,11 +46,70 @@ NOT_RIGID = 0.1
 ROBUST_OTHERS = 5
 #: frames (evenly spread) whose distances give the moving markers' reference distances; frames judged per block
 REFERENCE_FRAMES, BLOCK_FRAMES = 5000, 8192
+#: samples judged against every label per block
+BLOCK_SAMPLES = 4096
 
 
-def _distances(points: np.ndarray) -> np.ndarray:
-    """Pairwise distances of points (B, G, 3) in each frame, (B, G, G)."""
-    return np.linalg.norm(points[:, :, None] - points[:, None, :], axis=3)
+def _pair_distances(points: np.ndarray) -> np.ndarray:
+    """Distance of every pair of points (B, G, 3) in each frame, (B, P), the pairs of ``np.triu_indices(G, 1)``
+    (the distances are symmetric: one triangle is all of them)."""
+    first, second = np.triu_indices(points.shape[1], k=1)
+    return norms(points[:, first] - points[:, second])
+
+
+def _pairs_of(G: int) -> np.ndarray:
+    """(G, G - 1): for each of G markers, the indices (into :func:`_pair_distances`) of its pairs with the others."""
+    first, second = np.triu_indices(G, k=1)
+    index = np.zeros((G, G), dtype=int)
+    index[first, second] = index[second, first] = np.arange(len(first))
+    return index[~np.eye(G, dtype=bool)].reshape(G, G - 1)
+
+
+def _median_over(errors: np.ndarray, counts: np.ndarray, limit: float) -> np.ndarray:
+    """Whether the median of each row's values that are not NaN (B, G, K) exceeds ``limit``, (B, G): what
+    ``np.nanmedian(errors, axis=2) > limit`` says (``counts``: the values per row). The count of values above
+    the limit decides it (the middle one, or both middle ones, above it or not), except with an even count
+    exactly half of which are above: there the median itself is taken."""
+    above = np.count_nonzero(errors > limit, axis=2)
+    odd = counts % 2 == 1
+    out = np.where(odd, 2 * above >= counts + 1, 2 * above >= counts + 2)
+    undecided = ~odd & (counts > 0) & (2 * above == counts)
+    if undecided.any():
+        out[undecided] = nanmedian(errors[undecided], axis=1) > limit
+    return out
+
+
+def _residuals_as(positions: np.ndarray, frames: np.ndarray, samples: np.ndarray, labels: np.ndarray,
+                  others: np.ndarray, moving: np.ndarray, median: np.ndarray, distances: np.ndarray,
+                  limit: float) -> np.ndarray:
+    """:func:`_residual_as` of many samples (K, 3), each as marker ``labels[k]`` in frame ``frames[k]`` with
+    ``others[k]`` and ``labels[k]`` excluded, (K,): the same numbers where they are compared with ``limit``.
+
+    A moving label's residual is computed as there (the distances to the other markers, the largest error, or
+    the second largest with :data:`ROBUST_OTHERS` others or more; the excluded ones are sorted first). A still
+    label's is the distance to its median position, whose length numpy computes a little differently for one
+    vector (``np.linalg.norm`` of a 3-vector is a dot product): a residual within a hair of ``limit`` is
+    therefore computed again by :func:`_residual_as`, so every comparison with ``limit`` is the same.
+    """
+    residual = np.full(len(frames), np.inf)
+    finite = np.isfinite(samples).all(axis=1)
+    still = finite & ~moving[labels]
+    residual[still] = norms(samples[still] - median[labels[still]])
+    judged = finite & moving[labels]
+    if judged.any():
+        frame, sample, label, other = positions[frames[judged]], samples[judged], labels[judged], others[judged]
+        M = positions.shape[1]
+        markers = np.arange(M)
+        used = moving & (markers != label[:, None]) & (markers != other[:, None]) & np.isfinite(frame).all(axis=2)
+        errors = np.where(used, np.abs(norms(frame - sample[:, None]) - distances[label]), -np.inf)
+        ordered = np.sort(errors, axis=1)                                   # the used ones last (NaN the very last)
+        count = used.sum(axis=1)
+        value = np.where(count >= ROBUST_OTHERS, ordered[:, M - 2], ordered[:, M - 1])
+        residual[judged] = np.where(count >= MIN_OTHERS, value, np.inf)
+    for k in np.flatnonzero(np.abs(residual - limit) <= 1e-9 * limit):
+        residual[k] = _residual_as(samples[k], labels[k], positions[frames[k]], moving, median, distances,
+                                   (others[k], labels[k]))
+    return residual
 
 
 def _residual_as(sample: np.ndarray, n: int, frame: np.ndarray, moving: np.ndarray, median: np.ndarray,
@@ -85,46 +144,54 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     keep = valid.sum(axis=0) >= 3                                               # markers seen enough to judge
     median = np.full((M, 3), np.nan)
     spread = np.full(M, np.nan)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        median[keep] = np.nanmedian(positions[:, keep], axis=0)
-        deviation = np.linalg.norm(positions - median, axis=2)                  # (T, M)
-        spread[keep] = np.nanmedian(deviation[:, keep], axis=0)
+    median[keep] = nanmedian(positions[:, keep], axis=0)
+    deviation = norms(positions - median)                                       # (T, M)
+    spread[keep] = nanmedian(deviation[:, keep], axis=0)
     moving = keep & (spread > limit)
     groups = np.flatnonzero(moving)
     distances = np.full((M, M), np.nan)
-    own = np.where(valid & keep & ~moving, deviation, 0.0)     # a still marker's sample: by its position
     judgeable = valid & keep & ~moving
+    over = judgeable & (deviation > limit)                      # a still marker's sample: by its position
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
-        sample = np.unique(np.linspace(0, T - 1, min(T, REFERENCE_FRAMES)).astype(int))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            reference = np.nanmedian(_distances(positions[sample][:, groups]), axis=0)     # (G, G)
-            distances[np.ix_(groups, groups)] = reference
-            for start in range(0, T, BLOCK_FRAMES):             # bounded memory on long captures
-                block = slice(start, min(start + BLOCK_FRAMES, T))
-                errors = np.abs(_distances(positions[block][:, groups]) - reference[None])
-                errors[:, np.arange(len(groups)), np.arange(len(groups))] = np.nan
-                counts = np.isfinite(errors).sum(axis=2)
-                judged = np.nanmedian(errors, axis=2)       # a swap spoils 2 of a bystander's distances, not most
-                own[block, groups] = np.where(counts >= MIN_OTHERS, np.nan_to_num(judged, nan=0.0), 0.0)
-                judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
-    bad = valid & keep & (own > limit)
+        # evenly spread frames; all of them (what linspace gives then, exactly) in a capture of at most that many
+        sample = np.arange(T) if T <= REFERENCE_FRAMES else np.unique(np.linspace(0, T - 1, REFERENCE_FRAMES).astype(int))
+        whole = len(sample) == T <= BLOCK_FRAMES                # every frame is a reference frame: one block
+        measured = _pair_distances(positions[:, groups]) if whole else None
+        reference = nanmedian(measured if whole else _pair_distances(positions[sample][:, groups]), axis=0)   # (P,)
+        first, second = np.triu_indices(len(groups), k=1)
+        distances[groups[first], groups[second]] = distances[groups[second], groups[first]] = reference
+        # a marker's distance to itself: 0 where it is seen in the reference frames
+        distances[groups, groups] = np.where(valid[sample][:, groups].any(axis=0), 0.0, np.nan)
+        pairs = _pairs_of(len(groups))
+        for start in range(0, T, BLOCK_FRAMES):                 # bounded memory on long captures
+            block = slice(start, min(start + BLOCK_FRAMES, T))
+            errors = np.abs((measured if whole else _pair_distances(positions[block][:, groups])) - reference)[:, pairs]
+            counts = np.isfinite(errors).sum(axis=2)
+            # by the median error: a swap spoils 2 of a bystander's distances, not most
+            over[block, groups] = (counts >= MIN_OTHERS) & _median_over(errors, counts, limit)
+            judgeable[block, groups] = valid[block][:, groups] & (counts >= MIN_OTHERS)
+    bad = valid & keep & over
     if np.count_nonzero(bad[:, moving]) > NOT_RIGID * max(1, np.count_nonzero(judgeable[:, moving])):
         return []           # the moving markers are not one rigid body (a coupled sweep, skin): nothing to judge by
     found: dict[tuple[int, int], set[int]] = {}
-    for t, a in zip(*np.nonzero(bad)):
-        frame = positions[t]
-        scores = [(_residual_as(frame[a], n, frame, moving, median, distances, (a, n)), n)
-                  for n in range(M) if n != a and keep[n]]
-        fitting = [(score, n) for score, n in scores if score <= limit]
-        if len(fitting) != 1:
-            continue                       # no label or several explain it: an outlier, left to the robust fits
-        n = fitting[0][1]
-        if valid[t, n] and _residual_as(frame[n], a, frame, moving, median, distances, (a, n)) > limit:
-            continue                       # n's own sample is not a's: a ghost of n, not a swap
-        found.setdefault((min(a, n), max(a, n)), set()).add(int(t))
-    right = judgeable & (own <= limit)                          # samples their own label explains
+    frames, labels = np.nonzero(bad)
+    for start in range(0, len(frames), BLOCK_SAMPLES):         # bounded memory on long captures
+        t, a = frames[start:start + BLOCK_SAMPLES], labels[start:start + BLOCK_SAMPLES]
+        # each bad sample's residual as every other label kept
+        t_n, a_n, n = np.repeat(t, M), np.repeat(a, M), np.tile(np.arange(M), len(t))
+        asked = (n != a_n) & keep[n]
+        scores = np.full(len(n), np.inf)
+        scores[asked] = _residuals_as(positions, t_n[asked], positions[t_n[asked], a_n[asked]], n[asked], a_n[asked],
+                                      moving, median, distances, limit)
+        fitting = (scores <= limit).reshape(len(t), M)
+        single = fitting.sum(axis=1) == 1   # no label or several explain it: an outlier, left to the robust fits
+        t, a, n = t[single], a[single], fitting[single].argmax(axis=1)
+        ghost = valid[t, n]                  # n's own sample is not a's: a ghost of n, not a swap
+        ghost[ghost] = _residuals_as(positions, t[ghost], positions[t[ghost], n[ghost]], a[ghost], n[ghost],
+                                     moving, median, distances, limit) > limit
+        for frame, x, y in zip(t[~ghost].tolist(), a[~ghost].tolist(), n[~ghost].tolist()):
+            found.setdefault((min(x, y), max(x, y)), set()).add(frame)
+    right = judgeable & ~over                                   # samples their own label explains
     out = []
     for (a, b), frames in sorted(found.items()):
         frames = _inner(_bridged(np.array(sorted(frames)), right[:, a] | right[:, b]), valid[:, a] | valid[:, b])

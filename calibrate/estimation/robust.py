@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .norms import norms
+
 #: median of the chi-square distribution with 3 degrees of freedom
 CHI2_3_MEDIAN = 2.365973884375338
 #: residual norm, in units of the per-coordinate noise, beyond which a sample is an outlier:
@@ -78,18 +80,37 @@ def spikes(path: np.ndarray, noise: float, *, sigmas: float = SPIKE_SIGMAS) -> n
     bool mask (n_frames,).
     """
     path = np.asarray(path, dtype=float)
-    n = len(path)
-    flagged = np.zeros(n, dtype=bool)
-    if n < 5 or not noise > 0:
-        return flagged
-    padded = np.full((n + 4, 3), np.nan)
-    padded[2:-2] = path
+    if len(path) < 5 or not noise > 0:
+        return np.zeros(len(path), dtype=bool)
+    return marker_spikes(path[:, None], np.array([noise]), sigmas=sigmas)[:, 0]
+
+
+def marker_spikes(paths: np.ndarray, noise: np.ndarray, *, sigmas: float = SPIKE_SIGMAS) -> np.ndarray:
+    """:func:`spikes` of every marker of ``paths`` (n_frames, n_markers, 3), each against its own
+    ``noise`` (n_markers,), m: a bool mask (n_frames, n_markers). A marker whose noise is not
+    positive has none."""
+    paths = np.asarray(paths, dtype=float)
+    n, markers = paths.shape[:2]
+    noise = np.broadcast_to(np.asarray(noise, dtype=float), (markers,))
+    if n < 5:
+        return np.zeros((n, markers), dtype=bool)
+    judged = noise > 0
+    limit = np.maximum(sigmas * np.where(judged, noise, 0.0), FLOOR)
+    padded = np.full((n + 4, markers, 3), np.nan)
+    padded[2:-2] = paths
     m2, m1, p1, p2 = (padded[k:k + n] for k in (0, 1, 3, 4))
-    predictions = np.stack([(-m2 + 4 * m1 + 4 * p1 - p2) / 6, (m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])
-    deviation = np.linalg.norm(predictions - path, axis=2)                    # (5, n), NaN where unavailable
+    # the cubic first: a sample it predicts within the limit is no spike, whatever the other stencils say
+    # (most samples); the others are judged on the rest only
+    cubic = norms((-m2 + 4 * m1 + 4 * p1 - p2) / 6 - paths)                             # (n, M), NaN where unavailable
+    rows, columns = np.nonzero(~(cubic <= limit) & judged)
+    m2, m1, p1, p2, sample = (x[rows, columns] for x in (m2, m1, p1, p2, paths))
+    predictions = np.stack([(m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])
+    deviation = np.vstack([cubic[rows, columns][None], norms(predictions - sample)])   # (5, k)
     available = np.isfinite(deviation).any(axis=0)
     closest = np.min(np.where(np.isfinite(deviation), deviation, np.inf), axis=0)
-    return available & (closest > max(sigmas * noise, FLOOR))
+    flagged = np.zeros((n, markers), dtype=bool)
+    flagged[rows, columns] = available & (closest > limit[columns])
+    return flagged
 
 
 def runs(frames: np.ndarray) -> list[tuple[int, int]]:
