@@ -30,6 +30,7 @@ from ..io.reader import read_captures
 from ..io.session import ArmSession, Sweep
 from ..kinematics.chain import REVOLUTE
 from ..kinematics.geometry import rotation_about
+from ..parallel import ordered_map
 
 MIN_ARC = math.radians(3.0)         #: a revolute sweep below this is refused
 WEAK_ARC = math.radians(30.0)       #: below this, a warning
@@ -83,26 +84,30 @@ def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[d
     its events in order, and one event missed left the labels exchanged for the rest of the sweep.
     """
     cleaned, notes = {}, {}
-    for sweep in session.sweeps:
-        capture = captures[sweep.joint]
-        stops = getattr(capture, "stops", False)
-        positions, rigid = capture.positions, ()
-        levels = None if stops else noise_levels(positions)
-        noise = None if stops else capture_noise(positions, levels)
-        if noise:
-            swaps = rigid_swaps(positions, noise)
-            if swaps:
-                positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
-                changed = sorted({m for a, b, _ in swaps for m in (a, b)})  # ... where they changed
-                levels = levels.copy()
-                levels[changed] = noise_levels(positions[:, changed])
-                rigid = tuple((capture.labels[a], capture.labels[b], first, last)
-                              for a, b, frames in swaps for first, last in runs(frames))
-        positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise, levels=levels)
-        note = replace(note, swaps=rigid + note.swaps) if rigid else note
-        cleaned[sweep.joint] = replace(capture, positions=positions) if note.changed else capture
-        notes[sweep.joint] = note
+    for sweep, (capture, note) in zip(session.sweeps, ordered_map(lambda s: _cleaned(captures[s.joint]),
+                                                                   session.sweeps)):
+        cleaned[sweep.joint], notes[sweep.joint] = capture, note      # the sweeps side by side, in order
     return cleaned, notes
+
+
+def _cleaned(capture: Capture) -> tuple[Capture, Cleaning]:
+    """One sweep's capture cleaned (:func:`clean_captures`)."""
+    stops = getattr(capture, "stops", False)
+    positions, rigid = capture.positions, ()
+    levels = None if stops else noise_levels(positions)
+    noise = None if stops else capture_noise(positions, levels)
+    if noise:
+        swaps = rigid_swaps(positions, noise)
+        if swaps:
+            positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
+            changed = sorted({m for a, b, _ in swaps for m in (a, b)})  # ... where they changed
+            levels = levels.copy()
+            levels[changed] = noise_levels(positions[:, changed])
+            rigid = tuple((capture.labels[a], capture.labels[b], first, last)
+                          for a, b, frames in swaps for first, last in runs(frames))
+    positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise, levels=levels)
+    note = replace(note, swaps=rigid + note.swaps) if rigid else note
+    return (replace(capture, positions=positions) if note.changed else capture), note
 
 
 def cleaning_warnings(session: ArmSession, notes: dict[int, Cleaning]) -> list[str]:
