@@ -442,7 +442,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
         sweep, capture, movers = plan
         report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
         own: list[str] = []
-        return fit_sweep(session, sweep, capture, movers, options, own), own
+        return fit_sweep(session, sweep, capture, movers, options, own, notes[sweep.joint].unresolved), own
 
     for (sweep, _, _), (fitted, own) in zip(planned, ordered_map(fit, planned)):
         fits[sweep.joint] = fitted

@@ -157,15 +157,22 @@ def assign_links(session: ArmSession, labels, moved) -> dict[str, int]:
     return links
 
 
-def check_arc(sweep: Sweep, fit: AxisFit, warnings: list[str]) -> None:
+def check_arc(sweep: Sweep, fit: AxisFit, warnings: list[str], unresolved: tuple = ()) -> None:
+    """Refuse an arc the readings contradict; ``unresolved``: the sweep's unrepaired label exchanges
+    ((label a, label b, first frame), :class:`~calibrate.estimation.cleaning.Cleaning`), named as a cause."""
     commanded = abs(sweep.end - sweep.start)
+    hint = "check 'end', 'home' and joint_units"
+    if unresolved:
+        exchanged = ", ".join(f"'{a}' and '{b}' at frame {first + 1}" for a, b, first in unresolved)
+        hint = (f"the labels of markers {exchanged} were exchanged and not exchanged back (not repaired), which "
+                f"can explain it: check their labels; else {hint}")
     if fit.kind == PRISMATIC:
         if fit.arc < 1e-3:
             raise FitError(f"{where(sweep)}: the markers travelled {fit.arc * 1e3:.2f} mm; a prismatic sweep of "
                            "at least a few mm is needed")
         if abs(fit.arc - commanded) > 0.2 * commanded + 2e-3:
             raise FitError(f"{where(sweep)}: the readings say the joint travelled {commanded * 1e3:.1f} mm but the "
-                           f"markers travelled {fit.arc * 1e3:.1f} mm; check 'end' and the joint units")
+                           f"markers travelled {fit.arc * 1e3:.1f} mm; {hint}")
         return
     if fit.arc < MIN_ARC:
         raise FitError(f"{where(sweep)}: the markers turned {math.degrees(fit.arc):.2f} deg about the axis; at "
@@ -177,7 +184,7 @@ def check_arc(sweep: Sweep, fit: AxisFit, warnings: list[str]) -> None:
                 else not 0.5 <= fit.arc / commanded <= 2.0)
     if mismatch:
         raise FitError(f"{where(sweep)}: the readings say the joint turned {math.degrees(commanded):.1f} deg but the "
-                       f"markers turned {math.degrees(fit.arc):.1f} deg; check 'end', 'home' and joint_units")
+                       f"markers turned {math.degrees(fit.arc):.1f} deg; {hint}")
     if fit.arc < WEAK_ARC:
         warnings.append(f"joint {sweep.joint + 1} swept only {math.degrees(fit.arc):.0f} deg: the axis is poorly "
                         "located; sweep at least 60 deg where the cell allows")
@@ -262,7 +269,7 @@ def sweep_start(session: ArmSession, sweep: Sweep, capture: Capture) -> float:
 
 
 def fit_sweep(session: ArmSession, sweep: Sweep, capture: Capture, movers: list[str], options,
-               warnings: list[str]) -> AxisFit:
+               warnings: list[str], unresolved: tuple = ()) -> AxisFit:
     joint = session.model.joints[sweep.joint]
     if not movers:
         seen = np.isfinite(capture.positions).all(axis=2).any(axis=1) if capture.positions.size else np.zeros(0, bool)
@@ -295,7 +302,7 @@ def fit_sweep(session: ArmSession, sweep: Sweep, capture: Capture, movers: list[
             fit = fit_axis_fused(sweep.joint, joint.kind, paths, movers, start, end, readings=relative)
     except FitError as exc:
         raise FitError(f"{where(sweep)}: {exc}") from exc
-    check_arc(replace(sweep, start=start, end=end), fit, warnings)
+    check_arc(replace(sweep, start=start, end=end), fit, warnings, unresolved)
     return fit
 
 

@@ -208,3 +208,21 @@ def test_a_marker_the_fused_fit_leaves_out_entirely_is_written_as_not_determined
     markers = next(p for p in document["plots"] if p["joint"] == 6)["markers"]
     assert all(markers[label]["mse_m2"] is None for label in left_out)
     assert any("no second exchange was seen" in reason for reason in bad.verdict.reasons)
+
+
+def test_an_arc_refused_after_an_unrepaired_exchange_names_the_exchange(tmp_path):
+    """Panda, two overlapping swaps of L7_B in the last sweep (with L5_B, then L5_A): the exchanges are not all
+    repaired and the fitted arc contradicts the readings. The refusal used to blame only 'end', 'home' and
+    joint_units; it names the unrepaired exchanges first."""
+    from calibrate.io.session import load_arm_session
+    from calibrate.kinematics.chain import load_model
+    from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
+
+    sim = simulate_arm(load_model("panda"), np.random.default_rng(1), robot="panda",
+                       options=ArmSimulationOptions(noise=0.5e-3, frames=500), seed=1)
+    faulty = with_faults(sim, np.random.default_rng(101), swaps=2, swap_length=60)
+    assert any(f["kind"] == "swap" and f["sweep"] == 7 for f in faulty.faults)
+    session = load_arm_session(write_arm_session(faulty, tmp_path / "s"))
+    with pytest.raises(FitError, match=r"sweep of joint 7 .*the labels of markers .*'L7_B'.* were exchanged and not "
+                                       r"exchanged back \(not repaired\), which can explain it.*else check 'end'"):
+        calibrate_arm(session, captures=faulty.captures)
