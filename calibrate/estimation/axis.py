@@ -365,19 +365,27 @@ class _State:
     height: np.ndarray   # (M,)
     phase: np.ndarray    # (M,), phase[0] = 0 (gauge)
     theta: np.ndarray    # (T,)
+    #: (cos, sin) of every sample's angle theta + phase (T, M), kept once computed (the state is never changed)
+    trig: tuple | None = field(default=None, repr=False)
 
 
-def _model(state: _State) -> tuple[np.ndarray, np.ndarray]:
-    psi = state.theta[:, None] + state.phase[None, :]
-    c, s = np.cos(psi), np.sin(psi)
-    radial = c[..., None] * state.u + s[..., None] * state.w
-    positions = state.point + state.height[None, :, None] * state.v + state.radius[None, :, None] * radial
-    return positions, psi
+def _trig(state: _State) -> tuple[np.ndarray, np.ndarray]:
+    if state.trig is None:
+        psi = state.theta[:, None] + state.phase[None, :]
+        state.trig = (np.cos(psi), np.sin(psi))
+    return state.trig
 
 
 def _residuals(state: _State, observed: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    positions, _ = _model(state)
-    return np.where(mask[..., None], observed - positions, 0.0)
+    """observed - (point + height v + radius (cos psi u + sin psi w)) on the ``mask`` samples, 0 elsewhere (T, M, 3)."""
+    c, s = _trig(state)
+    positions = c[..., None] * state.u
+    positions += s[..., None] * state.w                                  # the radial direction
+    positions *= state.radius[None, :, None]
+    positions += state.point + state.height[:, None] * state.v
+    residual = np.subtract(observed, positions, out=positions)
+    residual[~mask] = 0.0
+    return residual
 
 
 def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, readings=None) -> _State:
@@ -431,64 +439,60 @@ def _apply(state: _State, dg: np.ndarray, dtheta: np.ndarray) -> _State:
                   height=state.height + dg[4 + M:4 + 2 * M], phase=phase, theta=state.theta + dtheta)
 
 
-def _parameter_index(M: int) -> list[list[int]]:
-    """Columns of marker m's radius, height and phase (marker 0 has no phase: the gauge)."""
-    return [[4 + m, 4 + M + m] + ([4 + 2 * M + m - 1] if m > 0 else []) for m in range(M)]
-
-
 def normal_equations(state: _State, mask: np.ndarray, residual: np.ndarray, block_frames: int = 4096):
     """Normal equations of the fused model, one angle per frame (a :class:`~calibrate.estimation.schur.ScalarFrames`).
 
-    The line's four columns are dense; a marker's radius, height and phase columns are non-zero
-    on that marker's rows only, so J^T J is assembled block by block and the dense Jacobian is
-    never built; the per-frame angles are eliminated (``.schur``, ``.rhs``). Frames are taken
-    ``block_frames`` at a time, so the columns of a long sweep are never all in memory.
+    A sample (t, m) sits at point + h_m v + r_m (cos psi u + sin psi w), psi = theta_t + phase_m.
+    In the orthonormal frame (u, w, v) its derivatives are short: offsets of the point (1, 0, 0)
+    and (0, 1, 0), tilts of v towards u and w (h, 0, -r cos) and (0, h, -r sin), radius
+    (cos, sin, 0), height (0, 0, 1), phase and angle (-r sin, r cos, 0). So J^T J is sums over
+    the frames of products of cos, sin and the residual's components, per marker, and the
+    3-vector Jacobian rows are never built (radius and height do not couple with the angles:
+    their columns of B are zero). The per-frame angles are eliminated (``.schur``, ``.rhs``).
+    Frames are taken ``block_frames`` at a time.
     """
-    _, psi = _model(state)
-    T, M = psi.shape
+    cos_all, sin_all = _trig(state)
+    T, M = cos_all.shape
     G = 4 + 3 * M - 1
-    index = _parameter_index(M)
-    a = np.zeros((G, G))
-    line_local = np.zeros((M, 4, 3))
-    local_local = np.zeros((M, 3, 3))
-    gg = np.zeros(G)
-    local_residual = np.zeros((M, 3))
+    r, h = state.radius, state.height
+    frame = np.column_stack([state.u, state.w, state.v])
+    sums = np.zeros((13, M))          # n, C, S, CC, SS, CS, Eu, Ew, Ev, cEv, sEv, radial.e, tangent.e / r
     b = np.zeros((T, G))
     d = np.zeros(T)
     gt = np.zeros(T)
-    r = state.radius[None, :, None]
-    h = state.height[None, :, None]
+    phases = slice(4 + 2 * M, G)
     for first in range(0, T, block_frames):
         frames = slice(first, min(first + block_frames, T))
-        size = frames.stop - frames.start
-        c, s = np.cos(psi[frames])[..., None], np.sin(psi[frames])[..., None]
-        weight = mask[frames][..., None].astype(float)
-        e = residual[frames]
-        radial = (c * state.u + s * state.w) * weight                   # (B, M, 3): d/d radius
-        along = np.broadcast_to(state.v, (size, M, 3)) * weight          # d/d height
-        tangent = r * (-s * state.u + c * state.w) * weight              # d/d phase and d/d angle
-        line = np.stack([np.broadcast_to(state.u, (size, M, 3)) * weight,
-                         np.broadcast_to(state.w, (size, M, 3)) * weight,
-                         (h * state.u - r * c * state.v) * weight, (h * state.w - r * s * state.v) * weight])  # (4, B, M, 3)
-        local = np.stack([radial, along, tangent])                       # (3, B, M, 3)
-        flat = line.reshape(4, -1)
-        a[:4, :4] += flat @ flat.T
-        line_local += np.einsum("ltmc,ktmc->mlk", line, local, optimize=True)        # (M, 4, 3)
-        local_local += np.einsum("itmc,jtmc->mij", local, local, optimize=True)      # (M, 3, 3)
-        gg[:4] += flat @ e.ravel()
-        local_residual += np.einsum("ktmc,tmc->mk", local, e, optimize=True)         # (M, 3)
-        b[frames, :4] = np.einsum("ltmc,tmc->tl", line, tangent, optimize=True)
-        local_tangent = np.einsum("ktmc,tmc->tmk", local, tangent, optimize=True)    # (B, M, 3)
-        for m, columns in enumerate(index):
-            b[frames, columns] = local_tangent[:, m, :len(columns)]
-        d[frames] = (tangent * tangent).sum(axis=(1, 2))
-        gt[frames] = (tangent * e).sum(axis=(1, 2))
-    for m, columns in enumerate(index):
-        keep = len(columns)
-        a[:4, columns] = line_local[m][:, :keep]
-        a[columns, :4] = line_local[m][:, :keep].T
-        a[np.ix_(columns, columns)] = local_local[m][:keep, :keep]
-        gg[columns] = local_residual[m][:keep]
+        weight = mask[frames].astype(float)
+        c, s = cos_all[frames] * weight, sin_all[frames] * weight
+        local = residual[frames] @ frame                                 # (B, M, 3): components along u, w, v
+        eu, ew, ev = (local[..., k] * weight for k in range(3))
+        tangent_e = c * ew - s * eu
+        for k, value in enumerate((weight, c, s, c * c, s * s, c * s, eu, ew, ev, c * ev, s * ev,
+                                   c * eu + s * ew, tangent_e)):
+            sums[k] += value.sum(axis=0)
+        b[frames, 0], b[frames, 1] = -(s @ r), c @ r
+        b[frames, 2], b[frames, 3] = -(s @ (h * r)), c @ (h * r)
+        b[frames, phases] = weight[:, 1:] * (r[1:] ** 2)
+        d[frames] = weight @ (r ** 2)
+        gt[frames] = tangent_e @ r
+    n, C, S, CC, SS, CS, Eu, Ew, Ev, cEv, sEv, radial_e, tangent_e = sums
+    a = np.zeros((G, G))
+    a[0, 0] = a[1, 1] = n.sum()
+    a[0, 2] = a[2, 0] = a[1, 3] = a[3, 1] = (h * n).sum()
+    a[2, 2], a[3, 3] = (h * h * n + r * r * CC).sum(), (h * h * n + r * r * SS).sum()
+    a[2, 3] = a[3, 2] = (r * r * CS).sum()
+    radius, height, phase = slice(4, 4 + M), slice(4 + M, 4 + 2 * M), phases
+    a[:4, radius] = [C, S, h * C, h * S]
+    a[:4, height] = [np.zeros(M), np.zeros(M), -r * C, -r * S]
+    a[:4, phase] = [(-r * S)[1:], (r * C)[1:], (-h * r * S)[1:], (h * r * C)[1:]]
+    a[4:, :4] = a[:4, 4:].T
+    index = np.arange(M)
+    a[4 + index, 4 + index] = n
+    a[4 + M + index, 4 + M + index] = n
+    a[4 + 2 * M + index[1:] - 1, 4 + 2 * M + index[1:] - 1] = (r * r * n)[1:]
+    gg = np.concatenate([[Eu.sum(), Ew.sum(), (h * Eu - r * cEv).sum(), (h * Ew - r * sEv).sum()],
+                         radial_e, Ev, (r * tangent_e)[1:]])
     return ScalarFrames(a, b, d, gg, gt)
 
 

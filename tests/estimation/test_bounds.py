@@ -149,3 +149,40 @@ def test_fused_normal_equations_by_blocks_of_frames_equal_the_whole_sweep():
     for name in ("schur", "rhs", "b", "d", "gt"):
         np.testing.assert_allclose(getattr(blocks, name), getattr(whole, name), rtol=1e-12,
                                    atol=1e-12 * np.abs(getattr(whole, name)).max(), err_msg=name)
+
+
+def test_fused_normal_equations_are_the_finite_difference_gauss_newton_system():
+    """The fused fit's normal equations (assembled from cos, sin and the residual's components in the
+    line's frame) equal J^T J and J^T e of a Jacobian by finite differences of the model through the
+    fit's own update (_apply), with missing samples, the angles eliminated as the solver does."""
+    from calibrate.estimation.axis import _apply, _residuals, _seed, normal_equations
+
+    rng = np.random.default_rng(5)
+    paths = np.concatenate([_sweep(np.radians(np.linspace(0.0, 80.0, 9)), rng, 2e-3)] * 2, axis=1)  # 4 markers
+    paths[:, 2:] += [0.01, -0.03, 0.04]
+    mask = rng.random(paths.shape[:2]) > 0.25
+    mask[:, 0] = True
+    observed = np.where(mask[..., None], paths, 0.0)
+    tilted = AXIS + [0.05, 0.0, 0.0]                                  # a seed off the optimum
+    state = _seed(observed, mask, tilted / np.linalg.norm(tilted))
+    residual = _residuals(state, observed, mask)
+    T, M = mask.shape
+    G = 4 + 3 * M - 1
+
+    def predicted(vector):
+        return (observed - _residuals(_apply(state, vector[:G], vector[G:]), observed, mask))[mask].ravel()
+
+    step = 1e-6
+    jacobian = np.column_stack([(predicted(step * e) - predicted(-step * e)) / (2 * step) for e in np.eye(G + T)])
+    e = residual[mask].ravel()
+    full, gradient = jacobian.T @ jacobian, jacobian.T @ e
+    a, b, d = full[:G, :G], full[:G, G:], np.diag(full[G:, G:])
+    np.testing.assert_allclose(full[G:, G:], np.diag(d), atol=1e-9 * d.max())    # one angle per frame
+    system = normal_equations(state, mask, residual)
+    scale = np.abs(full).max()
+    np.testing.assert_allclose(system.d, d, rtol=1e-6, atol=1e-9 * scale)
+    np.testing.assert_allclose(system.b, b.T, rtol=1e-6, atol=1e-9 * scale)
+    np.testing.assert_allclose(system.gt, gradient[G:], rtol=1e-6, atol=1e-9 * np.abs(gradient).max())
+    np.testing.assert_allclose(system.schur, a - (b / d) @ b.T, rtol=1e-6, atol=1e-9 * scale)
+    np.testing.assert_allclose(system.rhs, gradient[:G] - b @ (gradient[G:] / d), rtol=1e-6,
+                               atol=1e-9 * np.abs(gradient).max())
