@@ -11,7 +11,8 @@ During sweep i only joint i moves, so every marker on links i..n turns rigidly a
 - :func:`fit_axis_fused` fits the rigid rotation of all markers together by maximum likelihood:
   the line (direction and point), each marker's radius, height and phase, and one angle per
   frame, by Gauss-Newton/Levenberg-Marquardt with the per-frame angles eliminated (Schur
-  complement), seeded by PCA + Hyper. It keeps the line's covariance.
+  complement), seeded by PCA + Hyper. It keeps the line's covariance. The model, its residuals
+  and normal equations are :mod:`calibrate.estimation.fused_model`'s.
 """
 
 from __future__ import annotations
@@ -24,8 +25,9 @@ import numpy as np
 from ..errors import FitError
 from ..kinematics.geometry import orthonormal_basis
 from .circle import CircleFit, fit_circle
+from .fused_model import SweepState, local_normal_equations, moved, residuals
 from .robust import outliers
-from .schur import ScalarFrames, minimise
+from .schur import minimise
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
 
@@ -355,40 +357,7 @@ def fit_axis_thesis(joint: int, kind: str, paths: np.ndarray, labels, start: flo
 # ---------------------------------------------------------------------------------------------
 # the fused maximum-likelihood fit
 
-@dataclass
-class _State:
-    u: np.ndarray
-    w: np.ndarray
-    v: np.ndarray
-    point: np.ndarray
-    radius: np.ndarray   # (M,)
-    height: np.ndarray   # (M,)
-    phase: np.ndarray    # (M,), phase[0] = 0 (gauge)
-    theta: np.ndarray    # (T,)
-    #: (cos, sin) of every sample's angle theta + phase (T, M), kept once computed (the state is never changed)
-    trig: tuple | None = field(default=None, repr=False)
-
-
-def _trig(state: _State) -> tuple[np.ndarray, np.ndarray]:
-    if state.trig is None:
-        psi = state.theta[:, None] + state.phase[None, :]
-        state.trig = (np.cos(psi), np.sin(psi))
-    return state.trig
-
-
-def _residuals(state: _State, observed: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """observed - (point + height v + radius (cos psi u + sin psi w)) on the ``mask`` samples, 0 elsewhere (T, M, 3)."""
-    c, s = _trig(state)
-    positions = c[..., None] * state.u
-    positions += s[..., None] * state.w                                  # the radial direction
-    positions *= state.radius[None, :, None]
-    positions += state.point + state.height[:, None] * state.v
-    residual = np.subtract(observed, positions, out=positions)
-    residual[~mask] = 0.0
-    return residual
-
-
-def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, readings=None) -> _State:
+def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, readings=None) -> SweepState:
     """The fused fit's start: Hyper circles of every marker about ``direction``, their weighted
     centre, and the per-frame angles and phases of :func:`shared_angles` (missing samples drop out)."""
     v = direction
@@ -417,83 +386,8 @@ def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, reading
     # the model's gauge: marker 0 has phase 0; every frame is seen (frames without a marker were dropped)
     theta = theta + phase[0]
     phase = np.angle(np.exp(1j * (phase - phase[0])))
-    return _State(u=u, w=w, v=v, point=point, radius=radius, height=heights - heights.mean(), phase=phase, theta=theta)
-
-
-def _apply(state: _State, dg: np.ndarray, dtheta: np.ndarray) -> _State:
-    M = state.radius.size
-    a, b = dg[2], dg[3]
-    point = state.point + dg[0] * state.u + dg[1] * state.w
-    omega = -b * state.u + a * state.w  # rotates v by a u + b w
-    angle = np.linalg.norm(omega)
-    if angle > 0:
-        k = omega / angle
-        rot = (np.cos(angle) * np.eye(3) + np.sin(angle) * np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-               + (1 - np.cos(angle)) * np.outer(k, k))
-    else:
-        rot = np.eye(3)
-    u, w, v = rot @ state.u, rot @ state.w, rot @ state.v
-    phase = state.phase.copy()
-    phase[1:] += dg[4 + 2 * M:]
-    return _State(u=u, w=w, v=v, point=point, radius=state.radius + dg[4:4 + M],
-                  height=state.height + dg[4 + M:4 + 2 * M], phase=phase, theta=state.theta + dtheta)
-
-
-def normal_equations(state: _State, mask: np.ndarray, residual: np.ndarray, block_frames: int = 4096):
-    """Normal equations of the fused model, one angle per frame (a :class:`~calibrate.estimation.schur.ScalarFrames`).
-
-    A sample (t, m) sits at point + h_m v + r_m (cos psi u + sin psi w), psi = theta_t + phase_m.
-    In the orthonormal frame (u, w, v) its derivatives are short: offsets of the point (1, 0, 0)
-    and (0, 1, 0), tilts of v towards u and w (h, 0, -r cos) and (0, h, -r sin), radius
-    (cos, sin, 0), height (0, 0, 1), phase and angle (-r sin, r cos, 0). So J^T J is sums over
-    the frames of products of cos, sin and the residual's components, per marker, and the
-    3-vector Jacobian rows are never built (radius and height do not couple with the angles:
-    their columns of B are zero). The per-frame angles are eliminated (``.schur``, ``.rhs``).
-    Frames are taken ``block_frames`` at a time.
-    """
-    cos_all, sin_all = _trig(state)
-    T, M = cos_all.shape
-    G = 4 + 3 * M - 1
-    r, h = state.radius, state.height
-    frame = np.column_stack([state.u, state.w, state.v])
-    sums = np.zeros((13, M))          # n, C, S, CC, SS, CS, Eu, Ew, Ev, cEv, sEv, radial.e, tangent.e / r
-    b = np.zeros((T, G))
-    d = np.zeros(T)
-    gt = np.zeros(T)
-    phases = slice(4 + 2 * M, G)
-    for first in range(0, T, block_frames):
-        frames = slice(first, min(first + block_frames, T))
-        weight = mask[frames].astype(float)
-        c, s = cos_all[frames] * weight, sin_all[frames] * weight
-        local = residual[frames] @ frame                                 # (B, M, 3): components along u, w, v
-        eu, ew, ev = (local[..., k] * weight for k in range(3))
-        tangent_e = c * ew - s * eu
-        for k, value in enumerate((weight, c, s, c * c, s * s, c * s, eu, ew, ev, c * ev, s * ev,
-                                   c * eu + s * ew, tangent_e)):
-            sums[k] += value.sum(axis=0)
-        b[frames, 0], b[frames, 1] = -(s @ r), c @ r
-        b[frames, 2], b[frames, 3] = -(s @ (h * r)), c @ (h * r)
-        b[frames, phases] = weight[:, 1:] * (r[1:] ** 2)
-        d[frames] = weight @ (r ** 2)
-        gt[frames] = tangent_e @ r
-    n, C, S, CC, SS, CS, Eu, Ew, Ev, cEv, sEv, radial_e, tangent_e = sums
-    a = np.zeros((G, G))
-    a[0, 0] = a[1, 1] = n.sum()
-    a[0, 2] = a[2, 0] = a[1, 3] = a[3, 1] = (h * n).sum()
-    a[2, 2], a[3, 3] = (h * h * n + r * r * CC).sum(), (h * h * n + r * r * SS).sum()
-    a[2, 3] = a[3, 2] = (r * r * CS).sum()
-    radius, height, phase = slice(4, 4 + M), slice(4 + M, 4 + 2 * M), phases
-    a[:4, radius] = [C, S, h * C, h * S]
-    a[:4, height] = [np.zeros(M), np.zeros(M), -r * C, -r * S]
-    a[:4, phase] = [(-r * S)[1:], (r * C)[1:], (-h * r * S)[1:], (h * r * C)[1:]]
-    a[4:, :4] = a[:4, 4:].T
-    index = np.arange(M)
-    a[4 + index, 4 + index] = n
-    a[4 + M + index, 4 + M + index] = n
-    a[4 + 2 * M + index[1:] - 1, 4 + 2 * M + index[1:] - 1] = (r * r * n)[1:]
-    gg = np.concatenate([[Eu.sum(), Ew.sum(), (h * Eu - r * cEv).sum(), (h * Ew - r * sEv).sum()],
-                         radial_e, Ev, (r * tangent_e)[1:]])
-    return ScalarFrames(a, b, d, gg, gt)
+    return SweepState(u=u, w=w, v=v, point=point, radius=radius, height=heights - heights.mean(), phase=phase,
+                      theta=theta)
 
 
 def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: float, end: float,
@@ -523,19 +417,22 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
 
     mask, rejected = finite, np.zeros_like(finite)
     for _ in range(6):
-        def evaluate(state, mask=mask):
-            residual = _residuals(state, observed, mask)
-            return float((residual ** 2).sum()), residual
+        weight = mask.astype(float)
 
-        state, cost, residual, *_ = minimise(state, evaluate, lambda state, residual, mask=mask: normal_equations(
-            state, mask, residual), _apply, converged=converged, damping=1e-6, tries=30, max_iterations=max_iterations)
+        def evaluate(state, weight=weight):
+            residual = residuals(state, observed, weight)
+            flat = residual.ravel()
+            return float(flat @ flat), residual
+
+        state, cost, residual, *_ = minimise(state, evaluate, lambda state, residual, weight=weight: local_normal_equations(
+            state, weight, residual), moved, converged=converged, damping=1e-6, tries=30, max_iterations=max_iterations)
         if not robust:
             break
-        found = outliers(_residuals(state, observed, finite), finite)
+        found = outliers(np.moveaxis(residuals(state, observed, finite.astype(float)), 0, -1), finite)
         if np.array_equal(found, rejected):
             break
         rejected, mask = found, finite & ~found
-    schur = normal_equations(state, mask, residual).schur
+    schur = local_normal_equations(state, mask.astype(float), residual).schur
     n_samples = int(mask.sum())
     dof = max(3 * n_samples - (schur.shape[0] + int(mask.any(axis=1).sum())), 1)
     variance = cost / dof
@@ -563,7 +460,7 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
     plane = np.column_stack([state.u, sign * state.w, direction])
     circles = {}
     in_plane_centre = (state.point @ plane)[:2]
-    per_marker = np.sqrt((residual ** 2).sum(axis=2))
+    per_marker = np.sqrt((residual ** 2).sum(axis=0))
     for m, label in enumerate(labels):
         circles[label] = CircleFit(center=in_plane_centre, radius=float(state.radius[m]),
                                    residuals=per_marker[mask[:, m], m], n_used=int(mask[:, m].sum()), method="fused")

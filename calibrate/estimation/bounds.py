@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics.geometry import orthonormal_basis
-from .axis import _State, normal_equations
+from .fused_model import SweepState, normal_equations
 
 
 def line_bound(axis_point, direction, positions, angles, mask, sigma: float):
@@ -50,6 +50,6 @@ def line_bound(axis_point, direction, positions, angles, mask, sigma: float):
     radius = np.linalg.norm(radial, axis=1)
     phase = np.arctan2(radial @ w, radial @ u)
     theta = np.asarray(angles, dtype=float) + phase[0]
-    state = _State(u=u, w=w, v=v, point=point, radius=radius, height=height, phase=phase - phase[0], theta=theta)
+    state = SweepState(u=u, w=w, v=v, point=point, radius=radius, height=height, phase=phase - phase[0], theta=theta)
     schur = normal_equations(state, mask, np.zeros(mask.shape + (3,))).schur
     return point, sigma ** 2 * np.linalg.inv(schur)[:4, :4], np.stack([u, w])

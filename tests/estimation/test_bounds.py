@@ -136,7 +136,8 @@ def test_session_information_is_the_finite_difference_gauss_newton_matrix():
 
 def test_fused_normal_equations_by_blocks_of_frames_equal_the_whole_sweep():
     """The fused fit's normal equations taken 7 frames at a time (missing samples too) equal the one-block ones."""
-    from calibrate.estimation.axis import _seed, normal_equations
+    from calibrate.estimation.axis import _seed
+    from calibrate.estimation.fused_model import normal_equations
 
     rng = np.random.default_rng(4)
     paths = _sweep(np.radians(np.linspace(0.0, 120.0, 50)), rng, 1e-3)
@@ -154,8 +155,10 @@ def test_fused_normal_equations_by_blocks_of_frames_equal_the_whole_sweep():
 def test_fused_normal_equations_are_the_finite_difference_gauss_newton_system():
     """The fused fit's normal equations (assembled from cos, sin and the residual's components in the
     line's frame) equal J^T J and J^T e of a Jacobian by finite differences of the model through the
-    fit's own update (_apply), with missing samples, the angles eliminated as the solver does."""
-    from calibrate.estimation.axis import _apply, _residuals, _seed, normal_equations
+    fit's own update (moved), with missing samples, the angles eliminated as the solver does; the
+    residuals in the line's frame are the capture frame's turned into it."""
+    from calibrate.estimation.axis import _seed
+    from calibrate.estimation.fused_model import local_normal_equations, moved, normal_equations, residuals
 
     rng = np.random.default_rng(5)
     paths = np.concatenate([_sweep(np.radians(np.linspace(0.0, 80.0, 9)), rng, 2e-3)] * 2, axis=1)  # 4 markers
@@ -165,24 +168,33 @@ def test_fused_normal_equations_are_the_finite_difference_gauss_newton_system():
     observed = np.where(mask[..., None], paths, 0.0)
     tilted = AXIS + [0.05, 0.0, 0.0]                                  # a seed off the optimum
     state = _seed(observed, mask, tilted / np.linalg.norm(tilted))
-    residual = _residuals(state, observed, mask)
+    weight = mask.astype(float)
     T, M = mask.shape
     G = 4 + 3 * M - 1
 
+    def capture_residual(state):
+        return np.einsum("ktm,kc->tmc", residuals(state, observed, weight), state.frame)
+
     def predicted(vector):
-        return (observed - _residuals(_apply(state, vector[:G], vector[G:]), observed, mask))[mask].ravel()
+        return (observed - capture_residual(moved(state, vector[:G], vector[G:])))[mask].ravel()
 
     step = 1e-6
     jacobian = np.column_stack([(predicted(step * e) - predicted(-step * e)) / (2 * step) for e in np.eye(G + T)])
+    residual = capture_residual(state)
+    psi = state.theta[:, None] + state.phase
+    positions = (state.point + state.height[:, None] * state.v
+                 + state.radius[:, None] * (np.cos(psi)[..., None] * state.u + np.sin(psi)[..., None] * state.w))
+    np.testing.assert_allclose(residual, np.where(mask[..., None], observed - positions, 0.0), rtol=0, atol=1e-15)
     e = residual[mask].ravel()
     full, gradient = jacobian.T @ jacobian, jacobian.T @ e
     a, b, d = full[:G, :G], full[:G, G:], np.diag(full[G:, G:])
     np.testing.assert_allclose(full[G:, G:], np.diag(d), atol=1e-9 * d.max())    # one angle per frame
-    system = normal_equations(state, mask, residual)
     scale = np.abs(full).max()
-    np.testing.assert_allclose(system.d, d, rtol=1e-6, atol=1e-9 * scale)
-    np.testing.assert_allclose(system.b, b.T, rtol=1e-6, atol=1e-9 * scale)
-    np.testing.assert_allclose(system.gt, gradient[G:], rtol=1e-6, atol=1e-9 * np.abs(gradient).max())
-    np.testing.assert_allclose(system.schur, a - (b / d) @ b.T, rtol=1e-6, atol=1e-9 * scale)
-    np.testing.assert_allclose(system.rhs, gradient[:G] - b @ (gradient[G:] / d), rtol=1e-6,
-                               atol=1e-9 * np.abs(gradient).max())
+    for system in (normal_equations(state, mask, residual), local_normal_equations(state, weight, residuals(state, observed, weight))):
+        np.testing.assert_allclose(system.d, d, rtol=1e-6, atol=1e-9 * scale)
+        np.testing.assert_allclose(np.asarray(system.b), b.T, rtol=1e-6, atol=1e-9 * scale)
+        np.testing.assert_allclose(system.b(np.arange(G) / G), b.T @ (np.arange(G) / G), rtol=1e-6, atol=1e-9 * scale)
+        np.testing.assert_allclose(system.gt, gradient[G:], rtol=1e-6, atol=1e-9 * np.abs(gradient).max())
+        np.testing.assert_allclose(system.schur, a - (b / d) @ b.T, rtol=1e-6, atol=1e-9 * scale)
+        np.testing.assert_allclose(system.rhs, gradient[:G] - b @ (gradient[G:] / d), rtol=1e-6,
+                                   atol=1e-9 * np.abs(gradient).max())
