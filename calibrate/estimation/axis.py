@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import FitError
 from ..kinematics.geometry import orthonormal_basis
-from .circle import CircleFit, fit_circle
+from .circle import CircleFit, algebraic_circle, fit_circle
 from .fused_model import SweepState, local_normal_equations, moved, residuals
 from .robust import outliers
 from .schur import minimise
@@ -357,24 +357,50 @@ def fit_axis_thesis(joint: int, kind: str, paths: np.ndarray, labels, start: flo
 # ---------------------------------------------------------------------------------------------
 # the fused maximum-likelihood fit
 
+def _hyper_centres(x: np.ndarray, y: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every marker's Hyper circle at once: centres (M, 2) and radii (M,) of points (x, y) (T, M) where ``weight`` is 1.
+
+    The moments of :func:`~calibrate.estimation.circle.fit_hyper`, marker by marker as columns,
+    each solved by :func:`~calibrate.estimation.circle.algebraic_circle`.
+    """
+    ones = np.ones(len(weight))
+    count = ones @ weight
+    for n in count:
+        if n < 3:
+            raise FitError(f"a circle needs at least 3 valid samples, found {int(n)}")
+    mean_x, mean_y = (ones @ (x * weight)) / count, (ones @ (y * weight)) / count
+    dx, dy = (x - mean_x) * weight, (y - mean_y) * weight
+    z = dx * dx + dy * dy
+    scale = np.sqrt((ones @ z) / count)
+    if not (scale > 0).all():
+        raise FitError("hyper fit failed: all samples coincide")
+    dx, dy, z = dx / scale, dy / scale, z / scale ** 2                  # well-conditioned moments
+    zz, zx, zy, zs, xx, xy, xs, yy, ys = (ones @ value / count for value in
+                                          (z * z, z * dx, z * dy, z, dx * dx, dx * dy, dx, dy * dy, dy))
+    centres, radii = np.empty((len(count), 2)), np.empty(len(count))
+    for m in range(len(count)):
+        moments = np.array([[zz[m], zx[m], zy[m], zs[m]], [zx[m], xx[m], xy[m], xs[m]],
+                            [zy[m], xy[m], yy[m], ys[m]], [zs[m], xs[m], ys[m], 1.0]])
+        centre, radius = algebraic_circle(moments, zs[m], "hyper")
+        centres[m], radii[m] = centre * scale[m] + [mean_x[m], mean_y[m]], radius * scale[m]
+    return centres, radii
+
+
 def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, readings=None) -> SweepState:
     """The fused fit's start: Hyper circles of every marker about ``direction``, their weighted
     centre, and the per-frame angles and phases of :func:`shared_angles` (missing samples drop out)."""
     v = direction
     u, w = orthonormal_basis(v)
-    local = np.stack([observed @ u, observed @ w, observed @ v], axis=-1)  # (T, M, 3)
-    centres = []
-    weights = []
-    for m in range(observed.shape[1]):
-        circle = fit_circle(local[mask[:, m], m, :2], "hyper")
-        centres.append(circle.center)
-        weights.append(mask[:, m].sum() * circle.radius ** 2)
-    centre2 = np.average(np.array(centres), axis=0, weights=np.array(weights))
-    heights = np.array([local[mask[:, m], m, 2].mean() for m in range(observed.shape[1])])
+    local = np.stack([observed @ u, observed @ w, observed @ v])          # (3, T, M)
+    weight = mask.astype(float)
+    count = weight.sum(axis=0)
+    centres, radii = _hyper_centres(local[0], local[1], weight)
+    centre2 = np.average(centres, axis=0, weights=count * radii ** 2)
+    heights = (local[2] * weight).sum(axis=0) / count
     point = centre2[0] * u + centre2[1] * w + heights.mean() * v
-    rel = local[..., :2] - centre2
-    radius = np.array([np.linalg.norm(rel[mask[:, m], m], axis=1).mean() for m in range(observed.shape[1])])
-    psi = np.arctan2(rel[..., 1], rel[..., 0])  # (T, M)
+    x, y = local[0] - centre2[0], local[1] - centre2[1]
+    radius = (np.sqrt(x * x + y * y) * weight).sum(axis=0) / count
+    psi = np.arctan2(y, x)  # (T, M)
     theta, phase = shared_angles(psi, mask, radius)
     if readings is not None:
         # the readings decide whole turns. The angles about v follow them, or their negative when v

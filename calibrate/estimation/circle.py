@@ -99,7 +99,16 @@ def _algebraic(points: np.ndarray, method: str) -> CircleFit:
     xy, z = xy / scale, z / scale ** 2  # well-conditioned moments
     design = np.column_stack([z, xy, np.ones(len(z))])
     moments = design.T @ design / len(z)
-    z_mean = z.mean()
+    center, radius = algebraic_circle(moments, z.mean(), method)
+    return _finish(points, center * scale + mean, radius * scale, method)
+
+
+def algebraic_circle(moments: np.ndarray, z_mean: float, method: str) -> tuple[np.ndarray, float]:
+    """Centre (2,) and radius of the Pratt, Taubin or Hyper fit from the moments of its design.
+
+    ``moments`` (4, 4): the mean of d d^T over the points, d = (z, x, y, 1), of points centred
+    and scaled (``z = x^2 + y^2``); ``z_mean``: the mean of z. The circle is in those coordinates.
+    """
     pratt = np.array([[0, 0, 0, -2], [0, 1, 0, 0], [0, 0, 1, 0], [-2, 0, 0, 0]], dtype=float)
     taubin = np.array([[4 * z_mean, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 0]], dtype=float)
     constraint = {"pratt": pratt, "taubin": taubin, "hyper": 2 * taubin - pratt}[method]
@@ -127,7 +136,7 @@ def _algebraic(points: np.ndarray, method: str) -> CircleFit:
     radius_sq = (b * b + c * c - 4 * a * d) / (4 * a * a)
     if not radius_sq > 0:
         raise FitError(f"{method} fit failed: negative squared radius")
-    return _finish(points, center * scale + mean, np.sqrt(radius_sq) * scale, method)
+    return center, np.sqrt(radius_sq)
 
 
 def fit_pratt(points) -> CircleFit:
