@@ -163,8 +163,13 @@ def shared_angles(psi: np.ndarray, mask: np.ndarray, weights: np.ndarray,
     any, from the difference of circular means), then the angles and phases are refined in turn,
     so a marker missing from the first frames, or anywhere, carries no offset into the angles.
     """
+    return _shared_angles(np.where(mask, np.exp(1j * np.where(mask, psi, 0.0)), 0.0), mask, weights, reference)
+
+
+def _shared_angles(z: np.ndarray, mask: np.ndarray, weights: np.ndarray,
+                   reference: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`shared_angles` from the samples' unit phasors ``z`` = exp(i psi) (T, M), 0 where not ``mask``."""
     T, M = mask.shape
-    z = np.where(mask, np.exp(1j * np.where(mask, psi, 0.0)), 0.0)
     most = int(np.argmax(mask.sum(axis=0)))
     phase = np.zeros(M)
     for m in range(M):
@@ -399,16 +404,18 @@ def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, reading
     heights = (local[2] * weight).sum(axis=0) / count
     point = centre2[0] * u + centre2[1] * w + heights.mean() * v
     x, y = local[0] - centre2[0], local[1] - centre2[1]
-    radius = (np.sqrt(x * x + y * y) * weight).sum(axis=0) / count
-    psi = np.arctan2(y, x)  # (T, M)
-    theta, phase = shared_angles(psi, mask, radius)
+    distance = np.sqrt(x * x + y * y)
+    radius = (distance * weight).sum(axis=0) / count
+    # each sample's phasor exp(i psi), psi its angle about the centre (0 at the centre, as arctan2 has it)
+    z = np.where(mask & (distance > 0), (x + 1j * y) / np.where(distance > 0, distance, 1.0), mask.astype(float))
+    theta, phase = _shared_angles(z, mask, radius)
     if readings is not None:
         # the readings decide whole turns. The angles about v follow them, or their negative when v
         # points against the joint's sense: the sign under which the angles less the readings stay
         # one constant (the longer mean resultant) is the one to unwrap with
         relative = np.asarray(readings, dtype=float) - float(readings[0])
         resultant = [abs(np.exp(1j * (theta - sign * relative)).mean()) for sign in (1.0, -1.0)]
-        theta, _ = shared_angles(psi, mask, radius, reference=relative if resultant[0] >= resultant[1] else -relative)
+        theta, _ = _shared_angles(z, mask, radius, reference=relative if resultant[0] >= resultant[1] else -relative)
     # the model's gauge: marker 0 has phase 0; every frame is seen (frames without a marker were dropped)
     theta = theta + phase[0]
     phase = np.angle(np.exp(1j * (phase - phase[0])))
@@ -434,7 +441,8 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
     seen = mask_all.any(axis=1)
     if seen.sum() < 3:
         raise FitError(f"fewer than 3 frames show a moving marker ({int(seen.sum())})")
-    observed = np.where(mask_all[seen][..., None], paths[seen], 0.0)
+    observed = np.where(mask_all[..., None], paths, 0.0)
+    observed = observed if seen.all() else observed[seen]
     finite = mask_all[seen]
     state = _seed(observed, finite, pca_frame(paths)[:, 2], None if readings is None else np.asarray(readings)[seen])
 
@@ -454,7 +462,8 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
             state, weight, residual), moved, converged=converged, damping=1e-6, tries=30, max_iterations=max_iterations)
         if not robust:
             break
-        found = outliers(np.moveaxis(residuals(state, observed, finite.astype(float)), 0, -1), finite)
+        judged = residual if mask is finite else residuals(state, observed, finite.astype(float))   # all finite samples
+        found = outliers(np.moveaxis(judged, 0, -1), finite)
         if np.array_equal(found, rejected):
             break
         rejected, mask = found, finite & ~found
@@ -481,7 +490,7 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
         covariance = flip @ covariance @ flip
     angles = np.full(paths.shape[0], np.nan)
     angles[seen] = sign * (theta - known[0])
-    centroid = observed[mask].mean(axis=0)
+    centroid = mask.ravel().astype(float) @ observed.reshape(-1, 3) / n_samples
     point = state.point + ((centroid - state.point) @ state.v) * state.v
     plane = np.column_stack([state.u, sign * state.w, direction])
     circles = {}

@@ -45,7 +45,10 @@ def _trig(state: SweepState) -> tuple[np.ndarray, np.ndarray]:
     if state.trig is None:
         ct, st = np.cos(state.theta)[:, None], np.sin(state.theta)[:, None]
         cp, sp = np.cos(state.phase), np.sin(state.phase)
-        state.trig = (ct * cp - st * sp, st * cp + ct * sp)
+        c, s, part = ct * cp, st * cp, st * sp                     # in place: fewer fresh pages
+        c -= part
+        s += np.multiply(ct, sp, out=part)
+        state.trig = (c, s)
     return state.trig
 
 
@@ -58,9 +61,11 @@ def residuals(state: SweepState, observed: np.ndarray, weight: np.ndarray) -> np
     local = (state.frame @ observed.reshape(-1, 3).T).reshape(3, T, M)
     c, s = _trig(state)
     offset = state.frame @ state.point
-    local[0] -= offset[0] + state.radius * c
-    local[1] -= offset[1] + state.radius * s
-    local[2] -= offset[2] + state.height
+    local -= offset[:, None, None]
+    part = np.multiply(c, state.radius)
+    local[0] -= part
+    local[1] -= np.multiply(s, state.radius, out=part)
+    local[2] -= state.height
     local *= weight
     return local
 
@@ -111,15 +116,15 @@ def normal_equations(state: SweepState, mask: np.ndarray, residual: np.ndarray, 
     weight = mask.astype(float)
     T, M = weight.shape
     local = (state.frame @ np.asarray(residual, dtype=float).reshape(-1, 3).T).reshape(3, T, M)
-    return local_normal_equations(state, weight, local, block_frames)
+    return local_normal_equations(state, weight, local * weight, block_frames)
 
 
 def local_normal_equations(state: SweepState, weight: np.ndarray, residual: np.ndarray,
                            block_frames: int = 4096) -> ScalarFrames:
     """Normal equations of the model, one angle per frame eliminated (a :class:`ScalarFrames`).
 
-    ``weight`` (T, M): 1 for a sample used, 0 not; ``residual`` (3, T, M) along u, w, v
-    (:func:`residuals`). In the frame (u, w, v) a sample's derivatives are short: offsets of the
+    ``weight`` (T, M): 1 for a sample used, 0 not; ``residual`` (3, T, M) along u, w, v, 0 where
+    the weight is (:func:`residuals`; ``.schur`` does not depend on it). In the frame (u, w, v) a sample's derivatives are short: offsets of the
     point (1, 0, 0) and (0, 1, 0), tilts of v towards u and w (h, 0, -r cos) and (0, h, -r sin),
     radius (cos, sin, 0), height (0, 0, 1), phase and angle (-r sin, r cos, 0). So J^T J is sums
     over the frames of products of cos, sin and the residual's components, per marker, and no
@@ -139,11 +144,19 @@ def local_normal_equations(state: SweepState, weight: np.ndarray, residual: np.n
         frames = slice(first, min(first + block_frames, T))
         w = weight[frames]
         c, s = cos_all[frames] * w, sin_all[frames] * w
-        eu, ew, ev = (residual[k, frames] * w for k in range(3))
+        eu, ew, ev = residual[:, frames]
         tangent_e = c * ew - s * eu
         ones = np.ones(len(w))
-        for k, value in enumerate((w, c, s, c * c, s * s, c * s, eu, ew, ev, c * ev, s * ev, c * eu + s * ew, tangent_e)):
+        for k, value in enumerate((w, c, s)):
             sums[k] += ones @ value
+        for k, (x, y) in enumerate(((c, c), (s, s), (c, s)), start=3):        # products without temporaries
+            sums[k] += np.einsum("tm,tm->m", x, y)
+        for k, value in enumerate((eu, ew, ev), start=6):
+            sums[k] += ones @ value
+        sums[9] += np.einsum("tm,tm->m", c, ev)
+        sums[10] += np.einsum("tm,tm->m", s, ev)
+        sums[11] += np.einsum("tm,tm->m", c, eu) + np.einsum("tm,tm->m", s, ew)
+        sums[12] += ones @ tangent_e
         line[frames] = c @ with_cos + s @ with_sin
         gt[frames] = tangent_e @ r
     n, C, S, CC, SS, CS, Eu, Ew, Ev, cEv, sEv, radial_e, tangent_e = sums
