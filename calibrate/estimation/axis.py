@@ -11,7 +11,8 @@ During sweep i only joint i moves, so every marker on links i..n turns rigidly a
 - :func:`fit_axis_fused` fits the rigid rotation of all markers together by maximum likelihood:
   the line (direction and point), each marker's radius, height and phase, and one angle per
   frame, by Gauss-Newton/Levenberg-Marquardt with the per-frame angles eliminated (Schur
-  complement), seeded by PCA + Hyper. It keeps the line's covariance.
+  complement), seeded by PCA + Hyper. It keeps the line's covariance. The model, its residuals
+  and normal equations are :mod:`calibrate.estimation.fused_model`'s.
 """
 
 from __future__ import annotations
@@ -23,9 +24,10 @@ import numpy as np
 
 from ..errors import FitError
 from ..kinematics.geometry import orthonormal_basis
-from .circle import CircleFit, fit_circle
+from .circle import CircleFit, algebraic_circle, fit_circle
+from .fused_model import SweepState, local_normal_equations, moved, residuals
 from .robust import outliers
-from .schur import ScalarFrames, minimise
+from .schur import minimise
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
 
@@ -161,8 +163,13 @@ def shared_angles(psi: np.ndarray, mask: np.ndarray, weights: np.ndarray,
     any, from the difference of circular means), then the angles and phases are refined in turn,
     so a marker missing from the first frames, or anywhere, carries no offset into the angles.
     """
+    return _shared_angles(np.where(mask, np.exp(1j * np.where(mask, psi, 0.0)), 0.0), mask, weights, reference)
+
+
+def _shared_angles(z: np.ndarray, mask: np.ndarray, weights: np.ndarray,
+                   reference: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`shared_angles` from the samples' unit phasors ``z`` = exp(i psi) (T, M), 0 where not ``mask``."""
     T, M = mask.shape
-    z = np.where(mask, np.exp(1j * np.where(mask, psi, 0.0)), 0.0)
     most = int(np.argmax(mask.sum(axis=0)))
     phase = np.zeros(M)
     for m in range(M):
@@ -355,141 +362,65 @@ def fit_axis_thesis(joint: int, kind: str, paths: np.ndarray, labels, start: flo
 # ---------------------------------------------------------------------------------------------
 # the fused maximum-likelihood fit
 
-@dataclass
-class _State:
-    u: np.ndarray
-    w: np.ndarray
-    v: np.ndarray
-    point: np.ndarray
-    radius: np.ndarray   # (M,)
-    height: np.ndarray   # (M,)
-    phase: np.ndarray    # (M,), phase[0] = 0 (gauge)
-    theta: np.ndarray    # (T,)
+def _hyper_centres(x: np.ndarray, y: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every marker's Hyper circle at once: centres (M, 2) and radii (M,) of points (x, y) (T, M) where ``weight`` is 1.
+
+    The moments of :func:`~calibrate.estimation.circle.fit_hyper`, marker by marker as columns,
+    each solved by :func:`~calibrate.estimation.circle.algebraic_circle`.
+    """
+    ones = np.ones(len(weight))
+    count = ones @ weight
+    for n in count:
+        if n < 3:
+            raise FitError(f"a circle needs at least 3 valid samples, found {int(n)}")
+    mean_x, mean_y = (ones @ (x * weight)) / count, (ones @ (y * weight)) / count
+    dx, dy = (x - mean_x) * weight, (y - mean_y) * weight
+    z = dx * dx + dy * dy
+    scale = np.sqrt((ones @ z) / count)
+    if not (scale > 0).all():
+        raise FitError("hyper fit failed: all samples coincide")
+    dx, dy, z = dx / scale, dy / scale, z / scale ** 2                  # well-conditioned moments
+    zz, zx, zy, zs, xx, xy, xs, yy, ys = (ones @ value / count for value in
+                                          (z * z, z * dx, z * dy, z, dx * dx, dx * dy, dx, dy * dy, dy))
+    centres, radii = np.empty((len(count), 2)), np.empty(len(count))
+    for m in range(len(count)):
+        moments = np.array([[zz[m], zx[m], zy[m], zs[m]], [zx[m], xx[m], xy[m], xs[m]],
+                            [zy[m], xy[m], yy[m], ys[m]], [zs[m], xs[m], ys[m], 1.0]])
+        centre, radius = algebraic_circle(moments, zs[m], "hyper")
+        centres[m], radii[m] = centre * scale[m] + [mean_x[m], mean_y[m]], radius * scale[m]
+    return centres, radii
 
 
-def _model(state: _State) -> tuple[np.ndarray, np.ndarray]:
-    psi = state.theta[:, None] + state.phase[None, :]
-    c, s = np.cos(psi), np.sin(psi)
-    radial = c[..., None] * state.u + s[..., None] * state.w
-    positions = state.point + state.height[None, :, None] * state.v + state.radius[None, :, None] * radial
-    return positions, psi
-
-
-def _residuals(state: _State, observed: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    positions, _ = _model(state)
-    return np.where(mask[..., None], observed - positions, 0.0)
-
-
-def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, readings=None) -> _State:
+def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, readings=None) -> SweepState:
     """The fused fit's start: Hyper circles of every marker about ``direction``, their weighted
     centre, and the per-frame angles and phases of :func:`shared_angles` (missing samples drop out)."""
     v = direction
     u, w = orthonormal_basis(v)
-    local = np.stack([observed @ u, observed @ w, observed @ v], axis=-1)  # (T, M, 3)
-    centres = []
-    weights = []
-    for m in range(observed.shape[1]):
-        circle = fit_circle(local[mask[:, m], m, :2], "hyper")
-        centres.append(circle.center)
-        weights.append(mask[:, m].sum() * circle.radius ** 2)
-    centre2 = np.average(np.array(centres), axis=0, weights=np.array(weights))
-    heights = np.array([local[mask[:, m], m, 2].mean() for m in range(observed.shape[1])])
+    local = np.stack([observed @ u, observed @ w, observed @ v])          # (3, T, M)
+    weight = mask.astype(float)
+    count = weight.sum(axis=0)
+    centres, radii = _hyper_centres(local[0], local[1], weight)
+    centre2 = np.average(centres, axis=0, weights=count * radii ** 2)
+    heights = (local[2] * weight).sum(axis=0) / count
     point = centre2[0] * u + centre2[1] * w + heights.mean() * v
-    rel = local[..., :2] - centre2
-    radius = np.array([np.linalg.norm(rel[mask[:, m], m], axis=1).mean() for m in range(observed.shape[1])])
-    psi = np.arctan2(rel[..., 1], rel[..., 0])  # (T, M)
-    theta, phase = shared_angles(psi, mask, radius)
+    x, y = local[0] - centre2[0], local[1] - centre2[1]
+    distance = np.sqrt(x * x + y * y)
+    radius = (distance * weight).sum(axis=0) / count
+    # each sample's phasor exp(i psi), psi its angle about the centre (0 at the centre, as arctan2 has it)
+    z = np.where(mask & (distance > 0), (x + 1j * y) / np.where(distance > 0, distance, 1.0), mask.astype(float))
+    theta, phase = _shared_angles(z, mask, radius)
     if readings is not None:
         # the readings decide whole turns. The angles about v follow them, or their negative when v
         # points against the joint's sense: the sign under which the angles less the readings stay
         # one constant (the longer mean resultant) is the one to unwrap with
         relative = np.asarray(readings, dtype=float) - float(readings[0])
         resultant = [abs(np.exp(1j * (theta - sign * relative)).mean()) for sign in (1.0, -1.0)]
-        theta, _ = shared_angles(psi, mask, radius, reference=relative if resultant[0] >= resultant[1] else -relative)
+        theta, _ = _shared_angles(z, mask, radius, reference=relative if resultant[0] >= resultant[1] else -relative)
     # the model's gauge: marker 0 has phase 0; every frame is seen (frames without a marker were dropped)
     theta = theta + phase[0]
     phase = np.angle(np.exp(1j * (phase - phase[0])))
-    return _State(u=u, w=w, v=v, point=point, radius=radius, height=heights - heights.mean(), phase=phase, theta=theta)
-
-
-def _apply(state: _State, dg: np.ndarray, dtheta: np.ndarray) -> _State:
-    M = state.radius.size
-    a, b = dg[2], dg[3]
-    point = state.point + dg[0] * state.u + dg[1] * state.w
-    omega = -b * state.u + a * state.w  # rotates v by a u + b w
-    angle = np.linalg.norm(omega)
-    if angle > 0:
-        k = omega / angle
-        rot = (np.cos(angle) * np.eye(3) + np.sin(angle) * np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-               + (1 - np.cos(angle)) * np.outer(k, k))
-    else:
-        rot = np.eye(3)
-    u, w, v = rot @ state.u, rot @ state.w, rot @ state.v
-    phase = state.phase.copy()
-    phase[1:] += dg[4 + 2 * M:]
-    return _State(u=u, w=w, v=v, point=point, radius=state.radius + dg[4:4 + M],
-                  height=state.height + dg[4 + M:4 + 2 * M], phase=phase, theta=state.theta + dtheta)
-
-
-def _parameter_index(M: int) -> list[list[int]]:
-    """Columns of marker m's radius, height and phase (marker 0 has no phase: the gauge)."""
-    return [[4 + m, 4 + M + m] + ([4 + 2 * M + m - 1] if m > 0 else []) for m in range(M)]
-
-
-def normal_equations(state: _State, mask: np.ndarray, residual: np.ndarray, block_frames: int = 4096):
-    """Normal equations of the fused model, one angle per frame (a :class:`~calibrate.estimation.schur.ScalarFrames`).
-
-    The line's four columns are dense; a marker's radius, height and phase columns are non-zero
-    on that marker's rows only, so J^T J is assembled block by block and the dense Jacobian is
-    never built; the per-frame angles are eliminated (``.schur``, ``.rhs``). Frames are taken
-    ``block_frames`` at a time, so the columns of a long sweep are never all in memory.
-    """
-    _, psi = _model(state)
-    T, M = psi.shape
-    G = 4 + 3 * M - 1
-    index = _parameter_index(M)
-    a = np.zeros((G, G))
-    line_local = np.zeros((M, 4, 3))
-    local_local = np.zeros((M, 3, 3))
-    gg = np.zeros(G)
-    local_residual = np.zeros((M, 3))
-    b = np.zeros((T, G))
-    d = np.zeros(T)
-    gt = np.zeros(T)
-    r = state.radius[None, :, None]
-    h = state.height[None, :, None]
-    for first in range(0, T, block_frames):
-        frames = slice(first, min(first + block_frames, T))
-        size = frames.stop - frames.start
-        c, s = np.cos(psi[frames])[..., None], np.sin(psi[frames])[..., None]
-        weight = mask[frames][..., None].astype(float)
-        e = residual[frames]
-        radial = (c * state.u + s * state.w) * weight                   # (B, M, 3): d/d radius
-        along = np.broadcast_to(state.v, (size, M, 3)) * weight          # d/d height
-        tangent = r * (-s * state.u + c * state.w) * weight              # d/d phase and d/d angle
-        line = np.stack([np.broadcast_to(state.u, (size, M, 3)) * weight,
-                         np.broadcast_to(state.w, (size, M, 3)) * weight,
-                         (h * state.u - r * c * state.v) * weight, (h * state.w - r * s * state.v) * weight])  # (4, B, M, 3)
-        local = np.stack([radial, along, tangent])                       # (3, B, M, 3)
-        flat = line.reshape(4, -1)
-        a[:4, :4] += flat @ flat.T
-        line_local += np.einsum("ltmc,ktmc->mlk", line, local, optimize=True)        # (M, 4, 3)
-        local_local += np.einsum("itmc,jtmc->mij", local, local, optimize=True)      # (M, 3, 3)
-        gg[:4] += flat @ e.ravel()
-        local_residual += np.einsum("ktmc,tmc->mk", local, e, optimize=True)         # (M, 3)
-        b[frames, :4] = np.einsum("ltmc,tmc->tl", line, tangent, optimize=True)
-        local_tangent = np.einsum("ktmc,tmc->tmk", local, tangent, optimize=True)    # (B, M, 3)
-        for m, columns in enumerate(index):
-            b[frames, columns] = local_tangent[:, m, :len(columns)]
-        d[frames] = (tangent * tangent).sum(axis=(1, 2))
-        gt[frames] = (tangent * e).sum(axis=(1, 2))
-    for m, columns in enumerate(index):
-        keep = len(columns)
-        a[:4, columns] = line_local[m][:, :keep]
-        a[columns, :4] = line_local[m][:, :keep].T
-        a[np.ix_(columns, columns)] = local_local[m][:keep, :keep]
-        gg[columns] = local_residual[m][:keep]
-    return ScalarFrames(a, b, d, gg, gt)
+    return SweepState(u=u, w=w, v=v, point=point, radius=radius, height=heights - heights.mean(), phase=phase,
+                      theta=theta)
 
 
 def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: float, end: float,
@@ -510,7 +441,8 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
     seen = mask_all.any(axis=1)
     if seen.sum() < 3:
         raise FitError(f"fewer than 3 frames show a moving marker ({int(seen.sum())})")
-    observed = np.where(mask_all[seen][..., None], paths[seen], 0.0)
+    observed = np.where(mask_all[..., None], paths, 0.0)
+    observed = observed if seen.all() else observed[seen]
     finite = mask_all[seen]
     state = _seed(observed, finite, pca_frame(paths)[:, 2], None if readings is None else np.asarray(readings)[seen])
 
@@ -519,19 +451,23 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
 
     mask, rejected = finite, np.zeros_like(finite)
     for _ in range(6):
-        def evaluate(state, mask=mask):
-            residual = _residuals(state, observed, mask)
-            return float((residual ** 2).sum()), residual
+        weight = mask.astype(float)
 
-        state, cost, residual, *_ = minimise(state, evaluate, lambda state, residual, mask=mask: normal_equations(
-            state, mask, residual), _apply, converged=converged, damping=1e-6, tries=30, max_iterations=max_iterations)
+        def evaluate(state, weight=weight):
+            residual = residuals(state, observed, weight)
+            flat = residual.ravel()
+            return float(flat @ flat), residual
+
+        state, cost, residual, *_ = minimise(state, evaluate, lambda state, residual, weight=weight: local_normal_equations(
+            state, weight, residual), moved, converged=converged, damping=1e-6, tries=30, max_iterations=max_iterations)
         if not robust:
             break
-        found = outliers(_residuals(state, observed, finite), finite)
+        judged = residual if mask is finite else residuals(state, observed, finite.astype(float))   # all finite samples
+        found = outliers(np.moveaxis(judged, 0, -1), finite)
         if np.array_equal(found, rejected):
             break
         rejected, mask = found, finite & ~found
-    schur = normal_equations(state, mask, residual).schur
+    schur = local_normal_equations(state, mask.astype(float), residual).schur
     n_samples = int(mask.sum())
     dof = max(3 * n_samples - (schur.shape[0] + int(mask.any(axis=1).sum())), 1)
     variance = cost / dof
@@ -554,12 +490,12 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
         covariance = flip @ covariance @ flip
     angles = np.full(paths.shape[0], np.nan)
     angles[seen] = sign * (theta - known[0])
-    centroid = observed[mask].mean(axis=0)
+    centroid = mask.ravel().astype(float) @ observed.reshape(-1, 3) / n_samples
     point = state.point + ((centroid - state.point) @ state.v) * state.v
     plane = np.column_stack([state.u, sign * state.w, direction])
     circles = {}
     in_plane_centre = (state.point @ plane)[:2]
-    per_marker = np.sqrt((residual ** 2).sum(axis=2))
+    per_marker = np.sqrt((residual ** 2).sum(axis=0))
     for m, label in enumerate(labels):
         circles[label] = CircleFit(center=in_plane_centre, radius=float(state.radius[m]),
                                    residuals=per_marker[mask[:, m], m], n_used=int(mask[:, m].sum()), method="fused")
