@@ -78,11 +78,22 @@ def nominal_frame0(nominal: SerialChain, home) -> np.ndarray:
     if nominal.dh is not None:
         return np.eye(4)
     q = np.asarray(home, dtype=float)
+    key = (id(nominal), q.tobytes())
+    kept = _FRAME0.get(key)
+    if kept is not None and kept[0] is nominal:          # the writers ask for it several times per calibration
+        return kept[1].copy()
     points, directions = nominal.axis_lines(q)
     result = dh_from_axes(points, directions, [j.kind for j in nominal.joints], q, names=nominal.joint_names,
                           limits=[j.limits for j in nominal.joints], root_pose=np.eye(4),
                           tool_pose=nominal.tool_pose(q)[0])
+    if len(_FRAME0) > 16:
+        _FRAME0.clear()
+    _FRAME0[key] = (nominal, result.base.copy())
     return result.base
+
+
+#: the last few answers of :func:`nominal_frame0`: (id of the chain, home) -> (the chain, frame 0)
+_FRAME0: dict = {}
 
 
 def calibrated_origins(cal, structure: SerialChain | None = None, structure_root=None) -> CalibratedOrigins:

@@ -22,6 +22,7 @@ import json
 import math
 import numbers
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -408,9 +409,56 @@ def check_finite(document, name: str) -> None:
 
 
 def json_text(document, name: str) -> str:
-    """``document`` as indented JSON text, after :func:`check_finite` (strict JSON: no NaN)."""
+    """``document`` as indented JSON text, after :func:`check_finite` (strict JSON: no NaN).
+
+    Objects and lists of objects are indented, one key per line; a list of numbers (or of lists of
+    numbers: a picture's points, a pose matrix) is written on one line, as the C encoder writes it,
+    instead of one number per line (a third of the size of calibration.json, and a third of the time).
+    """
     check_finite(document, name)
-    return json.dumps(document, indent=1, allow_nan=False) + "\n"
+    rows: list[str] = []
+    folded = _fold_number_lists(document, rows)
+    if folded is None:                                    # a text holding the marker character: as it is
+        return json.dumps(document, indent=1, allow_nan=False) + "\n"
+    text = json.dumps(folded, indent=1, allow_nan=False)
+    return _ROW.sub(lambda match: rows[int(match.group(1))], text) + "\n"
+
+
+_ROW = re.compile(r'"\\u0000(\d+)\\u0000"')
+
+
+def _numbers_only(values) -> bool:
+    return all((type(v) is float or type(v) is int or isinstance(v, (np.floating, np.integer)) and not isinstance(v, bool))
+               or (isinstance(v, (list, tuple)) and v and _numbers_only(v)) for v in values)
+
+
+def _fold_number_lists(value, rows: list[str]):
+    """``value`` with every non-empty list of numbers replaced by a marker string naming its compact text in
+    ``rows``; None when a string of the document holds the marker character (NUL)."""
+    if isinstance(value, dict):
+        out = {}
+        for key, item in value.items():
+            if isinstance(key, str) and "\x00" in key:
+                return None
+            folded = _fold_number_lists(item, rows)
+            if folded is None and item is not None:
+                return None
+            out[key] = folded
+        return out
+    if isinstance(value, (list, tuple)):
+        if value and _numbers_only(value):
+            rows.append(json.dumps(value, allow_nan=False, separators=(", ", ": ")))
+            return f"\x00{len(rows) - 1}\x00"
+        out = []
+        for item in value:
+            folded = _fold_number_lists(item, rows)
+            if folded is None and item is not None:
+                return None
+            out.append(folded)
+        return out
+    if isinstance(value, str) and "\x00" in value:
+        return None
+    return value
 
 
 def sha256_of(path: str | os.PathLike) -> str:

@@ -234,3 +234,14 @@ def test_read_json_document_refuses_what_is_not_an_object(tmp_path, content, mes
     (tmp_path / "calibration.json").write_text(content)
     with pytest.raises(CalibrationError, match=message):
         read_json_document(tmp_path, "calibration.json", "calibrate arm")
+
+
+def test_json_text_writes_lists_of_numbers_on_one_line_and_the_same_document():
+    document = {"xy": [[0.5, 1.0], [2.0, -3.25]], "q": [1, 2.5, np.float64(3.0)], "flags": [True, False],
+                "names": ["a", "b"], "none": [1.0, None], "rows": [{"v": [0.0, 1.0]}], "empty": [], "text": "x"}
+    text = json_text(document, "calibration.json")
+    assert json.loads(text) == json.loads(json.dumps(document, default=float))
+    assert '"xy": [[0.5, 1.0], [2.0, -3.25]],' in text and '"q": [1, 2.5, 3.0],' in text and '"v": [0.0, 1.0]' in text
+    assert '"flags": [\n' in text and '"none": [\n' in text                  # not numbers only: indented as before
+    nul = json_text(document | {"label": "a\x00b"}, "calibration.json")       # the marker character in a text
+    assert json.loads(nul)["label"] == "a\x00b" and json.loads(nul)["xy"] == document["xy"]
