@@ -10,6 +10,7 @@ names its exports in a table instead, and each loads from its module when it is 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 import types
 
@@ -26,6 +27,8 @@ def namespace(package: str, table: dict[str, list[str]], subpackages: tuple[str,
             return importlib.import_module(f"{package}.{name}")
         module = where.get(name)
         if module is None:
+            if not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}") is not None:
+                return importlib.import_module(f"{package}.{name}")     # a submodule, as an attribute (loaded now)
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
         value = getattr(importlib.import_module(module, package), name)
         setattr(sys.modules[package], name, value)          # asked once: a plain attribute from then on
@@ -54,3 +57,15 @@ def _guarded(package: str, where: dict[str, str]) -> type:
             super().__setattr__(name, value)
 
     return Namespace
+
+
+def submodule_getattr(package: str):
+    """A ``__getattr__`` for a package that imports its names eagerly: its submodules by attribute, loaded on
+    first use (``calibrate.io.svg`` without importing it first, as when the whole package was loaded eagerly)."""
+
+    def __getattr__(name: str):
+        if not name.startswith("__") and importlib.util.find_spec(f"{package}.{name}") is not None:
+            return importlib.import_module(f"{package}.{name}")
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    return __getattr__

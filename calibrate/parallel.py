@@ -32,9 +32,10 @@ _lock = threading.Lock()
 
 def _after_fork() -> None:
     """A forked child has none of its parent's threads: it starts pools of its own."""
-    global _lock
+    global _lock, _blas_lock
     _pools.clear()
     _lock = threading.Lock()
+    _blas_lock = threading.Lock()
 
 
 os.register_at_fork(after_in_child=_after_fork)
@@ -75,15 +76,37 @@ def blas_one_thread():
 
     Unlike :func:`calibrate.estimation.threads.one_blas_thread` it does not load scipy (a command
     that never uses it does not pay its import); a BLAS library loaded inside the block keeps its
-    own setting.
+    own setting. The setting is the process's, and threadpoolctl lets only one thread change it
+    (an OpenBLAS without OpenMP: the first to set it; another thread's calls do nothing), so the
+    limit is set from the main thread only: blocks there that overlap (an abandoned generator, a
+    nested map) share one limit, set by the first to enter and lifted by the last to leave. In
+    another thread (a library user calibrating on threads) the block changes nothing.
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # a dependency; without it the products may oversubscribe the cores
+    global _holders, _limiter
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_lock:
+        if _holders == 0:
+            try:
+                from threadpoolctl import threadpool_limits
+                _limiter = threadpool_limits(limits=1, user_api="blas")
+            except ImportError:  # a dependency; without it the products may oversubscribe the cores
+                _limiter = None
+        _holders += 1
+    try:
         yield
+    finally:
+        with _blas_lock:
+            _holders -= 1
+            if _holders == 0 and _limiter is not None:
+                _limiter.restore_original_limits()
+                _limiter = None
+
+
+_blas_lock = threading.Lock()
+_holders = 0
+_limiter = None
 
 
 def _run(function, item):

@@ -65,3 +65,16 @@ print(callable(validate), callable(compensate), callable(calibrate.validate), ca
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.split() == ["True"] * 4
+
+
+def test_submodules_are_attributes_of_their_packages():
+    """As when every package imported its modules eagerly: ``calibrate.errors``, ``calibrate.io.svg``, ..."""
+    code = """
+import calibrate
+print(calibrate.errors.__name__, calibrate.version.__name__, calibrate.arm.pipeline.__name__, calibrate.io.svg.__name__,
+      calibrate.kinematics.urdf_chain.__name__, calibrate.estimation.median.__name__, calibrate.hand.track.__name__)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["calibrate.errors", "calibrate.version", "calibrate.arm.pipeline", "calibrate.io.svg",
+                                   "calibrate.kinematics.urdf_chain", "calibrate.estimation.median",
+                                   "calibrate.hand.track"]

@@ -29,25 +29,23 @@ def test_results_come_in_the_items_order_whatever_finishes_first(two_workers):
 
 
 def test_pieces_run_on_other_threads_and_at_most_workers_plus_one_are_in_flight(two_workers):
-    names, lock, live, peak = set(), threading.Lock(), [0], [0]
+    """A slow consumer: no piece is started more than workers + 1 ahead of the one being consumed."""
+    names, started, lock = set(), [], threading.Lock()
 
     def piece(i):
         with lock:
-            live[0] += 1
-            peak[0] = max(peak[0], live[0])
+            started.append(i)
             names.add(threading.current_thread().name)
-        time.sleep(0.01)
-        with lock:
-            live[0] -= 1
         return i
 
     consumed = []
     for value in ordered_map(piece, range(12)):
+        time.sleep(0.02)                        # the workers are idle meanwhile: only the bound holds them back
+        with lock:
+            assert len(started) <= value + 1 + workers() + 1, (value, started)
         consumed.append(value)
-        time.sleep(0.01)                        # a slow consumer: submitted pieces wait for it
     assert consumed == list(range(12))
     assert all(name.startswith("calibrate") for name in names)
-    assert peak[0] <= workers()
 
 
 def test_a_nested_map_runs_inline_and_does_not_deadlock(two_workers):
@@ -56,7 +54,62 @@ def test_a_nested_map_runs_inline_and_does_not_deadlock(two_workers):
         assert len({name for name, _ in inner}) == 1                 # all in the piece's own thread
         return [value for _, value in inner]
 
-    assert list(ordered_map(outer, range(4))) == [[i * 10 + j for j in range(3)] for i in range(4)]
+    result = []
+    runner = threading.Thread(target=lambda: result.append(list(ordered_map(outer, range(4)))), daemon=True)
+    runner.start()
+    runner.join(30)
+    assert not runner.is_alive(), "nested ordered_map deadlocked"
+    assert result == [[[i * 10 + j for j in range(3)] for i in range(4)]]
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+
+    return sorted({info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"})
+
+
+def test_pieces_run_with_one_blas_thread_and_the_setting_comes_back(two_workers):
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        inside = list(ordered_map(lambda i: _blas_threads(), range(4)))
+        assert all(seen == [1] for seen in inside), inside
+        assert _blas_threads() == before
+
+
+def test_overlapping_limits_restore_the_setting(two_workers):
+    """Limits that overlap in the main thread (an outer block left before a generator abandoned inside it is
+    closed) share one: BLAS gets its own setting back (threadpoolctl alone restores what each saw on entry, and
+    the generator restored the outer one's limit, one thread, for the rest of the process). Two other threads
+    calibrating at once change nothing (threadpoolctl lets one thread only set the limit)."""
+    from threadpoolctl import threadpool_limits
+
+    from calibrate.parallel import blas_one_thread
+
+    with threadpool_limits(limits=2, user_api="blas"):     # (the tests' own default is one thread: conftest)
+        outer = blas_one_thread()
+        outer.__enter__()
+        generator = ordered_map(lambda i: _blas_threads(), range(5))
+        assert next(generator) == [1]
+        outer.__exit__(None, None, None)                    # left first, while the generator is still inside
+        assert _blas_threads() == [1]
+        del generator
+        import gc
+
+        gc.collect()
+        assert _blas_threads() == [2]
+
+        def calibrating():
+            with blas_one_thread():
+                list(ordered_map(lambda i: i, range(6)))
+
+        threads = [threading.Thread(target=calibrating) for _ in range(2)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(20)
+        assert _blas_threads() == [2]
 
 
 def test_an_error_is_raised_in_its_turn(two_workers):

@@ -54,7 +54,7 @@ class _Sums:
                    "u": np.zeros((groups, M, 3))}
 
     def add(self, block) -> None:
-        """Add one :class:`~calibrate.arm.model.Block` of :func:`normal_equations`' assembly."""
+        """Add one :class:`~calibrate.arm.normal.Block` of :func:`normal_equations`' assembly."""
         model, off, sh = self.model, self.off, self.sh
         n, M, K, G = len(model.rows), model.M, model.K, model.G
         c, b_c, gt = block.columns, block.b, block.gt

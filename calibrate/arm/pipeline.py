@@ -43,7 +43,7 @@ from ..kinematics.dh import (
     rows_vector,
 )
 from ..kinematics.geometry import transform_from_points
-from ..parallel import blas_one_thread, ordered_map
+from ..parallel import blas_one_thread
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
 from .model import FrameSet, tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect, with_poses
@@ -438,13 +438,14 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
             continue
         planned.append((sweep, capture, movers))
 
-    def fit(plan):                        # the sweeps' fits are independent: side by side, results in order
+    def fit(plan):                        # the sweeps' fits, one after the other (on threads they took longer:
+        # their numpy calls are small, and two threads contend for the interpreter more than they compute)
         sweep, capture, movers = plan
         report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
         own: list[str] = []
         return fit_sweep(session, sweep, capture, movers, options, own, notes[sweep.joint].unresolved), own
 
-    for (sweep, _, _), (fitted, own) in zip(planned, ordered_map(fit, planned)):
+    for (sweep, _, _), (fitted, own) in zip(planned, map(fit, planned)):
         fits[sweep.joint] = fitted
         warnings += own
     register_coupled(session, nominal, fits, registered, captures_by_joint, reach, warnings)

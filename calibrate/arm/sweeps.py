@@ -30,7 +30,6 @@ from ..io.reader import read_captures
 from ..io.session import ArmSession, Sweep
 from ..kinematics.chain import REVOLUTE
 from ..kinematics.geometry import rotation_about
-from ..parallel import ordered_map
 
 MIN_ARC = math.radians(3.0)         #: a revolute sweep below this is refused
 WEAK_ARC = math.radians(30.0)       #: below this, a warning
@@ -84,9 +83,8 @@ def clean_captures(session: ArmSession, captures: dict[int, Capture]) -> tuple[d
     its events in order, and one event missed left the labels exchanged for the rest of the sweep.
     """
     cleaned, notes = {}, {}
-    for sweep, (capture, note) in zip(session.sweeps, ordered_map(lambda s: _cleaned(captures[s.joint]),
-                                                                   session.sweeps)):
-        cleaned[sweep.joint], notes[sweep.joint] = capture, note      # the sweeps side by side, in order
+    for sweep in session.sweeps:          # one after the other: on threads the cleaning's small numpy calls
+        cleaned[sweep.joint], notes[sweep.joint] = _cleaned(captures[sweep.joint])    # contend, it took longer
     return cleaned, notes
 
 
@@ -303,6 +301,11 @@ def fit_sweep(session: ArmSession, sweep: Sweep, capture: Capture, movers: list[
     except FitError as exc:
         raise FitError(f"{where(sweep)}: {exc}") from exc
     check_arc(replace(sweep, start=start, end=end), fit, warnings, unresolved)
+    for label, circle in (fit.circles or {}).items():
+        if circle.n_used == 0 and fit.method == "fused":
+            warnings.append(f"{where(sweep)}: the fit of the axis left out every sample of marker '{label}' (they "
+                            "contradict the other markers' rotation: a label exchange or a loose marker); the "
+                            "session-wide refinement judges them again")
     return fit
 
 

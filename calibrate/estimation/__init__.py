@@ -7,3 +7,7 @@ from .threads import one_blas_thread
 
 __all__ = ["AxisFit", "CircleFit", "angles_about_line", "capture_noise", "correlation_factor", "fit_axis_fused",
            "fit_axis_thesis", "fit_circle", "is_moving", "motion_spread", "noise_level", "one_blas_thread", "pca_frame"]
+
+from ..lazy import submodule_getattr  # noqa: E402
+
+__getattr__ = submodule_getattr(__name__)

@@ -1,4 +1,4 @@
-"""Medians over one axis of arrays with missing samples (NaN), equal to numpy's to the last bit, computed at once.
+"""Medians over one axis of arrays with missing samples (NaN), equal to numpy's (the same values; a median of zeros may be 0.0 where numpy gives -0.0), computed at once.
 
 ``np.nanmedian`` over an axis of 600 or more samples calls ``np.median`` once per column
 (``apply_along_axis``), and over a shorter one goes through masked arrays; both are slow on the

@@ -40,3 +40,7 @@ __all__ = ["AnalogChannel", "ArmSession", "Capture", "Event", "FingerSpec", "Han
            "check_finite", "check_output_folder", "check_shape", "describe", "json_schema", "json_text", "load_arm_session",
            "load_hand_session", "output_lock", "read_c3d", "read_c3ds", "read_capture", "read_captures", "read_json_document", "read_table",
            "run_isolated", "sha256_of", "table_text", "write_c3d", "write_text_atomic"]
+
+from ..lazy import submodule_getattr  # noqa: E402
+
+__getattr__ = submodule_getattr(__name__)

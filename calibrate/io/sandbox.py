@@ -113,10 +113,13 @@ def run_isolated_together(calls) -> list:
     finally:
         for process, receiver, _, _ in started:
             receiver.close()
+        for process, _, _, _ in started:      # an interrupt: every child still running is killed at once
+            if process.is_alive() and process.exitcode is None:
+                process.join(0.05)
+                if process.is_alive():
+                    process.kill()
+        for process, _, _, _ in started:
             process.join(5)
-            if process.is_alive():
-                process.kill()
-                process.join(5)
 
 
 def _collect(process, receiver, deadline: float, timeout: float) -> dict:

@@ -8,3 +8,7 @@ from .dh import DHResult, ParallelThresholds, dh_chain_rows, dh_from_axes, param
 
 __all__ = ["DHResult", "DHRow", "Joint", "PRISMATIC", "ParallelThresholds", "REVOLUTE", "SerialChain", "chain_from_dh",
            "dh_chain_rows", "dh_from_axes", "load_dh_toml", "load_model", "load_urdf", "parameter_status"]
+
+from ..lazy import submodule_getattr  # noqa: E402
+
+__getattr__ = submodule_getattr(__name__)

@@ -458,8 +458,12 @@ def _pinocchio_chain(path: Path, root: str | None, tip: str | None, name: str | 
             limits = (float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq]))
             if not (math.isfinite(limits[0]) and math.isfinite(limits[1]) and limits[0] < limits[1]):
                 limits = (-2 * math.pi, 2 * math.pi) if not prismatic else (-1.0, 1.0)
+        length = float(np.linalg.norm(axis)) if np.isfinite(axis).all() else 0.0
+        if not length > 1e-9:
+            raise ModelError(f"{path}: joint '{model.names[jid]}': its axis is {_shown(axis.tolist())}; expected a "
+                             "direction (a nonzero 'xyz' of its <axis>)")
         joints.append(Joint(name=model.names[jid], kind=PRISMATIC if prismatic else REVOLUTE,
-                            origin=origin, axis=axis / np.linalg.norm(axis), limits=limits))
+                            origin=origin, axis=axis / length, limits=limits))
     return SerialChain(name=name or path.stem, joints=tuple(joints), tool=np.asarray(tip_frame.placement.homogeneous),
                        source=str(path), root_link=root, tip_link=tip)
 

@@ -7,8 +7,8 @@ axis, type and limits. :func:`direct_chain` reads those with the standard librar
 composes them as Pinocchio does (fixed joints folded into the next moving joint's placement or
 the tool; continuous joints revolute with +-2 pi; limits that are not an interval replaced), and
 answers ``None`` whenever the file holds anything it does not handle with certainty (an XML or
-URDF error, a floating or planar joint, entity declarations, a mimic joint on the chain, a tip to
-guess among several links): the caller then
+URDF error, a number urdfdom would not read, a floating or planar joint, DTD declarations, another
+encoding than UTF-8, a mimic joint on the chain, a tip to guess among several links): the caller then
 asks Pinocchio, whose parser and messages stay the reference. Tests hold the two readers equal
 on every URDF of example-robot-data.
 """
@@ -16,6 +16,7 @@ on every URDF of example-robot-data.
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
@@ -26,23 +27,51 @@ from .geometry import matrix_from_rpy, transform
 _MOVING = {"revolute", "continuous", "prismatic"}
 
 
+_DECLARATION = re.compile(rb"<!(?!--)")
+#: an attribute value with a tab or a line break (XML reads them as spaces; urdfdom does not)
+_RAW_WHITESPACE = re.compile(rb"""=\s*(?:"[^"]*[\t\r\n][^"]*"|'[^']*[\t\r\n][^']*')""")
+_OTHER_ENCODING = re.compile(rb"""encoding\s*=\s*["'](?![Uu][Tt][Ff]-?8["'])""")
+
+
 class _Unsure(Exception):
     """Something the direct reader leaves to Pinocchio."""
+
+
+#: an ASCII decimal number as urdfdom reads it (Python's float() also takes '1_0', Arabic-Indic digits, 'nan')
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+#: attributes urdfdom reads as numbers, in the elements it reads (links, joints, materials)
+_NUMERIC = {"xyz", "rpy", "value", "ixx", "ixy", "ixz", "iyy", "iyz", "izz", "size", "radius", "length", "scale",
+            "rgba", "lower", "upper", "effort", "velocity", "damping", "friction", "soft_lower_limit",
+            "soft_upper_limit", "k_position", "k_velocity", "rising", "falling", "multiplier", "offset"}
+
+
+def _tokens(text: str) -> list[str]:
+    parts = [part for part in text.split(" ") if part]          # urdfdom splits on spaces only
+    if not parts or not all(_NUMBER.match(part) for part in parts):
+        raise _Unsure
+    return parts
 
 
 def _numbers(text: str | None, count: int, default: tuple[float, ...]) -> np.ndarray:
     if text is None:
         return np.array(default, dtype=float)
-    parts = text.split()
+    parts = _tokens(text)
     if len(parts) != count:
         raise _Unsure
-    try:
-        values = np.array([float(part) for part in parts])
-    except ValueError:
-        raise _Unsure from None
+    values = np.array([float(part) for part in parts])
     if not np.isfinite(values).all():
         raise _Unsure
     return values
+
+
+def _check_numbers(root) -> None:
+    """Every number urdfdom would read, anywhere in the links, joints and materials, written as it reads them."""
+    for top in root:
+        if top.tag in ("link", "joint", "material"):
+            for element in top.iter():
+                for key, value in element.attrib.items():
+                    if key in _NUMERIC:
+                        _tokens(value)
 
 
 def _origin(element) -> np.ndarray:
@@ -55,8 +84,9 @@ def _origin(element) -> np.ndarray:
 
 def _joints(root) -> dict[str, dict]:
     """Child link -> its joint: name, type, parent, origin, axis, limits (raises _Unsure)."""
-    if root.tag != "robot":
+    if root.tag != "robot" or not root.get("name"):
         raise _Unsure
+    _check_numbers(root)
     links = [link.get("name") for link in root.findall("link")]
     if not links or None in links or len(set(links)) != len(links):
         raise _Unsure
@@ -72,13 +102,15 @@ def _joints(root) -> dict[str, dict]:
         if not kind_known or parent_link not in links or child_link not in links or child_link in by_child:
             raise _Unsure
         axis_element = joint.find("axis")
+        if axis_element is not None and axis_element.get("xyz") is None:
+            raise _Unsure                     # an axis element without its xyz: Pinocchio's reading
         axis = _numbers(None if axis_element is None else axis_element.get("xyz"), 3, (1.0, 0.0, 0.0))
         if kind in _MOVING and not np.linalg.norm(axis) > 0:
             raise _Unsure
         limit = joint.find("limit")
         lower = upper = None
         if kind in ("revolute", "prismatic"):
-            if limit is None:
+            if limit is None or limit.get("effort") is None or limit.get("velocity") is None:
                 raise _Unsure                 # urdfdom refuses these: Pinocchio's message then
             lower, upper = (_numbers(limit.get(key, "0"), 1, (0.0,))[0] for key in ("lower", "upper"))
         by_child[child_link] = {"name": name, "kind": kind, "parent": parent_link, "origin": _origin(joint),
@@ -86,14 +118,19 @@ def _joints(root) -> dict[str, dict]:
     roots = [link for link in links if link not in by_child]
     if len(roots) != 1:
         raise _Unsure
-    for link in links:                    # every link reaches the root: no cycle
-        seen, current = set(), link
-        while current in by_child:
-            if current in seen:
+    children: dict[str, list[str]] = {}
+    for child, joint in by_child.items():
+        children.setdefault(joint["parent"], []).append(child)
+    reached, stack = {roots[0]}, [roots[0]]
+    while stack:                          # every link reached from the root once: a tree (no cycle), linear time
+        for child in children.get(stack.pop(), []):
+            if child in reached:
                 raise _Unsure
-            seen.add(current)
-            current = by_child[current]["parent"]
-    return {"root": roots[0], "links": links, "by_child": by_child}
+            reached.add(child)
+            stack.append(child)
+    if len(reached) != len(links):
+        raise _Unsure
+    return {"root": roots[0], "links": links, "by_child": by_child, "children": children}
 
 
 def _path(tree: dict, root: str, tip: str) -> list[dict] | None:
@@ -108,24 +145,19 @@ def _path(tree: dict, root: str, tip: str) -> list[dict] | None:
     return out[::-1]
 
 
-def _default_tip(tree: dict, root: str) -> str:
-    """The deepest link below ``root`` by moving joints, when the deepest ones are one line of fixed joints."""
-    by_child = tree["by_child"]
-
-    def depth(link):
-        count, current = 0, link
-        while current in by_child and current != root:
-            count += by_child[current]["kind"] != "fixed"
-            current = by_child[current]["parent"]
-        return count if current == root else -1
-
-    depths = {link: depth(link) for link in tree["links"]}
+def _default_tip(tree: dict) -> str:
+    """Pinocchio's default tip: the deepest link of the whole tree by moving joints, when the deepest
+    ones are one line of fixed joints (else which one it takes depends on its frame order: unsure)."""
+    by_child, children = tree["by_child"], tree["children"]
+    depths, stack = {tree["root"]: 0}, [tree["root"]]
+    while stack:
+        link = stack.pop()
+        for child in children.get(link, []):
+            depths[child] = depths[link] + (by_child[child]["kind"] != "fixed")
+            stack.append(child)
     deepest = max(depths.values())
-    candidates = [link for link, d in depths.items() if d == deepest]
-    children: dict[str, list[str]] = {}
-    for child, joint in by_child.items():
-        children.setdefault(joint["parent"], []).append(child)
-    tops = [link for link in candidates if link == root or by_child[link]["parent"] not in candidates]
+    candidates = {link for link, d in depths.items() if d == deepest}
+    tops = [link for link in candidates if link == tree["root"] or by_child[link]["parent"] not in candidates]
     if len(tops) != 1:
         raise _Unsure
     current = tops[0]
@@ -146,14 +178,17 @@ def direct_chain(path: Path, root: str | None, tip: str | None):
     """
     try:
         text = Path(path).read_bytes()
-        if b"<!ENTITY" in text:              # entity declarations: Pinocchio's reading
-            return None
-        tree = _joints(ElementTree.fromstring(text))
+        if (_DECLARATION.search(text) or b"\x00" in text or _OTHER_ENCODING.search(text[:200])
+                or _RAW_WHITESPACE.search(text)):
+            return None                      # DTD declarations (entities, attribute defaults), UTF-16 or -32, another
+        tree = _joints(ElementTree.fromstring(text))      # declared encoding: Pinocchio's reading
         root = tree["root"] if root is None else root
         if root not in tree["links"] or (tip is not None and tip not in tree["links"]):
             return None
-        tip = _default_tip(tree, root) if tip is None else tip
+        tip = _default_tip(tree) if tip is None else tip
         joints = _path(tree, root, tip)
+        if joints is None:
+            return None                      # root is not above tip: Pinocchio's message
     except (_Unsure, ElementTree.ParseError, OSError, ValueError):
         return None
     if not joints or all(joint["kind"] == "fixed" for joint in joints) or any(joint["mimic"] for joint in joints):

@@ -208,6 +208,7 @@ def test_a_marker_the_fused_fit_leaves_out_entirely_is_written_as_not_determined
     markers = next(p for p in document["plots"] if p["joint"] == 6)["markers"]
     assert all(markers[label]["mse_m2"] is None for label in left_out)
     assert any("no second exchange was seen" in reason for reason in bad.verdict.reasons)
+    assert all(any(f"left out every sample of marker '{label}'" in w for w in bad.warnings) for label in left_out)
 
 
 def test_an_arc_refused_after_an_unrepaired_exchange_names_the_exchange(tmp_path):

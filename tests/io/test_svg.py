@@ -39,3 +39,13 @@ def test_equal_aspect_draws_a_circle_round():
     xy = np.array([[float(v) for v in pair.split(",")] for pair in points.split()])
     width, height = np.ptp(xy[:, 0]), np.ptp(xy[:, 1])
     assert abs(width - height) < 0.2 and width > 100
+
+
+def test_text_is_escaped_as_xml_with_both_quotes():
+    from xml.sax.saxutils import escape
+
+    from calibrate.io.svg import _text
+
+    for value in ["a<b>&c\"d'e", "&amp; already", "plain", 1.5, "'", '"']:
+        assert _text(value) == escape(str(value), {"'": "&apos;", '"': "&quot;"})
+    assert _text("it's \"x\"") == "it&apos;s &quot;x&quot;"

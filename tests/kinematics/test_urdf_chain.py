@@ -101,3 +101,64 @@ def test_broken_xml_goes_to_pinocchio_and_its_message(tmp_path):
     assert direct_chain(path, None, None) is None
     with pytest.raises(ModelError, match="not a valid URDF"):
         chains.load_urdf(path)
+
+
+@pytest.mark.parametrize("change", [
+    ("<robot name=\"r\">", "<!DOCTYPE robot [<!ATTLIST origin xyz CDATA \"0 0 5\">]>\n<robot name=\"r\">"),  # defaults
+    ("<robot name=\"r\">", "<robot>"),                                                  # urdfdom wants a name
+    ('xyz="0.2 0 0"', 'xyz="0.2\t0 0"'),                                                # urdfdom splits on spaces
+    ('xyz="0.2 0 0"', 'xyz="0.2 0 1_0"'),                                               # Python's float() only
+    ('xyz="0.2 0 0"', 'xyz="0.2 0 \u0661"'),                                            # an Arabic-Indic digit
+    ('effort="1" velocity="1"', 'velocity="1"'),                                        # a limit without effort
+    ('<axis xyz="0 0 2"/>', '<axis xyz="0 0 2"/><dynamics damping="x"/>'),              # a number urdfdom reads
+    ('<axis xyz="0 0 2"/>', '<axis/>'),                                                 # an axis without xyz
+])
+def test_a_file_urdfdom_reads_otherwise_goes_to_pinocchio(tmp_path, change):
+    old, new = change
+    text = URDF.format(kind="continuous", limit="", mimic="", other="")
+    assert old in text
+    path = tmp_path / "r.urdf"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    assert direct_chain(path, None, None) is None
+
+
+def test_utf16_and_a_detached_cycle_go_to_pinocchio_at_once(tmp_path):
+    text = URDF.format(kind="continuous", limit="", mimic="", other="")
+    path = tmp_path / "u16.urdf"
+    path.write_text(text.replace("<robot", '<?xml version="1.0" encoding="utf-16"?>\n<robot', 1), encoding="utf-16")
+    assert direct_chain(path, None, None) is None
+    cycle = ('<link name="c1"/><link name="c2"/>'
+             '<joint name="x1" type="fixed"><parent link="c1"/><child link="c2"/></joint>'
+             '<joint name="x2" type="fixed"><parent link="c2"/><child link="c1"/></joint>')
+    path = tmp_path / "cycle.urdf"
+    path.write_text(URDF.format(kind="continuous", limit="", mimic="", other=cycle))
+    assert direct_chain(path, None, None) is None
+
+
+def test_a_root_given_without_a_tip_takes_pinocchios_tip(tmp_path):
+    """Without a tip Pinocchio takes the deepest link of the whole tree; a root not above it is its error."""
+    other = ('<link name="side"/><link name="deep"/>'
+             '<joint name="s1" type="revolute"><parent link="base"/><child link="side"/>'
+             '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+             '<joint name="s2" type="revolute"><parent link="side"/><child link="deep"/>'
+             '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+             '<link name="deeper"/><joint name="s3" type="revolute"><parent link="deep"/><child link="deeper"/>'
+             '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+    path = tmp_path / "tree.urdf"
+    path.write_text(URDF.format(kind="continuous", limit="", mimic="", other=other))
+    assert direct_chain(path, None, None)[3] == "deeper"
+    assert direct_chain(path, "a", None) is None                 # 'a' is not above 'deeper'
+    with pytest.raises(ModelError, match="not an ancestor"):
+        chains.load_urdf(path, "a", None)
+
+
+def test_a_long_chain_is_read(tmp_path):
+    """3000 joints in a line (the walks are linear: the first version's took minutes here)."""
+    links = "".join(f'<link name="l{i}"/>' for i in range(3001))
+    joints = "".join(f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+                     f'<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+                     for i in range(3000))
+    path = tmp_path / "long.urdf"
+    path.write_text(f'<robot name="long">{links}{joints}</robot>')
+    joints_, _, _, tip = direct_chain(path, None, None)
+    assert len(joints_) == 3000 and tip == "l3000"
