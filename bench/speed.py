@@ -100,10 +100,19 @@ def stages(session_dir: Path, repeat: int = 3) -> dict:
         read_c3d(path, isolate=False)
     out["read, ezc3d in-process, " + ("cold cache" if cold else "cache state unknown")] = (
         time.perf_counter() - start, _cpu() - cpu)
-    wall, cpu, _ = _timed(lambda: [read_c3d(path, isolate=False) for path in paths], repeat)
-    out["read, ezc3d in-process, warm cache (the floor)"] = (wall, cpu)
+    # the floor is the fastest of several reads (on this machine one read in three took 1.5 times as long):
+    # a slow read in the denominator would make every ratio look better than it is
+    walls, cpus = [], []
+    for _ in range(max(repeat, 5)):
+        start, cpu = time.perf_counter(), _cpu()
+        for path in paths:
+            read_c3d(path, isolate=False)
+        walls.append(time.perf_counter() - start)
+        cpus.append(_cpu() - cpu)
+    out["read, ezc3d in-process, warm cache (the floor: the fastest of 5)"] = (min(walls), min(cpus))
     wall, cpu, captures = _timed(lambda: {c.name: c for c in read_captures(paths)}, repeat)
     out["read, isolated reader (warm)"] = (wall, cpu)
+    calibrate_arm(session, captures=captures)      # untimed: the first calibration of a process pays its pages
     rows = {name: [] for name, _ in _MARKS}
     totals = []
     calibration = None
@@ -164,7 +173,7 @@ def targets(rows: dict) -> dict:
 
     By wall time (the issue's measure) and by CPU time (what a shared machine does not inflate).
     """
-    floor, floor_cpu = rows["read, ezc3d in-process, warm cache (the floor)"]
+    floor, floor_cpu = next(value for key, value in rows.items() if key.startswith("read, ezc3d in-process, warm"))
     whole, whole_cpu = rows["whole command: calibrate arm SESSION -o OUT (a new process)"]
     compute, compute_cpu = next(value for key, value in rows.items() if key.startswith("calibration, all stages (captures"))
     return {"floor_seconds": floor, "whole_over_read": whole / floor, "compute_over_read": compute / floor,

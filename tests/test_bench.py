@@ -30,7 +30,7 @@ def test_speed_quick_prints_stages_scaling_and_batch(tmp_path, capsys):
     speed = load_bench("speed")
     assert speed.main(["--quick", "--jobs", "2", "--json", str(tmp_path / "speed.json")]) == 0
     printed = capsys.readouterr().out
-    assert "read, ezc3d in-process, warm cache (the floor)" in printed and "robots per hour" in printed
+    assert "read, ezc3d in-process, warm cache (the floor: the fastest of 5)" in printed and "robots per hour" in printed
     results = json.loads((tmp_path / "speed.json").read_text())
     assert [round(r["samples"], -3) for r in results["scaling"]] == [10000, 100000]
     assert results["batch"]["robots"] == 4 and results["batch"]["robots_per_hour"] > 0
