@@ -121,3 +121,28 @@ def test_joint_columns_from_the_theta_columns_equal_the_joint_columns():
             expected = other.joint_column(c.poses, c.chain, joint, c.predicted).transpose(1, 0, 2)
             np.testing.assert_allclose(columns[joint], expected, rtol=0, atol=1e-14)
             assert np.abs(expected).max() > 0.01
+
+
+def test_the_start_evaluation_is_reused_by_the_first_round_only(tmp_path, monkeypatch):
+    """refine_arm hands its start's residuals to the first solve (one pass fewer); a later round (the outlier
+    set changed) must evaluate its own start. The same calibration with and without the reuse, bit for bit."""
+    from support import simulated
+
+    import calibrate.arm.refine as refine
+    from calibrate.arm.pipeline import calibrate_arm
+
+    sim, session = simulated(tmp_path, "ur3", seed=4, frames=400, dropout=0.02, spikes=0.002, off_home=((2, 0, 0.01),))
+    rounds = []
+    solve = refine.solve
+
+    def counted(*args, **kwargs):
+        rounds.append(kwargs.get("start") is not None)
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(refine, "solve", counted)
+    reused = calibrate_arm(session, captures=sim.captures)
+    assert len(rounds) >= 2 and rounds[0] and not any(rounds[1:])       # several rounds: the case that matters
+    monkeypatch.setattr(refine, "solve", lambda *args, **kwargs: solve(*args, **{**kwargs, "start": None}))
+    fresh = calibrate_arm(session, captures=sim.captures)
+    assert [r.a for r in reused.rows] == [r.a for r in fresh.rows] and [r.d for r in reused.rows] == [r.d for r in fresh.rows]
+    assert np.array_equal(reused.refinement.rejected, fresh.refinement.rejected)
