@@ -1,10 +1,11 @@
 """Independent pieces of work on the machine's cores, by threads, with results in order.
 
-A calibration's large steps split into independent pieces: the sweeps' axis fits, the blocks of
-frames whose Jacobian the refinement assembles. Their numpy work (large array operations and BLAS
-products) releases the interpreter lock, so threads run them side by side on the cores. The
-pieces' results are consumed in their order, so every sum is made in the same order as with one
-thread and the numbers do not depend on the number of workers.
+The refinement's large steps split into independent pieces, the blocks of frames whose Jacobian it
+assembles and whose residuals it evaluates. Their numpy work (large array operations and BLAS
+products) releases the interpreter lock, so threads run them side by side on the cores (work made
+of small numpy calls, such as the sweeps' cleaning and fits, only contends for the lock and runs
+slower on threads). The pieces' results are consumed in their order, so every sum is made in the
+same order as with one thread and the numbers do not depend on the number of workers.
 
 :func:`ordered_map` keeps at most ``workers() + 1`` pieces in flight (a refinement's block holds
 tens of megabytes of columns), runs nested calls inline (a piece that maps again never waits on

@@ -381,11 +381,10 @@ def calibrate_arm(session: ArmSession, options: ArmOptions = ArmOptions(), *, ca
     nominal : SerialChain, optional
         Nominal model for the gauge and the comparison (default: the session's robot).
     progress : callable, optional
-        Called with a short message as each stage starts (the CLI prints them on a terminal), from
-        worker threads where stages run side by side.
+        Called with a short message as each stage starts (the CLI prints them on a terminal).
 
-    The work uses the cores by threads of its own (:mod:`calibrate.parallel`; the
-    results do not depend on their number), each BLAS product on one thread.
+    The refinement uses the cores by threads of its own (:mod:`calibrate.parallel`; the results
+    do not depend on their number); every BLAS product runs on one thread.
     """
     with blas_one_thread():
         return _calibrate(session, options, captures, nominal, progress)
@@ -428,26 +427,15 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     warnings += cleaning_warnings(session, notes)
     fits: dict[int, AxisFit] = {}
     reach, registered = coupled_reach(session, options, nominal), []
-    planned = []
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):
         capture = captures_by_joint[sweep.joint]
+        report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
         movers = [label for label in capture.labels if reach.get(sweep.joint, n) >= links.get(label, 0) > sweep.joint
                   and sweep.joint in moved[label]]
         if not movers and sweep.joint in reach:
             registered.append(sweep)      # no marker turns about this axis alone: started from the nominal below
             continue
-        planned.append((sweep, capture, movers))
-
-    def fit(plan):                        # the sweeps' fits, one after the other (on threads they took longer:
-        # their numpy calls are small, and two threads contend for the interpreter more than they compute)
-        sweep, capture, movers = plan
-        report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
-        own: list[str] = []
-        return fit_sweep(session, sweep, capture, movers, options, own, notes[sweep.joint].unresolved), own
-
-    for (sweep, _, _), (fitted, own) in zip(planned, map(fit, planned)):
-        fits[sweep.joint] = fitted
-        warnings += own
+        fits[sweep.joint] = fit_sweep(session, sweep, capture, movers, options, warnings, notes[sweep.joint].unresolved)
     register_coupled(session, nominal, fits, registered, captures_by_joint, reach, warnings)
     check_contradictions(session, captures_by_joint, links, moved, fits)
     pose_data = load_pose_sets(session, captures, known_links=links)

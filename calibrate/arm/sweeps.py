@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, angles_about_line, fit_axis_fused, fit_axis_thesis
 from ..estimation.cleaning import Cleaning, clean
-from ..estimation.noise import capture_noise, moving_markers, noise_level, noise_levels
+from ..estimation.noise import capture_noise, moving_markers, noise_level, noise_levels, remeasured
 from ..estimation.rigid_labels import apply_swaps, rigid_swaps
 from ..estimation.robust import runs
 from ..io.capture import Capture
@@ -98,9 +98,7 @@ def _cleaned(capture: Capture) -> tuple[Capture, Cleaning]:
         swaps = rigid_swaps(positions, noise)
         if swaps:
             positions, noise = apply_swaps(positions, swaps), None      # clean() measures the repaired paths
-            changed = sorted({m for a, b, _ in swaps for m in (a, b)})  # ... where they changed
-            levels = levels.copy()
-            levels[changed] = noise_levels(positions[:, changed])
+            levels = remeasured(levels, positions, sorted({m for a, b, _ in swaps for m in (a, b)}))  # where changed
             rigid = tuple((capture.labels[a], capture.labels[b], first, last)
                           for a, b, frames in swaps for first, last in runs(frames))
     positions, note = clean(positions, capture.labels, stepwise=stops, noise=noise, levels=levels)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .noise import capture_noise, noise_levels
+from .noise import capture_noise, noise_levels, remeasured
 from .robust import marker_spikes, runs_text
 from .swaps import repair_swaps
 
@@ -80,16 +80,15 @@ def clean(positions: np.ndarray, labels, *, stepwise: bool = False, noise: float
     if stepwise or len(positions) < 5 or not noise > 0:
         return positions, Cleaning(noise=noise)
     repaired, swaps = repair_swaps(positions, noise)
-    levels = noise_levels(positions) if levels is None else np.array(levels, dtype=float)
     changed = sorted({m for s in swaps if s.closed for m in (s.a, s.b)})     # their paths changed
-    levels[changed] = noise_levels(repaired[:, changed])
+    levels = remeasured(noise_levels(positions) if levels is None else levels, repaired, changed)
     masks = marker_spikes(repaired, np.where(levels > 0, levels, noise))
     flagged = {}
     spiked = np.flatnonzero(masks.any(axis=0))
     for m in spiked:
         flagged[labels[m]] = np.flatnonzero(masks[:, m])
         repaired[masks[:, m], m] = np.nan
-    levels[spiked] = noise_levels(repaired[:, spiked])
+    levels = remeasured(levels, repaired, spiked)
     note = Cleaning(swaps=tuple((labels[s.a], labels[s.b], s.first, s.last) for s in swaps if s.closed),
                     spikes=flagged, noise=noise,
                     unresolved=tuple((labels[s.a], labels[s.b], s.first) for s in swaps if not s.closed),

@@ -146,6 +146,14 @@ def noise_levels(paths: np.ndarray, *, max_span: int = 30) -> np.ndarray:
     return levels
 
 
+def remeasured(levels: np.ndarray, paths: np.ndarray, markers) -> np.ndarray:
+    """``levels`` (a copy) with the :func:`noise_levels` of ``markers`` measured again on ``paths`` (their paths
+    changed: a label exchange repaired, spikes set missing)."""
+    out = np.array(levels, dtype=float)
+    out[markers] = noise_levels(paths[:, markers])
+    return out
+
+
 def moving_markers(paths: np.ndarray, noise: np.ndarray, *, factor: float = 6.0, floor: float = 1e-6) -> np.ndarray:
     """:func:`is_moving` of every marker of ``paths`` (n_frames, n_markers, 3) with its ``noise`` (n_markers,), m.
 

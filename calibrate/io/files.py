@@ -417,8 +417,9 @@ def json_text(document, name: str) -> str:
     """
     check_finite(document, name)
     rows: list[str] = []
-    folded = _fold_number_lists(document, rows)
-    if folded is None:                                    # a text holding the marker character: as it is
+    try:
+        folded = _fold_number_lists(document, rows)
+    except _MarkerInText:                                 # a text holding the marker character: as it is
         return json.dumps(document, indent=1, allow_nan=False) + "\n"
     text = json.dumps(folded, indent=1, allow_nan=False)
     return _ROW.sub(lambda match: rows[int(match.group(1))], text) + "\n"
@@ -427,37 +428,32 @@ def json_text(document, name: str) -> str:
 _ROW = re.compile(r'"\\u0000(\d+)\\u0000"')
 
 
+class _MarkerInText(Exception):
+    """A key or text of the document holds NUL, the character marking a folded list."""
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def _numbers_only(values) -> bool:
-    return all((type(v) is float or type(v) is int or isinstance(v, (np.floating, np.integer)) and not isinstance(v, bool))
-               or (isinstance(v, (list, tuple)) and v and _numbers_only(v)) for v in values)
+    return all(_is_number(v) or (isinstance(v, (list, tuple)) and v and _numbers_only(v)) for v in values)
 
 
 def _fold_number_lists(value, rows: list[str]):
     """``value`` with every non-empty list of numbers replaced by a marker string naming its compact text in
-    ``rows``; None when a string of the document holds the marker character (NUL)."""
+    ``rows``; raises :class:`_MarkerInText` when a key or text of the document holds the marker character."""
     if isinstance(value, dict):
-        out = {}
-        for key, item in value.items():
-            if isinstance(key, str) and "\x00" in key:
-                return None
-            folded = _fold_number_lists(item, rows)
-            if folded is None and item is not None:
-                return None
-            out[key] = folded
-        return out
+        if any(isinstance(key, str) and "\x00" in key for key in value):
+            raise _MarkerInText
+        return {key: _fold_number_lists(item, rows) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
         if value and _numbers_only(value):
             rows.append(json.dumps(value, allow_nan=False, separators=(", ", ": ")))
             return f"\x00{len(rows) - 1}\x00"
-        out = []
-        for item in value:
-            folded = _fold_number_lists(item, rows)
-            if folded is None and item is not None:
-                return None
-            out.append(folded)
-        return out
+        return [_fold_number_lists(item, rows) for item in value]
     if isinstance(value, str) and "\x00" in value:
-        return None
+        raise _MarkerInText
     return value
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import pickle
 import signal
+import time
 
 _MB = 1024 * 1024
 
@@ -97,7 +98,6 @@ def run_isolated_together(calls) -> list:
     start), so several files read in parallel on several cores; results in the calls' order.
     """
     import multiprocessing
-    import time
 
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     context = multiprocessing.get_context(method)
@@ -114,7 +114,7 @@ def run_isolated_together(calls) -> list:
         for process, receiver, _, _ in started:
             receiver.close()
         for process, _, _, _ in started:      # an interrupt: every child still running is killed at once
-            if process.is_alive() and process.exitcode is None:
+            if process.is_alive():
                 process.join(0.05)
                 if process.is_alive():
                     process.kill()
@@ -124,8 +124,6 @@ def run_isolated_together(calls) -> list:
 
 def _collect(process, receiver, deadline: float, timeout: float) -> dict:
     """One child's result (see :func:`run_isolated`), waiting at most until ``deadline``."""
-    import time
-
     if not receiver.poll(max(deadline - time.monotonic(), 0.0)):
         process.kill()
         return {"error": "time", "limit": timeout}

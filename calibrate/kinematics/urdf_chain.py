@@ -88,7 +88,8 @@ def _joints(root) -> dict[str, dict]:
         raise _Unsure
     _check_numbers(root)
     links = [link.get("name") for link in root.findall("link")]
-    if not links or None in links or len(set(links)) != len(links):
+    known = set(links)
+    if not links or None in known or len(known) != len(links):
         raise _Unsure
     by_child, names = {}, set()
     for joint in root.findall("joint"):
@@ -99,7 +100,7 @@ def _joints(root) -> dict[str, dict]:
         names.add(name)
         kind_known = kind in _MOVING or kind == "fixed"
         parent_link, child_link = parent.get("link"), child.get("link")
-        if not kind_known or parent_link not in links or child_link not in links or child_link in by_child:
+        if not kind_known or parent_link not in known or child_link not in known or child_link in by_child:
             raise _Unsure
         axis_element = joint.find("axis")
         if axis_element is not None and axis_element.get("xyz") is None:
