@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Parameters, SessionModel, cost_of
+from .model import Parameters, SessionModel
+from .moments import MomentBlock
 from .normal import dense_dot, normal_equations
+from .residual import cost_of
 
 #: chi-square quantiles 1 - 1e-6 with 1 and 3 degrees of freedom
 CHI2_1, CHI2_3 = 23.93, 30.66
@@ -54,7 +56,11 @@ class _Sums:
                    "u": np.zeros((groups, M, 3))}
 
     def add(self, block) -> None:
-        """Add one :class:`~calibrate.arm.normal.Block` of :func:`normal_equations`' assembly."""
+        """Add one block of :func:`normal_equations`' assembly (a :class:`~calibrate.arm.normal.Block` or a
+        :class:`~calibrate.arm.moments.MomentBlock`)."""
+        if isinstance(block, MomentBlock):
+            self._add_moments(block)
+            return
         model, off, sh = self.model, self.off, self.sh
         n, M, K, G = len(model.rows), model.M, model.K, model.G
         c, b_c, gt = block.columns, block.b, block.gt
@@ -96,6 +102,35 @@ class _Sums:
             off["ac"][group, :, K:] += with_markers.transpose(1, 0, 2).reshape(n, 3 * M)
             off["ac"][group] -= weighted_k @ b_c[inside]
             off["u"][group] += u[:, inside].sum(axis=1) - (weighted_k * gt[inside]).sum(axis=1)
+
+
+    def _add_moments(self, block: MomentBlock) -> None:
+        """:meth:`add` of a piece of a sweep (one group): the same sums from its moments' products."""
+        model, off, sh = self.model, self.off, self.sh
+        M, K, G = model.M, model.K, model.G
+        group, b_c, gt = block.group, block.b, block.gt
+        size = len(b_c)
+        scale = np.where(block.d > 1e-300, 1.0 / np.where(block.d > 1e-300, block.d, 1.0), 0.0)
+        own, joints = slice(K, K + 3), block.joints
+        # shifts
+        coupling = block.own                                                           # (B, M, 3)
+        weighted = coupling * scale[:, None, None]
+        sh["count"][group] += block.counts
+        sh["ac"][group, :, :, :K] += block.gram[:, own, :K]
+        for m in range(M):
+            sh["ac"][group, m, :, K + 3 * m:K + 3 * m + 3] += block.counts[m] * np.eye(3)
+        sh["d"][group] += np.einsum("bmi,bmj->mij", weighted, coupling)
+        sh["ac"][group] -= (weighted.reshape(size, 3 * M).T @ b_c).reshape(M, 3, G)
+        sh["u"][group] += block.grad[:, own] - (weighted * gt[:, None, None]).sum(axis=0)
+        # offsets
+        gram = block.gram[:, joints, joints]                                           # (M, n, n)
+        coupling_k = block.joint_coupling.T                                            # (n, B)
+        weighted_k = coupling_k * scale
+        off["a"][group] += np.einsum("mkk->k", gram) - (weighted_k * coupling_k).sum(axis=1)
+        off["ac"][group, :, :K] += block.gram[:, joints, :K].sum(axis=0)
+        off["ac"][group, :, K:] += block.gram[:, joints, own].transpose(1, 0, 2).reshape(-1, 3 * M)
+        off["ac"][group] -= weighted_k @ b_c
+        off["u"][group] += block.grad[:, joints].sum(axis=0) - (weighted_k * gt).sum(axis=1)
 
 
 def test_extras(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, system=None, *,

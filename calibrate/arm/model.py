@@ -24,7 +24,6 @@ import numpy as np
 
 from ..kinematics.chain import PRISMATIC, DHRow, chain_from_dh
 from ..kinematics.geometry import rotation_about, transform
-from ..parallel import ordered_map
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
 #: at most this many bytes of one point's link poses and predictions are kept (:meth:`SessionModel.keep_predictions`)
@@ -458,40 +457,6 @@ class SessionModel:
         shifts = dict(zip(self.extras.shifts, p.shifts))
         return replace(p, offsets=np.array([offsets.get(key, 0.0) for key in extras.offsets]),
                        shifts=np.array([shifts.get(key, np.zeros(3)) for key in extras.shifts]).reshape(-1, 3))
-
-
-def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None):
-    """Observed minus predicted for every frame, (F, M, 3); 0 where a sample is missing.
-
-    Built block by block in one output array (blocks side by side on threads, their costs added
-    in order); with ``mask`` (F, M) also the cost, the sum of the squared residuals of the
-    ``mask`` samples: then ``(residual, cost)``.
-    """
-    obs = model.frames.observations
-    F = len(obs)
-    out = np.empty(obs.shape)
-    model.keep_predictions(p)
-
-    def block(start):
-        frames = slice(start, min(start + block_frames, F))
-        part = out[frames]
-        np.subtract(obs[frames], model.predict(p, frames), out=part)
-        part[~np.isfinite(obs[frames])] = 0.0
-        return 0.0 if mask is None else cost_of(part, mask[frames])
-
-    cost = 0.0
-    for share in ordered_map(block, range(0, F, block_frames)):
-        cost += share
-    return out if mask is None else (out, cost)
-
-
-def cost_of(residual: np.ndarray, mask: np.ndarray, block_frames: int = 4096) -> float:
-    """Sum of the squared residuals (F, M, 3) of the ``mask`` (F, M) samples, block by block (no full-size copy)."""
-    cost = 0.0
-    for s in range(0, len(residual), block_frames):
-        frames = slice(s, s + block_frames)
-        cost += float(((residual[frames] * mask[frames][..., None]) ** 2).sum())
-    return cost
 
 
 def tool_jacobian(rows, free, base: np.ndarray, tool_point: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -1,6 +1,7 @@
 """The session model's normal equations, assembled block by block of frames.
 
-Every block's Jacobian columns (:meth:`calibrate.arm.model.SessionModel.columns`) are reduced to
+A sweep's blocks are assembled from the moments of their angles (:mod:`calibrate.arm.moments`);
+every other block's Jacobian columns (:meth:`calibrate.arm.model.SessionModel.columns`) are reduced to
 their share of the normal equations with its frames' angles eliminated (one unknown per frame, a
 Schur complement), so only the reduced system (G x G) and each frame's coupling row are kept.
 The blocks are independent: worker threads build them side by side
@@ -17,6 +18,8 @@ import numpy as np
 from ..estimation.schur import ScalarFrames, eliminate
 from ..parallel import ordered_map
 from .model import Columns, Parameters, SessionModel
+from .moments import MIN_RUN_FRAMES, Coefficients, coefficients, coupling_rows, moment_block
+from .moments import pieces as frame_pieces
 
 #: above this size (bytes) the frames' coupling rows (F x G) are not kept: each solver step recomputes
 #: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)
@@ -143,19 +146,38 @@ def _share(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.nd
                   counts=block_mask.sum(axis=0), gradient=gg, reduction=taken, reduction_rhs=taken_rhs, block=block)
 
 
+def _moment_share(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, frames: slice,
+                  co: Coefficients, b_c: np.ndarray, d_c: np.ndarray, gt_c: np.ndarray) -> _Share:
+    """:func:`_share` of a piece of a sweep run, from its moments (:mod:`calibrate.arm.moments`)."""
+    K, M = model.K, model.M
+    block = moment_block(model, p, residual, mask, frames, co)
+    b_c[:], d_c[:], gt_c[:] = block.b, block.d, block.gt
+    taken, taken_rhs = eliminate(block.b, block.d, block.gt)
+    own = slice(K, K + 3)
+    return _Share(dense=block.gram[:, :K, :K].sum(axis=0),
+                  markers=block.gram[:, :K, own].transpose(1, 0, 2).reshape(K, 3 * M), counts=block.counts,
+                  gradient=np.concatenate([block.grad[:, :K].sum(axis=0), block.grad[:, own].ravel()]),
+                  reduction=taken, reduction_rhs=taken_rhs, block=block)
+
+
 def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray,
-                     block_frames: int = 4096, visit=None, coupling_bytes: int = COUPLING_BYTES) -> ScalarFrames:
+                     block_frames: int = 4096, visit=None, coupling_bytes: int = COUPLING_BYTES,
+                     min_run: int = MIN_RUN_FRAMES) -> ScalarFrames:
     """The normal equations of the session model over the ``mask`` samples, one angle per frame.
 
-    Assembled block by block of frames (memory stays bounded): the dense columns (base, rows,
-    extras) by BLAS, a marker's block of them against its three columns (its link's rotation on
-    its own rows) by one product per marker (the dense layout puts a marker's rows together), and
-    each marker's own block directly (R^T R = I: its sample count). Each block's frame angles are
-    eliminated as it is assembled (:func:`~calibrate.estimation.schur.eliminate`), so only the
-    reduced system (G x G) and each frame's coupling row (for the back-substitution) are kept.
-    ``residual`` is observed minus predicted (F, M, 3); samples outside ``mask`` do not count,
-    whatever it holds there. ``visit(block)``, when given, is called with every :class:`Block`
-    in the blocks' order (so a caller needing more sums makes no second pass). When the coupling
+    Assembled block by block of frames (memory stays bounded). A sweep's frames (a run of at
+    least ``min_run`` frames, :func:`~calibrate.arm.moments.sweep_runs`) come from the moments of
+    their angles (:mod:`calibrate.arm.moments`). Every other block comes from its dense columns:
+    those of base, rows and extras by BLAS, a marker's block of them against its three columns
+    (its link's rotation on its own rows) by one product per marker (the dense layout puts a
+    marker's rows together), and each marker's own block directly (R^T R = I: its sample count).
+    Each block's frame angles are eliminated as it is assembled
+    (:func:`~calibrate.estimation.schur.eliminate`), so only the reduced system (G x G) and each
+    frame's coupling row (for the back-substitution) are kept. ``residual`` is observed minus
+    predicted (F, M, 3); samples outside ``mask`` do not count, whatever it holds there.
+    ``visit(block)``, when given, is called with every block in the frames' order, a
+    :class:`Block` or a :class:`~calibrate.arm.moments.MomentBlock` (so a caller needing more
+    sums makes no second pass). When the coupling
     rows would take more than ``coupling_bytes``, only the blocks' in flight are held and the
     system's back-substitution recomputes ``b @ dg`` (:func:`coupling_times`).
     """
@@ -170,13 +192,17 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
     reduction = np.zeros((G, G))
     reduction_rhs = np.zeros(G)
     segments = _link_segments(model)
+    pieces, runs = frame_pieces(model.frames, block_frames, min_run)
+    fitted = [coefficients(model, p, first, with_joints=visit is not None) for first, _ in runs]
 
-    def build(start):
-        frames = slice(start, min(start + block_frames, F))
+    def build(piece):
+        frames, run = piece
         rows = b[frames] if keep else np.zeros((frames.stop - frames.start, G))
-        return _share(model, p, residual, mask, frames, segments, rows, d[frames], gt[frames])
+        if run is None:
+            return _share(model, p, residual, mask, frames, segments, rows, d[frames], gt[frames])
+        return _moment_share(model, p, residual, mask, frames, fitted[run], rows, d[frames], gt[frames])
 
-    for share in ordered_map(build, range(0, F, block_frames)):
+    for share in ordered_map(build, pieces):
         a[:K, :K] += share.dense
         a[:K, K:] += share.markers
         for m in range(M):
@@ -189,24 +215,33 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
         del share                                # free this block's columns before more are built
     a[K:, :K] = a[:K, K:].T
     if not keep:
-        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames):
-            return coupling_times(model, p, mask, dg, block_frames)
+        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames, pieces=pieces, fitted=fitted):
+            out = np.zeros(F)
+            dense = [frames for frames, run in pieces if run is None]
+            if dense:
+                out += coupling_times(model, p, mask, dg, block_frames, pieces=dense)
+            for frames, run in pieces:
+                if run is not None:
+                    out[frames] = coupling_rows(model, p, mask, frames, fitted[run]) @ dg
+            return out
     return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
 
 
 def coupling_times(model: SessionModel, p: Parameters, mask: np.ndarray, dg: np.ndarray,
-                   block_frames: int = 4096) -> np.ndarray:
+                   block_frames: int = 4096, pieces=None) -> np.ndarray:
     """``b @ dg`` (F,) for the coupling rows ``b`` of :func:`normal_equations` at ``p``, recomputed block by block.
 
     Each frame's row is its angle column against every global column, so ``b_f @ dg`` is the angle
     column against the Jacobian applied to ``dg``: one pass over the columns, no (F, G) array.
+    ``pieces``: the slices of frames to compute (default all, by blocks of ``block_frames``); 0 elsewhere.
     """
     K, M = model.K, model.M
     F = model.frames.n_frames
     out = np.zeros(F)
     markers = dg[K:].reshape(M, 3)
-    for start in range(0, F, block_frames):
-        frames = slice(start, min(start + block_frames, F))
+    if pieces is None:
+        pieces = [slice(start, min(start + block_frames, F)) for start in range(0, F, block_frames)]
+    for frames in pieces:
         c = model.columns(p, frames)
         block_mask = mask[frames]
         moved = np.tensordot(dg[:K], c.dense, axes=1).transpose(1, 0, 2)              # (B, M, 3)

@@ -30,8 +30,9 @@ from ..estimation.robust import outliers
 from ..estimation.schur import minimise
 from ..kinematics.chain import DHRow
 from .assumptions import _Sums, test_extras
-from .model import KEYS, Extras, FrameSet, Parameters, SessionModel, residual_of, rows_with
+from .model import KEYS, Extras, FrameSet, Parameters, SessionModel, rows_with
 from .normal import normal_equations
+from .residual import residual_of
 
 
 @dataclass(frozen=True, eq=False)

@@ -69,7 +69,7 @@ def _small_session(rng):
 
 def test_normal_equations_by_blocks_equal_the_finite_difference_system():
     """Schur complement, gradient and step of normal_equations (small blocks, missing samples, pinned frames,
-    extras; coupling rows kept or recomputed) equal those of the full Jacobian built from predictions by
+    extras; coupling rows kept or recomputed; sweeps from dense columns or from moments) equal those of the full Jacobian built from predictions by
     finite differences."""
     from calibrate.arm.normal import normal_equations
 
@@ -91,8 +91,11 @@ def test_normal_equations_by_blocks_equal_the_finite_difference_system():
     a, b, l_ = full[:G, :G], full[:G, G:], full[G:, G:]
     schur = a - b @ np.linalg.solve(l_, b.T)
     rhs = gradient[:G] - b @ np.linalg.solve(l_, gradient[G:])
-    for block_frames, coupling_bytes in ((5, 2 ** 30), (4096, 2 ** 30), (5, 0)):   # 0: coupling rows recomputed
-        system = normal_equations(model, p, residual, mask, block_frames, coupling_bytes=coupling_bytes)
+    for block_frames, coupling_bytes, min_run in ((5, 2 ** 30, 10 ** 9), (4096, 2 ** 30, 10 ** 9), (5, 0, 10 ** 9),
+                                                  (4, 2 ** 30, 1), (4, 0, 1)):
+        # 0: coupling rows recomputed; min_run 1: the sweeps from their moments, 10**9: from their dense columns
+        system = normal_equations(model, p, residual, mask, block_frames, coupling_bytes=coupling_bytes,
+                                  min_run=min_run)
         assert callable(system.b) == (coupling_bytes == 0)
         np.testing.assert_allclose(system.schur, schur, rtol=1e-6, atol=1e-7 * np.abs(schur).max())
         np.testing.assert_allclose(system.rhs, rhs, rtol=1e-6, atol=1e-7 * np.abs(rhs).max())

@@ -1,0 +1,242 @@
+"""A sweep's predictions and share of the normal equations from the basis of its frames' angles.
+
+In a sweep one joint moves and every other reading stays: the links before the joint stand
+still and the ones beyond it move rigidly with it. Every Jacobian column of a marker sample is
+then a fixed function of the frame's angle theta that is affine in the basis
+
+    u(theta) = (cos theta, sin theta, 1)  (revolute)      u(theta) = (theta, 1)  (prismatic)
+
+(a point or a direction beyond the joint is the joint's motion applied to a constant one; a
+column of a parameter before it is a fixed screw applied to such a point). So marker m's column
+k at frame f is ``Q[m, :, k] @ u(theta_f)``, and the coefficients ``Q`` come from the model's
+own columns (:meth:`~calibrate.arm.model.SessionModel.columns`) at as many sample angles as the
+basis has: no new derivative is written here, and the recovery is exact up to rounding.
+
+Every sum the normal equations and the assumption tests need over the frames of a sweep is then
+a bilinear form in each marker's moments ``sum_f w u u^T`` and ``sum_f w e u^T`` (w: the
+sample's mask, e: its residual), and each frame's coupling to its own angle a linear map of
+``w u u^T``: work of order frames x markers instead of frames x markers x parameters. A marker's
+columns are, in this order: the dense ones (base, free rows, extras: K), its own three (its link's
+rotation), the frame's angle, and, for the assumption tests, every joint's reading.
+
+A marker's predicted position is such a function too (:func:`predictions`), so a sweep's
+residuals cost one small product per block instead of a chain per frame. Sweeps shorter than
+:data:`MIN_RUN_FRAMES` and every other frame (static poses, a sweep during which another joint
+moved) keep the dense columns and the chain.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..kinematics.chain import PRISMATIC
+from .model import FrameSet, Parameters, SessionModel
+
+#: a sweep of fewer frames is assembled from its dense columns (the moments' set-up costs about as
+#: much as this many frames of dense columns)
+MIN_RUN_FRAMES = 64
+
+
+def sweep_runs(frames: FrameSet, min_frames: int = MIN_RUN_FRAMES) -> list[tuple[int, int]]:
+    """(first, last + 1) of every run of frames the moments can assemble.
+
+    A run is a stretch of consecutive frames of one group whose moving joint is a joint (not a
+    static pose) and whose every other reading is the same in each of its frames, with at least
+    ``min_frames`` frames.
+    """
+    groups = frames.groups
+    edges = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1], True])
+    out = []
+    for first, last in zip(edges[:-1].tolist(), edges[1:].tolist()):
+        joint = int(frames.moving[first])
+        if last - first < min_frames or joint < 0 or np.any(frames.moving[first:last] != joint):
+            continue
+        others = np.delete(frames.configurations[first:last], joint, axis=1)
+        if np.all(others == others[0]):
+            out.append((first, last))
+    return out
+
+
+def basis(kind: str, theta: np.ndarray) -> np.ndarray:
+    """u(theta) of every angle (B,), shape (B, 3) (revolute) or (B, 2) (prismatic)."""
+    theta = np.asarray(theta, dtype=float)
+    if kind == PRISMATIC:
+        return np.stack([theta, np.ones_like(theta)], axis=-1)
+    return np.stack([np.cos(theta), np.sin(theta), np.ones_like(theta)], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class Coefficients:
+    """A run's columns as affine functions of u(theta): column k of marker m is ``q[m, :, k] @ u(theta)``."""
+
+    q: np.ndarray               #: (M, 3, C, nb): C = K dense, 3 own, the angle, then (with_joints) n joints
+    kind: str                   #: the moving joint's kind (the basis)
+    group: int
+    K: int
+
+    @property
+    def angle(self) -> int:
+        """Index of the angle's column."""
+        return self.K + 3
+
+
+def _sample_angles(kind: str) -> np.ndarray:
+    """The angles a run's functions are evaluated at: as many as the basis has, well apart."""
+    return np.array([0.0, 1.0]) if kind == PRISMATIC else np.array([0.0, 0.5 * math.pi, math.pi])
+
+
+def _sampled(model: SessionModel, p: Parameters, first: int):
+    """(model, parameters) of frames like the run's starting at ``first`` (same group, same other readings,
+    angle free) at the :func:`_sample_angles` of its joint, with the chain of ``p``."""
+    fs = model.frames
+    joint, group = int(fs.moving[first]), int(fs.groups[first])
+    angles = _sample_angles(model.kinds[joint])
+    count = len(angles)
+    samples = FrameSet(observations=np.zeros((count, model.M, 3)),
+                       configurations=np.tile(fs.configurations[first], (count, 1)),
+                       moving=np.full(count, joint), pinned=np.zeros(count, dtype=bool),
+                       groups=np.full(count, group), group_names=fs.group_names)
+    at = replace(p, theta=angles)
+    sampled = SessionModel.__new__(SessionModel)
+    sampled.__dict__.update(model.__dict__)
+    sampled.__dict__.pop("_kept", None)
+    sampled.frames = samples
+    sampled._chain = (at, model.chain(p))
+    return sampled, at
+
+
+def _solved(kind: str, values: np.ndarray) -> np.ndarray:
+    """The basis coefficients (..., nb) of functions given by their ``values`` (s, ...) at the sample angles."""
+    inverse = np.linalg.inv(basis(kind, _sample_angles(kind)))                    # values[s] = sum_a c[..., a] u_a(s)
+    return np.ascontiguousarray(np.moveaxis(np.tensordot(inverse, values, axes=(1, 0)), 0, -1))
+
+
+def coefficients(model: SessionModel, p: Parameters, first: int, with_joints: bool) -> Coefficients:
+    """The :class:`Coefficients` at ``p`` of the run starting at frame ``first`` (:func:`sweep_runs`).
+
+    The model's columns are evaluated at sample angles (0, pi/2, pi; 0 and 1 for a prismatic
+    joint) in frames like the run's (same group, same other readings, angle free) and solved for
+    the basis coefficients.
+    """
+    sampled, at = _sampled(model, p, first)
+    kind = model.kinds[int(model.frames.moving[first])]
+    c = sampled.columns(at, slice(0, len(at.theta)))
+    parts = [c.dense.transpose(2, 1, 3, 0), c.rotations, c.angle[..., None]]          # (s, M, 3, .)
+    if with_joints:
+        parts.append(sampled.joint_columns(c).transpose(2, 1, 3, 0))
+    q = _solved(kind, np.concatenate(parts, axis=-1))                                 # (M, 3, C, nb)
+    return Coefficients(q=q, kind=kind, group=int(model.frames.groups[first]), K=model.K)
+
+
+def prediction_coefficients(model: SessionModel, p: Parameters, first: int) -> tuple[str, np.ndarray]:
+    """(kind, (M, 3, nb)): every marker's predicted position in the run starting at ``first`` as an affine
+    function of u(theta), at ``p`` (:func:`predictions`)."""
+    sampled, at = _sampled(model, p, first)
+    kind = model.kinds[int(model.frames.moving[first])]
+    return kind, _solved(kind, sampled.predict(at, slice(0, len(at.theta))))
+
+
+def predictions(p: Parameters, frames: slice, fitted: tuple[str, np.ndarray]) -> np.ndarray:
+    """Every marker's predicted position (B, M, 3) in frames of a run, from its :func:`prediction_coefficients`."""
+    kind, coefficients_ = fitted
+    M, _, nb = coefficients_.shape
+    u = basis(kind, p.theta[frames])
+    return (u @ coefficients_.reshape(3 * M, nb).T).reshape(len(u), M, 3)
+
+
+def pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):
+    """The frames in order, in pieces of at most ``block_frames``: ([(slice, run index or None), ...], runs).
+
+    The runs are :func:`sweep_runs`: their pieces are computed from the runs' coefficients (run
+    index), every other frame from the session model itself (None).
+    """
+    runs = sweep_runs(frames, min_run)
+
+    def cut(first, last, run):
+        return [(slice(s, min(s + block_frames, last)), run) for s in range(first, last, block_frames)]
+
+    out, at = [], 0
+    for index, (first, last) in enumerate(runs):
+        out += cut(at, first, None) + cut(first, last, index)
+        at = last
+    return out + cut(at, frames.n_frames, None), runs
+
+
+@dataclass(frozen=True, eq=False)
+class MomentBlock:
+    """One piece of a run, as :func:`calibrate.arm.normal.normal_equations`' ``visit`` sees it.
+
+    Sums over its frames per marker (masked), and each frame's coupling to its angle.
+    """
+
+    frames: slice
+    group: int
+    gram: np.ndarray            #: (M, C, C) sums of products of a marker's columns
+    grad: np.ndarray            #: (M, C) sums of a marker's columns times its residual
+    counts: np.ndarray          #: (M,) samples per marker
+    own: np.ndarray             #: (B, M, 3) each frame's markers' own columns against its angle's
+    joint_coupling: np.ndarray  #: (B, n) each frame's joints' columns against its angle's (n = 0 without them)
+    b: np.ndarray               #: (B, G) the frames' coupling rows
+    d: np.ndarray               #: (B,) their curvatures (0 for a pinned frame)
+    gt: np.ndarray              #: (B,) their gradients
+    K: int
+
+    @property
+    def joints(self) -> slice:
+        """Columns of the joints' readings (empty without them)."""
+        return slice(self.K + 4, self.gram.shape[1])
+
+
+def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients):
+    """(u (B, nb), w (B, M), the angle weights (B,), z (B, nb^2), rows (B, G), d (B,), joints (B, n), own (B, M, 3))
+    of a piece: each frame's columns against its angle's (masked), summed over its markers where they are
+    global columns (the dense ones, the angle's, the joints') and by marker for the markers' own."""
+    u = basis(co.kind, p.theta[frames])
+    w = mask[frames].astype(float)
+    active = (~model.frames.pinned[frames]).astype(float)
+    size, nb = u.shape
+    q, K = co.q, co.K
+    M, _, C, _ = q.shape
+    # h[m, k, a, c] = sum_i q[m, i, k, a] q[m, i, angle, c]: a column against the angle's, as a form in u u^T
+    h = np.matmul(q.transpose(0, 2, 3, 1), q[:, None, :, co.angle, :]).reshape(M, C, nb * nb)
+    z = (u[:, :, None] * u[:, None, :]).reshape(size, nb * nb)                       # (B, nb^2)
+    summed = np.r_[np.arange(K), np.arange(K + 3, C)]                                # dense, angle, joints
+    if w.all():                     # every sample there: the markers' sums first, then one product per kind
+        shared = (z @ h[:, summed].sum(axis=0).T) * active[:, None]
+        own = (z @ h[:, K:K + 3].reshape(3 * M, nb * nb).T).reshape(size, M, 3) * active[:, None, None]
+    else:
+        weighted = (w * active[:, None])[:, :, None] * z[:, None, :]                 # (B, M, nb^2)
+        shared = weighted.reshape(size, M * nb * nb) @ h[:, summed].transpose(0, 2, 1).reshape(M * nb * nb, -1)
+        own = np.matmul(weighted.transpose(1, 0, 2), h[:, K:K + 3].transpose(0, 2, 1)).transpose(1, 0, 2)
+    b = np.empty((size, K + 3 * M))
+    b[:, :K] = shared[:, :K]
+    b[:, K:] = own.reshape(size, 3 * M)
+    return u, w, active, z, b, shared[:, K], shared[:, K + 1:], own
+
+
+def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, frames: slice,
+                 co: Coefficients) -> MomentBlock:
+    """The sums of one piece of a run (frames ``frames``, all in the run of ``co``)."""
+    u, w, active, z, b, d, joint_coupling, own = _frame_terms(model, p, mask, frames, co)
+    size, nb = u.shape
+    q = co.q
+    M, _, C, _ = q.shape
+    e = residual[frames] * w[..., None]                                               # (B, M, 3)
+    moments = (w.T @ z).reshape(M, 1, nb, nb)                                        # sum_f w u u^T
+    with_residual = (e.reshape(size, 3 * M).T @ u).reshape(M, 3 * nb, 1)            # sum_f w e u^T, rows (i, a)
+    by_column = q.transpose(0, 2, 1, 3).reshape(M, C, 3 * nb)                       # columns (i, a)
+    weighted = np.matmul(q, moments).transpose(0, 2, 1, 3).reshape(M, C, 3 * nb)
+    gram = np.matmul(weighted, by_column.transpose(0, 2, 1))                         # (M, C, C)
+    grad = np.matmul(by_column, with_residual)[..., 0]                               # (M, C)
+    angle = u @ q[:, :, co.angle, :].reshape(3 * M, nb).T                            # (B, 3M) the angle's columns
+    gt = (e.reshape(size, 3 * M) * angle).sum(axis=1) * active
+    return MomentBlock(frames=frames, group=co.group, gram=gram, grad=grad, counts=w.sum(axis=0), own=own,
+                       joint_coupling=joint_coupling, b=b, d=d, gt=gt, K=co.K)
+
+
+def coupling_rows(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> np.ndarray:
+    """The coupling rows (B, G) of one piece of a run again (the back-substitution's, without the sums)."""
+    return _frame_terms(model, p, mask, frames, co)[4]

@@ -1,0 +1,111 @@
+"""A sweep's normal equations, assumption-test sums and predictions from moments (issue 14) equal the dense ones.
+
+The dense columns are the reference here; ``tests/arm/test_session_model.py`` holds both against a
+Jacobian built by finite differences of the predictions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from calibrate.arm.assumptions import _Sums
+from calibrate.arm.model import Extras, FrameSet, SessionModel
+from calibrate.arm.moments import basis, pieces, sweep_runs
+from calibrate.arm.normal import normal_equations
+from calibrate.arm.residual import residual_of
+from calibrate.kinematics.chain import chain_from_dh, load_model
+from calibrate.kinematics.dh import ParallelThresholds, dh_chain_rows, fixed_parameters
+
+DENSE = 10 ** 9          # min_run: no run is long enough, every frame from its dense columns
+
+
+def _session(robot: str, home_deg, rng, *, frames=90, missing=0.1, links=(1, 2, 2, 3, 4, 5, 6, 6)):
+    """Sweeps of ``frames`` frames of every joint (the first frame pinned), 4 static poses, both kinds of extras."""
+    nominal = load_model(robot)
+    home = np.array([np.radians(h) if j.kind == "revolute" else h for h, j in zip(home_deg, nominal.joints)])
+    rows, _ = dh_chain_rows(nominal, home)
+    n = len(rows)
+    q = np.tile(home, (n * frames + 4, 1))
+    moving = np.r_[np.repeat(np.arange(n), frames), [-1] * 4]
+    groups = np.r_[np.repeat(np.arange(n), frames), [n] * 4]
+    for j, joint in enumerate(nominal.joints):
+        q[j * frames:(j + 1) * frames, j] += np.linspace(0.0, 0.3 if joint.kind == "prismatic" else 2.5, frames)
+    q[n * frames:] += rng.uniform(-0.3, 0.3, (4, n))
+    local = rng.uniform(-0.1, 0.1, (len(links), 3))
+    pinned = (np.arange(len(q)) % frames == 0) & (moving >= 0)
+    fs = FrameSet(observations=np.zeros((len(q), len(links), 3)), configurations=q, moving=moving, pinned=pinned,
+                  groups=groups, group_names=tuple(f"g{g}" for g in range(n + 1)))
+    _, directions = chain_from_dh(rows).axis_lines(home)
+    model = SessionModel(rows, fixed_parameters(rows, directions, ParallelThresholds()), fs, list(links),
+                         Extras(offsets=((2, 4),), shifts=((5, 3),)))
+    theta = np.where(moving >= 0, q[np.arange(len(q)), np.maximum(moving, 0)], 0.0)
+    p = model.parameters(rows, np.eye(4), local, theta)
+    p = model.step(p, rng.normal(0, 1e-3, model.G), rng.normal(0, 1e-3, len(q)))     # extras away from 0
+    residual = rng.normal(0.0, 1e-3, (len(q), len(links), 3))
+    mask = rng.random((len(q), len(links))) >= missing
+    return model, p, residual, mask
+
+
+def _relative(a, b):
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def test_sweep_runs_are_the_sweeps_whose_other_readings_stay():
+    model, *_ = _session("ur5", [20, -70, 80, -100, -90, 30], np.random.default_rng(1))
+    fs = model.frames
+    assert sweep_runs(fs, 64) == [(j * 90, (j + 1) * 90) for j in range(6)]       # the static poses are not one
+    assert sweep_runs(fs, 91) == []
+    q = fs.configurations.copy()
+    q[100, 3] += 1e-9                                                            # another joint moves in sweep 1
+    other = FrameSet(fs.observations, q, fs.moving, fs.pinned, fs.groups, fs.group_names)
+    assert (90, 180) not in sweep_runs(other, 64) and len(sweep_runs(other, 64)) == 5
+    parts, runs = pieces(fs, 50, 64)
+    assert [(s.start, s.stop) for s, _ in parts][:3] == [(0, 50), (50, 90), (90, 140)]
+    assert parts[-1] == (slice(540, 544), None) and {r for _, r in parts} == set(range(6)) | {None}
+
+
+@pytest.mark.parametrize("robot, home, missing", [
+    ("ur5", [20, -70, 80, -100, -90, 30], 0.1),
+    ("ur5", [20, -70, 80, -100, -90, 30], 0.0),                    # every sample there: the markers' sums first
+    ("stanford_arm", [10, 60, 0.45, 20, 40, 10], 0.1),             # a prismatic joint: the basis (theta, 1)
+])
+def test_normal_equations_from_moments_equal_the_dense_columns(robot, home, missing):
+    model, p, residual, mask = _session(robot, home, np.random.default_rng(7), missing=missing)
+    out = {}
+    for name, min_run in (("dense", DENSE), ("moments", 1)):
+        sums = _Sums(model, residual, mask)
+        system = normal_equations(model, p, residual, mask, 40, visit=sums.add, min_run=min_run)
+        recomputed = normal_equations(model, p, residual, mask, 40, coupling_bytes=0, min_run=min_run)
+        out[name] = system, sums, recomputed
+    (dense, dense_sums, _), (moments, moment_sums, recomputed) = out["dense"], out["moments"]
+    for key in ("schur", "rhs", "b", "d", "gt"):
+        assert _relative(getattr(moments, key), getattr(dense, key)) < 1e-12, key
+    assert np.abs(dense.schur).max() > 0 and np.abs(dense.b).max() > 0
+    for key in dense_sums.off:
+        assert _relative(moment_sums.off[key], dense_sums.off[key]) < 1e-12, key
+    for key in dense_sums.sh:
+        assert _relative(moment_sums.sh[key], dense_sums.sh[key]) < 1e-12, key
+    dg = np.random.default_rng(2).normal(size=model.G)
+    assert callable(recomputed.b)
+    assert _relative(recomputed.b(dg), dense.b @ dg) < 1e-12
+    assert _relative(recomputed.schur, dense.schur) < 1e-12
+
+
+@pytest.mark.parametrize("robot, home", [("ur5", [20, -70, 80, -100, -90, 30]), ("stanford_arm", [10, 60, 0.45, 20, 40, 10])])
+def test_predictions_of_sweeps_from_their_coefficients_equal_the_chain(robot, home):
+    model, p, _, mask = _session(robot, home, np.random.default_rng(3))
+    observed = model.predict(p, slice(None)) + np.random.default_rng(4).normal(0, 1e-3, mask.shape + (3,))
+    observed[~mask] = np.nan
+    fs = model.frames
+    model.frames = FrameSet(observed, fs.configurations, fs.moving, fs.pinned, fs.groups, fs.group_names)
+    by_runs, cost = residual_of(model, p, 40, mask, min_run=1)
+    by_chain, chain_cost = residual_of(model, p, 40, mask, min_run=DENSE)
+    np.testing.assert_allclose(by_runs, by_chain, rtol=0, atol=1e-13)
+    assert abs(cost - chain_cost) < 1e-12 * chain_cost and np.all(by_runs[~mask] == 0.0)
+
+
+def test_basis_of_both_kinds():
+    theta = np.array([0.0, 0.5, -2.0])
+    np.testing.assert_array_equal(basis("revolute", theta), np.c_[np.cos(theta), np.sin(theta), np.ones(3)])
+    np.testing.assert_array_equal(basis("prismatic", theta), np.c_[theta, np.ones(3)])
