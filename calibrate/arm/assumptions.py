@@ -119,7 +119,7 @@ class _Sums:
         sh["ac"][group, :, :, :K] += block.gram[:, own, :K]
         for m in range(M):
             sh["ac"][group, m, :, K + 3 * m:K + 3 * m + 3] += block.counts[m] * np.eye(3)
-        sh["d"][group] += np.einsum("bmi,bmj->mij", weighted, coupling)
+        sh["d"][group] += np.matmul(weighted.transpose(1, 2, 0), coupling.transpose(1, 0, 2))
         sh["ac"][group] -= (weighted.reshape(size, 3 * M).T @ b_c).reshape(M, 3, G)
         sh["u"][group] += block.grad[:, own] - (weighted * gt[:, None, None]).sum(axis=0)
         # offsets

@@ -83,22 +83,24 @@ class Coefficients:
         return self.K + 3
 
 
-def _sample_angles(kind: str) -> np.ndarray:
-    """The angles a run's functions are evaluated at: as many as the basis has, well apart."""
-    return np.array([0.0, 1.0]) if kind == PRISMATIC else np.array([0.0, 0.5 * math.pi, math.pi])
+#: every run is sampled at three angles, well apart (a prismatic joint's basis uses the first two)
+_ANGLES = {"revolute": np.array([0.0, 0.5 * math.pi, math.pi]), PRISMATIC: np.array([0.0, 1.0, 0.5])}
+_SAMPLES = 3
 
 
-def _sampled(model: SessionModel, p: Parameters, first: int):
-    """(model, parameters) of frames like the run's starting at ``first`` (same group, same other readings,
-    angle free) at the :func:`_sample_angles` of its joint, with the chain of ``p``."""
+def _sampled(model: SessionModel, p: Parameters, firsts):
+    """(model, parameters) of frames like the runs' starting at ``firsts`` (each run's group and other
+    readings, angle free), three per run at its joint's sample angles, with the chain of ``p``: the
+    runs' functions evaluated in one call of the model."""
     fs = model.frames
-    joint, group = int(fs.moving[first]), int(fs.groups[first])
-    angles = _sample_angles(model.kinds[joint])
-    count = len(angles)
+    firsts = np.asarray(firsts, dtype=int)
+    joints = fs.moving[firsts]
+    count = _SAMPLES * len(firsts)
+    angles = np.concatenate([_ANGLES[model.kinds[joint]] for joint in joints])
     samples = FrameSet(observations=np.zeros((count, model.M, 3)),
-                       configurations=np.tile(fs.configurations[first], (count, 1)),
-                       moving=np.full(count, joint), pinned=np.zeros(count, dtype=bool),
-                       groups=np.full(count, group), group_names=fs.group_names)
+                       configurations=np.repeat(fs.configurations[firsts], _SAMPLES, axis=0),
+                       moving=np.repeat(joints, _SAMPLES), pinned=np.zeros(count, dtype=bool),
+                       groups=np.repeat(fs.groups[firsts], _SAMPLES), group_names=fs.group_names)
     at = replace(p, theta=angles)
     sampled = SessionModel.__new__(SessionModel)
     sampled.__dict__.update(model.__dict__)
@@ -109,34 +111,47 @@ def _sampled(model: SessionModel, p: Parameters, first: int):
 
 
 def _solved(kind: str, values: np.ndarray) -> np.ndarray:
-    """The basis coefficients (..., nb) of functions given by their ``values`` (s, ...) at the sample angles."""
-    inverse = np.linalg.inv(basis(kind, _sample_angles(kind)))                    # values[s] = sum_a c[..., a] u_a(s)
-    return np.ascontiguousarray(np.moveaxis(np.tensordot(inverse, values, axes=(1, 0)), 0, -1))
+    """The basis coefficients (..., nb) of functions given by their ``values`` (3, ...) at the sample angles."""
+    nb = 2 if kind == PRISMATIC else 3
+    inverse = np.linalg.inv(basis(kind, _ANGLES[kind][:nb]))                    # values[s] = sum_a c[..., a] u_a(s)
+    return np.ascontiguousarray(np.moveaxis(np.tensordot(inverse, values[:nb], axes=(1, 0)), 0, -1))
 
 
-def coefficients(model: SessionModel, p: Parameters, first: int, with_joints: bool) -> Coefficients:
-    """The :class:`Coefficients` at ``p`` of the run starting at frame ``first`` (:func:`sweep_runs`).
+def coefficients(model: SessionModel, p: Parameters, firsts, with_joints: bool) -> list[Coefficients]:
+    """The :class:`Coefficients` at ``p`` of the runs starting at the frames ``firsts`` (:func:`sweep_runs`).
 
-    The model's columns are evaluated at sample angles (0, pi/2, pi; 0 and 1 for a prismatic
-    joint) in frames like the run's (same group, same other readings, angle free) and solved for
+    The model's columns are evaluated at sample angles (0, pi/2, pi; 0 and 1 m for a prismatic
+    joint) in frames like each run's (same group, same other readings, angle free) and solved for
     the basis coefficients.
     """
-    sampled, at = _sampled(model, p, first)
-    kind = model.kinds[int(model.frames.moving[first])]
+    if not len(firsts):
+        return []
+    sampled, at = _sampled(model, p, firsts)
     c = sampled.columns(at, slice(0, len(at.theta)))
     parts = [c.dense.transpose(2, 1, 3, 0), c.rotations, c.angle[..., None]]          # (s, M, 3, .)
     if with_joints:
         parts.append(sampled.joint_columns(c).transpose(2, 1, 3, 0))
-    q = _solved(kind, np.concatenate(parts, axis=-1))                                 # (M, 3, C, nb)
-    return Coefficients(q=q, kind=kind, group=int(model.frames.groups[first]), K=model.K)
+    values = np.concatenate(parts, axis=-1)
+    out = []
+    for k, first in enumerate(firsts):
+        kind = model.kinds[int(model.frames.moving[first])]
+        q = _solved(kind, values[_SAMPLES * k:_SAMPLES * (k + 1)])                    # (M, 3, C, nb)
+        out.append(Coefficients(q=q, kind=kind, group=int(model.frames.groups[first]), K=model.K))
+    return out
 
 
-def prediction_coefficients(model: SessionModel, p: Parameters, first: int) -> tuple[str, np.ndarray]:
-    """(kind, (M, 3, nb)): every marker's predicted position in the run starting at ``first`` as an affine
-    function of u(theta), at ``p`` (:func:`predictions`)."""
-    sampled, at = _sampled(model, p, first)
-    kind = model.kinds[int(model.frames.moving[first])]
-    return kind, _solved(kind, sampled.predict(at, slice(0, len(at.theta))))
+def prediction_coefficients(model: SessionModel, p: Parameters, firsts) -> list[tuple[str, np.ndarray]]:
+    """[(kind, (M, 3, nb)), ...]: every marker's predicted position in each run starting at ``firsts`` as an
+    affine function of u(theta), at ``p`` (:func:`predictions`)."""
+    if not len(firsts):
+        return []
+    sampled, at = _sampled(model, p, firsts)
+    values = sampled.predict(at, slice(0, len(at.theta)))
+    out = []
+    for k, first in enumerate(firsts):
+        kind = model.kinds[int(model.frames.moving[first])]
+        out.append((kind, _solved(kind, values[_SAMPLES * k:_SAMPLES * (k + 1)])))
+    return out
 
 
 def predictions(p: Parameters, frames: slice, fitted: tuple[str, np.ndarray]) -> np.ndarray:
@@ -147,22 +162,27 @@ def predictions(p: Parameters, frames: slice, fitted: tuple[str, np.ndarray]) ->
     return (u @ coefficients_.reshape(3 * M, nb).T).reshape(len(u), M, 3)
 
 
-def pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):
-    """The frames in order, in pieces of at most ``block_frames``: ([(slice, run index or None), ...], runs).
+#: frames of a run's piece at most (its arrays are a few per frame and marker; a dense block's are per parameter too)
+RUN_PIECE_FRAMES = 8192
 
-    The runs are :func:`sweep_runs`: their pieces are computed from the runs' coefficients (run
-    index), every other frame from the session model itself (None).
+
+def pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):
+    """The frames in order, in pieces: ([(slice, run index or None), ...], runs).
+
+    The runs are :func:`sweep_runs`: their pieces (at most :data:`RUN_PIECE_FRAMES`, or
+    ``block_frames`` if more) are computed from the runs' coefficients (run index), every other
+    frame in pieces of at most ``block_frames`` from the session model itself (None).
     """
     runs = sweep_runs(frames, min_run)
 
-    def cut(first, last, run):
-        return [(slice(s, min(s + block_frames, last)), run) for s in range(first, last, block_frames)]
+    def cut(first, last, run, size):
+        return [(slice(s, min(s + size, last)), run) for s in range(first, last, size)]
 
     out, at = [], 0
     for index, (first, last) in enumerate(runs):
-        out += cut(at, first, None) + cut(first, last, index)
+        out += cut(at, first, None, block_frames) + cut(first, last, index, max(block_frames, RUN_PIECE_FRAMES))
         at = last
-    return out + cut(at, frames.n_frames, None), runs
+    return out + cut(at, frames.n_frames, None, block_frames), runs
 
 
 @dataclass(frozen=True, eq=False)

@@ -193,7 +193,7 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
     reduction_rhs = np.zeros(G)
     segments = _link_segments(model)
     pieces, runs = frame_pieces(model.frames, block_frames, min_run)
-    fitted = [coefficients(model, p, first, with_joints=visit is not None) for first, _ in runs]
+    fitted = coefficients(model, p, [first for first, _ in runs], with_joints=visit is not None)
 
     def build(piece):
         frames, run = piece

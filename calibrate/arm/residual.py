@@ -24,7 +24,7 @@ def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, ma
     out = np.empty(obs.shape)
     model.keep_predictions(p)
     parts, runs = pieces(model.frames, block_frames, min_run)
-    fitted = [prediction_coefficients(model, p, first) for first, _ in runs]
+    fitted = prediction_coefficients(model, p, [first for first, _ in runs])
 
     def block(piece):
         frames, run = piece

@@ -29,7 +29,6 @@ from ..io.capture import Capture
 from ..io.reader import read_captures
 from ..io.session import ArmSession, Sweep
 from ..kinematics.chain import REVOLUTE
-from ..kinematics.geometry import rotation_about
 
 MIN_ARC = math.radians(3.0)         #: a revolute sweep below this is refused
 WEAK_ARC = math.radians(30.0)       #: below this, a warning
@@ -364,9 +363,10 @@ def _home_samples(path: np.ndarray, fit: AxisFit, angles: np.ndarray, on_moving_
         return path[np.isfinite(path).all(axis=1)]
     if fit.kind == PRISMATIC:
         return samples - motion[:, None] * fit.direction
-    rel = samples - fit.point
-    rotations = rotation_about(fit.direction, -motion)
-    return np.einsum("nij,nj->ni", rotations, rel) + fit.point
+    rel = samples - fit.point                                    # turned by -motion about the axis (Rodrigues)
+    axis = fit.direction / np.linalg.norm(fit.direction)
+    c, s = np.cos(motion)[:, None], -np.sin(motion)[:, None]
+    return rel * c + np.cross(axis, rel) * s + np.outer(rel @ axis, axis) * (1.0 - c) + fit.point
 
 
 def home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, AxisFit],

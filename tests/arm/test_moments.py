@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from calibrate.arm.assumptions import _Sums
+from calibrate.arm import moments
 from calibrate.arm.model import Extras, FrameSet, SessionModel
 from calibrate.arm.moments import basis, pieces, sweep_runs
 from calibrate.arm.normal import normal_equations
@@ -51,7 +52,7 @@ def _relative(a, b):
     return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
 
 
-def test_sweep_runs_are_the_sweeps_whose_other_readings_stay():
+def test_sweep_runs_are_the_sweeps_whose_other_readings_stay(monkeypatch):
     model, *_ = _session("ur5", [20, -70, 80, -100, -90, 30], np.random.default_rng(1))
     fs = model.frames
     assert sweep_runs(fs, 64) == [(j * 90, (j + 1) * 90) for j in range(6)]       # the static poses are not one
@@ -60,9 +61,13 @@ def test_sweep_runs_are_the_sweeps_whose_other_readings_stay():
     q[100, 3] += 1e-9                                                            # another joint moves in sweep 1
     other = FrameSet(fs.observations, q, fs.moving, fs.pinned, fs.groups, fs.group_names)
     assert (90, 180) not in sweep_runs(other, 64) and len(sweep_runs(other, 64)) == 5
-    parts, runs = pieces(fs, 50, 64)
-    assert [(s.start, s.stop) for s, _ in parts][:3] == [(0, 50), (50, 90), (90, 140)]
-    assert parts[-1] == (slice(540, 544), None) and {r for _, r in parts} == set(range(6)) | {None}
+    parts, runs = pieces(fs, 3, 64)
+    assert [(s.start, s.stop, r) for s, r in parts][:2] == [(0, 90, 0), (90, 180, 1)]
+    assert [(s.start, s.stop, r) for s, r in parts][-2:] == [(540, 543, None), (543, 544, None)]
+    monkeypatch.setattr(moments, "RUN_PIECE_FRAMES", 50)           # a run's pieces: at most this, or block_frames
+    parts, runs = pieces(fs, 3, 64)
+    assert [(s.start, s.stop, r) for s, r in parts][:3] == [(0, 50, 0), (50, 90, 0), (90, 140, 1)]
+    assert {r for _, r in parts} == set(range(6)) | {None} and runs == sweep_runs(fs, 64)
 
 
 @pytest.mark.parametrize("robot, home, missing", [
