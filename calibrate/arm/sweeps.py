@@ -348,25 +348,34 @@ def sweep_angles(fit: AxisFit, capture: Capture, readings: np.ndarray | None = N
     return angles_about_line(paths, fit.point, fit.direction)
 
 
-def _home_samples(path: np.ndarray, fit: AxisFit, angles: np.ndarray, on_moving_link: bool,
-                  label: str, offset: float = 0.0) -> np.ndarray:
-    """Samples of a marker path brought back to the home configuration (undo the sweep's motion).
+def _home_sums(capture: Capture, labels: list, on_moving_link: np.ndarray, fit: AxisFit, angles: np.ndarray,
+               offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Sums (L, 3) and counts (L,) of the samples of markers ``labels`` of one sweep brought back to the home
+    configuration (the sweep's motion undone for those ``on_moving_link`` (L,)).
 
     ``angles`` is the motion since the first frame, ``offset`` the first frame's reading less the
-    home reading. Samples the sweep's fit rejected as outliers are left out."""
-    path = path.copy()
-    if fit.rejected is not None and label in fit.markers:
-        path[fit.rejected[:, fit.markers.index(label)]] = np.nan
-    valid = np.isfinite(path).all(axis=1) & np.isfinite(angles)
-    samples, motion = path[valid], angles[valid] + offset
-    if not on_moving_link or not len(samples):
-        return path[np.isfinite(path).all(axis=1)]
-    if fit.kind == PRISMATIC:
-        return samples - motion[:, None] * fit.direction
-    rel = samples - fit.point                                    # turned by -motion about the axis (Rodrigues)
-    axis = fit.direction / np.linalg.norm(fit.direction)
-    c, s = np.cos(motion)[:, None], -np.sin(motion)[:, None]
-    return rel * c + np.cross(axis, rel) * s + np.outer(rel @ axis, axis) * (1.0 - c) + fit.point
+    home reading. Samples the sweep's fit rejected as outliers are left out. A marker on the
+    moving link none of whose samples has an angle keeps its samples as they are."""
+    paths = np.stack([capture.marker(label) for label in labels], axis=1)            # (T, L, 3), a copy
+    if fit.rejected is not None:
+        for k, label in enumerate(labels):
+            if label in fit.markers:
+                paths[fit.rejected[:, fit.markers.index(label)], k] = np.nan
+    finite = np.isfinite(paths).all(axis=2)                                           # (T, L)
+    valid = finite & np.isfinite(angles)[:, None]
+    turned_back = on_moving_link & valid.any(axis=0)
+    used = np.where(turned_back, valid, finite)
+    if turned_back.any():
+        motion = np.where(np.isfinite(angles), angles, 0.0) + offset
+        if fit.kind == PRISMATIC:
+            home = paths - motion[:, None, None] * fit.direction
+        else:                                                       # turned by -motion about the axis (Rodrigues)
+            rel = paths - fit.point
+            axis = fit.direction / np.linalg.norm(fit.direction)
+            c, s = np.cos(motion)[:, None, None], -np.sin(motion)[:, None, None]
+            home = rel * c + np.cross(axis, rel) * s + (rel @ axis)[..., None] * axis * (1.0 - c) + fit.point
+        paths = np.where(turned_back[None, :, None], home, paths)
+    return np.where(used[..., None], paths, 0.0).sum(axis=0), used.sum(axis=0)
 
 
 def home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, AxisFit],
@@ -380,16 +389,20 @@ def home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, Ax
     ``reach`` (joint -> last link) leaves out, for a coupled sweep, the markers beyond the next
     joint it moves (they do not turn about its axis alone).
     """
-    out = {}
     reach = reach or {}
-    for label, link in links.items():
-        gathered = [_home_samples(capture.marker(label), fits[joint], angles[joint], link > joint, label,
-                                  (offsets or {}).get(joint, 0.0))
-                    for joint, capture in captures.items() if label in capture.labels and link <= reach.get(joint, link)]
-        gathered = [g for g in gathered if len(g)]
-        if gathered:
-            out[label] = np.concatenate(gathered).mean(axis=0)
-    return out
+    sums = {label: np.zeros(3) for label in links}
+    counts = dict.fromkeys(links, 0)
+    for joint, capture in captures.items():
+        labels = [label for label, link in links.items()
+                  if label in capture.labels and link <= reach.get(joint, link)]
+        if not labels:
+            continue
+        moving = np.array([links[label] > joint for label in labels])
+        total, count = _home_sums(capture, labels, moving, fits[joint], angles[joint], (offsets or {}).get(joint, 0.0))
+        for label, t, c in zip(labels, total, count.tolist()):
+            sums[label] += t
+            counts[label] += c
+    return {label: sums[label] / counts[label] for label in links if counts[label]}
 
 
 def frame_configurations(session: ArmSession, sweep: Sweep, capture: Capture) -> np.ndarray | None:
