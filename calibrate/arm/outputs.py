@@ -192,9 +192,8 @@ def arm_output_texts(cal: ArmCalibration, *, spec: Spec | None = None, urdf_root
         When a NaN or an infinity would be written, naming the file and the key path.
     """
     document = calibration_dict(cal)
-    check_finite(document, "calibration.json")
-    check_finite({"joints": document["joints"], "nominal_joints": document["nominal_joints"]}, "dh.csv")
-    check_finite(_urdf_numbers(cal), "robot.urdf")
+    check_finite(document, "calibration.json")           # before anything is built from it (json_text checks it again
+    check_finite(_urdf_numbers(cal), "robot.urdf")        # with what is added below); dh.csv's numbers are the document's
     document["urdf"] = {"root": urdf_root, "layout": "nominal" if keeps_nominal_structure(cal) else "dh"}
     if spec is not None:
         document["spec"] = spec.to_dict()

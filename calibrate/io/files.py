@@ -437,7 +437,17 @@ def _is_number(value) -> bool:
 
 
 def _numbers_only(values) -> bool:
-    return all(_is_number(v) or (isinstance(v, (list, tuple)) and v and _numbers_only(v)) for v in values)
+    """Every item a number, or a non-empty list of such items (plain floats and ints checked first, the common case)."""
+    for v in values:
+        kind = type(v)
+        if kind is float or kind is int:
+            continue
+        if kind is list or kind is tuple:
+            if not v or not _numbers_only(v):
+                return False
+        elif not _is_number(v):
+            return False
+    return True
 
 
 def _fold_number_lists(value, rows: list[str]):

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import html
 import re
-import unicodedata
 
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 _LINE_BREAKS = re.compile(r"[\r\n\u2028\u2029]")
@@ -68,6 +67,8 @@ def xml_problem(text) -> str | None:
         code = ord(ch)
         if code in (0x9, 0xA, 0xD) or 0x20 <= code <= 0xD7FF or 0xE000 <= code <= 0xFFFD or 0x10000 <= code <= 0x10FFFF:
             continue
+        import unicodedata  # only for this message (its import costs the command's start 4 ms)
+
         return f"character {k + 1} is U+{code:04X} ({unicodedata.name(ch, 'a control character')}), which XML cannot hold"
     return None
 
