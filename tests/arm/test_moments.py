@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibrate.arm.assumptions import _Sums
 from calibrate.arm import moments
+from calibrate.arm.assumptions import _Sums
 from calibrate.arm.model import Extras, FrameSet, SessionModel
 from calibrate.arm.moments import basis, pieces, sweep_runs
 from calibrate.arm.normal import normal_equations
