@@ -259,12 +259,13 @@ class SessionModel:
         base = np.eye(4) if base is None else np.asarray(base, dtype=float)
         out = np.empty((len(q), len(self.rows) + 1, 4, 4))
         edges = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1], True])
+        general = []                                        # frames of the general way, all in one call
         for first, last in zip(edges[:-1], edges[1:]):
             run = q[first:last]
             joint = int(moving[first])
             others = np.delete(run, joint, axis=1) if joint >= 0 else run
             if joint < 0 or len(run) < 8 or np.any(others != others[0]):
-                out[first:last] = base @ chain.link_poses(run)
+                general.append(np.arange(first, last))
                 continue
             size, beyond = last - first, len(self.rows) - joint
             rest = run[0].copy()
@@ -277,6 +278,9 @@ class SessionModel:
             after = (np.linalg.inv(frame) @ still[joint + 1:]).transpose(1, 0, 2).reshape(4, 4 * beyond)
             out[first:last, :joint + 1] = base @ still[:joint + 1]
             out[first:last, joint + 1:] = (turned @ after).reshape(size, 4, beyond, 4).transpose(0, 2, 1, 3)
+        if general:
+            general = np.concatenate(general)
+            out[general] = base @ chain.link_poses(q[general])
         return out
 
     def chain(self, p: Parameters):
