@@ -108,29 +108,25 @@ class _Sums:
         """:meth:`add` of a piece of a sweep (one group): the same sums from its moments' products."""
         model, off, sh = self.model, self.off, self.sh
         M, K, G = model.M, model.K, model.G
-        group, b_c, gt = block.group, block.b, block.gt
-        size = len(b_c)
-        scale = np.where(block.d > 1e-300, 1.0 / np.where(block.d > 1e-300, block.d, 1.0), 0.0)
+        group = block.group
         own, joints = slice(K, K + 3), block.joints
+        own_rows, joint_rows, everything = slice(K, G), slice(G, None), slice(0, G)
         # shifts
-        coupling = block.own                                                           # (B, M, 3)
-        weighted = coupling * scale[:, None, None]
         sh["count"][group] += block.counts
         sh["ac"][group, :, :, :K] += block.gram[:, own, :K]
         for m in range(M):
             sh["ac"][group, m, :, K + 3 * m:K + 3 * m + 3] += block.counts[m] * np.eye(3)
-        sh["d"][group] += np.matmul(weighted.transpose(1, 2, 0), coupling.transpose(1, 0, 2))
-        sh["ac"][group] -= (weighted.reshape(size, 3 * M).T @ b_c).reshape(M, 3, G)
-        sh["u"][group] += block.grad[:, own] - (weighted * gt[:, None, None]).sum(axis=0)
+        among = block.eliminated(own_rows, own_rows).reshape(M, 3, M, 3)
+        sh["d"][group] += among[np.arange(M), :, np.arange(M), :]
+        sh["ac"][group] -= block.eliminated(own_rows, everything).reshape(M, 3, G)
+        sh["u"][group] += block.grad[:, own] - block.eliminated_gt(own_rows).reshape(M, 3)
         # offsets
         gram = block.gram[:, joints, joints]                                           # (M, n, n)
-        coupling_k = block.joint_coupling.T                                            # (n, B)
-        weighted_k = coupling_k * scale
-        off["a"][group] += np.einsum("mkk->k", gram) - (weighted_k * coupling_k).sum(axis=1)
+        off["a"][group] += np.einsum("mkk->k", gram) - np.diag(block.eliminated(joint_rows, joint_rows))
         off["ac"][group, :, :K] += block.gram[:, joints, :K].sum(axis=0)
         off["ac"][group, :, K:] += block.gram[:, joints, own].transpose(1, 0, 2).reshape(-1, 3 * M)
-        off["ac"][group] -= weighted_k @ b_c
-        off["u"][group] += block.grad[:, joints].sum(axis=0) - (weighted_k * gt).sum(axis=1)
+        off["ac"][group] -= block.eliminated(joint_rows, everything)
+        off["u"][group] += block.grad[:, joints].sum(axis=0) - block.eliminated_gt(joint_rows)
 
 
 def test_extras(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, system=None, *,

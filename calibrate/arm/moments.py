@@ -189,7 +189,8 @@ def pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):
 class MomentBlock:
     """One piece of a run, as :func:`calibrate.arm.normal.normal_equations`' ``visit`` sees it.
 
-    Sums over its frames per marker (masked), and each frame's coupling to its angle.
+    Sums over its frames per marker (masked), each frame's coupling to its angle, and the sums that
+    eliminating the frames' angles takes (:meth:`eliminated`).
     """
 
     frames: slice
@@ -197,23 +198,58 @@ class MomentBlock:
     gram: np.ndarray            #: (M, C, C) sums of products of a marker's columns
     grad: np.ndarray            #: (M, C) sums of a marker's columns times its residual
     counts: np.ndarray          #: (M,) samples per marker
-    own: np.ndarray             #: (B, M, 3) each frame's markers' own columns against its angle's
-    joint_coupling: np.ndarray  #: (B, n) each frame's joints' columns against its angle's (n = 0 without them)
-    b: np.ndarray               #: (B, G) the frames' coupling rows
-    d: np.ndarray               #: (B,) their curvatures (0 for a pinned frame)
+    coupling: np.ndarray        #: (B, G + n) each frame's coupling row (G), then its joints' columns against its angle's
+    d: np.ndarray               #: (B,) the frames' curvatures (0 for a pinned frame)
     gt: np.ndarray              #: (B,) their gradients
     K: int
+    forms: np.ndarray | None    #: (nb^2, G + n) with every sample there: ``coupling`` is ``active * z @ forms``
+    inner: np.ndarray | None    #: (nb^2, nb^2) then: sum over the free frames of z z^T / d
+    inner_gt: np.ndarray | None  #: (nb^2,) and of z gt / d
 
     @property
     def joints(self) -> slice:
-        """Columns of the joints' readings (empty without them)."""
+        """Columns of ``gram`` of the joints' readings (empty without them)."""
         return slice(self.K + 4, self.gram.shape[1])
+
+    @property
+    def b(self) -> np.ndarray:
+        """(B, G) the frames' coupling rows."""
+        return self.coupling[:, :self.K + 3 * len(self.counts)]
+
+    @property
+    def own(self) -> np.ndarray:
+        """(B, M, 3) each frame's markers' own columns against its angle's."""
+        M = len(self.counts)
+        return self.coupling[:, self.K:self.K + 3 * M].reshape(len(self.d), M, 3)
+
+    @property
+    def joint_coupling(self) -> np.ndarray:
+        """(B, n) each frame's joints' columns against its angle's (n = 0 without them)."""
+        return self.coupling[:, self.K + 3 * len(self.counts):]
+
+    def eliminated(self, rows, columns) -> np.ndarray:
+        """Sum over the free frames of ``coupling[f, rows]^T coupling[f, columns] / d_f`` (slices of ``coupling``)."""
+        if self.forms is None:
+            scale = np.where(self.d > 1e-300, 1.0 / np.where(self.d > 1e-300, self.d, 1.0), 0.0)   # 0 where pinned
+            return (self.coupling[:, rows] * scale[:, None]).T @ self.coupling[:, columns]
+        return self.forms[:, rows].T @ self.inner @ self.forms[:, columns]
+
+    def eliminated_gt(self, rows) -> np.ndarray:
+        """Sum over the free frames of ``coupling[f, rows] gt_f / d_f``."""
+        if self.forms is None:
+            scale = np.where(self.d > 1e-300, 1.0 / np.where(self.d > 1e-300, self.d, 1.0), 0.0)
+            return self.coupling[:, rows].T @ (self.gt * scale)
+        return self.forms[:, rows].T @ self.inner_gt
 
 
 def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients):
-    """(u (B, nb), w (B, M), the angle weights (B,), z (B, nb^2), rows (B, G), d (B,), joints (B, n), own (B, M, 3))
-    of a piece: each frame's columns against its angle's (masked), summed over its markers where they are
-    global columns (the dense ones, the angle's, the joints') and by marker for the markers' own."""
+    """(u (B, nb), w (B, M), active (B,), z (B, nb^2), coupling (B, G + n), d (B,), forms) of a piece of a run.
+
+    ``coupling``: each frame's columns against its angle's (masked): the dense ones summed over its
+    markers, the markers' own by marker, then the joints' summed; ``active`` is 1 where the
+    frame's angle is free; ``forms`` (nb^2, G + n) with every sample there (``coupling`` is then
+    ``active * z @ forms``), else None.
+    """
     u = basis(co.kind, p.theta[frames])
     w = mask[frames].astype(float)
     active = (~model.frames.pinned[frames]).astype(float)
@@ -223,24 +259,23 @@ def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: s
     # h[m, k, a, c] = sum_i q[m, i, k, a] q[m, i, angle, c]: a column against the angle's, as a form in u u^T
     h = np.matmul(q.transpose(0, 2, 3, 1), q[:, None, :, co.angle, :]).reshape(M, C, nb * nb)
     z = (u[:, :, None] * u[:, None, :]).reshape(size, nb * nb)                       # (B, nb^2)
-    summed = np.r_[np.arange(K), np.arange(K + 3, C)]                                # dense, angle, joints
-    if w.all():                     # every sample there: the markers' sums first, then one product per kind
-        shared = (z @ h[:, summed].sum(axis=0).T) * active[:, None]
-        own = (z @ h[:, K:K + 3].reshape(3 * M, nb * nb).T).reshape(size, M, 3) * active[:, None, None]
-    else:
-        weighted = (w * active[:, None])[:, :, None] * z[:, None, :]                 # (B, M, nb^2)
-        shared = weighted.reshape(size, M * nb * nb) @ h[:, summed].transpose(0, 2, 1).reshape(M * nb * nb, -1)
-        own = np.matmul(weighted.transpose(1, 0, 2), h[:, K:K + 3].transpose(0, 2, 1)).transpose(1, 0, 2)
-    b = np.empty((size, K + 3 * M))
-    b[:, :K] = shared[:, :K]
-    b[:, K:] = own.reshape(size, 3 * M)
-    return u, w, active, z, b, shared[:, K], shared[:, K + 1:], own
+    summed = np.r_[np.arange(K), np.arange(K + 4, C)]                                # dense, joints (summed)
+    if w.all():                     # every sample there: the markers' sums first, then one product
+        forms = np.concatenate([h[:, summed[:K]].sum(axis=0).T, h[:, K:K + 3].reshape(3 * M, nb * nb).T,
+                                h[:, summed[K:]].sum(axis=0).T], axis=1)
+        d_form = h[:, K + 3].sum(axis=0)
+        return u, w, active, z, (z @ forms) * active[:, None], (z @ d_form) * active, forms
+    weighted = (w * active[:, None])[:, :, None] * z[:, None, :]                     # (B, M, nb^2)
+    shared = weighted.reshape(size, M * nb * nb) @ h[:, np.r_[summed, K + 3]].transpose(0, 2, 1).reshape(M * nb * nb, -1)
+    own = np.matmul(weighted.transpose(1, 0, 2), h[:, K:K + 3].transpose(0, 2, 1)).transpose(1, 0, 2)   # (B, M, 3)
+    coupling = np.concatenate([shared[:, :K], own.reshape(size, 3 * M), shared[:, K:-1]], axis=1)
+    return u, w, active, z, coupling, shared[:, -1], None
 
 
 def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, frames: slice,
                  co: Coefficients) -> MomentBlock:
     """The sums of one piece of a run (frames ``frames``, all in the run of ``co``)."""
-    u, w, active, z, b, d, joint_coupling, own = _frame_terms(model, p, mask, frames, co)
+    u, w, active, z, coupling, d, forms = _frame_terms(model, p, mask, frames, co)
     size, nb = u.shape
     q = co.q
     M, _, C, _ = q.shape
@@ -253,10 +288,14 @@ def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask:
     grad = np.matmul(by_column, with_residual)[..., 0]                               # (M, C)
     angle = u @ q[:, :, co.angle, :].reshape(3 * M, nb).T                            # (B, 3M) the angle's columns
     gt = (e.reshape(size, 3 * M) * angle).sum(axis=1) * active
-    return MomentBlock(frames=frames, group=co.group, gram=gram, grad=grad, counts=w.sum(axis=0), own=own,
-                       joint_coupling=joint_coupling, b=b, d=d, gt=gt, K=co.K)
+    inner = inner_gt = None
+    if forms is not None:           # the elimination's sums as forms in z: nb^2 columns per frame instead of G
+        scale = np.where(d > 1e-300, 1.0 / np.where(d > 1e-300, d, 1.0), 0.0)      # 0 for a pinned frame (d = 0)
+        inner, inner_gt = (z * scale[:, None]).T @ z, z.T @ (scale * gt)
+    return MomentBlock(frames=frames, group=co.group, gram=gram, grad=grad, counts=w.sum(axis=0), coupling=coupling,
+                       d=d, gt=gt, K=co.K, forms=forms, inner=inner, inner_gt=inner_gt)
 
 
 def coupling_rows(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> np.ndarray:
     """The coupling rows (B, G) of one piece of a run again (the back-substitution's, without the sums)."""
-    return _frame_terms(model, p, mask, frames, co)[4]
+    return _frame_terms(model, p, mask, frames, co)[4][:, :co.K + 3 * co.q.shape[0]]

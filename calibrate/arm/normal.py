@@ -152,7 +152,8 @@ def _moment_share(model: SessionModel, p: Parameters, residual: np.ndarray, mask
     K, M = model.K, model.M
     block = moment_block(model, p, residual, mask, frames, co)
     b_c[:], d_c[:], gt_c[:] = block.b, block.d, block.gt
-    taken, taken_rhs = eliminate(block.b, block.d, block.gt)
+    everything = slice(0, model.G)
+    taken, taken_rhs = block.eliminated(everything, everything), block.eliminated_gt(everything)
     own = slice(K, K + 3)
     return _Share(dense=block.gram[:, :K, :K].sum(axis=0),
                   markers=block.gram[:, :K, own].transpose(1, 0, 2).reshape(K, 3 * M), counts=block.counts,
