@@ -165,17 +165,21 @@ def test_normal_equations_are_the_same_with_one_and_two_threads():
                          rng.uniform(-1, 1, len(moving)))
     mask = np.isfinite(observations).all(axis=2)
     residual = np.where(mask[..., None], rng.normal(size=observations.shape), 0.0)
-    systems = []
-    for count in (1, 2):
-        set_workers(count)
-        try:
-            with blas_one_thread():
-                systems.append(normal_equations(model, p, residual, mask, block_frames=256))
-        finally:
-            set_workers(None)
-    one, two = systems
-    assert np.array_equal(one.schur, two.schur) and np.array_equal(one.rhs, two.rhs)
-    assert np.array_equal(one.b, two.b) and np.array_equal(one.d, two.d) and np.array_equal(one.gt, two.gt)
+    dg = rng.normal(size=model.G)
+    for min_run in (1, 10 ** 9):                     # the sweeps from their moments; from their dense columns
+        systems = []
+        for count in (1, 2):
+            set_workers(count)
+            try:
+                with blas_one_thread():
+                    systems.append(normal_equations(model, p, residual, mask, block_frames=256, min_run=min_run))
+            finally:
+                set_workers(None)
+        one, two = systems
+        assert np.array_equal(one.schur, two.schur) and np.array_equal(one.rhs, two.rhs)
+        assert np.array_equal(one.d, two.d) and np.array_equal(one.gt, two.gt)
+        assert callable(one.b) == (min_run == 1)
+        assert np.array_equal(one.b(dg), two.b(dg)) if min_run == 1 else np.array_equal(one.b, two.b)
 
 
 def test_a_forked_child_maps_with_pools_of_its_own(two_workers):

@@ -47,8 +47,8 @@ class _Sums:
     already net of the per-frame angles.
     """
 
-    def __init__(self, model: SessionModel, residual: np.ndarray, mask: np.ndarray):
-        self.model, self.residual, self.mask = model, residual, mask
+    def __init__(self, model: SessionModel, mask: np.ndarray):
+        self.model, self.mask = model, mask
         n, M, G = len(model.rows), model.M, model.G
         groups = model.frames.n_groups
         self.off = {"a": np.zeros((groups, n)), "ac": np.zeros((groups, n, G)), "u": np.zeros((groups, n))}
@@ -144,7 +144,7 @@ def test_extras(model: SessionModel, p: Parameters, residual: np.ndarray, mask: 
     fs = model.frames
     sums = getattr(system, "sums", None)
     if sums is None or sums.model is not model or sums.mask is not mask:
-        sums = _Sums(model, residual, mask)
+        sums = _Sums(model, mask)
         system = normal_equations(model, p, residual, mask, block_frames, visit=sums.add)
     n_samples = int(mask.sum())
     dof = max(3 * n_samples - model.G - int(system.free.sum()), 1)

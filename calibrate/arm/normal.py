@@ -21,7 +21,7 @@ from .model import Columns, Parameters, SessionModel
 from .moments import MIN_RUN_FRAMES, Coefficients, coefficients, coupling_rows, moment_block
 from .moments import pieces as frame_pieces
 
-#: above this size (bytes) the frames' coupling rows (F x G) are not kept: each solver step recomputes
+#: above this size (bytes) the dense frames' coupling rows (frames x G) are not kept: each solver step recomputes
 #: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)
 COUPLING_BYTES = 256 * 2 ** 20
 
@@ -178,28 +178,33 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
     predicted (F, M, 3); samples outside ``mask`` do not count, whatever it holds there.
     ``visit(block)``, when given, is called with every block in the frames' order, a
     :class:`Block` or a :class:`~calibrate.arm.moments.MomentBlock` (so a caller needing more
-    sums makes no second pass). When the coupling
-    rows would take more than ``coupling_bytes``, only the blocks' in flight are held and the
-    system's back-substitution recomputes ``b @ dg`` (:func:`coupling_times`).
+    sums makes no second pass). The system's coupling rows are an (F, G) array when every frame
+    is a dense one and they take at most ``coupling_bytes``; otherwise a function ``dg -> b @ dg``
+    for the back-substitution, which recomputes a sweep's rows from its coefficients (cheap) and a
+    dense block's from its columns (:func:`coupling_times`) unless they fit in ``coupling_bytes``.
     """
     K, G, M = model.K, model.G, model.M
     F = model.frames.n_frames
     a = np.zeros((G, G))
     gg = np.zeros(G)
-    keep = F * G * 8 <= coupling_bytes
-    b = np.zeros((F, G)) if keep else None
+    pieces, runs = frame_pieces(model.frames, block_frames, min_run)
+    fitted = coefficients(model, p, [first for first, _ in runs], with_joints=visit is not None)
+    dense_frames = sum(frames.stop - frames.start for frames, run in pieces if run is None)
+    keep = dense_frames * G * 8 <= coupling_bytes
+    b = np.zeros((F, G)) if keep and not runs else None       # the rows in place; else the dense pieces' kept apart
+    kept = {}
     d = np.zeros(F)
     gt = np.zeros(F)
     reduction = np.zeros((G, G))
     reduction_rhs = np.zeros(G)
     segments = _link_segments(model)
-    pieces, runs = frame_pieces(model.frames, block_frames, min_run)
-    fitted = coefficients(model, p, [first for first, _ in runs], with_joints=visit is not None)
 
     def build(piece):
         frames, run = piece
-        rows = b[frames] if keep else np.zeros((frames.stop - frames.start, G))
+        rows = b[frames] if b is not None else np.zeros((frames.stop - frames.start, G))
         if run is None:
+            if b is None and keep:
+                kept[frames.start] = rows
             return _share(model, p, residual, mask, frames, segments, rows, d[frames], gt[frames])
         return _moment_share(model, p, residual, mask, frames, fitted[run], rows, d[frames], gt[frames])
 
@@ -215,15 +220,17 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
             visit(share.block)
         del share                                # free this block's columns before more are built
     a[K:, :K] = a[:K, K:].T
-    if not keep:
-        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames, pieces=pieces, fitted=fitted):
+    if b is None:
+        def b(dg, model=model, p=p, mask=mask, block_frames=block_frames, pieces=pieces, fitted=fitted, kept=kept):
             out = np.zeros(F)
-            dense = [frames for frames, run in pieces if run is None]
-            if dense:
-                out += coupling_times(model, p, mask, dg, block_frames, pieces=dense)
+            again = [frames for frames, run in pieces if run is None and frames.start not in kept]
+            if again:
+                out += coupling_times(model, p, mask, dg, block_frames, pieces=again)
             for frames, run in pieces:
                 if run is not None:
                     out[frames] = coupling_rows(model, p, mask, frames, fitted[run]) @ dg
+                elif frames.start in kept:
+                    out[frames] = kept[frames.start] @ dg
             return out
     return ScalarFrames.reduced(a - reduction, gg - reduction_rhs, b, d, gt)
 

@@ -136,14 +136,16 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
     test (a decrease below 1e-10 of the cost) still ends a fit that converges to rounding
     (noise-free data), where the variance estimate is zero. With ``collect``, the linearisations
     after the first also gather what :func:`test_extras` needs (``system.sums``). ``start``, when
-    given, is ``residual_of(model, p, block_frames, mask)`` (not computed again).
+    given, is a list holding ``residual_of(model, p, block_frames, mask)`` (not computed again); it
+    is emptied when taken, so the residual is not held once the solver has moved on.
     """
     dof = max(3 * int(mask.sum()) - model.G - int(np.count_nonzero(~model.frames.pinned)), 1)
     decreases = []
 
     def evaluate(state):
-        if start is not None and state is p:           # ``start``: (residual, cost) of ``p``, already computed
-            return start[1], start[0]
+        if start and state is p:                       # ``start``: [(residual, cost)] of ``p``, already computed
+            residual, cost = start.pop()
+            return cost, residual
         residual, cost = residual_of(model, state, block_frames, mask)
         return cost, residual
 
@@ -151,7 +153,7 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
         # from the second iteration on a linearisation may be the last: it then also gathers the
         # assumption tests' sums (the score test on the last linearisation is the test at the
         # linearised optimum, so no further pass over the samples is needed for it)
-        sums = _Sums(model, residual, mask) if collect and decreases else None
+        sums = _Sums(model, mask) if collect and decreases else None
         system = normal_equations(model, state, residual, mask, block_frames, visit=None if sums is None else sums.add)
         system.sums = sums
         return system
@@ -208,8 +210,8 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     finite = np.isfinite(frames.observations).all(axis=2)
     found = np.zeros_like(finite) if rejected is None else (np.asarray(rejected, dtype=bool) & finite)
     mask = finite & ~found
-    start = residual_of(model, p, block_frames, mask)            # the first round's first evaluation too
-    initial_cost = start[1]
+    start = [residual_of(model, p, block_frames, mask)]          # the first round's first evaluation too
+    initial_cost = start[0][1]
     initial_samples = max(int(mask.sum()), 1)
     iterations, tests = 0, []
     for _ in range(8):

@@ -79,14 +79,17 @@ def test_normal_equations_from_moments_equal_the_dense_columns(robot, home, miss
     model, p, residual, mask = _session(robot, home, np.random.default_rng(7), missing=missing)
     out = {}
     for name, min_run in (("dense", DENSE), ("moments", 1)):
-        sums = _Sums(model, residual, mask)
+        sums = _Sums(model, mask)
         system = normal_equations(model, p, residual, mask, 40, visit=sums.add, min_run=min_run)
         recomputed = normal_equations(model, p, residual, mask, 40, coupling_bytes=0, min_run=min_run)
         out[name] = system, sums, recomputed
     (dense, dense_sums, _), (moments, moment_sums, recomputed) = out["dense"], out["moments"]
-    for key in ("schur", "rhs", "b", "d", "gt"):
+    for key in ("schur", "rhs", "d", "gt"):
         assert _relative(getattr(moments, key), getattr(dense, key)) < 1e-12, key
     assert np.abs(dense.schur).max() > 0 and np.abs(dense.b).max() > 0
+    assert callable(moments.b) and not callable(dense.b)          # a sweep's coupling rows are never stored
+    rows = np.stack([moments.b(e) for e in np.eye(model.G)], axis=1)       # (F, G), column by column
+    assert _relative(rows, dense.b) < 1e-12
     for key in dense_sums.off:
         assert _relative(moment_sums.off[key], dense_sums.off[key]) < 1e-12, key
     for key in dense_sums.sh:

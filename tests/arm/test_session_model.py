@@ -96,7 +96,7 @@ def test_normal_equations_by_blocks_equal_the_finite_difference_system():
         # 0: coupling rows recomputed; min_run 1: the sweeps from their moments, 10**9: from their dense columns
         system = normal_equations(model, p, residual, mask, block_frames, coupling_bytes=coupling_bytes,
                                   min_run=min_run)
-        assert callable(system.b) == (coupling_bytes == 0)
+        assert callable(system.b) == (coupling_bytes == 0 or min_run == 1)     # a sweep's rows: always recomputed
         np.testing.assert_allclose(system.schur, schur, rtol=1e-6, atol=1e-7 * np.abs(schur).max())
         np.testing.assert_allclose(system.rhs, rhs, rtol=1e-6, atol=1e-7 * np.abs(rhs).max())
         np.testing.assert_array_equal(system.free, free)
