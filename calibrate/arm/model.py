@@ -331,7 +331,7 @@ class SessionModel:
             size = len(poses)
             predicted = np.empty((size, self.M, 3))
             homogeneous = np.c_[p.points, np.ones(self.M)]                       # (M, 4)
-            for link in np.unique(self.links):
+            for link in sorted(set(self.links.tolist())):     # (np.unique imports numpy.ma on its first call)
                 ms = np.flatnonzero(self.links == link)
                 rows = np.ascontiguousarray(poses[:, link, :3, :]).reshape(3 * size, 4)
                 predicted[:, ms] = (rows @ homogeneous[ms].T).reshape(size, 3, len(ms)).transpose(0, 2, 1)
@@ -410,7 +410,7 @@ class SessionModel:
         angle = np.zeros((size, self.M, 3))
         moving = fs.moving[frames]
         active = (moving >= 0) & ~fs.pinned[frames]
-        for joint in np.unique(moving[active]):
+        for joint in sorted(set(moving[active].tolist())):
             these = np.flatnonzero(active & (moving == joint))
             if these.size and these[-1] - these[0] + 1 == these.size:    # a run of frames: views
                 these = slice(int(these[0]), int(these[-1]) + 1)

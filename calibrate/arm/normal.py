@@ -72,7 +72,7 @@ def _link_segments(model: SessionModel):
         return None
     rows = np.array([row for row, _ in model.free], dtype=int)
     out = []
-    for link in np.unique(links):
+    for link in sorted(set(links.tolist())):
         inside = np.flatnonzero(links == link)
         out.append((int(inside[0]), int(inside[-1]) + 1, 6 + int(np.count_nonzero(rows <= link - 2))))
     return tuple(out)

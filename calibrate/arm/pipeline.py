@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, fit_axis_fused
 from ..estimation.circle import METHODS as CIRCLE_METHODS
+from ..estimation.median import median
 from ..estimation.robust import runs_text
 from ..estimation.verdict import Verdict
 from ..io.capture import Capture
@@ -577,8 +578,8 @@ def _residual_table(session, ordered, captures, notes, fits, refinement, spans, 
         fit_rms, fit_sigma = reference.rms, reference.sigma
         if not fits[s.joint].markers:     # a coupled sweep with no circle: judged against the other sweeps' noise
             others = [fits[o.joint] for o in ordered if fits[o.joint].markers and fits[o.joint].sigma is not None]
-            fit_rms = float(np.median([f.rms for f in others])) if others else fit_rms
-            fit_sigma = float(np.median([f.sigma for f in others])) if others else None
+            fit_rms = median([f.rms for f in others]) if others else fit_rms
+            fit_sigma = median([f.sigma for f in others]) if others else None
         if readings and fits[s.joint].kind == PRISMATIC:   # the model follows the readings: so does its yardstick
             fit_rms, fit_sigma = reading_yardstick(fits[s.joint], capture, frame_readings(session, s, capture))
         rejected += sum(len(frames) for frames in notes[s.joint].spikes.values())

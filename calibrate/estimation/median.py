@@ -49,3 +49,19 @@ def nanmedian(values, axis: int = 0) -> np.ndarray:
     high = np.take_along_axis(ordered, np.minimum(count // 2, size - 1)[..., None], axis=-1)[..., 0]
     middle = np.where(count % 2 == 1, low, (low + high) / 2)
     return np.where(count > 0, middle, np.nan)
+
+
+def median(values, axis: int | None = None):
+    """``np.median(values, axis)`` (the same values; NaN where a NaN is among them), without its import.
+
+    numpy 2's median asks ``np.ma`` whether its input is a masked array, which imports
+    ``numpy.ma`` on the first call of a process (10 ms of a command's start). Arrays of float,
+    any shape; ``axis`` None for the median of every value. A float (``axis`` None) or an array.
+    """
+    values = np.asarray(values, dtype=float)
+    if axis is None:
+        values, axis = values.ravel(), 0
+    out = nanmedian(values, axis)
+    if values.shape[axis]:
+        out = np.where(np.isnan(values).any(axis=axis), np.nan, out)
+    return float(out) if out.ndim == 0 else out

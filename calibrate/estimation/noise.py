@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .median import nanmedian
+from .median import median, nanmedian
 from .norms import norms
 
 #: residuals at most this large (m) are ties: quantized data (a robot's log in 0.01 mm) repeat values exactly
@@ -47,7 +47,7 @@ def noise_level(path: np.ndarray, *, max_span: int = 30) -> float:
     if np.mean(residual <= TIE) > TIED_SHARE:
         inner = residual[residual <= np.quantile(residual, 0.9)]
         return float(np.sqrt(np.mean(inner ** 2)) / _INNER_90_ABS)
-    return float(np.median(residual) / 0.6745)
+    return float(median(residual) / 0.6745)
 
 
 def motion_spread(path: np.ndarray) -> float:
@@ -73,7 +73,7 @@ def robust_spread(path: np.ndarray) -> float:
     valid = path[np.isfinite(path).all(axis=1)]
     if len(valid) < 2:
         return 0.0
-    distance = np.sort(np.linalg.norm(valid - np.median(valid, axis=0), axis=1))
+    distance = np.sort(np.linalg.norm(valid - median(valid, axis=0), axis=1))
     inner = distance[:max(1, int(0.9 * len(distance)))]
     return float(np.sqrt(np.mean(inner ** 2)) * _INNER_90)
 
@@ -188,7 +188,7 @@ def capture_noise(paths: np.ndarray, levels: np.ndarray | None = None) -> float:
     """
     levels = noise_levels(paths) if levels is None else np.asarray(levels)
     levels = levels[levels > 0]
-    return float(np.median(levels)) if levels.size else 0.0
+    return median(levels) if levels.size else 0.0
 
 
 def correlation_factor(residual: np.ndarray, mask: np.ndarray, starts, block_frames: int = 4096) -> float:

@@ -154,7 +154,7 @@ def rigid_swaps(positions: np.ndarray, noise: float) -> list[tuple[int, int, np.
     over = judgeable & (deviation > limit)                      # a still marker's sample: by its position
     if len(groups) >= MIN_OTHERS + 1:                           # a moving one's: by its distances to the others
         # evenly spread frames; all of them (what linspace gives then, exactly) in a capture of at most that many
-        sample = np.arange(T) if T <= REFERENCE_FRAMES else np.unique(np.linspace(0, T - 1, REFERENCE_FRAMES).astype(int))
+        sample = np.arange(T) if T <= REFERENCE_FRAMES else np.array(sorted(set(np.linspace(0, T - 1, REFERENCE_FRAMES).astype(int).tolist())))
         whole = len(sample) == T <= BLOCK_FRAMES                # every frame is a reference frame: one block
         measured = _pair_distances(positions[:, groups]) if whole else None
         reference = nanmedian(measured if whole else _pair_distances(positions[sample][:, groups]), axis=0)   # (P,)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .median import median
 from .norms import norms
 
 #: median of the chi-square distribution with 3 degrees of freedom
@@ -43,7 +44,7 @@ def _sigma_of_squared(squared: np.ndarray, mask: np.ndarray | None) -> float:
     squared = squared[np.isfinite(squared)]
     if squared.size == 0:
         return 0.0
-    return float(np.sqrt(np.median(squared) / CHI2_3_MEDIAN))
+    return float(np.sqrt(median(squared) / CHI2_3_MEDIAN))
 
 
 def robust_sigma(residual: np.ndarray, mask: np.ndarray | None = None) -> float:

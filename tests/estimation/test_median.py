@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from calibrate.estimation.median import nanmedian
+from calibrate.estimation.median import median, nanmedian
 
 
 def _numpy(values, axis):
@@ -42,3 +42,30 @@ def test_nanmedian_with_as_many_missing_in_every_column_equals_numpy(missing):
     for row in values:
         row[rng.permutation(13)[:missing]] = np.nan
     assert np.array_equal(nanmedian(values, axis=1), _numpy(values, 1), equal_nan=True)
+
+
+@pytest.mark.parametrize("shape, axis", [((1001,), None), ((1000,), None), ((40, 3), 0), ((9, 7, 3), 1), ((6, 5), None)])
+@pytest.mark.parametrize("missing", [0.0, 0.05])
+def test_median_equals_numpy_bitwise_nan_where_numpy_gives_nan(shape, axis, missing):
+    rng = np.random.default_rng(len(shape) + int(100 * missing))
+    values = rng.normal(size=shape) * 10.0 ** rng.integers(-6, 3, size=shape)
+    values[rng.random(shape) < missing] = np.nan
+    if missing:
+        values.flat[1] = np.nan
+    expected = np.median(values, axis=axis)
+    got = median(values, axis=axis)
+    assert isinstance(got, float) == (axis is None)
+    assert np.array_equal(got, expected, equal_nan=True)
+    if missing:
+        assert np.isnan(got).any()
+    assert median([3, 1, 2, 10]) == 2.5 and np.isnan(median([])) and median(np.zeros((0, 2)), axis=0).shape == (2,)
+
+
+def test_median_does_not_import_numpy_masked_arrays():
+    """numpy's median imports numpy.ma on its first call (10 ms of a command's start); ours does not."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\nfrom calibrate.estimation.median import median\nmedian(np.arange(5.0))\n"
+            "assert 'numpy.ma' not in sys.modules\nnp.median(np.arange(5.0))\nassert 'numpy.ma' in sys.modules\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
