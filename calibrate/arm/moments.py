@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..kinematics.chain import PRISMATIC
+from ..kinematics.chain import PRISMATIC, REVOLUTE
 from .model import FrameSet, Parameters, SessionModel
 
 #: a sweep of fewer frames is assembled from its dense columns (the moments' set-up costs about as
@@ -84,7 +84,7 @@ class Coefficients:
 
 
 #: every run is sampled at three angles, well apart (a prismatic joint's basis uses the first two)
-_ANGLES = {"revolute": np.array([0.0, 0.5 * math.pi, math.pi]), PRISMATIC: np.array([0.0, 1.0, 0.5])}
+_ANGLES = {REVOLUTE: np.array([0.0, 0.5 * math.pi, math.pi]), PRISMATIC: np.array([0.0, 1.0, 0.5])}
 _SAMPLES = 3
 
 
