@@ -224,6 +224,20 @@ class SessionModel:
         model.G = model.K + 3 * self.M
         return model
 
+    def with_frames(self, frames: FrameSet, chain=None) -> "SessionModel":
+        """The same model (rows, free parameters, markers' links, extras) explaining other frames.
+
+        ``chain``: (parameters, their chain) to start the chain cache with (:meth:`chain`).
+        """
+        model = SessionModel.__new__(SessionModel)
+        model.__dict__.update(self.__dict__)
+        model.__dict__.pop("_kept", None)               # caches of the other frames
+        model.__dict__.pop("_chain", None)
+        model.frames = frames
+        if chain is not None:
+            model._chain = chain
+        return model
+
     def configurations(self, p: Parameters, frames) -> np.ndarray:
         """Readings of every joint in the given frames (index array or slice), shape (B, n)."""
         fs = self.frames
@@ -290,14 +304,16 @@ class SessionModel:
             last = self._chain = (p, chain_from_dh(rows_with(self.rows, self.free, p.values)))
         return last[1]
 
-    def keep_predictions(self, p: Parameters) -> None:
-        """Keep the predictions of ``p`` block by block from now on (:func:`residual_of`), where they are small.
+    def keep_predictions(self, p: Parameters, frames: int | None = None) -> None:
+        """Keep the predictions of ``p`` block by block from now on, where they are small.
 
-        The refinement evaluates a point and then linearises there: its columns reuse the link
-        poses and predictions of the evaluation instead of computing them again. Only the last
-        point's are kept, and only when they take at most :data:`KEPT_BYTES`.
+        The refinement evaluates a point (:func:`calibrate.arm.residual.residual_of`) and then
+        linearises there: a block's dense columns reuse the link poses and predictions of the
+        evaluation instead of computing them again. Only the last point's are kept, and only when
+        they take at most :data:`KEPT_BYTES` for the ``frames`` (default all) whose predictions
+        come from the chain (a sweep's come from its coefficients and are not kept).
         """
-        F, n = self.frames.n_frames, len(self.rows)
+        F, n = self.frames.n_frames if frames is None else frames, len(self.rows)
         if F * ((n + 1) * 16 + self.M * 3) * 8 <= KEPT_BYTES:
             self._kept = (p, {})
 

@@ -15,9 +15,13 @@ basis has: no new derivative is written here, and the recovery is exact up to ro
 Every sum the normal equations and the assumption tests need over the frames of a sweep is then
 a bilinear form in each marker's moments ``sum_f w u u^T`` and ``sum_f w e u^T`` (w: the
 sample's mask, e: its residual), and each frame's coupling to its own angle a linear map of
-``w u u^T``: work of order frames x markers instead of frames x markers x parameters. A marker's
-columns are, in this order: the dense ones (base, free rows, extras: K), its own three (its link's
-rotation), the frame's angle, and, for the assumption tests, every joint's reading.
+``w u u^T``. Where every sample of a piece is there, the elimination of the frames' angles is a
+form in ``u u^T`` too (:meth:`MomentBlock.eliminated`): the work per frame is then of order the
+basis' nb^2 products, not of the parameters G; a piece with missing samples keeps frame-by-frame
+coupling rows (order frames x markers x nb^2 x G to build, frames x G^2 to eliminate), still no
+dense column. A marker's columns are, in this order: the dense ones (base, free rows, extras: K),
+its own three (its link's rotation), the frame's angle, and, for the assumption tests, every
+joint's reading.
 
 A marker's predicted position is such a function too (:func:`predictions`), so a sweep's
 residuals cost one small product per block instead of a chain per frame. Sweeps shorter than
@@ -29,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -102,12 +107,7 @@ def _sampled(model: SessionModel, p: Parameters, firsts):
                        moving=np.repeat(joints, _SAMPLES), pinned=np.zeros(count, dtype=bool),
                        groups=np.repeat(fs.groups[firsts], _SAMPLES), group_names=fs.group_names)
     at = replace(p, theta=angles)
-    sampled = SessionModel.__new__(SessionModel)
-    sampled.__dict__.update(model.__dict__)
-    sampled.__dict__.pop("_kept", None)
-    sampled.frames = samples
-    sampled._chain = (at, model.chain(p))
-    return sampled, at
+    return model.with_frames(samples, chain=(at, model.chain(p))), at
 
 
 def _solved(kind: str, values: np.ndarray) -> np.ndarray:
@@ -166,7 +166,7 @@ def predictions(p: Parameters, frames: slice, fitted: tuple[str, np.ndarray]) ->
 RUN_PIECE_FRAMES = 8192
 
 
-def pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):
+def frame_pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):
     """The frames in order, in pieces: ([(slice, run index or None), ...], runs).
 
     The runs are :func:`sweep_runs`: their pieces (at most :data:`RUN_PIECE_FRAMES`, or
@@ -242,14 +242,21 @@ class MomentBlock:
         return self.forms[:, rows].T @ self.inner_gt
 
 
-def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients):
-    """(u (B, nb), w (B, M), active (B,), z (B, nb^2), coupling (B, G + n), d (B,), forms) of a piece of a run.
+class _Terms(NamedTuple):
+    """A piece's per-frame terms (:func:`_frame_terms`)."""
 
-    ``coupling``: each frame's columns against its angle's (masked): the dense ones summed over its
-    markers, the markers' own by marker, then the joints' summed; ``active`` is 1 where the
-    frame's angle is free; ``forms`` (nb^2, G + n) with every sample there (``coupling`` is then
-    ``active * z @ forms``), else None.
-    """
+    u: np.ndarray               #: (B, nb) the angles' basis
+    w: np.ndarray               #: (B, M) the samples' mask
+    active: np.ndarray          #: (B,) 1 where the frame's angle is free
+    z: np.ndarray               #: (B, nb^2) u u^T, flat
+    coupling: np.ndarray        #: (B, G + n) as :attr:`MomentBlock.coupling`
+    d: np.ndarray               #: (B,) the curvatures
+    forms: np.ndarray | None    #: (nb^2, G + n) with every sample there: ``coupling`` is ``active * z @ forms``
+
+
+def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> _Terms:
+    """The :class:`_Terms` of a piece of a run: each frame's columns against its angle's (masked), the dense
+    ones summed over its markers, the markers' own by marker, then the joints' summed."""
     u = basis(co.kind, p.theta[frames])
     w = mask[frames].astype(float)
     active = (~model.frames.pinned[frames]).astype(float)
@@ -264,12 +271,12 @@ def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: s
         forms = np.concatenate([h[:, summed[:K]].sum(axis=0).T, h[:, K:K + 3].reshape(3 * M, nb * nb).T,
                                 h[:, summed[K:]].sum(axis=0).T], axis=1)
         d_form = h[:, K + 3].sum(axis=0)
-        return u, w, active, z, (z @ forms) * active[:, None], (z @ d_form) * active, forms
+        return _Terms(u, w, active, z, (z @ forms) * active[:, None], (z @ d_form) * active, forms)
     weighted = (w * active[:, None])[:, :, None] * z[:, None, :]                     # (B, M, nb^2)
     shared = weighted.reshape(size, M * nb * nb) @ h[:, np.r_[summed, K + 3]].transpose(0, 2, 1).reshape(M * nb * nb, -1)
     own = np.matmul(weighted.transpose(1, 0, 2), h[:, K:K + 3].transpose(0, 2, 1)).transpose(1, 0, 2)   # (B, M, 3)
     coupling = np.concatenate([shared[:, :K], own.reshape(size, 3 * M), shared[:, K:-1]], axis=1)
-    return u, w, active, z, coupling, shared[:, -1], None
+    return _Terms(u, w, active, z, coupling, shared[:, -1], None)
 
 
 def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, frames: slice,
@@ -298,4 +305,4 @@ def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask:
 
 def coupling_rows(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> np.ndarray:
     """The coupling rows (B, G) of one piece of a run again (the back-substitution's, without the sums)."""
-    return _frame_terms(model, p, mask, frames, co)[4][:, :co.K + 3 * co.q.shape[0]]
+    return _frame_terms(model, p, mask, frames, co).coupling[:, :co.K + 3 * co.q.shape[0]]

@@ -18,8 +18,7 @@ import numpy as np
 from ..estimation.schur import ScalarFrames, eliminate
 from ..parallel import ordered_map
 from .model import Columns, Parameters, SessionModel
-from .moments import MIN_RUN_FRAMES, Coefficients, coefficients, coupling_rows, moment_block
-from .moments import pieces as frame_pieces
+from .moments import MIN_RUN_FRAMES, Coefficients, coefficients, coupling_rows, frame_pieces, moment_block
 
 #: above this size (bytes) the dense frames' coupling rows (frames x G) are not kept: each solver step recomputes
 #: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)

@@ -200,7 +200,8 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         Test the shared-home and fixed-marker assumptions (:mod:`calibrate.arm.assumptions`) and
         free the per-group offsets and marker shifts the data demand.
     block_frames : int
-        Frames whose Jacobian is held in memory at once.
+        Frames whose dense Jacobian is held in memory at once (static poses, short sweeps); a
+        sweep's pieces are up to :data:`~calibrate.arm.moments.RUN_PIECE_FRAMES` frames.
     """
     labels = list(local)
     model = SessionModel(rows, fixed, frames, marker_links)

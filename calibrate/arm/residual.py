@@ -6,7 +6,7 @@ import numpy as np
 
 from ..parallel import ordered_map
 from .model import Parameters, SessionModel
-from .moments import MIN_RUN_FRAMES, pieces, prediction_coefficients, predictions
+from .moments import MIN_RUN_FRAMES, frame_pieces, prediction_coefficients, predictions
 
 
 def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None,
@@ -22,8 +22,8 @@ def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, ma
     """
     obs = model.frames.observations
     out = np.empty(obs.shape)
-    model.keep_predictions(p)
-    parts, runs = pieces(model.frames, block_frames, min_run)
+    parts, runs = frame_pieces(model.frames, block_frames, min_run)
+    model.keep_predictions(p, sum(frames.stop - frames.start for frames, run in parts if run is None))
     fitted = prediction_coefficients(model, p, [first for first, _ in runs])
 
     def block(piece):

@@ -6,13 +6,15 @@ Jacobian built by finite differences of the predictions.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from calibrate.arm import moments
 from calibrate.arm.assumptions import _Sums
 from calibrate.arm.model import Extras, FrameSet, SessionModel
-from calibrate.arm.moments import basis, pieces, sweep_runs
+from calibrate.arm.moments import basis, frame_pieces, sweep_runs
 from calibrate.arm.normal import normal_equations
 from calibrate.arm.residual import residual_of
 from calibrate.kinematics.chain import chain_from_dh, load_model
@@ -56,16 +58,20 @@ def test_sweep_runs_are_the_sweeps_whose_other_readings_stay(monkeypatch):
     model, *_ = _session("ur5", [20, -70, 80, -100, -90, 30], np.random.default_rng(1))
     fs = model.frames
     assert sweep_runs(fs, 64) == [(j * 90, (j + 1) * 90) for j in range(6)]       # the static poses are not one
-    assert sweep_runs(fs, 91) == []
+    assert sweep_runs(fs, 90) == sweep_runs(fs, 64) and sweep_runs(fs, 91) == []  # at least min_frames
+    still = np.r_[fs.moving[:-4], [-1] * 4]
+    long_static = FrameSet(fs.observations, np.tile(fs.configurations[0], (len(still), 1)), np.where(
+        np.arange(len(still)) < 90, -1, still), fs.pinned, fs.groups, fs.group_names)
+    assert (0, 90) not in sweep_runs(long_static, 4)          # 90 frames of one static group, readings all the same
     q = fs.configurations.copy()
     q[100, 3] += 1e-9                                                            # another joint moves in sweep 1
     other = FrameSet(fs.observations, q, fs.moving, fs.pinned, fs.groups, fs.group_names)
     assert (90, 180) not in sweep_runs(other, 64) and len(sweep_runs(other, 64)) == 5
-    parts, runs = pieces(fs, 3, 64)
+    parts, runs = frame_pieces(fs, 3, 64)
     assert [(s.start, s.stop, r) for s, r in parts][:2] == [(0, 90, 0), (90, 180, 1)]
     assert [(s.start, s.stop, r) for s, r in parts][-2:] == [(540, 543, None), (543, 544, None)]
     monkeypatch.setattr(moments, "RUN_PIECE_FRAMES", 50)           # a run's pieces: at most this, or block_frames
-    parts, runs = pieces(fs, 3, 64)
+    parts, runs = frame_pieces(fs, 3, 64)
     assert [(s.start, s.stop, r) for s, r in parts][:3] == [(0, 50, 0), (50, 90, 0), (90, 140, 1)]
     assert {r for _, r in parts} == set(range(6)) | {None} and runs == sweep_runs(fs, 64)
 
@@ -117,3 +123,33 @@ def test_basis_of_both_kinds():
     theta = np.array([0.0, 0.5, -2.0])
     np.testing.assert_array_equal(basis("revolute", theta), np.c_[np.cos(theta), np.sin(theta), np.ones(3)])
     np.testing.assert_array_equal(basis("prismatic", theta), np.c_[theta, np.ones(3)])
+
+
+def test_a_calibration_with_the_defaults_takes_the_sweeps_from_their_moments(tmp_path, monkeypatch):
+    """With the default settings a session of sweeps is assembled and evaluated from the moments only (the
+    speed of issue 14 depends on it; the numbers would be the same the slow way)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parents[1]))
+    from support import simulated
+
+    from calibrate.arm import normal, residual
+    from calibrate.arm.pipeline import calibrate_arm
+
+    calls = {"moments": 0, "dense": 0, "predictions": 0, "chain": 0}
+
+    def counting(name, function):
+        def wrapped(*args, **kwargs):
+            calls[name] += 1
+            return function(*args, **kwargs)
+        return wrapped
+
+    monkeypatch.setattr(normal, "moment_block", counting("moments", normal.moment_block))
+    monkeypatch.setattr(normal, "_share", counting("dense", normal._share))
+    monkeypatch.setattr(residual, "predictions", counting("predictions", residual.predictions))
+    monkeypatch.setattr(SessionModel, "_predicted", counting("chain", SessionModel._predicted))
+    sim, session = simulated(tmp_path, "ur5", seed=4, noise=0.3e-3, frames=80)    # the default run length: 64
+    calibration = calibrate_arm(session, captures=sim.captures)
+    assert calibration.refinement is not None and calibration.refinement.converged
+    assert calls["moments"] >= 12 and calls["predictions"] >= 18 and calls["dense"] == 0
+    assert calls["chain"] <= 2 * calls["predictions"] / 6      # the chain only for the sweeps' sample frames
