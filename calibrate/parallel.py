@@ -118,16 +118,17 @@ def _run(function, item):
         _inside.active = False
 
 
-def ordered_map(function, items):
+def ordered_map(function, items, threads: bool = True):
     """``function(item)`` for every item, yielded in the items' order (a generator).
 
-    With one worker, inside another :func:`ordered_map`'s piece, or for fewer than two items,
-    everything runs in the calling thread. An exception of a piece is raised when its turn to be
-    yielded comes (the pieces after it may have run; their results are dropped).
+    With one worker, inside another :func:`ordered_map`'s piece, for fewer than two items, or
+    without ``threads`` (the caller's work is too small to gain from them), everything runs in
+    the calling thread. An exception of a piece is raised when its turn to be yielded comes (the
+    pieces after it may have run; their results are dropped).
     """
     items = list(items)
     count = workers()
-    if count <= 1 or len(items) < 2 or getattr(_inside, "active", False):
+    if count <= 1 or len(items) < 2 or not threads or getattr(_inside, "active", False):
         for item in items:
             yield function(item)
         return

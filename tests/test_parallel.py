@@ -134,6 +134,12 @@ def test_one_worker_runs_in_the_calling_thread():
     assert names == [threading.current_thread().name] * 3
 
 
+def test_without_threads_the_pieces_run_in_the_calling_thread(two_workers):
+    here = threading.current_thread().name
+    assert list(ordered_map(lambda i: threading.current_thread().name, range(4), threads=False)) == [here] * 4
+    assert set(ordered_map(lambda i: threading.current_thread().name, range(4))) != {here}
+
+
 def test_the_environment_sets_the_workers(monkeypatch):
     monkeypatch.setattr(parallel, "_override", None)
     monkeypatch.setenv("CALIBRATE_THREADS", "3")

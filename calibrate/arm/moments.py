@@ -164,6 +164,16 @@ def predictions(p: Parameters, frames: slice, fitted: tuple[str, np.ndarray]) ->
 
 #: frames of a run's piece at most (its arrays are a few per frame and marker; a dense block's are per parameter too)
 RUN_PIECE_FRAMES = 8192
+#: sweeps of fewer frames in all are assembled and evaluated on the calling thread only: their pieces are
+#: a few milliseconds of small numpy calls, which threads only slow (a 6 x 3000-frame session: 10 ms more in
+#: a new process, nothing gained after); at 125000 frames two threads take 1.14 s where one takes 1.43 s
+THREADED_FRAMES = 32768
+
+
+def threaded(parts) -> bool:
+    """Whether the :func:`frame_pieces` ``parts`` are worth threads: a dense block (static poses, short sweeps:
+    BLAS products over its columns), or sweeps of :data:`THREADED_FRAMES` frames or more."""
+    return any(run is None for _, run in parts) or sum(s.stop - s.start for s, _ in parts) >= THREADED_FRAMES
 
 
 def frame_pieces(frames: FrameSet, block_frames: int, min_run: int = MIN_RUN_FRAMES):

@@ -18,7 +18,7 @@ import numpy as np
 from ..estimation.schur import ScalarFrames, eliminate
 from ..parallel import ordered_map
 from .model import Columns, Parameters, SessionModel
-from .moments import MIN_RUN_FRAMES, Coefficients, coefficients, coupling_rows, frame_pieces, moment_block
+from .moments import MIN_RUN_FRAMES, Coefficients, coefficients, coupling_rows, frame_pieces, moment_block, threaded
 
 #: above this size (bytes) the dense frames' coupling rows (frames x G) are not kept: each solver step recomputes
 #: what it needs of them from the Jacobian, block by block (a pass over the frames instead of memory)
@@ -207,7 +207,7 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
             return _share(model, p, residual, mask, frames, segments, rows, d[frames], gt[frames])
         return _moment_share(model, p, residual, mask, frames, fitted[run], rows, d[frames], gt[frames])
 
-    for share in ordered_map(build, pieces):
+    for share in ordered_map(build, pieces, threads=threaded(pieces)):
         a[:K, :K] += share.dense
         a[:K, K:] += share.markers
         for m in range(M):

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..parallel import ordered_map
 from .model import Parameters, SessionModel
-from .moments import MIN_RUN_FRAMES, frame_pieces, prediction_coefficients, predictions
+from .moments import MIN_RUN_FRAMES, frame_pieces, prediction_coefficients, predictions, threaded
 
 
 def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, mask: np.ndarray | None = None,
@@ -35,7 +35,7 @@ def residual_of(model: SessionModel, p: Parameters, block_frames: int = 4096, ma
         return 0.0 if mask is None else cost_of(part, mask[frames])
 
     cost = 0.0
-    for share in ordered_map(block, parts):
+    for share in ordered_map(block, parts, threads=threaded(parts)):
         cost += share
     return out if mask is None else (out, cost)
 

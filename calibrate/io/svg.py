@@ -46,6 +46,11 @@ def _label(value: float, step: float) -> str:
     return "0" if text.strip("-0.") == "" else text.replace("-", "\u2212")
 
 
+def _pairs(xs, ys) -> tuple:
+    """x0, y0, x1, y1, ... as Python floats, for one %-format of a whole path (the same text as f-strings)."""
+    return tuple(np.column_stack([np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)]).ravel().tolist())
+
+
 @dataclass
 class Panel:
     """One chart: its series in data units, drawn by :meth:`svg` into a box of the figure."""
@@ -139,12 +144,12 @@ class Panel:
         for kind, x, y, colour, _, extra in self.series:
             if kind == "points":
                 keep = np.isfinite(x) & np.isfinite(y)
-                path = "".join(f"M{a:.1f} {b:.1f}h0" for a, b in zip(px(x[keep]).tolist(), py(y[keep]).tolist()))
+                path = ("M%.1f %.1fh0" * int(keep.sum())) % _pairs(px(x[keep]), py(y[keep]))   # one C-level format
                 out.append(f"<path d='{path}' stroke='{colour}' stroke-width='{extra:g}' stroke-linecap='round'/>")
             elif kind == "line":
                 keep = np.isfinite(x) & np.isfinite(y)
                 width_, dashed = extra
-                points = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(px(x[keep]).tolist(), py(y[keep]).tolist()))
+                points = " ".join(["%.1f,%.1f"] * int(keep.sum())) % _pairs(px(x[keep]), py(y[keep]))
                 dash = " stroke-dasharray='5,3'" if dashed else ""
                 out.append(f"<polyline points='{points}' fill='none' stroke='{colour}' stroke-width='{width_:g}'{dash}/>")
             elif kind == "cross":

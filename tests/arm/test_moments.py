@@ -70,6 +70,10 @@ def test_sweep_runs_are_the_sweeps_whose_other_readings_stay(monkeypatch):
     parts, runs = frame_pieces(fs, 3, 64)
     assert [(s.start, s.stop, r) for s, r in parts][:2] == [(0, 90, 0), (90, 180, 1)]
     assert [(s.start, s.stop, r) for s, r in parts][-2:] == [(540, 543, None), (543, 544, None)]
+    assert moments.threaded(parts)                                 # a dense piece (the static poses): threads
+    assert not moments.threaded([p for p in parts if p[1] is not None])       # 540 frames of sweeps: too few
+    monkeypatch.setattr(moments, "THREADED_FRAMES", 540)
+    assert moments.threaded([p for p in parts if p[1] is not None])
     monkeypatch.setattr(moments, "RUN_PIECE_FRAMES", 50)           # a run's pieces: at most this, or block_frames
     parts, runs = frame_pieces(fs, 3, 64)
     assert [(s.start, s.stop, r) for s, r in parts][:3] == [(0, 50, 0), (50, 90, 0), (90, 140, 1)]
