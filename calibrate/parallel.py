@@ -23,7 +23,10 @@ import contextlib
 import os
 import threading
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
 
 _override: int | None = None
 _inside = threading.local()
@@ -65,6 +68,8 @@ def workers() -> int:
 
 
 def _pool(count: int) -> ThreadPoolExecutor:
+    from concurrent.futures import ThreadPoolExecutor  # on first use: a command that never threads does not pay 3 ms
+
     with _lock:
         if count not in _pools:
             _pools[count] = ThreadPoolExecutor(max_workers=count, thread_name_prefix="calibrate")
