@@ -74,6 +74,22 @@ def main() -> None:
     """Calibrate robot arms and human hands from motion-capture recordings."""
 
 
+def run(**options) -> None:
+    """The ``calibrate`` script and ``python -m calibrate``: :func:`main`, then the process's exit.
+
+    Before the interpreter shuts down, every object is moved out of the garbage collector's reach
+    (``gc.freeze``): its last full collection would examine the ~30000 objects a calibration
+    leaves (10 ms of a 0.36 s command) only to free memory the system takes back at once. Every
+    output is written, closed and renamed into place by then; ``atexit`` handlers still run.
+    """
+    import gc
+
+    try:
+        main(**options)
+    finally:
+        gc.freeze()
+
+
 def _stderr_is_tty() -> bool:
     return sys.stderr.isatty()
 

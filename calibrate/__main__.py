@@ -1,6 +1,6 @@
 """``python -m calibrate`` runs the command line, the same as the ``calibrate`` script."""
 
-from cli import main
+from cli import run
 
 if __name__ == "__main__":
-    main(prog_name="calibrate")
+    run(prog_name="calibrate")

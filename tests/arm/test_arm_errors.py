@@ -178,3 +178,19 @@ def test_short_noisy_arcs_are_calibrated_but_gross_reading_errors_are_refused(tm
     (tmp_path / "0" / "session.toml").write_text(text.replace(f"end = {first_end}", f"end = {wrong}", 1))
     (tmp_path / "empty_out").mkdir()
     _fails(tmp_path / "0", (tmp_path / "empty_out", {}), "sweep of joint 1 (joint1.c3d): the readings say the joint turned 100.0 deg")
+
+
+def test_the_script_entry_keeps_the_exit_status(tmp_path):
+    """``python -m calibrate`` (cli.run, which freezes the collector before the exit) exits as the command does."""
+    import subprocess
+    import sys
+
+    version = subprocess.run([sys.executable, "-m", "calibrate", "--version"], capture_output=True, text=True)
+    assert version.returncode == 0 and "calibrate" in version.stdout
+    usage = subprocess.run([sys.executable, "-m", "calibrate", "arm", str(tmp_path / "missing"), "-o", str(tmp_path / "o")],
+                           capture_output=True, text=True)
+    assert usage.returncode == 2 and "does not exist" in usage.stderr and not (tmp_path / "o").exists()
+    (tmp_path / "s").mkdir()
+    refused = subprocess.run([sys.executable, "-m", "calibrate", "arm", str(tmp_path / "s"), "-o", str(tmp_path / "o")],
+                             capture_output=True, text=True)
+    assert refused.returncode == 1 and "session.toml" in refused.stderr and not (tmp_path / "o").exists()
