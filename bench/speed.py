@@ -128,7 +128,7 @@ def stages(session_dir: Path, repeat: int = 3) -> dict:
             rows[name].append(t1 - t0)
     for name, values in rows.items():
         out[name] = (float(np.median(values)), None)
-    out[f"calibration, all stages (captures in memory), {workers()} threads"] = (
+    out[f"calibration, all stages (captures in memory), up to {workers()} threads"] = (
         float(np.median([t[0] for t in totals])), float(np.median([t[1] for t in totals])))
     set_workers(1)                   # what one thread does (a batch worker's case)
     try:
