@@ -208,7 +208,8 @@ class MomentBlock:
     gram: np.ndarray            #: (M, C, C) sums of products of a marker's columns
     grad: np.ndarray            #: (M, C) sums of a marker's columns times its residual
     counts: np.ndarray          #: (M,) samples per marker
-    coupling: np.ndarray        #: (B, G + n) each frame's coupling row (G), then its joints' columns against its angle's
+    coupling: np.ndarray | None  #: (B, G + n) each frame's coupling row (G), then its joints' columns against its
+    #: angle's; None with every sample there (:attr:`forms` then give every sum; :func:`coupling_rows` the rows)
     d: np.ndarray               #: (B,) the frames' curvatures (0 for a pinned frame)
     gt: np.ndarray              #: (B,) their gradients
     K: int
@@ -220,22 +221,6 @@ class MomentBlock:
     def joints(self) -> slice:
         """Columns of ``gram`` of the joints' readings (empty without them)."""
         return slice(self.K + 4, self.gram.shape[1])
-
-    @property
-    def b(self) -> np.ndarray:
-        """(B, G) the frames' coupling rows."""
-        return self.coupling[:, :self.K + 3 * len(self.counts)]
-
-    @property
-    def own(self) -> np.ndarray:
-        """(B, M, 3) each frame's markers' own columns against its angle's."""
-        M = len(self.counts)
-        return self.coupling[:, self.K:self.K + 3 * M].reshape(len(self.d), M, 3)
-
-    @property
-    def joint_coupling(self) -> np.ndarray:
-        """(B, n) each frame's joints' columns against its angle's (n = 0 without them)."""
-        return self.coupling[:, self.K + 3 * len(self.counts):]
 
     def eliminated(self, rows, columns) -> np.ndarray:
         """Sum over the free frames of ``coupling[f, rows]^T coupling[f, columns] / d_f`` (slices of ``coupling``)."""
@@ -259,14 +244,16 @@ class _Terms(NamedTuple):
     w: np.ndarray               #: (B, M) the samples' mask
     active: np.ndarray          #: (B,) 1 where the frame's angle is free
     z: np.ndarray               #: (B, nb^2) u u^T, flat
-    coupling: np.ndarray        #: (B, G + n) as :attr:`MomentBlock.coupling`
+    coupling: np.ndarray | None  #: (B, G + n) as :attr:`MomentBlock.coupling`
     d: np.ndarray               #: (B,) the curvatures
     forms: np.ndarray | None    #: (nb^2, G + n) with every sample there: ``coupling`` is ``active * z @ forms``
 
 
-def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> _Terms:
+def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients,
+                 rows: bool = False) -> _Terms:
     """The :class:`_Terms` of a piece of a run: each frame's columns against its angle's (masked), the dense
-    ones summed over its markers, the markers' own by marker, then the joints' summed."""
+    ones summed over its markers, the markers' own by marker, then the joints' summed. With every sample
+    there the frames' ``coupling`` is computed only when ``rows`` asks for it (the sums take the forms)."""
     u = basis(co.kind, p.theta[frames])
     w = mask[frames].astype(float)
     active = (~model.frames.pinned[frames]).astype(float)
@@ -281,7 +268,8 @@ def _frame_terms(model: SessionModel, p: Parameters, mask: np.ndarray, frames: s
         forms = np.concatenate([h[:, summed[:K]].sum(axis=0).T, h[:, K:K + 3].reshape(3 * M, nb * nb).T,
                                 h[:, summed[K:]].sum(axis=0).T], axis=1)
         d_form = h[:, K + 3].sum(axis=0)
-        return _Terms(u, w, active, z, (z @ forms) * active[:, None], (z @ d_form) * active, forms)
+        coupling = (z @ forms) * active[:, None] if rows else None
+        return _Terms(u, w, active, z, coupling, (z @ d_form) * active, forms)
     weighted = (w * active[:, None])[:, :, None] * z[:, None, :]                     # (B, M, nb^2)
     shared = weighted.reshape(size, M * nb * nb) @ h[:, np.r_[summed, K + 3]].transpose(0, 2, 1).reshape(M * nb * nb, -1)
     own = np.matmul(weighted.transpose(1, 0, 2), h[:, K:K + 3].transpose(0, 2, 1)).transpose(1, 0, 2)   # (B, M, 3)
@@ -315,4 +303,4 @@ def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask:
 
 def coupling_rows(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> np.ndarray:
     """The coupling rows (B, G) of one piece of a run again (the back-substitution's, without the sums)."""
-    return _frame_terms(model, p, mask, frames, co).coupling[:, :co.K + 3 * co.q.shape[0]]
+    return _frame_terms(model, p, mask, frames, co, rows=True).coupling[:, :co.K + 3 * co.q.shape[0]]

@@ -146,11 +146,12 @@ def _share(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.nd
 
 
 def _moment_share(model: SessionModel, p: Parameters, residual: np.ndarray, mask: np.ndarray, frames: slice,
-                  co: Coefficients, b_c: np.ndarray, d_c: np.ndarray, gt_c: np.ndarray) -> _Share:
-    """:func:`_share` of a piece of a sweep run, from its moments (:mod:`calibrate.arm.moments`)."""
+                  co: Coefficients, d_c: np.ndarray, gt_c: np.ndarray) -> _Share:
+    """:func:`_share` of a piece of a sweep run, from its moments (:mod:`calibrate.arm.moments`); its frames'
+    curvatures and gradients into ``d_c``, ``gt_c`` (its coupling rows are not kept: :func:`coupling_rows`)."""
     K, M = model.K, model.M
     block = moment_block(model, p, residual, mask, frames, co)
-    b_c[:], d_c[:], gt_c[:] = block.b, block.d, block.gt
+    d_c[:], gt_c[:] = block.d, block.gt
     everything = slice(0, model.G)
     taken, taken_rhs = block.eliminated(everything, everything), block.eliminated_gt(everything)
     own = slice(K, K + 3)
@@ -172,8 +173,10 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
     (its link's rotation on its own rows) by one product per marker (the dense layout puts a
     marker's rows together), and each marker's own block directly (R^T R = I: its sample count).
     Each block's frame angles are eliminated as it is assembled
-    (:func:`~calibrate.estimation.schur.eliminate`), so only the reduced system (G x G) and each
-    frame's coupling row (for the back-substitution) are kept. ``residual`` is observed minus
+    (:func:`~calibrate.estimation.schur.eliminate`, or a sweep's
+    :meth:`~calibrate.arm.moments.MomentBlock.eliminated`), so only the reduced system (G x G),
+    each frame's curvature and gradient and, for dense blocks that fit, their coupling rows are
+    kept (the back-substitution's; see below). ``residual`` is observed minus
     predicted (F, M, 3); samples outside ``mask`` do not count, whatever it holds there.
     ``visit(block)``, when given, is called with every block in the frames' order, a
     :class:`Block` or a :class:`~calibrate.arm.moments.MomentBlock` (so a caller needing more
@@ -200,12 +203,12 @@ def normal_equations(model: SessionModel, p: Parameters, residual: np.ndarray, m
 
     def build(piece):
         frames, run = piece
+        if run is not None:
+            return _moment_share(model, p, residual, mask, frames, fitted[run], d[frames], gt[frames])
         rows = b[frames] if b is not None else np.zeros((frames.stop - frames.start, G))
-        if run is None:
-            if b is None and keep:
-                kept[frames.start] = rows
-            return _share(model, p, residual, mask, frames, segments, rows, d[frames], gt[frames])
-        return _moment_share(model, p, residual, mask, frames, fitted[run], rows, d[frames], gt[frames])
+        if b is None and keep:
+            kept[frames.start] = rows
+        return _share(model, p, residual, mask, frames, segments, rows, d[frames], gt[frames])
 
     for share in ordered_map(build, pieces, threads=threaded(pieces)):
         a[:K, :K] += share.dense

@@ -443,7 +443,7 @@ def _numbers_only(values) -> bool:
         kind = type(v)
         if kind is float or kind is int:
             continue
-        if kind is list or kind is tuple:
+        if isinstance(v, (list, tuple)):
             if not v or not _numbers_only(v):
                 return False
         elif not _is_number(v):

@@ -67,9 +67,8 @@ def xml_problem(text) -> str | None:
         code = ord(ch)
         if code in (0x9, 0xA, 0xD) or 0x20 <= code <= 0xD7FF or 0xE000 <= code <= 0xFFFD or 0x10000 <= code <= 0x10FFFF:
             continue
-        import unicodedata  # only for this message (its import costs the command's start 4 ms)
-
-        return f"character {k + 1} is U+{code:04X} ({unicodedata.name(ch, 'a control character')}), which XML cannot hold"
+        # (every character XML refuses is a control, a surrogate or a noncharacter: none has a Unicode name)
+        return f"character {k + 1} is U+{code:04X} (a control character), which XML cannot hold"
     return None
 
 

@@ -16,13 +16,13 @@ def rotation_about(axis, angles) -> np.ndarray:
     """Rotations about a unit ``axis`` (3,) by ``angles`` (...,), shape (..., 3, 3) (Rodrigues)."""
     axis = np.asarray(axis, dtype=float)
     axis = axis / np.linalg.norm(axis)
-    if np.ndim(angles) == 0:           # one angle (the DH rows, a table's frames): the same sums, in floats
-        c = math.cos(angles)
-        s, t = math.sin(angles), 1.0 - c
-        x, y, z = axis.tolist()
-        return np.array([[c + t * (x * x), t * (x * y) - s * z, t * (x * z) + s * y],
-                         [t * (y * x) + s * z, c + t * (y * y), t * (y * z) - s * x],
-                         [t * (z * x) - s * y, t * (z * y) + s * x, c + t * (z * z)]])
+    if np.ndim(angles) == 0 and math.isfinite(angles):   # one angle (the DH rows, a table's frames): in floats,
+        c, s = float(np.cos(angles)), float(np.sin(angles))  # the array path's operations in its order (numpy's cos
+        t = 1.0 - c                                          # and sin, not libm's): the same numbers, signed zeros too
+        a = axis.tolist()
+        k = ((0.0, -a[2], a[1]), (a[2], 0.0, -a[0]), (-a[1], a[0], 0.0))
+        return np.array([[((1.0 if i == j else 0.0) * c + s * k[i][j]) + t * (a[i] * a[j]) for j in range(3)]
+                         for i in range(3)])
     angles = np.asarray(angles, dtype=float)
     c, s = np.cos(angles)[..., None, None], np.sin(angles)[..., None, None]
     k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])

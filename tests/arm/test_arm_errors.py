@@ -187,6 +187,9 @@ def test_the_script_entry_keeps_the_exit_status(tmp_path):
 
     version = subprocess.run([sys.executable, "-m", "calibrate", "--version"], capture_output=True, text=True)
     assert version.returncode == 0 and "calibrate" in version.stdout
+    code = "import atexit, gc, cli\natexit.register(lambda: print('frozen', gc.get_freeze_count() > 0))\ncli.run(args=['--version'])"
+    frozen = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert frozen.returncode == 0 and "frozen True" in frozen.stdout              # the collector frozen at the exit
     usage = subprocess.run([sys.executable, "-m", "calibrate", "arm", str(tmp_path / "missing"), "-o", str(tmp_path / "o")],
                            capture_output=True, text=True)
     assert usage.returncode == 2 and "does not exist" in usage.stderr and not (tmp_path / "o").exists()

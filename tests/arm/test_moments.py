@@ -6,15 +6,13 @@ Jacobian built by finite differences of the predictions.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from calibrate.arm import moments
 from calibrate.arm.assumptions import _Sums
 from calibrate.arm.model import Extras, FrameSet, SessionModel
-from calibrate.arm.moments import basis, frame_pieces, sweep_runs
+from calibrate.arm.moments import MomentBlock, basis, frame_pieces, sweep_runs
 from calibrate.arm.normal import normal_equations
 from calibrate.arm.residual import residual_of
 from calibrate.kinematics.chain import chain_from_dh, load_model
@@ -88,9 +86,14 @@ def test_sweep_runs_are_the_sweeps_whose_other_readings_stay(monkeypatch):
 def test_normal_equations_from_moments_equal_the_dense_columns(robot, home, missing):
     model, p, residual, mask = _session(robot, home, np.random.default_rng(7), missing=missing)
     out = {}
+    blocks = []
     for name, min_run in (("dense", DENSE), ("moments", 1)):
         sums = _Sums(model, mask)
-        system = normal_equations(model, p, residual, mask, 40, visit=sums.add, min_run=min_run)
+
+        def visit(block, sums=sums):
+            blocks.append(block)
+            sums.add(block)
+        system = normal_equations(model, p, residual, mask, 40, visit=visit, min_run=min_run)
         recomputed = normal_equations(model, p, residual, mask, 40, coupling_bytes=0, min_run=min_run)
         out[name] = system, sums, recomputed
     (dense, dense_sums, _), (moments, moment_sums, recomputed) = out["dense"], out["moments"]
@@ -104,6 +107,8 @@ def test_normal_equations_from_moments_equal_the_dense_columns(robot, home, miss
         assert _relative(moment_sums.off[key], dense_sums.off[key]) < 1e-12, key
     for key in dense_sums.sh:
         assert _relative(moment_sums.sh[key], dense_sums.sh[key]) < 1e-12, key
+    pieces = [block for block in blocks if isinstance(block, MomentBlock)]
+    assert len(pieces) == 6 and all((block.forms is not None) == (missing == 0) for block in pieces)   # the forms' path
     dg = np.random.default_rng(2).normal(size=model.G)
     assert callable(recomputed.b)
     assert _relative(recomputed.b(dg), dense.b @ dg) < 1e-12
@@ -132,13 +137,15 @@ def test_basis_of_both_kinds():
 def test_a_calibration_with_the_defaults_takes_the_sweeps_from_their_moments(tmp_path, monkeypatch):
     """With the default settings a session of sweeps is assembled and evaluated from the moments only (the
     speed of issue 14 depends on it; the numbers would be the same the slow way)."""
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).parents[1]))
     from support import simulated
 
+    from calibrate import parallel
     from calibrate.arm import normal, residual
     from calibrate.arm.pipeline import calibrate_arm
+
+    def no_pool(count):
+        raise AssertionError("a session of 480 sweep frames started threads")
+    monkeypatch.setattr(parallel, "_pool", no_pool)
 
     calls = {"moments": 0, "dense": 0, "predictions": 0, "chain": 0}
 
@@ -157,3 +164,24 @@ def test_a_calibration_with_the_defaults_takes_the_sweeps_from_their_moments(tmp
     assert calibration.refinement is not None and calibration.refinement.converged
     assert calls["moments"] >= 12 and calls["predictions"] >= 18 and calls["dense"] == 0
     assert calls["chain"] <= 2 * calls["predictions"] / 6      # the chain only for the sweeps' sample frames
+
+
+def test_the_dense_blocks_rows_are_kept_when_they_fit_and_a_sweeps_recomputed(monkeypatch):
+    """With sweeps and static poses, the back-substitution takes the poses' stored rows (no pass over their
+    columns) unless they would not fit in coupling_bytes; a sweep's rows always come from its coefficients."""
+    from calibrate.arm import normal
+
+    model, p, residual, mask = _session("ur5", [20, -70, 80, -100, -90, 30], np.random.default_rng(9))
+    dg = np.random.default_rng(3).normal(size=model.G)
+    kept = normal_equations(model, p, residual, mask, 40)
+    again = normal_equations(model, p, residual, mask, 40, coupling_bytes=0)
+    expected = again.b(dg)
+    calls = []
+    monkeypatch.setattr(normal, "coupling_times", lambda *args, **kwargs: calls.append(1) or np.zeros(model.frames.n_frames))
+    kept.b(dg)
+    assert calls == []
+    monkeypatch.undo()
+    np.testing.assert_allclose(kept.b(dg), expected, rtol=1e-12, atol=1e-15 * np.abs(expected).max())
+    monkeypatch.setattr(normal, "coupling_times", lambda *args, **kwargs: calls.append(1) or np.zeros(model.frames.n_frames))
+    again.b(dg)
+    assert calls == [1]

@@ -149,3 +149,20 @@ def test_the_start_evaluation_is_reused_by_the_first_round_only(tmp_path, monkey
     fresh = calibrate_arm(session, captures=sim.captures)
     assert [r.a for r in reused.rows] == [r.a for r in fresh.rows] and [r.d for r in reused.rows] == [r.d for r in fresh.rows]
     assert np.array_equal(reused.refinement.rejected, fresh.refinement.rejected)
+
+
+def test_solve_lets_go_of_the_start_residuals_it_was_given():
+    """refine.solve takes the start's (residual, cost) out of the list it is given: the first residual is not
+    held while the solver moves on (at 1e7 samples that is 240 MB). The same result as without it."""
+    from calibrate.arm.refine import solve
+    from calibrate.arm.residual import residual_of
+
+    model, p, _, mask = _small_session(np.random.default_rng(6))
+    fs = model.frames
+    observed = model.predict(p, slice(None)) + np.random.default_rng(1).normal(0, 1e-3, mask.shape + (3,))
+    model = model.with_frames(FrameSet(observed, fs.configurations, fs.moving, fs.pinned, fs.groups, fs.group_names))
+    start = [residual_of(model, p, 2048, mask)]
+    given = solve(model, p, mask, max_iterations=3, start=start)
+    assert start == []
+    alone = solve(model, p, mask, max_iterations=3)
+    assert given[1] == alone[1] and np.array_equal(given[0].values, alone[0].values)

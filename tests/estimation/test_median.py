@@ -61,8 +61,9 @@ def test_median_equals_numpy_bitwise_nan_where_numpy_gives_nan(shape, axis, miss
     assert median([3, 1, 2, 10]) == 2.5 and np.isnan(median([])) and median(np.zeros((0, 2)), axis=0).shape == (2,)
 
 
+@pytest.mark.skipif(int(np.__version__.split(".")[0]) < 2, reason="numpy 1 imports numpy.ma with numpy itself")
 def test_median_does_not_import_numpy_masked_arrays():
-    """numpy's median imports numpy.ma on its first call (10 ms of a command's start); ours does not."""
+    """numpy 2's median imports numpy.ma on its first call (5-10 ms of a command's start); ours does not."""
     import subprocess
     import sys
 

@@ -245,3 +245,16 @@ def test_json_text_writes_lists_of_numbers_on_one_line_and_the_same_document():
     assert '"flags": [\n' in text and '"none": [\n' in text                  # not numbers only: indented as before
     nul = json_text(document | {"label": "a\x00b"}, "calibration.json")       # the marker character in a text
     assert json.loads(nul)["label"] == "a\x00b" and json.loads(nul)["xy"] == document["xy"]
+
+
+def test_json_text_writes_lists_of_numbers_on_one_line_and_anything_else_indented():
+    from collections import namedtuple
+
+    from calibrate.io.files import json_text
+
+    point = namedtuple("point", "x y")
+    text = json_text({"a": [1.5, 2, -0.0], "b": [[1, 2], [3, 4.25]], "c": [[1, 2], []], "d": [point(1, 2)], "e": []},
+                     "x.json")
+    assert '"a": [1.5, 2, -0.0]' in text and '"b": [[1, 2], [3, 4.25]]' in text and '"d": [[1, 2]]' in text
+    assert '"c": [\n' in text and '"e": []' in text                 # an empty list among them: not a list of numbers
+    assert json.loads(text) == {"a": [1.5, 2, -0.0], "b": [[1, 2], [3, 4.25]], "c": [[1, 2], []], "d": [[1, 2]], "e": []}

@@ -49,3 +49,23 @@ def test_text_is_escaped_as_xml_with_both_quotes():
     for value in ["a<b>&c\"d'e", "&amp; already", "plain", 1.5, "'", '"']:
         assert _text(value) == escape(str(value), {"'": "&apos;", '"': "&quot;"})
     assert _text("it's \"x\"") == "it&apos;s &quot;x&quot;"
+
+
+def test_points_and_lines_are_written_to_a_tenth_of_a_pixel_in_their_order():
+    """The dots' path and the polyline hold each finite point once, x then y, each to one decimal (the
+    %-format the writer uses is the f-string's: '-0.0' and rounding included)."""
+    rng = np.random.default_rng(4)
+    x, y = rng.normal(size=40), rng.normal(size=40)
+    x[[3, 17]] = np.nan
+    panel = Panel()
+    panel.points(x, y, "#111111")
+    panel.line(x, y, "#222222")
+    document = xml.dom.minidom.parseString(figure_svg([panel]))
+    dots = next(p.getAttribute("d") for p in document.getElementsByTagName("path") if p.getAttribute("stroke") == "#111111")
+    line = document.getElementsByTagName("polyline")[0].getAttribute("points")
+    assert re.fullmatch(r"(M-?\d+\.\d -?\d+\.\dh0){38}", dots)
+    assert re.fullmatch(r"-?\d+\.\d,-?\d+\.\d( -?\d+\.\d,-?\d+\.\d){37}", line)
+    pairs = [tuple(map(float, pair.split(","))) for pair in line.split()]
+    assert pairs == [tuple(map(float, m)) for m in re.findall(r"M(-?[\d.]+) (-?[\d.]+)h0", dots)]
+    keep = np.isfinite(x)
+    assert np.all(np.diff([a for a, _ in pairs])[np.diff(x[keep]) > 0.05] > 0)   # x in the points' order

@@ -196,9 +196,11 @@ def test_rotation_about_one_angle_equals_the_stacked_rotations_bit_for_bit():
     """The scalar path (plain floats) computes the same Rodrigues sums as the array path, and is a rotation."""
     rng = np.random.default_rng(11)
     for k in range(500):
-        axis = rng.normal(size=3) if k % 5 else np.eye(3)[k % 3] * (-1) ** k
+        axis = rng.normal(size=3) if k % 5 else np.eye(3)[k % 3] * (-1) ** k        # unit axes: signed zeros
         angle = rng.uniform(-7.0, 7.0) if k % 7 else (0.0, np.pi, -np.pi / 2, 1e-12)[k % 4]
-        one = rotation_about(axis, angle)
-        assert np.array_equal(one, rotation_about(axis, np.array([angle]))[0])
+        one, stacked = rotation_about(axis, angle), rotation_about(axis, np.array([angle]))[0]
+        assert np.array_equal(one, stacked) and np.array_equal(np.signbit(one), np.signbit(stacked))
         np.testing.assert_allclose(one @ one.T, np.eye(3), atol=1e-15)
         np.testing.assert_allclose(one @ (axis / np.linalg.norm(axis)), axis / np.linalg.norm(axis), atol=1e-15)
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(rotation_about([1.0, 0.0, 0.0], np.inf)).all()    # not finite: the array path's NaN
