@@ -212,6 +212,7 @@ class MomentBlock:
     #: angle's; None with every sample there (:attr:`forms` then give every sum; :func:`coupling_rows` the rows)
     d: np.ndarray               #: (B,) the frames' curvatures (0 for a pinned frame)
     gt: np.ndarray              #: (B,) their gradients
+    scale: np.ndarray           #: (B,) 1 / d for the free frames, 0 for the pinned (d = 0)
     K: int
     forms: np.ndarray | None    #: (nb^2, G + n) with every sample there: ``coupling`` is ``active * z @ forms``
     inner: np.ndarray | None    #: (nb^2, nb^2) then: sum over the free frames of z z^T / d
@@ -225,15 +226,13 @@ class MomentBlock:
     def eliminated(self, rows, columns) -> np.ndarray:
         """Sum over the free frames of ``coupling[f, rows]^T coupling[f, columns] / d_f`` (slices of ``coupling``)."""
         if self.forms is None:
-            scale = np.where(self.d > 1e-300, 1.0 / np.where(self.d > 1e-300, self.d, 1.0), 0.0)   # 0 where pinned
-            return (self.coupling[:, rows] * scale[:, None]).T @ self.coupling[:, columns]
+            return (self.coupling[:, rows] * self.scale[:, None]).T @ self.coupling[:, columns]
         return self.forms[:, rows].T @ self.inner @ self.forms[:, columns]
 
     def eliminated_gt(self, rows) -> np.ndarray:
         """Sum over the free frames of ``coupling[f, rows] gt_f / d_f``."""
         if self.forms is None:
-            scale = np.where(self.d > 1e-300, 1.0 / np.where(self.d > 1e-300, self.d, 1.0), 0.0)
-            return self.coupling[:, rows].T @ (self.gt * scale)
+            return self.coupling[:, rows].T @ (self.gt * self.scale)
         return self.forms[:, rows].T @ self.inner_gt
 
 
@@ -293,12 +292,12 @@ def moment_block(model: SessionModel, p: Parameters, residual: np.ndarray, mask:
     grad = np.matmul(by_column, with_residual)[..., 0]                               # (M, C)
     angle = u @ q[:, :, co.angle, :].reshape(3 * M, nb).T                            # (B, 3M) the angle's columns
     gt = (e.reshape(size, 3 * M) * angle).sum(axis=1) * active
+    scale = np.where(d > 1e-300, 1.0 / np.where(d > 1e-300, d, 1.0), 0.0)          # 0 for a pinned frame (d = 0)
     inner = inner_gt = None
     if forms is not None:           # the elimination's sums as forms in z: nb^2 columns per frame instead of G
-        scale = np.where(d > 1e-300, 1.0 / np.where(d > 1e-300, d, 1.0), 0.0)      # 0 for a pinned frame (d = 0)
         inner, inner_gt = (z * scale[:, None]).T @ z, z.T @ (scale * gt)
     return MomentBlock(frames=frames, group=co.group, gram=gram, grad=grad, counts=w.sum(axis=0), coupling=coupling,
-                       d=d, gt=gt, K=co.K, forms=forms, inner=inner, inner_gt=inner_gt)
+                       d=d, gt=gt, scale=scale, K=co.K, forms=forms, inner=inner, inner_gt=inner_gt)
 
 
 def coupling_rows(model: SessionModel, p: Parameters, mask: np.ndarray, frames: slice, co: Coefficients) -> np.ndarray:
