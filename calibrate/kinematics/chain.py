@@ -232,8 +232,10 @@ def chain_from_dh(rows, *, name: str = "dh", tool_point=None, home=None, source:
                        tip_link="tool", coupling=coupling)
 
 
-_DH_TOP_KEYS = {"name", "length_unit", "angle_unit", "home", "joint", "tool", "description", "base", "coupling"}
-_DH_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "beta", "limits"}
+_DH_TOP_KEYS = {"name", "length_unit", "angle_unit", "home", "joint", "tool", "description", "base", "coupling",
+                "gravity", "payload"}
+# mass and centre (and the file's gravity and [payload]) are read by calibrate.kinematics.gravity
+_DH_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "beta", "limits", "mass", "centre"}
 _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 _ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 TOML_LIMIT = 16 * MIB  #: largest DH table or session file read
