@@ -49,7 +49,7 @@ def row_errors(rows, truth_rows):
 def tcp_rms(sim, calibration, count=1000, seed=9):
     """RMS over random configurations of the calibrated tool point minus the true one, m."""
     q = sim.true_chain.random_configurations(count, np.random.default_rng(seed))
-    true = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
+    true = (sim.base @ sim.true_chain.tool_pose(sim.deflected(q)))[:, :3, 3]  # a compliant arm's deflection included
     return float(np.sqrt(((calibration.tool_positions(q) - true) ** 2).sum(axis=1).mean()))
 
 

@@ -62,6 +62,9 @@ class ArmSimulationOptions:
     swap_length: int = 60              #: frames a label swap lasts
     off_home: tuple = ()               #: (sweep joint, joint, offset): joint sits off home during that sweep (0-based, SI)
     knocks: tuple = ()                 #: (label, first sweep, displacement (3,)): marker moved on its link from that sweep on
+    #: per joint compliance c_j, rad/(N m) (or m/N): every joint deflects by c_j times its gravity torque, the torques
+    #: from the nominal model's masses (:func:`calibrate.kinematics.gravity.chain_masses`); () for a rigid arm
+    compliance: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +84,16 @@ class SimulatedArm:
     options: ArmSimulationOptions
     seed: int | None = None
     faults: tuple = ()                 #: what went wrong on purpose: dicts with kind, sweep (1-based), markers, frames
+    masses: object = None              #: the nominal's LinkMasses the compliance acts through (None: rigid)
+
+    def deflected(self, q) -> np.ndarray:
+        """The joint values the arm really takes at readings ``q`` (m, n): q plus each joint's gravity deflection."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if not self.options.compliance:
+            return q
+        from ..kinematics.gravity import gravity_torques
+
+        return q + np.asarray(self.options.compliance, dtype=float) * gravity_torques(self.nominal, self.masses, q)
 
     def sweep_file(self, joint: int) -> str:
         return f"joint{joint + 1}.c3d"
@@ -89,7 +102,7 @@ class SimulatedArm:
         """Noise-free marker positions in the capture frame for readings ``q`` (m, n): label -> (m, 3).
 
         ``points`` replaces the markers' positions on their links (label -> (3,)) where given."""
-        poses = self.base @ self.true_chain.link_poses(q)
+        poses = self.base @ self.true_chain.link_poses(self.deflected(q))
         points = {**self.marker_points, **(points or {})}
         return {label: poses[:, link, :3, :3] @ points[label] + poses[:, link, :3, 3]
                 for label, link in self.marker_links.items()}
@@ -251,9 +264,20 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
         base = transform(rotation_about([0.1, -0.2, 1.0], rng.uniform(-math.pi, math.pi)),
                          [rng.uniform(0.5, 1.5), rng.uniform(-1.0, 1.0), rng.uniform(0.0, 0.5)])
     marker_links, marker_points = _place_markers(true_chain, home, options, rng)
+    masses = None
+    if options.compliance:
+        from ..kinematics.gravity import chain_masses
+
+        if len(options.compliance) != nominal.n_joints:
+            raise ValueError(f"compliance: {len(options.compliance)} values for {nominal.n_joints} joints")
+        if not all(math.isfinite(c) and c >= 0 for c in options.compliance):
+            raise ValueError(f"compliance: expected finite values >= 0 rad/(N m), found {list(options.compliance)}")
+        masses = chain_masses(nominal)
+        if masses is None:
+            raise ValueError(f"compliance: {nominal.source or nominal.name} declares no link masses")
     sim = SimulatedArm(robot=robot, nominal=nominal, true_chain=true_chain, base=base, home=home, sweep_ends=ends,
                        marker_links=marker_links, marker_points=marker_points, captures={}, validation_poses=None,
-                       options=options, seed=seed)
+                       options=options, seed=seed, masses=masses)
     labels = tuple(marker_links)
     captures: dict[str, Capture] = {}
     faults: list[dict] = []
@@ -400,6 +424,8 @@ def truth_dict(sim: SimulatedArm) -> dict:
         "noise": sim.options.noise,
         "frame_offset": list(sim.options.frame_offset),
         "faults": list(sim.faults),
+        # joint deflection = c * gravity torque of the nominal's masses at the readings (empty: a rigid arm)
+        "compliance_rad_per_Nm": [float(c) for c in sim.options.compliance],
     }
 
 
