@@ -264,6 +264,9 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
               help="| |cos| - 1 | up to which axes are near parallel (Hayati rows).")
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="fused only: refine everything at once over all samples of all sweeps.")
+@click.option("--geometric-only", is_flag=True,
+              help="fused+refine: a rigid model only (no joint compliance under gravity, which is otherwise identified "
+                   "where the nominal declares masses and the data support it).")
 @click.option("--allow-outside", is_flag=True,
               help="Accept captures outside the session folder (one session at a time; see the README).")
 @click.option("--spec", "spec_file", default=None, type=click.Path(dir_okay=False),
@@ -274,8 +277,8 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
 @click.option("--json", "as_json", is_flag=True,
               help="Print report.json's document (several sessions: one JSON row per session) instead of the summary.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, allow_outside, spec_file,
-        urdf_root, as_json, quiet):
+def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, geometric_only,
+        allow_outside, spec_file, urdf_root, as_json, quiet):
     """Calibrate an arm from SESSION folders (session.toml + one C3D file per joint sweep).
 
     One session writes into OUTPUT; several write into OUTPUT/<session folder name> each plus
@@ -294,7 +297,7 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
     if circle_fit and method != "thesis":
         raise click.BadParameter("--circle-fit applies to --method thesis (the fused fit needs no circle fit)",
                                  param_hint="--circle-fit")
-    options = ArmOptions(method=method, circle_fit=circle_fit, refine=refine,
+    options = ArmOptions(method=method, circle_fit=circle_fit, refine=refine, compliance=not geometric_only,
                          thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
     spec = load_spec(spec_file) if spec_file else None
     if len(sessions) > 1:
@@ -602,11 +605,14 @@ def _floats(text: str | None, what: str) -> list[float] | None:
               help="Held-out static poses to record in validation.c3d (needs --tcp).")
 @click.option("--readings", is_flag=True, help="Record per-frame joint readings as analog channels q1..qn.")
 @click.option("--home", default=None, help="Home readings, comma-separated (deg; m for prismatic joints).")
+@click.option("--compliance", default=None,
+              help="Joint compliance under gravity, comma-separated, one per joint, rad/(N m): each joint deflects by "
+                   "c times its gravity torque from the robot file's masses (URDF inertials or DH mass/centre).")
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
 def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
                          placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
-                         readings, home, root, tip):
+                         readings, home, compliance, root, tip):
     """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
     import math
 
@@ -630,8 +636,12 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
                                    placement_rotation=math.radians(placement_deg),
                                    max_sweep=math.radians(max_sweep_deg), dropout=dropout,
                                    occlusion_bursts=occlusions, frame_offset=tuple(v * 1e-3 for v in offset),
-                                   validation_poses=validation_poses, readings=readings)
-    sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
+                                   validation_poses=validation_poses, readings=readings,
+                                   compliance=tuple(_floats(compliance, "--compliance") or ()))
+    try:
+        sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
+    except ValueError as exc:        # compliance: a count that is not the robot's, or a robot without masses
+        raise click.BadParameter(str(exc), param_hint="--compliance") from None
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
     path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
     _echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "

@@ -125,7 +125,7 @@ def test_the_checks_see_an_upward_import_and_a_cycle():
 def test_relative_imports_are_resolved():
     """Module-level and function-level relative imports both count."""
     assert {"calibrate.kinematics.geometry", "calibrate.estimation.circle"} <= _imports(PACKAGE / "estimation" / "axis.py")
-    assert "calibrate.arm.refine" in _imports(PACKAGE / "arm" / "pipeline.py")  # imported inside a function
+    assert "calibrate.arm.refine" in _imports(PACKAGE / "arm" / "assemble.py")  # imported inside a function
 
 
 def test_no_module_is_over_600_lines():

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit
 from ..io.session import ArmSession
-from .sweeps import frame_readings, where
+from .sweeps import MOVED_WITH_SWEEP, frame_readings, moved_with_sweep, where
 
 
 def physical_session(session: ArmSession) -> ArmSession:
@@ -43,15 +43,6 @@ def physical_session(session: ArmSession) -> ArmSession:
             values.append(float(coupling.physical(raw)[sweep.joint]))
         sweeps.append(replace(sweep, start=values[0], end=values[1]))
     return replace(session, home=coupling.physical(session.home), sweeps=tuple(sweeps))
-
-
-def coupled_joints(session: ArmSession, joint: int) -> list[int]:
-    """The other physical joints (0-based) that a sweep of reading ``joint`` moves (empty: none)."""
-    coupling = session.coupling
-    if coupling is None:
-        return []
-    column = coupling.matrix[:, joint]
-    return [k for k in range(len(column)) if k != joint and column[k] != 0.0]
 
 
 def register_nominal_axis(nominal, home: np.ndarray, fits: dict[int, AxisFit], joint: int, start: float, end: float,
@@ -100,7 +91,7 @@ def identify_coupling(declared, refine, stage, options, warnings: list[str]):
     more about that minimum. An entry whose standard deviation exceeds ``COUPLING_DETERMINED`` of
     max(|declared|, 1), or whose profile does not curve upwards, is not determined by the data: it
     keeps its declared value, with a warning that says so. ``refine(session, *stage, options)`` runs
-    the session-wide refinement (:func:`calibrate.arm.pipeline._refine`).
+    the session-wide refinement (:func:`calibrate.arm.assemble.refine`).
     """
     coupling = declared.coupling
     matrix = coupling.matrix.copy()
@@ -136,27 +127,39 @@ def identify_coupling(declared, refine, stage, options, warnings: list[str]):
     return physical_session(replace(declared, coupling=replace(coupling, matrix=matrix)))
 
 
-def coupled_reach(session, options, nominal) -> dict[int, int]:
-    """For each sweep whose reading moves other physical joints: the last link whose markers turn about its axis alone.
+def _cause(session, sweep, others) -> str:
+    """What moves the other joints of a sweep: the declared coupling, or the readings themselves."""
+    coupling = session.coupling
+    if coupling is not None and any(coupling.matrix[k, sweep.joint] != 0.0 for k in others):
+        return "the coupling"
+    return "the readings"
 
-    A sweep of reading j that also moves joints k > j turns the markers on links j+1..k about axis
-    j only; markers further out follow a composition of rotations (no circle). Reading j moving an
-    earlier joint would move every marker: refused, as is a coupled session without the
-    session-wide refinement (the only stage that uses a coupled sweep's outer markers).
+
+def coupled_reach(session, options, nominal, captures) -> dict[int, int]:
+    """For each sweep that moves other physical joints: the last link whose markers turn about its axis alone.
+
+    A sweep of joint j whose readings, through the coupling or by themselves, also move joints k > j
+    (:func:`calibrate.arm.sweeps.moved_with_sweep`) turns the markers on links j+1..k about axis j
+    only; markers further out follow a composition of rotations (no circle). A sweep that moves an
+    earlier joint would move every marker: refused, as is such a session without the session-wide
+    refinement (the only stage that uses those outer markers).
     """
     out = {}
     for sweep in session.sweeps:
-        others = coupled_joints(session, sweep.joint)
+        others = moved_with_sweep(session, sweep, captures[sweep.joint])
         if not others:
             continue
+        cause = _cause(session, sweep, others)
+        listed = ", ".join(str(k + 1) for k in others)
         if min(others) < sweep.joint:
-            raise SessionError(f"{session.path}: coupling: reading {sweep.joint + 1} moves the earlier joint "
-                               f"{min(others) + 1}, so its sweep moves every marker about two axes; expected couplings "
-                               "onto later joints only (e.g. the FANUC J3 physical = J3 + J2)")
+            raise SessionError(f"{session.path}: {where(sweep)}: the earlier joint(s) {listed} move with it (through {cause}) "
+                               f"(by more than {math.degrees(MOVED_WITH_SWEEP):.2f} deg or {MOVED_WITH_SWEEP * 1e3:g} mm), "
+                               "so the sweep moves every marker about two axes; expected only joint "
+                               f"{sweep.joint + 1} and later ones to move (e.g. the FANUC J3 physical = J3 + J2)")
         if not (options.method == "fused" and options.refine) or any(j.kind == PRISMATIC for j in nominal.joints):
-            raise SessionError(f"{session.path}: coupling: the sweep of reading {sweep.joint + 1} also moves joint(s) "
-                               f"{', '.join(str(k + 1) for k in others)}; only the fused method with its session-wide "
-                               "refinement (no prismatic joint) models a coupled sweep")
+            raise SessionError(f"{session.path}: {where(sweep)}: joint(s) {listed} move with it (through {cause}); only the "
+                               "fused method with its session-wide refinement (no prismatic joint) models a sweep in "
+                               "which several joints move")
         out[sweep.joint] = min(others)
     return out
 
@@ -170,14 +173,15 @@ def register_coupled(session, nominal, fits: dict, registered, captures, reach: 
     for sweep in registered:
         capture = captures[sweep.joint]
         readings = frame_readings(session, sweep, capture)
-        moved = ", ".join(str(k + 1) for k in coupled_joints(session, sweep.joint))
+        others = moved_with_sweep(session, sweep, capture)
+        moved, cause = ", ".join(str(k + 1) for k in others), _cause(session, sweep, others)
         if readings is None:
-            raise FitError(f"{where(sweep)}: the coupling moves joint(s) {moved} with this reading and no marker lies on "
+            raise FitError(f"{where(sweep)}: joint(s) {moved} move with this reading and no marker lies on "
                            f"links {sweep.joint + 1}..{reach[sweep.joint]}; such a sweep needs its readings at every "
                            "frame or stop (a table's reading column or channel q<joint>)")
         fits[sweep.joint] = register_nominal_axis(nominal, session.home, fits, sweep.joint, float(readings[0]),
                                                   float(readings[-1]), readings - readings[0])
-        warnings.append(f"{where(sweep)}: the coupling also moves joint(s) {moved}, and every marker lies beyond link "
+        warnings.append(f"{where(sweep)}: joint(s) {moved} move with it (through {cause}), and every marker lies beyond link "
                         f"{reach[sweep.joint]}, so none turns about axis {sweep.joint + 1} alone: the axis starts from the "
                         "nominal registered on the other fitted axes, and the session-wide refinement identifies it "
                         "from the stops as poses of known configuration")

@@ -31,6 +31,7 @@ from .report import report_texts
 from .spec import Spec
 from .tables import dh_csv_text, dh_markdown_text
 from .urdf import check_urdf_names, keeps_nominal_structure, model_file, robot_urdf_text
+from .verdict import beyond_model
 
 
 def _line_std(fit) -> dict:
@@ -117,11 +118,43 @@ def calibration_dict(cal: ArmCalibration) -> dict:
             {"marker": label, "from_sweep_joint": cal.refinement_group_joint(first), "shift_m": list(map(float, shift)),
              "std_m": list(map(float, std))} for (label, first), (shift, std) in cal.refinement.shifts.items()],
         "plots": cal.plots,
+        # joint compliance under gravity the data supported (issue 29); null: none identified or not tested
+        "compliance": None if getattr(cal, "compliance", None) is None else cal.compliance.to_dict(),
+        # the residual beyond the consecutive samples' noise, a measured quantity; null: within 1.2 x the noise
+        "beyond_model": beyond_model(cal.residuals),
         "poses": None if cal.poses is None else cal.poses.to_dict(),
         "warnings": list(cal.warnings),
         "inputs": _inputs(cal),
         "meta": dict(getattr(session, "meta", {}) or {}),
     }
+
+
+def compliance_lines(compliance) -> list[str]:
+    """The terminal lines of the joint compliances a calibration identified (none: no line)."""
+    if compliance is None:
+        return []
+    lines = [f"compliance under gravity (joint deflection = c x gravity torque of the nominal's masses): residual RMS "
+             f"{compliance.rms_rigid * 1e3:.3f} mm rigid -> {compliance.rms * 1e3:.3f} mm"]
+    for j in compliance.kept:
+        lines.append(f"  joint {j + 1}: c = {compliance.values[j]:.3e} ± {compliance.std[j]:.1e} rad/(N m), deflection up "
+                     f"to {math.degrees(compliance.max_deflection[j]) * 1e3:.1f} mdeg; without it the residual RMS is "
+                     f"{compliance.shares.get(j, compliance.rms) * 1e3:.3f} mm")
+    untested = [j + 1 for j in compliance.candidates if j not in compliance.kept]
+    if untested:
+        lines.append(f"  joints {', '.join(map(str, untested))}: tested, not supported by the data (kept rigid)")
+    return lines
+
+
+def beyond_model_lines(cal) -> list[str]:
+    """The line that measures what the model leaves beyond the noise (none when within it)."""
+    excess = beyond_model(cal.residuals)
+    if excess is None:
+        return []
+    line = (f"effects beyond the model: {excess['rms_m'] * 1e3:.3f} mm RMS beyond the noise, largest on joint "
+            f"{excess['largest_joint']}'s sweep ({excess['largest_file']}, {excess['largest_rms_m'] * 1e3:.3f} mm)")
+    if cal.compliance is None and not cal.options.compliance and cal.refinement is not None:
+        line += "; joint compliance was not tested (--geometric-only)"
+    return [line]
 
 
 def _marker_entry(cal: ArmCalibration, label: str, link: int) -> dict:
@@ -334,6 +367,8 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
         r = cal.refinement
         lines.append(f"refinement: {r.iterations} iterations over {r.samples} samples, residual RMS "
                      f"{r.initial_rms * 1e3:.3f} -> {r.rms * 1e3:.3f} mm")
+    lines += compliance_lines(getattr(cal, "compliance", None))
+    lines += beyond_model_lines(cal)
     if cal.residuals:
         lines += residual_lines(cal.residuals)
     if cal.poses is not None:

@@ -44,10 +44,12 @@ from ..kinematics.dh import (
     rows_vector,
 )
 from ..kinematics.geometry import transform_from_points
+from ..kinematics.gravity import chain_masses
 from ..parallel import blas_one_thread
+from .assemble import refine, refine_inputs, refine_with_compliance
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
-from .model import FrameSet, tool_jacobian
-from .posed import load_pose_sets, pose_calibration, pose_effect, with_poses
+from .model import tool_jacobian
+from .posed import load_pose_sets, pose_calibration, pose_effect
 from .sweeps import (
     assign_links,
     check_contradictions,
@@ -80,6 +82,8 @@ class ArmOptions:
     refine: bool = True                    #: fused only: session-wide maximum likelihood over all samples
     robust: bool = True                    #: fused only: reject outliers in the fits
     assumptions: bool = True               #: fused+refine: test the shared home and fixed markers, free what fails
+    #: fused+refine: identify joint compliance under gravity where the nominal declares masses and the data support it
+    compliance: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,6 +142,7 @@ class ArmCalibration:
     swaps: tuple = ()                      #: per sweep, label swaps exchanged back (joint, label a, label b, first, last)
     poses: object | None = None            #: the :class:`calibrate.arm.posed.PoseFit` of the session's [[poses]]
     declared_coupling: object | None = None  #: the coupling as declared (the controller's), before any identification
+    compliance: object | None = None       #: the :class:`calibrate.arm.compliance.Compliance` the data supported, if any
 
     def refinement_group_joint(self, group: int) -> int | None:
         """The 1-based joint swept by the refinement's frame group ``group`` (sweeps in joint order; None: poses)."""
@@ -149,9 +154,14 @@ class ArmCalibration:
         return chain_from_dh(self.rows, name=f"{self.nominal.name} (calibrated)", tool_point=self.tool_point,
                              home=self.session.home)
 
+    def deflected(self, q) -> np.ndarray:
+        """The joint values the calibrated arm takes at physical joint values ``q`` (m, n): with its gravity deflection."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return q if self.compliance is None else self.compliance.deflected(q)
+
     def tool_positions(self, q) -> np.ndarray:
-        """Tool point in the capture frame for readings ``q`` (m, n), shape (m, 3)."""
-        return (self.base @ self.chain().tool_pose(q))[:, :3, 3]
+        """Tool point in the capture frame for readings ``q`` (m, n), shape (m, 3), the joints' deflection included."""
+        return (self.base @ self.chain().tool_pose(self.deflected(q)))[:, :3, 3]
 
     def tool_covariance(self, q) -> np.ndarray | None:
         """Covariance of the predicted tool point for readings ``q`` (m, n), shape (m, 3, 3), m^2.
@@ -206,65 +216,6 @@ def _propagate(fits, session, nominal_rows, thresholds, rows) -> list:
     return out
 
 
-def _frame_set(session, captures, links, labels, angles, fits):
-    """The refinement's frames: every sweep's samples of ``labels``, its readings or fitted angles.
-
-    Returns the :class:`FrameSet` and the samples the per-sweep fits rejected (F, M).
-    """
-    observations, configurations, moving, pinned, groups, rejected, names = [], [], [], [], [], [], []
-    for g, sweep in enumerate(sorted(session.sweeps, key=lambda s: s.joint)):
-        capture, fit = captures[sweep.joint], fits[sweep.joint]
-        T = capture.n_frames
-        positions = np.full((T, len(labels), 3), np.nan)
-        outlier = np.zeros((T, len(labels)), dtype=bool)
-        for m, label in enumerate(labels):
-            if label in capture.labels:
-                positions[:, m] = capture.marker(label)
-            if fit.rejected is not None and label in fit.markers:
-                outlier[:, m] = fit.rejected[:, fit.markers.index(label)]
-        q = np.tile(session.home, (T, 1))
-        readings = frame_readings(session, sweep, capture)
-        if readings is not None:
-            q = frame_configurations(session, sweep, capture)  # physical: a coupled reading moves several joints
-            pin = np.ones(T, dtype=bool)
-        else:
-            motion = angles[sweep.joint]
-            frames = np.arange(T)
-            known = np.isfinite(motion)
-            motion = np.interp(frames, frames[known], motion[known]) if known.any() else np.zeros(T)
-            q[:, sweep.joint] = sweep.start + motion
-            pin = np.zeros(T, dtype=bool)
-            pin[0] = True
-            q[0, sweep.joint] = sweep.start
-        observations.append(positions)
-        configurations.append(q)
-        moving.append(np.full(T, sweep.joint))
-        pinned.append(pin)
-        groups.append(np.full(T, g))
-        rejected.append(outlier)
-        names.append(where(sweep))
-    frames = FrameSet(observations=np.concatenate(observations), configurations=np.concatenate(configurations),
-                      moving=np.concatenate(moving), pinned=np.concatenate(pinned), groups=np.concatenate(groups),
-                      group_names=tuple(names))
-    return frames, np.concatenate(rejected)
-
-
-def _refine(session, captures, links, homes, angles, fits, dh, tool_point, directions, options, pose_data=None):
-    """Set up and run :func:`calibrate.arm.refine.refine_arm` from the closed-form result (static poses appended)."""
-    from .refine import refine_arm
-
-    chain = chain_from_dh(dh.rows, tool_point=tool_point)
-    poses_home = dh.base @ chain.link_poses(session.home)[0]
-    labels = [label for label, link in links.items() if link > 0 and label in homes]
-    local = {label: np.linalg.solve(poses_home[links[label]], np.append(homes[label], 1.0))[:3] for label in labels}
-    frames, rejected = _frame_set(session, captures, links, labels, angles, fits)
-    if pose_data is not None:
-        frames, rejected, labels, local = with_poses(pose_data, frames, rejected, labels, links, local, dh.rows, dh.base)
-    fixed = fixed_parameters(dh.rows, directions, options.thresholds)
-    return refine_arm(dh.rows, dh.base, fixed, frames, [links[label] for label in labels], local, rejected=rejected,
-                      robust=options.robust, assumptions=options.assumptions)
-
-
 def _forward(chain: SerialChain, base: np.ndarray, session: ArmSession, captures, links, homes, angles):
     """Per sweep, the calibrated model at the per-sweep fits' angles: (labels, residual (T, M, 3), used (T, M))."""
     home = session.home
@@ -274,7 +225,9 @@ def _forward(chain: SerialChain, base: np.ndarray, session: ArmSession, captures
     out = {}
     for sweep in session.sweeps:
         capture, motion = captures[sweep.joint], angles[sweep.joint]
-        q = np.tile(home, (capture.n_frames, 1))
+        q = frame_configurations(session, sweep, capture)      # every joint as read, where the capture says
+        if q is None:
+            q = np.tile(home, (capture.n_frames, 1))
         q[:, sweep.joint] = sweep_start(session, sweep, capture) + np.nan_to_num(motion)
         poses = base @ chain.link_poses(q)
         labels = [label for label in capture.labels if label in local]
@@ -427,7 +380,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
         warnings += list(capture.warnings)
     warnings += cleaning_warnings(session, notes)
     fits: dict[int, AxisFit] = {}
-    reach, registered = coupled_reach(session, options, nominal), []
+    reach, registered = coupled_reach(session, options, nominal, captures_by_joint), []
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):
         capture = captures_by_joint[sweep.joint]
         report(f"fitting axis {sweep.joint + 1} of {n} ({capture.name}, {capture.n_frames} frames)")
@@ -472,7 +425,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     refines = options.method == "fused" and options.refine and not any(j.kind == PRISMATIC for j in nominal.joints)
     # the closed form's standard deviations, where no refinement will replace them
     std = [None] * n if refines else _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
-    refinement = None
+    refinement, compliance = None, None
     base_std, tool_std = None, None
     if options.method == "fused" and options.refine:
         if any(j.kind == PRISMATIC for j in nominal.joints):
@@ -482,12 +435,18 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
             report("refining over all samples of all sweeps")
             if session.coupling is not None and session.coupling.identify:
                 report("identifying the coupling ratios")
-                session = identify_coupling(declared, _refine, (captures_by_joint, links, homes, angles, fits, dh, tool_point,
-                                                        directions), options, warnings)
+                session = identify_coupling(declared, refine, (captures_by_joint, links, homes, angles, fits, dh, tool_point,
+                                                       directions), options, warnings)
                 if pose_data is not None:  # the poses' readings through the identified ratios
                     pose_data = load_pose_sets(session, captures, known_links=links)
-            refinement = _refine(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
+            refinement = refine(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
                                  options, pose_data)
+            masses = chain_masses(nominal) if options.compliance else None
+            if masses is not None:
+                report("testing joint compliance under gravity")
+                compliance, refinement = refine_with_compliance(
+                    refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
+                                   options, pose_data), nominal, masses, options, refinement)
             rows, base, std = refinement.rows, refinement.base, refinement.std
             covariance = refinement.covariance
             if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():
@@ -508,8 +467,8 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     in_order = sorted(session.sweeps, key=lambda s: s.joint)
     starts = np.cumsum([0] + [captures_by_joint[s.joint].n_frames for s in in_order])
     spans = {s.joint: slice(starts[g], starts[g + 1]) for g, s in enumerate(in_order)}
-    residuals = _residual_table(session, in_order, captures_by_joint, notes, fits, refinement, spans, calibrated, base,
-                                links, homes, angles)
+    residuals, forward_rms = _residual_table(session, in_order, captures_by_joint, notes, fits, refinement, spans,
+                                             calibrated, base, links, homes, angles)
     verdict = judge(residuals, rows=rows, nominal_rows=nominal_rows,
                     status=parameter_status(dh.rows, directions, options.thresholds),
                     extras_notes=freed_extras_notes(refinement, dict(enumerate([where(s) for s in in_order] + list(
@@ -519,7 +478,8 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
                     end_sigmas=[end_sigma(fits[s.joint]) for s in in_order],
                     failed_notes=frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
-                        pose_data.names if pose_data is not None else []))), links))
+                        pose_data.names if pose_data is not None else []))), links),
+                    deflecting=compliance is not None)
     pose_fit = None
     if pose_data is not None:
         pose_fit, verdict, note = pose_effect(pose_data, refinement, verdict, int(starts[-1]), links)
@@ -535,14 +495,15 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
             if session.coupling is not None and session.validation.poses is not None:  # the controller's readings too
                 held = replace(session, validation=replace(session.validation,
                                                            poses=session.coupling.physical(session.validation.poses)))
-            validation = validation_errors(held, calibrated, base, nominal_chain, vcapture)
+            validation = validation_errors(held, calibrated, base, nominal_chain, vcapture,
+                                           deflected=None if compliance is None else compliance.deflected)
     method = ("fused+refine" if refinement is not None else "fused") if options.method == "fused" else (
         "thesis" if not options.circle_fit or options.circle_fit == "kasa" else f"thesis-{options.circle_fit}")
     return ArmCalibration(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),
                           nominal_tool_point=np.asarray(nominal_tool, dtype=float), rows=rows, std=std, base=base,
                           tool_point=tool_point, axes=ordered, marker_links=links,
                           moved_by={label: sorted(j + 1 for j in moved[label]) for label in labels}, method=method,
-                          dh=dh, forward_rms=tuple(r.model_rms for r in residuals),
+                          dh=dh, forward_rms=forward_rms,
                           warnings=tuple(dict.fromkeys(warnings)),
                           inputs=tuple(sweep.capture for sweep in session.sweeps), tool_from_marker=from_marker,
                           options=options, refinement=refinement, base_std=base_std, tool_std=tool_std,
@@ -550,14 +511,18 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                           plots=_plot_data(fits, captures_by_joint), residuals=tuple(residuals), verdict=verdict,
                           rejected=tuple(_rejected(in_order, notes, refinement, fits, spans)),
                           swaps=tuple((s.joint + 1,) + swap for s in in_order for swap in notes[s.joint].swaps),
-                          poses=pose_fit, declared_coupling=declared.coupling)
+                          poses=pose_fit, declared_coupling=declared.coupling, compliance=compliance)
 
 
 def _residual_table(session, ordered, captures, notes, fits, refinement, spans, calibrated, base, links, homes, angles):
-    """Per sweep (in joint order) the residual figures of the calibrated model (:class:`SweepResiduals`)."""
+    """Per sweep (in joint order) the residual figures of the calibrated model (:class:`SweepResiduals`) and the forward check.
+
+    The forward check is the model's RMS over the samples it explains; for a sweep whose every sample
+    was left out (the verdict then fails it), over every sample it predicts, so no NaN reaches a file.
+    """
     if refinement is None:
         model = _forward(calibrated, base, session, captures, links, homes, angles)
-    table = []
+    table, forward = [], []
     for s in ordered:
         if refinement is not None:
             span = spans[s.joint]
@@ -588,7 +553,12 @@ def _residual_table(session, ordered, captures, notes, fits, refinement, spans, 
                                      sweep_fit_rms=fit_rms, sweep_fit_sigma=fit_sigma, free_angles=free,
                                      readings="per frame" if readings else "ends",
                                      end_error=None if readings or end is None else end - s.end))
-    return table
+        model_rms = table[-1].model_rms
+        if not math.isfinite(model_rms):     # every sample left out: what the model leaves at every sample it predicts
+            predicted = np.abs(np.asarray(residual)).sum(axis=2) > 0      # residuals are 0 where a sample is missing
+            model_rms = float(np.sqrt((np.asarray(residual)[predicted] ** 2).sum(axis=1).mean())) if predicted.any() else 0.0
+        forward.append(model_rms)
+    return table, tuple(forward)
 
 
 def _end_angle(angles: np.ndarray, used: np.ndarray) -> float | None:

@@ -286,6 +286,17 @@ def report_html(document: dict) -> str:
         parts.append(f"<p class='note'>Session-wide refinement: {e(r['iterations'])} iterations over {e(r['samples'])} samples, "
                      f"residual RMS {r['initial_rms_m'] * 1e3:.3f} &rarr; {r['rms_m'] * 1e3:.3f} mm; correlation "
                      f"factor {r['correlation_factor']:.2f}.</p>")
+    compliance = document.get("compliance")
+    if isinstance(compliance, dict) and compliance.get("joints"):
+        rows = "".join(f"<tr><td class='l'>{e(j['joint'])}</td><td>{j['c_rad_per_Nm']:.3e}</td><td>{j['std']:.1e}</td>"
+                       f"<td>{math.degrees(j['max_deflection_rad']) * 1e3:.1f}</td><td>{j['rms_without_m'] * 1e3:.3f}</td></tr>"
+                       for j in compliance["joints"])
+        parts.append("<h3>Joint compliance under gravity</h3><p class='note'>Each joint listed deflects by c times its "
+                     "gravity torque (from the nominal model's masses; the URDF cannot hold this, and robot.urdf is "
+                     f"the rigid geometry). Residual RMS {compliance['rms_rigid_m'] * 1e3:.3f} mm with a rigid model, "
+                     f"{compliance['rms_m'] * 1e3:.3f} mm with these.</p><table><tr><th>joint</th><th>c [rad/(N m)]</th>"
+                     "<th>std</th><th>largest deflection [mdeg]</th><th>residual RMS without it [mm]</th></tr>"
+                     f"{rows}</table>")
     for plot in document.get("plots", []):
         parts.append(f"<h3>Joint {e(plot['joint'])}</h3><img alt='joint {e(plot['joint'])} fit' "
                      f"src='data:image/svg+xml;base64,{_joint_figure(plot)}'>")

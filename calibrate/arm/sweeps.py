@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit, angles_about_line, fit_axis_fused, fit_axis_thesis
 from ..estimation.cleaning import Cleaning, clean
-from ..estimation.noise import capture_noise, moving_markers, noise_level, noise_levels, remeasured
+from ..estimation.noise import capture_noise, moving_markers, noise_level, noise_levels, remeasured, robust_spread
 from ..estimation.rigid_labels import apply_swaps, rigid_swaps
 from ..estimation.robust import runs
 from ..io.capture import Capture
@@ -39,6 +39,11 @@ WEAK_FRAMES = 100
 MIN_STOPS = 4                       #: a stepwise sweep (a tracker's stops) needs this many stops at least
 #: a marker of a stepwise capture moves when it spreads more than this (stops carry no frame-to-frame noise), m
 STOPS_MOTION = 5e-4
+#: a marker moves with a sweep only when it spreads at least this share of the sweep's widest mover: a
+#: rotation carries a marker a few cm from its axis by a few per cent of the far markers' path, while the
+#: links before the joint still move a little, by the deflection of the joints under the changing load
+#: (a few mm on a large arm, a few hundred times less than its tool) or by the mount's vibration
+MOTION_SHARE = 0.01
 
 
 def where(sweep: Sweep) -> str:
@@ -128,6 +133,10 @@ def movement(session: ArmSession, captures: dict[int, Capture], factor: float, l
             noise = np.where(own > 0, own, capture_noise(capture.positions, own))
         seen = np.isfinite(capture.positions).all(axis=2).sum(axis=0) >= 3
         moving = seen & moving_markers(capture.positions, noise, factor=factor, floor=STOPS_MOTION if stops else 1e-6)
+        if moving.any():
+            spread = np.array([robust_spread(capture.positions[:, m]) if moving[m] else 0.0
+                               for m in range(capture.n_markers)])
+            moving &= spread >= MOTION_SHARE * spread.max()
         for m in np.flatnonzero(moving):
             moved[capture.labels[m]].add(sweep.joint)
     return labels, moved
@@ -210,18 +219,23 @@ def frame_readings(session: ArmSession, sweep: Sweep, capture: Capture) -> np.nd
 
 
 def _raw_frame_readings(session: ArmSession, sweep: Sweep, capture: Capture) -> np.ndarray | None:
-    """The moving joint's reading per frame (rad or m) from the analog channel ``q<joint>``, if any.
+    """The moving joint's reading per frame (rad or m) from the analog channel ``q<joint>``, if any."""
+    return _channel_readings(session, sweep, capture, sweep.joint)
+
+
+def _channel_readings(session: ArmSession, sweep: Sweep, capture: Capture, joint_index: int) -> np.ndarray | None:
+    """Joint ``joint_index``'s reading per frame (rad or m) from the analog channel ``q<joint>``, if any.
 
     The channel's ANALOG:UNITS decides the unit (deg, rad; m, cm, mm, in for prismatic joints); an
     empty unit means the session's ``joint_units`` (revolute) or ``length_unit`` (prismatic). A
     table's channels are already SI (its declaration gave the units).
     """
-    name = f"q{sweep.joint + 1}"
+    name = f"q{joint_index + 1}"
     try:
         channel = capture.analog(name)
     except KeyError:
         return None
-    joint = session.model.joints[sweep.joint]
+    joint = session.model.joints[joint_index]
     unit = channel.unit.strip().lower() or (session.joint_units if joint.kind == REVOLUTE else
                                           getattr(session, "length_unit", "m"))
     table = _ANGLE_UNITS if joint.kind == REVOLUTE else _LENGTH_UNITS
@@ -229,7 +243,7 @@ def _raw_frame_readings(session: ArmSession, sweep: Sweep, capture: Capture) -> 
         raise FitError(f"{where(sweep)}: analog channel '{name}' has unit '{channel.unit}'; expected one of "
                        f"{', '.join(table)} for a {joint.kind} joint")
     values = capture.analog_at_frames(name) * table[unit]
-    if joint.kind == REVOLUTE and sweep.joint in getattr(session, "continuous", ()):
+    if joint.kind == REVOLUTE and joint_index in getattr(session, "continuous", ()):
         # a continuous joint's controller may wrap its reading (-180..180, -360..360): consecutive
         # frames or stops less than half a turn apart are one motion; whole turns then follow them
         finite = np.isfinite(values)
@@ -408,17 +422,49 @@ def home_positions(links: dict, captures: dict[int, Capture], fits: dict[int, Ax
 def frame_configurations(session: ArmSession, sweep: Sweep, capture: Capture) -> np.ndarray | None:
     """Every physical joint value per frame (T, n) of a sweep with per-frame readings, else None.
 
-    ``session`` is the :func:`physical_session`: the readings of the other joints are those of
-    home, the moving joint's are the capture's; the coupling maps them to physical values.
+    ``session`` is the :func:`physical_session`. The moving joint's readings are the capture's
+    ``q<joint>``; every other joint's are its own channel where the capture carries one (a
+    controller's log, a tracker table with every reading per stop: what the joint really read,
+    also when it is not the declared ``home``, as a FANUC J3 reading that keeps the forearm still
+    while J2 turns), else those of home; a missing sample of another joint is home's. The
+    coupling maps them to physical values.
     """
-    name = f"q{sweep.joint + 1}"
-    try:
-        capture.analog(name)
-    except KeyError:
-        return None
     raw_reading = _raw_frame_readings(session, sweep, capture)
+    if raw_reading is None:
+        return None
     coupling = session.coupling
     home = session.home if coupling is None else coupling.readings(session.home)
     raw = np.tile(home, (capture.n_frames, 1))
+    for k in range(len(home)):
+        if k == sweep.joint:
+            continue
+        values = _channel_readings(session, sweep, capture, k)
+        if values is not None:
+            raw[:, k] = np.where(np.isfinite(values), values, home[k])
     raw[:, sweep.joint] = raw_reading
     return raw if coupling is None else coupling.physical(raw)
+
+
+#: another joint whose physical value spans more than this during a sweep moved with it (rad, or m for prismatic)
+MOVED_WITH_SWEEP = 1e-3
+
+
+def moved_with_sweep(session: ArmSession, sweep: Sweep, capture: Capture) -> list[int]:
+    """The other physical joints (0-based) that move during a sweep (empty: none).
+
+    From the per-frame configurations when the capture carries readings (:func:`frame_configurations`:
+    a joint whose physical value spans more than ``MOVED_WITH_SWEEP``), else from the coupling: the
+    joints the moving reading enters (the other readings at home).
+    """
+    configurations = frame_configurations(session, sweep, capture)
+    if configurations is not None:
+        finite = configurations[np.isfinite(configurations).all(axis=1)]
+        if not finite.size:
+            return []
+        span = finite.max(axis=0) - finite.min(axis=0)
+        return [k for k in range(configurations.shape[1]) if k != sweep.joint and span[k] > MOVED_WITH_SWEEP]
+    coupling = session.coupling
+    if coupling is None:
+        return []
+    column = coupling.matrix[:, sweep.joint]
+    return [k for k in range(len(column)) if k != sweep.joint and column[k] != 0.0]

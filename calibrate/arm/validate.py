@@ -491,8 +491,11 @@ def validate(out, *, against: str | None = None, poses=None, tol_mm: float = 1.0
 
 
 def validation_errors(session: ArmSession, chain: SerialChain, base: np.ndarray, nominal_chain: SerialChain,
-                      capture: Capture, covariance=None) -> dict:
+                      capture: Capture, covariance=None, deflected=None) -> dict:
     """Measured TCP marker vs the calibrated and the nominal model at the held-out poses.
+
+    ``deflected`` maps joint values to those the calibrated arm takes under gravity (its identified
+    compliance, :meth:`calibrate.arm.pipeline.ArmCalibration.deflected`); None: a rigid arm.
 
     The nominal prediction is the nominal DH table placed at the identified base with the nominal
     tool point (what the controller computes, for the robot where it really stands).
@@ -502,7 +505,7 @@ def validation_errors(session: ArmSession, chain: SerialChain, base: np.ndarray,
     if capture.n_frames < len(poses):
         raise FitError(f"{capture.name}: {len(poses)} validation poses but only {capture.n_frames} frames")
     measured = capture.marker(label)[:len(poses)]
-    calibrated = (base @ chain.tool_pose(poses))[:, :3, 3]
+    calibrated = (base @ chain.tool_pose(poses if deflected is None else deflected(poses)))[:, :3, 3]
     nominal = (base @ nominal_chain.tool_pose(poses))[:, :3, 3]
     seen = np.isfinite(measured).all(axis=1)
     if not seen.any():

@@ -124,12 +124,33 @@ def sweep_residuals(joint: int, file: str, residual: np.ndarray, used: np.ndarra
                           sweep_fit_sigma=sweep_fit_sigma, model_sigma=model_sigma)
 
 
+#: a sweep whose model RMS exceeds its noise's (sqrt(3) x the consecutive samples' noise) by this factor shows
+#: structure beyond the model: reported as a measured quantity, not a verdict
+BEYOND_MODEL = 1.2
+
+
+def beyond_model(residuals) -> dict | None:
+    """What the calibrated model leaves beyond the noise: None when every sweep is within ``BEYOND_MODEL``.
+
+    Per sweep ``sqrt(max(model_rms^2 - expected_rms^2, 0))``, the part of its residual RMS no noise at
+    the consecutive samples' level explains; the session's over all samples, and the largest sweep's.
+    """
+    parts = [(r, math.sqrt(max(r.model_rms ** 2 - r.expected_rms ** 2, 0.0))) for r in residuals
+             if r.expected_rms and r.samples and math.isfinite(r.model_rms)]
+    if not parts or all(r.model_rms <= BEYOND_MODEL * r.expected_rms for r, _ in parts):
+        return None
+    total = sum(r.samples for r, _ in parts)
+    worst, size = max(parts, key=lambda part: part[1])
+    return {"rms_m": math.sqrt(sum(r.samples * e ** 2 for r, e in parts) / total),
+            "largest_joint": worst.joint, "largest_file": worst.file, "largest_rms_m": size}
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes=(), end_sigmas=None,
-          marker_rejections=(), failed_notes=()) -> Verdict:
+          marker_rejections=(), failed_notes=(), deflecting: bool = False) -> Verdict:
     """The verdict of a calibration from its per-sweep figures, its table against the nominal and its notes.
 
     Parameters
@@ -149,6 +170,10 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         (sweep name, marker, samples left out, samples seen) for every marker with some left out.
     failed_notes : sequence of str
         Findings of the pipeline that fail the calibration, already worded (e.g. the capture frame moved).
+    deflecting : bool
+        The calibrated model includes joint compliance: the markers do not turn rigidly about one axis by
+        the model's own account, so the noise ratio is the model's (with the deflection) over the
+        consecutive samples', not the sweep's rigid-rotation fit's.
     """
     failed, suspect = list(failed_notes), []
     for name, label, left_out, seen in marker_rejections:
@@ -169,7 +194,15 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
                 failed.append(text + ": the sweeps do not describe one robot (sweep order, marker labels, links?)")
             elif r.consistency > CONSISTENCY_SUSPECT:
                 suspect.append(text)
-        if r.noise_ratio is not None and r.sweep_fit_sigma > FLOOR:
+        if deflecting:
+            ratio = r.model_sigma / r.noise if r.noise and r.model_sigma is not None and r.model_sigma > FLOOR else 0.0
+            if ratio > NOISE_SUSPECT:
+                text = (f"{name}: the calibrated model with its joint compliance implies {r.model_sigma * 1e3:.3f} mm "
+                        f"of noise per coordinate where consecutive samples show {r.noise * 1e3:.3f} mm "
+                        f"(ratio {ratio:.2f})")
+                (failed if ratio > NOISE_FAILED else suspect).append(
+                    text + (": the markers do not follow the arm, deflected or not" if ratio > NOISE_FAILED else ""))
+        elif r.noise_ratio is not None and r.sweep_fit_sigma > FLOOR:
             text = (f"{name}: its own rigid-rotation fit implies {r.sweep_fit_sigma * 1e3:.3f} mm of noise per "
                     f"coordinate where consecutive samples show {r.noise * 1e3:.3f} mm (ratio {r.noise_ratio:.2f})")
             if r.noise_ratio > NOISE_FAILED:

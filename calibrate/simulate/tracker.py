@@ -23,6 +23,10 @@ from .arm import ArmSimulationOptions, SimulatedArm, simulate_arm
 #: the default home readings (deg) of :func:`write_tracker_session`
 TRACKER_HOME_DEG = (10.0, -20.0, 30.0, 20.0, -40.0, 30.0)
 FAULTS = ("missing", "swap", "reading")
+#: what the table holds of the readings: the moving joint's only, or every joint's per stop ("every": the
+#: J3 reading held while J2 turns, so the forearm turns with J2 through the coupling; "compensated": the J3
+#: reading changed with J2's so that the forearm keeps its angle, as an operator jogging in world mode)
+READINGS = ("moving", "every", "compensated")
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,7 +53,7 @@ class TrackerSession:
 
 def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, noise: float = 0.02e-3,
                           ratio: float = 1.0, identify: bool = False, wrap: bool = False,
-                          fault: str | None = None) -> TrackerSession:
+                          fault: str | None = None, readings: str = "moving") -> TrackerSession:
     """Simulate a tracker CPA of ``fanuc_lrmate200id`` and write it into ``folder``.
 
     Parameters
@@ -67,10 +71,15 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
         adds a ``[coupling]`` with ``identify = [[3, 2]]``.
     wrap : bool
         Joint 6 homed at 170 deg, its readings written wrapped to -180..180, declared continuous.
+    readings : str
+        One of :data:`READINGS`: "moving" (a column ``reading``, the moving joint's), "every" or
+        "compensated" (columns ``q1..q6``, every joint's reading at every stop).
     fault : str or None
         "missing" (joint 5's third stop left out), "swap" (joint 3's second and fifth stops written
         with each other's readings), "reading" (joint 2's fourth reading written 10 deg off).
     """
+    if readings not in READINGS:
+        raise ValueError(f"unknown readings '{readings}'; expected one of {', '.join(READINGS)}")
     if fault is not None and fault not in FAULTS:
         raise ValueError(f"unknown fault '{fault}'; expected one of {', '.join(FAULTS)}")
     folder = Path(folder)
@@ -84,7 +93,9 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
     matrix[2, 1] = ratio
     home_readings = np.linalg.solve(matrix, sim.home)      # sim.home is physical
     labels = tuple(sim.marker_links)
-    lines = ["sweep,reading," + ",".join(f"{m}_{a}" for m in labels for a in "xyz")]
+    every = readings != "moving"
+    columns = ",".join(f"q{k + 1}" for k in range(6)) if every else "reading"
+    lines = [f"sweep,{columns}," + ",".join(f"{m}_{a}" for m in labels for a in "xyz")]
     configurations = {}
     for j in range(6):
         span = math.radians(rng.uniform(60.0, 100.0))
@@ -93,6 +104,10 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
         values = rng.permutation(values)                   # any order, none at home
         raw = np.tile(home_readings, (stops, 1))
         raw[:, j] = values
+        if readings == "compensated":   # the other readings keep every physical joint but j where it was
+            physical = np.tile(sim.home, (stops, 1))
+            physical[:, j] = sim.home[j] + matrix[j, j] * (values - home_readings[j])
+            raw = np.linalg.solve(matrix, physical.T).T
         physical = raw @ matrix.T
         true = np.stack([sim.true_marker_positions(physical)[m] for m in labels], axis=1)
         written = values.copy()
@@ -102,13 +117,16 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
             written[3] += math.radians(10.0)
         if fault == "missing" and j == 4:
             keep = np.arange(stops) != 2
-            written, true, physical = written[keep], true[keep], physical[keep]
+            written, true, physical, raw = written[keep], true[keep], physical[keep], raw[keep]
         if wrap and j == 5:
             written = (written + math.pi) % (2 * math.pi) - math.pi      # the controller's -180..180
         configurations[j] = physical
         measured = true + rng.normal(0.0, noise, true.shape)
         for k in range(len(written)):
-            cells = [str(j + 1), repr(float(math.degrees(written[k])))]
+            shown = raw[k].copy()
+            shown[j] = written[k]
+            cells = [str(j + 1)] + ([repr(float(math.degrees(v))) for v in shown] if every else
+                                    [repr(float(math.degrees(written[k])))])
             cells += [repr(float(v * 1e3)) for v in measured[k].ravel()]
             lines.append(",".join(cells))
     (folder / "cpa.csv").write_text("\n".join(lines) + "\n")
@@ -117,7 +135,8 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
     text = (f'robot = "fanuc_lrmate200id"\njoint_units = "deg"\nhome = {np.degrees(home_readings).tolist()}\n'
             + ("continuous = [6]\n" if wrap else "")
             + 'tcp_marker = "TCP"\n\n[tables.tracker]\nrows = "stops"\nlength_unit = "mm"\nsweep_column = "sweep"\n'
-            + f'reading = "reading"\n[tables.tracker.markers]\n{markers}\n\n{sweeps}'
+            + ("[tables.tracker.readings]\n" + "".join(f'{k + 1} = "q{k + 1}"\n' for k in range(6)) if every
+               else 'reading = "reading"\n') + f'[tables.tracker.markers]\n{markers}\n\n{sweeps}'
             + (f"\n[coupling]\nmatrix = {nominal.coupling.matrix.tolist()}\nidentify = [[3, 2]]\n" if identify else ""))
     (folder / "session.toml").write_text(text)
     return TrackerSession(folder=folder, sim=sim, configurations=configurations, matrix=matrix)

@@ -120,7 +120,7 @@ def test_tracker_cpa_with_coupled_readings_reaches_the_session_bound(tmp_path):
         bounds.append(bound)
         assert error <= 2.0 * bound, (seed, error, bound)
     assert session.coupling is not None and session.sweeps[1].table is not None
-    assert any("coupling also moves joint(s) 3" in w for w in cal.warnings)   # J2's sweep: no circle, started from the nominal
+    assert any("joint(s) 3 move with it (through the coupling)" in w for w in cal.warnings)   # J2's sweep: no circle, started from the nominal
     from calibrate.arm.coupled import physical_session
 
     assert physical_session(session).home == pytest.approx(cal.session.home, abs=1e-15)
@@ -187,5 +187,39 @@ def test_a_reading_coupled_to_an_earlier_joint_is_refused(tmp_path):
     earlier = np.eye(6)
     earlier[1, 2] = 1.0
     (tmp_path / "session.toml").write_text(text + f"\n[coupling]\nmatrix = {earlier.tolist()}\n")
-    with pytest.raises(SessionError, match=r"reading 3 moves the earlier joint 2"):
+    with pytest.raises(SessionError, match=r"sweep of joint 3 .*the earlier joint\(s\) 2 move with it \(through the coupling\)"):
         calibrate_arm(load_arm_session(tmp_path))
+
+
+@pytest.mark.parametrize("readings", ["every", "compensated"])
+def test_tracker_cpa_with_every_reading_per_stop(tmp_path, readings):
+    """A tracker table with every joint's reading per stop (issue 29): the configurations are the readings.
+
+    "every": J3's reading held while J2 turns (the forearm turns with J2 through the coupling);
+    "compensated": J3's reading changes with J2's so that the forearm keeps its angle (before, the
+    pipeline took every other joint at home, left most of J2's stops out as outliers and failed).
+    """
+    errors, bounds = [], []
+    for seed in (1, 2, 3):
+        folder = tmp_path / f"s{seed}"
+        folder.mkdir()
+        written = write_tracker_session(folder, np.random.default_rng(seed), noise=NOISE, readings=readings)
+        text = (folder / "session.toml").read_text()
+        assert "[tables.tracker.readings]" in text and '[coupling]' not in text   # the robot file's coupling
+        session = load_arm_session(folder)
+        cal = calibrate_arm(session)
+        assert cal.verdict.status == "ok", (readings, seed, cal.verdict.reasons)
+        assert all(r.rejected == 0 for r in cal.residuals), [r.rejected for r in cal.residuals]
+        assert all(math.isfinite(r.model_rms) for r in cal.residuals)
+        if readings == "every":
+            assert any("joint(s) 3 move with it (through the coupling)" in w for w in cal.warnings)
+        else:   # the forearm kept its angle: J2's reflectors trace circles about axis 2 alone
+            assert cal.axes[1].markers
+        from calibrate.io.reader import read_capture
+
+        test = written.sim.true_chain.random_configurations(200, np.random.default_rng(7))
+        captures = {written.sim.sweep_file(j): read_capture(s.source) for j, s in enumerate(session.sweeps)}
+        bound = session_model_bound(written.sim, NOISE, test, captures, sweep_configurations=written.configurations)
+        errors.append(_tcp_error(cal, written.sim, test))
+        bounds.append(bound.tcp_rms_std)
+    assert math.sqrt(np.mean(np.square(errors))) <= 1.5 * math.sqrt(np.mean(np.square(bounds))), (errors, bounds)

@@ -132,8 +132,9 @@ def test_the_start_evaluation_is_reused_by_the_first_round_only(tmp_path, monkey
     from support import simulated
 
     import calibrate.arm.refine as refine
-    from calibrate.arm.pipeline import calibrate_arm
+    from calibrate.arm.pipeline import ArmOptions, calibrate_arm
 
+    options = ArmOptions(compliance=False)        # the rounds of refine_arm, not the compliance refits
     sim, session = simulated(tmp_path, "ur3", seed=4, frames=400, dropout=0.02, spikes=0.002, off_home=((2, 0, 0.01),))
     rounds = []
     solve = refine.solve
@@ -143,10 +144,10 @@ def test_the_start_evaluation_is_reused_by_the_first_round_only(tmp_path, monkey
         return solve(*args, **kwargs)
 
     monkeypatch.setattr(refine, "solve", counted)
-    reused = calibrate_arm(session, captures=sim.captures)
+    reused = calibrate_arm(session, captures=sim.captures, options=options)
     assert len(rounds) >= 2 and rounds[0] and not any(rounds[1:])       # several rounds: the case that matters
     monkeypatch.setattr(refine, "solve", lambda *args, **kwargs: solve(*args, **{**kwargs, "start": None}))
-    fresh = calibrate_arm(session, captures=sim.captures)
+    fresh = calibrate_arm(session, captures=sim.captures, options=options)
     assert [r.a for r in reused.rows] == [r.a for r in fresh.rows] and [r.d for r in reused.rows] == [r.d for r in fresh.rows]
     assert np.array_equal(reused.refinement.rejected, fresh.refinement.rejected)
 

@@ -1,0 +1,113 @@
+"""The session-wide refinement set up from the closed-form result: its frames, start and fixed parameters.
+
+:func:`refine_inputs` gathers what :func:`calibrate.arm.refine.refine_arm` takes (every sweep's
+samples with its readings or fitted angles, the markers in their links' frames, the parameters the
+design fixes, the static poses appended); :func:`refine` runs it; :func:`refine_with_compliance`
+adds the joint compliances the data support (:mod:`calibrate.arm.compliance`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..kinematics.chain import chain_from_dh
+from ..kinematics.dh import fixed_parameters
+from .model import FrameSet
+from .posed import with_poses
+from .sweeps import frame_configurations, frame_readings, where
+
+
+def frame_set(session, captures, links, labels, angles, fits):
+    """The refinement's frames: every sweep's samples of ``labels``, its readings or fitted angles.
+
+    Returns the :class:`FrameSet` and the samples the per-sweep fits rejected (F, M).
+    """
+    observations, configurations, moving, pinned, groups, rejected, names = [], [], [], [], [], [], []
+    for g, sweep in enumerate(sorted(session.sweeps, key=lambda s: s.joint)):
+        capture, fit = captures[sweep.joint], fits[sweep.joint]
+        T = capture.n_frames
+        positions = np.full((T, len(labels), 3), np.nan)
+        outlier = np.zeros((T, len(labels)), dtype=bool)
+        for m, label in enumerate(labels):
+            if label in capture.labels:
+                positions[:, m] = capture.marker(label)
+            if fit.rejected is not None and label in fit.markers:
+                outlier[:, m] = fit.rejected[:, fit.markers.index(label)]
+        q = np.tile(session.home, (T, 1))
+        readings = frame_readings(session, sweep, capture)
+        if readings is not None:
+            q = frame_configurations(session, sweep, capture)  # physical: a coupled reading moves several joints
+            pin = np.ones(T, dtype=bool)
+        else:
+            motion = angles[sweep.joint]
+            frames = np.arange(T)
+            known = np.isfinite(motion)
+            motion = np.interp(frames, frames[known], motion[known]) if known.any() else np.zeros(T)
+            q[:, sweep.joint] = sweep.start + motion
+            pin = np.zeros(T, dtype=bool)
+            pin[0] = True
+            q[0, sweep.joint] = sweep.start
+        observations.append(positions)
+        configurations.append(q)
+        moving.append(np.full(T, sweep.joint))
+        pinned.append(pin)
+        groups.append(np.full(T, g))
+        rejected.append(outlier)
+        names.append(where(sweep))
+    frames = FrameSet(observations=np.concatenate(observations), configurations=np.concatenate(configurations),
+                      moving=np.concatenate(moving), pinned=np.concatenate(pinned), groups=np.concatenate(groups),
+                      group_names=tuple(names))
+    return frames, np.concatenate(rejected)
+
+
+def refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point, directions, options, pose_data=None):
+    """The arguments of :func:`calibrate.arm.refine.refine_arm` from the closed-form result (static poses appended)."""
+    chain = chain_from_dh(dh.rows, tool_point=tool_point)
+    poses_home = dh.base @ chain.link_poses(session.home)[0]
+    labels = [label for label, link in links.items() if link > 0 and label in homes]
+    local = {label: np.linalg.solve(poses_home[links[label]], np.append(homes[label], 1.0))[:3] for label in labels}
+    frames, rejected = frame_set(session, captures, links, labels, angles, fits)
+    if pose_data is not None:
+        frames, rejected, labels, local = with_poses(pose_data, frames, rejected, labels, links, local, dh.rows, dh.base)
+    fixed = fixed_parameters(dh.rows, directions, options.thresholds)
+    return {"rows": dh.rows, "base": dh.base, "fixed": fixed, "frames": frames,
+            "marker_links": [links[label] for label in labels], "local": local, "rejected": rejected}
+
+
+def refine(session, captures, links, homes, angles, fits, dh, tool_point, directions, options, pose_data=None):
+    """Set up and run :func:`calibrate.arm.refine.refine_arm` from the closed-form result (static poses appended)."""
+    from .refine import refine_arm
+
+    inputs = refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point, directions, options, pose_data)
+    return refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], inputs["frames"], inputs["marker_links"],
+                      inputs["local"], rejected=inputs["rejected"], robust=options.robust,
+                      assumptions=options.assumptions)
+
+
+def refine_with_compliance(inputs, nominal, masses, options, geometric):
+    """The compliances the session supports and the refinement with them (:mod:`calibrate.arm.compliance`).
+
+    Returns (Compliance or None, refinement): the geometric refinement when no compliance is supported.
+    """
+    from .compliance import identify_compliance
+    from .refine import refine_arm
+
+    def refit(frames, start, held):
+        """The least squares with the samples ``held`` left out, no outlier judgement, no assumption tests."""
+        rows, base, local = inputs["rows"], inputs["base"], inputs["local"]
+        if start is not None:
+            rows, base, local = start.rows, start.base, dict(start.local)
+        return refine_arm(rows, base, inputs["fixed"], frames, inputs["marker_links"], local, rejected=held,
+                          robust=False, assumptions=False)
+
+    compliance, fitted = identify_compliance(refit, inputs["frames"], nominal, masses, start=geometric)
+    if compliance is None:
+        return None, geometric
+    frames = inputs["frames"]
+    deflected = replace(frames, configurations=compliance.deflected(frames.configurations))
+    refinement = refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], deflected, inputs["marker_links"],
+                            inputs["local"], rejected=fitted.rejected, robust=options.robust,
+                            assumptions=options.assumptions)      # judged again, over the whole session
+    return compliance, refinement

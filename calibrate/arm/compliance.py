@@ -1,0 +1,266 @@
+"""Joint compliance under gravity, identified beside the geometry, where the data support it (issue 29).
+
+A real arm's joints give way under the torque of its own weight: joint j takes ``q_j + c_j tau_j(q)``
+instead of ``q_j`` (:mod:`calibrate.kinematics.gravity`; ``tau`` from the nominal model's masses,
+``c_j`` in rad/(N m)). A rigid model leaves that as residual structure: the end stops of a large
+arm's shoulder sweep, where the load is largest, a millimetre off, taken for outliers.
+
+The compliances are found by variable projection over the session-wide refinement
+(:func:`calibrate.arm.refine.refine_arm`): for given ``c`` every frame's configuration is deflected
+and the geometry, base, markers and angles are refitted (least squares, the outlier set held); the
+residual vector so obtained is a function of ``c`` alone, whose Jacobian is taken by differences
+(one refit per candidate, started from the last solution) and Gauss-Newton steps follow. Its
+curvature gives the standard deviations, ``sigma^2 (J^T J)^-1``, ``sigma^2`` the refit's residual
+variance with its serial-correlation factor.
+
+Screening: one Gauss-Newton step from the rigid fit (one refit per candidate) predicts the gain;
+below half of ``MIN_GAIN`` the fit is not tried. (A sweep's own circle fit is no yardstick: it absorbs
+most of a deflection, and the refinement's residual looks like its noise.)
+
+Model selection, by the same rule as the refinement's assumption tests: every joint whose torque
+varies over the session is a candidate (a constant torque is an offset, absorbed by ``theta``); all
+are fitted together, then the least significant is dropped, and the rest refitted, until each kept
+one is positive (a joint yields to its load; a negative value fits some other structure), passes a
+Wald test at a false-alarm rate of 1e-6 (``(c/sigma)^2 > 23.9``) and deflects its joint by a size
+that matters (``MIN_DEFLECTION``) somewhere in the session; together they must lower the RMS
+residual by ``MIN_GAIN``. The geometric-only fit is what remains when none passes. Each kept joint's share is measured by refitting without it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..kinematics.chain import REVOLUTE, SerialChain
+from ..estimation.robust import outliers
+from ..kinematics.gravity import LinkMasses, gravity_torques
+
+#: chi-square quantile of one degree of freedom at a false-alarm rate of 1e-6 (as the assumption tests)
+WALD = 23.93
+#: a compliance is kept only when it deflects its joint by more than this somewhere in the session, rad
+MIN_DEFLECTION = 2e-5
+#: a joint is a candidate when its gravity torque spans more than this over the session, N m
+MIN_TORQUE_SPAN = 1.0
+#: Gauss-Newton steps per fit of the compliances
+STEPS = 4
+#: the kept compliances must lower the session's RMS residual by at least this fraction: with tens of
+#: thousands of samples a Wald test passes a term that fits a trace of some other mismatch
+MIN_GAIN = 0.01
+#: rounds of fit and outlier judgement each time the outliers are judged again
+JUDGE_ROUNDS = 3
+
+
+@dataclass(frozen=True, eq=False)
+class Compliance:
+    """Joint compliances identified from a session, with their evidence.
+
+    Attributes
+    ----------
+    values : ndarray, shape (n,)
+        c_j per joint, rad/(N m) (m/N for a prismatic joint); 0 where not identified.
+    std : ndarray, shape (n,)
+        Standard deviations, NaN where not identified.
+    kept : tuple of int
+        0-based joints whose compliance the data support.
+    candidates : tuple of int
+        0-based joints whose torque varies over the session (tested).
+    shares : dict
+        Kept joint -> RMS residual (m) of the fit without that joint's compliance (the others kept).
+    rms_rigid, rms : float
+        RMS residual (m) of the session-wide fit without any compliance, and with the kept ones.
+    max_deflection : ndarray, shape (n,)
+        Largest |c_j tau_j| over the session's frames, rad.
+    nominal : SerialChain
+        The chain the torques are computed on (the nominal model).
+    masses : LinkMasses
+    """
+
+    values: np.ndarray
+    std: np.ndarray
+    kept: tuple[int, ...]
+    candidates: tuple[int, ...]
+    shares: dict
+    rms_rigid: float
+    rms: float
+    max_deflection: np.ndarray
+    nominal: SerialChain
+    masses: LinkMasses
+
+    def deflection(self, q) -> np.ndarray:
+        """Each joint's deflection at physical joint values ``q`` (m, n): (m, n), rad or m."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if not self.kept:
+            return np.zeros_like(q)
+        return self.values * gravity_torques(self.nominal, self.masses, q)
+
+    def deflected(self, q) -> np.ndarray:
+        """The joint values the arm really takes at ``q`` (m, n)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return q + self.deflection(q)
+
+    def to_dict(self) -> dict:
+        return {"model": "joint deflection = c * gravity torque of the nominal model's masses (rad/(N m))",
+                "masses": self.masses.source, "gravity_m_s2": self.masses.gravity.tolist(),
+                "candidates": [j + 1 for j in self.candidates],
+                "rms_rigid_m": self.rms_rigid, "rms_m": self.rms,
+                "joints": [{"joint": j + 1, "c_rad_per_Nm": float(self.values[j]),
+                            "std": float(self.std[j]) if math.isfinite(self.std[j]) else None,
+                            "max_deflection_rad": float(self.max_deflection[j]),
+                            "rms_without_m": float(self.shares.get(j, self.rms))} for j in self.kept]}
+
+
+def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
+    """Joints whose torque spans more than ``MIN_TORQUE_SPAN`` over the frames that can show it.
+
+    A frame shows joint j's deflection unless j is that frame's free (unpinned) angle, which absorbs it.
+    """
+    out = []
+    for j, joint in enumerate(nominal.joints):
+        if joint.kind != REVOLUTE:
+            continue
+        seen = frames_pinned | (moving != j)
+        if seen.sum() < 2:
+            continue
+        span = float(np.ptp(torques[seen, j]))
+        if span > MIN_TORQUE_SPAN:
+            out.append(j)
+    return out
+
+
+def sweep_outliers(residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """Samples (F, M) whose residual (F, M, 3) lies beyond :data:`~calibrate.estimation.robust.THRESHOLD`
+    robust sigmas of the same marker's samples in the same sweep (``groups`` (F,) names the sweep)."""
+    found = np.zeros(finite.shape, dtype=bool)
+    for g in np.unique(groups):
+        rows = np.flatnonzero(groups == g)
+        for m in range(finite.shape[1]):
+            found[rows, m] = outliers(residual[rows, m], finite[rows, m])
+    return found
+
+
+def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses, start=None):
+    """The supported compliances and the refinement with them, or (None, None) when the data support none.
+
+    ``refit(frames, start, held)`` runs the session-wide least squares on a :class:`FrameSet` (no
+    assumption tests, no outlier judgement) from ``start`` (a refinement or None) with the samples
+    ``held`` (F, M) left out, and returns its refinement. The earlier stages judged outliers by a
+    rigid model, and the session-wide robust judgement measures every sweep by the median of all:
+    where the arm deflects both leave out the samples that show it most (a shoulder sweep's end
+    stops, a forearm marker all along), and the deflection could never be found. Here each sweep's
+    samples of a marker are judged against their own spread (:func:`sweep_outliers`), from all
+    finite samples (spikes are gone before any fit) at the rigid fit, again once the screening's
+    step has deflected the frames, and again when the kept compliances have moved the set.
+    """
+    torques = gravity_torques(nominal, masses, frames.configurations)
+    pool = candidates(nominal, torques, frames.pinned | (frames.moving < 0), frames.moving)
+    if not pool:
+        return None, None
+    n = nominal.n_joints
+    finite = np.isfinite(frames.observations).all(axis=2)
+    state = {"start": start, "held": np.zeros_like(finite)}
+
+    def run(c):
+        deflected = replace(frames, configurations=frames.configurations + c * torques)
+        refinement = refit(deflected, state["start"], state["held"])
+        return refinement, refinement.residual[refinement.used].ravel()
+
+    def judge(c):
+        """Judge the outliers afresh with the frames deflected by ``c`` and hold them from then on.
+
+        Each sweep's samples of each marker against their own robust noise (:func:`sweep_outliers`):
+        a sweep whose deflection the model misses yet is judged by its own spread, not by the quiet sweeps'."""
+        deflected = replace(frames, configurations=frames.configurations + c * torques)
+        before, held = state["held"], state["held"]
+        for _ in range(JUDGE_ROUNDS):
+            refinement = refit(deflected, state["start"], held)
+            state["start"] = refinement
+            judged = sweep_outliers(refinement.residual, finite, frames.groups)
+            if np.array_equal(judged, held):
+                break
+            held = judged
+        state["held"] = held
+        return not np.array_equal(held, before)
+
+    def fit(active, c):
+        c = c.copy()
+        c[[j for j in range(n) if j not in active]] = 0.0
+        for _ in range(STEPS):
+            base, r0 = run(c)
+            state["start"] = base
+            jacobian = np.empty((r0.size, len(active)))
+            for column, j in enumerate(active):
+                step = 1e-4 / max(float(np.abs(torques[:, j]).max()), 1e-9)
+                trial = c.copy()
+                trial[j] += step
+                jacobian[:, column] = (run(trial)[1] - r0) / step
+            delta = np.linalg.lstsq(jacobian, -r0, rcond=None)[0]
+            c[active] += delta
+            scale = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jacobian.T @ jacobian)), 0.0))
+            if np.all(np.abs(delta) < 1e-3 * np.maximum(scale, 1e-300)):
+                break
+        refinement, r = run(c)
+        state["start"] = refinement
+        dof = max(r.size - (refinement.covariance.shape[0] if refinement.covariance is not None else 0) - len(active), 1)
+        variance = refinement.correlation_factor * float(r @ r) / dof
+        information = jacobian.T @ jacobian
+        try:
+            covariance = variance * np.linalg.inv(information)
+        except np.linalg.LinAlgError:
+            covariance = np.full((len(active), len(active)), np.inf)
+        std = np.full(n, np.nan)
+        std[active] = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+        return c, std, refinement, math.sqrt(float(r @ r) / max(refinement.samples, 1))
+
+    judge(np.zeros(n))
+    rigid, r = run(np.zeros(n))
+    state["start"] = rigid
+    rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
+    # the screening: one Gauss-Newton step from the rigid fit predicts the gain (the residuals are nearly
+    # linear in c); below half the required gain no compliance is worth the fit
+    active = list(pool)
+    jacobian = np.empty((r.size, len(active)))
+    for column, j in enumerate(active):
+        step = 1e-4 / max(float(np.abs(torques[:, j]).max()), 1e-9)
+        trial = np.zeros(n)
+        trial[j] = step
+        jacobian[:, column] = (run(trial)[1] - r) / step
+    delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
+    predicted = float(np.linalg.norm(r + jacobian @ delta)) / max(float(np.linalg.norm(r)), 1e-300)
+    if not 1.0 - predicted > 0.5 * MIN_GAIN:
+        return None, None
+    c = np.zeros(n)
+    c[active] = np.maximum(delta, 0.0)
+    judge(c)
+    rigid, r = run(np.zeros(n))           # the rigid fit again, over the samples the rest uses
+    rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
+    state["start"] = None
+    while active:
+        c, std, refinement, rms = fit(active, c)
+        size = np.abs(c[active, None] * torques[:, active].T).max(axis=1)
+        # a joint does not stiffen against its load: a negative c fits some other structure, never kept
+        score = np.where((size > MIN_DEFLECTION) & (c[active] > 0), (c[active] / std[active]) ** 2, 0.0)
+        score = np.where(np.isfinite(score), score, 0.0)
+        worst = int(np.argmin(score))
+        if score[worst] > WALD:
+            break
+        active.pop(worst)
+    if not active or rms > rms_rigid * (1.0 - MIN_GAIN):
+        return None, None
+    if judge(c):                          # the kept deflection moved the outlier set: the rest over the new one
+        rigid, r = run(np.zeros(n))
+        rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
+    shares = {}
+    for j in active:
+        others = [k for k in active if k != j]
+        if others:
+            shares[j] = fit(others, c)[3]
+        else:
+            shares[j] = rms_rigid
+    c, std, refinement, rms = fit(active, c)
+    values = np.where(np.isin(np.arange(n), active), c, 0.0)
+    result = Compliance(values=values, std=np.where(np.isin(np.arange(n), active), std, np.nan), kept=tuple(active),
+                        candidates=tuple(pool), shares=shares, rms_rigid=rms_rigid, rms=rms,
+                        max_deflection=np.abs(values * torques).max(axis=0), nominal=nominal, masses=masses)
+    return result, refinement

@@ -1,0 +1,190 @@
+"""Joint compliance under gravity (issue 29): the torques against Pinocchio and a hand-derived arm, the
+compliances of simulated deflecting arms recovered, none found on rigid ones, the CLI's switch and its errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from calibrate.arm.pipeline import ArmOptions, calibrate_arm
+from calibrate.errors import ModelError
+from calibrate.kinematics.chain import EXAMPLE_ROBOTS, example_robot_data_dir, load_model
+from calibrate.kinematics.gravity import chain_masses, gravity_torques
+from cli import main
+from support import simulated, tcp_rms
+
+UR10_COMPLIANCE = (0.0, 1.5e-5, 1.0e-5, 0.0, 0.0, 0.0)    # shoulder and elbow: a few mm at the tool of a UR10
+
+
+@pytest.mark.parametrize("robot", ["ur10", "panda"])
+def test_gravity_torques_are_pinocchios_generalised_gravity(robot):
+    """Against pin.computeGeneralizedGravity on the same URDF (its gravity set to standard gravity): the
+    force gravity exerts is minus the holding torque; the panda's fingers hang off the chain at zero."""
+    import pinocchio as pin
+
+    chain = load_model(robot)
+    masses = chain_masses(chain)
+    model = pin.buildModelFromUrdf(str(example_robot_data_dir() / EXAMPLE_ROBOTS[robot][0]))
+    model.gravity.linear = np.array([0.0, 0.0, -9.80665])
+    data = model.createData()
+    ids = [model.getJointId(joint.name) for joint in chain.joints]
+    q = chain.random_configurations(20, np.random.default_rng(1))
+    torques = gravity_torques(chain, masses, q)
+    for k in range(len(q)):
+        full = pin.neutral(model)
+        for j, jid in enumerate(ids):
+            full[model.joints[jid].idx_q] = q[k, j]
+        holding = pin.computeGeneralizedGravity(model, data, full)
+        expected = -np.array([holding[model.joints[jid].idx_v] for jid in ids])
+        np.testing.assert_allclose(torques[k], expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
+    assert np.abs(torques).max() > 10.0          # not a trivially zero comparison
+
+
+PLANAR = """name = "planar2"
+length_unit = "m"
+angle_unit = "deg"
+gravity = [0.0, -9.81, 0.0]
+
+[[joint]]
+name = "j1"
+type = "revolute"
+a = 1.0
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 3.0
+centre = [-0.5, 0.0, 0.0]
+
+[[joint]]
+name = "j2"
+type = "revolute"
+a = 0.5
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 2.0
+centre = [-0.25, 0.0, 0.0]
+"""
+
+
+def test_gravity_torques_of_a_planar_arm_declared_in_a_dh_table(tmp_path):
+    """A two-link arm in a vertical plane, its torques derived by hand: tau1 = -g (m1 l1/2 cos q1 + m2 (l1 cos q1
+    + l2/2 cos(q1 + q2))), tau2 = -g m2 l2/2 cos(q1 + q2). Each centre is declared in its DH frame (at the
+    link's far end: half a link back along x), a payload in the last DH frame."""
+    path = tmp_path / "planar2.toml"
+    path.write_text(PLANAR)
+    chain = load_model(str(path))
+    masses = chain_masses(chain)
+    q = np.random.default_rng(0).uniform(-math.pi, math.pi, (10, 2))
+    g, m1, m2, l1, l2 = 9.81, 3.0, 2.0, 1.0, 0.5
+    c1, c12 = np.cos(q[:, 0]), np.cos(q.sum(axis=1))
+    expected = np.c_[-g * (m1 * l1 / 2 * c1 + m2 * (l1 * c1 + l2 / 2 * c12)), -g * m2 * l2 / 2 * c12]
+    np.testing.assert_allclose(gravity_torques(chain, masses, q), expected, rtol=0, atol=1e-12)
+    path.write_text(PLANAR + "\n[payload]\nmass = 4.0\ncentre = [0.1, 0.0, 0.0]\n")
+    loaded = chain_masses(load_model(str(path)))
+    m2, centre2 = 6.0, (2.0 * -0.25 + 4.0 * 0.1) / 6.0          # the payload joins the last link
+    expected = np.c_[-g * (m1 * l1 / 2 * c1 + m2 * (l1 * c1 + (l2 + centre2) * c12)), -g * m2 * (l2 + centre2) * c12]
+    np.testing.assert_allclose(gravity_torques(chain, loaded, q), expected, rtol=0, atol=1e-12)
+
+
+def test_a_dh_table_that_declares_masses_for_some_joints_only_is_refused_naming_file_and_joint(tmp_path):
+    path = tmp_path / "planar2.toml"
+    path.write_text(PLANAR.replace("mass = 2.0\n", ""))
+    with pytest.raises(ModelError, match=r"planar2\.toml: joint 2: mass: missing"):
+        chain_masses(load_model(str(path)))
+    path.write_text(PLANAR.replace("mass = 2.0", "mass = -2.0"))
+    with pytest.raises(ModelError, match=r"planar2\.toml: joint 2: mass: expected a mass in kg"):
+        chain_masses(load_model(str(path)))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_compliances_of_a_deflecting_ur10_are_recovered(tmp_path, seed):
+    """Truth: the simulator deflects the shoulder and the elbow (c = 1.5e-5 and 1e-5 rad/(N m), deflections of
+    a few mdeg); 0.05 mm noise. Both are found within 3 % (their sigma some 1 %), the verdict is ok and the
+    tool point within 0.05 mm of the true deflected arm's; the rigid model is left millimetres off."""
+    sim, session = simulated(tmp_path, "ur10", seed, compliance=UR10_COMPLIANCE, noise=5e-5)
+    calibration = calibrate_arm(session)
+    compliance = calibration.compliance
+    assert compliance is not None and compliance.kept == (1, 2)
+    truth = np.array(UR10_COMPLIANCE)
+    for j in compliance.kept:
+        assert abs(compliance.values[j] - truth[j]) < 0.03 * truth[j]
+        assert 0 < compliance.std[j] < 0.02 * truth[j]
+    assert compliance.rms < 1.02 * math.sqrt(3.0) * 5e-5 < compliance.rms_rigid     # the noise left, no more
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+    assert tcp_rms(sim, calibration) < 5e-5
+    rigid = calibrate_arm(session, ArmOptions(compliance=False))
+    assert rigid.compliance is None and tcp_rms(sim, rigid) > 1e-3
+
+
+def test_a_deflecting_ur10_with_little_noise_is_recovered_closely(tmp_path):
+    """At 2 um of noise the deflection dominates every sweep's rigid fit by far: the markers of links before the
+    swept joint move by it (not with the sweep), each sweep's samples are judged by their own spread; the
+    compliances come out within 0.3 % and the verdict is ok."""
+    sim, session = simulated(tmp_path, "ur10", 0, compliance=UR10_COMPLIANCE, noise=2e-6)
+    calibration = calibrate_arm(session)
+    assert calibration.marker_links["L2_A"] == 2 and calibration.marker_links["L2_B"] == 2
+    compliance = calibration.compliance
+    assert compliance is not None and compliance.kept == (1, 2)
+    for j in compliance.kept:
+        assert abs(compliance.values[j] - UR10_COMPLIANCE[j]) < 3e-3 * UR10_COMPLIANCE[j]
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+    assert tcp_rms(sim, calibration) < 1e-5
+
+
+@pytest.mark.parametrize("robot, seed, faults", [
+    ("ur5", 0, {}), ("ur5", 1, {}), ("ur10", 2, {}),
+    ("ur3", 4, {"dropout": 0.02, "spikes": 0.002, "off_home": ((2, 0, 0.01),)}),
+])
+def test_a_rigid_arm_is_given_no_compliance(tmp_path, robot, seed, faults):
+    """A rigid simulated arm (torques spanning tens of N m, so every shoulder is a candidate) keeps no compliance,
+    with or without faults, and calibrates as the geometric-only fit does."""
+    sim, session = simulated(tmp_path, robot, seed, noise=0.3e-3, **faults)
+    calibration = calibrate_arm(session)
+    assert chain_masses(calibration.nominal) is not None
+    assert calibration.compliance is None
+    rigid = calibrate_arm(session, ArmOptions(compliance=False))
+    assert calibration.verdict.status == rigid.verdict.status
+    assert abs(tcp_rms(sim, calibration) - tcp_rms(sim, rigid)) < 1e-9
+
+
+def test_the_cli_simulates_a_deflecting_arm_and_geometric_only_switches_the_compliance_off(tmp_path):
+    runner = CliRunner()
+    session = tmp_path / "session"
+    result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(session), "--seed", "2", "--noise-mm", "0.05",
+                                  "--compliance", ",".join(map(str, UR10_COMPLIANCE))])
+    assert result.exit_code == 0, result.output
+    truth = json.loads((session / "truth.json").read_text())
+    assert truth["compliance_rad_per_Nm"] == list(UR10_COMPLIANCE)
+    result = runner.invoke(main, ["arm", str(session), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert "compliance under gravity" in result.output and re.search(r"joint 2: c = 1\.[45]\d*e-05 ± ", result.output)
+    assert "effects beyond the model" not in result.output        # the deflection explained, the noise left
+    document = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    joints = {entry["joint"]: entry for entry in document["compliance"]["joints"]}
+    assert set(joints) == {2, 3}
+    assert abs(joints[2]["c_rad_per_Nm"] - 1.5e-5) < 0.05 * 1.5e-5 and joints[2]["std"] > 0
+    result = runner.invoke(main, ["arm", str(session), "-o", str(tmp_path / "rigid"), "--geometric-only"])
+    assert result.exit_code in (0, 3) and "compliance under gravity" not in result.output   # ok or suspect, not failed
+    assert "verdict: failed" not in result.output
+    assert re.search(r"effects beyond the model: 0\.0\d\d mm RMS beyond the noise, largest on joint \d's sweep .*"
+                     r"joint compliance was not tested \(--geometric-only\)", result.output)
+    document = json.loads((tmp_path / "rigid" / "calibration.json").read_text())
+    assert document["compliance"] is None and document["beyond_model"]["rms_m"] > 1e-5
+
+
+def test_the_simulator_refuses_compliance_it_cannot_apply(tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(main, ["simulate", "arm", "melfa_rv2a", "-o", str(tmp_path / "a"), "--compliance", "1e-5,0,0,0,0,0"])
+    assert result.exit_code == 2 and "--compliance" in result.output and "declares no link masses" in result.output
+    assert "robots/melfa_rv2a.toml" in result.output or "melfa_rv2a" in result.output
+    result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(tmp_path / "b"), "--compliance", "1e-5,0"])
+    assert result.exit_code == 2 and "2 values for 6 joints" in result.output
+    result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(tmp_path / "c"), "--compliance", "nan,0,0,0,0,0"])
+    assert result.exit_code == 2 and "finite values" in result.output
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
