@@ -159,7 +159,10 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         return None, None
     n = nominal.n_joints
     finite = np.isfinite(frames.observations).all(axis=2)
-    state = {"start": start, "held": np.zeros_like(finite)}
+    first = np.zeros_like(finite)
+    if start is not None and getattr(start, "residual", None) is not None and start.residual.shape[:2] == finite.shape:
+        first = sweep_outliers(start.residual, finite, frames.groups)     # the rigid fit's residual judged per sweep
+    state = {"start": start, "held": first, "current": None}
 
     def run(c):
         deflected = replace(frames, configurations=frames.configurations + c * torques)
@@ -173,11 +176,13 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         a sweep whose deflection the model misses yet is judged by its own spread, not by the quiet sweeps'."""
         deflected = replace(frames, configurations=frames.configurations + c * torques)
         before, held = state["held"], state["held"]
+        state["current"] = None
         for _ in range(JUDGE_ROUNDS):
             refinement = refit(deflected, state["start"], held)
             state["start"] = refinement
             judged = sweep_outliers(refinement.residual, finite, frames.groups)
             if np.array_equal(judged, held):
+                state["current"] = refinement          # the fit over exactly the held set: no need to repeat it
                 break
             held = judged
         state["held"] = held
@@ -214,7 +219,11 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         return c, std, refinement, math.sqrt(float(r @ r) / max(refinement.samples, 1))
 
     judge(np.zeros(n))
-    rigid, r = run(np.zeros(n))
+    if state["current"] is not None:
+        rigid = state["current"]
+        r = rigid.residual[rigid.used].ravel()
+    else:
+        rigid, r = run(np.zeros(n))
     state["start"] = rigid
     rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
     # the screening: one Gauss-Newton step from the rigid fit predicts the gain (the residuals are nearly

@@ -151,7 +151,23 @@ def _from_dh_frame(chain: SerialChain, k: int, point: np.ndarray) -> np.ndarray:
 
 
 def _urdf_masses(chain: SerialChain, path: Path) -> LinkMasses | None:
-    """The masses of a URDF's links below each chain joint (Pinocchio's inertias, branches at zero)."""
+    """The masses of a URDF's links below each chain joint (branches at zero): read directly
+    (:func:`calibrate.kinematics.urdf_chain.direct_masses`, no Pinocchio import, 0.2 s) where the file is
+    plain enough to be sure, else Pinocchio's inertias."""
+    from .urdf_chain import direct_masses
+
+    direct = direct_masses(path, [joint.name for joint in chain.joints], chain.root_link)
+    if direct is not None:
+        masses, centres, rotation = direct
+        if not masses.any():
+            return None
+        return LinkMasses(masses=masses, centres=centres, gravity=rotation.T @ np.asarray(STANDARD_GRAVITY),
+                          source=f"{path} (URDF inertials)")
+    return _pinocchio_masses(chain, path)
+
+
+def _pinocchio_masses(chain: SerialChain, path: Path) -> LinkMasses | None:
+    """:func:`_urdf_masses` through Pinocchio's inertias (the reference reader)."""
     import pinocchio as pin
 
     try:

@@ -211,3 +211,55 @@ def direct_chain(path: Path, root: str | None, tip: str | None):
         out.append((joint["name"], "prismatic" if prismatic else "revolute", placement, axis, limits))
         placement = np.eye(4)
     return out, placement, root, tip
+
+
+def direct_masses(path: Path, joint_names, root_link: str):
+    """The masses a URDF's chain joints carry, read directly: ``(masses, centres, root rotation)`` or None.
+
+    For chain joint k (``joint_names``, in order): the mass of every link below it and above the next
+    chain joint (branches at their zero configuration) and their centre in its frame (the child link's);
+    the rotation of ``root_link`` in the URDF's root frame. None whenever :func:`direct_chain` would
+    be unsure, or an inertial is not a plain one (the caller then asks Pinocchio).
+    """
+    try:
+        text = Path(path).read_bytes()
+        if (_DECLARATION.search(text) or b"\x00" in text or _OTHER_ENCODING.search(text[:200])
+                or _RAW_WHITESPACE.search(text)):
+            return None
+        document = ElementTree.fromstring(text)
+        tree = _joints(document)
+        by_child = tree["by_child"]
+        chain = {joint["name"]: link for link, joint in by_child.items()}
+        if any(name not in chain for name in joint_names) or root_link not in tree["links"]:
+            return None
+        index = {name: k for k, name in enumerate(joint_names)}
+        masses, centres = np.zeros(len(joint_names)), np.zeros((len(joint_names), 3))
+        for link in document.findall("link"):
+            inertial = link.find("inertial")
+            if inertial is None:
+                continue
+            mass_element = inertial.find("mass")
+            if mass_element is None or mass_element.get("value") is None:
+                raise _Unsure
+            mass = _numbers(mass_element.get("value"), 1, (0.0,))[0]
+            if not (math.isfinite(mass) and mass >= 0):
+                raise _Unsure
+            if mass == 0:
+                continue
+            placement, current = _origin(inertial), link.get("name")
+            while current in by_child and by_child[current]["name"] not in index:
+                placement = by_child[current]["origin"] @ placement    # up through a branch, its joint at zero
+                current = by_child[current]["parent"]
+            if current not in by_child:
+                continue                                 # above the first chain joint: carried by the base
+            k = index[by_child[current]["name"]]
+            total = masses[k] + mass
+            centres[k] = (masses[k] * centres[k] + mass * placement[:3, 3]) / total
+            masses[k] = total
+        rotation, current = np.eye(3), root_link
+        while current in by_child:
+            rotation = by_child[current]["origin"][:3, :3] @ rotation
+            current = by_child[current]["parent"]
+    except (_Unsure, ElementTree.ParseError, OSError, ValueError):
+        return None
+    return masses, centres, rotation

@@ -188,3 +188,19 @@ def test_the_simulator_refuses_compliance_it_cannot_apply(tmp_path):
     result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(tmp_path / "c"), "--compliance", "nan,0,0,0,0,0"])
     assert result.exit_code == 2 and "finite values" in result.output
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+
+
+def test_the_direct_reader_of_urdf_inertials_equals_pinocchios_on_every_example_robot():
+    """calibrate.kinematics.urdf_chain.direct_masses (no Pinocchio import) against Pinocchio's inertias, on every
+    arm of example-robot-data: the same masses, centres and gravity; and it answers (no silent fallback)."""
+    from calibrate.kinematics.gravity import _pinocchio_masses, _urdf_masses
+    from calibrate.kinematics.urdf_chain import direct_masses
+
+    for name, (relative, *_) in EXAMPLE_ROBOTS.items():
+        chain = load_model(name)
+        path = example_robot_data_dir() / relative
+        assert direct_masses(path, [joint.name for joint in chain.joints], chain.root_link) is not None, name
+        direct, reference = _urdf_masses(chain, path), _pinocchio_masses(chain, path)
+        np.testing.assert_allclose(direct.masses, reference.masses, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(direct.centres, reference.centres, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(direct.gravity, reference.gravity, rtol=0, atol=1e-12)
