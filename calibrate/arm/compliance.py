@@ -13,17 +13,21 @@ residual vector so obtained is a function of ``c`` alone, whose Jacobian is take
 curvature gives the standard deviations, ``sigma^2 (J^T J)^-1``, ``sigma^2`` the refit's residual
 variance with its serial-correlation factor.
 
-Screening: one Gauss-Newton step from the rigid fit (one refit per candidate) predicts the gain;
-below half of ``MIN_GAIN`` the fit is not tried. (A sweep's own circle fit is no yardstick: it absorbs
-most of a deflection, and the refinement's residual looks like its noise.)
+Screening: one Gauss-Newton step from the rigid fit (one refit per candidate) predicts the cost all
+candidates together remove; when that is below ``WALD`` times the residual variance (no more than
+noise removes), none could pass its own test and nothing more is fitted. (A sweep's own circle fit
+is no yardstick: it absorbs most of a deflection, and the refinement's residual looks like its noise.)
 
 Model selection, by the same rule as the refinement's assumption tests: every joint whose torque
 varies over the session is a candidate (a constant torque is an offset, absorbed by ``theta``); all
 are fitted together, then the least significant is dropped, and the rest refitted, until each kept
 one is positive (a joint yields to its load; a negative value fits some other structure), passes a
-Wald test at a false-alarm rate of 1e-6 (``(c/sigma)^2 > 23.9``) and deflects its joint by a size
-that matters (``MIN_DEFLECTION``) somewhere in the session; together they must lower the RMS
-residual by ``MIN_GAIN``. The geometric-only fit is what remains when none passes. Each kept joint's share is measured by refitting without it.
+Wald test at a false-alarm rate of 1e-6 (``(c/sigma)^2 > 23.9``, sigma with the residual's serial
+correlation) and deflects its joint by a size that matters (``MIN_DEFLECTION``) somewhere in the
+session. Every criterion is one of significance or of size, none relative to the residual: a gain
+asked of the RMS would grow with the noise and refuse a deflection that the data show at 0.5 mm of
+noise. The geometric-only fit is what remains when none passes. Each kept joint's share is
+measured by refitting without it.
 """
 
 from __future__ import annotations
@@ -45,9 +49,8 @@ MIN_DEFLECTION = 2e-5
 MIN_TORQUE_SPAN = 1.0
 #: Gauss-Newton steps per fit of the compliances
 STEPS = 4
-#: the kept compliances must lower the session's RMS residual by at least this fraction: with tens of
-#: thousands of samples a Wald test passes a term that fits a trace of some other mismatch
-MIN_GAIN = 0.01
+#: a kept compliance that deflects its joint by more than this is reported as another effect, rad
+PLAUSIBLE_DEFLECTION = math.radians(0.5)
 #: rounds of fit and outlier judgement each time the outliers are judged again
 JUDGE_ROUNDS = 3
 
@@ -109,6 +112,18 @@ class Compliance:
                             "std": float(self.std[j]) if math.isfinite(self.std[j]) else None,
                             "max_deflection_rad": float(self.max_deflection[j]),
                             "rms_without_m": float(self.shares.get(j, self.rms))} for j in self.kept]}
+
+
+def implausible_deflections(compliance) -> list[str]:
+    """Warnings for kept compliances that deflect their joint beyond ``PLAUSIBLE_DEFLECTION``: the term
+    predicts (it was kept by its gain) but fits another load-dependent effect than the joint's give."""
+    if compliance is None:
+        return []
+    return [f"joint {j + 1}: the identified compliance deflects it by up to "
+            f"{math.degrees(compliance.max_deflection[j]):.2f} deg, more than a joint's gears and bearings give "
+            f"(< {math.degrees(PLAUSIBLE_DEFLECTION):.1f} deg): it fits another effect that follows the gravity "
+            "load (the tool's or a cable's real mass, a link bending); it predicts, it is no stiffness"
+            for j in compliance.kept if compliance.max_deflection[j] > PLAUSIBLE_DEFLECTION]
 
 
 def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
@@ -226,8 +241,8 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         rigid, r = run(np.zeros(n))
     state["start"] = rigid
     rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
-    # the screening: one Gauss-Newton step from the rigid fit predicts the gain (the residuals are nearly
-    # linear in c); below half the required gain no compliance is worth the fit
+    # the screening: one Gauss-Newton step from the rigid fit predicts the cost the candidates together remove
+    # (the residuals are nearly linear in c); when no more than noise would, none can pass its own test
     active = list(pool)
     jacobian = np.empty((r.size, len(active)))
     for column, j in enumerate(active):
@@ -236,8 +251,10 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         trial[j] = step
         jacobian[:, column] = (run(trial)[1] - r) / step
     delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
-    predicted = float(np.linalg.norm(r + jacobian @ delta)) / max(float(np.linalg.norm(r)), 1e-300)
-    if not 1.0 - predicted > 0.5 * MIN_GAIN:
+    after = r + jacobian @ delta
+    dof = max(r.size - (rigid.covariance.shape[0] if rigid.covariance is not None else 0) - len(active), 1)
+    variance = rigid.correlation_factor * float(after @ after) / dof
+    if not float(r @ r - after @ after) > WALD * variance:    # all candidates together explain no more than noise
         return None, None
     c = np.zeros(n)
     c[active] = np.maximum(delta, 0.0)
@@ -255,7 +272,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         if score[worst] > WALD:
             break
         active.pop(worst)
-    if not active or rms > rms_rigid * (1.0 - MIN_GAIN):
+    if not active:
         return None, None
     if judge(c):                          # the kept deflection moved the outlier set: the rest over the new one
         rigid, r = run(np.zeros(n))
@@ -273,3 +290,63 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
                         candidates=tuple(pool), shares=shares, rms_rigid=rms_rigid, rms=rms,
                         max_deflection=np.abs(values * torques).max(axis=0), nominal=nominal, masses=masses)
     return result, refinement
+
+
+def compliance_from_document(document: dict, path, error=ValueError) -> Compliance | None:
+    """The :class:`Compliance` a ``calibration.json`` document carries (None: none), its torques from the
+    nominal model the document names (``robot.nominal_source``, relative to the document's folder).
+
+    Raises ``error`` naming ``path`` when the entry is malformed or the nominal's masses cannot be found:
+    a reader that went on without them would predict the rigid arm, millimetres off, in silence.
+    """
+    from pathlib import Path
+
+    from ..errors import ModelError
+    from ..kinematics.chain import load_model
+    from ..kinematics.gravity import chain_masses
+
+    entry = document.get("compliance")
+    if not entry:
+        return None
+    try:
+        source = str(document["robot"]["nominal_source"])
+        n = len(document["joints"])
+        joints = [(int(j["joint"]) - 1, float(j["c_rad_per_Nm"]), j.get("std")) for j in entry["joints"]]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise error(f"{path}: compliance: missing or malformed entry ({exc!r})") from None
+    if not joints or any(not 0 <= j < n or not (math.isfinite(c) and c > 0) for j, c, _ in joints):
+        raise error(f"{path}: compliance: expected joints 1..{n} with finite c > 0, found {entry['joints']!r}"[:300])
+    spec = source.split(":", 1)[1] if source.startswith("example-robot-data:") else source
+    try:
+        nominal = load_model(spec, base_dir=Path(path).parent)
+    except (ModelError, OSError) as exc:
+        raise error(f"{path}: compliance: the nominal model {source!r} the torques come from cannot be loaded "
+                    f"({exc})") from None
+    masses = chain_masses(nominal)
+    if masses is None or nominal.n_joints != n:
+        raise error(f"{path}: compliance: the nominal model {source!r} declares no masses for its {n} joints; the "
+                    "deflection cannot be computed")
+    values, std = np.zeros(n), np.full(n, np.nan)
+    for j, c, s in joints:
+        values[j] = c
+        std[j] = float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else np.nan
+    kept = tuple(sorted(j for j, _, _ in joints))
+    return Compliance(values=values, std=std, kept=kept, candidates=kept, shares={},
+                      rms_rigid=float(entry.get("rms_rigid_m", math.nan)), rms=float(entry.get("rms_m", math.nan)),
+                      max_deflection=np.array([float(next((j_["max_deflection_rad"] for j_ in entry["joints"]
+                                                           if int(j_["joint"]) == k + 1), 0.0)) for k in range(n)]),
+                      nominal=nominal, masses=masses)
+
+
+def compensation_notes(document) -> tuple[str, ...]:
+    """A calibration with joint compliance: the compensation corrects its rigid geometry only (said, not silent)."""
+    entry = document.get("compliance") if isinstance(document, dict) else None
+    if not isinstance(entry, dict) or not entry.get("joints"):
+        return ()
+    try:
+        parts = [f"joint {int(j['joint'])} up to {math.degrees(float(j['max_deflection_rad'])) * 1e3:.0f} mdeg"
+                 for j in entry["joints"]]
+    except (KeyError, TypeError, ValueError):
+        parts = ["malformed entry"]
+    return ("the calibration includes joint compliance under gravity (" + ", ".join(parts) + "); the compensation "
+            "corrects its rigid geometry only: the deflection is not compensated",)

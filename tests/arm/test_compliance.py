@@ -204,3 +204,57 @@ def test_the_direct_reader_of_urdf_inertials_equals_pinocchios_on_every_example_
         np.testing.assert_allclose(direct.masses, reference.masses, rtol=1e-12, atol=0)
         np.testing.assert_allclose(direct.centres, reference.centres, rtol=0, atol=1e-12)
         np.testing.assert_allclose(direct.gravity, reference.gravity, rtol=0, atol=1e-12)
+
+
+def test_validate_and_compensate_read_the_compliance_of_a_calibration(tmp_path):
+    """calibrate validate --poses predicts the held-out poses through the calibrated deflection, as calibrate arm's
+    own validation does (before, a rigid prediction: 2.4 mm off on markers, a false FAIL); calibrate compensate
+    says that it corrects the rigid geometry only; a document whose nominal has no masses is refused by name."""
+    from calibrate.arm.compensate import read_compensation_model
+    from calibrate.arm.validate import ValidationInputError, load_calibration
+
+    runner = CliRunner()
+    session, out = tmp_path / "session", tmp_path / "out"
+    assert runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(session), "--seed", "3", "--noise-mm", "0.05",
+                                "--validation-poses", "30", "--compliance",
+                                ",".join(map(str, UR10_COMPLIANCE))]).exit_code == 0
+    assert runner.invoke(main, ["arm", str(session), "-o", str(out), "--quiet"]).exit_code == 0
+    document = json.loads((out / "calibration.json").read_text())
+    assert document["compliance"] is not None
+    result = runner.invoke(main, ["validate", str(out), "--poses", str(session), "--json"])
+    assert result.exit_code == 0, result.output
+    checked = json.loads(result.output)["poses"]
+    assert checked["passed"] and abs(checked["tcp"]["rms_mm"] * 1e-3 - document["validation"]["calibrated"]["rms_m"]) < 1e-9
+    robot = load_calibration(out)
+    assert robot.compliance is not None and robot.compliance.kept == (1, 2)
+    model = read_compensation_model(out)
+    assert any("joint compliance under gravity" in w and "not compensated" in w for w in model.warnings)
+    document["robot"]["nominal_source"] = "melfa_rv2a"       # a nominal without masses: no deflection to compute
+    (out / "calibration.json").write_text(json.dumps(document))
+    with pytest.raises(ValidationInputError, match=r"calibration\.json: compliance: the nominal model 'melfa_rv2a'"):
+        load_calibration(out)
+
+
+def test_a_compliance_too_small_to_matter_is_not_kept_however_significant(tmp_path):
+    """c2 = 1e-7 rad/(N m) deflects the UR10's shoulder by about 1e-5 rad, below MIN_DEFLECTION (2e-5 rad, 0.02 mm
+    at a metre): at 2 um of noise it is dozens of sigmas, and still not kept, the arm calibrates as rigid (ok)."""
+    sim, session = simulated(tmp_path, "ur10", 1, compliance=(0.0, 1e-7, 0.0, 0.0, 0.0, 0.0), noise=2e-6)
+    calibration = calibrate_arm(session)
+    assert calibration.compliance is None
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_compliance_is_found_at_half_a_millimetre_of_noise(tmp_path, seed):
+    """The review's case: the test's UR10 at the simulator's default 0.5 mm of noise. The deflection (2 mm at the
+    tool) is many sigmas; the selection asks for significance and size, not for a share of the residual (which
+    grows with the noise): found within 4 of its sigmas, the tool point 0.2 mm of the truth against 2 mm rigid."""
+    sim, session = simulated(tmp_path, "ur10", seed, compliance=UR10_COMPLIANCE, noise=5e-4)
+    calibration = calibrate_arm(session)
+    compliance = calibration.compliance
+    assert compliance is not None and compliance.kept == (1, 2)
+    for j in compliance.kept:
+        assert abs(compliance.values[j] - UR10_COMPLIANCE[j]) < 4 * compliance.std[j]
+        assert compliance.std[j] < 0.2 * UR10_COMPLIANCE[j]
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+    assert tcp_rms(sim, calibration) < 0.2e-3
