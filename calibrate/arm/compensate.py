@@ -47,6 +47,7 @@ from ..kinematics.chain import REVOLUTE, DHRow, SerialChain, chain_from_dh, load
 from ..kinematics.coupling import Coupling
 from ..kinematics.dh import dh_from_axes
 from ..kinematics.geometry import matrix_from_rpy, transform
+from .compliance import compensation_notes
 from .document import read_calibration_document
 from .program_tables import (
     JOINT_COLUMN,
@@ -168,6 +169,8 @@ def model_from_calibration(cal) -> CompensationModel:
     """The compensation model of an in-memory :class:`ArmCalibration` (refused when its verdict failed)."""
     verdict = getattr(cal, "verdict", None)
     notes = () if verdict is None else _verdict_notes(verdict.status, verdict.reasons, cal.session.path)
+    if getattr(cal, "compliance", None) is not None:
+        notes += compensation_notes({"compliance": cal.compliance.to_dict()})
     coupling = getattr(cal.session, "coupling", None)
     declared = getattr(cal, "declared_coupling", None) or coupling
     return replace(_model(cal.rows, cal.tool_point, cal.nominal, cal.base, cal.session.joint_units, cal.session.home,
@@ -222,7 +225,7 @@ def read_compensation_model(out) -> CompensationModel:
                                 "calibrate arm") from exc
     coupling, declared = _couplings(document, len(rows), path)
     verdict = document.get("verdict") or {}
-    notes = _verdict_notes(verdict.get("status"), verdict.get("reasons", []), path)
+    notes = _verdict_notes(verdict.get("status"), verdict.get("reasons", []), path) + compensation_notes(document)
     if joint_units not in ("deg", "rad"):
         raise CompensationError(f"{path}: joint_units {joint_units!r}; expected 'deg' or 'rad'")
     if base.shape != (4, 4) or home.shape != (len(rows),) or len(nominal_rows) != len(rows):

@@ -47,6 +47,7 @@ from ..kinematics.geometry import transform_from_points
 from ..kinematics.gravity import chain_masses
 from ..parallel import blas_one_thread
 from .assemble import refine, refine_inputs, refine_with_compliance
+from .compliance import implausible_deflections
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
 from .model import tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect
@@ -447,6 +448,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                 compliance, refinement = refine_with_compliance(
                     refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
                                    options, pose_data), nominal, masses, options, refinement)
+                warnings += implausible_deflections(compliance)
             rows, base, std = refinement.rows, refinement.base, refinement.std
             covariance = refinement.covariance
             if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():

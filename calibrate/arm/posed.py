@@ -33,8 +33,11 @@ from ..estimation.verdict import Verdict, verdict_from
 from ..io.reader import read_capture
 from ..kinematics.chain import chain_from_dh
 from ..kinematics.dh import DHResult, ParallelThresholds, dh_chain_rows, parallelism, parameter_status
+from ..kinematics.gravity import chain_masses
+from .compliance import identify_compliance, implausible_deflections
 from .model import FrameSet
 from .poses import fit_poses
+from .refine import refine_arm
 from .verdict import MARKER_REJECTED_FAILED, REJECTED_SUSPECT, judge
 
 #: model noise over the rigid bodies' noise (per coordinate) above which the poses are suspect, failed
@@ -444,6 +447,12 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     frames, labels, links = data.frames, list(data.labels), list(data.links)
     progress(f"fitting the whole model to {frames.n_frames} static poses")
     refinement, undetermined = fit_poses(nominal_rows, fixed, frames, links, labels, robust=options.robust)
+    compliance = None
+    masses = chain_masses(nominal) if options.compliance else None
+    if masses is not None:
+        progress("testing joint compliance under gravity")
+        compliance, refinement = _with_compliance(refinement, set(fixed) | undetermined, frames, links, nominal, masses,
+                                                  options)
     for j, key in undetermined:
         status[j][key] = "undetermined"
     rows, base = refinement.rows, refinement.base
@@ -470,7 +479,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     dh = DHResult(rows=rows, base=base, frames=base @ chain.link_poses(home)[0],
                   parallelism=np.array([parallelism(directions[j], directions[j + 1]) for j in range(len(rows) - 1)]),
                   kinds=tuple("Hayati" if row.convention == "Hayati" else "DH" for row in rows))
-    warnings = list(data.warnings)
+    warnings = list(data.warnings) + implausible_deflections(compliance)
     if undetermined:
         warnings.append("left at the nominal's value, not determined by the poses: " +
                         ", ".join(f"{key}{j + 1}" for j, key in sorted(undetermined)))
@@ -486,7 +495,8 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
             held = replace(held, validation=replace(session.validation,
                                                     poses=session.coupling.physical(session.validation.poses)))
         validation = validation_errors(held, chain, base,
-                                       chain_from_dh(nominal_rows, tool_point=nominal_tool), vcapture)
+                                       chain_from_dh(nominal_rows, tool_point=nominal_tool), vcapture,
+                                       deflected=None if compliance is None else compliance.deflected)
     elif session.validation is not None:
         warnings.append("the session has validation poses but no tcp_marker: they cannot be checked")
     return dict(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),
@@ -496,7 +506,25 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
                 status=status, validation=validation, plots=[], options=options, refinement=refinement,
                 base_std=base_std, tool_std=tool_std, residuals=(), verdict=verdict, rejected=(), swaps=(),
                 poses=PoseFit(residuals=residuals, undetermined=tuple(sorted(undetermined)), flagged=tuple(flagged),
-                              rigid=tuple(rigid), alone=True))
+                              rigid=tuple(rigid), alone=True), compliance=compliance)
+
+
+def _with_compliance(refinement, fixed, frames: FrameSet, links, nominal, masses, options):
+    """The compliances the poses support (:func:`calibrate.arm.compliance.identify_compliance`) and the
+    whole-model fit with them; (None, the rigid fit) when they support none."""
+    from dataclasses import replace
+
+    def refit(deflected, start, held):
+        start = start or refinement
+        return refine_arm(start.rows, start.base, fixed, deflected, links, dict(start.local), rejected=held,
+                          robust=False, assumptions=False)
+
+    compliance, fitted = identify_compliance(refit, frames, nominal, masses, start=refinement)
+    if compliance is None:
+        return None, refinement
+    deflected = replace(frames, configurations=compliance.deflected(frames.configurations))
+    return compliance, refine_arm(fitted.rows, fitted.base, fixed, deflected, links, dict(fitted.local),
+                                  rejected=fitted.rejected, robust=options.robust, assumptions=False)
 
 
 def pose_lines(fit: PoseFit) -> list[str]:

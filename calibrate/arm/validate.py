@@ -33,6 +33,7 @@ from ..io.capture import Capture
 from ..io.session import ArmSession
 from ..kinematics.chain import DHRow, SerialChain, chain_from_dh, load_model
 from ..kinematics.geometry import angle_between, rotation_angle, transform_from_points
+from .compliance import compliance_from_document
 from .document import read_calibration_document
 
 KEYS = ("a", "alpha", "d", "theta", "beta")
@@ -79,9 +80,15 @@ class CalibratedRobot:
     axis_points: np.ndarray
     markers: dict = field(default_factory=dict)   #: label -> (link, position (3,) on it, m), where calibrated
     coupling: tuple | None = None                  #: (matrix, offset): physical = matrix @ readings + offset
+    compliance: object | None = None               #: the :class:`~calibrate.arm.compliance.Compliance` identified
 
     def chain(self, tool_point=None):
         return chain_from_dh(self.rows, tool_point=self.tool_point if tool_point is None else tool_point)
+
+    def deflected(self, q) -> np.ndarray:
+        """The joint values the calibrated arm takes at physical joint values ``q`` (m, n), under gravity."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return q if self.compliance is None else self.compliance.deflected(q)
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,7 +205,8 @@ def load_calibration(out) -> CalibratedRobot:
                                         for label, m in document.get("markers", {}).items() if "local_m" in m},
                                coupling=None if not document.get("coupling") else (
                                    np.array(document["coupling"]["matrix"], dtype=float),
-                                   np.array(document["coupling"]["offset"], dtype=float)))
+                                   np.array(document["coupling"]["offset"], dtype=float)),
+                               compliance=compliance_from_document(document, path, error=ValidationInputError))
     except (KeyError, TypeError, ValueError) as exc:
         raise ValidationInputError(f"{path}: missing or malformed entry ({exc})") from exc
 
@@ -389,7 +397,7 @@ def validate_poses(robot: CalibratedRobot, source, tolerance: Tolerance = Tolera
         measured = capture.marker(robot.tcp_marker)[:len(poses)]
     except KeyError as exc:
         raise ValidationInputError(f"{capture.name}: no marker '{robot.tcp_marker}' (the calibration's TCP marker)") from exc
-    predicted = (robot.base @ robot.chain().tool_pose(poses))[:, :3, 3]
+    predicted = (robot.base @ robot.chain().tool_pose(robot.deflected(poses)))[:, :3, 3]
     error = np.linalg.norm(measured - predicted, axis=1)
     seen = np.isfinite(error)
     if not seen.any():
@@ -423,7 +431,7 @@ def _marker_errors(robot: CalibratedRobot, captures, readings) -> dict:
     chain = robot.chain()
     errors: dict[str, list] = {}
     for capture, q in zip(captures, readings):
-        poses = robot.base @ chain.link_poses(q)
+        poses = robot.base @ chain.link_poses(robot.deflected(q))
         for label, (link, local) in robot.markers.items():
             if label in capture.labels:
                 predicted = poses[:, link, :3, :3] @ local + poses[:, link, :3, 3]

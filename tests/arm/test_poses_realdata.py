@@ -16,7 +16,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 from support import readme_block
 
-from calibrate.arm.pipeline import calibrate_arm
+from calibrate.arm.pipeline import ArmOptions, calibrate_arm
 from calibrate.io.reader import read_capture
 from calibrate.io.session import load_arm_session
 from calibrate.kinematics.geometry import transform_from_points
@@ -74,6 +74,15 @@ def test_tiago_training_below_base_registration_and_validation_reported(tiago):
     # on its own training data plus the published day-to-day drift (FIGAROH: 3.37 -> 4.87 mm); a wrong model
     # (the nominal's, say) lands far beyond
     assert trained_rms < validated_rms < base_only_rms + 1.5e-3
+    # joint compliance under gravity (issue 29; kept: joints 3, 4, 7) is what brings the held-out error below
+    # FIGAROH's published full-model 3.07 mm (measured 3.01 mm; 3.73 mm rigid); the same session rigid:
+    assert calibration.compliance is not None and calibration.compliance.kept == (2, 3, 6)
+    assert validated_rms < 3.07e-3
+    rigid = calibrate_arm(tiago, ArmOptions(compliance=False))
+    assert rigid.compliance is None and rigid.validation["calibrated"]["rms_m"] > validated_rms + 0.5e-3
+    # the deflections are too large for a joint's give: the calibration says the term is another effect
+    assert any("joint 7: the identified compliance deflects it by up to" in w and "it is no stiffness" in w
+               for w in calibration.warnings)
     # the parameters the postures cannot tell from the base are reported, not fitted
     undetermined = {(j + 1, key) for j, key in calibration.poses.undetermined}
     assert {(1, "a"), (2, "d"), (2, "theta")} <= undetermined
