@@ -577,6 +577,8 @@ def _floats(text: str | None, what: str) -> list[float] | None:
     if text is None:
         return None
     try:
+        if any(not part.strip() for part in text.split(",")) and "," in text:
+            raise ValueError("an empty entry")          # '1,,2' or a trailing comma: not silently one fewer
         return [float(v) for v in text.replace(",", " ").split()]
     except ValueError:
         raise click.BadParameter(f"expected numbers separated by commas, found '{text}'", param_hint=what)
@@ -618,6 +620,7 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
 
     import numpy as np
 
+    from calibrate.errors import ModelError
     from calibrate.kinematics.chain import load_model
     from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
 
@@ -640,6 +643,8 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
                                    compliance=tuple(_floats(compliance, "--compliance") or ()))
     try:
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
+    except ModelError:               # the robot file's masses: its own message, naming the file
+        raise
     except ValueError as exc:        # compliance: a count that is not the robot's, or a robot without masses
         raise click.BadParameter(str(exc), param_hint="--compliance") from None
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""

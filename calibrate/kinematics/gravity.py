@@ -125,6 +125,9 @@ def _dh_masses(chain: SerialChain, path: Path) -> LinkMasses | None:
         return None
     entries = doc.get("joint") or []
     if not any(isinstance(e, dict) and "mass" in e for e in entries):
+        if "payload" in doc or "gravity" in doc:
+            raise ModelError(f"{path}: [payload] or gravity is declared but no joint has a mass: declare mass "
+                             "(kg) and centre per [[joint]] for the gravity torques")
         return None
     to_m = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}.get(doc.get("length_unit", "m"), 1.0)
     n = chain.n_joints

@@ -33,6 +33,8 @@ from ..kinematics.dh import ParallelThresholds, dh_chain_rows, parameter_status
 from ..kinematics.geometry import orthonormal_basis, rotation_about, transform
 
 TRUTH_FORMAT = 1
+#: a simulated compliance deflecting a joint beyond this is refused (a unit mistake, not a joint's give), rad
+MAX_DEFLECTION = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -294,6 +296,12 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
         if i == 0:
             faults += [{"kind": "knock", "sweep": first + 1, "markers": [label], "displacement": list(map(float, shift))}
                        for label, first, shift in options.knocks]
+        if masses is not None:
+            bent = np.abs(sim.deflected(q) - q).max()
+            if bent > MAX_DEFLECTION:
+                raise ValueError(f"compliance: joints deflect by up to {math.degrees(bent):.1f} deg in the sweep of "
+                                 f"joint {i + 1}, beyond {math.degrees(MAX_DEFLECTION):.0f} deg: no joint's compliance "
+                                 "(values are rad/(N m), typically 1e-6 to 1e-4)")
         movers = [m for m, label in enumerate(labels) if marker_links[label] > i]
         captures[sim.sweep_file(i)] = _capture(sim, q, labels, options, rng, points=knocked, movers=movers, sweep=i,
                                                faults=faults)

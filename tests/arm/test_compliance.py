@@ -187,7 +187,30 @@ def test_the_simulator_refuses_compliance_it_cannot_apply(tmp_path):
     assert result.exit_code == 2 and "2 values for 6 joints" in result.output
     result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(tmp_path / "c"), "--compliance", "nan,0,0,0,0,0"])
     assert result.exit_code == 2 and "finite values" in result.output
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+    result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(tmp_path / "d"), "--compliance", "1e-5,,0,0,0,0"])
+    assert result.exit_code == 2 and "expected numbers separated by commas" in result.output   # not one fewer
+    result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(tmp_path / "e"), "--compliance", "1,1,1,1,1,1"])
+    assert result.exit_code == 2 and "beyond 5 deg: no joint's compliance" in result.output
+    partial = tmp_path / "partial.toml"
+    partial.write_text(PLANAR.replace("mass = 2.0\n", ""))
+    result = runner.invoke(main, ["simulate", "arm", str(partial), "-o", str(tmp_path / "f"), "--compliance", "1e-5,0"])
+    assert result.exit_code != 0 and "partial.toml: joint 2: mass: missing" in result.output
+    assert "--compliance" not in result.output                  # the robot file's fault, not the option's
+    assert not any((tmp_path / name).exists() for name in "abcdef")
+
+
+def test_a_payload_without_joint_masses_is_refused():
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "payload_only.toml"
+        text = PLANAR.replace("mass = 2.0\n", "").replace("mass = 3.0\n", "")
+        path.write_text(text + "\n[payload]\nmass = 1.0\n")
+        with pytest.raises(ModelError, match=r"payload_only\.toml: \[payload\] or gravity is declared but no joint"):
+            chain_masses(load_model(str(path)))
+        path.write_text(text.replace("gravity = [0.0, -9.81, 0.0]\n", ""))
+        assert chain_masses(load_model(str(path))) is None         # no masses at all: a rigid model, no error
 
 
 def test_the_direct_reader_of_urdf_inertials_equals_pinocchios_on_every_example_robot():
