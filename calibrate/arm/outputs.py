@@ -150,8 +150,8 @@ def beyond_model_lines(cal) -> list[str]:
     excess = beyond_model(cal.residuals)
     if excess is None:
         return []
-    line = (f"effects beyond the model: {excess['rms_m'] * 1e3:.3f} mm RMS beyond the noise, largest on joint "
-            f"{excess['largest_joint']}'s sweep ({excess['largest_file']}, {excess['largest_rms_m'] * 1e3:.3f} mm)")
+    line = (f"effects beyond the model: {excess['rms_m'] * 1e3:.3f} mm RMS beyond the noise (or the sweep's own fit), "
+            f"largest on joint {excess['largest_joint']}'s sweep ({excess['largest_file']}, {excess['largest_rms_m'] * 1e3:.3f} mm)")
     if cal.compliance is None and not cal.options.compliance and cal.refinement is not None:
         line += "; joint compliance was not tested (--geometric-only)"
     return [line]

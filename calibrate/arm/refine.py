@@ -172,6 +172,31 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
                     converged=converged)
 
 
+#: a sweep's samples of one marker left out beyond this share are a model problem, not outliers (issue 29) ...
+REJECT_CEILING = 0.25
+#: ... unless they lie off the model by more than this (median, m): a marker on another link or with another
+#: label is off by its link's motion, centimetres; a structure the model lacks (joint compliance, backlash, a
+#: bending link) by millimetres, and its samples are kept (the verdict names the structure)
+GROSS = 5e-3
+
+
+def with_ceiling(judged: np.ndarray, residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """``judged`` (F, M) with every sweep's samples of a marker kept where more than ``REJECT_CEILING`` of them
+    were judged outliers yet their median residual is within ``GROSS``: leaving out half a sweep's end stops
+    because the rigid model misses their deflection would bias what is left, and hide the effect."""
+    judged = judged.copy()
+    norms = np.sqrt(np.einsum("fmc,fmc->fm", residual, residual))
+    for g in np.unique(groups):
+        rows = np.flatnonzero(groups == g)
+        seen = finite[rows].sum(axis=0)
+        left = judged[rows].sum(axis=0)
+        for m in np.flatnonzero(left > REJECT_CEILING * np.maximum(seen, 1)):
+            out = judged[rows, m]
+            if np.median(norms[rows[out], m]) <= GROSS:
+                judged[rows, m] = False
+    return judged
+
+
 def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, rejected=None, robust: bool = True,
                assumptions: bool = True, max_iterations: int = 30, block_frames: int = 2048) -> Refinement:
     """Refine rows, base, marker positions and frame angles over every sample.
@@ -224,7 +249,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         iterations += used_iterations
         changed = False
         if robust:
-            judged = outliers(residual, finite)
+            judged = with_ceiling(outliers(residual, finite), residual, finite, frames.groups)
             if not np.array_equal(judged, found):
                 found, mask, changed = judged, finite & ~judged, True
         if not changed and assumptions:

@@ -38,6 +38,9 @@ from ..estimation.verdict import Verdict, verdict_from
 CONSISTENCY_SUSPECT, CONSISTENCY_FAILED = 1.25, 3.0
 #: sweep fit noise / consecutive-sample noise above which a sweep is suspect, failed
 NOISE_SUSPECT, NOISE_FAILED = 3.0, 8.0
+#: a sweep the calibrated model misses by more than this RMS (m) beyond the consistency limit is another robot or
+#: a wrong session (centimetres); below it, a structure the model lacks (joint compliance, backlash: millimetres)
+GROSS_MODEL_RMS = 5e-3
 #: a marker whose model RMS exceeds this many times the sweep's model RMS is named
 WORST_MARKER = 2.0
 #: share of a sweep's samples rejected as outliers above which it is suspect
@@ -133,11 +136,15 @@ def beyond_model(residuals) -> dict | None:
     """What the calibrated model leaves beyond the noise: None when every sweep is within ``BEYOND_MODEL``.
 
     Per sweep ``sqrt(max(model_rms^2 - expected_rms^2, 0))``, the part of its residual RMS no noise at
-    the consecutive samples' level explains; the session's over all samples, and the largest sweep's.
+    the consecutive samples' level explains (a session of stops, whose noise consecutive samples do not
+    show: beyond the sweep's own fit); the session's over all samples, and the largest sweep's.
     """
-    parts = [(r, math.sqrt(max(r.model_rms ** 2 - r.expected_rms ** 2, 0.0))) for r in residuals
-             if r.expected_rms and r.samples and math.isfinite(r.model_rms)]
-    if not parts or all(r.model_rms <= BEYOND_MODEL * r.expected_rms for r, _ in parts):
+    def yardstick(r):       # a stop session's noise cannot be measured from consecutive samples: its own fit's
+        return r.expected_rms or (r.sweep_fit_rms if r.sweep_fit_rms and math.isfinite(r.sweep_fit_rms) else None)
+
+    parts = [(r, math.sqrt(max(r.model_rms ** 2 - yardstick(r) ** 2, 0.0))) for r in residuals
+             if yardstick(r) and r.samples and math.isfinite(r.model_rms)]
+    if not parts or all(r.model_rms <= BEYOND_MODEL * yardstick(r) for r, _ in parts):
         return None
     total = sum(r.samples for r, _ in parts)
     worst, size = max(parts, key=lambda part: part[1])
@@ -190,8 +197,11 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
                     f"{r.sweep_fit_rms * 1e3:.3f} mm (noise ratio {r.consistency:.2f})")
             if r.worst_marker and r.worst_marker_rms and r.worst_marker_rms > WORST_MARKER * r.model_rms:
                 text += f"; worst marker '{r.worst_marker}' {r.worst_marker_rms * 1e3:.3f} mm"
-            if r.consistency > CONSISTENCY_FAILED:
+            if r.consistency > CONSISTENCY_FAILED and r.model_rms > GROSS_MODEL_RMS:
                 failed.append(text + ": the sweeps do not describe one robot (sweep order, marker labels, links?)")
+            elif r.consistency > CONSISTENCY_FAILED:   # millimetres: a structure the model lacks, not a wrong session
+                suspect.append(text + ": a structure the model does not include (joint compliance, backlash, a "
+                               "coupling ratio, a bending link?), not noise")
             elif r.consistency > CONSISTENCY_SUSPECT:
                 suspect.append(text)
         if deflecting:

@@ -159,7 +159,12 @@ def test_a_declared_coupling_ratio_is_identified_from_the_stops(tmp_path):
     folder = tmp_path / "fixed"
     folder.mkdir()
     session, _, _ = _tracker_session(folder, 3, ratio=1.006)
-    assert calibrate_arm(session).verdict.status == "failed"      # measured: 2.8 mm TCP error
+    wrong = calibrate_arm(session)                              # measured: 2.8 mm TCP error
+    # not a wrong session but a model that lacks a term (issue 29: kept samples, the structure named): suspect,
+    # naming J2's sweep, which the ratio bends by a millimetre
+    assert wrong.verdict.status == "suspect", wrong.verdict.reasons
+    assert any(r.startswith("sweep of joint 2") and "a structure the model does not include" in r and
+               "coupling ratio" in r for r in wrong.verdict.reasons), wrong.verdict.reasons
 
 
 def test_tracker_bench_quick_catches_every_fault(tmp_path, capsys):
