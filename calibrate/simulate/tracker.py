@@ -53,8 +53,9 @@ class TrackerSession:
 
 def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, noise: float = 0.02e-3,
                           ratio: float = 1.0, identify: bool = False, wrap: bool = False,
-                          fault: str | None = None, readings: str = "moving") -> TrackerSession:
-    """Simulate a tracker CPA of ``fanuc_lrmate200id`` and write it into ``folder``.
+                          fault: str | None = None, readings: str = "moving", robot: str = "fanuc_lrmate200id",
+                          compliance: tuple = (), home_deg=TRACKER_HOME_DEG) -> TrackerSession:
+    """Simulate a tracker CPA of a FANUC-type arm (default ``fanuc_lrmate200id``) and write it into ``folder``.
 
     Parameters
     ----------
@@ -77,18 +78,26 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
     fault : str or None
         "missing" (joint 5's third stop left out), "swap" (joint 3's second and fifth stops written
         with each other's readings), "reading" (joint 2's fourth reading written 10 deg off).
+    robot : str
+        A robots/ arm whose file declares the FANUC J2/J3 coupling (``fanuc_r2000ic165f``: a heavy one).
+    compliance : tuple
+        Per joint c_j, rad/(N m): the arm deflects under gravity (:attr:`ArmSimulationOptions.compliance`;
+        the robot file must declare masses).
+    home_deg : sequence of float
+        Home readings, deg.
     """
     if readings not in READINGS:
         raise ValueError(f"unknown readings '{readings}'; expected one of {', '.join(READINGS)}")
     if fault is not None and fault not in FAULTS:
         raise ValueError(f"unknown fault '{fault}'; expected one of {', '.join(FAULTS)}")
     folder = Path(folder)
-    nominal = load_model("fanuc_lrmate200id")
-    options = ArmSimulationOptions(markers_per_link=0, last_link_markers=2, noise=noise, frames=stops)
-    home = np.radians(TRACKER_HOME_DEG)
+    nominal = load_model(robot)
+    options = ArmSimulationOptions(markers_per_link=0, last_link_markers=2, noise=noise, frames=stops,
+                                   compliance=tuple(compliance))
+    home = np.radians(np.asarray(home_deg, dtype=float))
     if wrap:
         home[5] = math.radians(170.0)
-    sim = simulate_arm(nominal, rng, robot="fanuc_lrmate200id", options=options, home=home)
+    sim = simulate_arm(nominal, rng, robot=robot, options=options, home=home)
     matrix = np.eye(6)
     matrix[2, 1] = ratio
     home_readings = np.linalg.solve(matrix, sim.home)      # sim.home is physical
@@ -132,7 +141,7 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
     (folder / "cpa.csv").write_text("\n".join(lines) + "\n")
     markers = "\n".join(f'{m} = ["{m}_x", "{m}_y", "{m}_z"]' for m in labels)
     sweeps = "\n".join(f'[[sweep]]\njoint = {j + 1}\ncapture = "cpa.csv"\ntable = "tracker"\n' for j in range(6))
-    text = (f'robot = "fanuc_lrmate200id"\njoint_units = "deg"\nhome = {np.degrees(home_readings).tolist()}\n'
+    text = (f'robot = "{robot}"\njoint_units = "deg"\nhome = {np.degrees(home_readings).tolist()}\n'
             + ("continuous = [6]\n" if wrap else "")
             + 'tcp_marker = "TCP"\n\n[tables.tracker]\nrows = "stops"\nlength_unit = "mm"\nsweep_column = "sweep"\n'
             + ("[tables.tracker.readings]\n" + "".join(f'{k + 1} = "q{k + 1}"\n' for k in range(6)) if every

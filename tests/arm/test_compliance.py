@@ -172,7 +172,7 @@ def test_the_cli_simulates_a_deflecting_arm_and_geometric_only_switches_the_comp
     result = runner.invoke(main, ["arm", str(session), "-o", str(tmp_path / "rigid"), "--geometric-only"])
     assert result.exit_code in (0, 3) and "compliance under gravity" not in result.output   # ok or suspect, not failed
     assert "verdict: failed" not in result.output
-    assert re.search(r"effects beyond the model: 0\.0\d\d mm RMS beyond the noise, largest on joint \d's sweep .*"
+    assert re.search(r"effects beyond the model: 0\.0\d\d mm RMS beyond the noise \(or the sweep's own fit\), largest on joint \d's sweep .*"
                      r"joint compliance was not tested \(--geometric-only\)", result.output)
     document = json.loads((tmp_path / "rigid" / "calibration.json").read_text())
     assert document["compliance"] is None and document["beyond_model"]["rms_m"] > 1e-5
@@ -281,3 +281,44 @@ def test_compliance_is_found_at_half_a_millimetre_of_noise(tmp_path, seed):
         assert compliance.std[j] < 0.2 * UR10_COMPLIANCE[j]
     assert calibration.verdict.status == "ok", calibration.verdict.reasons
     assert tcp_rms(sim, calibration) < 0.2e-3
+
+
+R2000_COMPLIANCE = (0.0, 0.5e-6, 1e-6, 2e-6, 5e-6, 5e-6)   # the issue's range; the shoulder bends 0.1 deg
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_heavy_arm_tracker_session_identifies_its_compliance(tmp_path, seed):
+    """The FANUC R-2000iC/165F of robots/ (estimated masses, J3 coupled to J2), a tracker CPA: 6 stops per joint,
+    3 reflectors, 0.02 mm noise, every joint's reading per stop. Its shoulder and elbow compliances come out
+    within 3 % (the wrist's torques, tens of N m, leave theirs undetermined at 6 stops), the verdict ok, no stop
+    left out, the tool point within 0.1 mm of the deflected truth; the same data --geometric-only: 3 mm off,
+    suspect (a structure named, no stop thrown out), not failed, and the effects beyond the model measured."""
+    from calibrate.io.session import load_arm_session
+    from calibrate.simulate.tracker import write_tracker_session
+
+    written = write_tracker_session(tmp_path, np.random.default_rng(seed), robot="fanuc_r2000ic165f",
+                                    compliance=R2000_COMPLIANCE, readings="every")
+    session = load_arm_session(tmp_path)
+    q = written.sim.true_chain.random_configurations(300, np.random.default_rng(7))
+    truth = (written.sim.base @ written.sim.true_chain.tool_pose(written.sim.deflected(q)))[:, :3, 3]
+
+    def tcp(calibration):
+        return float(np.sqrt(((calibration.tool_positions(q) - truth) ** 2).sum(axis=1).mean()))
+
+    calibration = calibrate_arm(session)
+    compliance = calibration.compliance
+    assert compliance is not None and {1, 2} <= set(compliance.kept)
+    for j in (1, 2):
+        assert abs(compliance.values[j] - R2000_COMPLIANCE[j]) < 0.03 * R2000_COMPLIANCE[j]
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+    assert all(r.rejected == 0 for r in calibration.residuals)
+    assert tcp(calibration) < 1e-4
+    rigid = calibrate_arm(session, ArmOptions(compliance=False))
+    assert rigid.verdict.status == "suspect", rigid.verdict.reasons
+    assert all(r.rejected == 0 for r in rigid.residuals)
+    assert any("a structure the model does not include" in r for r in rigid.verdict.reasons)
+    from calibrate.arm.verdict import beyond_model
+
+    excess = beyond_model(rigid.residuals)
+    assert excess is not None and excess["rms_m"] > 2e-4 and excess["largest_joint"] in (2, 3)
+    assert tcp(rigid) > 2e-3
