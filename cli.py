@@ -264,6 +264,9 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
               help="| |cos| - 1 | up to which axes are near parallel (Hayati rows).")
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="fused only: refine everything at once over all samples of all sweeps.")
+@click.option("--tolerance-mm", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+              help="A sweep's structure beyond its own fit (or its fit's beyond the noise) up to this RMS is reported "
+                   "as 'effects beyond the model', not a reason for a suspect verdict (failed is never tolerated).")
 @click.option("--geometric-only", is_flag=True,
               help="fused+refine: a rigid model only (no joint compliance under gravity, which is otherwise identified "
                    "where the nominal declares masses and the data support it).")
@@ -277,8 +280,8 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
 @click.option("--json", "as_json", is_flag=True,
               help="Print report.json's document (several sessions: one JSON row per session) instead of the summary.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, geometric_only,
-        allow_outside, spec_file, urdf_root, as_json, quiet):
+def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, tolerance_mm,
+        geometric_only, allow_outside, spec_file, urdf_root, as_json, quiet):
     """Calibrate an arm from SESSION folders (session.toml + one C3D file per joint sweep).
 
     One session writes into OUTPUT; several write into OUTPUT/<session folder name> each plus
@@ -298,7 +301,7 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
         raise click.BadParameter("--circle-fit applies to --method thesis (the fused fit needs no circle fit)",
                                  param_hint="--circle-fit")
     options = ArmOptions(method=method, circle_fit=circle_fit, refine=refine, compliance=not geometric_only,
-                         thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
+                         tolerance=tolerance_mm * 1e-3, thresholds=ParallelThresholds(parallel=parallel, near_parallel=near_parallel))
     spec = load_spec(spec_file) if spec_file else None
     if len(sessions) > 1:
         if nominal:

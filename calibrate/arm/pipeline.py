@@ -85,6 +85,8 @@ class ArmOptions:
     assumptions: bool = True               #: fused+refine: test the shared home and fixed markers, free what fails
     #: fused+refine: identify joint compliance under gravity where the nominal declares masses and the data support it
     compliance: bool = True
+    #: m: structure beyond a sweep's own fit (or its fit's beyond the noise) up to this RMS is measured, not suspect
+    tolerance: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -481,7 +483,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                     end_sigmas=[end_sigma(fits[s.joint]) for s in in_order],
                     failed_notes=frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
                         pose_data.names if pose_data is not None else []))), links),
-                    deflecting=compliance is not None)
+                    deflecting=compliance is not None, tolerance=options.tolerance)
     pose_fit = None
     if pose_data is not None:
         pose_fit, verdict, note = pose_effect(pose_data, refinement, verdict, int(starts[-1]), links)

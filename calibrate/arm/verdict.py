@@ -157,7 +157,7 @@ def _wrap(angle: float) -> float:
 
 
 def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes=(), end_sigmas=None,
-          marker_rejections=(), failed_notes=(), deflecting: bool = False) -> Verdict:
+          marker_rejections=(), failed_notes=(), deflecting: bool = False, tolerance: float = 0.0) -> Verdict:
     """The verdict of a calibration from its per-sweep figures, its table against the nominal and its notes.
 
     Parameters
@@ -177,6 +177,10 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         (sweep name, marker, samples left out, samples seen) for every marker with some left out.
     failed_notes : sequence of str
         Findings of the pipeline that fail the calibration, already worded (e.g. the capture frame moved).
+    tolerance : float
+        m: a sweep's structure beyond its own fit (or its fit's beyond the noise) of at most this RMS is
+        no reason for ``suspect`` (the summary still measures it: "effects beyond the model"); 0, the
+        default, judges every structure the noise shows. ``failed`` is never tolerated away.
     deflecting : bool
         The calibrated model includes joint compliance: the markers do not turn rigidly about one axis by
         the model's own account, so the noise ratio is the model's (with the deflection) over the
@@ -197,16 +201,18 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
                     f"{r.sweep_fit_rms * 1e3:.3f} mm (noise ratio {r.consistency:.2f})")
             if r.worst_marker and r.worst_marker_rms and r.worst_marker_rms > WORST_MARKER * r.model_rms:
                 text += f"; worst marker '{r.worst_marker}' {r.worst_marker_rms * 1e3:.3f} mm"
+            tolerated = math.sqrt(max(r.model_rms ** 2 - r.sweep_fit_rms ** 2, 0.0)) <= tolerance
             if r.consistency > CONSISTENCY_FAILED and r.model_rms > GROSS_MODEL_RMS:
                 failed.append(text + ": the sweeps do not describe one robot (sweep order, marker labels, links?)")
-            elif r.consistency > CONSISTENCY_FAILED:   # millimetres: a structure the model lacks, not a wrong session
+            elif r.consistency > CONSISTENCY_FAILED and not tolerated:   # millimetres: a structure, not a wrong session
                 suspect.append(text + ": a structure the model does not include (joint compliance, backlash, a "
                                "coupling ratio, a bending link?), not noise")
-            elif r.consistency > CONSISTENCY_SUSPECT:
+            elif r.consistency > CONSISTENCY_SUSPECT and not tolerated:
                 suspect.append(text)
         if deflecting:
             ratio = r.model_sigma / r.noise if r.noise and r.model_sigma is not None and r.model_sigma > FLOOR else 0.0
-            if ratio > NOISE_SUSPECT:
+            excess = math.sqrt(max(r.model_rms ** 2 - (r.expected_rms or 0.0) ** 2, 0.0))
+            if ratio > NOISE_FAILED or (ratio > NOISE_SUSPECT and excess > tolerance):
                 text = (f"{name}: the calibrated model with its joint compliance implies {r.model_sigma * 1e3:.3f} mm "
                         f"of noise per coordinate where consecutive samples show {r.noise * 1e3:.3f} mm "
                         f"(ratio {ratio:.2f})")
@@ -215,9 +221,10 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         elif r.noise_ratio is not None and r.sweep_fit_sigma > FLOOR:
             text = (f"{name}: its own rigid-rotation fit implies {r.sweep_fit_sigma * 1e3:.3f} mm of noise per "
                     f"coordinate where consecutive samples show {r.noise * 1e3:.3f} mm (ratio {r.noise_ratio:.2f})")
+            excess = math.sqrt(max(r.sweep_fit_rms ** 2 - (r.expected_rms or 0.0) ** 2, 0.0))
             if r.noise_ratio > NOISE_FAILED:
                 failed.append(text + ": the markers do not turn rigidly about one axis")
-            elif r.noise_ratio > NOISE_SUSPECT:
+            elif r.noise_ratio > NOISE_SUSPECT and excess > tolerance:
                 suspect.append(text)
         if r.rejected and r.rejected > REJECTED_SUSPECT * (r.samples + r.rejected):
             suspect.append(f"{name}: {r.rejected} of {r.samples + r.rejected} samples "

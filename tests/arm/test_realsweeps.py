@@ -37,6 +37,16 @@ def test_sscanss_table_calibrates_within_the_authors_model_error(realdata, tmp_p
                        [("sscanss_table.toml", readme_block("# sscanss_table.toml"))])
     cal = calibrate_arm(session)
     assert cal.verdict.status != "failed", cal.verdict.reasons
+    # the stages' structure beyond their own fits is 0.04-0.06 mm per sweep (issue 29): suspect at the default
+    # tolerance 0, ok with --tolerance-mm 0.1 (the summary still measures it), suspect again below it
+    from calibrate.arm.pipeline import ArmOptions
+    from calibrate.arm.verdict import beyond_model
+
+    assert cal.verdict.status == "suspect" and all("noise ratio" in r for r in cal.verdict.reasons)
+    assert calibrate_arm(session, ArmOptions(tolerance=0.1e-3)).verdict.status == "ok"
+    assert calibrate_arm(session, ArmOptions(tolerance=0.03e-3)).verdict.status == "suspect"
+    excess = beyond_model(cal.residuals)
+    assert excess is not None and 0.02e-3 < excess["rms_m"] < 0.1e-3
     assert not any("opposite to the nominal" in r for r in cal.verdict.reasons)
     # SScanSS-2's figure: per stop, the distance between the measured point and the model driven by
     # the stop's reading (the other axes at home); averaged over all 44 stops of the four axes
