@@ -104,8 +104,11 @@ class Compliance:
         return q + self.deflection(q)
 
     def to_dict(self) -> dict:
+        payload = self.masses.payload
         return {"model": "joint deflection = c * gravity torque of the nominal model's masses (rad/(N m))",
                 "masses": self.masses.source, "gravity_m_s2": self.masses.gravity.tolist(),
+                # the session's [payload] as added to the last link (its frame, m); null: none declared
+                "payload": None if payload is None else {"mass_kg": payload[0], "centre_m": payload[1].tolist()},
                 "candidates": [j + 1 for j in self.candidates],
                 "rms_rigid_m": self.rms_rigid, "rms_m": self.rms,
                 "joints": [{"joint": j + 1, "c_rad_per_Nm": float(self.values[j]),
@@ -124,6 +127,16 @@ def implausible_deflections(compliance) -> list[str]:
             f"(< {math.degrees(PLAUSIBLE_DEFLECTION):.1f} deg): it fits another effect that follows the gravity "
             "load (the tool's or a cable's real mass, a link bending); it predicts, it is no stiffness"
             for j in compliance.kept if compliance.max_deflection[j] > PLAUSIBLE_DEFLECTION]
+
+
+def payload_note(compliance, payload) -> list[str]:
+    """A kept compliance with no declared payload: its torques hold the arm's own masses only (said once)."""
+    if compliance is None or payload is not None:
+        return []
+    return ["joint compliance identified from the arm's own masses only: if it carried a tool or a load during the "
+            "session, declare it ([payload] mass and centre in session.toml); an undeclared load is absorbed into "
+            "wrong compliances that fit the session and mispredict elsewhere (simulated R-2000iC with 100 kg "
+            "undeclared: 2.4 mm at random poses, 0.013 mm declared)"]
 
 
 def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
@@ -326,6 +339,12 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
     if masses is None or nominal.n_joints != n:
         raise error(f"{path}: compliance: the nominal model {source!r} declares no masses for its {n} joints; the "
                     "deflection cannot be computed")
+    payload = entry.get("payload")
+    if payload:
+        try:
+            masses = masses.with_payload(float(payload["mass_kg"]), np.array(payload["centre_m"], dtype=float))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise error(f"{path}: compliance: payload: malformed ({exc!r})") from None
     values, std = np.zeros(n), np.full(n, np.nan)
     for j, c, s in joints:
         values[j] = c

@@ -44,10 +44,10 @@ from ..kinematics.dh import (
     rows_vector,
 )
 from ..kinematics.geometry import transform_from_points
-from ..kinematics.gravity import chain_masses
+from ..kinematics.gravity import chain_masses, flange_payload
 from ..parallel import blas_one_thread
 from .assemble import refine, refine_inputs, refine_with_compliance
-from .compliance import implausible_deflections
+from .compliance import implausible_deflections, payload_note
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
 from .model import tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect
@@ -445,12 +445,14 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
             refinement = refine(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
                                  options, pose_data)
             masses = chain_masses(nominal) if options.compliance else None
+            if masses is not None and session.payload is not None:   # what the arm carried during the session
+                masses = flange_payload(nominal, masses, *session.payload)
             if masses is not None:
                 report("testing joint compliance under gravity")
                 compliance, refinement = refine_with_compliance(
                     refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
                                    options, pose_data), nominal, masses, options, refinement)
-                warnings += implausible_deflections(compliance)
+                warnings += implausible_deflections(compliance) + payload_note(compliance, session.payload)
             rows, base, std = refinement.rows, refinement.base, refinement.std
             covariance = refinement.covariance
             if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():

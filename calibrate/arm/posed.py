@@ -33,8 +33,8 @@ from ..estimation.verdict import Verdict, verdict_from
 from ..io.reader import read_capture
 from ..kinematics.chain import chain_from_dh
 from ..kinematics.dh import DHResult, ParallelThresholds, dh_chain_rows, parallelism, parameter_status
-from ..kinematics.gravity import chain_masses
-from .compliance import identify_compliance, implausible_deflections
+from ..kinematics.gravity import chain_masses, flange_payload
+from .compliance import identify_compliance, implausible_deflections, payload_note
 from .model import FrameSet
 from .poses import fit_poses
 from .refine import refine_arm
@@ -449,6 +449,8 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     refinement, undetermined = fit_poses(nominal_rows, fixed, frames, links, labels, robust=options.robust)
     compliance = None
     masses = chain_masses(nominal) if options.compliance else None
+    if masses is not None and session.payload is not None:   # what the arm carried during the session
+        masses = flange_payload(nominal, masses, *session.payload)
     if masses is not None:
         progress("testing joint compliance under gravity")
         compliance, refinement = _with_compliance(refinement, set(fixed) | undetermined, frames, links, nominal, masses,
@@ -479,7 +481,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     dh = DHResult(rows=rows, base=base, frames=base @ chain.link_poses(home)[0],
                   parallelism=np.array([parallelism(directions[j], directions[j + 1]) for j in range(len(rows) - 1)]),
                   kinds=tuple("Hayati" if row.convention == "Hayati" else "DH" for row in rows))
-    warnings = list(data.warnings) + implausible_deflections(compliance)
+    warnings = list(data.warnings) + implausible_deflections(compliance) + payload_note(compliance, session.payload)
     if undetermined:
         warnings.append("left at the nominal's value, not determined by the poses: " +
                         ", ".join(f"{key}{j + 1}" for j, key in sorted(undetermined)))

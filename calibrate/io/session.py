@@ -44,7 +44,7 @@ __all__ = ["ArmSession", "FingerSpec", "HAND_FILE", "HandSession", "PoseSet", "R
 
 SESSION_FILE = "session.toml"
 _TOP_KEYS = {"robot", "root", "tip", "joint_units", "length_unit", "home", "tcp_marker", "sweep", "validation",
-             "markers", "poses", "coupling", "continuous", "tables", "meta"}
+             "markers", "poses", "coupling", "continuous", "tables", "meta", "payload"}
 _SWEEP_KEYS = {"joint", "capture", "start", "end", "table", "select"}
 _POSE_KEYS = {"capture", "table", "select", "readings", "markers", "tcp_marker"}
 #: the QA record of a session ([meta]): who calibrated which robot where and when, all text
@@ -136,6 +136,7 @@ class ArmSession:
     warnings: tuple[str, ...] = ()                  #: what loading had to decide (e.g. which robot file)
     allow_outside: bool = False                     #: captures outside the session folder were allowed
     meta: dict[str, str] = field(default_factory=dict)  #: [meta]: serial, robot_id, operator, cell, customer, capture_date
+    payload: tuple | None = None                    #: [payload]: (kg, centre (3,) in the tool frame, m)
 
     @property
     def directory(self) -> Path:
@@ -436,11 +437,32 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
         coupling = coupling_from_toml(doc["coupling"], scales, where=f"{path}: coupling", error=SessionError,
                                       source=str(path))
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
+    payload = _payload(path, doc["payload"], model) if "payload" in doc else None
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
-                      meta=_meta(path, doc.get("meta", {})))
+                      meta=_meta(path, doc.get("meta", {})), payload=payload)
+
+
+def _payload(path: Path, table, model: SerialChain) -> tuple:
+    """``[payload]``: mass (kg) and centre ([x, y, z] m in the tool frame) the arm carried, checked against the
+    robot file: its masses must be known (the payload only adds to them) and the mass within its rating."""
+    from ..kinematics.gravity import chain_masses, payload_from_toml, rated_payload
+
+    try:
+        mass, centre = payload_from_toml(table, f"{path}: [payload]")
+        if chain_masses(model) is None:
+            raise SessionError(f"{path}: [payload]: the robot model {model.source or model.name} declares no link "
+                               "masses, so no gravity torque (and no joint compliance) can be computed: use a URDF "
+                               "with <inertial> elements or add mass and centre to every [[joint]] of the DH table")
+        limit = rated_payload(model)
+    except ModelError as exc:
+        raise SessionError(str(exc)) from None
+    if limit is not None and mass > limit:
+        raise SessionError(f"{path}: [payload]: mass {mass:g} kg is beyond the rated payload of {model.source} "
+                           f"({limit:g} kg)")
+    return mass, centre
 
 
 def _meta(path: Path, table) -> dict[str, str]:

@@ -233,7 +233,7 @@ def chain_from_dh(rows, *, name: str = "dh", tool_point=None, home=None, source:
 
 
 _DH_TOP_KEYS = {"name", "length_unit", "angle_unit", "home", "joint", "tool", "description", "base", "coupling",
-                "gravity", "payload"}
+                "gravity", "payload", "rated_payload"}
 # mass and centre (and the file's gravity and [payload]) are read by calibrate.kinematics.gravity
 _DH_JOINT_KEYS = {"name", "type", "a", "alpha", "d", "theta", "beta", "limits", "mass", "centre"}
 _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}

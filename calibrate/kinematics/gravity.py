@@ -55,6 +55,7 @@ class LinkMasses:
     centres: np.ndarray
     gravity: np.ndarray
     source: str = ""
+    payload: tuple | None = None      #: (kg, centre (3,) in the last link frame, m) added by :meth:`with_payload`
 
     def with_payload(self, mass: float, centre) -> "LinkMasses":
         """These masses with a payload of ``mass`` (kg) at ``centre`` (m, last link frame) added to the last link."""
@@ -63,7 +64,8 @@ class LinkMasses:
         if total > 0:
             centres[-1] = (masses[-1] * centres[-1] + mass * np.asarray(centre, dtype=float)) / total
         masses[-1] = total
-        return LinkMasses(masses=masses, centres=centres, gravity=self.gravity, source=self.source)
+        return LinkMasses(masses=masses, centres=centres, gravity=self.gravity, source=self.source,
+                          payload=(float(mass), np.asarray(centre, dtype=float).copy()))
 
 
 def gravity_torques(chain: SerialChain, masses: LinkMasses, q) -> np.ndarray:
@@ -210,6 +212,27 @@ def _pinocchio_masses(chain: SerialChain, path: Path) -> LinkMasses | None:
     rotation = np.eye(3) if root is None else np.asarray(data.oMf[root].rotation)
     gravity = rotation.T @ np.asarray(STANDARD_GRAVITY)
     return LinkMasses(masses=masses, centres=centres, gravity=gravity, source=f"{path} (URDF inertials)")
+
+
+def rated_payload(chain: SerialChain) -> float | None:
+    """The rated payload (kg) a DH table declares (``rated_payload``), or None (not declared, or a URDF)."""
+    path = Path(chain.source)
+    if path.suffix.lower() != ".toml" or not path.is_file():
+        return None
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError):
+        return None
+    if "rated_payload" not in doc:
+        return None
+    return _mass(doc["rated_payload"], f"{path}: rated_payload")
+
+
+def flange_payload(chain: SerialChain, masses: LinkMasses, mass: float, centre) -> LinkMasses:
+    """``masses`` with a payload of ``mass`` (kg) whose centre is given in the chain's tool frame (the flange
+    for a tool point at the flange), m."""
+    point = chain.tool[:3, :3] @ np.asarray(centre, dtype=float) + chain.tool[:3, 3]
+    return masses.with_payload(mass, point)
 
 
 def chain_masses(chain: SerialChain) -> LinkMasses | None:

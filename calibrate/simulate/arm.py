@@ -67,6 +67,9 @@ class ArmSimulationOptions:
     #: per joint compliance c_j, rad/(N m) (or m/N): every joint deflects by c_j times its gravity torque, the torques
     #: from the nominal model's masses (:func:`calibrate.kinematics.gravity.chain_masses`); () for a rigid arm
     compliance: tuple = ()
+    #: (kg, (x, y, z) m in the tool frame): a payload the arm carries, adding to the gravity torques; written
+    #: to session.toml as [payload] (needs compliance to matter)
+    payload: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,6 +280,10 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
         masses = chain_masses(nominal)
         if masses is None:
             raise ValueError(f"compliance: {nominal.source or nominal.name} declares no link masses")
+        if options.payload:
+            from ..kinematics.gravity import flange_payload
+
+            masses = flange_payload(nominal, masses, options.payload[0], options.payload[1])
     sim = SimulatedArm(robot=robot, nominal=nominal, true_chain=true_chain, base=base, home=home, sweep_ends=ends,
                        marker_links=marker_links, marker_points=marker_points, captures={}, validation_poses=None,
                        options=options, seed=seed, masses=masses)
@@ -434,6 +441,8 @@ def truth_dict(sim: SimulatedArm) -> dict:
         "faults": list(sim.faults),
         # joint deflection = c * gravity torque of the nominal's masses at the readings (empty: a rigid arm)
         "compliance_rad_per_Nm": [float(c) for c in sim.options.compliance],
+        "payload": None if not sim.options.payload else {"mass_kg": float(sim.options.payload[0]),
+                                                         "centre_m": [float(v) for v in sim.options.payload[1]]},
     }
 
 
@@ -455,6 +464,10 @@ def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Pat
     text = session_toml_text(robot=sim.robot, home=_readings_in_units(chain, sim.home), sweeps=sweeps,
                              tcp_marker="TCP" if "TCP" in sim.marker_links else None, validation=validation,
                              comment=comment, coupling=coupling)
+    if sim.options.payload:
+        mass, centre = sim.options.payload
+        text += f"\n[payload]  # what the arm carried: kg, and its centre in the tool frame, m\nmass = {float(mass)!r}\n" \
+                f"centre = {[float(v) for v in centre]!r}\n"
     with atomic_directory(directory) as staging:
         (staging / "session.toml").write_text(text, encoding="utf-8")
         for name, capture in sim.captures.items():

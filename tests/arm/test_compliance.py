@@ -322,3 +322,40 @@ def test_a_heavy_arm_tracker_session_identifies_its_compliance(tmp_path, seed):
     excess = beyond_model(rigid.residuals)
     assert excess is not None and excess["rms_m"] > 2e-4 and excess["largest_joint"] in (2, 3)
     assert tcp(rigid) > 2e-3
+
+
+def test_a_declared_payload_enters_the_torques_and_a_bad_one_is_refused(tmp_path):
+    """A simulated R-2000iC carrying 100 kg 0.2 m out from the flange: with the session's [payload] its compliances
+    come out within 3 % and the tool point within 0.05 mm; without it they absorb the load wrongly (the tool
+    point millimetres off) and the calibration says that an undeclared load does that. A payload beyond the
+    robot file's rated_payload, or on a robot without masses, is refused naming the files."""
+    from dataclasses import replace as replaced
+
+    from calibrate.errors import SessionError
+    from calibrate.io.session import load_arm_session
+
+    compliance = (0.0, 0.5e-6, 1e-6, 2e-6, 5e-6, 5e-6)
+    sim, session = simulated(tmp_path / "s", "fanuc_r2000ic165f", 1, compliance=compliance, noise=0.02e-3,
+                             payload=(100.0, (0.0, 0.0, 0.2)), max_sweep=math.radians(60.0))
+    assert session.payload[0] == 100.0
+    calibration = calibrate_arm(session)
+    found = calibration.compliance
+    assert found is not None and {1, 2} <= set(found.kept)
+    for j in (1, 2):
+        assert abs(found.values[j] - compliance[j]) < 0.03 * compliance[j]
+    assert tcp_rms(sim, calibration) < 5e-5
+    assert not any("declare it ([payload]" in w for w in calibration.warnings)
+    undeclared = calibrate_arm(replaced(session, payload=None))
+    assert tcp_rms(sim, undeclared) > 1e-3
+    assert any("declare it ([payload]" in w for w in undeclared.warnings)
+    text = (tmp_path / "s" / "session.toml").read_text()
+    (tmp_path / "s" / "session.toml").write_text(text.replace("mass = 100.0", "mass = 200.0"))
+    with pytest.raises(SessionError, match=r"session\.toml: \[payload\]: mass 200 kg is beyond the rated payload of "
+                                           r".*fanuc_r2000ic165f\.toml \(165 kg\)"):
+        load_arm_session(tmp_path / "s")
+    other, _ = simulated(tmp_path / "m", "melfa_rv2a", 1)
+    text = (tmp_path / "m" / "session.toml").read_text()
+    (tmp_path / "m" / "session.toml").write_text(text + "\n[payload]\nmass = 1.0\n")
+    with pytest.raises(SessionError, match=r"session\.toml: \[payload\]: the robot model .*melfa_rv2a\.toml declares no "
+                                           r"link masses"):
+        load_arm_session(tmp_path / "m")
