@@ -111,3 +111,4 @@ def refine_with_compliance(inputs, nominal, masses, options, geometric):
                             inputs["local"], rejected=fitted.rejected, robust=options.robust,
                             assumptions=options.assumptions)      # judged again, over the whole session
     return compliance, refinement
+

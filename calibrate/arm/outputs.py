@@ -24,6 +24,7 @@ from ..io.session import ArmSession
 from ..io.text import visible
 from ..kinematics.geometry import transform
 from ..version import __version__
+from .crossval import cross_validation_lines
 from .document import FORMAT, SCHEMA, read_calibration_document
 from .exports import export_texts
 from .pipeline import ArmCalibration, ArmOptions, calibrate_arm
@@ -122,6 +123,8 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "compliance": None if getattr(cal, "compliance", None) is None else cal.compliance.to_dict(),
         # the residual beyond the consecutive samples' noise, a measured quantity; null: within 1.2 x the noise
         "beyond_model": beyond_model(cal.residuals),
+        # the TCP error at configurations left out of the fit (stops, poses); null: not such a session
+        "cross_validation": None if getattr(cal, "cross_validation", None) is None else cal.cross_validation.to_dict(),
         "poses": None if cal.poses is None else cal.poses.to_dict(),
         "warnings": list(cal.warnings),
         "inputs": _inputs(cal),
@@ -369,6 +372,7 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
                      f"{r.initial_rms * 1e3:.3f} -> {r.rms * 1e3:.3f} mm")
     lines += compliance_lines(getattr(cal, "compliance", None))
     lines += beyond_model_lines(cal)
+    lines += cross_validation_lines(getattr(cal, "cross_validation", None))
     if cal.residuals:
         lines += residual_lines(cal.residuals)
     if cal.poses is not None:

@@ -48,6 +48,7 @@ from ..kinematics.gravity import chain_masses, flange_payload
 from ..parallel import blas_one_thread
 from .assemble import refine, refine_inputs, refine_with_compliance
 from .compliance import implausible_deflections, payload_note
+from .crossval import cross_validated
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
 from .model import tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect
@@ -146,6 +147,7 @@ class ArmCalibration:
     poses: object | None = None            #: the :class:`calibrate.arm.posed.PoseFit` of the session's [[poses]]
     declared_coupling: object | None = None  #: the coupling as declared (the controller's), before any identification
     compliance: object | None = None       #: the :class:`calibrate.arm.compliance.Compliance` the data supported, if any
+    cross_validation: object | None = None  #: the :class:`calibrate.arm.crossval.CrossValidation` of stops or poses
 
     def refinement_group_joint(self, group: int) -> int | None:
         """The 1-based joint swept by the refinement's frame group ``group`` (sweeps in joint order; None: poses)."""
@@ -428,7 +430,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     refines = options.method == "fused" and options.refine and not any(j.kind == PRISMATIC for j in nominal.joints)
     # the closed form's standard deviations, where no refinement will replace them
     std = [None] * n if refines else _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
-    refinement, compliance = None, None
+    refinement, compliance, cross = None, None, None
     base_std, tool_std = None, None
     if options.method == "fused" and options.refine:
         if any(j.kind == PRISMATIC for j in nominal.joints):
@@ -447,12 +449,13 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
             masses = chain_masses(nominal) if options.compliance else None
             if masses is not None and session.payload is not None:   # what the arm carried during the session
                 masses = flange_payload(nominal, masses, *session.payload)
+            inputs = refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
+                                   options, pose_data)
             if masses is not None:
                 report("testing joint compliance under gravity")
-                compliance, refinement = refine_with_compliance(
-                    refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
-                                   options, pose_data), nominal, masses, options, refinement)
+                compliance, refinement = refine_with_compliance(inputs, nominal, masses, options, refinement)
                 warnings += implausible_deflections(compliance) + payload_note(compliance, session.payload)
+            cross = cross_validated(inputs, refinement, compliance, session.tcp_marker)
             rows, base, std = refinement.rows, refinement.base, refinement.std
             covariance = refinement.covariance
             if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():
@@ -517,7 +520,8 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                           plots=_plot_data(fits, captures_by_joint), residuals=tuple(residuals), verdict=verdict,
                           rejected=tuple(_rejected(in_order, notes, refinement, fits, spans)),
                           swaps=tuple((s.joint + 1,) + swap for s in in_order for swap in notes[s.joint].swaps),
-                          poses=pose_fit, declared_coupling=declared.coupling, compliance=compliance)
+                          poses=pose_fit, declared_coupling=declared.coupling, compliance=compliance,
+                          cross_validation=cross)
 
 
 def _residual_table(session, ordered, captures, notes, fits, refinement, spans, calibrated, base, links, homes, angles):

@@ -35,6 +35,7 @@ from ..kinematics.chain import chain_from_dh
 from ..kinematics.dh import DHResult, ParallelThresholds, dh_chain_rows, parallelism, parameter_status
 from ..kinematics.gravity import chain_masses, flange_payload
 from .compliance import identify_compliance, implausible_deflections, payload_note
+from .crossval import cross_validated
 from .model import FrameSet
 from .poses import fit_poses
 from .refine import refine_arm
@@ -508,7 +509,9 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
                 status=status, validation=validation, plots=[], options=options, refinement=refinement,
                 base_std=base_std, tool_std=tool_std, residuals=(), verdict=verdict, rejected=(), swaps=(),
                 poses=PoseFit(residuals=residuals, undetermined=tuple(sorted(undetermined)), flagged=tuple(flagged),
-                              rigid=tuple(rigid), alone=True), compliance=compliance)
+                              rigid=tuple(rigid), alone=True), compliance=compliance,
+                cross_validation=cross_validated({"frames": frames, "fixed": set(fixed) | undetermined,
+                                                  "marker_links": links}, refinement, compliance, tcp))
 
 
 def _with_compliance(refinement, fixed, frames: FrameSet, links, nominal, masses, options):

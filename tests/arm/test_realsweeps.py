@@ -14,7 +14,7 @@ import re
 
 import numpy as np
 import pytest
-from support import load_bench, readme_block
+from support import load_bench, readme_block, simulated
 
 from calibrate.arm.pipeline import calibrate_arm
 from calibrate.io.session import load_arm_session
@@ -238,3 +238,22 @@ def test_tracker_cpa_with_every_reading_per_stop(tmp_path, readings):
         errors.append(_tcp_error(cal, written.sim, test))
         bounds.append(bound.tcp_rms_std)
     assert math.sqrt(np.mean(np.square(errors))) <= 1.5 * math.sqrt(np.mean(np.square(bounds))), (errors, bounds)
+
+
+def test_a_tracker_session_reports_a_cross_validated_tcp_error(tmp_path):
+    """Issue 29: a stop session's in-sample TCP residual is what the fit made small; 10-fold over its 36 stops
+    predicts each left-out stop's reflector from its readings. At 0.02 mm noise per coordinate (0.035 mm 3D) the
+    cross-validated RMS lies above the in-sample one and within 1.6 x the 3D noise; a continuous sweep session
+    (whose frames are no independent configurations) reports none."""
+    write_tracker_session(tmp_path, np.random.default_rng(2), noise=NOISE, readings="every")
+    cal = calibrate_arm(load_arm_session(tmp_path))
+    cv = cal.cross_validation
+    assert cv is not None and cv.configurations == 36 and cv.folds == 10 and cv.marker == "TCP"
+    noise_3d = math.sqrt(3.0) * NOISE
+    assert cv.in_sample_rms < cv.rms < 1.6 * noise_3d and cv.maximum >= cv.rms
+    assert 0.7 * noise_3d < cv.in_sample_rms < noise_3d
+    from calibrate.arm.outputs import calibration_dict
+
+    assert calibration_dict(cal)["cross_validation"]["tcp_rms_m"] == cv.rms
+    sim, session = simulated(tmp_path / "sweeps", "ur5", 1, noise=0.3e-3, readings=True)
+    assert calibrate_arm(session).cross_validation is None
