@@ -4,7 +4,7 @@ Simulated sweep sessions (``calibrate.simulate.simulate_arm``, the simulator's p
 example-robot-data arms whose URDFs carry inertials, calibrated by ``calibrate_arm`` with the
 default (compliance tested) and ``--geometric-only``. Rows:
 
-- ``rigid``: a rigid arm; a false alarm is a kept compliance, and the verdict's share of
+- ``rigid``: a rigid arm; a false alarm is a kept compliance or backlash, and the verdict's share of
   ``suspect``/``failed`` is counted too (the fault bench's clean sessions must stay ``ok``);
 - ``compliant``: the shoulder and elbow deflect (c given per robot, a few mm at the tool); per
   kept joint the error of c in its own sigmas, and the TCP RMS over 500 random configurations
@@ -66,6 +66,7 @@ def one(case) -> dict:
         sigmas = {j + 1: float((found.values[j] - compliance[j]) / found.std[j]) for j in found.kept}
     return {"robot": robot, "kind": kind, "noise_mm": noise * 1e3, "seed": seed,
             "kept": [] if found is None else [j + 1 for j in found.kept],
+            "kept_backlash": [] if found is None else [j + 1 for j in found.kept_backlash],
             "truth": [j + 1 for j, c in enumerate(compliance) if c > 0],
             "verdict": default.verdict.status, "verdict_rigid": rigid.verdict.status, "sigmas": sigmas,
             "tcp_mm": _tcp(sim, default) * 1e3, "tcp_rigid_mm": _tcp(sim, rigid) * 1e3,
@@ -80,6 +81,7 @@ def summary(rows) -> list[dict]:
         sigmas = [abs(s) for r in group for s in r["sigmas"].values()]
         out.append({"robot": robot, "kind": kind, "noise_mm": noise, "sessions": len(group),
                     "kept_any": sum(bool(r["kept"]) for r in group),
+                    "backlash_any": sum(bool(r["kept_backlash"]) for r in group),
                     "kept_true": sum(r["kept"] == r["truth"] for r in group),
                     "not_ok": sum(r["verdict"] != "ok" for r in group),
                     "not_ok_rigid": sum(r["verdict_rigid"] != "ok" for r in group),
@@ -106,18 +108,19 @@ def main(argv=None) -> int:
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(one, cases))
     table = summary(rows)
-    header = ("robot", "kind", "noise mm", "sessions", "kept any", "kept = truth", "not ok", "not ok rigid",
+    header = ("robot", "kind", "noise mm", "sessions", "kept any", "kept = truth", "backlash any", "not ok", "not ok rigid",
               "max |err|/sigma", "TCP mm", "TCP mm rigid", "s", "s rigid")
     print(" | ".join(header))
     for t in table:
         print(" | ".join([t["robot"], t["kind"], f"{t['noise_mm']:g}", str(t["sessions"]), str(t["kept_any"]),
-                          str(t["kept_true"]), str(t["not_ok"]), str(t["not_ok_rigid"]),
+                          str(t["kept_true"]), str(t["backlash_any"]), str(t["not_ok"]), str(t["not_ok_rigid"]),
                           "-" if t["max_sigma"] is None else f"{t['max_sigma']:.1f}", f"{t['tcp_mm']:.3f}",
                           f"{t['tcp_rigid_mm']:.3f}", f"{t['seconds']:.2f}", f"{t['seconds_rigid']:.2f}"]))
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "summary": table}, indent=1))
     rigid = [r for r in rows if r["kind"] == "rigid"]
-    print(f"\nfalse alarms: {sum(bool(r['kept']) for r in rigid)} of {len(rigid)} rigid sessions kept a compliance")
+    print(f"\nfalse alarms: {sum(bool(r['kept'] or r['kept_backlash']) for r in rigid)} of {len(rigid)} rigid sessions "
+          "kept a compliance or a backlash")
     return 0
 
 

@@ -33,7 +33,7 @@ measured by refitting without it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -90,13 +90,24 @@ class Compliance:
     max_deflection: np.ndarray
     nominal: SerialChain
     masses: LinkMasses
+    backlash: np.ndarray | None = None    #: (n,) b_j, rad: the gear's play, taken up on the side gravity pushes
+    backlash_std: np.ndarray | None = None
+    kept_backlash: tuple[int, ...] = ()
+    backlash_shares: dict = field(default_factory=dict)   #: kept joint -> RMS residual without its backlash, m
 
     def deflection(self, q) -> np.ndarray:
-        """Each joint's deflection at physical joint values ``q`` (m, n): (m, n), rad or m."""
+        """Each joint's deflection at physical joint values ``q`` (m, n): (m, n), rad or m.
+
+        ``c_j tau_j(q) + b_j sign(tau_j(q)) / 2``: the compliance's give plus half the play, on the side the
+        gravity torque pushes."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        if not self.kept:
+        if not self.kept and not self.kept_backlash:
             return np.zeros_like(q)
-        return self.values * gravity_torques(self.nominal, self.masses, q)
+        torques = gravity_torques(self.nominal, self.masses, q)
+        out = self.values * torques
+        if self.backlash is not None:
+            out = out + self.backlash * np.sign(torques) / 2.0
+        return out
 
     def deflected(self, q) -> np.ndarray:
         """The joint values the arm really takes at ``q`` (m, n)."""
@@ -114,7 +125,12 @@ class Compliance:
                 "joints": [{"joint": j + 1, "c_rad_per_Nm": float(self.values[j]),
                             "std": float(self.std[j]) if math.isfinite(self.std[j]) else None,
                             "max_deflection_rad": float(self.max_deflection[j]),
-                            "rms_without_m": float(self.shares.get(j, self.rms))} for j in self.kept]}
+                            "rms_without_m": float(self.shares.get(j, self.rms))} for j in self.kept],
+                # backlash: joint value += b sign(gravity torque) / 2 (the play taken up by gravity)
+                "backlash": [{"joint": j + 1, "b_rad": float(self.backlash[j]),
+                              "std": float(self.backlash_std[j]) if math.isfinite(self.backlash_std[j]) else None,
+                              "rms_without_m": float(self.backlash_shares.get(j, self.rms))}
+                             for j in self.kept_backlash]}
 
 
 def implausible_deflections(compliance) -> list[str]:
@@ -157,6 +173,20 @@ def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndar
     return out
 
 
+def backlash_candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
+    """Joints whose gravity torque changes sign over the frames that can show it (a few frames each side, beyond
+    half of ``MIN_TORQUE_SPAN``): only there does the play show, as a step where the load crosses zero."""
+    out = []
+    for j, joint in enumerate(nominal.joints):
+        if joint.kind != REVOLUTE:
+            continue
+        seen = frames_pinned | (moving != j)
+        tau = torques[seen, j]
+        if (tau > 0.5 * MIN_TORQUE_SPAN).sum() >= 2 and (tau < -0.5 * MIN_TORQUE_SPAN).sum() >= 2:
+            out.append(j)
+    return out
+
+
 def sweep_outliers(residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
     """Samples (F, M) whose residual (F, M, 3) lies beyond :data:`~calibrate.estimation.robust.THRESHOLD`
     robust sigmas of the same marker's samples in the same sweep (``groups`` (F,) names the sweep)."""
@@ -182,10 +212,17 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     step has deflected the frames, and again when the kept compliances have moved the set.
     """
     torques = gravity_torques(nominal, masses, frames.configurations)
-    pool = candidates(nominal, torques, frames.pinned | (frames.moving < 0), frames.moving)
+    n = nominal.n_joints
+    shows = frames.pinned | (frames.moving < 0)
+    # the parameters: c_j (columns 0..n-1, regressor tau_j) and b_j (n..2n-1, regressor sign(tau_j) / 2)
+    regressors = np.hstack([torques, np.sign(torques) / 2.0])
+    pool = candidates(nominal, torques, shows, frames.moving) + [
+        n + j for j in backlash_candidates(nominal, torques, shows, frames.moving)]
     if not pool:
         return None, None
-    n = nominal.n_joints
+
+    def bend(p):
+        return p[:n] * torques + p[n:] * regressors[:, n:]
     finite = np.isfinite(frames.observations).all(axis=2)
     first = np.zeros_like(finite)
     if start is not None and getattr(start, "residual", None) is not None and start.residual.shape[:2] == finite.shape:
@@ -193,7 +230,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     state = {"start": start, "held": first, "current": None}
 
     def run(c):
-        deflected = replace(frames, configurations=frames.configurations + c * torques)
+        deflected = replace(frames, configurations=frames.configurations + bend(c))
         refinement = refit(deflected, state["start"], state["held"])
         return refinement, refinement.residual[refinement.used].ravel()
 
@@ -202,7 +239,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
 
         Each sweep's samples of each marker against their own robust noise (:func:`sweep_outliers`):
         a sweep whose deflection the model misses yet is judged by its own spread, not by the quiet sweeps'."""
-        deflected = replace(frames, configurations=frames.configurations + c * torques)
+        deflected = replace(frames, configurations=frames.configurations + bend(c))
         before, held = state["held"], state["held"]
         state["current"] = None
         for _ in range(JUDGE_ROUNDS):
@@ -218,13 +255,13 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
 
     def fit(active, c):
         c = c.copy()
-        c[[j for j in range(n) if j not in active]] = 0.0
+        c[[j for j in range(2 * n) if j not in active]] = 0.0
         for _ in range(STEPS):
             base, r0 = run(c)
             state["start"] = base
             jacobian = np.empty((r0.size, len(active)))
             for column, j in enumerate(active):
-                step = 1e-4 / max(float(np.abs(torques[:, j]).max()), 1e-9)
+                step = 1e-4 / max(float(np.abs(regressors[:, j]).max()), 1e-9)
                 trial = c.copy()
                 trial[j] += step
                 jacobian[:, column] = (run(trial)[1] - r0) / step
@@ -242,16 +279,16 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
             covariance = variance * np.linalg.inv(information)
         except np.linalg.LinAlgError:
             covariance = np.full((len(active), len(active)), np.inf)
-        std = np.full(n, np.nan)
+        std = np.full(2 * n, np.nan)
         std[active] = np.sqrt(np.maximum(np.diag(covariance), 0.0))
         return c, std, refinement, math.sqrt(float(r @ r) / max(refinement.samples, 1))
 
-    judge(np.zeros(n))
+    judge(np.zeros(2 * n))
     if state["current"] is not None:
         rigid = state["current"]
         r = rigid.residual[rigid.used].ravel()
     else:
-        rigid, r = run(np.zeros(n))
+        rigid, r = run(np.zeros(2 * n))
     state["start"] = rigid
     rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
     # the screening: one Gauss-Newton step from the rigid fit predicts the cost the candidates together remove
@@ -259,8 +296,8 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     active = list(pool)
     jacobian = np.empty((r.size, len(active)))
     for column, j in enumerate(active):
-        step = 1e-4 / max(float(np.abs(torques[:, j]).max()), 1e-9)
-        trial = np.zeros(n)
+        step = 1e-4 / max(float(np.abs(regressors[:, j]).max()), 1e-9)
+        trial = np.zeros(2 * n)
         trial[j] = step
         jacobian[:, column] = (run(trial)[1] - r) / step
     delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
@@ -269,16 +306,16 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     variance = rigid.correlation_factor * float(after @ after) / dof
     if not float(r @ r - after @ after) > WALD * variance:    # all candidates together explain no more than noise
         return None, None
-    c = np.zeros(n)
+    c = np.zeros(2 * n)
     c[active] = np.maximum(delta, 0.0)
     judge(c)
-    rigid, r = run(np.zeros(n))           # the rigid fit again, over the samples the rest uses
+    rigid, r = run(np.zeros(2 * n))       # the rigid fit again, over the samples the rest uses
     rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
     state["start"] = None
     while active:
         c, std, refinement, rms = fit(active, c)
-        size = np.abs(c[active, None] * torques[:, active].T).max(axis=1)
-        # a joint does not stiffen against its load: a negative c fits some other structure, never kept
+        size = np.abs(c[active, None] * regressors[:, active].T).max(axis=1)
+        # a joint does not stiffen against its load, nor has a negative play: such a value fits something else
         score = np.where((size > MIN_DEFLECTION) & (c[active] > 0), (c[active] / std[active]) ** 2, 0.0)
         score = np.where(np.isfinite(score), score, 0.0)
         worst = int(np.argmin(score))
@@ -288,7 +325,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     if not active:
         return None, None
     if judge(c):                          # the kept deflection moved the outlier set: the rest over the new one
-        rigid, r = run(np.zeros(n))
+        rigid, r = run(np.zeros(2 * n))
         rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
     shares = {}
     for j in active:
@@ -298,10 +335,15 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         else:
             shares[j] = rms_rigid
     c, std, refinement, rms = fit(active, c)
-    values = np.where(np.isin(np.arange(n), active), c, 0.0)
-    result = Compliance(values=values, std=np.where(np.isin(np.arange(n), active), std, np.nan), kept=tuple(active),
-                        candidates=tuple(pool), shares=shares, rms_rigid=rms_rigid, rms=rms,
-                        max_deflection=np.abs(values * torques).max(axis=0), nominal=nominal, masses=masses)
+    chosen = np.isin(np.arange(2 * n), active)
+    values, play = np.where(chosen, c, 0.0)[:n], np.where(chosen, c, 0.0)[n:]
+    spread = np.where(chosen, std, np.nan)
+    result = Compliance(values=values, std=spread[:n], kept=tuple(j for j in active if j < n),
+                        candidates=tuple(j for j in pool if j < n), shares={j: v for j, v in shares.items() if j < n},
+                        rms_rigid=rms_rigid, rms=rms, max_deflection=np.abs(values * torques).max(axis=0),
+                        nominal=nominal, masses=masses, backlash=play, backlash_std=spread[n:],
+                        kept_backlash=tuple(j - n for j in active if j >= n),
+                        backlash_shares={j - n: v for j, v in shares.items() if j >= n})
     return result, refinement
 
 
@@ -325,10 +367,12 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
         source = str(document["robot"]["nominal_source"])
         n = len(document["joints"])
         joints = [(int(j["joint"]) - 1, float(j["c_rad_per_Nm"]), j.get("std")) for j in entry["joints"]]
+        plays = [(int(j["joint"]) - 1, float(j["b_rad"]), j.get("std")) for j in entry.get("backlash") or []]
     except (KeyError, TypeError, ValueError) as exc:
         raise error(f"{path}: compliance: missing or malformed entry ({exc!r})") from None
-    if not joints or any(not 0 <= j < n or not (math.isfinite(c) and c > 0) for j, c, _ in joints):
-        raise error(f"{path}: compliance: expected joints 1..{n} with finite c > 0, found {entry['joints']!r}"[:300])
+    if not (joints or plays) or any(not 0 <= j < n or not (math.isfinite(c) and c > 0) for j, c, _ in joints + plays):
+        raise error(f"{path}: compliance: expected joints 1..{n} with finite c > 0 (b > 0), found "
+                    f"{entry['joints']!r} {entry.get('backlash')!r}"[:300])
     spec = source.split(":", 1)[1] if source.startswith("example-robot-data:") else source
     try:
         nominal = load_model(spec, base_dir=Path(path).parent)
@@ -350,7 +394,12 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
         values[j] = c
         std[j] = float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else np.nan
     kept = tuple(sorted(j for j, _, _ in joints))
-    return Compliance(values=values, std=std, kept=kept, candidates=kept, shares={},
+    play, play_std = np.zeros(n), np.full(n, np.nan)
+    for j, b, s in plays:
+        play[j] = b
+        play_std[j] = float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else np.nan
+    return Compliance(backlash=play, backlash_std=play_std, kept_backlash=tuple(sorted(j for j, _, _ in plays)),
+                      values=values, std=std, kept=kept, candidates=kept, shares={},
                       rms_rigid=float(entry.get("rms_rigid_m", math.nan)), rms=float(entry.get("rms_m", math.nan)),
                       max_deflection=np.array([float(next((j_["max_deflection_rad"] for j_ in entry["joints"]
                                                            if int(j_["joint"]) == k + 1), 0.0)) for k in range(n)]),
@@ -360,11 +409,13 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
 def compensation_notes(document) -> tuple[str, ...]:
     """A calibration with joint compliance: the compensation corrects its rigid geometry only (said, not silent)."""
     entry = document.get("compliance") if isinstance(document, dict) else None
-    if not isinstance(entry, dict) or not entry.get("joints"):
+    if not isinstance(entry, dict) or not (entry.get("joints") or entry.get("backlash")):
         return ()
     try:
         parts = [f"joint {int(j['joint'])} up to {math.degrees(float(j['max_deflection_rad'])) * 1e3:.0f} mdeg"
-                 for j in entry["joints"]]
+                 for j in entry.get("joints") or []]
+        parts += [f"joint {int(j['joint'])} backlash {math.degrees(float(j['b_rad'])) * 1e3:.0f} mdeg"
+                  for j in entry.get("backlash") or []]
     except (KeyError, TypeError, ValueError):
         parts = ["malformed entry"]
     return ("the calibration includes joint compliance under gravity (" + ", ".join(parts) + "); the compensation "

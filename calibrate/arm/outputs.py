@@ -142,6 +142,11 @@ def compliance_lines(compliance) -> list[str]:
         lines.append(f"  joint {j + 1}: c = {compliance.values[j]:.3e} ± {compliance.std[j]:.1e} rad/(N m), deflection up "
                      f"to {math.degrees(compliance.max_deflection[j]) * 1e3:.1f} mdeg; without it the residual RMS is "
                      f"{compliance.shares.get(j, compliance.rms) * 1e3:.3f} mm")
+    for j in compliance.kept_backlash:
+        lines.append(f"  joint {j + 1}: backlash b = {math.degrees(compliance.backlash[j]) * 1e3:.1f} ± "
+                     f"{math.degrees(compliance.backlash_std[j]) * 1e3:.1f} mdeg (the joint sits b/2 to the side its "
+                     f"gravity torque pushes); without it the residual RMS is "
+                     f"{compliance.backlash_shares.get(j, compliance.rms) * 1e3:.3f} mm")
     untested = [j + 1 for j in compliance.candidates if j not in compliance.kept]
     if untested:
         lines.append(f"  joints {', '.join(map(str, untested))}: tested, not supported by the data (kept rigid)")

@@ -70,6 +70,8 @@ class ArmSimulationOptions:
     #: (kg, (x, y, z) m in the tool frame): a payload the arm carries, adding to the gravity torques; written
     #: to session.toml as [payload] (needs compliance to matter)
     payload: tuple = ()
+    #: per joint backlash b_j, rad: the joint sits b_j / 2 to the side its gravity torque pushes (needs masses)
+    backlash: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,11 +96,15 @@ class SimulatedArm:
     def deflected(self, q) -> np.ndarray:
         """The joint values the arm really takes at readings ``q`` (m, n): q plus each joint's gravity deflection."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        if not self.options.compliance:
+        if self.masses is None:
             return q
         from ..kinematics.gravity import gravity_torques
 
-        return q + np.asarray(self.options.compliance, dtype=float) * gravity_torques(self.nominal, self.masses, q)
+        torques = gravity_torques(self.nominal, self.masses, q)
+        n = q.shape[1]
+        c = np.asarray(self.options.compliance or (0.0,) * n, dtype=float)
+        b = np.asarray(self.options.backlash or (0.0,) * n, dtype=float)
+        return q + c * torques + b * np.sign(torques) / 2.0
 
     def sweep_file(self, joint: int) -> str:
         return f"joint{joint + 1}.c3d"
@@ -270,13 +276,14 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
                          [rng.uniform(0.5, 1.5), rng.uniform(-1.0, 1.0), rng.uniform(0.0, 0.5)])
     marker_links, marker_points = _place_markers(true_chain, home, options, rng)
     masses = None
-    if options.compliance:
+    if options.compliance or options.backlash:
         from ..kinematics.gravity import chain_masses
 
-        if len(options.compliance) != nominal.n_joints:
-            raise ValueError(f"compliance: {len(options.compliance)} values for {nominal.n_joints} joints")
-        if not all(math.isfinite(c) and c >= 0 for c in options.compliance):
-            raise ValueError(f"compliance: expected finite values >= 0 rad/(N m), found {list(options.compliance)}")
+        for what, values, unit in (("compliance", options.compliance, "rad/(N m)"), ("backlash", options.backlash, "rad")):
+            if values and len(values) != nominal.n_joints:
+                raise ValueError(f"{what}: {len(values)} values for {nominal.n_joints} joints")
+            if not all(math.isfinite(c) and c >= 0 for c in values):
+                raise ValueError(f"{what}: expected finite values >= 0 {unit}, found {list(values)}")
         masses = chain_masses(nominal)
         if masses is None:
             raise ValueError(f"compliance: {nominal.source or nominal.name} declares no link masses")
@@ -441,6 +448,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
         "faults": list(sim.faults),
         # joint deflection = c * gravity torque of the nominal's masses at the readings (empty: a rigid arm)
         "compliance_rad_per_Nm": [float(c) for c in sim.options.compliance],
+        "backlash_rad": [float(b) for b in sim.options.backlash],
         "payload": None if not sim.options.payload else {"mass_kg": float(sim.options.payload[0]),
                                                          "centre_m": [float(v) for v in sim.options.payload[1]]},
     }

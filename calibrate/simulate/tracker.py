@@ -54,7 +54,7 @@ class TrackerSession:
 def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, noise: float = 0.02e-3,
                           ratio: float = 1.0, identify: bool = False, wrap: bool = False,
                           fault: str | None = None, readings: str = "moving", robot: str = "fanuc_lrmate200id",
-                          compliance: tuple = (), home_deg=TRACKER_HOME_DEG) -> TrackerSession:
+                          compliance: tuple = (), backlash: tuple = (), home_deg=TRACKER_HOME_DEG) -> TrackerSession:
     """Simulate a tracker CPA of a FANUC-type arm (default ``fanuc_lrmate200id``) and write it into ``folder``.
 
     Parameters
@@ -83,6 +83,8 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
     compliance : tuple
         Per joint c_j, rad/(N m): the arm deflects under gravity (:attr:`ArmSimulationOptions.compliance`;
         the robot file must declare masses).
+    backlash : tuple
+        Per joint b_j, rad: the joint sits b_j / 2 to the side its gravity torque pushes.
     home_deg : sequence of float
         Home readings, deg.
     """
@@ -93,7 +95,7 @@ def write_tracker_session(folder, rng: np.random.Generator, *, stops: int = 6, n
     folder = Path(folder)
     nominal = load_model(robot)
     options = ArmSimulationOptions(markers_per_link=0, last_link_markers=2, noise=noise, frames=stops,
-                                   compliance=tuple(compliance))
+                                   compliance=tuple(compliance), backlash=tuple(backlash))
     home = np.radians(np.asarray(home_deg, dtype=float))
     if wrap:
         home[5] = math.radians(170.0)

@@ -359,3 +359,31 @@ def test_a_declared_payload_enters_the_torques_and_a_bad_one_is_refused(tmp_path
     with pytest.raises(SessionError, match=r"session\.toml: \[payload\]: the robot model .*melfa_rv2a\.toml declares no "
                                            r"link masses"):
         load_arm_session(tmp_path / "m")
+
+
+def test_a_heavy_arm_with_backlash_identifies_the_play_where_the_load_crosses_zero(tmp_path):
+    """The R-2000iC tracker CPA with backlash 0.005-0.02 deg beside its compliance (the issue's heavy arm): the
+    joints whose gravity torque changes sign over the stops (2 and 3) show their play as a step; it comes out
+    within 4 of its sigmas (sigma below 0.002 deg), the compliances still within 4 %, the verdict ok, the tool
+    point within 0.15 mm; J1's play, on a vertical axis no torque loads, is not claimed."""
+    from calibrate.io.session import load_arm_session
+    from calibrate.simulate.tracker import write_tracker_session
+
+    backlash = tuple(np.radians([0.01, 0.02, 0.01, 0.005, 0.01, 0.02]))
+    written = write_tracker_session(tmp_path, np.random.default_rng(1), robot="fanuc_r2000ic165f",
+                                    compliance=R2000_COMPLIANCE, backlash=backlash, readings="every")
+    calibration = calibrate_arm(load_arm_session(tmp_path))
+    found = calibration.compliance
+    assert found is not None and {1, 2} <= set(found.kept_backlash) and 0 not in found.kept_backlash
+    for j in (1, 2):
+        assert abs(found.backlash[j] - backlash[j]) < 4 * found.backlash_std[j] < math.radians(0.008)
+        assert abs(found.values[j] - R2000_COMPLIANCE[j]) < 0.04 * R2000_COMPLIANCE[j]
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons
+    q = written.sim.true_chain.random_configurations(300, np.random.default_rng(7))
+    truth = (written.sim.base @ written.sim.true_chain.tool_pose(written.sim.deflected(q)))[:, :3, 3]
+    assert np.sqrt(((calibration.tool_positions(q) - truth) ** 2).sum(axis=1).mean()) < 0.15e-3
+    from calibrate.arm.outputs import calibration_dict, summary_lines
+
+    entry = calibration_dict(calibration)["compliance"]["backlash"]
+    assert {e["joint"] for e in entry} == {j + 1 for j in found.kept_backlash}
+    assert any(line.startswith("  joint 2: backlash b = ") for line in summary_lines(calibration))
