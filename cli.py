@@ -613,11 +613,14 @@ def _floats(text: str | None, what: str) -> list[float] | None:
 @click.option("--compliance", default=None,
               help="Joint compliance under gravity, comma-separated, one per joint, rad/(N m): each joint deflects by "
                    "c times its gravity torque from the robot file's masses (URDF inertials or DH mass/centre).")
+@click.option("--backlash-deg", default=None,
+              help="Joint backlash, comma-separated, one per joint, degrees: each joint sits half of it to the side its "
+                   "gravity torque pushes (needs the robot file's masses, as --compliance).")
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
 def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
                          placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
-                         readings, home, compliance, root, tip):
+                         readings, home, compliance, backlash_deg, root, tip):
     """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
     import math
 
@@ -643,13 +646,15 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
                                    max_sweep=math.radians(max_sweep_deg), dropout=dropout,
                                    occlusion_bursts=occlusions, frame_offset=tuple(v * 1e-3 for v in offset),
                                    validation_poses=validation_poses, readings=readings,
-                                   compliance=tuple(_floats(compliance, "--compliance") or ()))
+                                   compliance=tuple(_floats(compliance, "--compliance") or ()),
+                                   backlash=tuple(math.radians(v) for v in _floats(backlash_deg, "--backlash-deg") or ()))
     try:
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
     except ModelError:               # the robot file's masses: its own message, naming the file
         raise
     except ValueError as exc:        # compliance: a count that is not the robot's, or a robot without masses
-        raise click.BadParameter(str(exc), param_hint="--compliance") from None
+        hint = "--backlash-deg" if str(exc).startswith("backlash") else "--compliance"
+        raise click.BadParameter(str(exc), param_hint=hint) from None
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
     path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
     _echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "

@@ -287,16 +287,33 @@ def report_html(document: dict) -> str:
                      f"residual RMS {r['initial_rms_m'] * 1e3:.3f} &rarr; {r['rms_m'] * 1e3:.3f} mm; correlation "
                      f"factor {r['correlation_factor']:.2f}.</p>")
     compliance = document.get("compliance")
-    if isinstance(compliance, dict) and compliance.get("joints"):
-        rows = "".join(f"<tr><td class='l'>{e(j['joint'])}</td><td>{j['c_rad_per_Nm']:.3e}</td><td>{j['std']:.1e}</td>"
-                       f"<td>{math.degrees(j['max_deflection_rad']) * 1e3:.1f}</td><td>{j['rms_without_m'] * 1e3:.3f}</td></tr>"
-                       for j in compliance["joints"])
-        parts.append("<h3>Joint compliance under gravity</h3><p class='note'>Each joint listed deflects by c times its "
-                     "gravity torque (from the nominal model's masses; the URDF cannot hold this, and robot.urdf is "
-                     f"the rigid geometry). Residual RMS {compliance['rms_rigid_m'] * 1e3:.3f} mm with a rigid model, "
-                     f"{compliance['rms_m'] * 1e3:.3f} mm with these.</p><table><tr><th>joint</th><th>c [rad/(N m)]</th>"
-                     "<th>std</th><th>largest deflection [mdeg]</th><th>residual RMS without it [mm]</th></tr>"
-                     f"{rows}</table>")
+    if isinstance(compliance, dict) and (compliance.get("joints") or compliance.get("backlash")):
+        def spread(value, scale=1.0, form=".1e"):
+            return "-" if value is None else format(value * scale, form)
+
+        rows = "".join(f"<tr><td class='l'>{e(j['joint'])}</td><td>c = {j['c_rad_per_Nm']:.3e} rad/(N m)</td>"
+                       f"<td>{spread(j['std'])}</td><td>{math.degrees(j['max_deflection_rad']) * 1e3:.1f}</td>"
+                       f"<td>{j['rms_without_m'] * 1e3:.3f}</td></tr>" for j in compliance.get("joints") or [])
+        rows += "".join(f"<tr><td class='l'>{e(j['joint'])}</td><td>backlash b = {math.degrees(j['b_rad']) * 1e3:.1f} mdeg</td>"
+                        f"<td>{spread(j['std'], math.degrees(1.0) * 1e3, '.1f')} mdeg</td>"
+                        f"<td>{math.degrees(j['b_rad']) * 1e3 / 2:.1f}</td><td>{j['rms_without_m'] * 1e3:.3f}</td></tr>"
+                        for j in compliance.get("backlash") or [])
+        parts.append("<h3>Joint compliance and backlash under gravity</h3><p class='note'>Each joint listed deflects "
+                     "by c times its gravity torque (from the nominal model's masses) and sits b/2 to the side that "
+                     "torque pushes; the URDF cannot hold this, and robot.urdf is the rigid geometry. Residual RMS "
+                     f"{compliance['rms_rigid_m'] * 1e3:.3f} mm with a rigid model, {compliance['rms_m'] * 1e3:.3f} mm "
+                     "with these.</p><table><tr><th>joint</th><th>term</th><th>std</th><th>largest deflection "
+                     f"[mdeg]</th><th>residual RMS without it [mm]</th></tr>{rows}</table>")
+    excess = document.get("beyond_model")
+    if isinstance(excess, dict):
+        parts.append(f"<p class='note'>Effects beyond the model: {excess['rms_m'] * 1e3:.3f} mm RMS beyond the noise "
+                     f"(or the sweeps' own fits), largest on joint {e(excess['largest_joint'])}'s sweep "
+                     f"({e(excess['largest_file'])}, {excess['largest_rms_m'] * 1e3:.3f} mm).</p>")
+    cross = document.get("cross_validation")
+    if isinstance(cross, dict):
+        parts.append(f"<p class='note'>Cross-validated TCP ({e(cross['method'])} over {e(cross['configurations'])} "
+                     f"stops or poses, marker {e(cross['marker'])}): RMS {cross['tcp_rms_m'] * 1e3:.3f} mm, max "
+                     f"{cross['tcp_max_m'] * 1e3:.3f} mm; in-sample {cross['in_sample_tcp_rms_m'] * 1e3:.3f} mm.</p>")
     for plot in document.get("plots", []):
         parts.append(f"<h3>Joint {e(plot['joint'])}</h3><img alt='joint {e(plot['joint'])} fit' "
                      f"src='data:image/svg+xml;base64,{_joint_figure(plot)}'>")

@@ -286,7 +286,8 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
                 raise ValueError(f"{what}: expected finite values >= 0 {unit}, found {list(values)}")
         masses = chain_masses(nominal)
         if masses is None:
-            raise ValueError(f"compliance: {nominal.source or nominal.name} declares no link masses")
+            raise ValueError(f"{'compliance' if options.compliance else 'backlash'}: {nominal.source or nominal.name} "
+                             "declares no link masses")
         if options.payload:
             from ..kinematics.gravity import flange_payload
 

@@ -387,3 +387,23 @@ def test_a_heavy_arm_with_backlash_identifies_the_play_where_the_load_crosses_ze
     entry = calibration_dict(calibration)["compliance"]["backlash"]
     assert {e["joint"] for e in entry} == {j + 1 for j in found.kept_backlash}
     assert any(line.startswith("  joint 2: backlash b = ") for line in summary_lines(calibration))
+
+
+def test_the_cli_simulates_backlash_and_calibrate_finds_it(tmp_path):
+    """calibrate simulate arm --backlash-deg: truth.json carries it; a UR10 whose elbow's load crosses zero during
+    the sweeps has its 0.01 deg found within 4 sigmas; the shoulder's, whose load keeps its sign, is not claimed."""
+    runner = CliRunner()
+    session = tmp_path / "session"
+    result = runner.invoke(main, ["simulate", "arm", "ur10", "-o", str(session), "--noise-mm", "0.05",
+                                  "--backlash-deg", "0,0.02,0.01,0,0,0"])
+    assert result.exit_code == 0, result.output
+    truth = json.loads((session / "truth.json").read_text())
+    assert truth["backlash_rad"] == pytest.approx(list(np.radians([0, 0.02, 0.01, 0, 0, 0])), abs=1e-15)
+    result = runner.invoke(main, ["arm", str(session), "-o", str(tmp_path / "out"), "--json"])
+    assert result.exit_code == 0
+    document = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    found = {entry["joint"]: entry for entry in document["compliance"]["backlash"]}
+    assert set(found) == {3}
+    assert abs(found[3]["b_rad"] - math.radians(0.01)) < 4 * found[3]["std"]
+    result = runner.invoke(main, ["simulate", "arm", "melfa_rv2a", "-o", str(tmp_path / "x"), "--backlash-deg", "0.01,0,0,0,0,0"])
+    assert result.exit_code == 2 and "--backlash-deg" in result.output and "declares no link masses" in result.output
