@@ -47,7 +47,7 @@ from ..kinematics.chain import REVOLUTE, DHRow, SerialChain, chain_from_dh, load
 from ..kinematics.coupling import Coupling
 from ..kinematics.dh import dh_from_axes
 from ..kinematics.geometry import matrix_from_rpy, transform
-from .compliance import compensation_notes
+from .compliance import UNSETTLED, commands_for, compliance_from_document, deflected_by
 from .document import read_calibration_document
 from .program_tables import (
     JOINT_COLUMN,
@@ -96,6 +96,7 @@ class CompensationModel:
     warnings: tuple[str, ...] = ()  #: about the calibration itself (a suspect verdict)
     coupling: Coupling | None = None
     nominal_coupling: Coupling | None = None
+    compliance: object | None = None   #: the calibration's joint compliance and backlash (None: a rigid arm)
 
     def physical(self, readings: np.ndarray, *, nominal: bool) -> np.ndarray:
         """Physical joint values of readings (m, n), through the controller's coupling or the calibrated one."""
@@ -169,12 +170,11 @@ def model_from_calibration(cal) -> CompensationModel:
     """The compensation model of an in-memory :class:`ArmCalibration` (refused when its verdict failed)."""
     verdict = getattr(cal, "verdict", None)
     notes = () if verdict is None else _verdict_notes(verdict.status, verdict.reasons, cal.session.path)
-    if getattr(cal, "compliance", None) is not None:
-        notes += compensation_notes({"compliance": cal.compliance.to_dict()})
     coupling = getattr(cal.session, "coupling", None)
     declared = getattr(cal, "declared_coupling", None) or coupling
     return replace(_model(cal.rows, cal.tool_point, cal.nominal, cal.base, cal.session.joint_units, cal.session.home,
-                          str(cal.session.path)), warnings=notes, coupling=coupling, nominal_coupling=declared)
+                          str(cal.session.path)), warnings=notes, coupling=coupling, nominal_coupling=declared,
+                   compliance=getattr(cal, "compliance", None))
 
 
 def _couplings(document: dict, n: int, path) -> tuple[Coupling | None, Coupling | None]:
@@ -225,7 +225,8 @@ def read_compensation_model(out) -> CompensationModel:
                                 "calibrate arm") from exc
     coupling, declared = _couplings(document, len(rows), path)
     verdict = document.get("verdict") or {}
-    notes = _verdict_notes(verdict.get("status"), verdict.get("reasons", []), path) + compensation_notes(document)
+    notes = _verdict_notes(verdict.get("status"), verdict.get("reasons", []), path)
+    compliance = compliance_from_document(document, path, error=CompensationError)
     if joint_units not in ("deg", "rad"):
         raise CompensationError(f"{path}: joint_units {joint_units!r}; expected 'deg' or 'rad'")
     if base.shape != (4, 4) or home.shape != (len(rows),) or len(nominal_rows) != len(rows):
@@ -245,7 +246,7 @@ def read_compensation_model(out) -> CompensationModel:
             continue
         try:
             return replace(_model(rows, tool_point, nominal, base, joint_units, home, str(path), nominal_rows=nominal_rows),
-                           warnings=notes, coupling=coupling, nominal_coupling=declared)
+                           warnings=notes, coupling=coupling, nominal_coupling=declared, compliance=compliance)
         except CompensationError as exc:
             tried.append(str(exc))
     raise CompensationError(f"{path}: the nominal model of the calibration could not be loaded (needed for the nominal "
@@ -452,13 +453,16 @@ def _retry(model, chain, targets, result: IKResult, failed, starts, position_onl
 
 def _finish(model, mode, position_only, orientation_given, q_input, targets, result: IKResult,
             nominal: IKResult | None) -> Compensation:
-    before = _errors(model.calibrated, q_input, targets)
-    after = _errors(model.calibrated, result.q, targets)
+    q, settled = commands_for(model.compliance, result.q)   # the IK's joints less the arm's gravity deflection
+    result = replace(result, q=q)
+    before = _errors(model.calibrated, deflected_by(model.compliance, q_input), targets)
+    after = _errors(model.calibrated, deflected_by(model.compliance, q), targets)
     status = list(result.status)
     if nominal is not None:
         status = [n if n != "converged" else c for n, c in zip(nominal.status, status)]
     corrected = model.root2frame0 @ model.nominal.tool_pose(result.q)
     warnings = list(dict.fromkeys(model.warnings + (nominal.warnings if nominal is not None else ()) + result.warnings))
+    warnings += [] if settled else [UNSETTLED]
     revolute = np.array([j.kind == REVOLUTE for j in model.calibrated.joints])
     large = np.abs(result.q - q_input) > np.where(revolute, LARGE_CHANGE[0], LARGE_CHANGE[1])
     rows = np.flatnonzero(large.any(axis=1) & (np.array(status) == "converged"))

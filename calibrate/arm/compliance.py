@@ -406,17 +406,28 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
                       nominal=nominal, masses=masses)
 
 
-def compensation_notes(document) -> tuple[str, ...]:
-    """A calibration with joint compliance: the compensation corrects its rigid geometry only (said, not silent)."""
-    entry = document.get("compliance") if isinstance(document, dict) else None
-    if not isinstance(entry, dict) or not (entry.get("joints") or entry.get("backlash")):
-        return ()
-    try:
-        parts = [f"joint {int(j['joint'])} up to {math.degrees(float(j['max_deflection_rad'])) * 1e3:.0f} mdeg"
-                 for j in entry.get("joints") or []]
-        parts += [f"joint {int(j['joint'])} backlash {math.degrees(float(j['b_rad'])) * 1e3:.0f} mdeg"
-                  for j in entry.get("backlash") or []]
-    except (KeyError, TypeError, ValueError):
-        parts = ["malformed entry"]
-    return ("the calibration includes joint compliance under gravity (" + ", ".join(parts) + "); the compensation "
-            "corrects its rigid geometry only: the deflection is not compensated",)
+#: fixed-point steps from the joints a deflecting arm must take to the commands that give them
+COMMAND_STEPS = 8
+UNSETTLED = ("the commands under the calibrated joint deflection did not settle to 1e-10 rad for every row (a backlash "
+             "whose gravity torque crosses zero there): the errors after say by how much")
+
+
+def deflected_by(compliance, q) -> np.ndarray:
+    """The joint values an arm of ``compliance`` (None: rigid) takes at ``q`` (m, n)."""
+    return np.atleast_2d(np.asarray(q, dtype=float)) if compliance is None else compliance.deflected(q)
+
+
+def commands_for(compliance, q) -> tuple[np.ndarray, bool]:
+    """The commands (m, n) under which the arm deflects to the joint values ``q``, and whether all converged.
+
+    The fixed point ``c = q - deflection(c)``: a deflection a few mdeg in size changes by parts in a
+    thousand over it, so each step gains about three digits; a backlash whose torque crosses zero at
+    ``q`` may not settle (the row keeps its last command, and the caller says so). None: ``q`` itself."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if compliance is None:
+        return q, True
+    command = q - compliance.deflection(q)
+    for _ in range(COMMAND_STEPS):
+        command = q - compliance.deflection(command)
+    miss = np.abs(compliance.deflected(command) - q).max(axis=1) if len(q) else np.zeros(0)
+    return command, bool(np.all(miss < 1e-10))

@@ -232,7 +232,7 @@ def test_the_direct_reader_of_urdf_inertials_equals_pinocchios_on_every_example_
 def test_validate_and_compensate_read_the_compliance_of_a_calibration(tmp_path):
     """calibrate validate --poses predicts the held-out poses through the calibrated deflection, as calibrate arm's
     own validation does (before, a rigid prediction: 2.4 mm off on markers, a false FAIL); calibrate compensate
-    says that it corrects the rigid geometry only; a document whose nominal has no masses is refused by name."""
+    commands the joints less their deflection; a document whose nominal has no masses is refused by name."""
     from calibrate.arm.compensate import read_compensation_model
     from calibrate.arm.validate import ValidationInputError, load_calibration
 
@@ -251,7 +251,20 @@ def test_validate_and_compensate_read_the_compliance_of_a_calibration(tmp_path):
     robot = load_calibration(out)
     assert robot.compliance is not None and robot.compliance.kept == (1, 2)
     model = read_compensation_model(out)
-    assert any("joint compliance under gravity" in w and "not compensated" in w for w in model.warnings)
+    assert model.compliance is not None and model.compliance.kept == (1, 2)
+    # a program compensated through the deflection: the commands under which the deflecting calibrated arm
+    # reaches the nominal's tool frames; commanded rigidly instead, it would sag by millimetres
+    from dataclasses import replace as replaced
+
+    from calibrate.arm.compensate import compensate_program
+
+    program = np.radians([[10.0, -60.0, 70.0, -90.0, -90.0, 0.0], [-20.0, -100.0, 40.0, -60.0, 80.0, 30.0]])
+    compensated = compensate_program(model, program)
+    assert np.all(compensated.after_position < 1e-9) and not any("did not settle" in w for w in compensated.warnings)
+    rigid = compensate_program(replaced(model, compliance=None), program)
+    sagged = model.calibrated.tool_pose(model.compliance.deflected(rigid.q))[:, :3, 3]
+    assert np.linalg.norm(sagged - compensated.targets[:, :3, 3], axis=1).max() > 0.5e-3
+    assert np.abs(compensated.q - rigid.q).max() > 1e-4     # the commands differ by the deflection
     document["robot"]["nominal_source"] = "melfa_rv2a"       # a nominal without masses: no deflection to compute
     (out / "calibration.json").write_text(json.dumps(document))
     with pytest.raises(ValidationInputError, match=r"calibration\.json: compliance: the nominal model 'melfa_rv2a'"):
