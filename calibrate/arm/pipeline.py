@@ -453,7 +453,11 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                                    options, pose_data)
             if masses is not None:
                 report("testing joint compliance under gravity")
-                compliance, refinement = refine_with_compliance(inputs, nominal, masses, options, refinement)
+                try:
+                    compliance, refinement = refine_with_compliance(inputs, nominal, masses, options, refinement)
+                except np.linalg.LinAlgError as exc:        # a numerical failure of the test is no calibration's end
+                    warnings.append(f"joint compliance not tested: its least squares failed numerically ({exc}); "
+                                    "the geometric model is kept")
                 warnings += implausible_deflections(compliance) + payload_note(compliance, session.payload)
             cross = cross_validated(inputs, refinement, compliance, session.tcp_marker)
             rows, base, std = refinement.rows, refinement.base, refinement.std

@@ -174,26 +174,28 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
 
 #: a sweep's samples of one marker left out beyond this share are a model problem, not outliers (issue 29) ...
 REJECT_CEILING = 0.25
-#: ... unless they lie off the model by more than this (median, m): a marker on another link or with another
-#: label is off by its link's motion, centimetres; a structure the model lacks (joint compliance, backlash, a
-#: bending link) by millimetres, and its samples are kept (the verdict names the structure)
-GROSS = 5e-3
+#: ... unless they lie off the model by more than this (median, m): a wrong session (a mistyped home, another
+#: robot) is off by millimetres to centimetres and stays out, for the verdict to fail; a structure the model lacks
+#: (joint compliance, backlash, a bending link) by a fraction of a millimetre, and its samples are kept
+GROSS = 2e-3
 
 
 def with_ceiling(judged: np.ndarray, residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
-    """``judged`` (F, M) with every sweep's samples of a marker kept where more than ``REJECT_CEILING`` of them
-    were judged outliers yet their median residual is within ``GROSS``: leaving out half a sweep's end stops
-    because the rigid model misses their deflection would bias what is left, and hide the effect."""
+    """``judged`` (F, M) with a sweep's samples kept where more than ``REJECT_CEILING`` of several markers'
+    samples were judged outliers yet lie within ``GROSS`` of the model (median): leaving out half a sweep's
+    end stops because the rigid model misses their deflection would bias what is left and hide the effect.
+    A structure of the arm moves every marker beyond the joint; one marker alone over the ceiling is that
+    marker's fault (knocked, on another link, mislabelled) and stays out, for the verdict to name."""
     judged = judged.copy()
     norms = np.sqrt(np.einsum("fmc,fmc->fm", residual, residual))
     for g in np.unique(groups):
         rows = np.flatnonzero(groups == g)
         seen = finite[rows].sum(axis=0)
         left = judged[rows].sum(axis=0)
-        for m in np.flatnonzero(left > REJECT_CEILING * np.maximum(seen, 1)):
-            out = judged[rows, m]
-            if np.median(norms[rows[out], m]) <= GROSS:
-                judged[rows, m] = False
+        over = [m for m in np.flatnonzero(left > REJECT_CEILING * np.maximum(seen, 1))
+                if np.median(norms[rows[judged[rows, m]], m]) <= GROSS]
+        if len(over) >= 2:
+            judged[np.ix_(rows, over)] = False
     return judged
 
 

@@ -39,8 +39,9 @@ CONSISTENCY_SUSPECT, CONSISTENCY_FAILED = 1.25, 3.0
 #: sweep fit noise / consecutive-sample noise above which a sweep is suspect, failed
 NOISE_SUSPECT, NOISE_FAILED = 3.0, 8.0
 #: a sweep the calibrated model misses by more than this RMS (m) beyond the consistency limit is another robot or
-#: a wrong session (centimetres); below it, a structure the model lacks (joint compliance, backlash: millimetres)
-GROSS_MODEL_RMS = 5e-3
+#: a wrong session (a tracker CPA with home mistyped by 1 deg: 5 mm); below it, a structure the model lacks (joint
+#: compliance, backlash, a coupling ratio: a heavy arm's rigid fit leaves 0.85 mm)
+GROSS_MODEL_RMS = 2e-3
 #: a marker whose model RMS exceeds this many times the sweep's model RMS is named
 WORST_MARKER = 2.0
 #: share of a sweep's samples rejected as outliers above which it is suspect

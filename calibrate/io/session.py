@@ -445,6 +445,12 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                       meta=_meta(path, doc.get("meta", {})), payload=payload)
 
 
+#: a [payload] heavier than this many times the arm's own moving mass is refused where no rating is declared
+PAYLOAD_PER_ARM_MASS = 2.0
+#: a [payload] centre farther than this from the tool frame is refused, m
+PAYLOAD_REACH = 2.0
+
+
 def _payload(path: Path, table, model: SerialChain) -> tuple:
     """``[payload]``: mass (kg) and centre ([x, y, z] m in the tool frame) the arm carried, checked against the
     robot file: its masses must be known (the payload only adds to them) and the mass within its rating."""
@@ -452,7 +458,8 @@ def _payload(path: Path, table, model: SerialChain) -> tuple:
 
     try:
         mass, centre = payload_from_toml(table, f"{path}: [payload]")
-        if chain_masses(model) is None:
+        masses = chain_masses(model)
+        if masses is None:
             raise SessionError(f"{path}: [payload]: the robot model {model.source or model.name} declares no link "
                                "masses, so no gravity torque (and no joint compliance) can be computed: use a URDF "
                                "with <inertial> elements or add mass and centre to every [[joint]] of the DH table")
@@ -462,6 +469,14 @@ def _payload(path: Path, table, model: SerialChain) -> tuple:
     if limit is not None and mass > limit:
         raise SessionError(f"{path}: [payload]: mass {mass:g} kg is beyond the rated payload of {model.source} "
                            f"({limit:g} kg)")
+    arm = float(masses.masses.sum())
+    if limit is None and mass > PAYLOAD_PER_ARM_MASS * arm:     # no rating declared: an arm lifts less than itself twice
+        raise SessionError(f"{path}: [payload]: mass {mass:g} kg is more than {PAYLOAD_PER_ARM_MASS:g} times the arm's "
+                           f"own moving mass ({arm:.1f} kg, {model.source}): a unit mistake? (declare rated_payload in "
+                           "a DH table to set the limit)")
+    if not np.all(np.abs(centre) <= PAYLOAD_REACH):
+        raise SessionError(f"{path}: [payload]: centre {np.round(centre, 3).tolist()} m is more than {PAYLOAD_REACH:g} m "
+                           "along an axis of the tool frame: a unit mistake? (m, in the tool frame)")
     return mass, centre
 
 

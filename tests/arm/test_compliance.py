@@ -420,3 +420,30 @@ def test_the_cli_simulates_backlash_and_calibrate_finds_it(tmp_path):
     assert abs(found[3]["b_rad"] - math.radians(0.01)) < 4 * found[3]["std"]
     result = runner.invoke(main, ["simulate", "arm", "melfa_rv2a", "-o", str(tmp_path / "x"), "--backlash-deg", "0.01,0,0,0,0,0"])
     assert result.exit_code == 2 and "--backlash-deg" in result.output and "declares no link masses" in result.output
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("mass = 1e300", r"more than 2 times the arm's own moving mass \(28\.7 kg"),
+    ("mass = 5.0\ncentre = [1e200, 0.0, 0.0]", r"more than 2 m along an axis of the tool frame"),
+])
+def test_an_implausible_payload_is_refused(tmp_path, extra, message):
+    """The second review: 1e300 kg crashed the compliance fit (SVD did not converge), 1e6 kg passed on a URDF arm."""
+    from calibrate.errors import SessionError
+    from calibrate.io.session import load_arm_session
+
+    simulated(tmp_path, "ur10", 0, noise=5e-5)
+    text = (tmp_path / "session.toml").read_text()
+    (tmp_path / "session.toml").write_text(text + "\n[payload]\n" + extra + "\n")
+    with pytest.raises(SessionError, match=r"session\.toml: \[payload\]: .*" + message):
+        load_arm_session(tmp_path)
+
+
+@pytest.mark.parametrize("robot, seed", [("ur10", 0), ("ur5", 0), ("melfa_rv2a", 0)])
+def test_a_knocked_marker_is_not_kept_as_a_structure(tmp_path, robot, seed):
+    """The second review: a marker knocked 5 mm on its link from sweep 4 on; the rejection's ceiling kept its
+    samples as a structure and the verdict came out ok, 0.4-0.65 mm off. One marker alone over the ceiling is
+    that marker's fault: it stays out and the verdict fails naming it, as before the ceiling."""
+    sim, session = simulated(tmp_path, robot, seed, knocks=(("L4_A", 3, (0.005, 0.0, 0.0)),))
+    calibration = calibrate_arm(session)
+    assert calibration.verdict.status == "failed", calibration.verdict.reasons
+    assert any("marker 'L4_A'" in r for r in calibration.verdict.reasons)
