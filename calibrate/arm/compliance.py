@@ -94,6 +94,8 @@ class Compliance:
     backlash_std: np.ndarray | None = None
     kept_backlash: tuple[int, ...] = ()
     backlash_shares: dict = field(default_factory=dict)   #: kept joint -> RMS residual without its backlash, m
+    #: ("c" or "b", joint) -> (value, std) of each candidate the selection dropped, when it dropped it
+    dropped: dict = field(default_factory=dict)
 
     def deflection(self, q) -> np.ndarray:
         """Each joint's deflection at physical joint values ``q`` (m, n): (m, n), rad or m.
@@ -130,7 +132,12 @@ class Compliance:
                 "backlash": [{"joint": j + 1, "b_rad": float(self.backlash[j]),
                               "std": float(self.backlash_std[j]) if math.isfinite(self.backlash_std[j]) else None,
                               "rms_without_m": float(self.backlash_shares.get(j, self.rms))}
-                             for j in self.kept_backlash]}
+                             for j in self.kept_backlash],
+                # candidates tested and dropped: what the data said of each (not positive, not significant, too small)
+                "dropped": [{"joint": j + 1, "term": term, "value": v,
+                             "std": sd if math.isfinite(sd) else None}
+                            for (term, j), (v, sd) in sorted(self.dropped.items())
+                            if math.isfinite(v)]}
 
 
 def implausible_deflections(compliance) -> list[str]:
@@ -312,6 +319,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     rigid, r = run(np.zeros(2 * n))       # the rigid fit again, over the samples the rest uses
     rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
     state["start"] = None
+    dropped = {}
     while active:
         c, std, refinement, rms = fit(active, c)
         size = np.abs(c[active, None] * regressors[:, active].T).max(axis=1)
@@ -321,7 +329,8 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         worst = int(np.argmin(score))
         if score[worst] > WALD:
             break
-        active.pop(worst)
+        j = active.pop(worst)
+        dropped[j] = (float(c[j]), float(std[j]))     # what the data said of it when it was dropped
     if not active:
         return None, None
     if judge(c):                          # the kept deflection moved the outlier set: the rest over the new one
@@ -343,7 +352,8 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
                         rms_rigid=rms_rigid, rms=rms, max_deflection=np.abs(values * torques).max(axis=0),
                         nominal=nominal, masses=masses, backlash=play, backlash_std=spread[n:],
                         kept_backlash=tuple(j - n for j in active if j >= n),
-                        backlash_shares={j - n: v for j, v in shares.items() if j >= n})
+                        backlash_shares={j - n: v for j, v in shares.items() if j >= n},
+                        dropped={("c" if j < n else "b", j % n): value for j, value in dropped.items()})
     return result, refinement
 
 

@@ -147,9 +147,11 @@ def compliance_lines(compliance) -> list[str]:
                      f"{math.degrees(compliance.backlash_std[j]) * 1e3:.1f} mdeg (the joint sits b/2 to the side its "
                      f"gravity torque pushes); without it the residual RMS is "
                      f"{compliance.backlash_shares.get(j, compliance.rms) * 1e3:.3f} mm")
-    untested = [j + 1 for j in compliance.candidates if j not in compliance.kept]
-    if untested:
-        lines.append(f"  joints {', '.join(map(str, untested))}: tested, not supported by the data (kept rigid)")
+    for (term, j), (value, std) in sorted(compliance.dropped.items()):
+        shown = (f"c = {value:.2e} ± {std:.1e} rad/(N m)" if term == "c" else
+                 f"backlash b = {math.degrees(value) * 1e3:.1f} ± {math.degrees(std) * 1e3:.1f} mdeg")
+        lines.append(f"  joint {j + 1}: {shown} tested, not supported (not positive, significant or large enough): "
+                     "kept rigid")
     return lines
 
 

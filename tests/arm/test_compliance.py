@@ -326,6 +326,15 @@ def test_a_heavy_arm_tracker_session_identifies_its_compliance(tmp_path, seed):
     assert calibration.verdict.status == "ok", calibration.verdict.reasons
     assert all(r.rejected == 0 for r in calibration.residuals)
     assert tcp(calibration) < 1e-4
+    # the wrist's candidates were tested and dropped, their sigma saying what the stops determine of them
+    for (term, j), (value, std) in compliance.dropped.items():
+        assert j not in (compliance.kept if term == "c" else compliance.kept_backlash)
+        assert math.isfinite(value) and std > 0
+    assert any(term == "c" and j >= 3 for term, j in compliance.dropped)
+    from calibrate.arm.outputs import calibration_dict
+
+    assert {(d["term"], d["joint"] - 1) for d in calibration_dict(calibration)["compliance"]["dropped"]} == \
+        set(compliance.dropped)
     rigid = calibrate_arm(session, ArmOptions(compliance=False))
     assert rigid.verdict.status == "suspect", rigid.verdict.reasons
     assert all(r.rejected == 0 for r in rigid.residuals)
