@@ -166,3 +166,83 @@ def session_model_bound(sim, sigma: float, configurations: np.ndarray, captures:
         tcp = jacobian @ covariance[np.ix_(index, index)] @ np.swapaxes(jacobian, 1, 2)
         tcp_rms = float(np.sqrt(np.einsum("mii->m", tcp).mean()))
     return ModelBound(row_std=row_std, tcp_rms_std=tcp_rms)
+
+
+def deflected_session_bound(sim, sigma: float, configurations: np.ndarray, captures: dict,
+                            sweep_configurations: dict, terms) -> float:
+    """The Cramér-Rao bound of the TCP RMS over ``configurations`` for a session of stops whose every frame is
+    pinned to its readings, with joint compliance and backlash parameters beside the session model (issue 29).
+
+    ``terms``: ("c", joint) and ("b", joint) pairs (0-based joints) freed beside the base, the identified
+    rows and the markers, at the simulation's true values (``sim.options.compliance``, ``backlash``;
+    the deflection model of :class:`calibrate.arm.compliance.Compliance`). The information is built by
+    central differences of every predicted sample (no angle to eliminate: every frame is pinned), and
+    the TCP (the marker ``TCP``) is propagated through the deflected chain at ``configurations``.
+    Returns the bound's TCP RMS, m; :func:`session_model_bound` with no terms gives the same.
+    """
+    from ..arm.model import FrameSet, SessionModel
+    from ..kinematics.dh import ParallelThresholds, fixed_parameters
+    from ..kinematics.gravity import gravity_torques
+
+    chain = sim.true_chain
+    rows, n = chain.dh, chain.n_joints
+    _, directions = chain.axis_lines(sim.home)
+    fixed = fixed_parameters(rows, directions, ParallelThresholds())
+    labels = list(sim.marker_links)
+    links = [sim.marker_links[label] for label in labels]
+    observed = np.concatenate([np.stack([captures[sim.sweep_file(j)].marker(label) for label in labels], axis=1)
+                               for j in range(n)])
+    physical = np.concatenate([np.asarray(sweep_configurations[j], dtype=float) for j in range(n)])
+    moving = np.concatenate([np.full(len(sweep_configurations[j]), j) for j in range(n)])
+    mask = np.isfinite(observed).all(axis=2)
+    local = np.array([sim.marker_points[label] for label in labels])
+    truth = {("c", j): (sim.options.compliance or (0.0,) * n)[j] for j in range(n)}
+    truth.update({("b", j): (sim.options.backlash or (0.0,) * n)[j] for j in range(n)})
+
+    def deflection(q, values):
+        if sim.masses is None:
+            return np.zeros_like(q)
+        torques = gravity_torques(sim.nominal, sim.masses, q)
+        out = np.zeros_like(q)
+        for (term, j), value in values.items():
+            out[:, j] += value * (torques[:, j] if term == "c" else np.sign(torques[:, j]) / 2.0)
+        return out
+
+    def model_at(values):
+        q = physical + deflection(physical, values)
+        frames = FrameSet(observations=observed, configurations=q, moving=moving, pinned=np.ones(len(q), dtype=bool),
+                          groups=moving.copy(), group_names=tuple(sim.sweep_file(j) for j in range(n)))
+        model = SessionModel(rows, fixed, frames, links)
+        return model, model.parameters(rows, sim.base, local, q[np.arange(len(q)), moving])
+
+    def outputs(dg, dk):
+        values = dict(present)
+        for i, key in enumerate(terms):
+            values[key] = truth[key] + dk[i]
+        model, p = model_at(values)
+        p = model.step(p, dg, np.zeros_like(p.theta))
+        predicted = model.predict(p, slice(None))[mask].ravel()
+        tcp = p.points[labels.index("TCP")]
+        qd = configurations + deflection(configurations, values)
+        poses = p.base @ model.chain(p).link_poses(qd)[:, -1]
+        return predicted, (poses[:, :3, :3] @ tcp + poses[:, :3, 3]).ravel()
+
+    if terms and sim.masses is None:
+        raise ValueError("deflection terms need a simulation with masses (compliance or backlash)")
+    present = {key: value for key, value in truth.items() if value}
+    model, _ = model_at(present)
+    size = model.G + len(terms)
+    steps = np.r_[np.full(model.G, 1e-6), [1e-5 / max(float(np.abs(gravity_torques(sim.nominal, sim.masses, physical)
+                                                                      [:, j]).max()), 1e-9) if term == "c" else 1e-5
+                                         for term, j in terms]]
+    columns, tool_columns = [], []
+    for i in range(size):
+        delta = np.zeros(size)
+        delta[i] = steps[i]
+        plus, minus = outputs(delta[:model.G], delta[model.G:]), outputs(-delta[:model.G], -delta[model.G:])
+        columns.append((plus[0] - minus[0]) / (2 * steps[i]))
+        tool_columns.append((plus[1] - minus[1]) / (2 * steps[i]))
+    jacobian, tool = np.array(columns).T, np.array(tool_columns).T
+    covariance = sigma ** 2 * np.linalg.pinv(jacobian.T @ jacobian)
+    per_point = np.einsum("ij,jk,ik->i", tool, covariance, tool).reshape(-1, 3).sum(axis=1)
+    return float(np.sqrt(per_point.mean()))

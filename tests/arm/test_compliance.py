@@ -456,3 +456,50 @@ def test_a_knocked_marker_is_not_kept_as_a_structure(tmp_path, robot, seed):
     calibration = calibrate_arm(session)
     assert calibration.verdict.status == "failed", calibration.verdict.reasons
     assert any("marker 'L4_A'" in r for r in calibration.verdict.reasons)
+
+
+def test_the_deflected_session_bound_is_the_session_bound_without_terms(tmp_path):
+    """calibrate.simulate.bounds.deflected_session_bound (central differences of every sample) against the analytic
+    session_model_bound on a rigid tracker CPA: the same TCP bound to 1e-6 relative."""
+    from calibrate.io.reader import read_capture
+    from calibrate.io.session import load_arm_session
+    from calibrate.simulate.bounds import deflected_session_bound, session_model_bound
+    from calibrate.simulate.tracker import write_tracker_session
+
+    written = write_tracker_session(tmp_path, np.random.default_rng(1), noise=0.02e-3, readings="every")
+    session, sim = load_arm_session(tmp_path), written.sim
+    test = sim.true_chain.random_configurations(200, np.random.default_rng(7))
+    captures = {sim.sweep_file(j): read_capture(s.source) for j, s in enumerate(session.sweeps)}
+    analytic = session_model_bound(sim, 0.02e-3, test, captures, sweep_configurations=written.configurations)
+    numeric = deflected_session_bound(sim, 0.02e-3, test, captures, written.configurations, ())
+    assert abs(numeric - analytic.tcp_rms_std) < 1e-6 * analytic.tcp_rms_std
+
+
+def test_a_heavy_arm_reaches_the_bound_of_its_extended_model(tmp_path):
+    """The R-2000iC tracker CPA with compliance (issue 29): over six seeds the TCP RMS within 1.25 times the
+    Cramer-Rao bound of the session model with the kept compliances freed (measured 1.09; per seed 0.65-1.44).
+    With backlash as well the ratio is 1.36 (not asserted): the wrist's terms the stops barely show are dropped,
+    and their bias is beyond the bound."""
+    from calibrate.io.reader import read_capture
+    from calibrate.io.session import load_arm_session
+    from calibrate.simulate.bounds import deflected_session_bound
+    from calibrate.simulate.tracker import write_tracker_session
+
+    errors, bounds = [], []
+    for seed in range(1, 7):
+        folder = tmp_path / f"s{seed}"
+        folder.mkdir()
+        written = write_tracker_session(folder, np.random.default_rng(seed), noise=0.02e-3, readings="every",
+                                        robot="fanuc_r2000ic165f", compliance=R2000_COMPLIANCE)
+        session, sim = load_arm_session(folder), written.sim
+        calibration = calibrate_arm(session)
+        kept = calibration.compliance
+        test = sim.true_chain.random_configurations(200, np.random.default_rng(7))
+        truth = (sim.base @ sim.true_chain.tool_pose(sim.deflected(test)))[:, :3, 3]
+        errors.append(float(np.sqrt(((calibration.tool_positions(test) - truth) ** 2).sum(axis=1).mean())))
+        captures = {sim.sweep_file(j): read_capture(s.source) for j, s in enumerate(session.sweeps)}
+        terms = [("c", j) for j in kept.kept] + [("b", j) for j in kept.kept_backlash]
+        bounds.append(deflected_session_bound(sim, 0.02e-3, test, captures, written.configurations, terms))
+    ratio = math.sqrt(np.mean(np.square(errors))) / math.sqrt(np.mean(np.square(bounds)))
+    assert ratio < 1.25, (ratio, errors, bounds)
+    assert ratio > 0.6                     # the bound is a bound of this: far below it the comparison is wrong
