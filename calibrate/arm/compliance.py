@@ -28,6 +28,13 @@ session. Every criterion is one of significance or of size, none relative to the
 asked of the RMS would grow with the noise and refuse a deflection that the data show at 0.5 mm of
 noise. The geometric-only fit is what remains when none passes. Each kept joint's share is
 measured by refitting without it.
+
+Backlash rides on the same torques: a joint's play is taken up on the side its gravity torque
+pushes, ``b_j sign(tau_j) / 2``, which shows only as a step where the torque changes sign; every
+revolute joint whose torque takes both signs over the frames that show it is a candidate beside the
+compliances (parameters ``n + j``), selected by the same rules. The torques are evaluated at the
+read (or fitted) joint values, not at the deflected ones: a second-order error, a thousandth of
+the deflection (noise-free data recover c to about 1e-3).
 """
 
 from __future__ import annotations
