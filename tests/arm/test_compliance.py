@@ -503,3 +503,41 @@ def test_a_heavy_arm_reaches_the_bound_of_its_extended_model(tmp_path):
     ratio = math.sqrt(np.mean(np.square(errors))) / math.sqrt(np.mean(np.square(bounds)))
     assert ratio < 1.25, (ratio, errors, bounds)
     assert ratio > 0.6                     # the bound is a bound of this: far below it the comparison is wrong
+
+
+def test_calibration_json_with_compliance_backlash_and_cross_validation_meets_its_schema(tmp_path):
+    """The new sections of calibration.json (compliance with backlash and the dropped candidates, beyond_model,
+    cross_validation) against calibration.schema.json, on a heavy-arm tracker CPA (all three present) and on
+    its --geometric-only run (compliance null, beyond_model measured); report.json too."""
+    from test_schemas import assert_valid
+
+    from calibrate.simulate.tracker import write_tracker_session
+
+    session = tmp_path / "session"
+    session.mkdir()
+    write_tracker_session(session, np.random.default_rng(1), robot="fanuc_r2000ic165f", compliance=R2000_COMPLIANCE,
+                          backlash=tuple(np.radians([0.01, 0.02, 0.01, 0.005, 0.01, 0.02])), readings="every")
+    runner = CliRunner()
+    for name, extra in (("out", []), ("rigid", ["--geometric-only"])):
+        result = runner.invoke(main, ["arm", str(session), "-o", str(tmp_path / name), "--quiet"] + extra)
+        assert result.exit_code == 0, result.output
+        document = assert_valid(tmp_path / name / "calibration.json", "calibration")
+        assert_valid(tmp_path / name / "report.json", "report")
+        assert document["cross_validation"]["configurations"] == 36
+        if extra:
+            assert document["compliance"] is None and document["beyond_model"]["rms_m"] > 1e-4
+        else:
+            assert document["compliance"]["backlash"] and document["compliance"]["dropped"]
+            # and the schema refuses what these sections must not hold
+            import jsonschema
+
+            from calibrate.io.schemas import json_schema
+
+            validator = jsonschema.Draft202012Validator(json_schema("calibration"))
+            for section, key, bad in (("compliance", "rms_m", None), ("cross_validation", "tcp_rms_m", -1.0)):
+                broken = json.loads(json.dumps(document))
+                broken[section][key] = bad
+                assert list(validator.iter_errors(broken)), (section, key)
+            broken = json.loads(json.dumps(document))
+            broken["compliance"]["backlash"][0]["b_rad"] = 0.0
+            assert list(validator.iter_errors(broken))
