@@ -522,6 +522,9 @@ def test_calibration_json_with_compliance_backlash_and_cross_validation_meets_it
         result = runner.invoke(main, ["arm", str(session), "-o", str(tmp_path / name), "--quiet"] + extra)
         assert result.exit_code == 0, result.output
         document = assert_valid(tmp_path / name / "calibration.json", "calibration")
+        from calibrate.io.schemas import json_schema as schema_of
+
+        assert set(document) <= set(schema_of("calibration")["properties"])   # every section is checked by it
         assert_valid(tmp_path / name / "report.json", "report")
         assert document["cross_validation"]["configurations"] == 36
         if extra:
