@@ -2,13 +2,11 @@
 
 :func:`refine_inputs` gathers what :func:`calibrate.arm.refine.refine_arm` takes (every sweep's
 samples with its readings or fitted angles, the markers in their links' frames, the parameters the
-design fixes, the static poses appended); :func:`refine` runs it; :func:`refine_with_compliance`
-adds the joint compliances the data support (:mod:`calibrate.arm.compliance`).
+design fixes, the static poses appended); :func:`refine` runs it, :func:`refine_from` from them. The
+joint compliances the data support are added by :func:`calibrate.arm.compliance.refine_with_compliance`.
 """
 
 from __future__ import annotations
-
-from dataclasses import replace
 
 import numpy as np
 
@@ -78,37 +76,14 @@ def refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point,
 
 def refine(session, captures, links, homes, angles, fits, dh, tool_point, directions, options, pose_data=None):
     """Set up and run :func:`calibrate.arm.refine.refine_arm` from the closed-form result (static poses appended)."""
+    return refine_from(refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point, directions, options,
+                                     pose_data), options)
+
+
+def refine_from(inputs, options):
+    """:func:`calibrate.arm.refine.refine_arm` of :func:`refine_inputs`'s arguments, robust, with the assumption tests."""
     from .refine import refine_arm
 
-    inputs = refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point, directions, options, pose_data)
     return refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], inputs["frames"], inputs["marker_links"],
                       inputs["local"], rejected=inputs["rejected"], robust=options.robust,
                       assumptions=options.assumptions)
-
-
-def refine_with_compliance(inputs, nominal, masses, options, geometric):
-    """The compliances the session supports and the refinement with them (:mod:`calibrate.arm.compliance`).
-
-    Returns (Compliance or None, refinement): the geometric refinement when no compliance is supported.
-    """
-    from .compliance import identify_compliance
-    from .refine import refine_arm
-
-    def refit(frames, start, held):
-        """The least squares with the samples ``held`` left out, no outlier judgement, no assumption tests."""
-        rows, base, local = inputs["rows"], inputs["base"], inputs["local"]
-        if start is not None:
-            rows, base, local = start.rows, start.base, dict(start.local)
-        return refine_arm(rows, base, inputs["fixed"], frames, inputs["marker_links"], local, rejected=held,
-                          robust=False, assumptions=False)
-
-    compliance, fitted = identify_compliance(refit, inputs["frames"], nominal, masses, start=geometric)
-    if compliance is None:
-        return None, geometric
-    frames = inputs["frames"]
-    deflected = replace(frames, configurations=compliance.deflected(frames.configurations))
-    refinement = refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], deflected, inputs["marker_links"],
-                            inputs["local"], rejected=fitted.rejected, robust=options.robust,
-                            assumptions=options.assumptions)      # judged again, over the whole session
-    return compliance, refinement
-

@@ -44,8 +44,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..kinematics.chain import REVOLUTE, SerialChain
 from ..estimation.robust import outliers
+from ..kinematics.chain import REVOLUTE, SerialChain
 from ..kinematics.gravity import LinkMasses, gravity_torques
 
 #: chi-square quantile of one degree of freedom at a false-alarm rate of 1e-6 (as the assumption tests)
@@ -169,36 +169,27 @@ def payload_note(compliance, payload) -> list[str]:
             "undeclared: 2.4 mm at random poses, 0.013 mm declared)"]
 
 
-def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
-    """Joints whose torque spans more than ``MIN_TORQUE_SPAN`` over the frames that can show it.
+def _shown_torques(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray):
+    """(joint, its torques over the frames that can show its deflection) for every revolute joint.
 
     A frame shows joint j's deflection unless j is that frame's free (unpinned) angle, which absorbs it.
     """
-    out = []
     for j, joint in enumerate(nominal.joints):
-        if joint.kind != REVOLUTE:
-            continue
-        seen = frames_pinned | (moving != j)
-        if seen.sum() < 2:
-            continue
-        span = float(np.ptp(torques[seen, j]))
-        if span > MIN_TORQUE_SPAN:
-            out.append(j)
-    return out
+        if joint.kind == REVOLUTE:
+            yield j, torques[frames_pinned | (moving != j), j]
+
+
+def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
+    """Joints whose torque spans more than ``MIN_TORQUE_SPAN`` over the frames that can show it."""
+    return [j for j, tau in _shown_torques(nominal, torques, frames_pinned, moving)
+            if tau.size >= 2 and float(np.ptp(tau)) > MIN_TORQUE_SPAN]
 
 
 def backlash_candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
     """Joints whose gravity torque changes sign over the frames that can show it (a few frames each side, beyond
     half of ``MIN_TORQUE_SPAN``): only there does the play show, as a step where the load crosses zero."""
-    out = []
-    for j, joint in enumerate(nominal.joints):
-        if joint.kind != REVOLUTE:
-            continue
-        seen = frames_pinned | (moving != j)
-        tau = torques[seen, j]
-        if (tau > 0.5 * MIN_TORQUE_SPAN).sum() >= 2 and (tau < -0.5 * MIN_TORQUE_SPAN).sum() >= 2:
-            out.append(j)
-    return out
+    return [j for j, tau in _shown_torques(nominal, torques, frames_pinned, moving)
+            if (tau > 0.5 * MIN_TORQUE_SPAN).sum() >= 2 and (tau < -0.5 * MIN_TORQUE_SPAN).sum() >= 2]
 
 
 def sweep_outliers(residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
@@ -237,6 +228,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
 
     def bend(p):
         return p[:n] * torques + p[n:] * regressors[:, n:]
+
     finite = np.isfinite(frames.observations).all(axis=2)
     first = np.zeros_like(finite)
     if start is not None and getattr(start, "residual", None) is not None and start.residual.shape[:2] == finite.shape:
@@ -267,18 +259,24 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         state["held"] = held
         return not np.array_equal(held, before)
 
+    def differences(c, r0, active):
+        """The residual's Jacobian in the ``active`` parameters at ``c`` (``r0`` its residual), one refit each,
+        each step deflecting its joint by 1e-4 rad at the largest regressor."""
+        jacobian = np.empty((r0.size, len(active)))
+        for column, j in enumerate(active):
+            step = 1e-4 / max(float(np.abs(regressors[:, j]).max()), 1e-9)
+            trial = c.copy()
+            trial[j] += step
+            jacobian[:, column] = (run(trial)[1] - r0) / step
+        return jacobian
+
     def fit(active, c):
         c = c.copy()
         c[[j for j in range(2 * n) if j not in active]] = 0.0
         for _ in range(STEPS):
             base, r0 = run(c)
             state["start"] = base
-            jacobian = np.empty((r0.size, len(active)))
-            for column, j in enumerate(active):
-                step = 1e-4 / max(float(np.abs(regressors[:, j]).max()), 1e-9)
-                trial = c.copy()
-                trial[j] += step
-                jacobian[:, column] = (run(trial)[1] - r0) / step
+            jacobian = differences(c, r0, active)
             delta = np.linalg.lstsq(jacobian, -r0, rcond=None)[0]
             c[active] += delta
             scale = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jacobian.T @ jacobian)), 0.0))
@@ -308,12 +306,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     # the screening: one Gauss-Newton step from the rigid fit predicts the cost the candidates together remove
     # (the residuals are nearly linear in c); when no more than noise would, none can pass its own test
     active = list(pool)
-    jacobian = np.empty((r.size, len(active)))
-    for column, j in enumerate(active):
-        step = 1e-4 / max(float(np.abs(regressors[:, j]).max()), 1e-9)
-        trial = np.zeros(2 * n)
-        trial[j] = step
-        jacobian[:, column] = (run(trial)[1] - r) / step
+    jacobian = differences(np.zeros(2 * n), r, active)
     delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
     after = r + jacobian @ delta
     dof = max(r.size - (rigid.covariance.shape[0] if rigid.covariance is not None else 0) - len(active), 1)
@@ -364,6 +357,43 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     return result, refinement
 
 
+def refine_with_compliance(inputs, nominal, masses, options, geometric, payload=None):
+    """The compliances the session supports and the refinement with them (:mod:`calibrate.arm.compliance`).
+
+    Returns (Compliance or None, refinement, warnings): the geometric refinement when no compliance is
+    supported or the test fails numerically (said); the warnings of implausible deflections and of an
+    undeclared ``payload`` (the session's, or None).
+    """
+    try:
+        compliance, refinement = _with_compliance(inputs, nominal, masses, options, geometric)
+    except np.linalg.LinAlgError as exc:        # a numerical failure of the test is no calibration's end
+        return None, geometric, [f"joint compliance not tested: its least squares failed numerically ({exc}); the "
+                                 "geometric model is kept"]
+    return compliance, refinement, implausible_deflections(compliance) + payload_note(compliance, payload)
+
+
+def _with_compliance(inputs, nominal, masses, options, geometric):
+    from .refine import refine_arm
+
+    def refit(frames, start, held):
+        """The least squares with the samples ``held`` left out, no outlier judgement, no assumption tests."""
+        rows, base, local = inputs["rows"], inputs["base"], inputs["local"]
+        if start is not None:
+            rows, base, local = start.rows, start.base, dict(start.local)
+        return refine_arm(rows, base, inputs["fixed"], frames, inputs["marker_links"], local, rejected=held,
+                          robust=False, assumptions=False)
+
+    compliance, fitted = identify_compliance(refit, inputs["frames"], nominal, masses, start=geometric)
+    if compliance is None:
+        return None, geometric
+    frames = inputs["frames"]
+    deflected = replace(frames, configurations=compliance.deflected(frames.configurations))
+    refinement = refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], deflected, inputs["marker_links"],
+                            inputs["local"], rejected=fitted.rejected, robust=options.robust,
+                            assumptions=options.assumptions)      # judged again, over the whole session
+    return compliance, refinement
+
+
 def compliance_from_document(document: dict, path, error=ValueError) -> Compliance | None:
     """The :class:`Compliance` a ``calibration.json`` document carries (None: none), its torques from the
     nominal model the document names (``robot.nominal_source``, relative to the document's folder).
@@ -406,16 +436,17 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
             masses = masses.with_payload(float(payload["mass_kg"]), np.array(payload["centre_m"], dtype=float))
         except (KeyError, TypeError, ValueError) as exc:
             raise error(f"{path}: compliance: payload: malformed ({exc!r})") from None
-    values, std = np.zeros(n), np.full(n, np.nan)
-    for j, c, s in joints:
-        values[j] = c
-        std[j] = float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else np.nan
-    kept = tuple(sorted(j for j, _, _ in joints))
-    play, play_std = np.zeros(n), np.full(n, np.nan)
-    for j, b, s in plays:
-        play[j] = b
-        play_std[j] = float(s) if isinstance(s, (int, float)) and not isinstance(s, bool) else np.nan
-    return Compliance(backlash=play, backlash_std=play_std, kept_backlash=tuple(sorted(j for j, _, _ in plays)),
+    def per_joint(entries):
+        """(values (n,), std (n,) NaN where none or not a number, the joints) of (joint, value, std) entries."""
+        values, spread = np.zeros(n), np.full(n, np.nan)
+        for j, value, sd in entries:
+            values[j] = value
+            spread[j] = float(sd) if isinstance(sd, (int, float)) and not isinstance(sd, bool) else np.nan
+        return values, spread, tuple(sorted(j for j, _, _ in entries))
+
+    values, std, kept = per_joint(joints)
+    play, play_std, kept_backlash = per_joint(plays)
+    return Compliance(backlash=play, backlash_std=play_std, kept_backlash=kept_backlash,
                       values=values, std=std, kept=kept, candidates=kept, shares={},
                       rms_rigid=float(entry.get("rms_rigid_m", math.nan)), rms=float(entry.get("rms_m", math.nan)),
                       max_deflection=np.array([float(next((j_["max_deflection_rad"] for j_ in entry["joints"]

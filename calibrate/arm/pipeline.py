@@ -46,8 +46,8 @@ from ..kinematics.dh import (
 from ..kinematics.geometry import transform_from_points
 from ..kinematics.gravity import chain_masses, flange_payload
 from ..parallel import blas_one_thread
-from .assemble import refine, refine_inputs, refine_with_compliance
-from .compliance import implausible_deflections, payload_note
+from .assemble import refine, refine_from, refine_inputs
+from .compliance import refine_with_compliance
 from .crossval import cross_validated
 from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
 from .model import tool_jacobian
@@ -444,21 +444,17 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                                                        directions), options, warnings)
                 if pose_data is not None:  # the poses' readings through the identified ratios
                     pose_data = load_pose_sets(session, captures, known_links=links)
-            refinement = refine(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
-                                 options, pose_data)
+            inputs = refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
+                                   options, pose_data)
+            refinement = refine_from(inputs, options)
             masses = chain_masses(nominal) if options.compliance else None
             if masses is not None and session.payload is not None:   # what the arm carried during the session
                 masses = flange_payload(nominal, masses, *session.payload)
-            inputs = refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
-                                   options, pose_data)
             if masses is not None:
                 report("testing joint compliance under gravity")
-                try:
-                    compliance, refinement = refine_with_compliance(inputs, nominal, masses, options, refinement)
-                except np.linalg.LinAlgError as exc:        # a numerical failure of the test is no calibration's end
-                    warnings.append(f"joint compliance not tested: its least squares failed numerically ({exc}); "
-                                    "the geometric model is kept")
-                warnings += implausible_deflections(compliance) + payload_note(compliance, session.payload)
+                compliance, refinement, said = refine_with_compliance(inputs, nominal, masses, options, refinement,
+                                                                      session.payload)
+                warnings += said
             cross = cross_validated(inputs, refinement, compliance, session.tcp_marker)
             rows, base, std = refinement.rows, refinement.base, refinement.std
             covariance = refinement.covariance

@@ -24,7 +24,7 @@ distance are named.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -34,11 +34,10 @@ from ..io.reader import read_capture
 from ..kinematics.chain import chain_from_dh
 from ..kinematics.dh import DHResult, ParallelThresholds, dh_chain_rows, parallelism, parameter_status
 from ..kinematics.gravity import chain_masses, flange_payload
-from .compliance import identify_compliance, implausible_deflections, payload_note
+from .compliance import refine_with_compliance
 from .crossval import cross_validated
 from .model import FrameSet
 from .poses import fit_poses
-from .refine import refine_arm
 from .verdict import MARKER_REJECTED_FAILED, REJECTED_SUSPECT, judge
 
 #: model noise over the rigid bodies' noise (per coordinate) above which the poses are suspect, failed
@@ -448,14 +447,18 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     frames, labels, links = data.frames, list(data.labels), list(data.links)
     progress(f"fitting the whole model to {frames.n_frames} static poses")
     refinement, undetermined = fit_poses(nominal_rows, fixed, frames, links, labels, robust=options.robust)
-    compliance = None
+    compliance, notes = None, []
     masses = chain_masses(nominal) if options.compliance else None
     if masses is not None and session.payload is not None:   # what the arm carried during the session
         masses = flange_payload(nominal, masses, *session.payload)
+    # the whole-model fit's arguments, from its rigid solution: the compliance test and the cross-validation refit them
+    inputs = {"rows": refinement.rows, "base": refinement.base, "local": dict(refinement.local),
+              "fixed": set(fixed) | undetermined, "frames": frames, "marker_links": links, "rejected": None}
     if masses is not None:
         progress("testing joint compliance under gravity")
-        compliance, refinement = _with_compliance(refinement, set(fixed) | undetermined, frames, links, nominal, masses,
-                                                  options)
+        compliance, refinement, notes = refine_with_compliance(inputs, nominal, masses,
+                                                               replace(options, assumptions=False), refinement,
+                                                               session.payload)
     for j, key in undetermined:
         status[j][key] = "undetermined"
     rows, base = refinement.rows, refinement.base
@@ -482,7 +485,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     dh = DHResult(rows=rows, base=base, frames=base @ chain.link_poses(home)[0],
                   parallelism=np.array([parallelism(directions[j], directions[j + 1]) for j in range(len(rows) - 1)]),
                   kinds=tuple("Hayati" if row.convention == "Hayati" else "DH" for row in rows))
-    warnings = list(data.warnings) + implausible_deflections(compliance) + payload_note(compliance, session.payload)
+    warnings = list(data.warnings) + notes
     if undetermined:
         warnings.append("left at the nominal's value, not determined by the poses: " +
                         ", ".join(f"{key}{j + 1}" for j, key in sorted(undetermined)))
@@ -493,8 +496,6 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
         vcapture = read_capture(session.validation.source)
         held = replace_tcp(session, tcp)
         if session.coupling is not None:  # held-out readings are the controller's too
-            from dataclasses import replace
-
             held = replace(held, validation=replace(session.validation,
                                                     poses=session.coupling.physical(session.validation.poses)))
         validation = validation_errors(held, chain, base,
@@ -510,26 +511,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
                 base_std=base_std, tool_std=tool_std, residuals=(), verdict=verdict, rejected=(), swaps=(),
                 poses=PoseFit(residuals=residuals, undetermined=tuple(sorted(undetermined)), flagged=tuple(flagged),
                               rigid=tuple(rigid), alone=True), compliance=compliance,
-                cross_validation=cross_validated({"frames": frames, "fixed": set(fixed) | undetermined,
-                                                  "marker_links": links}, refinement, compliance, tcp))
-
-
-def _with_compliance(refinement, fixed, frames: FrameSet, links, nominal, masses, options):
-    """The compliances the poses support (:func:`calibrate.arm.compliance.identify_compliance`) and the
-    whole-model fit with them; (None, the rigid fit) when they support none."""
-    from dataclasses import replace
-
-    def refit(deflected, start, held):
-        start = start or refinement
-        return refine_arm(start.rows, start.base, fixed, deflected, links, dict(start.local), rejected=held,
-                          robust=False, assumptions=False)
-
-    compliance, fitted = identify_compliance(refit, frames, nominal, masses, start=refinement)
-    if compliance is None:
-        return None, refinement
-    deflected = replace(frames, configurations=compliance.deflected(frames.configurations))
-    return compliance, refine_arm(fitted.rows, fitted.base, fixed, deflected, links, dict(fitted.local),
-                                  rejected=fitted.rejected, robust=options.robust, assumptions=False)
+                cross_validation=cross_validated(inputs, refinement, compliance, tcp))
 
 
 def pose_lines(fit: PoseFit) -> list[str]:
@@ -558,8 +540,6 @@ def pose_lines(fit: PoseFit) -> list[str]:
 
 def replace_tcp(session, tcp):
     """``session`` with ``tcp_marker`` set (a pose set's own tcp_marker serves the validation)."""
-    from dataclasses import replace
-
     return session if session.tcp_marker == tcp else replace(session, tcp_marker=tcp)
 
 

@@ -133,6 +133,11 @@ def sweep_residuals(joint: int, file: str, residual: np.ndarray, used: np.ndarra
 BEYOND_MODEL = 1.2
 
 
+def beyond(rms: float, yardstick: float) -> float:
+    """The part of an RMS (m) that a yardstick RMS (noise, or a fit's) does not explain: sqrt(rms^2 - yardstick^2), >= 0."""
+    return math.sqrt(max(rms ** 2 - yardstick ** 2, 0.0))
+
+
 def beyond_model(residuals) -> dict | None:
     """What the calibrated model leaves beyond the noise: None when every sweep is within ``BEYOND_MODEL``.
 
@@ -143,7 +148,7 @@ def beyond_model(residuals) -> dict | None:
     def yardstick(r):       # a stop session's noise cannot be measured from consecutive samples: its own fit's
         return r.expected_rms or (r.sweep_fit_rms if r.sweep_fit_rms and math.isfinite(r.sweep_fit_rms) else None)
 
-    parts = [(r, math.sqrt(max(r.model_rms ** 2 - yardstick(r) ** 2, 0.0))) for r in residuals
+    parts = [(r, beyond(r.model_rms, yardstick(r))) for r in residuals
              if yardstick(r) and r.samples and math.isfinite(r.model_rms)]
     if not parts or all(r.model_rms <= BEYOND_MODEL * yardstick(r) for r, _ in parts):
         return None
@@ -202,7 +207,7 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
                     f"{r.sweep_fit_rms * 1e3:.3f} mm (noise ratio {r.consistency:.2f})")
             if r.worst_marker and r.worst_marker_rms and r.worst_marker_rms > WORST_MARKER * r.model_rms:
                 text += f"; worst marker '{r.worst_marker}' {r.worst_marker_rms * 1e3:.3f} mm"
-            tolerated = math.sqrt(max(r.model_rms ** 2 - r.sweep_fit_rms ** 2, 0.0)) <= tolerance
+            tolerated = beyond(r.model_rms, r.sweep_fit_rms) <= tolerance
             if r.consistency > CONSISTENCY_FAILED and r.model_rms > GROSS_MODEL_RMS:
                 failed.append(text + ": the sweeps do not describe one robot (sweep order, marker labels, links?)")
             elif r.consistency > CONSISTENCY_FAILED and not tolerated:   # millimetres: a structure, not a wrong session
@@ -212,7 +217,7 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
                 suspect.append(text)
         if deflecting:
             ratio = r.model_sigma / r.noise if r.noise and r.model_sigma is not None and r.model_sigma > FLOOR else 0.0
-            excess = math.sqrt(max(r.model_rms ** 2 - (r.expected_rms or 0.0) ** 2, 0.0))
+            excess = beyond(r.model_rms, r.expected_rms or 0.0)
             if ratio > NOISE_FAILED or (ratio > NOISE_SUSPECT and excess > tolerance):
                 text = (f"{name}: the calibrated model with its joint compliance implies {r.model_sigma * 1e3:.3f} mm "
                         f"of noise per coordinate where consecutive samples show {r.noise * 1e3:.3f} mm "
@@ -222,7 +227,7 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         elif r.noise_ratio is not None and r.sweep_fit_sigma > FLOOR:
             text = (f"{name}: its own rigid-rotation fit implies {r.sweep_fit_sigma * 1e3:.3f} mm of noise per "
                     f"coordinate where consecutive samples show {r.noise * 1e3:.3f} mm (ratio {r.noise_ratio:.2f})")
-            excess = math.sqrt(max(r.sweep_fit_rms ** 2 - (r.expected_rms or 0.0) ** 2, 0.0))
+            excess = beyond(r.sweep_fit_rms, r.expected_rms or 0.0)
             if r.noise_ratio > NOISE_FAILED:
                 failed.append(text + ": the markers do not turn rigidly about one axis")
             elif r.noise_ratio > NOISE_SUSPECT and excess > tolerance:
