@@ -171,6 +171,16 @@ def _default_tip(tree: dict) -> str:
         current = below[0]
 
 
+def _plain_document(path: Path):
+    """The URDF's parsed root element, or _Unsure for what Pinocchio reads otherwise: DTD declarations (entities,
+    attribute defaults), UTF-16 or -32, another declared encoding, raw tabs or line breaks in attribute values."""
+    text = Path(path).read_bytes()
+    if (_DECLARATION.search(text) or b"\x00" in text or _OTHER_ENCODING.search(text[:200])
+            or _RAW_WHITESPACE.search(text)):
+        raise _Unsure
+    return ElementTree.fromstring(text)
+
+
 def direct_chain(path: Path, root: str | None, tip: str | None):
     """``(joints, tool, root, tip)`` of the chain from ``root`` to ``tip``, or None (ask Pinocchio).
 
@@ -178,11 +188,7 @@ def direct_chain(path: Path, root: str | None, tip: str | None):
     "revolute" or "prismatic"; ``tool``: the tip link in the last moving joint's frame.
     """
     try:
-        text = Path(path).read_bytes()
-        if (_DECLARATION.search(text) or b"\x00" in text or _OTHER_ENCODING.search(text[:200])
-                or _RAW_WHITESPACE.search(text)):
-            return None                      # DTD declarations (entities, attribute defaults), UTF-16 or -32, another
-        tree = _joints(ElementTree.fromstring(text))      # declared encoding: Pinocchio's reading
+        tree = _joints(_plain_document(path))
         root = tree["root"] if root is None else root
         if root not in tree["links"] or (tip is not None and tip not in tree["links"]):
             return None
@@ -222,11 +228,7 @@ def direct_masses(path: Path, joint_names, root_link: str):
     be unsure, or an inertial is not a plain one (the caller then asks Pinocchio).
     """
     try:
-        text = Path(path).read_bytes()
-        if (_DECLARATION.search(text) or b"\x00" in text or _OTHER_ENCODING.search(text[:200])
-                or _RAW_WHITESPACE.search(text)):
-            return None
-        document = ElementTree.fromstring(text)
+        document = _plain_document(path)
         tree = _joints(document)
         by_child = tree["by_child"]
         chain = {joint["name"]: link for link, joint in by_child.items()}
