@@ -544,3 +544,53 @@ def test_calibration_json_with_compliance_backlash_and_cross_validation_meets_it
             broken = json.loads(json.dumps(document))
             broken["compliance"]["backlash"][0]["b_rad"] = 0.0
             assert list(validator.iter_errors(broken))
+
+
+def _judged(deflecting=False, tolerance=0.0, **figures):
+    """The verdict of one sweep's figures (m) on an unchanged Melfa table: only these figures can give reasons."""
+    from calibrate.arm.verdict import SweepResiduals, judge
+    from calibrate.kinematics.dh import ParallelThresholds, dh_chain_rows, parameter_status
+
+    chain = load_model("melfa_rv2a")
+    rows, _ = dh_chain_rows(chain, chain.home)
+    _, directions = chain.axis_lines(chain.home)
+    noise = figures.pop("noise", 0.1e-3)
+    base = dict(joint=2, file="joint2.c3d", samples=1000, rejected=0, noise=noise, sweep_fit_rms=math.sqrt(3) * noise,
+                model_rms=math.sqrt(3) * noise, expected_rms=math.sqrt(3) * noise, worst_marker=None,
+                worst_marker_rms=None, readings="ends", end_error=None, sweep_fit_sigma=noise, model_sigma=noise)
+    base.update(figures)
+    return judge([SweepResiduals(**base)], rows=rows, nominal_rows=rows,
+                 status=parameter_status(rows, directions, ParallelThresholds()), deflecting=deflecting,
+                 tolerance=tolerance)
+
+
+def test_the_verdicts_structure_reasons_each_fire_and_stay_quiet_where_they_should():
+    """The reasons issue 29 added or changed, each at both sides of its threshold (a test that can fail for each):
+    the deflected model's noise ratio (suspect over 3, failed over 8, the rigid-rotation ratio then not judged);
+    a model/fit consistency over 3 that is suspect as a structure below 2 mm RMS and failed above; and
+    --tolerance-mm leaving a structure within it to the measured 'effects beyond the model'."""
+    clean = _judged()
+    assert clean.status == "ok" and not clean.reasons
+    # with a compliance kept the yardstick is the deflected model; the sweep's own rigid fit may be far off
+    bent = _judged(deflecting=True, model_sigma=0.4e-3, model_rms=math.sqrt(3) * 0.4e-3, sweep_fit_sigma=2e-3,
+                   sweep_fit_rms=math.sqrt(3) * 2e-3)
+    assert bent.status == "suspect" and len(bent.reasons) == 1
+    assert "the calibrated model with its joint compliance implies 0.400 mm" in bent.reasons[0]
+    assert _judged(deflecting=True, model_sigma=0.9e-3, sweep_fit_sigma=0.9e-3).status == "failed"
+    assert _judged(deflecting=True, model_sigma=0.25e-3, sweep_fit_sigma=2e-3).status == "ok"
+    rigid = _judged(sweep_fit_sigma=0.4e-3, sweep_fit_rms=math.sqrt(3) * 0.4e-3, model_sigma=0.4e-3,
+                    model_rms=math.sqrt(3) * 0.4e-3)
+    assert rigid.status == "suspect" and "its own rigid-rotation fit implies 0.400 mm" in rigid.reasons[0]
+    # consistency 5: suspect as a structure at 1 mm RMS, failed as another session at 3 mm
+    structure = _judged(model_sigma=0.5e-3, model_rms=1e-3, sweep_fit_sigma=0.1e-3, sweep_fit_rms=0.2e-3)
+    assert structure.status == "suspect"
+    assert "a structure the model does not include" in structure.reasons[0]
+    wrong = _judged(model_sigma=0.5e-3, model_rms=3e-3, sweep_fit_sigma=0.1e-3, sweep_fit_rms=0.2e-3)
+    assert wrong.status == "failed" and "do not describe one robot" in wrong.reasons[0]
+    # the tolerance: the structure beyond the fit is sqrt(1^2 - 0.2^2) = 0.98 mm
+    assert _judged(tolerance=1.0e-3, model_sigma=0.5e-3, model_rms=1e-3, sweep_fit_sigma=0.1e-3,
+                   sweep_fit_rms=0.2e-3).status == "ok"
+    assert _judged(tolerance=0.9e-3, model_sigma=0.5e-3, model_rms=1e-3, sweep_fit_sigma=0.1e-3,
+                   sweep_fit_rms=0.2e-3).status == "suspect"
+    assert _judged(tolerance=1.0, model_sigma=0.5e-3, model_rms=3e-3, sweep_fit_sigma=0.1e-3,
+                   sweep_fit_rms=0.2e-3).status == "failed"              # failed is never tolerated away
