@@ -70,7 +70,8 @@ from .sweeps import (
     where,
 )
 from .validate import validation_errors
-from .verdict import end_sigma, frame_moves, freed_extras_notes, judge, sweep_residuals
+from .ends import end_sigma, final_dwell
+from .verdict import frame_moves, freed_extras_notes, judge, sweep_residuals
 
 
 @dataclass(frozen=True)
@@ -477,7 +478,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     starts = np.cumsum([0] + [captures_by_joint[s.joint].n_frames for s in in_order])
     spans = {s.joint: slice(starts[g], starts[g + 1]) for g, s in enumerate(in_order)}
     residuals, forward_rms = _residual_table(session, in_order, captures_by_joint, notes, fits, refinement, spans,
-                                             calibrated, base, links, homes, angles)
+                                             calibrated, base, links, homes, angles, compliance)
     verdict = judge(residuals, rows=rows, nominal_rows=nominal_rows,
                     status=parameter_status(dh.rows, directions, options.thresholds),
                     extras_notes=freed_extras_notes(refinement, dict(enumerate([where(s) for s in in_order] + list(
@@ -485,7 +486,6 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
-                    end_sigmas=[end_sigma(fits[s.joint]) for s in in_order],
                     failed_notes=frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
                         pose_data.names if pose_data is not None else []))), links),
                     deflecting=compliance is not None, tolerance=options.tolerance)
@@ -524,8 +524,18 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                           cross_validation=cross)
 
 
-def _residual_table(session, ordered, captures, notes, fits, refinement, spans, calibrated, base, links, homes, angles):
+#: a closed-form sweep's angles are measured from its first frame about the sweep's own fitted axis: one frame's
+#: noise twice (sqrt 2) and the axis fit's; measured 1.74 times one frame's over 96 Stanford-arm sweeps
+CLOSED_FORM_END = 2.0
+
+
+def _residual_table(session, ordered, captures, notes, fits, refinement, spans, calibrated, base, links, homes, angles,
+                    compliance=None):
     """Per sweep (in joint order) the residual figures of the calibrated model (:class:`SweepResiduals`) and the forward check.
+
+    A sweep's fitted angles are the joint's as deflected (its own compliance is not separable from a free
+    angle), its first frame the start reading deflected by the model: the end check compares the end's fitted
+    angle with the end reading plus the model's deflection there.
 
     The forward check is the model's RMS over the samples it explains; for a sweep whose every sample
     was left out (the verdict then fails it), over every sample it predicts, so no NaN reaches a file.
@@ -538,13 +548,15 @@ def _residual_table(session, ordered, captures, notes, fits, refinement, spans, 
             span = spans[s.joint]
             labels, residual, used = list(refinement.labels), refinement.residual[span], refinement.used[span]
             rejected = int(refinement.rejected[span].sum())
-            end = _end_angle(refinement.angles[span], used)
+            end = final_dwell(refinement.angles[span], used.any(axis=1), end_sigma(fits[s.joint]))
             free = ~refinement.pinned[span]
         else:
             labels, residual, used = model[s.joint]
             fit = fits[s.joint]
             rejected = int(fit.rejected.sum()) if fit.rejected is not None else 0
-            end = _end_angle(sweep_start(session, s, captures[s.joint]) + angles[s.joint], np.isfinite(angles[s.joint])[:, None])
+            sigma = end_sigma(fits[s.joint])
+            end = final_dwell(sweep_start(session, s, captures[s.joint]) + angles[s.joint],
+                              np.isfinite(angles[s.joint]), None if sigma is None else CLOSED_FORM_END * sigma)
             free = np.ones(len(used), dtype=bool)
         capture = captures[s.joint]
         readings = frame_readings(session, s, capture) is not None
@@ -562,7 +574,10 @@ def _residual_table(session, ordered, captures, notes, fits, refinement, spans, 
                                      noise=0.0 if getattr(capture, "stops", False) else notes[s.joint].noise,
                                      sweep_fit_rms=fit_rms, sweep_fit_sigma=fit_sigma, free_angles=free,
                                      readings="per frame" if readings else "ends",
-                                     end_error=None if readings or end is None else end - s.end))
+                                     end_error=None if readings or end is None else end.value - s.end - _end_deflection(
+                                         session, s, compliance),
+                                     end_std=None if readings or end is None else end.std,
+                                     end_frames=None if readings or end is None else end.frames))
         model_rms = table[-1].model_rms
         if not math.isfinite(model_rms):     # every sample left out: what the model leaves at every sample it predicts
             predicted = np.abs(np.asarray(residual)).sum(axis=2) > 0      # residuals are 0 where a sample is missing
@@ -571,10 +586,13 @@ def _residual_table(session, ordered, captures, notes, fits, refinement, spans, 
     return table, tuple(forward)
 
 
-def _end_angle(angles: np.ndarray, used: np.ndarray) -> float | None:
-    """The angle (reading) of the last frame the model could see, or None."""
-    informed = np.flatnonzero(np.asarray(used).any(axis=1) & np.isfinite(angles))
-    return float(angles[informed[-1]]) if informed.size else None
+def _end_deflection(session, sweep, compliance) -> float:
+    """The calibrated deflection (rad or m) of a sweep's joint at its end configuration; 0 for a rigid model."""
+    if compliance is None:
+        return 0.0
+    q = np.array(session.home, dtype=float)
+    q[sweep.joint] = sweep.end
+    return float(compliance.deflection(q)[0, sweep.joint])
 
 
 def _yardstick(sweep, fit: AxisFit, captures) -> AxisFit:

@@ -17,7 +17,7 @@ sweep order or a wrong marker-to-link table raise it. ``noise_ratio`` (the sweep
 consecutive-sample noise) is about 1 when a single rigid rotation explains the sweep; noise that
 the capture software smoothed makes the consecutive-sample estimate low, so its limits are wide. With
 per-frame readings the model's angles are the readings, so ``model_rms`` also judges them;
-without, the angle found at the last frame is compared with the sweep's ``end`` reading.
+without, the angle over the sweep's final dwell is compared with its ``end`` reading (:mod:`.ends`).
 
 The verdict is ``ok``, ``suspect`` or ``failed`` with every reason that applies; the thresholds
 are module constants, chosen from simulated sessions (clean ones stay below the suspect limits
@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..estimation.axis import REVOLUTE
 from ..estimation.verdict import Verdict, verdict_from
+from .ends import end_notes
 
 #: model_rms / sweep_fit_rms above which a sweep is suspect, failed
 CONSISTENCY_SUSPECT, CONSISTENCY_FAILED = 1.25, 3.0
@@ -48,10 +48,6 @@ WORST_MARKER = 2.0
 REJECTED_SUSPECT = 0.02
 #: share of one marker's samples in a sweep rejected above which the model contradicts that marker
 MARKER_REJECTED_FAILED = 0.5
-#: the end reading vs the angle found at the last frame: suspect beyond max(this, 5 sigma), rad or m
-END_SUSPECT_ANGLE, END_SUSPECT_TRAVEL = math.radians(1.0), 1e-3
-#: beyond these (and 10 sigma) the declared readings contradict the motion: the offsets would absorb it, wrongly
-END_FAILED_ANGLE, END_FAILED_TRAVEL = math.radians(5.0), 5e-3
 #: residual noise levels below this (m) are rounding, not evidence: their ratios are not judged
 FLOOR = 1e-6
 #: calibrated minus nominal beyond which a parameter is implausible for an assembled robot (m, rad)
@@ -81,6 +77,8 @@ class SweepResiduals:
     end_error: float | None      #: angle (or travel) at the last frame minus the end reading, rad or m
     sweep_fit_sigma: float | None = None   #: per-coordinate noise the sweep fit implies, m
     model_sigma: float | None = None       #: per-coordinate noise the calibrated model implies, m
+    end_std: float | None = None           #: standard deviation of ``end_error`` (rad or m), when known
+    end_frames: int | None = None          #: frames of the final dwell averaged into ``end_error``
 
     @property
     def consistency(self) -> float | None:
@@ -100,12 +98,13 @@ class SweepResiduals:
                 "expected_rms_m": self.expected_rms, "consistency": self.consistency, "noise_ratio": self.noise_ratio,
                 "worst_marker": self.worst_marker, "worst_marker_rms_m": self.worst_marker_rms,
                 "readings": self.readings, "end_error": self.end_error, "sweep_fit_sigma_m": self.sweep_fit_sigma,
-                "model_sigma_m": self.model_sigma}
+                "model_sigma_m": self.model_sigma, "end_std": self.end_std, "end_frames": self.end_frames}
 
 
 def sweep_residuals(joint: int, file: str, residual: np.ndarray, used: np.ndarray, labels, *, rejected: int,
                     noise: float, sweep_fit_rms: float, sweep_fit_sigma: float | None, free_angles: np.ndarray,
-                    readings: str, end_error: float | None) -> SweepResiduals:
+                    readings: str, end_error: float | None, end_std: float | None = None,
+                    end_frames: int | None = None) -> SweepResiduals:
     """The figures of one sweep from the calibrated model's residuals (T, M, 3) over the ``used`` samples (T, M).
 
     ``free_angles`` (T,) marks the frames whose angle the model fitted (one degree of freedom each).
@@ -125,7 +124,8 @@ def sweep_residuals(joint: int, file: str, residual: np.ndarray, used: np.ndarra
                           noise=noise if noise > 0 else None, sweep_fit_rms=float(sweep_fit_rms), model_rms=model_rms,
                           expected_rms=math.sqrt(3.0) * noise if noise > 0 else None, worst_marker=worst,
                           worst_marker_rms=worst_rms, readings=readings, end_error=end_error,
-                          sweep_fit_sigma=sweep_fit_sigma, model_sigma=model_sigma)
+                          sweep_fit_sigma=sweep_fit_sigma, model_sigma=model_sigma, end_std=end_std,
+                          end_frames=end_frames)
 
 
 #: a sweep whose model RMS exceeds its noise's (sqrt(3) x the consecutive samples' noise) by this factor shows
@@ -162,7 +162,7 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes=(), end_sigmas=None,
+def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes=(),
           marker_rejections=(), failed_notes=(), deflecting: bool = False, tolerance: float = 0.0) -> Verdict:
     """The verdict of a calibration from its per-sweep figures, its table against the nominal and its notes.
 
@@ -177,8 +177,6 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         Assumptions the data broke (an offset joint, a knocked marker), already worded.
     sense_notes : sequence of str
         Joints whose fitted sense is opposite to the nominal's, already worded.
-    end_sigmas : sequence of float or None
-        Per sweep, the standard deviation of the last frame's angle (rad or m), when known.
     marker_rejections : sequence of (str, str, int, int)
         (sweep name, marker, samples left out, samples seen) for every marker with some left out.
     failed_notes : sequence of str
@@ -193,6 +191,8 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         consecutive samples', not the sweep's rigid-rotation fit's.
     """
     failed, suspect = list(failed_notes), []
+    structured = any(r.consistency is not None and r.model_sigma > FLOOR and r.consistency > CONSISTENCY_SUSPECT
+                     for r in residuals) or (not deflecting and beyond_model(residuals) is not None)
     for name, label, left_out, seen in marker_rejections:
         if seen and left_out > MARKER_REJECTED_FAILED * seen:
             failed.append(f"{name}: {left_out} of the {seen} samples of marker '{label}' contradict the calibrated "
@@ -236,16 +236,17 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
             suspect.append(f"{name}: {r.rejected} of {r.samples + r.rejected} samples "
                            f"({100 * r.rejected / (r.samples + r.rejected):.1f}%) left out as spikes or outliers")
         if r.end_error is not None:
-            sigma = end_sigmas[k] if end_sigmas is not None and end_sigmas[k] is not None else 0.0
-            revolute = rows[r.joint - 1].kind == "revolute"
-            limit = max(END_SUSPECT_ANGLE if revolute else END_SUSPECT_TRAVEL, 5.0 * sigma)
-            shown = f"{math.degrees(r.end_error):+.2f} deg" if revolute else f"{r.end_error * 1e3:+.2f} mm"
-            if abs(r.end_error) > max(END_FAILED_ANGLE if revolute else END_FAILED_TRAVEL, 10.0 * sigma):
-                failed.append(f"{name}: the joint's motion at the last frame differs from 'end' by {shown}: the "
-                              "declared readings ('home', 'start', 'end') contradict the motion; check them")
-            elif abs(r.end_error) > limit:
-                suspect.append(f"{name}: the joint's motion at the last frame differs from 'end' by {shown}; "
-                               "check the end reading")
+            joint = r.joint - 1
+            revolute = rows[joint].kind == "revolute"
+            key = "theta" if revolute else "d"
+            offset = None
+            if status[joint].get(key, "identified") == "identified":
+                delta = getattr(rows[joint], key) - getattr(nominal_rows[joint], key)
+                offset = _wrap(delta) if revolute else delta
+            broke, doubt = end_notes(name, r.joint, r.end_error, r.end_std, revolute, offset=offset,
+                                     structured=structured)
+            failed += broke
+            suspect += doubt
     for j, (row, ref) in enumerate(zip(rows, nominal_rows)):
         for key in ("a", "d", "alpha", "theta", "beta"):
             if status[j].get(key, "identified") != "identified":
@@ -329,12 +330,3 @@ def frame_moves(refinement, labels_of_group, links) -> list[str]:
                          f"({', '.join(sorted(labels))}): the capture frame (a camera) moved between the sweeps, or "
                          "the robot's mount did; the sweeps no longer share one frame: capture them again")
     return notes
-
-
-def end_sigma(fit) -> float | None:
-    """Standard deviation of one frame's angle about a revolute axis (rad): the fit's noise per coordinate over
-    the root sum of the squared radii of its markers (all seen); None for a prismatic joint or without them."""
-    radii = [r for r in (fit.radii or {}).values() if r and math.isfinite(r)]
-    if fit.kind != REVOLUTE or fit.sigma is None or not radii:
-        return None
-    return float(fit.sigma / math.sqrt(sum(r * r for r in radii)))
