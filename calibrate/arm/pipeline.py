@@ -71,7 +71,7 @@ from .sweeps import (
 )
 from .validate import validation_errors
 from .ends import end_sigma, final_dwell
-from .verdict import frame_moves, freed_extras_notes, judge, sweep_residuals
+from .verdict import frame_moves, freed_extras_notes, judge, sweep_residuals, untested_notes
 
 
 @dataclass(frozen=True)
@@ -482,7 +482,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     verdict = judge(residuals, rows=rows, nominal_rows=nominal_rows,
                     status=parameter_status(dh.rows, directions, options.thresholds),
                     extras_notes=freed_extras_notes(refinement, dict(enumerate([where(s) for s in in_order] + list(
-                        pose_data.names if pose_data is not None else [])))),
+                        pose_data.names if pose_data is not None else [])))) + untested_notes(refinement),
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),

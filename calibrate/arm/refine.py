@@ -80,6 +80,11 @@ class Refinement:
         from that group on.
     tests : tuple of dict
         Every extra the assumption tests flagged, with its statistic (see :mod:`.assumptions`).
+    tested : bool
+        The assumption tests ran on the returned model and its final outlier set and flagged nothing
+        more (always True when they were not asked for); False when the rounds ran out first.
+    rounds : int
+        Rounds of fit, outlier judgement and assumption tests used.
     """
 
     rows: tuple[DHRow, ...]
@@ -104,6 +109,8 @@ class Refinement:
     offsets: dict = field(default_factory=dict)
     shifts: dict = field(default_factory=dict)
     tests: tuple = ()
+    tested: bool = True
+    rounds: int = 1
 
     def block(self, name: str) -> slice:
         """Columns of ``covariance``: "base", "rows", "extras" or a marker label."""
@@ -172,6 +179,13 @@ def solve(model: SessionModel, p: Parameters, mask: np.ndarray, *, max_iteration
                     converged=converged)
 
 
+#: rounds of fit, outlier judgement and assumption tests at most (a knocked marker's outliers can creep for a dozen
+#: rounds before the shift is tested; the review's cases settle within 40) ...
+MAX_ROUNDS = 40
+#: ... and an outlier set that changes by at most this share of its size (or a single sample) has settled: the
+#: assumption tests then run on it rather than waiting for a set that moves by a sample a round
+SETTLED = 0.01
+
 #: a sweep's samples of one marker left out beyond this share are a model problem, not outliers (issue 29) ...
 REJECT_CEILING = 0.25
 #: ... unless they lie off the model by more than this (median, m): a wrong session (a mistyped home, another
@@ -222,7 +236,8 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         Samples left out by earlier stages (spikes, the per-sweep fits' outliers): they start out
         of the fit and are judged again at its end.
     robust : bool
-        Reject outliers and repeat until the set of outliers no longer changes.
+        Reject outliers and repeat until the set of outliers settles (changes by at most ``SETTLED`` of its
+        size), at most ``MAX_ROUNDS`` rounds; ``tested`` says whether the assumption tests ran on the end.
     assumptions : bool
         Test the shared-home and fixed-marker assumptions (:mod:`calibrate.arm.assumptions`) and
         free the per-group offsets and marker shifts the data demand.
@@ -241,8 +256,9 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     start = [residual_of(model, p, block_frames, mask)]          # the first round's first evaluation too
     initial_cost = start[0][1]
     initial_samples = max(int(mask.sum()), 1)
-    iterations, tests = 0, []
-    for _ in range(8):
+    iterations, tests, tested, rounds = 0, [], not assumptions, 0
+    for _ in range(MAX_ROUNDS):
+        rounds += 1
         residual = system = None       # the last round's arrays are free while the next is solved
         p, cost, residual, system, used_iterations, converged = solve(model, p, mask, max_iterations=max_iterations,
                                                                       block_frames=block_frames, collect=assumptions,
@@ -252,10 +268,12 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         changed = False
         if robust:
             judged = with_ceiling(outliers(residual, finite), residual, finite, frames.groups)
-            if not np.array_equal(judged, found):
+            moved = int(np.count_nonzero(judged != found))
+            if moved > max(SETTLED * max(int(judged.sum()), int(found.sum())), 1.0):
                 found, mask, changed = judged, finite & ~judged, True
         if not changed and assumptions:
             flagged = test_extras(model, p, residual, mask, system, block_frames=block_frames)
+            tested = not flagged
             if flagged:
                 extras = model.extras + Extras(tuple(f["key"] for f in flagged if f["kind"] == "offset"),
                                                tuple(f["key"] for f in flagged if f["kind"] == "shift"))
@@ -295,7 +313,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
                       free=tuple(model.free), labels=tuple(labels), correlation_factor=factor, angles=p.theta.copy(),
                       residual=residual, used=mask, rejected=found, pinned=frames.pinned | (frames.moving < 0),
                       extras=model.extras, offsets=offsets, shifts=shifts,
-                      tests=tuple(tests))
+                      tests=tuple(tests), tested=tested, rounds=rounds)
 
 
 def _covariance(schur: np.ndarray, variance: float) -> np.ndarray | None:

@@ -313,6 +313,16 @@ def freed_extras_notes(refinement, labels_of_group) -> list[str]:
     return notes
 
 
+def untested_notes(refinement) -> list[str]:
+    """An exhausted refinement is a verdict reason, never silent: its shared-home and fixed-marker tests did
+    not run on the model and outliers it returns, so a joint off home or a knocked marker may be in them."""
+    if refinement is None or refinement.tested:
+        return []
+    return [f"the session-wide refinement stopped after {refinement.rounds} rounds with its outliers or extras still "
+            "changing: the shared-home and fixed-marker assumptions were not tested on its final samples (a joint "
+            "off its home reading or a knocked marker may remain in the model); look at the rejected samples"]
+
+
 def frame_moves(refinement, labels_of_group, links) -> list[str]:
     """A camera bumped between sweeps shifts every marker at once; the knocked-marker extras then absorb it
     marker by marker, and the result is wrong by the bump. Several markers on several links shifted at the
