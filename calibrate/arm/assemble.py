@@ -23,6 +23,7 @@ def frame_set(session, captures, links, labels, angles, fits):
     Returns the :class:`FrameSet` and the samples the per-sweep fits rejected (F, M).
     """
     observations, configurations, moving, pinned, groups, rejected, names = [], [], [], [], [], [], []
+    follows = []
     for g, sweep in enumerate(sorted(session.sweeps, key=lambda s: s.joint)):
         capture, fit = captures[sweep.joint], fits[sweep.joint]
         T = capture.n_frames
@@ -34,6 +35,7 @@ def frame_set(session, captures, links, labels, angles, fits):
             if fit.rejected is not None and label in fit.markers:
                 outlier[:, m] = fit.rejected[:, fit.markers.index(label)]
         q = np.tile(session.home, (T, 1))
+        ratio = np.zeros(len(session.home))
         readings = frame_readings(session, sweep, capture)
         if readings is not None:
             q = frame_configurations(session, sweep, capture)  # physical: a coupled reading moves several joints
@@ -47,7 +49,13 @@ def frame_set(session, captures, links, labels, angles, fits):
             pin = np.zeros(T, dtype=bool)
             pin[0] = True
             q[0, sweep.joint] = sweep.start
+            if session.coupling is not None:    # the moving reading also moves the joints it is coupled into
+                column = session.coupling.matrix[:, sweep.joint] / session.coupling.matrix[sweep.joint, sweep.joint]
+                column[sweep.joint] = 0.0
+                q += np.outer(q[:, sweep.joint] - sweep.start, column)
+                ratio[:] = column
         observations.append(positions)
+        follows.append(np.tile(ratio, (T, 1)))
         configurations.append(q)
         moving.append(np.full(T, sweep.joint))
         pinned.append(pin)
@@ -56,7 +64,8 @@ def frame_set(session, captures, links, labels, angles, fits):
         names.append(where(sweep))
     frames = FrameSet(observations=np.concatenate(observations), configurations=np.concatenate(configurations),
                       moving=np.concatenate(moving), pinned=np.concatenate(pinned), groups=np.concatenate(groups),
-                      group_names=tuple(names))
+                      group_names=tuple(names),
+                      follow=np.concatenate(follows) if any(f.any() for f in follows) else None)
     return frames, np.concatenate(rejected)
 
 

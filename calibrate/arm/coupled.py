@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit
 from ..io.session import ArmSession
-from .sweeps import MOVED_WITH_SWEEP, frame_readings, moved_with_sweep, where
+from .sweeps import MOVED_WITH_SWEEP, frame_configurations, frame_readings, moved_with_sweep, where
 
 
 def physical_session(session: ArmSession) -> ArmSession:
@@ -185,3 +185,84 @@ def register_coupled(session, nominal, fits: dict, registered, captures, reach: 
                         f"{reach[sweep.joint]}, so none turns about axis {sweep.joint + 1} alone: the axis starts from the "
                         "nominal registered on the other fitted axes, and the session-wide refinement identifies it "
                         "from the stops as poses of known configuration")
+
+
+#: a coupled sweep whose outer markers turn relative to the inner ones by more than this share of what the
+#: coupling says (or 2 deg) off it contradicts the declared coupling; judged only where it says 5 deg or more
+COUPLING_TOLERANCE, COUPLING_FLOOR, COUPLING_JUDGED = 0.2, math.radians(2.0), math.radians(5.0)
+
+
+def coupled_joints(coupling) -> tuple[int, ...]:
+    """The joints (0-based) whose physical value a coupling composes of other readings; () without one."""
+    if coupling is None:
+        return ()
+    off = coupling.matrix - np.diag(np.diag(coupling.matrix))
+    return tuple(int(k) for k in np.flatnonzero(np.any(off != 0.0, axis=1)))
+
+
+def _turned(rotation: np.ndarray) -> float:
+    return math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
+
+
+def coupling_contradictions(session, captures, links, fits, angles, reach) -> list[str]:
+    """Declared couplings the markers contradict: a failed reason each (issue 27).
+
+    In a sweep of reading j that the coupling says also turns joint k (one such joint), the markers
+    beyond joint k turn, relative to the links between j and k, by ``ratio`` times the sweep's
+    angle about axis k: the relative rotation of their rigid body (three markers or more, seen at an
+    early and a late frame) against the rotation about the fitted axis j by the angle found between
+    those frames. Readings that are already physical (ROS joint states) under the FANUC J3 = J3 + J2
+    coupling move the outer markers with joint 2 alone: no relative turn where the coupling says the
+    whole sweep's.
+    """
+    from ..kinematics.geometry import rotation_about, transform_from_points
+
+    coupling = session.coupling
+    notes = []
+    if coupling is None:
+        return notes
+    for sweep in sorted(session.sweeps, key=lambda s: s.joint):
+        j = sweep.joint
+        if j not in reach or j not in fits or fits[j].kind == PRISMATIC:
+            continue
+        capture = captures[j]
+        if frame_readings(session, sweep, capture) is not None:      # the readings' physical values, per frame
+            configurations = frame_configurations(session, sweep, capture)
+            followers = moved_with_sweep(session, sweep, capture)
+            if len(followers) != 1:
+                continue
+            k = followers[0]
+            motion = configurations[:, j] - configurations[0, j]
+            follow = configurations[:, k]
+        else:                                                         # the fitted angle, through the coupling
+            column = coupling.matrix[:, j] / coupling.matrix[j, j]
+            followers = [k for k in range(len(column)) if k != j and column[k] != 0.0]
+            if len(followers) != 1:
+                continue
+            k = followers[0]
+            motion = np.asarray(angles[j], dtype=float)
+            follow = column[k] * motion
+        outer = [label for label in capture.labels if links.get(label, 0) > k]
+        if len(outer) < 3:
+            continue
+        paths = np.stack([capture.marker(label) for label in outer], axis=1)          # (T, B, 3)
+        seen = np.isfinite(paths).all(axis=2) & np.isfinite(motion)[:, None]
+        usable = np.flatnonzero(seen.sum(axis=1) >= 3)
+        if usable.size < 2:
+            continue
+        a, b = int(usable[0]), int(usable[-1])
+        common = seen[a] & seen[b]
+        if common.sum() < 3:
+            continue
+        body = transform_from_points(paths[a, common], paths[b, common])[:3, :3]
+        inner = rotation_about(fits[j].direction, float(motion[b] - motion[a]))
+        measured = _turned(inner.T @ body)
+        expected = abs(float(follow[b] - follow[a]))
+        if expected < COUPLING_JUDGED or abs(measured - expected) <= max(COUPLING_TOLERANCE * expected, COUPLING_FLOOR):
+            continue
+        notes.append(f"{where(sweep)}: the declared coupling ({coupling.source or 'session.toml'}) says joint {k + 1} "
+                     f"turns {math.degrees(expected):.1f} deg with this sweep; the markers beyond it turned "
+                     f"{math.degrees(measured):.1f} deg relative to link {j + 1}: the readings do not follow the "
+                     "coupling (are they already physical joint values, as ROS joint states are? then declare "
+                     "[coupling] with the identity matrix in session.toml)")
+    return notes

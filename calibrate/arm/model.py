@@ -49,6 +49,10 @@ class FrameSet:
         Group (sweep or pose set) of each frame, 0..G-1.
     group_names : tuple of str
         For messages (e.g. "sweep of joint 2 (joint2.c3d)").
+    follow : ndarray, shape (F, n), or None
+        How much each other joint moves per unit of the frame's free angle (a coupled reading: the
+        FANUC J3 physical = J3 + J2 moves joint 3 by 1 per unit of joint 2's angle); its entry at the
+        moving joint and every entry of a pinned frame are unused. None: no joint follows.
     """
 
     observations: np.ndarray
@@ -57,6 +61,7 @@ class FrameSet:
     pinned: np.ndarray
     groups: np.ndarray
     group_names: tuple[str, ...]
+    follow: np.ndarray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -244,7 +249,13 @@ class SessionModel:
         q = np.array(fs.configurations[frames], dtype=float)
         moving = fs.moving[frames]
         has = moving >= 0
-        q[np.flatnonzero(has), moving[has]] = p.theta[frames][has]
+        rows = np.flatnonzero(has)
+        if fs.follow is not None and rows.size:        # the joints a coupled reading moves, with its angle
+            turn = p.theta[frames][has] - q[rows, moving[has]]
+            follow = np.array(fs.follow[frames][has], dtype=float)
+            follow[np.arange(rows.size), moving[has]] = 0.0
+            q[rows] += follow * turn[:, None]
+        q[rows, moving[has]] = p.theta[frames][has]
         groups = fs.groups[frames]
         for (group, joint), value in zip(self.extras.offsets, p.offsets):
             q[groups == group, joint] += value
@@ -432,6 +443,14 @@ class SessionModel:
                 these = slice(int(these[0]), int(these[-1]) + 1)
             angle[these] = self._marker_first(int(joint), dense[:, :, these], poses[these], points[:, these], chain,
                                               predicted[these]).transpose(1, 0, 2)
+            if fs.follow is not None:                  # and the joints that follow it, each by its ratio
+                ratios = np.asarray(fs.follow[frames][these], dtype=float)
+                for k in np.flatnonzero(np.any(ratios != 0.0, axis=0)):
+                    if k == joint:
+                        continue
+                    column = self._marker_first(int(k), dense[:, :, these], poses[these], points[:, these], chain,
+                                                predicted[these]).transpose(1, 0, 2)
+                    angle[these] += ratios[:, k, None, None] * column
         return Columns(predicted=predicted, dense=dense, rotations=link_poses[..., :3, :3], angle=angle, poses=poses,
                        chain=chain)
 

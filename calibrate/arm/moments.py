@@ -49,8 +49,8 @@ def sweep_runs(frames: FrameSet, min_frames: int = MIN_RUN_FRAMES) -> list[tuple
     """(first, last + 1) of every run of frames the moments can assemble.
 
     A run is a stretch of consecutive frames of one group whose moving joint is a joint (not a
-    static pose) and whose every other reading is the same in each of its frames, with at least
-    ``min_frames`` frames.
+    static pose) and whose every other reading is the same in each of its frames (none following its
+    angle through a coupling), with at least ``min_frames`` frames.
     """
     groups = frames.groups
     edges = np.flatnonzero(np.r_[True, groups[1:] != groups[:-1], True])
@@ -60,7 +60,8 @@ def sweep_runs(frames: FrameSet, min_frames: int = MIN_RUN_FRAMES) -> list[tuple
         if last - first < min_frames or joint < 0 or np.any(frames.moving[first:last] != joint):
             continue
         others = np.delete(frames.configurations[first:last], joint, axis=1)
-        if np.all(others == others[0]):
+        followed = frames.follow is not None and np.any(np.delete(frames.follow[first:last], joint, axis=1) != 0.0)
+        if np.all(others == others[0]) and not followed:     # a coupled reading moves two joints: no basis
             out.append((first, last))
     return out
 

@@ -49,7 +49,8 @@ from ..parallel import blas_one_thread
 from .assemble import refine, refine_from, refine_inputs
 from .compliance import refine_with_compliance
 from .crossval import cross_validated
-from .coupled import coupled_reach, identify_coupling, physical_session, register_coupled
+from .coupled import (coupled_joints, coupled_reach, coupling_contradictions, identify_coupling, physical_session,
+                      register_coupled)
 from .model import tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect
 from .sweeps import (
@@ -411,6 +412,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     from_marker = False
     angles = {s.joint: sweep_angles(fits[s.joint], captures_by_joint[s.joint],
                                     frame_readings(session, s, captures_by_joint[s.joint])) for s in session.sweeps}
+    contradicted = coupling_contradictions(session, captures_by_joint, links, fits, angles, reach)
     starts = {s.joint: sweep_start(session, s, captures_by_joint[s.joint]) for s in session.sweeps}
     homes = home_positions(links, captures_by_joint, fits, angles, {j: starts[j] - session.home[j] for j in starts},
                            reach=reach)
@@ -486,8 +488,9 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
-                    failed_notes=frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
+                    failed_notes=contradicted + frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
                         pose_data.names if pose_data is not None else []))), links),
+                    coupled=coupled_joints(session.coupling),
                     deflecting=compliance is not None, tolerance=options.tolerance)
     pose_fit = None
     if pose_data is not None:

@@ -219,7 +219,9 @@ def with_poses(data: PoseData, frames: FrameSet, rejected: np.ndarray, labels: l
                         moving=np.concatenate([frames.moving, data.frames.moving]),
                         pinned=np.concatenate([frames.pinned, data.frames.pinned]),
                         groups=np.concatenate([frames.groups, data.frames.groups + shift]),
-                        group_names=frames.group_names + data.frames.group_names)
+                        group_names=frames.group_names + data.frames.group_names,
+                        follow=None if frames.follow is None else np.concatenate(
+                            [frames.follow, np.zeros_like(data.frames.configurations)]))
     wide = np.zeros((combined.n_frames, len(merged)), dtype=bool)
     wide[:frames.n_frames, :len(labels)] = rejected
     return combined, wide, merged, {label: local[label] for label in merged}

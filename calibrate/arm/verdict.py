@@ -163,7 +163,8 @@ def _wrap(angle: float) -> float:
 
 
 def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes=(),
-          marker_rejections=(), failed_notes=(), deflecting: bool = False, tolerance: float = 0.0) -> Verdict:
+          marker_rejections=(), failed_notes=(), deflecting: bool = False, tolerance: float = 0.0,
+          coupled=()) -> Verdict:
     """The verdict of a calibration from its per-sweep figures, its table against the nominal and its notes.
 
     Parameters
@@ -185,6 +186,10 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         m: a sweep's structure beyond its own fit (or its fit's beyond the noise) of at most this RMS is
         no reason for ``suspect`` (the summary still measures it: "effects beyond the model"); 0, the
         default, judges every structure the noise shows. ``failed`` is never tolerated away.
+    coupled : sequence of int
+        Joints (0-based) whose physical value a declared coupling composes of other readings: their theta
+        off the nominal beyond the plausible is ``failed``, naming the coupling (readings already physical
+        under a coupling shift it by the coupled readings at home: 22 deg on a FANUC at J2 = 22.5 deg).
     deflecting : bool
         The calibrated model includes joint compliance: the markers do not turn rigidly about one axis by
         the model's own account, so the noise ratio is the model's (with the deflection) over the
@@ -258,6 +263,11 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
             if abs(delta) > (WRONG_ANGLE if angle else WRONG_LENGTH):
                 failed.append(f"row {j + 1} ({row.name}): {key} differs from the nominal by {shown}: another robot, "
                               "a wrong joint sense ('end' sign), a wrong sweep file or marker labels?")
+            elif key == "theta" and j in coupled and abs(delta) > PLAUSIBLE_ANGLE:
+                failed.append(f"row {j + 1} ({row.name}): theta differs from the nominal by {shown}, and a coupling "
+                              f"composes joint {j + 1}'s physical value of other readings: are the readings already "
+                              "physical joint values (ROS joint states)? then declare [coupling] with the identity "
+                              "matrix; else check the coupling and 'home'")
             elif abs(delta) > (PLAUSIBLE_ANGLE if angle else PLAUSIBLE_LENGTH):
                 suspect.append(f"row {j + 1} ({row.name}): {key} differs from the nominal by {shown}, far beyond "
                                "assembly tolerances")

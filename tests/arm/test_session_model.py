@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from calibrate.arm.model import FrameSet, SessionModel
 from calibrate.kinematics.chain import chain_from_dh, load_model
@@ -36,8 +37,9 @@ def test_link_poses_of_sweeps_and_static_poses_equal_the_chain():
     np.testing.assert_allclose(model.link_poses(chain, q[some], some), chain.link_poses(q[some]), atol=1e-12)
 
 
-def _small_session(rng):
-    """A UR5 session model with sweeps, static poses, pinned frames, missing samples and both kinds of extras."""
+def _small_session(rng, follow=False):
+    """A UR5 session model with sweeps, static poses, pinned frames, missing samples and both kinds of extras;
+    with ``follow``, joint 3 follows joint 2's angle in its sweep at a ratio of 1 (the FANUC J3 = J3 + J2)."""
     from calibrate.arm.model import Extras
     from calibrate.kinematics.dh import ParallelThresholds, fixed_parameters
 
@@ -54,8 +56,13 @@ def _small_session(rng):
     links = [1, 2, 2, 3, 4, 5, 6, 6]
     local = rng.uniform(-0.1, 0.1, (len(links), 3))
     pinned = (np.arange(len(q)) % T == 0) & (moving >= 0)
+    ratios = None
+    if follow:
+        ratios = np.zeros_like(q)
+        ratios[T:2 * T, 2] = 1.0
+        q[T:2 * T, 2] += np.linspace(0.0, 1.0, T)
     frames = FrameSet(observations=np.zeros((len(q), len(links), 3)), configurations=q, moving=moving, pinned=pinned,
-                      groups=groups, group_names=tuple("abcdefg"))
+                      groups=groups, group_names=tuple("abcdefg"), follow=ratios)
     _, directions = chain_from_dh(rows).axis_lines(home)
     fixed = fixed_parameters(rows, directions, ParallelThresholds())
     model = SessionModel(rows, fixed, frames, links, Extras(offsets=((2, 4),), shifts=((5, 3),)))
@@ -67,13 +74,15 @@ def _small_session(rng):
     return model, p, residual, mask
 
 
-def test_normal_equations_by_blocks_equal_the_finite_difference_system():
+@pytest.mark.parametrize("follow", [False, True])
+def test_normal_equations_by_blocks_equal_the_finite_difference_system(follow):
     """Schur complement, gradient and step of normal_equations (small blocks, missing samples, pinned frames,
-    extras; coupling rows kept or recomputed; sweeps from dense columns or from moments) equal those of the full Jacobian built from predictions by
+    extras; coupling rows kept or recomputed; sweeps from dense columns or from moments; a joint following
+    another's angle through a coupling) equal those of the full Jacobian built from predictions by
     finite differences."""
     from calibrate.arm.normal import normal_equations
 
-    model, p, residual, mask = _small_session(np.random.default_rng(5))
+    model, p, residual, mask = _small_session(np.random.default_rng(5), follow)
     F, G = model.frames.n_frames, model.G
     free = ~model.frames.pinned & (model.frames.moving >= 0)
 

@@ -1,0 +1,423 @@
+"""No silent wrong answer (issue 27): faults a cell really makes, and whether the verdict says so.
+
+Per robot (ur5, ur10, panda, kuka_kr6_r900, abb_irb120, stanford_arm) and seed (1, 2, 3), a clean
+simulated session (``simulate_arm``, 300 frames per sweep, the simulator's default 0.5 mm noise and
+placement errors, the model's home) is written, loaded and calibrated with the default method
+(``fused``) and with ``thesis``; then each fault below is applied to a copy (``dataclasses.replace``,
+nothing mutated) and calibrated again. A result is scored by its tool-point RMS over 500 random
+configurations against the simulator's truth (as ``bench/compliance.py``'s ``_tcp``) and by
+``calibration.verdict.status`` (``ok``, ``suspect``, ``failed``), or ``refused`` when
+``calibrate_arm`` raises a ``calibrate.errors.CalibrationError``. A case is SILENT when its status
+is ``ok`` and its error exceeds both 1.5 times the clean session's (same robot, seed, method and
+readings) and 0.2 mm. A false alarm is a clean session whose status is not ``ok``.
+
+Faults (joint and sweep numbers 1-based, as calibrate's messages write them):
+
+- ``home typo``: ``session.home[k]`` and that joint's sweep ``start`` both off by 0.1, 0.3, 0.8 or
+  3.0 deg, for joints 2, 3 and 5; a prismatic joint (stanford_arm's joint 3) by 0.1, 0.3, 0.8 or
+  3.0 mm instead;
+- ``tcp knock``: the TCP marker moved 3 mm (its link frame, x) from the middle of the sweep of joint
+  4 on (and in every later sweep), the captures edited after the fact;
+- ``link knock``: a link marker moved 2 mm (a seeded random direction, its link frame) between
+  sweeps, by the simulator's ``knocks`` (same seed, so the same truth): the last link's ``L<n>_A``
+  from the sweep of joint 4 on, and ``L3_A`` from the sweep of joint 2 on;
+- ``off home``: joint 2 sits 0.2, 0.5 or 2.0 deg off home during the sweep of joint 4 (the
+  simulator's ``off_home=((3, 1, offset),)``, as ``tests/arm/test_faults.py``);
+- ``drift``: every marker of the sweep of joint 2 drifts linearly from 0 to 0.2, 0.5 or 1.0 mm (one
+  seeded random direction) over that sweep, and is back in the next;
+- ``scale``: every capture's positions multiplied by 1.005 or 1.01 (about the capture origin);
+- ``readings``: the clean session and the home typos again with per-frame readings
+  (``ArmSimulationOptions(readings=True)``).
+
+A fault that does not apply to a robot (e.g. an angle offset of a prismatic joint) is a row
+``n/a`` with the reason. Each family prints a markdown table (errors RMS over the seeds that were
+not refused; ratio: the worst seed's faulty over clean error; verdicts ok/suspect/failed/refused
+over the seeds), then a summary: silent cases per family and robot, false alarms on clean
+sessions with and without readings. An exception that is not a ``CalibrationError`` is a row
+``crashed`` (counted and printed, never hidden). Worker processes: ``--jobs`` (default 2), each
+with one refinement thread. Measured on a 2-core machine: the full run (18 sessions, 1332
+calibrations) 266 s, ``--quick`` 16 s; every seed of every robot fits the budget, none is dropped.
+The per-seed rows (scenario, status, errors, reasons, seconds) are in ``--json``.
+
+    python bench/silent.py                  # 6 robots, seeds 1-3
+    python bench/silent.py --quick          # ur5 and stanford_arm, seed 1
+    python bench/silent.py --json out.json  # also every row (one per seed) as JSON
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROBOTS = ("ur5", "ur10", "panda", "kuka_kr6_r900", "abb_irb120", "stanford_arm")
+SEEDS = (1, 2, 3)
+QUICK_ROBOTS, QUICK_SEEDS = ("ur5", "stanford_arm"), (1,)
+METHODS = ("fused", "thesis")
+FRAMES = 300
+TYPO_JOINTS = (1, 2, 4)                       #: 0-based
+TYPO_SIZES = (0.1, 0.3, 0.8, 3.0)             #: deg, or mm for a prismatic joint
+TCP_KNOCK = np.array([3e-3, 0.0, 0.0])        #: m, in the TCP's link frame
+TCP_KNOCK_SWEEP = 3                           #: 0-based: from the middle of the sweep of joint 4
+LINK_KNOCK = 2e-3                             #: m
+OFF_HOME_SWEEP, OFF_HOME_JOINT, OFF_HOME_DEG = 3, 1, (0.2, 0.5, 2.0)
+DRIFT_SWEEP, DRIFT_MM = 1, (0.2, 0.5, 1.0)
+SCALES = (0.005, 0.01)
+#: a case is silent when ok and its TCP error exceeds both of these
+SILENT_RATIO, SILENT_FLOOR_MM = 1.5, 0.2
+FAMILIES = ("clean", "home typo", "tcp knock", "link knock", "off home", "drift", "scale", "readings")
+
+
+class NotApplicable(Exception):
+    """A fault that does not apply to this robot (the reason is the message)."""
+
+
+# --- the faults: pure functions (sim, session) -> (sim2, session2), edited copies -------------------------------------
+
+def _resimulated(sim, **changes):
+    """The same seed's session simulated again with ``changes`` to its options (knocks and off_home draw nothing)."""
+    from calibrate.simulate.arm import simulate_arm
+
+    again = simulate_arm(sim.nominal, np.random.default_rng(sim.seed), robot=sim.robot, seed=sim.seed,
+                         options=replace(sim.options, **changes))
+    same = (np.allclose(again.base, sim.base) and again.marker_points.keys() == sim.marker_points.keys()
+            and all(np.allclose(again.marker_points[k], sim.marker_points[k]) for k in sim.marker_points)
+            and np.allclose(again.true_chain.tool, sim.true_chain.tool))
+    if not same:
+        raise RuntimeError(f"{sim.robot} seed {sim.seed}: simulating again with {changes} changed the truth")
+    return again
+
+
+def home_typo(joint: int, size: float):
+    """``session.home[joint]`` and that joint's sweep start off by ``size`` (deg; mm for a prismatic joint)."""
+    def scenario(sim, session):
+        from calibrate.kinematics.chain import REVOLUTE
+
+        if joint >= session.model.n_joints:
+            raise NotApplicable(f"no joint {joint + 1}")
+        revolute = session.model.joints[joint].kind == REVOLUTE
+        delta = math.radians(size) if revolute else size * 1e-3
+        home = session.home.copy()
+        home[joint] += delta
+        sweeps = tuple(replace(s, start=s.start + delta) if s.joint == joint else s for s in session.sweeps)
+        return sim, replace(session, home=home, sweeps=sweeps)
+    return scenario
+
+
+def _sweep_q(sim, i: int) -> np.ndarray:
+    """The readings of the sweep of joint ``i`` (0-based), (frames, n), as the simulator made them."""
+    from calibrate.simulate.arm import smooth_profile
+
+    profile = smooth_profile(sim.options.frames)
+    q = np.tile(sim.home, (profile.size, 1))
+    q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * profile
+    return q
+
+
+def tcp_knock(sim, session):
+    """The TCP marker moved by TCP_KNOCK from the middle of sweep TCP_KNOCK_SWEEP on (tests/arm/test_rounds.py's logic).
+
+    ``true_marker_positions`` applies the arm's deflection itself, so it is given the readings."""
+    label = session.tcp_marker
+    if label is None or label not in sim.marker_points:
+        raise NotApplicable("no TCP marker")
+    captures = dict(sim.captures)
+    points = {label: sim.marker_points[label] + TCP_KNOCK}
+    for i in range(TCP_KNOCK_SWEEP, sim.nominal.n_joints):
+        q = _sweep_q(sim, i)
+        moved = sim.true_marker_positions(q, points)[label] - sim.true_marker_positions(q)[label]
+        name = sim.sweep_file(i)
+        m = list(captures[name].labels).index(label)
+        positions = captures[name].positions.copy()
+        first = len(q) // 2 if i == TCP_KNOCK_SWEEP else 0
+        positions[first:, m] += moved[first:]
+        captures[name] = replace(captures[name], positions=positions)
+    return replace(sim, captures=captures), session
+
+
+def link_knock(link: int | None, first_sweep: int):
+    """Marker ``L<link>_A`` (None: the last link's) knocked LINK_KNOCK from sweep ``first_sweep`` (0-based) on."""
+    def scenario(sim, session):
+        n = sim.nominal.n_joints
+        label = f"L{n if link is None else link}_A"
+        if label not in sim.marker_points:
+            raise NotApplicable(f"no marker {label}")
+        if sim.marker_links[label] <= first_sweep:
+            raise NotApplicable(f"{label} does not move from the sweep of joint {first_sweep + 1} on")
+        direction = np.random.default_rng(2700 + sim.seed).normal(size=3)
+        shift = LINK_KNOCK * direction / np.linalg.norm(direction)
+        return _resimulated(sim, knocks=((label, first_sweep, tuple(shift)),)), session
+    return scenario
+
+
+def off_home(degrees: float):
+    """Joint OFF_HOME_JOINT sits ``degrees`` off home during sweep OFF_HOME_SWEEP (0-based both)."""
+    def scenario(sim, session):
+        from calibrate.kinematics.chain import REVOLUTE
+
+        if sim.nominal.joints[OFF_HOME_JOINT].kind != REVOLUTE:
+            raise NotApplicable(f"joint {OFF_HOME_JOINT + 1} is prismatic: an angle offset does not apply")
+        return _resimulated(sim, off_home=((OFF_HOME_SWEEP, OFF_HOME_JOINT, math.radians(degrees)),)), session
+    return scenario
+
+
+def drift(millimetres: float):
+    """Every marker of sweep DRIFT_SWEEP drifts linearly from 0 to ``millimetres`` over it (a seeded direction)."""
+    def scenario(sim, session):
+        direction = np.random.default_rng(2800 + sim.seed).normal(size=3)
+        direction /= np.linalg.norm(direction)
+        name = sim.sweep_file(DRIFT_SWEEP)
+        capture = sim.captures[name]
+        ramp = np.linspace(0.0, millimetres * 1e-3, capture.positions.shape[0])
+        positions = capture.positions + ramp[:, None, None] * direction
+        return replace(sim, captures=dict(sim.captures, **{name: replace(capture, positions=positions)})), session
+    return scenario
+
+
+def scale(s: float):
+    """Every capture's positions times (1 + s), about the capture origin."""
+    def scenario(sim, session):
+        captures = {name: replace(c, positions=c.positions * (1.0 + s)) for name, c in sim.captures.items()}
+        return replace(sim, captures=captures), session
+    return scenario
+
+
+def _typo_name(robot_joints, joint: int, size: float) -> str:
+    unit = "deg" if robot_joints[joint] == "revolute" else "mm"
+    return f"home typo j{joint + 1} +{size:g} {unit}"
+
+
+def scenarios(family: str, kinds: tuple[str, ...]) -> list[tuple[str, object]]:
+    """(name, scenario) of a family; ``kinds`` the robot's joint kinds (for the names of the typos)."""
+    if family in ("clean",):
+        return [("clean", None)]
+    if family == "home typo":
+        return [(_typo_name(kinds, k, size), home_typo(k, size)) for k in TYPO_JOINTS if k < len(kinds)
+                for size in TYPO_SIZES]
+    if family == "readings":
+        return [("clean (readings)", None)] + [(_typo_name(kinds, k, size) + " (readings)", home_typo(k, size))
+                                               for k in TYPO_JOINTS if k < len(kinds) for size in TYPO_SIZES]
+    if family == "tcp knock":
+        return [(f"TCP 3 mm x from mid sweep {TCP_KNOCK_SWEEP + 1}", tcp_knock)]
+    if family == "link knock":
+        return [(f"L{len(kinds)}_A 2 mm from sweep 4", link_knock(None, 3)),
+                ("L3_A 2 mm from sweep 2", link_knock(3, 1))]
+    if family == "off home":
+        return [(f"j{OFF_HOME_JOINT + 1} +{d:g} deg in sweep {OFF_HOME_SWEEP + 1}", off_home(d)) for d in OFF_HOME_DEG]
+    if family == "drift":
+        return [(f"ramp {mm:g} mm in sweep {DRIFT_SWEEP + 1}", drift(mm)) for mm in DRIFT_MM]
+    if family == "scale":
+        return [(f"scale +{s * 100:g} %", scale(s)) for s in SCALES]
+    raise ValueError(f"unknown family {family!r}")
+
+
+# --- one job: a robot, a seed, a family -------------------------------------------------------------------------------
+
+def _tcp(sim, calibration) -> float:
+    q = sim.true_chain.random_configurations(500, np.random.default_rng(9))
+    true = (sim.base @ sim.true_chain.tool_pose(sim.deflected(q)))[:, :3, 3]
+    return float(np.sqrt(((calibration.tool_positions(q) - true) ** 2).sum(axis=1).mean()))
+
+
+def _calibrate(sim, session, method: str) -> dict:
+    from calibrate.arm.pipeline import ArmOptions, calibrate_arm
+    from calibrate.errors import CalibrationError
+
+    options = ArmOptions() if method == "fused" else ArmOptions(method=method)
+    start = time.perf_counter()
+    try:
+        calibration = calibrate_arm(session, options, captures=sim.captures)
+    except CalibrationError as exc:
+        return {"status": "refused", "tcp_mm": None, "reasons": [f"{type(exc).__name__}: {exc}"],
+                "seconds": time.perf_counter() - start}
+    except Exception as exc:            # a defect of the library: recorded as such, printed in the summary
+        return {"status": "crashed", "tcp_mm": None, "reasons": [f"{type(exc).__name__}: {exc}"],
+                "seconds": time.perf_counter() - start}
+    seconds = time.perf_counter() - start
+    return {"status": calibration.verdict.status, "tcp_mm": _tcp(sim, calibration) * 1e3,
+            "reasons": list(calibration.verdict.reasons), "seconds": seconds}
+
+
+def run_job(job) -> list[dict]:
+    """Every scenario of one family on one simulated session, both methods."""
+    from calibrate.io.session import load_arm_session
+    from calibrate.kinematics.chain import load_model
+    from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
+
+    robot, seed, family = job
+    nominal = load_model(robot)
+    options = ArmSimulationOptions(frames=FRAMES, readings=family == "readings")
+    sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, seed=seed, options=options)
+    kinds = tuple(j.kind for j in nominal.joints)
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        write_arm_session(sim, folder)
+        session = load_arm_session(folder)
+        for name, scenario in scenarios(family, kinds):
+            base = {"robot": robot, "seed": seed, "family": family, "scenario": name,
+                    "readings": options.readings, "clean": scenario is None}
+            try:
+                sim2, session2 = (sim, session) if scenario is None else scenario(sim, session)
+            except NotApplicable as exc:
+                rows += [dict(base, method=m, status="n/a", tcp_mm=None, reasons=[str(exc)], seconds=0.0)
+                         for m in METHODS]
+                continue
+            for method in METHODS:
+                rows.append(dict(base, method=method, **_calibrate(sim2, session2, method)))
+    return rows
+
+
+def _worker_init() -> None:
+    from calibrate.parallel import set_workers
+
+    set_workers(1)       # the processes already use the cores
+
+
+# --- tables -----------------------------------------------------------------------------------------------------------
+
+def mark_silent(rows: list[dict]) -> None:
+    """Each row's clean error (same robot, seed, method, readings) and whether it is silent, in place."""
+    clean = {(r["robot"], r["seed"], r["method"], r["readings"]): r["tcp_mm"] for r in rows if r["clean"]}
+    for r in rows:
+        c = clean.get((r["robot"], r["seed"], r["method"], r["readings"]))
+        r["clean_tcp_mm"] = c
+        r["ratio"] = None if c is None or r["tcp_mm"] is None else r["tcp_mm"] / c
+        r["silent"] = bool(r["status"] == "ok" and c is not None and r["tcp_mm"] is not None and not r["clean"]
+                           and r["tcp_mm"] > SILENT_RATIO * c and r["tcp_mm"] > SILENT_FLOOR_MM)
+
+
+def _rms(values):
+    values = [v for v in values if v is not None]
+    return float(np.sqrt(np.mean(np.square(values)))) if values else None
+
+
+def _mm(value):
+    return "-" if value is None else f"{value:.3f}"
+
+
+def grouped(rows: list[dict]) -> list[dict]:
+    """One line per family, robot, scenario and method, over the seeds."""
+    order = {f: i for i, f in enumerate(FAMILIES)}
+    keys = []
+    for r in rows:
+        key = (r["family"], r["robot"], r["scenario"], r["method"])
+        if key not in keys:
+            keys.append(key)
+    keys.sort(key=lambda k: (order[k[0]], ROBOTS.index(k[1]), METHODS.index(k[3])))
+    out = []
+    for family, robot, scenario, method in keys:
+        group = [r for r in rows
+                 if (r["family"], r["robot"], r["scenario"], r["method"]) == (family, robot, scenario, method)]
+        counts = {s: sum(r["status"] == s for r in group)
+                  for s in ("ok", "suspect", "failed", "refused", "crashed", "n/a")}
+        ratios = [r["ratio"] for r in group if r["ratio"] is not None]
+        out.append({"family": family, "robot": robot, "scenario": scenario, "method": method, "seeds": len(group),
+                    "clean_tcp_mm": _rms([r["clean_tcp_mm"] for r in group]),
+                    "tcp_mm": _rms([r["tcp_mm"] for r in group]), "worst_ratio": max(ratios) if ratios else None,
+                    "counts": counts, "silent": sum(r["silent"] for r in group),
+                    "why_na": sorted({r["reasons"][0] for r in group if r["status"] == "n/a"})})
+    return out
+
+
+def print_tables(lines: list[dict]) -> None:
+    header = ("robot", "scenario", "method", "clean TCP mm", "faulty TCP mm", "ratio (worst seed)",
+              "ok/suspect/failed/refused", "silent")
+    for family in FAMILIES:
+        mine = [t for t in lines if t["family"] == family]
+        if not mine:
+            continue
+        print(f"\n### {family}\n")
+        print("| " + " | ".join(header) + " |")
+        print("|" + "---|" * len(header))
+        for t in mine:
+            c = t["counts"]
+            if c["n/a"] == t["seeds"]:
+                why = "; ".join(t["why_na"])
+                print(f"| {t['robot']} | {t['scenario']} | {t['method']} | n/a | n/a | n/a | n/a: {why} | - |")
+                continue
+            verdicts = f"{c['ok']}/{c['suspect']}/{c['failed']}/{c['refused']}"
+            if c["crashed"]:
+                verdicts += f" ({c['crashed']} crashed)"
+            ratio = "-" if t["worst_ratio"] is None else f"{t['worst_ratio']:.2f}"
+            print(f"| {t['robot']} | {t['scenario']} | {t['method']} | {_mm(t['clean_tcp_mm'])} | {_mm(t['tcp_mm'])} | "
+                  f"{ratio} | {verdicts} | {t['silent']} |")
+
+
+def print_summary(rows: list[dict], robots) -> None:
+    faulty = [r for r in rows if not r["clean"] and r["status"] != "n/a"]
+    print(f"\n### summary\n\n{len(faulty)} faulty cases (scenario x seed x method), "
+          f"{sum(r['silent'] for r in faulty)} silent; "
+          f"{sum(r['status'] == 'n/a' for r in rows)} n/a; {sum(r['status'] == 'crashed' for r in rows)} crashed\n")
+    header = ("family", "method", *robots, "all")
+    print("| silent / cases | " + " | ".join(header[1:]) + " |")
+    print("|" + "---|" * len(header))
+    for family in FAMILIES[1:]:
+        for method in METHODS:
+            mine = [r for r in faulty if r["family"] == family and r["method"] == method]
+            if not mine:
+                continue
+            cells = []
+            for robot in (*robots, None):
+                sub = [r for r in mine if robot is None or r["robot"] == robot]
+                cells.append(f"{sum(r['silent'] for r in sub)}/{len(sub)}" if sub else "-")
+            print(f"| {family} | {method} | " + " | ".join(cells) + " |")
+    print("\nfalse alarms (clean sessions not ok):")
+    for readings in (False, True):
+        for method in METHODS:
+            clean = [r for r in rows if r["clean"] and r["readings"] == readings and r["method"] == method]
+            if not clean:
+                continue
+            alarms = [r for r in clean if r["status"] != "ok"]
+            print(f"- {'with' if readings else 'without'} readings, {method}: {len(alarms)} of {len(clean)}"
+                  + "".join(f"\n  - {r['robot']} seed {r['seed']}: {r['status']}: {'; '.join(r['reasons'])[:200]}"
+                            for r in alarms))
+    crashed = [r for r in rows if r["status"] == "crashed"]
+    if crashed:
+        print("\ncrashed:")
+        for r in crashed:
+            print(f"- {r['robot']} seed {r['seed']} {r['method']}: {r['scenario']}: {r['reasons'][0][:300]}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="ur5 and stanford_arm, seed 1")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--json", type=Path, default=None, help="also write every row (one per seed) as JSON")
+    args = parser.parse_args(argv)
+    robots, seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (ROBOTS, SEEDS)
+    # the long families first, so the two workers finish together
+    jobs = [(robot, seed, family) for family in ("readings", "home typo", "off home", "drift", "link knock", "scale",
+                                                 "tcp knock", "clean") for robot in robots for seed in seeds]
+    start = time.perf_counter()
+    rows = []
+    with ProcessPoolExecutor(max_workers=args.jobs, initializer=_worker_init) as pool:
+        futures = {pool.submit(run_job, job): job for job in jobs}
+        for done, future in enumerate(as_completed(futures), 1):
+            rows += future.result()
+            robot, seed, family = futures[future]
+            print(f"[{done}/{len(jobs)} {time.perf_counter() - start:6.0f} s] {robot} seed {seed}: {family}",
+                  file=sys.stderr, flush=True)
+    mark_silent(rows)
+    rows.sort(key=lambda r: (FAMILIES.index(r["family"]), ROBOTS.index(r["robot"]), r["scenario"], r["seed"],
+                             METHODS.index(r["method"])))
+    lines = grouped(rows)
+    elapsed = time.perf_counter() - start
+    print(f"robots {', '.join(robots)}; seeds {', '.join(map(str, seeds))}; {FRAMES} frames per sweep; "
+          f"{args.jobs} workers; {elapsed:.0f} s")
+    print_tables(lines)
+    print_summary(rows, robots)
+    if args.json:
+        args.json.write_text(json.dumps({"rows": rows, "table": lines, "seconds": elapsed}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
