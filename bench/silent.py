@@ -36,7 +36,8 @@ over the seeds), then a summary: silent cases per family and robot, false alarms
 sessions with and without readings. An exception that is not a ``CalibrationError`` is a row
 ``crashed`` (counted and printed, never hidden). Worker processes: ``--jobs`` (default 2), each
 with one refinement thread. Measured on a 2-core machine: the full run (18 sessions, 1332
-calibrations) 266 s, ``--quick`` 16 s; every seed of every robot fits the budget, none is dropped.
+calibrations) 266 s (324 s with other work on the machine), ``--quick`` 16 s (27 s); every seed of every
+robot fits the budget, none is dropped.
 The per-seed rows (scenario, status, errors, reasons, seconds) are in ``--json``.
 
     python bench/silent.py                  # 6 robots, seeds 1-3

@@ -32,6 +32,7 @@ from .report import report_texts
 from .spec import Spec
 from .tables import dh_csv_text, dh_markdown_text
 from .urdf import check_urdf_names, keeps_nominal_structure, model_file, robot_urdf_text
+from .scale import common_scale
 from .verdict import beyond_model
 
 
@@ -125,6 +126,7 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "beyond_model": beyond_model(cal.residuals),
         # the TCP error at configurations left out of the fit (stops, poses); null: not such a session
         "cross_validation": None if getattr(cal, "cross_validation", None) is None else cal.cross_validation.to_dict(),
+        "length_scale": length_scale(cal),
         "poses": None if cal.poses is None else cal.poses.to_dict(),
         "warnings": list(cal.warnings),
         "inputs": _inputs(cal),
@@ -152,6 +154,27 @@ def compliance_lines(compliance) -> list[str]:
                  f"backlash b = {math.degrees(value) * 1e3:.1f} ± {math.degrees(std) * 1e3:.1f} mdeg")
         lines.append(f"  joint {j + 1}: {shown} tested, not supported (not positive, significant or large enough): "
                      "kept rigid")
+    return lines
+
+
+def length_scale(cal) -> dict:
+    """The identified lengths' common scale to the nominal's (null with fewer than three) and the scale bar's reading."""
+    return {"nominal": common_scale(cal.rows, cal.nominal_rows, cal.status),
+            "scale_bar": None if getattr(cal, "scale_bar", None) is None else cal.scale_bar.to_dict()}
+
+
+def length_scale_lines(cal, ascii: bool = False) -> list[str]:
+    """The summary's lines on scale: the lengths against the nominal's, and the scale bar."""
+    plus = "+-" if ascii else "±"
+    found = common_scale(cal.rows, cal.nominal_rows, cal.status)
+    lines = []
+    if found is not None:
+        lines.append(f"lengths / nominal: {found['to_nominal']:.5f} {plus} {found['std']:.5f} (common scale of the "
+                     f"{found['lengths']} identified lengths of {found['shortest_m'] * 1e3:.0f} mm or more"
+                     + ("" if getattr(cal, "scale_bar", None) is not None else
+                        "; a capture system off in scale shows only here: declare a [scale_bar] to fix it") + ")")
+    if getattr(cal, "scale_bar", None) is not None:
+        lines += [line.replace("±", plus) for line in cal.scale_bar.lines()]
     return lines
 
 
@@ -379,6 +402,7 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
                      f"{r.initial_rms * 1e3:.3f} -> {r.rms * 1e3:.3f} mm")
     lines += compliance_lines(getattr(cal, "compliance", None))
     lines += beyond_model_lines(cal)
+    lines += length_scale_lines(cal, ascii)
     lines += cross_validation_lines(getattr(cal, "cross_validation", None))
     if cal.residuals:
         lines += residual_lines(cal.residuals)

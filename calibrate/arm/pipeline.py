@@ -53,6 +53,7 @@ from .coupled import (coupled_joints, coupled_reach, coupling_contradictions, id
                       register_coupled)
 from .model import tool_jacobian
 from .posed import load_pose_sets, pose_calibration, pose_effect
+from .scale import with_scale_bar
 from .sweeps import (
     assign_links,
     check_contradictions,
@@ -150,6 +151,7 @@ class ArmCalibration:
     declared_coupling: object | None = None  #: the coupling as declared (the controller's), before any identification
     compliance: object | None = None       #: the :class:`calibrate.arm.compliance.Compliance` the data supported, if any
     cross_validation: object | None = None  #: the :class:`calibrate.arm.crossval.CrossValidation` of stops or poses
+    scale_bar: object | None = None         #: the :class:`calibrate.arm.scale.ScaleReading` the captures were scaled by
 
     def refinement_group_joint(self, group: int) -> int | None:
         """The 1-based joint swept by the refinement's frame group ``group`` (sweeps in joint order; None: poses)."""
@@ -363,8 +365,16 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     if nominal.n_joints != session.model.n_joints:
         raise SessionError(f"the nominal model has {nominal.n_joints} joints, the session's robot {session.model.n_joints}")
     n = nominal.n_joints
+    captures, scale_bar = with_scale_bar(session, captures)   # a known length fixes the captures' scale
+    scale_failed, scale_warnings = scale_bar.notes() if scale_bar is not None else ([], [])
     if not session.sweeps:  # static poses alone: the whole-model fit from the nominal (calibrate.arm.posed)
-        return ArmCalibration(**pose_calibration(session, options, load_pose_sets(session, captures), nominal, report))
+        fields = pose_calibration(session, options, load_pose_sets(session, captures), nominal, report, captures)
+        if scale_bar is not None:
+            verdict = fields["verdict"]
+            fields.update(scale_bar=scale_bar, warnings=tuple(dict.fromkeys(list(fields["warnings"]) + scale_warnings)))
+            if scale_failed:       # failed reasons come first
+                fields["verdict"] = Verdict("failed", tuple(scale_failed) + verdict.reasons)
+        return ArmCalibration(**fields)
     swept = {sweep.joint for sweep in session.sweeps}
     missing = [j + 1 for j in range(n) if j not in swept]
     if missing:
@@ -385,6 +395,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     warnings: list[str] = []
     for capture in raw.values():
         warnings += list(capture.warnings)
+    warnings += scale_warnings
     warnings += cleaning_warnings(session, notes)
     fits: dict[int, AxisFit] = {}
     reach, registered = coupled_reach(session, options, nominal, captures_by_joint), []
@@ -488,7 +499,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
-                    failed_notes=contradicted + frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
+                    failed_notes=scale_failed + contradicted + frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
                         pose_data.names if pose_data is not None else []))), links),
                     coupled=coupled_joints(session.coupling),
                     deflecting=compliance is not None, tolerance=options.tolerance)
@@ -524,7 +535,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                           rejected=tuple(_rejected(in_order, notes, refinement, fits, spans)),
                           swaps=tuple((s.joint + 1,) + swap for s in in_order for swap in notes[s.joint].swaps),
                           poses=pose_fit, declared_coupling=declared.coupling, compliance=compliance,
-                          cross_validation=cross)
+                          cross_validation=cross, scale_bar=scale_bar)
 
 
 #: a closed-form sweep's angles are measured from its first frame about the sweep's own fitted axis: one frame's

@@ -436,7 +436,7 @@ def pose_effect(data: PoseData, refinement, verdict: Verdict, first: int, links:
     return fit, combined_verdict(verdict, failed, suspect), None
 
 
-def pose_calibration(session, options, data: PoseData, nominal, progress) -> dict:
+def pose_calibration(session, options, data: PoseData, nominal, progress, captures: dict | None = None) -> dict:
     """The fields of an :class:`calibrate.arm.pipeline.ArmCalibration` of static poses alone.
 
     The whole-model fit from the nominal (:func:`calibrate.arm.poses.fit_poses`); the status of
@@ -495,7 +495,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress) -> dic
     if session.validation is not None and from_marker:
         from .validate import validation_errors
 
-        vcapture = read_capture(session.validation.source)
+        vcapture = (captures or {}).get(session.validation.capture.name) or read_capture(session.validation.source)
         held = replace_tcp(session, tcp)
         if session.coupling is not None:  # held-out readings are the controller's too
             held = replace(held, validation=replace(session.validation,

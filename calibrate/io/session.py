@@ -44,7 +44,7 @@ __all__ = ["ArmSession", "FingerSpec", "HAND_FILE", "HandSession", "PoseSet", "R
 
 SESSION_FILE = "session.toml"
 _TOP_KEYS = {"robot", "root", "tip", "joint_units", "length_unit", "home", "tcp_marker", "sweep", "validation",
-             "markers", "poses", "coupling", "continuous", "tables", "meta", "payload"}
+             "markers", "poses", "coupling", "continuous", "tables", "meta", "payload", "scale_bar"}
 _SWEEP_KEYS = {"joint", "capture", "start", "end", "table", "select"}
 _POSE_KEYS = {"capture", "table", "select", "readings", "markers", "tcp_marker"}
 #: the QA record of a session ([meta]): who calibrated which robot where and when, all text
@@ -137,6 +137,7 @@ class ArmSession:
     allow_outside: bool = False                     #: captures outside the session folder were allowed
     meta: dict[str, str] = field(default_factory=dict)  #: [meta]: serial, robot_id, operator, cell, customer, capture_date
     payload: tuple | None = None                    #: [payload]: (kg, centre (3,) in the tool frame, m)
+    scale_bar: "ScaleBar | None" = None             #: [scale_bar]: a known length in the captures
 
     @property
     def directory(self) -> Path:
@@ -438,11 +439,49 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                                       source=str(path))
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
+    scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside) if "scale_bar" in doc else None
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
-                      meta=_meta(path, doc.get("meta", {})), payload=payload)
+                      meta=_meta(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
+
+
+@dataclass(frozen=True)
+class ScaleBar:
+    """``[scale_bar]``: two markers a known distance apart (a scale bar or a wand), SI."""
+
+    markers: tuple[str, str]
+    length: float                #: m
+    std: float                   #: m, the declared length's standard deviation (its certificate)
+    capture: Path | None = None  #: a capture of its own; None: every capture of the session holding both markers
+
+
+#: a scale bar shorter than this, or a declared std beyond this share of its length, is refused (a unit mistake)
+SCALE_BAR_SHORTEST, SCALE_BAR_WORST = 0.05, 0.01
+
+
+def _scale_bar(path: Path, value, allow_outside: bool) -> ScaleBar:
+    """``[scale_bar]``: ``markers`` (two labels), ``length_mm``, ``std_mm`` and optionally ``capture``."""
+    entry = table(path, "scale_bar", value, "a [scale_bar] table with markers, length_mm and std_mm")
+    check_keys(path, "scale_bar", entry, {"markers", "length_mm", "std_mm", "capture"},
+               required={"markers", "length_mm", "std_mm"})
+    labels = entry["markers"]
+    if (not isinstance(labels, list) or len(labels) != 2 or not all(isinstance(v, str) and v for v in labels)
+            or labels[0] == labels[1]):
+        raise fail(path, "scale_bar: markers", f"expected the labels of two different markers, found {shown(labels)}")
+    length = number(path, "scale_bar: length_mm", entry["length_mm"], "the bar's length in mm") * 1e-3
+    std = number(path, "scale_bar: std_mm", entry["std_mm"], "the standard deviation of its length in mm") * 1e-3
+    if length < SCALE_BAR_SHORTEST:
+        raise fail(path, "scale_bar: length_mm", f"expected the distance of the two markers in mm (at least "
+                   f"{SCALE_BAR_SHORTEST * 1e3:g} mm for a useful scale), found {entry['length_mm']!r}")
+    if not 0.0 < std <= SCALE_BAR_WORST * length:
+        raise fail(path, "scale_bar: std_mm", f"expected a positive standard deviation in mm, at most "
+                   f"{100 * SCALE_BAR_WORST:g} % of the length, found {entry['std_mm']!r}")
+    capture = None
+    if "capture" in entry:
+        capture = capture_file(path, "scale_bar: capture", entry["capture"], allow_outside=allow_outside)
+    return ScaleBar(markers=(labels[0], labels[1]), length=length, std=std, capture=capture)
 
 
 #: a [payload] heavier than this many times the arm's own moving mass is refused where no rating is declared

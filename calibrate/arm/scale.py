@@ -1,0 +1,168 @@
+"""The scale of the captures: a known length fixes it, the nominal's lengths measure it (issue 27, item 5).
+
+A capture system off in scale (a wrong wand length, a tracker's wavelength compensation off) scales
+every marker path by one factor; a marker-only calibration then fits the robot scaled as a whole, as
+well as the true one, and nothing in the residuals shows it (0.5 % is 5 mm at a metre). Two remedies:
+
+- ``[scale_bar]``: two markers a known distance apart (a scale bar, a wand; certified length and its
+  standard deviation) seen in the session's captures or a capture of its own. Their distance is
+  measured per capture (median-screened, the mean over frames), the captures pooled, and every
+  capture is scaled by declared / measured before the calibration: the result is in the bar's
+  scale, with the factor and its standard deviation reported. Captures whose bar lengths disagree
+  with one another beyond their sigmas (and by more than ``SCALE_SPREAD`` of the length) cannot
+  share one factor: the calibration fails with the lengths.
+- Without a bar, :func:`common_scale` reports the identified lengths' common scale to the nominal's
+  with its standard deviation (their scatter about it): an assembled robot's lengths differ from
+  the nominal's by millimetres of either sign, a scale by a common share.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import SessionError
+
+#: a frame's bar length farther from the capture's median than this many MADs is a glitch, left out
+ROBUST_MADS = 5.0
+#: captures whose bar lengths differ beyond their sigmas and by more than this share of the length fail
+SCALE_SPREAD = 5e-4
+#: a capture holding the bar in fewer frames is not used
+MIN_FRAMES = 10
+
+
+@dataclass(frozen=True)
+class ScaleReading:
+    """What the scale bar said: the factor every capture was scaled by, with its evidence (SI)."""
+
+    markers: tuple[str, str]
+    length: float                 #: declared, m
+    length_std: float             #: declared, m
+    measured: float               #: pooled over the captures, m, before scaling
+    measured_std: float
+    factor: float                 #: length / measured: what the captures were multiplied by
+    factor_std: float
+    captures: tuple               #: per capture: (name, measured m, std m, frames)
+    consistent: bool              #: the captures agree within their sigmas (or SCALE_SPREAD)
+
+    def to_dict(self) -> dict:
+        return {"markers": list(self.markers), "length_m": self.length, "length_std_m": self.length_std,
+                "measured_m": self.measured, "measured_std_m": self.measured_std, "factor": self.factor,
+                "factor_std": self.factor_std, "consistent": self.consistent,
+                "captures": [{"capture": name, "measured_m": value, "std_m": std, "frames": frames}
+                             for name, value, std, frames in self.captures]}
+
+    def lines(self) -> list[str]:
+        """The summary's lines."""
+        return [f"scale bar {self.markers[0]}-{self.markers[1]}: {self.length * 1e3:.3f} ± {self.length_std * 1e3:.3f} mm "
+                f"declared, {self.measured * 1e3:.3f} ± {self.measured_std * 1e3:.3f} mm measured in "
+                f"{len(self.captures)} capture(s): every capture scaled by {self.factor:.6f} ± {self.factor_std:.6f}"]
+
+    def notes(self) -> tuple[list[str], list[str]]:
+        """(failed, warnings) of the reading."""
+        failed, warnings = [], []
+        if not self.consistent:
+            shown = ", ".join(f"{name} {value * 1e3:.3f} ± {std * 1e3:.3f} mm" for name, value, std, _ in self.captures)
+            failed.append(f"the scale bar {self.markers[0]}-{self.markers[1]} measured different lengths in the captures "
+                          f"({shown}): the capture system's scale changed between them (recalibrated, or a camera "
+                          "moved?) or the bar did; one factor cannot fix them")
+        if abs(self.factor - 1.0) > 3.0 * self.factor_std:
+            warnings.append(f"the capture system read the scale bar {100 * abs(1 / self.factor - 1):.3f} % "
+                            f"{'long' if self.factor < 1 else 'short'}: every capture was scaled by {self.factor:.6f} "
+                            "before the calibration; recalibrate the capture system (its wand length)")
+        return failed, warnings
+
+
+def bar_length(capture, markers) -> tuple[float, float, int] | None:
+    """The mean distance of the two markers over a capture's frames (glitches screened), its std, the frames used."""
+    if not all(label in capture.labels for label in markers):
+        return None
+    a, b = (capture.marker(label) for label in markers)
+    distance = np.linalg.norm(a - b, axis=1)
+    distance = distance[np.isfinite(distance)]
+    if distance.size < MIN_FRAMES:
+        return None
+    median = float(np.median(distance))
+    spread = 1.4826 * float(np.median(np.abs(distance - median)))
+    kept = distance[np.abs(distance - median) <= ROBUST_MADS * max(spread, 1e-9)]
+    std = float(kept.std(ddof=1)) if kept.size > 1 else 0.0
+    return float(kept.mean()), std / math.sqrt(kept.size), int(kept.size)
+
+
+def measure_scale(bar, named: dict) -> ScaleReading:
+    """The :class:`ScaleReading` of ``bar`` (:class:`calibrate.io.session.ScaleBar`) over captures by name."""
+    found = [(name, *measured) for name, capture in named.items()
+             if (measured := bar_length(capture, bar.markers)) is not None]
+    if not found:
+        where = f"its capture {bar.capture.name}" if bar.capture is not None else "any capture of the session"
+        raise SessionError(f"[scale_bar]: markers '{bar.markers[0]}' and '{bar.markers[1]}' are not both seen in at least "
+                           f"{MIN_FRAMES} frames of {where}; expected the two markers of the bar, labelled as declared")
+    values = np.array([value for _, value, _, _ in found])
+    stds = np.maximum(np.array([std for _, _, std, _ in found]), 1e-9)
+    weights = 1.0 / stds ** 2
+    pooled = float((weights * values).sum() / weights.sum())
+    pooled_std = float(math.sqrt(1.0 / weights.sum()))
+    consistent = True
+    if len(found) > 1:
+        chi2 = float((weights * (values - pooled) ** 2).sum())
+        dof = len(found) - 1
+        scatter = float(values.std(ddof=1))
+        pooled_std = max(pooled_std, scatter / math.sqrt(len(found)))      # the captures' scatter, when larger
+        consistent = chi2 <= dof + 3.0 * math.sqrt(2.0 * dof) or float(np.ptp(values)) <= SCALE_SPREAD * bar.length
+    factor = bar.length / pooled
+    factor_std = factor * math.hypot(bar.std / bar.length, pooled_std / pooled)
+    return ScaleReading(markers=bar.markers, length=bar.length, length_std=bar.std, measured=pooled,
+                        measured_std=pooled_std, factor=factor, factor_std=factor_std,
+                        captures=tuple((name, value, std, frames) for name, value, std, frames in found),
+                        consistent=consistent)
+
+
+def session_captures(session, given: dict | None) -> dict:
+    """Every capture the session names (sweeps, poses, validation, the bar's own) by file name, read once."""
+    from ..io.reader import read_capture, read_captures
+
+    given = dict(given or {})
+    sources = [(sweep.capture.name, sweep.source) for sweep in session.sweeps]
+    sources += [(pose_set.capture.name, pose_set.source) for pose_set in session.poses]
+    if session.validation is not None:
+        sources.append((session.validation.capture.name, session.validation.source))
+    unread = [(name, source) for name, source in dict(sources).items() if name not in given]
+    given.update(zip((name for name, _ in unread), read_captures([source for _, source in unread])))
+    bar = session.scale_bar
+    if bar is not None and bar.capture is not None and bar.capture.name not in given:
+        given[bar.capture.name] = read_capture(bar.capture)
+    return given
+
+
+def with_scale_bar(session, captures: dict | None) -> tuple[dict | None, ScaleReading | None]:
+    """The captures scaled by the session's scale bar, and its reading; (captures, None) without one."""
+    bar = session.scale_bar
+    if bar is None:
+        return captures, None
+    named = session_captures(session, captures)
+    measured = {bar.capture.name: named[bar.capture.name]} if bar.capture is not None else named
+    reading = measure_scale(bar, measured)
+    return {name: replace(capture, positions=capture.positions * reading.factor) for name, capture in named.items()}, reading
+
+
+def common_scale(rows, nominal_rows, status, *, shortest: float = 0.05) -> dict | None:
+    """The identified lengths' (a and d of at least ``shortest`` nominal) common scale to the nominal's:
+    ``s = sum(m n) / sum(n n)`` with its standard deviation from their scatter about ``s n``; None with fewer
+    than three such lengths."""
+    pairs = [(getattr(row, key), getattr(ref, key)) for j, (row, ref) in enumerate(zip(rows, nominal_rows))
+             for key in ("a", "d") if status[j].get(key, "identified") == "identified"
+             and abs(getattr(ref, key)) >= shortest]
+    if len(pairs) < 3:
+        return None
+    measured, nominal = np.array(pairs).T
+    if not np.isfinite(measured).all():
+        return None
+    weight = float(nominal @ nominal)
+    scale = float(measured @ nominal) / weight
+    scatter = float(((measured - scale * nominal) ** 2).sum()) / (len(pairs) - 1)
+    std = math.sqrt(scatter / weight)
+    if not (math.isfinite(scale) and math.isfinite(std)):
+        return None
+    return {"to_nominal": scale, "std": std, "lengths": len(pairs), "shortest_m": shortest}
