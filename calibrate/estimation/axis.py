@@ -199,6 +199,21 @@ def _shared_angles(z: np.ndarray, mask: np.ndarray, weights: np.ndarray,
     return unwrapped, phase
 
 
+def _sensed(theta: np.ndarray, readings: np.ndarray) -> np.ndarray:
+    """The readings (from their first) with the sense of the angles ``theta`` (T,), to unwrap them onto.
+
+    The readings decide whole turns. The angles about a direction follow them, or their negative
+    when the direction points against the joint's sense (a PCA normal's sign is arbitrary): the sign
+    under which the angles less the readings stay one constant (the longer mean resultant over the
+    frames with an angle) is the one to unwrap with. Unwrapped onto the wrong sign, the angles less
+    the readings sweep twice the arc and gain a turn where they cross half a turn from their mean.
+    """
+    relative = np.asarray(readings, dtype=float) - float(readings[0])
+    seen = np.isfinite(theta)
+    resultant = [abs(np.exp(1j * (theta[seen] - sign * relative[seen])).mean()) for sign in (1.0, -1.0)]
+    return relative if resultant[0] >= resultant[1] else -relative
+
+
 def _additive(y: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least squares of the two-way model y[t, m] = a[m] + s[t] over the ``mask`` cells (gauge: mean of a = 0).
 
@@ -341,7 +356,9 @@ def fit_axis_thesis(joint: int, kind: str, paths: np.ndarray, labels, start: flo
     keep = np.zeros(len(labels), dtype=bool)
     keep[usable] = True
     radii = np.array([circles[labels[m]].radius if keep[m] else 0.0 for m in range(len(labels))])
-    theta, _ = shared_angles(psi, mask & keep, radii, reference=readings)
+    theta, _ = shared_angles(psi, mask & keep, radii)
+    if readings is not None:        # the PCA normal may point against the readings' sense
+        theta, _ = shared_angles(psi, mask & keep, radii, reference=_sensed(theta, readings))
     seen = theta[np.isfinite(theta)]
     turn = float(seen[-1] - seen[0]) if seen.size else 0.0
     # eq. 5.13 compares circles fitted to the same frames; with missing samples only the markers seen
@@ -410,12 +427,7 @@ def _seed(observed: np.ndarray, mask: np.ndarray, direction: np.ndarray, reading
     z = np.where(mask & (distance > 0), (x + 1j * y) / np.where(distance > 0, distance, 1.0), mask.astype(float))
     theta, phase = _shared_angles(z, mask, radius)
     if readings is not None:
-        # the readings decide whole turns. The angles about v follow them, or their negative when v
-        # points against the joint's sense: the sign under which the angles less the readings stay
-        # one constant (the longer mean resultant) is the one to unwrap with
-        relative = np.asarray(readings, dtype=float) - float(readings[0])
-        resultant = [abs(np.exp(1j * (theta - sign * relative)).mean()) for sign in (1.0, -1.0)]
-        theta, _ = _shared_angles(z, mask, radius, reference=relative if resultant[0] >= resultant[1] else -relative)
+        theta, _ = _shared_angles(z, mask, radius, reference=_sensed(theta, readings))
     # the model's gauge: marker 0 has phase 0; every frame is seen (frames without a marker were dropped)
     theta = theta + phase[0]
     phase = np.angle(np.exp(1j * (phase - phase[0])))
