@@ -23,9 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FitError, SessionError
-from ..estimation.axis import PRISMATIC, AxisFit, fit_axis_fused
+from ..estimation.axis import PRISMATIC, AxisFit
 from ..estimation.circle import METHODS as CIRCLE_METHODS
-from ..estimation.median import median
 from ..estimation.robust import runs_text
 from ..estimation.verdict import Verdict
 from ..io.capture import Capture
@@ -52,6 +51,7 @@ from .crossval import cross_validated
 from .coupled import (coupled_joints, coupled_reach, coupling_contradictions, identify_coupling, physical_session,
                       register_coupled)
 from .model import tool_jacobian
+from .drift import sweep_drifts
 from .posed import load_pose_sets, pose_calibration, pose_effect
 from .scale import with_scale_bar
 from .sweeps import (
@@ -66,14 +66,13 @@ from .sweeps import (
     home_positions,
     load_captures,
     movement,
-    reading_yardstick,
     sweep_angles,
     sweep_start,
     where,
 )
 from .validate import validation_errors
-from .ends import end_sigma, final_dwell
-from .verdict import frame_moves, freed_extras_notes, judge, sweep_residuals, untested_notes
+from .residual_table import residual_table
+from .verdict import frame_moves, freed_extras_notes, judge, untested_notes
 
 
 @dataclass(frozen=True)
@@ -490,12 +489,14 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     in_order = sorted(session.sweeps, key=lambda s: s.joint)
     starts = np.cumsum([0] + [captures_by_joint[s.joint].n_frames for s in in_order])
     spans = {s.joint: slice(starts[g], starts[g + 1]) for g, s in enumerate(in_order)}
-    residuals, forward_rms = _residual_table(session, in_order, captures_by_joint, notes, fits, refinement, spans,
-                                             calibrated, base, links, homes, angles, compliance)
+    forward = _forward(calibrated, base, session, captures_by_joint, links, homes, angles) if refinement is None else None
+    residuals, forward_rms = residual_table(session, in_order, captures_by_joint, notes, fits, refinement, spans, forward,
+                                            angles, compliance)
     verdict = judge(residuals, rows=rows, nominal_rows=nominal_rows,
                     status=parameter_status(dh.rows, directions, options.thresholds),
                     extras_notes=freed_extras_notes(refinement, dict(enumerate([where(s) for s in in_order] + list(
-                        pose_data.names if pose_data is not None else [])))) + untested_notes(refinement),
+                        pose_data.names if pose_data is not None else [])))) + untested_notes(refinement)
+                    + [drift.reason() for drift in sweep_drifts(refinement, spans, in_order, links, captures_by_joint)],
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
@@ -536,84 +537,3 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                           swaps=tuple((s.joint + 1,) + swap for s in in_order for swap in notes[s.joint].swaps),
                           poses=pose_fit, declared_coupling=declared.coupling, compliance=compliance,
                           cross_validation=cross, scale_bar=scale_bar)
-
-
-#: a closed-form sweep's angles are measured from its first frame about the sweep's own fitted axis: one frame's
-#: noise twice (sqrt 2) and the axis fit's; measured 1.74 times one frame's over 96 Stanford-arm sweeps
-CLOSED_FORM_END = 2.0
-
-
-def _residual_table(session, ordered, captures, notes, fits, refinement, spans, calibrated, base, links, homes, angles,
-                    compliance=None):
-    """Per sweep (in joint order) the residual figures of the calibrated model (:class:`SweepResiduals`) and the forward check.
-
-    A sweep's fitted angles are the joint's as deflected (its own compliance is not separable from a free
-    angle), its first frame the start reading deflected by the model: the end check compares the end's fitted
-    angle with the end reading plus the model's deflection there.
-
-    The forward check is the model's RMS over the samples it explains; for a sweep whose every sample
-    was left out (the verdict then fails it), over every sample it predicts, so no NaN reaches a file.
-    """
-    if refinement is None:
-        model = _forward(calibrated, base, session, captures, links, homes, angles)
-    table, forward = [], []
-    for s in ordered:
-        if refinement is not None:
-            span = spans[s.joint]
-            labels, residual, used = list(refinement.labels), refinement.residual[span], refinement.used[span]
-            rejected = int(refinement.rejected[span].sum())
-            end = final_dwell(refinement.angles[span], used.any(axis=1), end_sigma(fits[s.joint]))
-            free = ~refinement.pinned[span]
-        else:
-            labels, residual, used = model[s.joint]
-            fit = fits[s.joint]
-            rejected = int(fit.rejected.sum()) if fit.rejected is not None else 0
-            sigma = end_sigma(fits[s.joint])
-            end = final_dwell(sweep_start(session, s, captures[s.joint]) + angles[s.joint],
-                              np.isfinite(angles[s.joint]), None if sigma is None else CLOSED_FORM_END * sigma)
-            free = np.ones(len(used), dtype=bool)
-        capture = captures[s.joint]
-        readings = frame_readings(session, s, capture) is not None
-        thesis = fits[s.joint].method != "fused" and fits[s.joint].markers
-        reference = _yardstick(s, fits[s.joint], captures) if thesis else fits[s.joint]
-        fit_rms, fit_sigma = reference.rms, reference.sigma
-        if not fits[s.joint].markers:     # a coupled sweep with no circle: judged against the other sweeps' noise
-            others = [fits[o.joint] for o in ordered if fits[o.joint].markers and fits[o.joint].sigma is not None]
-            fit_rms = median([f.rms for f in others]) if others else fit_rms
-            fit_sigma = median([f.sigma for f in others]) if others else None
-        if readings and fits[s.joint].kind == PRISMATIC:   # the model follows the readings: so does its yardstick
-            fit_rms, fit_sigma = reading_yardstick(fits[s.joint], capture, frame_readings(session, s, capture))
-        rejected += sum(len(frames) for frames in notes[s.joint].spikes.values())
-        table.append(sweep_residuals(s.joint + 1, s.capture.name, residual, used, labels, rejected=rejected,
-                                     noise=0.0 if getattr(capture, "stops", False) else notes[s.joint].noise,
-                                     sweep_fit_rms=fit_rms, sweep_fit_sigma=fit_sigma, free_angles=free,
-                                     readings="per frame" if readings else "ends",
-                                     end_error=None if readings or end is None else end.value - s.end - _end_deflection(
-                                         session, s, compliance),
-                                     end_std=None if readings or end is None else end.std,
-                                     end_frames=None if readings or end is None else end.frames))
-        model_rms = table[-1].model_rms
-        if not math.isfinite(model_rms):     # every sample left out: what the model leaves at every sample it predicts
-            predicted = np.abs(np.asarray(residual)).sum(axis=2) > 0      # residuals are 0 where a sample is missing
-            model_rms = float(np.sqrt((np.asarray(residual)[predicted] ** 2).sum(axis=1).mean())) if predicted.any() else 0.0
-        forward.append(model_rms)
-    return table, tuple(forward)
-
-
-def _end_deflection(session, sweep, compliance) -> float:
-    """The calibrated deflection (rad or m) of a sweep's joint at its end configuration; 0 for a rigid model."""
-    if compliance is None:
-        return 0.0
-    q = np.array(session.home, dtype=float)
-    q[sweep.joint] = sweep.end
-    return float(compliance.deflection(q)[0, sweep.joint])
-
-
-def _yardstick(sweep, fit: AxisFit, captures) -> AxisFit:
-    """A fused fit of the sweep's moving markers: the verdict's measure of what one rigid rotation explains."""
-    capture = captures[sweep.joint]
-    paths = np.stack([capture.marker(label) for label in fit.markers], axis=1)
-    try:
-        return fit_axis_fused(sweep.joint, fit.kind, paths, fit.markers, sweep.start, sweep.end)
-    except FitError:
-        return fit
