@@ -6,13 +6,14 @@ import importlib.util
 import math
 import re
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from calibrate.io.session import load_arm_session
 from calibrate.kinematics.chain import load_model
-from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, true_dh_table, write_arm_session
+from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, smooth_profile, true_dh_table, write_arm_session
 
 UR5_HOME = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
 #: headless Chromium for the report tests (no network, no first-run work)
@@ -29,6 +30,24 @@ def simulated(tmp_path, robot="melfa_rv2a", seed=0, *, nominal=None, home=None, 
                        home=home, seed=seed)
     write_arm_session(sim, tmp_path)
     return sim, load_arm_session(tmp_path)
+
+
+def knocked_mid_sweep(sim, label, sweep, shift):
+    """The captures with ``label`` moved by ``shift`` (its link's frame) from the middle of ``sweep`` (0-based) on."""
+    captures = dict(sim.captures)
+    profile = smooth_profile(sim.options.frames)
+    points = dict(sim.marker_points, **{label: sim.marker_points[label] + shift})
+    for i in range(sweep, sim.nominal.n_joints):
+        q = np.tile(sim.home, (profile.size, 1))
+        q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * profile
+        moved = sim.true_marker_positions(q, points)[label] - sim.true_marker_positions(q)[label]
+        name = sim.sweep_file(i)
+        m = list(captures[name].labels).index(label)
+        positions = captures[name].positions.copy()
+        first = profile.size // 2 if i == sweep else 0
+        positions[first:, m] += moved[first:]
+        captures[name] = replace(captures[name], positions=positions)
+    return replace(sim, captures=captures)
 
 
 def truth_table(sim):

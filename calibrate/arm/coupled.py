@@ -156,10 +156,9 @@ def coupled_reach(session, options, nominal, captures) -> dict[int, int]:
                                f"(by more than {math.degrees(MOVED_WITH_SWEEP):.2f} deg or {MOVED_WITH_SWEEP * 1e3:g} mm), "
                                "so the sweep moves every marker about two axes; expected only joint "
                                f"{sweep.joint + 1} and later ones to move (e.g. the FANUC J3 physical = J3 + J2)")
-        if not (options.method == "fused" and options.refine) or any(j.kind == PRISMATIC for j in nominal.joints):
+        if not (options.method == "fused" and options.refine):
             raise SessionError(f"{session.path}: {where(sweep)}: joint(s) {listed} move with it (through {cause}); only the "
-                               "fused method with its session-wide refinement (no prismatic joint) models a sweep in "
-                               "which several joints move")
+                               "fused method with its session-wide refinement models a sweep in which several joints move")
         out[sweep.joint] = min(others)
     return out
 

@@ -440,50 +440,46 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
             warnings.append(f"axes {j + 1} and {j + 2} are parallel: d{j + 1} is fixed at 0 by the convention "
                             "(not measurable); no action needed")
     rows, base = dh.rows, dh.base
-    refines = options.method == "fused" and options.refine and not any(j.kind == PRISMATIC for j in nominal.joints)
+    refines = options.method == "fused" and options.refine
     # the closed form's standard deviations, where no refinement will replace them
     std = [None] * n if refines else _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
     refinement, compliance, cross = None, None, None
     base_std, tool_std = None, None
-    if options.method == "fused" and options.refine:
-        if any(j.kind == PRISMATIC for j in nominal.joints):
-            warnings.append("session-wide refinement skipped: the chain has a prismatic joint (its axis has no "
-                            "location of its own); the closed-form result is kept")
-        else:
-            report("refining over all samples of all sweeps")
-            if session.coupling is not None and session.coupling.identify:
-                report("identifying the coupling ratios")
-                session = identify_coupling(declared, refine, (captures_by_joint, links, homes, angles, fits, dh, tool_point,
-                                                       directions), options, warnings)
-                if pose_data is not None:  # the poses' readings through the identified ratios
-                    pose_data = load_pose_sets(session, captures, known_links=links)
-            inputs = refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
-                                   options, pose_data)
-            refinement = refine_from(inputs, options)
-            masses = chain_masses(nominal) if options.compliance else None
-            if masses is not None and session.payload is not None:   # what the arm carried during the session
-                masses = flange_payload(nominal, masses, *session.payload)
-            if masses is not None:
-                report("testing joint compliance under gravity")
-                compliance, refinement, said = refine_with_compliance(inputs, nominal, masses, options, refinement,
-                                                                      session.payload)
-                warnings += said
-            cross = cross_validated(inputs, refinement, compliance, session.tcp_marker)
-            rows, base, std = refinement.rows, refinement.base, refinement.std
-            covariance = refinement.covariance
-            if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():
-                spread = np.sqrt(np.maximum(np.diag(covariance[refinement.block("base"), refinement.block("base")]), 0.0))
-                base_std = {"rotation_rad": spread[:3], "translation_m": spread[3:]}
-            if session.tcp_marker:
-                last = rows[-1].constant_pose()
-                tool_point = np.linalg.solve(last, np.append(refinement.local[session.tcp_marker], 1.0))[:3]
-                block = refinement.block(session.tcp_marker)
-                if covariance is not None and np.isfinite(covariance[block, block]).all():
-                    local_cov = covariance[block, block]
-                    tool_std = np.sqrt(np.maximum(np.diag(last[:3, :3].T @ local_cov @ last[:3, :3]), 0.0))
+    if refines:
+        report("refining over all samples of all sweeps")
+        if session.coupling is not None and session.coupling.identify:
+            report("identifying the coupling ratios")
+            session = identify_coupling(declared, refine, (captures_by_joint, links, homes, angles, fits, dh, tool_point,
+                                                   directions), options, warnings)
+            if pose_data is not None:  # the poses' readings through the identified ratios
+                pose_data = load_pose_sets(session, captures, known_links=links)
+        inputs = refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
+                               options, pose_data)
+        refinement = refine_from(inputs, options)
+        masses = chain_masses(nominal) if options.compliance else None
+        if masses is not None and session.payload is not None:   # what the arm carried during the session
+            masses = flange_payload(nominal, masses, *session.payload)
+        if masses is not None:
+            report("testing joint compliance under gravity")
+            compliance, refinement, said = refine_with_compliance(inputs, nominal, masses, options, refinement,
+                                                                  session.payload)
+            warnings += said
+        cross = cross_validated(inputs, refinement, compliance, session.tcp_marker)
+        rows, base, std = refinement.rows, refinement.base, refinement.std
+        covariance = refinement.covariance
+        if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():
+            spread = np.sqrt(np.maximum(np.diag(covariance[refinement.block("base"), refinement.block("base")]), 0.0))
+            base_std = {"rotation_rad": spread[:3], "translation_m": spread[3:]}
+        if session.tcp_marker:
+            last = rows[-1].constant_pose()
+            tool_point = np.linalg.solve(last, np.append(refinement.local[session.tcp_marker], 1.0))[:3]
+            block = refinement.block(session.tcp_marker)
+            if covariance is not None and np.isfinite(covariance[block, block]).all():
+                local_cov = covariance[block, block]
+                tool_std = np.sqrt(np.maximum(np.diag(last[:3, :3].T @ local_cov @ last[:3, :3]), 0.0))
     if refinement is None and session.coupling is not None and session.coupling.identify:
-        warnings.append("coupling: identify is only acted on by the session-wide refinement (fused method, no "
-                        "prismatic joint); every ratio keeps its declared value")
+        warnings.append("coupling: identify is only acted on by the session-wide refinement (fused method); every "
+                        "ratio keeps its declared value")
     report("residuals, verdict, validation")
     calibrated = chain_from_dh(rows, tool_point=tool_point)
     in_order = sorted(session.sweeps, key=lambda s: s.joint)

@@ -7,34 +7,13 @@ knocked-marker test can run; the old loop stopped at 8 and skipped the tests wit
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
-from support import simulated
+from support import knocked_mid_sweep, simulated
 
 import calibrate.arm.refine as refine
 from calibrate.arm.pipeline import calibrate_arm
 from calibrate.arm.verdict import untested_notes
-from calibrate.simulate.arm import smooth_profile
-
-
-def knocked_mid_sweep(sim, label, sweep, shift):
-    """The captures with ``label`` moved by ``shift`` (its link's frame) from the middle of ``sweep`` (0-based) on."""
-    captures = dict(sim.captures)
-    profile = smooth_profile(sim.options.frames)
-    points = dict(sim.marker_points, **{label: sim.marker_points[label] + shift})
-    for i in range(sweep, sim.nominal.n_joints):
-        q = np.tile(sim.home, (profile.size, 1))
-        q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * profile
-        moved = sim.true_marker_positions(q, points)[label] - sim.true_marker_positions(q)[label]
-        name = sim.sweep_file(i)
-        m = list(captures[name].labels).index(label)
-        positions = captures[name].positions.copy()
-        first = profile.size // 2 if i == sweep else 0
-        positions[first:, m] += moved[first:]
-        captures[name] = replace(captures[name], positions=positions)
-    return replace(sim, captures=captures)
 
 
 @pytest.fixture(scope="module")
