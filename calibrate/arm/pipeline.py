@@ -63,6 +63,7 @@ from .sweeps import (
     fit_sweep,
     frame_configurations,
     frame_readings,
+    home_disagreements,
     home_positions,
     load_captures,
     movement,
@@ -395,7 +396,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     for capture in raw.values():
         warnings += list(capture.warnings)
     warnings += scale_warnings
-    warnings += cleaning_warnings(session, notes)
+    warnings += cleaning_warnings(session, notes) + home_disagreements(session, captures_by_joint)
     fits: dict[int, AxisFit] = {}
     reach, registered = coupled_reach(session, options, nominal, captures_by_joint), []
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):

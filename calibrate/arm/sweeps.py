@@ -468,3 +468,42 @@ def moved_with_sweep(session: ArmSession, sweep: Sweep, capture: Capture) -> lis
         return []
     column = coupling.matrix[:, sweep.joint]
     return [k for k in range(len(column)) if k != sweep.joint and column[k] != 0.0]
+
+
+#: a joint's reading at a sweep's first frame farther than this from its declared home is reported (rad, m)
+HOME_DISAGREES_ANGLE, HOME_DISAGREES_TRAVEL = math.radians(0.05), 5e-5
+
+
+def home_disagreements(session: ArmSession, captures: dict[int, Capture]) -> list[str]:
+    """Warnings for declared home readings that the captures' own readings contradict (issue 27).
+
+    Where every capture carries every joint's reading the calibration follows the readings, and a
+    mistyped ``home`` changes nothing, silently; but it would where a capture has none. Each other
+    joint's first reading of a sweep (the sweep starts from home) is compared with the declared home.
+    """
+    coupling = session.coupling
+    home = np.asarray(session.home if coupling is None else coupling.readings(session.home), dtype=float)
+    off: dict[int, list[tuple[int, float]]] = {}
+    for sweep in sorted(session.sweeps, key=lambda s: s.joint):
+        capture = captures[sweep.joint]
+        for k in range(len(home)):
+            if k == sweep.joint:
+                continue
+            values = _channel_readings(session, sweep, capture, k)
+            finite = np.flatnonzero(np.isfinite(values)) if values is not None else np.array([], dtype=int)
+            if not finite.size:
+                continue
+            revolute = session.model.joints[k].kind == REVOLUTE
+            delta = float(values[finite[0]] - home[k])
+            delta = (delta + math.pi) % (2 * math.pi) - math.pi if revolute else delta
+            if abs(delta) > (HOME_DISAGREES_ANGLE if revolute else HOME_DISAGREES_TRAVEL):
+                off.setdefault(k, []).append((sweep.joint, delta))
+    notes = []
+    for k, entries in sorted(off.items()):
+        revolute = session.model.joints[k].kind == REVOLUTE
+        shown = ", ".join(f"{j + 1} ({math.degrees(d):+.3f} deg)" if revolute else f"{j + 1} ({d * 1e3:+.3f} mm)"
+                          for j, d in entries)
+        notes.append(f"joint {k + 1}: its readings at the start of the sweeps of joint(s) {shown} differ from the "
+                     "declared 'home': the calibration follows the readings; check 'home' (it would matter where a "
+                     "capture carries no readings)")
+    return notes

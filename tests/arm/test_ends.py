@@ -115,3 +115,15 @@ def test_a_home_typed_a_few_tenths_of_a_degree_off_is_no_longer_silent(tmp_path)
     wrong = calibrate_arm(_typo(session, 1, math.radians(3.0)), captures=sim.captures)
     assert wrong.verdict.status == "failed"
     assert any("sweep of joint 2 " in r and "contradict the motion" in r for r in wrong.verdict.reasons)
+
+
+def test_a_home_the_readings_contradict_is_a_warning_where_the_readings_rule(tmp_path):
+    """Every capture carries every joint's reading: the calibration follows them and a mistyped home changes
+    nothing, but it is said (it would matter in a capture without readings)."""
+    sim, session = simulated(tmp_path, "ur5", seed=1, noise=0.5e-3, frames=200, readings=True)
+    clean = calibrate_arm(session, captures=sim.captures)
+    assert not any("differ from the declared 'home'" in w for w in clean.warnings)
+    typo = calibrate_arm(_typo(session, 1, math.radians(0.3)), captures=sim.captures)
+    (warning,) = [w for w in typo.warnings if "differ from the declared 'home'" in w]
+    assert warning.startswith("joint 2: its readings at the start of the sweeps of joint(s) 1 (-0.300 deg)")
+    assert tcp_rms(sim, typo) < 1.2 * tcp_rms(sim, clean)
