@@ -154,7 +154,12 @@ class ArmCalibration:
     scale_bar: object | None = None         #: the :class:`calibrate.arm.scale.ScaleReading` the captures were scaled by
 
     def refinement_group_joint(self, group: int) -> int | None:
-        """The 1-based joint swept by the refinement's frame group ``group`` (sweeps in joint order; None: poses)."""
+        """The 1-based joint swept by the refinement's frame group ``group`` (sweeps in joint order, a sweep split
+        at a knock two groups; None: poses)."""
+        frames = getattr(self.refinement, "frames", None)
+        if frames is not None:
+            joint = frames.group_moving(group)
+            return joint + 1 if joint >= 0 else None
         joints = sorted(sweep.joint for sweep in self.session.sweeps)
         return joints[group] + 1 if group < len(joints) else None
 
@@ -457,6 +462,8 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
         inputs = refine_inputs(session, captures_by_joint, links, homes, angles, fits, dh, tool_point, directions,
                                options, pose_data)
         refinement = refine_from(inputs, options)
+        if refinement.frames is not None and refinement.frames is not inputs["frames"]:
+            inputs = dict(inputs, frames=refinement.frames)     # a sweep split where a marker was knocked in it
         masses = chain_masses(nominal) if options.compliance else None
         if masses is not None and session.payload is not None:   # what the arm carried during the session
             masses = flange_payload(nominal, masses, *session.payload)
@@ -489,16 +496,16 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     forward = _forward(calibrated, base, session, captures_by_joint, links, homes, angles) if refinement is None else None
     residuals, forward_rms = residual_table(session, in_order, captures_by_joint, notes, fits, refinement, spans, forward,
                                             angles, compliance)
+    groups = dict(enumerate(refinement.frames.group_names if refinement is not None and refinement.frames is not None
+                            else [where(s) for s in in_order] + list(pose_data.names if pose_data is not None else [])))
     verdict = judge(residuals, rows=rows, nominal_rows=nominal_rows,
                     status=parameter_status(dh.rows, directions, options.thresholds),
-                    extras_notes=freed_extras_notes(refinement, dict(enumerate([where(s) for s in in_order] + list(
-                        pose_data.names if pose_data is not None else [])))) + untested_notes(refinement)
+                    extras_notes=freed_extras_notes(refinement, groups) + untested_notes(refinement)
                     + [drift.reason() for drift in sweep_drifts(refinement, spans, in_order, links, captures_by_joint)],
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],
                     marker_rejections=_marker_rejections(in_order, captures_by_joint, refinement, fits, spans),
-                    failed_notes=scale_failed + contradicted + frame_moves(refinement, dict(enumerate([where(s) for s in in_order] + list(
-                        pose_data.names if pose_data is not None else []))), links),
+                    failed_notes=scale_failed + contradicted + frame_moves(refinement, groups, links),
                     coupled=coupled_joints(session.coupling),
                     deflecting=compliance is not None, tolerance=options.tolerance)
     pose_fit = None

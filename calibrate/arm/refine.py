@@ -30,6 +30,7 @@ from ..estimation.robust import outliers
 from ..estimation.schur import minimise
 from ..kinematics.chain import DHRow
 from .assumptions import _Sums, test_extras
+from .knocks import extras_after_split, knocked_within, split_group
 from .model import KEYS, Extras, FrameSet, Parameters, SessionModel, rows_with
 from .normal import normal_equations
 from .residual import residual_of
@@ -85,6 +86,10 @@ class Refinement:
         more (always True when they were not asked for); False when the rounds ran out first.
     rounds : int
         Rounds of fit, outlier judgement and assumption tests used.
+    frames : FrameSet
+        The frames the result describes: the input's, or with a group split where a marker was knocked in
+        the middle of it (:mod:`calibrate.arm.knocks`; the group numbers of ``offsets`` and ``shifts`` are
+        these frames').
     """
 
     rows: tuple[DHRow, ...]
@@ -111,6 +116,7 @@ class Refinement:
     tests: tuple = ()
     tested: bool = True
     rounds: int = 1
+    frames: FrameSet | None = None      #: the frames fitted: the input's, or with a sweep split at a knock
 
     def block(self, name: str) -> slice:
         """Columns of ``covariance``: "base", "rows", "extras" or a marker label."""
@@ -185,6 +191,8 @@ MAX_ROUNDS = 40
 #: ... and an outlier set that changes by at most this share of its size (or a single sample) has settled: the
 #: assumption tests then run on it rather than waiting for a set that moves by a sample a round
 SETTLED = 0.01
+#: groups split at most where a marker was knocked inside them (:mod:`calibrate.arm.knocks`)
+MAX_SPLITS = 3
 
 #: a sweep's samples of one marker left out beyond this share are a model problem, not outliers (issue 29) ...
 REJECT_CEILING = 0.25
@@ -214,7 +222,8 @@ def with_ceiling(judged: np.ndarray, residual: np.ndarray, finite: np.ndarray, g
 
 
 def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, rejected=None, robust: bool = True,
-               assumptions: bool = True, max_iterations: int = 30, block_frames: int = 2048) -> Refinement:
+               assumptions: bool = True, max_iterations: int = 30, block_frames: int = 2048,
+               splits: int | None = None, extras: Extras = Extras()) -> Refinement:
     """Refine rows, base, marker positions and frame angles over every sample.
 
     Parameters
@@ -244,9 +253,15 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     block_frames : int
         Frames whose dense Jacobian is held in memory at once (static poses, short sweeps); a
         sweep's pieces are up to :data:`~calibrate.arm.moments.RUN_PIECE_FRAMES` frames.
+    splits : int, optional
+        Default ``MAX_SPLITS``: groups that may still be split where a marker was knocked inside them (robust, with the
+        assumption tests); the refinement then runs again on the split frames.
+    extras : Extras
+        Offsets and shifts freed from the start (the split's rerun: those already found, renumbered).
     """
     labels = list(local)
-    model = SessionModel(rows, fixed, frames, marker_links)
+    splits = MAX_SPLITS if splits is None else splits
+    model = SessionModel(rows, fixed, frames, marker_links, extras)
     moving = frames.moving
     theta0 = np.where(moving >= 0, frames.configurations[np.arange(frames.n_frames), np.maximum(moving, 0)], 0.0)
     p = model.parameters(rows, base, np.array([local[label] for label in labels]), theta0)
@@ -289,6 +304,15 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         p, cost, residual, system, used_iterations, converged = solve(model, p, mask, max_iterations=max_iterations,
                                                                       block_frames=block_frames)
         iterations += used_iterations
+    if splits > 0 and robust and assumptions:
+        knocks = knocked_within(model, p, residual, mask, cost / max(3 * int(mask.sum()) - model.G, 1))
+        if knocks:
+            marker, group, at = knocks[0]
+            return refine_arm(rows_with(rows, model.free, p.values), p.base, fixed, split_group(frames, group, at),
+                              marker_links, {name: p.points[m].copy() for m, name in enumerate(labels)}, rejected=found,
+                              robust=robust, assumptions=assumptions, max_iterations=max_iterations,
+                              block_frames=block_frames, splits=splits - 1,
+                              extras=extras_after_split(model.extras, marker, group))
     n_samples = int(mask.sum())
     free_angles = int(system.free.sum())
     dof = max(3 * n_samples - model.G - free_angles, 1)
@@ -313,7 +337,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
                       free=tuple(model.free), labels=tuple(labels), correlation_factor=factor, angles=p.theta.copy(),
                       residual=residual, used=mask, rejected=found, pinned=frames.pinned | (frames.moving < 0),
                       extras=model.extras, offsets=offsets, shifts=shifts,
-                      tests=tuple(tests), tested=tested, rounds=rounds)
+                      tests=tuple(tests), tested=tested, rounds=rounds, frames=frames)
 
 
 def _covariance(schur: np.ndarray, variance: float) -> np.ndarray | None:

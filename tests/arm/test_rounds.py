@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support import knocked_mid_sweep, simulated
+from support import knocked_mid_sweep, simulated, tcp_rms
 
 import calibrate.arm.refine as refine
 from calibrate.arm.pipeline import calibrate_arm
@@ -22,12 +22,29 @@ def knocked(tmp_path_factory):
     return session, knocked_mid_sweep(sim, "TCP", 3, np.array([3e-3, 0.0, 0.0]))
 
 
-def test_a_creeping_outlier_set_is_still_tested_and_the_knock_named(knocked):
+def test_a_creeping_outlier_set_is_still_tested_and_the_knock_named(knocked, monkeypatch):
     session, sim = knocked
+    monkeypatch.setattr(refine, "MAX_SPLITS", 0)          # the rounds alone, without the split at the knock
     calibration = calibrate_arm(session, captures=sim.captures)
     assert calibration.refinement.tested and calibration.refinement.rounds > 8      # the old budget fell short
     assert calibration.verdict.status == "suspect"
     assert any("marker 'TCP' moved" in reason for reason in calibration.verdict.reasons), calibration.verdict.reasons
+
+
+def test_a_marker_knocked_mid_sweep_is_split_there_and_corrected(knocked, tmp_path):
+    """The two shifts a mid-sweep knock leaves (at its sweep and the next) become one, at the frame of the knock
+    (arm/knocks.py): measured 1.0-1.4 times clean on the UR5 and KR6, 1.5-3.8 on the Panda."""
+    session, sim = knocked
+    clean_sim, clean_session = simulated(tmp_path, "ur5", seed=2, noise=0.5e-3, frames=300)
+    clean = calibrate_arm(clean_session, captures=clean_sim.captures)
+    calibration = calibrate_arm(session, captures=sim.captures)
+    (shift,) = calibration.refinement.shifts.items()
+    (label, first), (value, std) = shift
+    assert label == "TCP" and calibration.refinement.frames.group_names[first] == "sweep of joint 4 (joint4.c3d) from frame 150"
+    assert np.abs(value - [3e-3, 0.0, 0.0]).max() < 5 * std.max() + 1e-5
+    assert calibration.refinement_group_joint(first) == 4
+    assert any("moved 2.9" in r or "moved 3.0" in r for r in calibration.verdict.reasons)
+    assert tcp_rms(sim, calibration) < 1.5 * tcp_rms(clean_sim, clean)
 
 
 def test_a_budget_that_runs_out_is_a_reason(knocked, monkeypatch):
@@ -47,3 +64,26 @@ def test_the_untested_note_follows_the_flag():
     Stub.tested = False
     (note,) = untested_notes(Stub())
     assert note.startswith("the session-wide refinement stopped after 3 rounds")
+
+
+def test_the_change_point_of_a_knock_is_exact_without_noise_and_absent_without_one():
+    from calibrate.arm.knocks import change_point, extras_after_split, split_group
+    from calibrate.arm.model import Extras, FrameSet
+
+    T = 120
+    angles = np.linspace(0.0, 2.0, T)
+    rotations = np.stack([np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]) for a in angles])
+    before, after = np.array([1e-3, 0.0, 0.0]), np.array([0.0, 2e-3, 0.0])     # the compromise's two shifts
+    residual = np.where(np.arange(T)[:, None] < 70, -np.einsum("tij,j->ti", rotations, before),
+                        -np.einsum("tij,j->ti", rotations, after))
+    at, gain = change_point(residual, rotations, before, after, np.ones(T, bool))
+    assert at == 70 and gain == pytest.approx((residual ** 2).sum(), rel=1e-12)
+    none, _ = change_point(residual[:15], rotations[:15], before, after, np.ones(15, bool))
+    assert none == -1                                                               # too short to split
+    frames = FrameSet(observations=np.zeros((30, 1, 3)), configurations=np.zeros((30, 1)), moving=np.zeros(30, int),
+                      pinned=np.zeros(30, bool), groups=np.repeat([0, 1, 2], 10), group_names=("a", "b", "c"))
+    split = split_group(frames, 1, 4)
+    assert split.groups.tolist() == [0] * 10 + [1] * 4 + [2] * 6 + [3] * 10
+    assert split.group_names == ("a", "b up to frame 3", "b from frame 4", "c")
+    renumbered = extras_after_split(Extras(offsets=((2, 0),), shifts=((0, 1), (0, 2), (3, 2))), 0, 1)
+    assert renumbered == Extras(offsets=(), shifts=((0, 2), (3, 3)))
