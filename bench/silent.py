@@ -61,6 +61,9 @@ import numpy as np
 
 ROBOTS = ("ur5", "ur10", "panda", "kuka_kr6_r900", "abb_irb120", "stanford_arm")
 SEEDS = (1, 2, 3)
+#: the clean family's robots (the fault families' and two more) and seeds
+CLEAN_ROBOTS = ROBOTS + ("melfa_rv2a", "xarm7")
+CLEAN_SEEDS = SEEDS
 QUICK_ROBOTS, QUICK_SEEDS = ("ur5", "stanford_arm"), (1,)
 METHODS = ("fused", "thesis")
 FRAMES = 300
@@ -72,9 +75,15 @@ LINK_KNOCK = 2e-3                             #: m
 OFF_HOME_SWEEP, OFF_HOME_JOINT, OFF_HOME_DEG = 3, 1, (0.2, 0.5, 2.0)
 DRIFT_SWEEP, DRIFT_MM = 1, (0.2, 0.5, 1.0)
 SCALES = (0.005, 0.01)
+#: the scale bar: two static markers 500 mm apart (tests/arm/test_scale_bar.py's ``with_bar``), as declared
+BAR_MARKERS, BAR_A, BAR_LENGTH = ("BAR1", "BAR2"), np.array([0.6, -0.4, 0.0]), 0.5
+BAR_TOML = '\n[scale_bar]\nmarkers = ["BAR1", "BAR2"]\nlength_mm = 500.0\nstd_mm = 0.01\n'
+#: the clean family's setups: simulator options beside frames (end-effector only: the last link's two markers and TCP)
+SETUPS = {"plain": {}, "readings": {"readings": True},
+          "end-effector only": {"markers_per_link": 0, "last_link_markers": 2}}
 #: a case is silent when ok and its TCP error exceeds both of these
 SILENT_RATIO, SILENT_FLOOR_MM = 1.5, 0.2
-FAMILIES = ("clean", "home typo", "tcp knock", "link knock", "off home", "drift", "scale", "readings")
+FAMILIES = ("clean", "home typo", "tcp knock", "link knock", "off home", "drift", "scale", "scale bar", "readings")
 
 
 class NotApplicable(Exception):
@@ -191,21 +200,52 @@ def scale(s: float):
     return scenario
 
 
+def with_bar(sim, factor: float):
+    """The captures as a capture system off by ``factor`` records them, the bar lying still in each.
+
+    BAR1 at BAR_A, BAR2 BAR_LENGTH along x from it, both with the simulation's noise (drawn from a
+    seeded generator of their own, so the robot's captures are untouched), appended to every capture
+    before the positions are multiplied by ``factor`` (``with_bar`` of tests/arm/test_scale_bar.py)."""
+    rng = np.random.default_rng(2900 + sim.seed)
+    noise = sim.options.noise
+    captures = {}
+    for name, capture in sorted(sim.captures.items()):
+        frames = capture.n_frames
+        bar = np.stack([np.tile(BAR_A, (frames, 1)), np.tile(BAR_A + [BAR_LENGTH, 0.0, 0.0], (frames, 1))], axis=1)
+        positions = np.concatenate([capture.positions, bar + rng.normal(0.0, noise, bar.shape)], axis=1)
+        captures[name] = replace(capture, labels=capture.labels + BAR_MARKERS, positions=positions * factor)
+    return replace(sim, captures=captures)
+
+
+def scale_bar(s: float):
+    """The bar in every capture, then every capture's positions times (1 + s); the session declares the bar."""
+    def scenario(sim, session):
+        if session.scale_bar is None:
+            raise RuntimeError("the scale bar family needs the session with [scale_bar]")
+        return with_bar(sim, 1.0 + s), session
+    return scenario
+
+
 def _typo_name(robot_joints, joint: int, size: float) -> str:
     unit = "deg" if robot_joints[joint] == "revolute" else "mm"
     return f"home typo j{joint + 1} +{size:g} {unit}"
 
 
 def scenarios(family: str, kinds: tuple[str, ...]) -> list[tuple[str, object]]:
-    """(name, scenario) of a family; ``kinds`` the robot's joint kinds (for the names of the typos)."""
+    """(name, scenario) of a family; ``kinds`` the robot's joint kinds (for the names of the typos).
+
+    A scenario None is the clean session itself; the clean family's setups and the scale bar
+    family's clean session are named in CLEAN_NAMES."""
     if family in ("clean",):
         return [("clean", None)]
     if family == "home typo":
         return [(_typo_name(kinds, k, size), home_typo(k, size)) for k in TYPO_JOINTS if k < len(kinds)
                 for size in TYPO_SIZES]
-    if family == "readings":
-        return [("clean (readings)", None)] + [(_typo_name(kinds, k, size) + " (readings)", home_typo(k, size))
-                                               for k in TYPO_JOINTS if k < len(kinds) for size in TYPO_SIZES]
+    if family == "readings":       # the clean session with readings is the clean family's (setup "readings")
+        return [(_typo_name(kinds, k, size) + " (readings)", home_typo(k, size))
+                for k in TYPO_JOINTS if k < len(kinds) for size in TYPO_SIZES]
+    if family == "scale bar":
+        return [("clean (bar)", scale_bar(0.0))] + [(f"scale +{s * 100:g} % (bar)", scale_bar(s)) for s in SCALES]
     if family == "tcp knock":
         return [(f"TCP 3 mm x from mid sweep {TCP_KNOCK_SWEEP + 1}", tcp_knock)]
     if family == "link knock":
@@ -243,28 +283,50 @@ def _calibrate(sim, session, method: str) -> dict:
         return {"status": "crashed", "tcp_mm": None, "reasons": [f"{type(exc).__name__}: {exc}"],
                 "seconds": time.perf_counter() - start}
     seconds = time.perf_counter() - start
+    bar = calibration.scale_bar
     return {"status": calibration.verdict.status, "tcp_mm": _tcp(sim, calibration) * 1e3,
-            "reasons": list(calibration.verdict.reasons), "seconds": seconds}
+            "reasons": list(calibration.verdict.reasons), "seconds": seconds,
+            "scale_factor": None if bar is None else [bar.factor, bar.factor_std]}
+
+
+#: the clean sessions' scenario names: the clean family's setups, and the scale bar family's clean session
+CLEAN_NAMES = {"clean": "plain", "clean (readings)": "readings", "clean (end-effector only)": "end-effector only",
+               "clean (bar)": "bar"}
+
+
+def _setup(family: str) -> str:
+    """The setup a fault family's sessions share with their clean reference."""
+    return {"readings": "readings", "scale bar": "bar"}.get(family, "plain")
 
 
 def run_job(job) -> list[dict]:
-    """Every scenario of one family on one simulated session, both methods."""
+    """Every scenario of one family on one simulated session, both methods (the clean family: each setup)."""
+    robot, seed, family = job
+    if family == "clean":
+        return [row for setup, changes in SETUPS.items() for row in _run(robot, seed, family, setup, changes)]
+    return _run(robot, seed, family, _setup(family), SETUPS.get(_setup(family), {}))
+
+
+def _run(robot: str, seed: int, family: str, setup: str, changes: dict) -> list[dict]:
     from calibrate.io.session import load_arm_session
     from calibrate.kinematics.chain import load_model
     from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
 
-    robot, seed, family = job
     nominal = load_model(robot)
-    options = ArmSimulationOptions(frames=FRAMES, readings=family == "readings")
+    options = ArmSimulationOptions(frames=FRAMES, **changes)
     sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, seed=seed, options=options)
     kinds = tuple(j.kind for j in nominal.joints)
+    named = [(name if setup == "plain" else f"clean ({setup})", scenario) for name, scenario in scenarios(family, kinds)] \
+        if family == "clean" else scenarios(family, kinds)
     rows = []
     with tempfile.TemporaryDirectory() as folder:
-        write_arm_session(sim, folder)
+        toml = write_arm_session(sim, folder)
+        if setup == "bar":         # the session declares the bar: appended to session.toml, loaded again
+            toml.write_text(toml.read_text() + BAR_TOML)
         session = load_arm_session(folder)
-        for name, scenario in scenarios(family, kinds):
-            base = {"robot": robot, "seed": seed, "family": family, "scenario": name,
-                    "readings": options.readings, "clean": scenario is None}
+        for name, scenario in named:
+            base = {"robot": robot, "seed": seed, "family": family, "scenario": name, "setup": setup,
+                    "readings": options.readings, "clean": name in CLEAN_NAMES}
             try:
                 sim2, session2 = (sim, session) if scenario is None else scenario(sim, session)
             except NotApplicable as exc:
@@ -285,10 +347,10 @@ def _worker_init() -> None:
 # --- tables -----------------------------------------------------------------------------------------------------------
 
 def mark_silent(rows: list[dict]) -> None:
-    """Each row's clean error (same robot, seed, method, readings) and whether it is silent, in place."""
-    clean = {(r["robot"], r["seed"], r["method"], r["readings"]): r["tcp_mm"] for r in rows if r["clean"]}
+    """Each row's clean error (same robot, seed, method, setup) and whether it is silent, in place."""
+    clean = {(r["robot"], r["seed"], r["method"], r["setup"]): r["tcp_mm"] for r in rows if r["clean"]}
     for r in rows:
-        c = clean.get((r["robot"], r["seed"], r["method"], r["readings"]))
+        c = clean.get((r["robot"], r["seed"], r["method"], r["setup"]))
         r["clean_tcp_mm"] = c
         r["ratio"] = None if c is None or r["tcp_mm"] is None else r["tcp_mm"] / c
         r["silent"] = bool(r["status"] == "ok" and c is not None and r["tcp_mm"] is not None and not r["clean"]
@@ -312,7 +374,7 @@ def grouped(rows: list[dict]) -> list[dict]:
         key = (r["family"], r["robot"], r["scenario"], r["method"])
         if key not in keys:
             keys.append(key)
-    keys.sort(key=lambda k: (order[k[0]], ROBOTS.index(k[1]), METHODS.index(k[3])))
+    keys.sort(key=lambda k: (order[k[0]], CLEAN_ROBOTS.index(k[1]), METHODS.index(k[3])))
     out = []
     for family, robot, scenario, method in keys:
         group = [r for r in rows
@@ -370,16 +432,25 @@ def print_summary(rows: list[dict], robots) -> None:
                 sub = [r for r in mine if robot is None or r["robot"] == robot]
                 cells.append(f"{sum(r['silent'] for r in sub)}/{len(sub)}" if sub else "-")
             print(f"| {family} | {method} | " + " | ".join(cells) + " |")
-    print("\nfalse alarms (clean sessions not ok):")
-    for readings in (False, True):
+    print("\nfalse alarms (clean sessions not ok; refused counted apart):")
+    for setup in (*SETUPS, "bar"):
         for method in METHODS:
-            clean = [r for r in rows if r["clean"] and r["readings"] == readings and r["method"] == method]
+            clean = [r for r in rows if r["clean"] and r["setup"] == setup and r["method"] == method]
             if not clean:
                 continue
-            alarms = [r for r in clean if r["status"] != "ok"]
-            print(f"- {'with' if readings else 'without'} readings, {method}: {len(alarms)} of {len(clean)}"
+            alarms = [r for r in clean if r["status"] not in ("ok", "refused")]
+            refused = [r for r in clean if r["status"] == "refused"]
+            sessions = len({(r["robot"], r["seed"]) for r in clean})
+            robots_seen = len({r["robot"] for r in clean})
+            print(f"- {setup}, {method}: {len(alarms)} of {len(clean)} ({robots_seen} robots, {sessions} sessions)"
+                  + (f", {len(refused)} refused" if refused else "")
                   + "".join(f"\n  - {r['robot']} seed {r['seed']}: {r['status']}: {'; '.join(r['reasons'])[:200]}"
-                            for r in alarms))
+                            for r in alarms + refused))
+    for method in METHODS:
+        clean = [r for r in rows if r["clean"] and r["method"] == method]
+        if clean:
+            print(f"- every clean session, {method}: {sum(r['status'] not in ('ok', 'refused') for r in clean)} of "
+                  f"{len(clean)} not ok, {sum(r['status'] == 'refused' for r in clean)} refused")
     crashed = [r for r in rows if r["status"] == "crashed"]
     if crashed:
         print("\ncrashed:")
@@ -394,9 +465,11 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, default=None, help="also write every row (one per seed) as JSON")
     args = parser.parse_args(argv)
     robots, seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (ROBOTS, SEEDS)
+    clean_robots, clean_seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (CLEAN_ROBOTS, CLEAN_SEEDS)
     # the long families first, so the two workers finish together
     jobs = [(robot, seed, family) for family in ("readings", "home typo", "off home", "drift", "link knock", "scale",
-                                                 "tcp knock", "clean") for robot in robots for seed in seeds]
+                                                 "scale bar", "tcp knock") for robot in robots for seed in seeds]
+    jobs += [(robot, seed, "clean") for robot in clean_robots for seed in clean_seeds]
     start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs, initializer=_worker_init) as pool:
@@ -407,12 +480,13 @@ def main(argv=None) -> int:
             print(f"[{done}/{len(jobs)} {time.perf_counter() - start:6.0f} s] {robot} seed {seed}: {family}",
                   file=sys.stderr, flush=True)
     mark_silent(rows)
-    rows.sort(key=lambda r: (FAMILIES.index(r["family"]), ROBOTS.index(r["robot"]), r["scenario"], r["seed"],
+    rows.sort(key=lambda r: (FAMILIES.index(r["family"]), CLEAN_ROBOTS.index(r["robot"]), r["scenario"], r["seed"],
                              METHODS.index(r["method"])))
     lines = grouped(rows)
     elapsed = time.perf_counter() - start
-    print(f"robots {', '.join(robots)}; seeds {', '.join(map(str, seeds))}; {FRAMES} frames per sweep; "
-          f"{args.jobs} workers; {elapsed:.0f} s")
+    print(f"robots {', '.join(robots)}; seeds {', '.join(map(str, seeds))}; clean sessions: robots "
+          f"{', '.join(clean_robots)}, seeds {', '.join(map(str, clean_seeds))}, setups {', '.join(SETUPS)}; "
+          f"{FRAMES} frames per sweep; {args.jobs} workers; {elapsed:.0f} s")
     print_tables(lines)
     print_summary(rows, robots)
     if args.json:

@@ -59,7 +59,12 @@ SHAPE = {
     "swaps": Optional([{"joint": int, "markers": Length(2, str), "frames": Length(2, int)}]),
     "warnings": Optional([str]),
     "inputs": Optional([{"file": str, "sha256": str}]),
+    "schema": Optional(str),
+    "home": Optional([NUMBER]),
+    "joint_units": Optional(str),
+    "coupling": Optional(Nullable({"matrix": [[NUMBER]], "offset": [NUMBER]})),
 }
+JOINT_TYPES, JOINT_UNITS = ("revolute", "prismatic"), ("deg", "rad")
 
 
 def check_calibration_document(document, name: str, *, error=CalibrationError) -> None:
@@ -72,6 +77,24 @@ def check_calibration_document(document, name: str, *, error=CalibrationError) -
     if len(joints) != len(nominal) or not joints:
         raise error(f"{name}: joints has {len(joints)} rows and nominal_joints {len(nominal)}; expected the same "
                     "number, at least one")
+    n = len(joints)
+    if document.get("schema", SCHEMA) != SCHEMA:
+        raise error(f"{name}: schema {document['schema']!r}; this version reads {SCHEMA!r}")
+    for j, joint in enumerate(joints):
+        if joint["type"] not in JOINT_TYPES:
+            raise error(f"{name}: joints[{j}].type is {joint['type']!r}; expected one of {', '.join(JOINT_TYPES)}")
+        limits = joint.get("limits")
+        if limits is not None and not limits[0] <= limits[1]:
+            raise error(f"{name}: joints[{j}].limits is {limits}; expected [lower, upper] with lower <= upper")
+    if "home" in document and len(document["home"]) != n:
+        raise error(f"{name}: home has {len(document['home'])} values; expected one per joint ({n})")
+    if document.get("joint_units", "deg") not in JOINT_UNITS:
+        raise error(f"{name}: joint_units is {document['joint_units']!r}; expected one of {', '.join(JOINT_UNITS)}")
+    coupling = document.get("coupling")
+    if coupling is not None and (len(coupling["matrix"]) != n or any(len(row) != n for row in coupling["matrix"])
+                                 or len(coupling["offset"]) != n):
+        raise error(f"{name}: coupling.matrix is {len(coupling['matrix'])} rows (offset {len(coupling['offset'])}); "
+                    f"expected {n} x {n} and {n} values for the {n} joints")
 
 
 def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import CalibrationError
 from ..kinematics.geometry import rpy_from_matrix
+from ..paths import read_text
 
 
 class CompensationError(CalibrationError, ValueError):
@@ -59,15 +60,17 @@ class Table:
         return out
 
 
+#: the largest program or target table read, bytes
+TABLE_LIMIT = 256 << 20
+
+
 def read_table(path) -> Table:
     """Read a CSV table with a header line; ``#`` lines and blank lines are skipped."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError as exc:
-        raise CompensationError(f"{path}: no such file") from exc
-    except (UnicodeDecodeError, OSError) as exc:
-        raise CompensationError(f"{path}: cannot be read as UTF-8 text ({exc})") from exc
+    if not path.exists() and not path.is_symlink():
+        raise CompensationError(f"{path}: no such file")
+    text = read_text(path, error=CompensationError, what="a CSV table of joint values or targets (UTF-8 text)",
+                     limit=TABLE_LIMIT)
     header, cells, lines, labels = None, [], [], ()
     for number, fields in _csv_lines(text):
         if header is None:

@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..documents import TOML_LIMIT, loads_toml
 from ..errors import CalibrationError
+from ..paths import read_text
 
 PASS, FAIL, NOT_JUDGED = "PASS", "FAIL", "NOT JUDGED"
 #: a value this close to its limit (relative) is at the limit, and passes: mm in the file, m inside
@@ -125,12 +126,10 @@ def load_spec(path: str | os.PathLike) -> Spec:
     from ..io.files import sha256_of
 
     path = Path(path)
-    try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise SpecError(f"{path}: no such spec file") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SpecError(f"{path}: not valid TOML ({exc})") from exc
+    if not path.exists() and not path.is_symlink():
+        raise SpecError(f"{path}: no such spec file")
+    what = "a spec file (TOML text)"
+    document = loads_toml(read_text(path, error=SpecError, what=what, limit=TOML_LIMIT), path, error=SpecError, what=what)
     unknown = set(document) - _TOP_KEYS
     if unknown:
         raise SpecError(f"{path}: {', '.join(sorted(unknown))}: unknown key; expected {', '.join(sorted(_TOP_KEYS))}")

@@ -21,15 +21,16 @@ Angles are ``theta1..theta4`` per frame, radians; theta = 0 is the extended fing
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from ..documents import TOML_LIMIT, loads_toml
 from ..errors import ModelError
 from ..kinematics.geometry import matrix_from_xyz, transform
+from ..paths import read_text
 
 ALPHA = (math.pi / 2, 0.0, 0.0, 0.0)
 #: links that carry m1, m2, m3 (their DH frame: 2, 3, 4)
@@ -140,10 +141,8 @@ def load_hand_toml(path) -> HandModel:
     Lengths in mm and angles in degrees in the file; SI in the returned model.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ModelError(f"{path}: cannot read the hand description: {exc}") from exc
+    what = "a hand description (TOML text)"
+    data = loads_toml(read_text(path, error=ModelError, what=what, limit=TOML_LIMIT), path, error=ModelError, what=what)
     dorsum = data.get("dorsum")
     if not isinstance(dorsum, dict) or set(dorsum) != {"l_mm", "r_mm", "u_mm"}:
         raise ModelError(f"{path}: [dorsum]: expected l_mm, r_mm, u_mm")

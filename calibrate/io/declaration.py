@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from pathlib import Path
 
+from ..documents import loads_toml
 from ..errors import SessionError
 from ..paths import MIB, file_problem, is_inside, read_text
 
@@ -42,10 +42,7 @@ def read_toml(path, name: str, what: str) -> tuple[Path, dict]:
     if problem:
         raise SessionError(f"{path}: {problem}; expected a {what} file (a {what} is a folder with {name})")
     text = read_text(path, error=SessionError, what=f"a {what} file (TOML text)", limit=TOML_LIMIT)
-    try:
-        return path, tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SessionError(f"{path}: not valid TOML ({exc})") from None
+    return path, loads_toml(text, path, error=SessionError, what=f"a {what} file")
 
 
 def check_keys(path: Path, where: str, table: dict, allowed: set[str], required=None) -> None:

@@ -28,7 +28,9 @@ from typing import Iterator
 
 import numpy as np
 
+from ..documents import JSON_LIMIT, loads_json
 from ..errors import CalibrationError, InternalError, OutputError
+from ..paths import read_text
 
 
 def _umask() -> int:
@@ -480,21 +482,17 @@ def sha256_of(path: str | os.PathLike) -> str:
 def read_json_document(out, name: str, producer: str, *, error=CalibrationError) -> tuple[Path, dict]:
     """Read the JSON object ``name`` of an output folder (or the file itself); ``error`` when unreadable.
 
-    Refuses a file that is missing, not UTF-8, not JSON, or JSON whose top level is not an object.
+    Refuses a file that is missing, not a regular file (a FIFO would hang the reader), over
+    :data:`calibrate.documents.JSON_LIMIT`, not UTF-8, not JSON (nesting, huge integers and NaN
+    literals included: :func:`calibrate.documents.loads_json`), or JSON whose top level is not an object.
     """
     path = Path(out)
     if path.is_dir() or not path.suffix:
         path = path / name
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise error(f"{path}: no such file; expected the output folder of {producer} (run {producer} first)") from exc
-    except IsADirectoryError as exc:
-        raise error(f"{path}: is a folder; expected the {name} written by {producer}") from exc
-    except OSError as exc:
-        raise error(f"{path}: cannot be read ({exc.strerror or exc})") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise error(f"{path}: not valid JSON ({exc})") from exc
+    if not path.exists() and not path.is_symlink():
+        raise error(f"{path}: no such file; expected the output folder of {producer} (run {producer} first)")
+    what = f"the {name} written by {producer}"
+    document = loads_json(read_text(path, error=error, what=what, limit=JSON_LIMIT), path, error=error, what=what)
     if not isinstance(document, dict):
         raise error(f"{path}: expected a JSON object (the {name} written by {producer}), found a JSON "
                     f"{type(document).__name__.replace('list', 'array').replace('str', 'string')}")

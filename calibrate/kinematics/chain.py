@@ -24,13 +24,13 @@ import math
 import os
 import site
 import sys
-import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from ..documents import loads_toml
 from ..errors import ModelError
 from ..paths import MIB, file_problem, read_text
 from .coupling import Coupling, coupling_from_toml
@@ -312,10 +312,7 @@ def load_dh_toml(path: str | os.PathLike) -> SerialChain:
 def dh_chain_from_text(text: str, path: str | os.PathLike = "<DH table>") -> SerialChain:
     """A chain from the text of a DH table file (:func:`load_dh_toml`); ``path`` names it in messages."""
     path = Path(path)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"{path}: not valid TOML ({exc})") from None
+    doc = loads_toml(text, path, error=ModelError, what="a DH table")
     unknown = set(doc) - _DH_TOP_KEYS
     if unknown:
         raise ModelError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_DH_TOP_KEYS))}")

@@ -189,6 +189,14 @@ def _damaged(document, edit):
     (lambda d: d.update(markers=[]), "markers: expected an object, found an array of 0"),
     (lambda d: d["nominal_joints"].pop(), "joints has 6 rows and nominal_joints 5"),
     (lambda d: d.update(format=2), "format 2; this version reads format 1"),
+    # issue 31: what report accepted and validate or compensate then crashed on or misread
+    (lambda d: d["home"].__setitem__(0, float("nan")), r"home\[0\]: expected a number"),
+    (lambda d: d.update(home=[0.0]), "home has 1 values; expected one per joint"),
+    (lambda d: d["joints"][0].update(limits=[1.0, -1.0]), r"joints\[0\]\.limits is \[1\.0, -1\.0\]; expected"),
+    (lambda d: d["joints"][0].update(type="spherical"), r"joints\[0\]\.type is 'spherical'; expected one of revolute"),
+    (lambda d: d.update(joint_units="grad"), "joint_units is 'grad'; expected one of deg, rad"),
+    (lambda d: d.update(schema="urn:other:2"), "schema 'urn:other:2'; this version reads"),
+    (lambda d: d.update(coupling={"matrix": [[1, 0], [0, 1]], "offset": [0, 0]}), "coupling.matrix is 2 rows"),
 ])
 def test_report_refuses_a_damaged_calibration_json_in_one_line(tmp_path, document, edit, message):
     out = _old_out(tmp_path)
