@@ -119,6 +119,7 @@ def home_typo(joint: int, size: float):
         home[joint] += delta
         sweeps = tuple(replace(s, start=s.start + delta) if s.joint == joint else s for s in session.sweeps)
         return sim, replace(session, home=home, sweeps=sweeps)
+    scenario.typed_joint = joint          # its sweep's end check is the typo's one redundancy: kept in the row
     return scenario
 
 
@@ -204,9 +205,10 @@ def with_bar(sim, factor: float):
     """The captures as a capture system off by ``factor`` records them, the bar lying still in each.
 
     BAR1 at BAR_A, BAR2 BAR_LENGTH along x from it, both with the simulation's noise (drawn from a
-    seeded generator of their own, so the robot's captures are untouched), appended to every capture
-    before the positions are multiplied by ``factor`` (``with_bar`` of tests/arm/test_scale_bar.py)."""
-    rng = np.random.default_rng(2900 + sim.seed)
+    generator of their own seeded by the seed and the robot, so the robot's captures are untouched and
+    each robot's bar draws its own noise), appended to every capture before the positions are
+    multiplied by ``factor`` (``with_bar`` of tests/arm/test_scale_bar.py)."""
+    rng = np.random.default_rng([2900 + sim.seed, CLEAN_ROBOTS.index(sim.robot)])
     noise = sim.options.noise
     captures = {}
     for name, capture in sorted(sim.captures.items()):
@@ -284,9 +286,11 @@ def _calibrate(sim, session, method: str) -> dict:
                 "seconds": time.perf_counter() - start}
     seconds = time.perf_counter() - start
     bar = calibration.scale_bar
+    # each sweep's end check (sweeps without per-frame readings): joint (1-based), end error, its std (rad or m), frames
+    ends = [[r.joint, r.end_error, r.end_std, r.end_frames] for r in calibration.residuals if r.end_error is not None]
     return {"status": calibration.verdict.status, "tcp_mm": _tcp(sim, calibration) * 1e3,
             "reasons": list(calibration.verdict.reasons), "seconds": seconds,
-            "scale_factor": None if bar is None else [bar.factor, bar.factor_std]}
+            "scale_factor": None if bar is None else [bar.factor, bar.factor_std], "ends": ends}
 
 
 #: the clean sessions' scenario names: the clean family's setups, and the scale bar family's clean session
@@ -334,7 +338,15 @@ def _run(robot: str, seed: int, family: str, setup: str, changes: dict) -> list[
                          for m in METHODS]
                 continue
             for method in METHODS:
-                rows.append(dict(base, method=method, **_calibrate(sim2, session2, method)))
+                row = dict(base, method=method, **_calibrate(sim2, session2, method))
+                typed = getattr(scenario, "typed_joint", None)
+                if typed is not None:     # the typed joint's end check, deg or mm (None with per-frame readings)
+                    unit = 180.0 / math.pi if kinds[typed] == "revolute" else 1e3
+                    found = [e for e in row.get("ends", []) if e[0] == typed + 1]
+                    row["typo_end"] = None if not found else {
+                        "error": found[0][1] * unit, "std": None if found[0][2] is None else found[0][2] * unit,
+                        "frames": found[0][3], "unit": "deg" if kinds[typed] == "revolute" else "mm"}
+                rows.append(row)
     return rows
 
 
@@ -451,6 +463,34 @@ def print_summary(rows: list[dict], robots) -> None:
         if clean:
             print(f"- every clean session, {method}: {sum(r['status'] not in ('ok', 'refused') for r in clean)} of "
                   f"{len(clean)} not ok, {sum(r['status'] == 'refused' for r in clean)} refused")
+    typos = [r for r in rows if r["silent"] and r.get("typo_end") and r["method"] == "fused"]
+    if typos:
+        print("\nsilent home typos (fused): the typed joint's end check (error, std, sigmas, frames of its final dwell; "
+              "suspect beyond max(0.05 deg or 0.05 mm, 5 sigma))")
+        for r in typos:
+            e = r["typo_end"]
+            sigmas = "-" if not e["std"] else f"{abs(e['error']) / e['std']:.1f}"
+            std = "-" if e["std"] is None else f"{e['std']:.3f}"
+            print(f"- {r['robot']} seed {r['seed']}: {r['scenario']}: TCP {r['tcp_mm']:.3f} mm (clean {r['clean_tcp_mm']:.3f});"
+                  f" end {e['error']:+.3f} +- {std} {e['unit']} ({sigmas} sigma), {e['frames']} frame(s)")
+    barred = [r for r in rows if r["setup"] == "bar" and r.get("scale_factor")]
+    if barred:
+        plain = {(r["robot"], r["seed"], r["method"]): r["tcp_mm"] for r in rows if r["clean"] and r["setup"] == "plain"}
+        print("\nscale bar: the factor found against the truth 1 / (1 + s), in its sigmas; the clean session with the "
+              "bar against the one without (same robot, seed, method):")
+        for name in dict.fromkeys(r["scenario"] for r in barred):
+            mine = [r for r in barred if r["scenario"] == name]
+            s = 0.0 if name == "clean (bar)" else float(name.split("+")[1].split()[0]) / 100
+            z = [(r["scale_factor"][0] - 1 / (1 + s)) / r["scale_factor"][1] for r in mine]
+            sd = [r["scale_factor"][1] for r in mine]
+            print(f"- {name}: (factor - truth) / sigma {min(z):+.2f} to {max(z):+.2f}, sigma {min(sd):.2e} to "
+                  f"{max(sd):.2e} ({len(mine)} calibrations)")
+        for method in METHODS:
+            ratios = [r["tcp_mm"] / plain[(r["robot"], r["seed"], method)] for r in barred
+                      if r["clean"] and r["method"] == method and plain.get((r["robot"], r["seed"], method))
+                      and r["tcp_mm"] is not None]
+            if ratios:
+                print(f"- clean (bar) / clean TCP, {method}: {min(ratios):.2f} to {max(ratios):.2f}")
     crashed = [r for r in rows if r["status"] == "crashed"]
     if crashed:
         print("\ncrashed:")

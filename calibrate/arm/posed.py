@@ -114,8 +114,9 @@ def load_pose_sets(session, captures: dict | None = None, *, known_links: dict |
         where = f"poses {k} ({name})"
         capture = captures.get(name) or read_capture(pose_set.source)
         count = len(pose_set.poses)
-        if capture.n_frames < count:
-            raise SessionError(f"{session.path}: {where}: {count} poses but only {capture.n_frames} frames or rows")
+        if capture.n_frames != count:   # frame or row k shows pose k: a pose missing or extra shifts every later one
+            raise SessionError(f"{session.path}: {where}: {count} poses but {capture.n_frames} frames or rows; expected "
+                               "one frame or row per pose, in order")
         declared = _declared_links(session, pose_set, where)
         own = {label for labels in pose_set.markers.values() for label in labels} | (
             {pose_set.tcp_marker} if pose_set.tcp_marker else set())
@@ -436,6 +437,43 @@ def pose_effect(data: PoseData, refinement, verdict: Verdict, first: int, links:
     return fit, combined_verdict(verdict, failed, suspect), None
 
 
+#: observations (3 per sample) per estimated parameter below which static poses cannot judge their own fit
+MIN_OBSERVATIONS_PER_PARAMETER = 1.5
+
+
+def too_few_poses(nominal, nominal_rows, fixed, undetermined, refinement, labels, links, frames) -> list[str]:
+    """Failed reasons of a static-pose calibration whose poses cannot determine what they should (issue 31).
+
+    The parameters the poses leave undetermined beyond those no pose design determines (random
+    configurations within the joint limits: :func:`calibrate.arm.poses.structurally_undetermined`) are
+    kept at the nominal's values unchecked, and fewer than ``MIN_OBSERVATIONS_PER_PARAMETER``
+    observations per estimated parameter leave no residual to judge the fit by: either is a model the
+    data do not support (the TIAGo file cut to 2 postures was ok at 234 mm held out).
+    """
+    from .poses import STRUCTURAL_POSES, structurally_undetermined
+
+    rng = np.random.default_rng(0)
+    lower = np.array([j.limits[0] if j.limits else -np.pi for j in nominal.joints], dtype=float)
+    upper = np.array([j.limits[1] if j.limits else np.pi for j in nominal.joints], dtype=float)
+    configurations = rng.uniform(lower, upper, (STRUCTURAL_POSES, len(lower)))
+    local = np.array([refinement.local[label] for label in labels])
+    structural = structurally_undetermined(nominal_rows, fixed, links, local, refinement.base, configurations)
+    missing = sorted(set(undetermined) - structural)
+    failed = []
+    poses = int(np.count_nonzero(frames.moving < 0))
+    if missing:
+        failed.append(f"the {poses} poses leave {len(missing)} parameter(s) undetermined that more or more varied poses "
+                      f"would determine ({', '.join(f'{key}{j + 1}' for j, key in missing)}): they stay at the nominal's "
+                      "values, unchecked; add poses that move every joint over its range")
+    estimated = 6 + len(refinement.free) + 3 * len(labels)
+    observations = 3 * refinement.samples
+    if observations < MIN_OBSERVATIONS_PER_PARAMETER * estimated:
+        failed.append(f"{observations} observations ({refinement.samples} marker samples) for {estimated} estimated "
+                      f"parameters: fewer than {MIN_OBSERVATIONS_PER_PARAMETER:g} per parameter leave no residual to judge "
+                      "the fit by; add poses")
+    return failed
+
+
 def pose_calibration(session, options, data: PoseData, nominal, progress, captures: dict | None = None) -> dict:
     """The fields of an :class:`calibrate.arm.pipeline.ArmCalibration` of static poses alone.
 
@@ -480,6 +518,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress, captur
         base_std = {"rotation_rad": spread[:3], "translation_m": spread[3:]}
     residuals, flagged, rigid = pose_residuals(refinement, data, labels, links, 0)
     failed, suspect = pose_verdict(residuals, flagged, rigid)
+    failed = failed + too_few_poses(nominal, nominal_rows, fixed, undetermined, refinement, labels, links, frames)
     rows_verdict = judge([], rows=rows, nominal_rows=nominal_rows, status=status)
     verdict = combined_verdict(rows_verdict, failed, suspect)
     chain = chain_from_dh(rows, tool_point=tool_point)

@@ -127,3 +127,18 @@ def fit_poses(rows, fixed, frames: FrameSet, marker_links, labels, *, robust: bo
     refinement = refine_arm(rows, base, set(fixed) | undetermined, frames, marker_links, dict(zip(labels, local)),
                             robust=robust, assumptions=False, max_iterations=max_iterations)
     return refinement, undetermined
+
+
+#: random configurations the structural identifiability is judged at: what any pose design could determine
+STRUCTURAL_POSES = 60
+
+
+def structurally_undetermined(rows, fixed, marker_links, local, base, configurations) -> set[tuple[int, str]]:
+    """The DH parameters no set of static poses of these markers determines: :func:`identifiable` at
+    ``configurations`` (K, n), random ones within the joint limits; what the session's own poses leave
+    beyond this set, more or more varied poses would determine (issue 31)."""
+    count = len(configurations)
+    frames = FrameSet(observations=np.zeros((count, len(marker_links), 3)), configurations=np.asarray(configurations),
+                      moving=np.full(count, -1), pinned=np.ones(count, dtype=bool), groups=np.zeros(count, dtype=int),
+                      group_names=("poses",))
+    return identifiable(rows, fixed, frames, marker_links, local, base, np.zeros(count))

@@ -359,8 +359,9 @@ def validate_poses(robot: CalibratedRobot, source, tolerance: Tolerance = Tolera
                 raise ValidationInputError(f"{session.path}: no [validation] table or [[poses]] with held-out poses")
             captures = [read_capture(pose_set.source) for pose_set in sets]
             for pose_set, capture in zip(sets, captures):
-                if capture.n_frames < len(pose_set.poses):
-                    raise ValidationInputError(f"{capture.name}: {len(pose_set.poses)} poses but {capture.n_frames} frames")
+                if capture.n_frames != len(pose_set.poses):
+                    raise ValidationInputError(f"{capture.name}: {len(pose_set.poses)} poses but {capture.n_frames} frames; "
+                                               "expected one frame per pose, in order")
             readings = [session.coupling.physical(p.poses) if session.coupling is not None else p.poses for p in sets]
             if readings[0].shape[1] != len(robot.rows):
                 raise ValidationInputError(f"{session.path}: poses have {readings[0].shape[1]} readings, the robot "
@@ -391,8 +392,9 @@ def validate_poses(robot: CalibratedRobot, source, tolerance: Tolerance = Tolera
                           "max_m": max(m["max_m"] for m in markers.values()), "poses": len(poses)})
     if poses.shape[1] != len(robot.rows):
         raise ValidationInputError(f"{source}: poses have {poses.shape[1]} readings, the robot {len(robot.rows)} joints")
-    if capture.n_frames < len(poses):
-        raise ValidationInputError(f"{capture.name}: {len(poses)} poses but {capture.n_frames} frames")
+    if capture.n_frames != len(poses):
+        raise ValidationInputError(f"{capture.name}: {len(poses)} poses but {capture.n_frames} frames; expected one "
+                                   "frame per pose, in order")
     try:
         measured = capture.marker(robot.tcp_marker)[:len(poses)]
     except KeyError as exc:
@@ -510,8 +512,9 @@ def validation_errors(session: ArmSession, chain: SerialChain, base: np.ndarray,
     """
     label = session.tcp_marker
     poses = session.validation.poses
-    if capture.n_frames < len(poses):
-        raise FitError(f"{capture.name}: {len(poses)} validation poses but only {capture.n_frames} frames")
+    if capture.n_frames != len(poses):
+        raise FitError(f"{capture.name}: {len(poses)} validation poses but {capture.n_frames} frames; expected one frame "
+                       "per pose, in order (a pose deleted from the list shifts every later one onto the wrong frame)")
     measured = capture.marker(label)[:len(poses)]
     calibrated = (base @ chain.tool_pose(poses if deflected is None else deflected(poses)))[:, :3, 3]
     nominal = (base @ nominal_chain.tool_pose(poses))[:, :3, 3]

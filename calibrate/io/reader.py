@@ -8,7 +8,21 @@ from pathlib import Path
 from ..errors import CaptureFormatError
 from .c3d import read_c3d, read_c3ds
 from .capture import Capture
-from .table import TABLE_SUFFIXES, TableSource, read_table
+from .table import TABLE_SUFFIXES, WORKSPACE, TableSource, read_table
+
+
+def _within_workspace(capture: Capture, path) -> Capture:
+    """The capture, refused when a marker sample lies beyond ``WORKSPACE`` of the origin (a corrupt value: no
+    capture volume reaches it, and it would overflow the fits' sums)."""
+    import numpy as np
+
+    far = np.abs(np.nan_to_num(capture.positions, nan=0.0)) > WORKSPACE
+    if far.any():
+        frame, marker, axis = (int(i[0]) for i in np.nonzero(far))
+        raise CaptureFormatError(f"{path}: frame {frame + 1}, marker '{capture.labels[marker]}': coordinate "
+                                 f"{'xyz'[axis]} is {capture.positions[frame, marker, axis]:.3g} m, beyond {WORKSPACE:g} m "
+                                 "of the capture origin; expected a position in the capture volume (a corrupt file?)")
+    return capture
 
 
 def read_capture(source: str | os.PathLike | TableSource, *, allow_truncated: bool = False) -> Capture:
@@ -35,7 +49,7 @@ def read_capture(source: str | os.PathLike | TableSource, *, allow_truncated: bo
     if path.suffix.lower() in TABLE_SUFFIXES:
         raise CaptureFormatError(f"{path}: a table is read through its declaration ([tables.<name>] in session.toml "
                                  "says its columns and units); expected a C3D file here, or a session's sweep or poses")
-    return read_c3d(path, allow_truncated=allow_truncated)
+    return _within_workspace(read_c3d(path, allow_truncated=allow_truncated), path)
 
 
 def read_captures(sources, *, allow_truncated: bool = False) -> list[Capture]:
@@ -53,5 +67,5 @@ def read_captures(sources, *, allow_truncated: bool = False) -> list[Capture]:
         else:
             c3d.append(k)
     for k, capture in zip(c3d, read_c3ds([sources[k] for k in c3d], allow_truncated=allow_truncated)):
-        out[k] = capture
+        out[k] = _within_workspace(capture, sources[k])
     return out

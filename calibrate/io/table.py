@@ -130,6 +130,11 @@ class TableSource:
         return self.path.name if self.select is None else f"{self.path.name} (rows of sweep {self.select})"
 
 
+#: a marker coordinate farther than this from the capture origin (m) is a corrupt cell, not a position: no
+#: motion-capture volume or laser tracker reaches it, and a 1e300 would overflow the fits' sums
+WORKSPACE = 100.0
+
+
 def _fail(source: TableSource, message: str) -> CaptureFormatError:
     return CaptureFormatError(f"{source.path}: {message} (table '{source.layout.name}' of the session)")
 
@@ -277,6 +282,13 @@ def read_table(source: TableSource) -> Capture:
         for axis in range(3):
             positions[:, m, axis] = np.frombuffer(coordinates[3 * m + axis], dtype=float)
     positions *= layout.length_scale
+    far = np.abs(np.nan_to_num(positions, nan=0.0)) > WORKSPACE
+    if far.any():
+        row, m, axis = (int(i[0]) for i in np.nonzero(far))
+        label, columns = markers[m]
+        raise _fail(source, f"line {used_lines[row]}, {_describe(columns[axis], names)}: a coordinate of marker "
+                            f"'{label}' is {positions[row, m, axis]:.3g} m, beyond {WORKSPACE:g} m of the capture "
+                            f"origin; expected a position in the capture volume ({layout.length_unit})")
     partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
     warnings = []
     if partial.any():

@@ -115,3 +115,19 @@ def test_a_hand_description_that_is_a_fifo_or_nested_is_refused(tmp_path):
         os.mkfifo(tmp_path / "fifo.toml")
         with pytest.raises(ModelError, match="is a FIFO"):
             load_hand_toml(tmp_path / "fifo.toml")
+
+
+def test_a_c3d_with_a_coordinate_beyond_any_capture_volume_is_refused(tmp_path):
+    import numpy as np
+
+    from calibrate.errors import CaptureFormatError
+    from calibrate.io.c3d import write_c3d
+    from calibrate.io.capture import Capture
+    from calibrate.io.reader import read_capture, read_captures
+
+    positions = np.zeros((5, 2, 3))
+    positions[3, 1, 2] = 1e30                                    # float32 holds it; no capture volume does
+    write_c3d(Capture(labels=("A", "B"), positions=positions, rate=100.0), tmp_path / "bad.c3d")
+    for read in (lambda: read_capture(tmp_path / "bad.c3d"), lambda: read_captures([tmp_path / "bad.c3d"])):
+        with pytest.raises(CaptureFormatError, match=r"bad.c3d: frame 4, marker 'B': coordinate z is 1e\+30 m, beyond 100 m"):
+            read()

@@ -74,6 +74,9 @@ def test_read_table_frames_have_the_declared_rate(tmp_path):
     ("1,2,3\n1,oops,3\n", {}, "line 2, column 2: a coordinate of marker 'A' is not a number"),
     ("x,y,z\n1,2,3\n", {}, r"line 1, column 1: .* not a number \(is the first line a header\? set header = true\)"),
     ("1,2,inf\n", {}, "line 1, column 3: a coordinate of marker 'A' is infinite"),
+    # issue 31: one corrupt cell overflowed the circle fit (LinAlgError) or hung an SVD (1e300)
+    ("1,2,3\n1e308,1e308,1e308\n", {}, "line 2, column 1: a coordinate of marker 'A' is 1e\\+305 m, beyond 100 m"),
+    ("0.1,0.2,0.3\n0.1,1e300,0.3\n", {"length_unit": "m"}, "line 2, column 2: .* is 1e\\+300 m, beyond 100 m"),
     ("1,2,3\n", {"markers": {"A": [1, 2, 9]}}, "column 9 was declared but the rows have 3 columns"),
     ("1,2,3,\n", {"rows": "stops", "rate": None, "readings": {"2": 4}}, "line 1, column 4: the reading of joint 2 .* is missing"),
     ("# only a comment\n\n", {}, "no rows"),

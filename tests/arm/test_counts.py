@@ -1,0 +1,55 @@
+"""Counts that must agree, and poses that must determine the model (issue 31, item 7).
+
+Two inconsistent sessions were accepted as ok: the shipped sample with its last inline validation pose
+deleted (19 poses compared with the first 19 of 20 frames: a middle one deleted would compare every later
+pose with the wrong frame), and the TIAGo training file cut to 2 postures (24 parameters left at the
+nominal, 234 mm held out).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+from calibrate.arm.pipeline import calibrate_arm
+from calibrate.errors import CalibrationError
+from calibrate.io.session import load_arm_session
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "tests"))
+from support import readme_block  # noqa: E402
+
+TIAGO = REPO.parent / "shared" / "realdata" / "tiago_qualisys"
+
+
+def test_a_validation_pose_deleted_from_the_list_is_refused(tmp_path):
+    folder = tmp_path / "rv2a"
+    shutil.copytree(REPO / "samples" / "rv2a", folder)
+    text = (folder / "session.toml").read_text()
+    block = text[text.index("[validation]"):]
+    rows = re.findall(r"^  \[[^\[\]]+\],?\n", block, flags=re.M)
+    (folder / "session.toml").write_text(text.replace(rows[-1], ""))
+    with pytest.raises(CalibrationError, match=rf"{len(rows) - 1} validation poses but {len(rows)} frames; expected one"):
+        calibrate_arm(load_arm_session(folder))
+
+
+@pytest.mark.skipif(not (TIAGO / "qualisys_2021-11-30_static_postures.csv").is_file(),
+                    reason="the third-party TIAGo postures are not here (they come with the project's shared/ folder)")
+@pytest.mark.parametrize("keep, status", [(2, "failed"), (5, "failed"), (10, "ok"), (None, "ok")])
+def test_tiago_postures_too_few_to_determine_the_model_fail(tmp_path, keep, status):
+    for path in sorted(TIAGO.glob("*.csv")):
+        if keep and "11-30" in path.name:
+            lines = path.read_text().splitlines(True)
+            (tmp_path / path.name).write_text("".join(lines[:1 + keep]))
+        else:
+            (tmp_path / path.name).symlink_to(path)
+    (tmp_path / "session.toml").write_text(readme_block("# session.toml of tiago_qualisys"))
+    calibration = calibrate_arm(load_arm_session(tmp_path, allow_outside=True))
+    assert calibration.verdict.status == status, calibration.verdict.reasons
+    if status == "failed":
+        assert any("parameter(s) undetermined that more or more varied poses would determine" in r
+                   for r in calibration.verdict.reasons)
