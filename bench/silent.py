@@ -5,11 +5,19 @@ simulated session (``simulate_arm``, 300 frames per sweep, the simulator's defau
 placement errors, the model's home) is written, loaded and calibrated with the default method
 (``fused``) and with ``thesis``; then each fault below is applied to a copy (``dataclasses.replace``,
 nothing mutated) and calibrated again. A result is scored by its tool-point RMS over 500 random
-configurations against the simulator's truth (as ``bench/compliance.py``'s ``_tcp``) and by
-``calibration.verdict.status`` (``ok``, ``suspect``, ``failed``), or ``refused`` when
-``calibrate_arm`` raises a ``calibrate.errors.CalibrationError``. A case is SILENT when its status
-is ``ok`` and its error exceeds both 1.5 times the clean session's (same robot, seed, method and
-readings) and 0.2 mm. A false alarm is a clean session whose status is not ``ok``.
+configurations against the simulator's truth (as ``bench/compliance.py``'s ``_tcp``; in the capture
+frame, so a scale error also moves the base) and by ``calibration.verdict.status`` (``ok``,
+``suspect``, ``failed``), or ``refused`` when ``calibrate_arm`` raises a
+``calibrate.errors.CalibrationError``. A case is SILENT when its status is ``ok`` and its error
+exceeds both 1.5 times the clean session's (same robot, seed, method and setup: plain, readings,
+end-effector only, bar) and 0.2 mm. A false alarm is a clean session whose status is not ``ok``.
+
+Clean sessions (the false-alarm count): 8 robots (the six above, melfa_rv2a and xarm7), seeds 1-3,
+each in three setups: ``plain`` (two markers per link and TCP), ``readings`` (per-frame readings,
+``ArmSimulationOptions(readings=True)``) and ``end-effector only`` (markers only on the last link:
+``markers_per_link=0, last_link_markers=2`` and TCP), 72 sessions; and the scale bar family's clean
+session with the bar (18). A clean session that the library refuses by design (a
+``CalibrationError``) is counted apart as ``refused``, with its reason.
 
 Faults (joint and sweep numbers 1-based, as calibrate's messages write them):
 
@@ -26,15 +34,23 @@ Faults (joint and sweep numbers 1-based, as calibrate's messages write them):
 - ``drift``: every marker of the sweep of joint 2 drifts linearly from 0 to 0.2, 0.5 or 1.0 mm (one
   seeded random direction) over that sweep, and is back in the next;
 - ``scale``: every capture's positions multiplied by 1.005 or 1.01 (about the capture origin);
-- ``readings``: the clean session and the home typos again with per-frame readings
-  (``ArmSimulationOptions(readings=True)``).
+- ``scale bar``: the same scale errors with a 500 mm scale bar in every capture (BAR1 at
+  (0.6, -0.4, 0) m, BAR2 0.5 m along x from it, static, with the simulation's noise, added before
+  the scale, as ``with_bar`` in tests/arm/test_scale_bar.py) and the session declaring it
+  (``[scale_bar] markers = ["BAR1", "BAR2"], length_mm = 500.0, std_mm = 0.01`` appended to the
+  written session.toml, loaded again with ``load_arm_session``); its clean reference is the bar
+  session at scale 1 (``clean (bar)``), which also checks that the bar causes no false alarm;
+- ``readings``: the home typos again with per-frame readings (``ArmSimulationOptions(readings=True)``;
+  their clean reference is the clean family's ``readings`` setup, the same simulation).
 
 A fault that does not apply to a robot (e.g. an angle offset of a prismatic joint) is a row
 ``n/a`` with the reason. Each family prints a markdown table (errors RMS over the seeds that were
 not refused; ratio: the worst seed's faulty over clean error; verdicts ok/suspect/failed/refused
-over the seeds), then a summary: silent cases per family and robot, false alarms on clean
-sessions with and without readings. An exception that is not a ``CalibrationError`` is a row
-``crashed`` (counted and printed, never hidden). Worker processes: ``--jobs`` (default 2), each
+over the seeds), then a summary: silent cases per family, method and robot, false alarms on
+clean sessions per setup and method, the end check of the typed joint for every silent home typo of
+the default method (error, std, frames of the final dwell), and the scale bar's factor against the
+truth. An exception that is not a ``CalibrationError`` is a row ``crashed`` (counted and printed,
+never hidden). Worker processes: ``--jobs`` (default 2), each
 with one refinement thread. Measured on a 2-core machine: the full run (18 sessions, 1332
 calibrations) 266 s (324 s with other work on the machine), ``--quick`` 16 s (27 s); every seed of every
 robot fits the budget, none is dropped.

@@ -179,6 +179,15 @@ def _resolve(source: TableSource, column: Column, names: list[str] | None, width
     return hits[0]
 
 
+def _whole(cell: str) -> bool:
+    """Whether a sweep column's cell names a sweep: a whole number (a joint number)."""
+    try:
+        value = float(cell)
+    except ValueError:
+        return False
+    return math.isfinite(value) and value == int(value)
+
+
 def _same(cell: str, select: str) -> bool:
     if cell == select:
         return True
@@ -229,7 +238,7 @@ def read_table(source: TableSource) -> Capture:
                                                                      "sweep_column")
     coordinates = [array("d") for _ in range(3 * len(markers))]
     values = [array("d") for _ in readings]
-    used_lines, seen_values = [], set()
+    used_lines, seen_values, stray = [], set(), []
     for number, line in itertools.chain(pending, lines):
         cells = _split(line, delimiter)
         if len(cells) != width:
@@ -238,6 +247,8 @@ def read_table(source: TableSource) -> Capture:
         if sweep_column is not None:
             cell = cells[sweep_column].strip()
             seen_values.add(cell)
+            if not _whole(cell):
+                stray.append(number)
             if source.select is not None and not _same(cell, source.select):
                 continue
         used_lines.append(number)
@@ -291,6 +302,10 @@ def read_table(source: TableSource) -> Capture:
                             f"origin; expected a position in the capture volume ({layout.length_unit})")
     partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
     warnings = []
+    if stray:
+        warnings.append(f"{path.name}: {len(stray)} row(s) (line {stray[0]}{' and others' if len(stray) > 1 else ''}) have a "
+                        f"sweep column value that is not a joint number ({_describe(sweep_column, names)}): no sweep "
+                        "takes them")
     if partial.any():
         warnings.append(f"{path.name}: {int(partial.sum())} samples had some but not all of x, y, z: read as missing")
     positions[np.isnan(positions).any(axis=2)] = np.nan

@@ -124,6 +124,9 @@ def coupling_from_toml(table, scales, *, where: str, error: type[Exception], sou
                 raise error(f"{where}: identify: expected [row, column] pairs of joint numbers 1..{n}, found {_shown(pair)}")
             if (pair[0] - 1, pair[1] - 1) in pairs:
                 raise error(f"{where}: identify: entry {pair} is listed twice")
+            if pair[0] == pair[1] or given[pair[0] - 1, pair[1] - 1] == 0.0:
+                raise error(f"{where}: identify: entry {pair} is {'on the diagonal' if pair[0] == pair[1] else 'zero'}; "
+                            "expected an off-diagonal non-zero entry of the matrix (a coupling ratio to identify)")
             pairs.append((pair[0] - 1, pair[1] - 1))
         identify = tuple(pairs)
     return Coupling(matrix=matrix, offset=offset, identify=identify, source=source)

@@ -234,7 +234,8 @@ def test_session_toml_text_renders_the_new_declarations_for_the_loader(tmp_path)
         tables={"cpa": {"rows": "stops", "sweep_column": 1, "reading": 5, "markers": {"P": [2, 3, 4]}},
                 "posture": {"rows": "stops", "readings": "joint names", "markers": {"TCP": ["x", "y", "z"]}}},
         poses=[{"capture": "poses.csv", "table": "posture", "tcp_marker": "TCP", "markers": {"link6": ["TCP"]}}],
-        coupling={"matrix": np.eye(6).tolist(), "identify": [[3, 2]]}, comment="rendered")
+        coupling={"matrix": (np.eye(6) + np.eye(6, k=-1) * (np.arange(6) == 2)[:, None]).tolist(), "identify": [[3, 2]]},
+        comment="rendered")     # J3 physical = J3 + J2: the entry to identify is a ratio the matrix declares
     assert text.startswith("# rendered\nrobot = \"melfa_rv2a\"\n")
     session = load_arm_session(_folder(tmp_path, text, files=()))
     assert [(s.joint, s.table.select) for s in session.sweeps] == [(0, "1"), (1, "2")]

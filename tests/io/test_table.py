@@ -161,3 +161,15 @@ def test_table_text_writes_what_read_table_reads_back(tmp_path):
         np.testing.assert_array_equal(back.positions, capture.positions)  # repr round-trips floats exactly
         for k in range(3):
             np.testing.assert_array_equal(back.analog(f"q{k + 1}").samples, capture.analog(f"q{k + 1}").samples)
+
+
+def test_rows_whose_sweep_column_names_no_sweep_are_said(tmp_path):
+    """issue 31: a sweep-column cell 'nan' or 1.5 dropped its row without a word."""
+    path = _write(tmp_path, "stops.csv", "1,2,3,1\n1,2,4,1\n1,2,5,nan\n1,2,6,1.5\n1,2,7,1\n")
+    capture = read_table(TableSource(path, _layout(rate=100.0, sweep_column=4), select="1", joint=0))
+    assert capture.n_frames == 3
+    (warning,) = [w for w in capture.warnings if "not a joint number" in w]
+    assert warning.startswith("stops.csv: 2 row(s) (line 3 and others)")
+    clean = read_table(TableSource(_write(tmp_path, "ok.csv", "1,2,3,1\n1,2,4,2\n"), _layout(rate=100.0, sweep_column=4),
+                                   select="1", joint=0))
+    assert not any("not a joint number" in w for w in clean.warnings)

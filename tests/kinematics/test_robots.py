@@ -106,6 +106,11 @@ def test_dh_base_and_coupling_keys():
     np.testing.assert_allclose(tip, [0.01, 0.02 + 0.1, 0.03 + 0.1], atol=1e-15)
     with pytest.raises(ModelError, match=r"coupling: matrix: expected 2 rows of 2 numbers"):
         dh_chain_from_text(text.replace("matrix = [[1, 0], [2, 1]]", "matrix = [1, 2]"))
+    # issue 31: an entry to identify must be a coupling ratio, off the diagonal and declared non-zero
+    with pytest.raises(ModelError, match=r"identify: entry \[2, 2\] is on the diagonal; expected an off-diagonal"):
+        dh_chain_from_text(text.replace("identify = [[2, 1]]", "identify = [[2, 2]]"))
+    with pytest.raises(ModelError, match=r"identify: entry \[1, 2\] is zero"):
+        dh_chain_from_text(text.replace("identify = [[2, 1]]", "identify = [[1, 2]]"))
 
 
 def test_calibrate_nominal_writes_a_table_and_sets_a_session_beside_it(tmp_path):
