@@ -32,22 +32,21 @@ def _problem(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+def _parse(load, decode_error, kind: str, text: str, path, error: type[Exception], what: str):
+    try:
+        return load(text)
+    except decode_error as exc:
+        raise error(f"{path}: not valid {kind} ({exc}); expected {what}") from None
+    except (RecursionError, ValueError, MemoryError) as exc:
+        raise error(f"{path}: not a usable {kind} document ({_problem(exc)}); expected {what}") from None
+
+
 def loads_toml(text: str, path, *, error: type[Exception], what: str) -> dict:
     """The TOML ``text`` of ``path`` parsed; ``error`` naming the path and ``what`` on any failure."""
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML ({exc}); expected {what}") from None
-    except (RecursionError, ValueError, MemoryError) as exc:
-        raise error(f"{path}: not a usable TOML document ({_problem(exc)}); expected {what}") from None
+    return _parse(tomllib.loads, tomllib.TOMLDecodeError, "TOML", text, path, error, what)
 
 
 def loads_json(text: str, path, *, error: type[Exception], what: str):
     """The JSON ``text`` of ``path`` parsed; ``error`` naming the path and ``what`` on any failure (a NaN
     literal parses: the document's own checks name the key that holds it)."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise error(f"{path}: not valid JSON ({exc}); expected {what}") from None
-    except (RecursionError, ValueError, MemoryError) as exc:
-        raise error(f"{path}: not a usable JSON document ({_problem(exc)}); expected {what}") from None
+    return _parse(json.loads, json.JSONDecodeError, "JSON", text, path, error, what)
