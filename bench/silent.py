@@ -50,14 +50,15 @@ over the seeds), then a summary: silent cases per family, method and robot, fals
 clean sessions per setup and method, the end check of the typed joint for every silent home typo of
 the default method (error, std, frames of the final dwell), and the scale bar's factor against the
 truth. An exception that is not a ``CalibrationError`` is a row ``crashed`` (counted and printed,
-never hidden). Worker processes: ``--jobs`` (default 2), each
-with one refinement thread. Measured on a 2-core machine: the full run (18 sessions, 1332
-calibrations) 266 s (324 s with other work on the machine), ``--quick`` 16 s (27 s); every seed of every
-robot fits the budget, none is dropped.
-The per-seed rows (scenario, status, errors, reasons, seconds) are in ``--json``.
+never hidden). Worker processes: ``--jobs`` (default 2), each with one refinement thread.
+Measured on a 2-core machine with other work on it, 2026-12-25: the full run (168 jobs, 1512
+calibrations) 225 s (314-397 s when the other work was heavier), ``--quick`` 16 s (37-38 s); every
+seed of every robot fits the budget, none is dropped. docs/silent.md has the results.
+The per-seed rows (scenario, status, errors, reasons, warnings, end checks, scale bar factor, seconds) are in
+``--json``.
 
-    python bench/silent.py                  # 6 robots, seeds 1-3
-    python bench/silent.py --quick          # ur5 and stanford_arm, seed 1
+    python bench/silent.py                  # 6 robots (clean: 8), seeds 1-3
+    python bench/silent.py --quick          # ur5 and stanford_arm, seed 1 (clean too)
     python bench/silent.py --json out.json  # also every row (one per seed) as JSON
 """
 
@@ -305,7 +306,7 @@ def _calibrate(sim, session, method: str) -> dict:
     # each sweep's end check (sweeps without per-frame readings): joint (1-based), end error, its std (rad or m), frames
     ends = [[r.joint, r.end_error, r.end_std, r.end_frames] for r in calibration.residuals if r.end_error is not None]
     return {"status": calibration.verdict.status, "tcp_mm": _tcp(sim, calibration) * 1e3,
-            "reasons": list(calibration.verdict.reasons), "seconds": seconds,
+            "reasons": list(calibration.verdict.reasons), "warnings": list(calibration.warnings), "seconds": seconds,
             "scale_factor": None if bar is None else [bar.factor, bar.factor_std], "ends": ends}
 
 
@@ -336,8 +337,9 @@ def _run(robot: str, seed: int, family: str, setup: str, changes: dict) -> list[
     options = ArmSimulationOptions(frames=FRAMES, **changes)
     sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, seed=seed, options=options)
     kinds = tuple(j.kind for j in nominal.joints)
-    named = [(name if setup == "plain" else f"clean ({setup})", scenario) for name, scenario in scenarios(family, kinds)] \
-        if family == "clean" else scenarios(family, kinds)
+    named = scenarios(family, kinds)
+    if family == "clean":          # one clean session per setup, named by it
+        named = [(name if setup == "plain" else f"clean ({setup})", scenario) for name, scenario in named]
     rows = []
     with tempfile.TemporaryDirectory() as folder:
         toml = write_arm_session(sim, folder)
@@ -481,17 +483,19 @@ def print_summary(rows: list[dict], robots) -> None:
                   f"{len(clean)} not ok, {sum(r['status'] == 'refused' for r in clean)} refused")
     typos = [r for r in rows if r["silent"] and r.get("typo_end") and r["method"] == "fused"]
     if typos:
-        print("\nsilent home typos (fused): the typed joint's end check (error, std, sigmas, frames of its final dwell; "
-              "suspect beyond max(0.05 deg or 0.05 mm, 5 sigma))")
+        print("\nsilent home typos (fused): the typed joint's end check (error, std, sigmas, frames of its final "
+              "dwell; suspect beyond max(0.05 deg or 0.05 mm, 5 sigma))")
         for r in typos:
             e = r["typo_end"]
             sigmas = "-" if not e["std"] else f"{abs(e['error']) / e['std']:.1f}"
             std = "-" if e["std"] is None else f"{e['std']:.3f}"
-            print(f"- {r['robot']} seed {r['seed']}: {r['scenario']}: TCP {r['tcp_mm']:.3f} mm (clean {r['clean_tcp_mm']:.3f});"
-                  f" end {e['error']:+.3f} +- {std} {e['unit']} ({sigmas} sigma), {e['frames']} frame(s)")
+            print(f"- {r['robot']} seed {r['seed']}: {r['scenario']}: TCP {r['tcp_mm']:.3f} mm "
+                  f"(clean {r['clean_tcp_mm']:.3f}); end {e['error']:+.3f} +- {std} {e['unit']} ({sigmas} sigma), "
+                  f"{e['frames']} frame(s)")
     barred = [r for r in rows if r["setup"] == "bar" and r.get("scale_factor")]
     if barred:
-        plain = {(r["robot"], r["seed"], r["method"]): r["tcp_mm"] for r in rows if r["clean"] and r["setup"] == "plain"}
+        plain = {(r["robot"], r["seed"], r["method"]): r["tcp_mm"] for r in rows
+                 if r["clean"] and r["setup"] == "plain"}
         print("\nscale bar: the factor found against the truth 1 / (1 + s), in its sigmas; the clean session with the "
               "bar against the one without (same robot, seed, method):")
         for name in dict.fromkeys(r["scenario"] for r in barred):

@@ -163,9 +163,13 @@ def end_notes(name: str, joint: int, error: float, std: float | None, revolute: 
             text += ": the evidence points to 'end'"
         else:
             text += ": the data cannot tell which"
+    if not revolute:        # a travel the markers measure scales with the capture system; an angle does not
+        text += "; or the capture system is off in scale (a [scale_bar] would say)"
     if structured and abs(error) <= failed_limit:
         text += ("; the model leaves structure in the sweeps, and a joint that deflects under a changing load "
                  "(compliance the model lacks) also moves its end")
+    elif abs(error) <= failed_limit:
+        text += "; or the joint gives under a load that changed over the sweep (a compliance the model does not hold)"
     if abs(error) > failed_limit:
         return [text + ": the declared readings contradict the motion; check 'home', 'start' and 'end'"], []
     return [], [text + "; check both readings"]

@@ -401,7 +401,10 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     for capture in raw.values():
         warnings += list(capture.warnings)
     warnings += scale_warnings
-    warnings += cleaning_warnings(session, notes) + home_disagreements(session, captures_by_joint)
+    warnings += cleaning_warnings(session, notes)
+    follows = options.method == "fused" and options.refine      # the session-wide refinement takes the readings
+    home_notes = home_disagreements(session, captures_by_joint, follows=follows)
+    warnings += home_notes if follows else []
     fits: dict[int, AxisFit] = {}
     reach, registered = coupled_reach(session, options, nominal, captures_by_joint), []
     for sweep in sorted(session.sweeps, key=lambda s: s.joint):
@@ -501,6 +504,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     verdict = judge(residuals, rows=rows, nominal_rows=nominal_rows,
                     status=parameter_status(dh.rows, directions, options.thresholds),
                     extras_notes=freed_extras_notes(refinement, groups) + untested_notes(refinement)
+                    + ([] if follows else home_notes)
                     + [drift.reason() for drift in sweep_drifts(refinement, spans, in_order, links, captures_by_joint)],
                     sense_notes=_senses(nominal, session.home, directions) + [  # a label exchange left unrepaired
                         w for s in in_order for w in notes[s.joint].unresolved_warnings(where(s))],

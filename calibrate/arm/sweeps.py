@@ -474,12 +474,14 @@ def moved_with_sweep(session: ArmSession, sweep: Sweep, capture: Capture) -> lis
 HOME_DISAGREES_ANGLE, HOME_DISAGREES_TRAVEL = math.radians(0.05), 5e-5
 
 
-def home_disagreements(session: ArmSession, captures: dict[int, Capture]) -> list[str]:
+def home_disagreements(session: ArmSession, captures: dict[int, Capture], *, follows: bool = True) -> list[str]:
     """Warnings for declared home readings that the captures' own readings contradict (issue 27).
 
-    Where every capture carries every joint's reading the calibration follows the readings, and a
-    mistyped ``home`` changes nothing, silently; but it would where a capture has none. Each other
-    joint's first reading of a sweep (the sweep starts from home) is compared with the declared home.
+    Where every capture carries every joint's reading the session-wide refinement follows the readings,
+    and a mistyped ``home`` changes nothing, silently; but it would where a capture has none. The
+    per-sweep methods (thesis, no refinement: ``follows`` False) build the table on the declared home,
+    so there it changes the result. Each other joint's first reading of a sweep (the sweep starts from
+    home) is compared with the declared home.
     """
     coupling = session.coupling
     home = np.asarray(session.home if coupling is None else coupling.readings(session.home), dtype=float)
@@ -504,6 +506,9 @@ def home_disagreements(session: ArmSession, captures: dict[int, Capture]) -> lis
         shown = ", ".join(f"{j + 1} ({math.degrees(d):+.3f} deg)" if revolute else f"{j + 1} ({d * 1e3:+.3f} mm)"
                           for j, d in entries)
         notes.append(f"joint {k + 1}: its readings at the start of the sweeps of joint(s) {shown} differ from the "
-                     "declared 'home': the calibration follows the readings; check 'home' (it would matter where a "
-                     "capture carries no readings)")
+                     "declared 'home': " + ("the calibration follows the readings; check 'home' (it would matter where "
+                                            "a capture carries no readings)" if follows else
+                                            "this method builds the table on the declared home, so the result is off "
+                                            "by it; correct 'home' (or use the default method, which follows the "
+                                            "readings)"))
     return notes

@@ -305,18 +305,29 @@ def scale_notes(rows, nominal_rows, status) -> list[str]:
 FRAME_MOVED_MARKERS = 3
 
 
+#: a freed offset or shift within this many of its standard deviations of 0 in the final fit is no reason: it was
+#: freed in an early round, beside a fault or a structure the later rounds took apart
+EXTRA_SIGNIFICANT = 3.0
+
+
 def freed_extras_notes(refinement, labels_of_group) -> list[str]:
-    """The per-group offsets and marker shifts the refinement freed, worded for the verdict (suspect)."""
+    """The per-group offsets and marker shifts the refinement freed, worded for the verdict (suspect); those the
+    final fit puts within ``EXTRA_SIGNIFICANT`` standard deviations of 0 are left out (the model keeps them)."""
     notes = []
     if refinement is None:
         return notes
     for (group, joint), (value, std) in refinement.offsets.items():
+        if math.isfinite(std) and abs(value) <= EXTRA_SIGNIFICANT * std:
+            continue
         kind = refinement.rows[joint].kind
         shown = f"{math.degrees(value):+.3f} ± {math.degrees(std):.3f} deg" if kind == "revolute" else \
             f"{value * 1e3:+.3f} ± {std * 1e3:.3f} mm"
         notes.append(f"joint {joint + 1} sat {shown} off its home reading during the {labels_of_group[group]}; "
                      "estimated as an offset of that sweep (check that every sweep starts from home)")
     for (label, first), (shift, std) in refinement.shifts.items():
+        spread = float(np.linalg.norm(std))
+        if math.isfinite(spread) and float(np.linalg.norm(shift)) <= EXTRA_SIGNIFICANT * spread:
+            continue
         notes.append(f"marker '{label}' moved {np.linalg.norm(shift) * 1e3:.2f} mm on its link between the "
                      f"{labels_of_group[first - 1]} and the {labels_of_group[first]} (knocked or re-attached?); "
                      "it was given its own position from then on")

@@ -127,3 +127,14 @@ def test_a_home_the_readings_contradict_is_a_warning_where_the_readings_rule(tmp
     (warning,) = [w for w in typo.warnings if "differ from the declared 'home'" in w]
     assert warning.startswith("joint 2: its readings at the start of the sweeps of joint(s) 1 (-0.300 deg)")
     assert tcp_rms(sim, typo) < 1.2 * tcp_rms(sim, clean)
+
+
+def test_a_home_the_readings_contradict_is_a_reason_for_the_thesis_method(tmp_path):
+    """The thesis method builds its table on the declared home: there the typo changes the result (bench)."""
+    from calibrate.arm.pipeline import ArmOptions
+
+    sim, session = simulated(tmp_path, "ur5", seed=1, noise=0.5e-3, frames=200, readings=True)
+    typo = calibrate_arm(_typo(session, 2, math.radians(0.3)), ArmOptions(method="thesis"), captures=sim.captures)
+    assert typo.verdict.status == "suspect"
+    assert any(r.startswith("joint 3: its readings at the start") and "this method builds the table on the declared "
+               "home" in r for r in typo.verdict.reasons)

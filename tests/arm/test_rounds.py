@@ -87,3 +87,18 @@ def test_the_change_point_of_a_knock_is_exact_without_noise_and_absent_without_o
     assert split.group_names == ("a", "b up to frame 3", "b from frame 4", "c")
     renumbered = extras_after_split(Extras(offsets=((2, 0),), shifts=((0, 1), (0, 2), (3, 2))), 0, 1)
     assert renumbered == Extras(offsets=(), shifts=((0, 2), (3, 3)))
+
+
+def test_an_extra_the_final_fit_puts_at_zero_is_no_reason():
+    """The Sawyer log freed nine offsets over 25 rounds; four ended within 3 sigma of 0 (0.004 +- 0.014 deg)."""
+    from calibrate.arm.verdict import EXTRA_SIGNIFICANT, freed_extras_notes
+
+    class Stub:
+        rows = [type("Row", (), {"kind": "revolute"})()] * 3
+        offsets = {(0, 1): (1.01 * EXTRA_SIGNIFICANT * 1e-4, 1e-4), (1, 2): (0.99 * EXTRA_SIGNIFICANT * 1e-4, 1e-4)}
+        shifts = {("A", 1): (np.array([3.1e-4, 0.0, 0.0]), np.array([1e-4, 0.0, 0.0])),
+                  ("B", 1): (np.array([2.9e-4, 0.0, 0.0]), np.array([1e-4, 0.0, 0.0]))}
+    notes = freed_extras_notes(Stub(), {0: "sweep a", 1: "sweep b", 2: "sweep c"})
+    assert len(notes) == 2
+    assert notes[0].startswith("joint 2 sat") and "during the sweep a" in notes[0]
+    assert notes[1].startswith("marker 'A' moved 0.31 mm")
