@@ -19,6 +19,8 @@ import numpy as np
 
 #: chi-square gain (one change point) past which the split is taken: the assumption tests' level (1e-6)
 SPLIT_CHI2 = 23.93
+#: ... and with one shift, the other part's position free (three more parameters): chi-square 6 dof at 1e-6
+SPLIT_FREE_CHI2 = 39.0
 #: each part of a split sweep keeps at least this many frames with the marker
 MIN_PART = 10
 
@@ -43,6 +45,28 @@ def change_point(residual: np.ndarray, rotations: np.ndarray, before: np.ndarray
     return int(splits[best]), total - float(costs[best])
 
 
+def change_point_free(offsets: np.ndarray, used: np.ndarray, known: np.ndarray, free_first: bool) -> tuple[int, float]:
+    """(frame t, cost gain) of the best split of one marker's residual offsets in its link frame (T, 3): the part
+    before t at a free position and the rest at ``known`` (``free_first``), or the reverse; against all frames at
+    offset 0. (-1, 0) when no split leaves ``MIN_PART`` used frames each side."""
+    u = np.where(used[:, None], offsets, 0.0)
+    if not free_first:                          # the reverse: the same sums over the frames read backwards
+        t, gain = change_point_free(u[::-1], used[::-1], known, True)
+        return (-1, 0.0) if t < 0 else (len(u) - t, gain)
+    count = np.concatenate([[0], np.cumsum(used)])
+    sums = np.concatenate([np.zeros((1, 3)), np.cumsum(u, axis=0)])
+    squares = np.concatenate([[0.0], np.cumsum((u ** 2).sum(axis=1))])
+    rest = np.where(used[:, None], u - known, 0.0)
+    rest_cost = np.concatenate([np.cumsum(((rest ** 2).sum(axis=1))[::-1])[::-1], [0.0]])
+    splits = np.flatnonzero((count >= MIN_PART) & (count[-1] - count >= MIN_PART))
+    if not splits.size:
+        return -1, 0.0
+    free_cost = squares[splits] - (sums[splits] ** 2).sum(axis=1) / count[splits]
+    costs = free_cost + rest_cost[splits]
+    best = int(np.argmin(costs))
+    return int(splits[best]), float(squares[-1] - costs[best])
+
+
 def split_group(frames, group: int, at: int):
     """``frames`` with group ``group`` split at its frame ``at`` (0-based within the group): the later part
     and every later group numbered one up, the parts' names saying which frames they hold."""
@@ -61,16 +85,35 @@ def knocked_within(model, p, residual, mask, variance):
     frames = model.frames
     shifts = dict(zip(model.extras.shifts, p.shifts))
     found = []
-    for (m, g), shift in shifts.items():
-        following = shifts.get((m, g + 1))
-        if following is None or not variance > 0:
-            continue
-        rows = np.flatnonzero(frames.groups == g)
+    if not variance > 0:
+        return found
+
+    def link_frame(rows, m):                      # the marker's residual in its link's frame, and the rotations
         _, link_poses, _, _ = model.predict(p, rows, with_poses=True)
         rotations = link_poses[:, m, :3, :3]
-        at, gain = change_point(residual[rows, m], rotations, shift, -following, mask[rows, m])
-        if at > 0 and gain / variance > SPLIT_CHI2:
-            found.append((gain, m, g, at))
+        return np.einsum("tji,tj->ti", rotations, residual[rows, m]), rotations
+
+    for (m, g), shift in shifts.items():
+        following = shifts.get((m, g + 1))
+        if following is not None:                 # two consecutive shifts: the knock inside group g
+            rows = np.flatnonzero(frames.groups == g)
+            _, rotations = link_frame(rows, m)
+            at, gain = change_point(residual[rows, m], rotations, shift, -following, mask[rows, m])
+            if at > 0 and gain / variance > SPLIT_CHI2:
+                found.append((gain, m, g, at))
+            continue
+        if (m, g - 1) in shifts:
+            continue                              # the second of a pair
+        # one shift at the start of group g: the knock inside group g - 1 (the part before it at a position of its
+        # own, the rest where group g has the marker) or inside group g (the reverse), the first or last sweep's case
+        for group, free_first, known in ((g - 1, True, shift), (g, False, -shift)):
+            if group < 0 or frames.group_moving(group) < 0:
+                continue
+            rows = np.flatnonzero(frames.groups == group)
+            offsets, _ = link_frame(rows, m)
+            at, gain = change_point_free(offsets, mask[rows, m], known, free_first)
+            if at > 0 and gain / variance > SPLIT_FREE_CHI2:
+                found.append((gain, m, group, at))
     return [(m, g, at) for _, m, g, at in sorted(found, reverse=True)]
 
 

@@ -306,13 +306,14 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         iterations += used_iterations
     if splits > 0 and robust and assumptions:
         knocks = knocked_within(model, p, residual, mask, cost / max(3 * int(mask.sum()) - model.G, 1))
-        if knocks:
-            marker, group, at = knocks[0]
-            return refine_arm(rows_with(rows, model.free, p.values), p.base, fixed, split_group(frames, group, at),
-                              marker_links, {name: p.points[m].copy() for m, name in enumerate(labels)}, rejected=found,
-                              robust=robust, assumptions=assumptions, max_iterations=max_iterations,
-                              block_frames=block_frames, splits=splits - 1,
-                              extras=extras_after_split(model.extras, marker, group))
+        for marker, group, at in knocks[:2]:      # the split is kept only where it explains the samples better
+            trial = refine_arm(rows_with(rows, model.free, p.values), p.base, fixed, split_group(frames, group, at),
+                               marker_links, {name: p.points[m].copy() for m, name in enumerate(labels)}, rejected=found,
+                               robust=robust, assumptions=assumptions, max_iterations=max_iterations,
+                               block_frames=block_frames, splits=splits - 1,
+                               extras=extras_after_split(model.extras, marker, group))
+            if trial.rms < math.sqrt(cost / max(int(mask.sum()), 1)):
+                return trial
     n_samples = int(mask.sum())
     free_angles = int(system.free.sum())
     dof = max(3 * n_samples - model.G - free_angles, 1)

@@ -102,3 +102,29 @@ def test_an_extra_the_final_fit_puts_at_zero_is_no_reason():
     assert len(notes) == 2
     assert notes[0].startswith("joint 2 sat") and "during the sweep a" in notes[0]
     assert notes[1].startswith("marker 'A' moved 0.31 mm")
+
+
+def test_a_marker_knocked_in_the_first_sweep_is_located_with_one_shift(tmp_path):
+    """No shift before the first sweep: the part before the knock gets a position of its own (review finding:
+    20x clean, blamed on the change of sweep). Measured 1.3-2.8x clean on UR5, UR10, KR6, Panda (seeds 1-2)."""
+    sim, session = simulated(tmp_path, "ur5", seed=1, noise=0.5e-3, frames=300)
+    clean = calibrate_arm(session, captures=sim.captures)
+    knocked = knocked_mid_sweep(sim, "TCP", 0, np.array([3e-3, 0.0, 0.0]))
+    calibration = calibrate_arm(session, captures=knocked.captures)
+    names = calibration.refinement.frames.group_names
+    assert names[:2] == ("sweep of joint 1 (joint1.c3d) up to frame 149", "sweep of joint 1 (joint1.c3d) from frame 150")
+    assert any("marker 'TCP' moved 2.9" in r or "marker 'TCP' moved 3.0" in r for r in calibration.verdict.reasons)
+    assert tcp_rms(knocked, calibration) < 1.5 * tcp_rms(sim, clean)
+
+
+def test_the_change_point_with_one_side_free_is_exact_without_noise():
+    from calibrate.arm.knocks import change_point_free
+
+    T = 100
+    known = np.array([0.0, 2e-3, 0.0])
+    offsets = np.where(np.arange(T)[:, None] < 40, np.array([1e-3, 0.0, 0.0]), known)
+    at, gain = change_point_free(offsets, np.ones(T, bool), known, True)
+    assert at == 40 and gain == pytest.approx((offsets ** 2).sum(), rel=1e-12)
+    reverse = np.where(np.arange(T)[:, None] < 40, -known, np.array([0.0, 0.0, 1e-3]))
+    at, gain = change_point_free(reverse, np.ones(T, bool), -known, False)
+    assert at == 40 and gain == pytest.approx((reverse ** 2).sum(), rel=1e-12)
