@@ -31,6 +31,10 @@ ROBUST_MADS = 5.0
 SCALE_SPREAD = 5e-4
 #: a capture holding the bar in fewer frames is not used
 MIN_FRAMES = 10
+#: a bar whose length varies from frame to frame by more than this (std, m) or this share of it is not rigid
+RIGID_SPREAD, RIGID_SHARE = 1e-3, 2e-3
+#: a scale known to worse than this (relative std) is said: it is not propagated into the parameters' stds
+LOOSE_FACTOR = 2e-4
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,8 @@ class ScaleReading:
     factor_std: float
     captures: tuple               #: per capture: (name, measured m, std m, frames)
     consistent: bool              #: the captures agree within their sigmas (or SCALE_SPREAD)
+    rigid: bool = True            #: the distance stays within RIGID_SPREAD from frame to frame in every capture
+    spread: float = 0.0           #: the largest frame-to-frame spread of the distance, m
 
     def to_dict(self) -> dict:
         return {"markers": list(self.markers), "length_m": self.length, "length_std_m": self.length_std,
@@ -63,6 +69,14 @@ class ScaleReading:
     def notes(self) -> tuple[list[str], list[str]]:
         """(failed, warnings) of the reading."""
         failed, warnings = [], []
+        if not self.rigid:
+            failed.append(f"the scale bar {self.markers[0]}-{self.markers[1]}: the markers' distance varies by "
+                          f"{self.spread * 1e3:.2f} mm (std) from frame to frame: they are not on one rigid bar (labels "
+                          "of markers on two links, or of another marker?)")
+        if self.factor_std > LOOSE_FACTOR:
+            warnings.append(f"the scale bar fixes the scale only to ±{self.factor_std:.1e} (±{self.factor_std * 1e3:.2f} mm "
+                            "at a metre), more than the residuals allow: its standard deviation is not in the parameters' "
+                            "(a longer or better-known bar, or more frames of it)")
         if not self.consistent:
             shown = ", ".join(f"{name} {value * 1e3:.3f} ± {std * 1e3:.3f} mm" for name, value, std, _ in self.captures)
             failed.append(f"the scale bar {self.markers[0]}-{self.markers[1]} measured different lengths in the captures "
@@ -75,8 +89,9 @@ class ScaleReading:
         return failed, warnings
 
 
-def bar_length(capture, markers) -> tuple[float, float, int] | None:
-    """The mean distance of the two markers over a capture's frames (glitches screened), its std, the frames used."""
+def bar_length(capture, markers) -> tuple[float, float, int, float] | None:
+    """The mean distance of the two markers over a capture's frames (glitches screened), its std, the frames used,
+    and the distance's spread from frame to frame."""
     if not all(label in capture.labels for label in markers):
         return None
     a, b = (capture.marker(label) for label in markers)
@@ -88,13 +103,15 @@ def bar_length(capture, markers) -> tuple[float, float, int] | None:
     spread = 1.4826 * float(np.median(np.abs(distance - median)))
     kept = distance[np.abs(distance - median) <= ROBUST_MADS * max(spread, 1e-9)]
     std = float(kept.std(ddof=1)) if kept.size > 1 else 0.0
-    return float(kept.mean()), std / math.sqrt(kept.size), int(kept.size)
+    return float(kept.mean()), std / math.sqrt(kept.size), int(kept.size), std
 
 
 def measure_scale(bar, named: dict) -> ScaleReading:
     """The :class:`ScaleReading` of ``bar`` (:class:`calibrate.io.session.ScaleBar`) over captures by name."""
-    found = [(name, *measured) for name, capture in named.items()
-             if (measured := bar_length(capture, bar.markers)) is not None]
+    read = [(name, *measured) for name, capture in named.items()
+            if (measured := bar_length(capture, bar.markers)) is not None]
+    found = [entry[:4] for entry in read]
+    rigid = all(spread <= max(RIGID_SPREAD, RIGID_SHARE * bar.length) for *_, spread in read)
     if not found:
         where = f"its capture {bar.capture.name}" if bar.capture is not None else "any capture of the session"
         raise SessionError(f"[scale_bar]: markers '{bar.markers[0]}' and '{bar.markers[1]}' are not both seen in at least "
@@ -116,7 +133,8 @@ def measure_scale(bar, named: dict) -> ScaleReading:
     return ScaleReading(markers=bar.markers, length=bar.length, length_std=bar.std, measured=pooled,
                         measured_std=pooled_std, factor=factor, factor_std=factor_std,
                         captures=tuple((name, value, std, frames) for name, value, std, frames in found),
-                        consistent=consistent)
+                        consistent=consistent, rigid=rigid,
+                        spread=max(spread for *_, spread in read))
 
 
 def session_captures(session, given: dict | None) -> dict:

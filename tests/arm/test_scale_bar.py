@@ -121,3 +121,28 @@ def test_calibrate_arm_with_a_scale_bar_end_to_end(sessions, tmp_path):
     scale = document["length_scale"]
     assert abs(scale["scale_bar"]["factor"] - 1 / 1.005) < 4 * scale["scale_bar"]["factor_std"]
     assert abs(scale["nominal"]["to_nominal"] - 1.0) < 3 * scale["nominal"]["std"]
+
+
+def test_a_bar_whose_length_varies_from_frame_to_frame_is_refused(sessions):
+    """Review: two markers on two links declared as a bar in a capture of their own went unnoticed (factor 0.94)."""
+    sim, _, barred = sessions
+    captures = {}
+    for name, capture in with_bar(sim, 1.0).captures.items():
+        positions = capture.positions.copy()
+        positions[:, -1, 0] += 0.003 * np.sin(np.linspace(0.0, 6.0, capture.n_frames))    # BAR2 swings 3 mm
+        captures[name] = replace(capture, positions=positions)
+    calibration = calibrate_arm(barred, captures=captures)
+    assert calibration.verdict.status == "failed"
+    assert any("they are not on one rigid bar" in r for r in calibration.verdict.reasons)
+    assert calibration.scale_bar.spread > 0.002
+
+
+def test_a_loosely_known_bar_is_said(sessions, tmp_path):
+    sim, _, _ = sessions
+    folder = tmp_path / "loose"
+    write_arm_session(with_bar(sim, 1.0), folder)
+    (folder / "session.toml").write_text((folder / "session.toml").read_text() + BAR.replace("std_mm = 0.01", "std_mm = 1.0"))
+    calibration = calibrate_arm(load_arm_session(folder), captures=with_bar(sim, 1.0).captures)
+    assert any("fixes the scale only to" in w for w in calibration.warnings)
+    tight = calibrate_arm(sessions[2], captures=with_bar(sim, 1.0).captures)
+    assert not any("fixes the scale only to" in w for w in tight.warnings)
