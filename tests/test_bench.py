@@ -96,3 +96,17 @@ def test_c3d_reader_quick_prints_scaling_and_fuzzing(tmp_path, capsys):
     assert all(row["read_s"] < row["time_limit_s"] for row in results["scaling"])
     if "fuzz" in results:  # ../shared present
         assert results["fuzz"]["defects"] == 0 and results["fuzz"]["read"] + results["fuzz"]["refused"] == 10
+
+
+def test_silent_scenarios_run_and_are_judged():
+    """One family of bench/silent.py on one session (its --quick takes half a minute): the drift and the scale
+    bar rows carry a verdict and an error, the clean row is ok, and nothing is silent among them."""
+    silent = load_bench("silent")
+    rows = [row for family in ("clean", "drift", "scale bar") for row in silent.run_job(("ur5", 1, family))]
+    silent.mark_silent(rows)
+    assert all(row["clean_tcp_mm"] is not None for row in rows)          # each judged against its clean twin
+    assert {row["method"] for row in rows} == set(silent.METHODS)
+    fused = [row for row in rows if row["method"] == "fused"]
+    assert all(row["status"] in ("ok", "suspect", "failed", "refused") for row in rows)
+    assert all(row["status"] == "ok" for row in fused if row["clean"])
+    assert not any(row["silent"] for row in fused), [row["scenario"] for row in fused if row["silent"]]
