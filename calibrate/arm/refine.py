@@ -202,6 +202,13 @@ REJECT_CEILING = 0.25
 GROSS = 2e-3
 
 
+def settled(judged: np.ndarray, found: np.ndarray) -> bool:
+    """Whether an outlier set ``judged`` differs from the last one, ``found``, by at most ``SETTLED`` of its size
+    (or a single sample): the assumption tests then run on the set as it is."""
+    moved = int(np.count_nonzero(judged != found))
+    return moved <= max(SETTLED * max(int(judged.sum()), int(found.sum())), 1.0)
+
+
 def with_ceiling(judged: np.ndarray, residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
     """``judged`` (F, M) with a sweep's samples kept where more than ``REJECT_CEILING`` of several markers'
     samples were judged outliers yet lie within ``GROSS`` of the model (median): leaving out half a sweep's
@@ -283,8 +290,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
         changed = False
         if robust:
             judged = with_ceiling(outliers(residual, finite), residual, finite, frames.groups)
-            moved = int(np.count_nonzero(judged != found))
-            if moved > max(SETTLED * max(int(judged.sum()), int(found.sum())), 1.0):
+            if not settled(judged, found):
                 found, mask, changed = judged, finite & ~judged, True
         if not changed and assumptions:
             flagged = test_extras(model, p, residual, mask, system, block_frames=block_frames)

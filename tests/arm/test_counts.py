@@ -53,3 +53,24 @@ def test_tiago_postures_too_few_to_determine_the_model_fail(tmp_path, keep, stat
     if status == "failed":
         assert any("parameter(s) undetermined that more or more varied poses would determine" in r
                    for r in calibration.verdict.reasons)
+
+
+@pytest.mark.skipif(not (TIAGO / "qualisys_2021-11-30_static_postures.csv").is_file(),
+                    reason="the third-party TIAGo postures are not here (they come with the project's shared/ folder)")
+@pytest.mark.parametrize("keep, fails", [(2, True), (10, False)])
+def test_too_few_observations_per_parameter_fail_on_their_own(tmp_path, monkeypatch, keep, fails):
+    """The observation rule alone (the undetermined-parameter rule switched off): 2 postures give 24 observations
+    for 20 parameters, under 1.5 per parameter; 10 give 120 for 41."""
+    import calibrate.arm.poses as poses
+
+    everything = {(j, key) for j in range(20) for key in ("a", "alpha", "d", "theta", "beta")}
+    monkeypatch.setattr(poses, "structurally_undetermined", lambda *args: everything)
+    for path in sorted(TIAGO.glob("*.csv")):
+        if "11-30" in path.name:
+            (tmp_path / path.name).write_text("".join(path.read_text().splitlines(True)[:1 + keep]))
+        else:
+            (tmp_path / path.name).symlink_to(path)
+    (tmp_path / "session.toml").write_text(readme_block("# session.toml of tiago_qualisys"))
+    calibration = calibrate_arm(load_arm_session(tmp_path, allow_outside=True))
+    said = any("observations" in r and "per parameter" in r for r in calibration.verdict.reasons)
+    assert said is fails and (calibration.verdict.status == "failed") is fails, calibration.verdict.reasons

@@ -128,3 +128,18 @@ def test_the_change_point_with_one_side_free_is_exact_without_noise():
     reverse = np.where(np.arange(T)[:, None] < 40, -known, np.array([0.0, 0.0, 1e-3]))
     at, gain = change_point_free(reverse, np.ones(T, bool), -known, False)
     assert at == 40 and gain == pytest.approx((reverse ** 2).sum(), rel=1e-12)
+
+
+def test_an_outlier_set_has_settled_when_it_moves_by_one_percent_or_one_sample():
+    from calibrate.arm.refine import SETTLED, settled
+
+    found = np.zeros(100_000, bool)
+    found[:1000] = True
+    for moved, expected in ((int(SETTLED * 1000), True), (int(SETTLED * 1000) + 2, False)):
+        judged = found.copy()
+        judged[1000:1000 + moved] = True
+        assert settled(judged, found) is expected, moved
+    one = np.zeros(10, bool)
+    flipped = one.copy()
+    flipped[3] = True
+    assert settled(flipped, one) and not settled(np.r_[True, True, np.zeros(8, bool)], one)
