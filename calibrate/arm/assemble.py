@@ -14,7 +14,7 @@ from ..kinematics.chain import chain_from_dh
 from ..kinematics.dh import fixed_parameters
 from .model import FrameSet
 from .posed import with_poses
-from .sweeps import frame_configurations, frame_readings, where
+from .sweeps import follow_ratios, frame_configurations, frame_readings, where
 
 
 def frame_set(session, captures, links, labels, angles, fits):
@@ -49,9 +49,8 @@ def frame_set(session, captures, links, labels, angles, fits):
             pin = np.zeros(T, dtype=bool)
             pin[0] = True
             q[0, sweep.joint] = sweep.start
-            if session.coupling is not None:    # the moving reading also moves the joints it is coupled into
-                column = session.coupling.matrix[:, sweep.joint] / session.coupling.matrix[sweep.joint, sweep.joint]
-                column[sweep.joint] = 0.0
+            column = follow_ratios(session.coupling, sweep.joint)
+            if column is not None:              # the moving reading also moves the joints it is coupled into
                 q += np.outer(q[:, sweep.joint] - sweep.start, column)
                 ratio[:] = column
         observations.append(positions)

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import FitError, SessionError
 from ..estimation.axis import PRISMATIC, AxisFit
 from ..io.session import ArmSession
-from .sweeps import MOVED_WITH_SWEEP, frame_configurations, frame_readings, moved_with_sweep, where
+from .sweeps import MOVED_WITH_SWEEP, follow_ratios, frame_configurations, frame_readings, moved_with_sweep, where
 
 
 def physical_session(session: ArmSession) -> ArmSession:
@@ -225,22 +225,17 @@ def coupling_contradictions(session, captures, links, fits, angles, reach) -> li
         if j not in reach or j not in fits or fits[j].kind == PRISMATIC:
             continue
         capture = captures[j]
-        if frame_readings(session, sweep, capture) is not None:      # the readings' physical values, per frame
-            configurations = frame_configurations(session, sweep, capture)
-            followers = moved_with_sweep(session, sweep, capture)
-            if len(followers) != 1:
-                continue
-            k = followers[0]
+        followers = moved_with_sweep(session, sweep, capture)
+        if len(followers) != 1:
+            continue
+        k = followers[0]
+        configurations = frame_configurations(session, sweep, capture)
+        if configurations is not None:                                # the readings' physical values, per frame
             motion = configurations[:, j] - configurations[0, j]
             follow = configurations[:, k]
         else:                                                         # the fitted angle, through the coupling
-            column = coupling.matrix[:, j] / coupling.matrix[j, j]
-            followers = [k for k in range(len(column)) if k != j and column[k] != 0.0]
-            if len(followers) != 1:
-                continue
-            k = followers[0]
             motion = np.asarray(angles[j], dtype=float)
-            follow = column[k] * motion
+            follow = follow_ratios(coupling, j)[k] * motion
         outer = [label for label in capture.labels if links.get(label, 0) > k]
         if len(outer) < 3:
             continue

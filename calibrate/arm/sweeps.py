@@ -463,11 +463,18 @@ def moved_with_sweep(session: ArmSession, sweep: Sweep, capture: Capture) -> lis
             return []
         span = finite.max(axis=0) - finite.min(axis=0)
         return [k for k in range(configurations.shape[1]) if k != sweep.joint and span[k] > MOVED_WITH_SWEEP]
-    coupling = session.coupling
+    ratios = follow_ratios(session.coupling, sweep.joint)
+    return [] if ratios is None else [int(k) for k in np.flatnonzero(ratios)]
+
+
+def follow_ratios(coupling, joint: int) -> np.ndarray | None:
+    """How far each other physical joint moves per unit of ``joint``'s when only its reading moves (the coupling's
+    column over its diagonal entry; 0 at ``joint`` itself), or None without a coupling."""
     if coupling is None:
-        return []
-    column = coupling.matrix[:, sweep.joint]
-    return [k for k in range(len(column)) if k != sweep.joint and column[k] != 0.0]
+        return None
+    ratios = coupling.matrix[:, joint] / coupling.matrix[joint, joint]
+    ratios[joint] = 0.0
+    return ratios
 
 
 #: a joint's reading at a sweep's first frame farther than this from its declared home is reported (rad, m)
