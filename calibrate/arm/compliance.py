@@ -46,7 +46,7 @@ import numpy as np
 
 from ..estimation.robust import outliers
 from ..kinematics.chain import REVOLUTE, SerialChain
-from ..kinematics.gravity import LinkMasses, gravity_torques
+from ..kinematics.gravity import LinkMasses, gravity_torques, load_side
 
 #: chi-square quantile of one degree of freedom at a false-alarm rate of 1e-6 (as the assumption tests)
 WALD = 23.93
@@ -115,7 +115,7 @@ class Compliance:
         torques = gravity_torques(self.nominal, self.masses, q)
         out = self.values * torques
         if self.backlash is not None:
-            out = out + self.backlash * np.sign(torques) / 2.0
+            out = out + self.backlash * load_side(torques) / 2.0
         return out
 
     def deflected(self, q) -> np.ndarray:
@@ -220,7 +220,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     n = nominal.n_joints
     shows = frames.pinned | (frames.moving < 0)
     # the parameters: c_j (columns 0..n-1, regressor tau_j) and b_j (n..2n-1, regressor sign(tau_j) / 2)
-    regressors = np.hstack([torques, np.sign(torques) / 2.0])
+    regressors = np.hstack([torques, load_side(torques) / 2.0])
     pool = candidates(nominal, torques, shows, frames.moving) + [
         n + j for j in backlash_candidates(nominal, torques, shows, frames.moving)]
     if not pool:

@@ -92,6 +92,22 @@ def gravity_torques(chain: SerialChain, masses: LinkMasses, q) -> np.ndarray:
     return out
 
 
+#: a gravity torque at most this (N m) is no load: the rounding of a zero moment (a link whose centre lies on its
+#: joint's axis: a flange, a vertical first axis) is about 1e-13 N m, any real load on an arm millions of times more
+UNLOADED = 1e-9
+
+
+def load_side(torques) -> np.ndarray:
+    """The side gravity pushes each joint to (+1, -1), 0 where it exerts no torque (within ``UNLOADED``).
+
+    A gear's play is taken up on that side, ``b sign(tau) / 2`` (:mod:`calibrate.arm.compliance`); where no torque
+    loads the joint the play's position is not set by gravity and the model leaves it centred. ``np.sign`` of a
+    rounded zero would instead throw the joint by half its play to a side chosen by the last bit.
+    """
+    torques = np.asarray(torques, dtype=float)
+    return np.where(np.abs(torques) > UNLOADED, np.sign(torques), 0.0)
+
+
 def _number_list(value, count: int, where: str) -> np.ndarray:
     if not (isinstance(value, list) and len(value) == count and all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):

@@ -98,13 +98,13 @@ class SimulatedArm:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if self.masses is None:
             return q
-        from ..kinematics.gravity import gravity_torques
+        from ..kinematics.gravity import gravity_torques, load_side
 
         torques = gravity_torques(self.nominal, self.masses, q)
         n = q.shape[1]
         c = np.asarray(self.options.compliance or (0.0,) * n, dtype=float)
         b = np.asarray(self.options.backlash or (0.0,) * n, dtype=float)
-        return q + c * torques + b * np.sign(torques) / 2.0
+        return q + c * torques + b * load_side(torques) / 2.0
 
     def sweep_file(self, joint: int) -> str:
         return f"joint{joint + 1}.c3d"

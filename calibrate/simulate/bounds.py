@@ -182,7 +182,7 @@ def deflected_session_bound(sim, sigma: float, configurations: np.ndarray, captu
     """
     from ..arm.model import FrameSet, SessionModel
     from ..kinematics.dh import ParallelThresholds, fixed_parameters
-    from ..kinematics.gravity import gravity_torques
+    from ..kinematics.gravity import gravity_torques, load_side
 
     chain = sim.true_chain
     rows, n = chain.dh, chain.n_joints
@@ -205,7 +205,7 @@ def deflected_session_bound(sim, sigma: float, configurations: np.ndarray, captu
         torques = gravity_torques(sim.nominal, sim.masses, q)
         out = np.zeros_like(q)
         for (term, j), value in values.items():
-            out[:, j] += value * (torques[:, j] if term == "c" else np.sign(torques[:, j]) / 2.0)
+            out[:, j] += value * (torques[:, j] if term == "c" else load_side(torques[:, j]) / 2.0)
         return out
 
     def model_at(values):

@@ -458,6 +458,35 @@ def test_a_knocked_marker_is_not_kept_as_a_structure(tmp_path, robot, seed):
     assert any("marker 'L4_A'" in r for r in calibration.verdict.reasons)
 
 
+def test_an_unloaded_joint_keeps_its_play_centred_in_the_simulator_and_the_model():
+    """The R-2000iC's flange centre lies on J6's axis: its gravity torque is a rounded zero (~1e-17 N m) of either
+    sign. The play of that joint is not taken up by gravity, so neither the simulated truth nor a calibrated
+    backlash may move it; a loaded joint moves by exactly half its play, to the side its torque pushes."""
+    from calibrate.arm.compliance import Compliance
+    from calibrate.kinematics.gravity import UNLOADED, load_side
+    from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm
+
+    assert list(load_side([-1.0, -UNLOADED, 0.0, 1e-17, -1e-17, UNLOADED * 2])) == [-1, 0, 0, 0, 0, 1]
+    nominal = load_model("fanuc_r2000ic165f")
+    masses = chain_masses(nominal)
+    q = nominal.random_configurations(400, np.random.default_rng(3))
+    torques = gravity_torques(nominal, masses, q)
+    assert np.abs(torques[:, 5]).max() < 1e-12 and np.abs(torques[:, 1]).min() > 1.0
+    assert (np.sign(torques[:, 5]) != 0).any()          # the rounded zero: np.sign would throw it by half the play
+    play = np.radians([0.0, 0.02, 0.0, 0.0, 0.0, 0.02])
+    n = nominal.n_joints
+    deflection = Compliance(values=np.zeros(n), std=np.zeros(n), kept=(), candidates=(), shares={}, rms_rigid=0.0,
+                            rms=0.0, max_deflection=np.zeros(n), nominal=nominal, masses=masses, backlash=play,
+                            backlash_std=np.zeros(n), kept_backlash=(1, 5)).deflection(q)
+    assert np.array_equal(deflection[:, 5], np.zeros(len(q)))
+    assert np.allclose(deflection[:, 1], np.sign(torques[:, 1]) * play[1] / 2, rtol=0, atol=1e-15)
+    sim = simulate_arm(nominal, np.random.default_rng(0), robot="fanuc_r2000ic165f",
+                       options=ArmSimulationOptions(backlash=tuple(play)))
+    moved = sim.deflected(q) - q
+    assert np.array_equal(moved[:, 5], np.zeros(len(q)))
+    assert np.allclose(np.abs(moved[:, 1]), play[1] / 2, rtol=0, atol=1e-15)
+
+
 def test_the_deflected_session_bound_is_the_session_bound_without_terms(tmp_path):
     """calibrate.simulate.bounds.deflected_session_bound (central differences of every sample) against the analytic
     session_model_bound on a rigid tracker CPA: the same TCP bound to 1e-6 relative."""
@@ -475,11 +504,13 @@ def test_the_deflected_session_bound_is_the_session_bound_without_terms(tmp_path
     assert abs(numeric - analytic.tcp_rms_std) < 1e-6 * analytic.tcp_rms_std
 
 
-def test_a_heavy_arm_reaches_the_bound_of_its_extended_model(tmp_path):
+@pytest.mark.parametrize("backlash", [None, (0.01, 0.02, 0.01, 0.005, 0.01, 0.02)], ids=["compliance", "and-backlash"])
+def test_a_heavy_arm_reaches_the_bound_of_its_extended_model(tmp_path, backlash):
     """The R-2000iC tracker CPA with compliance (issue 29): over six seeds the TCP RMS within 1.25 times the
-    Cramer-Rao bound of the session model with the kept compliances freed (measured 1.09; per seed 0.65-1.44).
-    With backlash as well the ratio is 1.36 (not asserted): the wrist's terms the stops barely show are dropped,
-    and their bias is beyond the bound."""
+    Cramer-Rao bound of the session model with the kept terms freed (compliance only: measured 1.09, per seed
+    0.65-1.44; with the issue's play on every joint, 0.005-0.02 deg: 1.17, the wrist's barely seen terms dropped).
+    The play of the flange, whose load is a rounded zero, stays centred in truth and model (``load_side``): with
+    ``np.sign`` of that zero the simulated truth threw J6 by half its play at random and the ratio was 1.36."""
     from calibrate.io.reader import read_capture
     from calibrate.io.session import load_arm_session
     from calibrate.simulate.bounds import deflected_session_bound
@@ -490,10 +521,12 @@ def test_a_heavy_arm_reaches_the_bound_of_its_extended_model(tmp_path):
         folder = tmp_path / f"s{seed}"
         folder.mkdir()
         written = write_tracker_session(folder, np.random.default_rng(seed), noise=0.02e-3, readings="every",
-                                        robot="fanuc_r2000ic165f", compliance=R2000_COMPLIANCE)
+                                        robot="fanuc_r2000ic165f", compliance=R2000_COMPLIANCE,
+                                        **({} if backlash is None else {"backlash": tuple(np.radians(backlash))}))
         session, sim = load_arm_session(folder), written.sim
         calibration = calibrate_arm(session)
         kept = calibration.compliance
+        assert bool(kept.kept_backlash) == (backlash is not None)
         test = sim.true_chain.random_configurations(200, np.random.default_rng(7))
         truth = (sim.base @ sim.true_chain.tool_pose(sim.deflected(test)))[:, :3, 3]
         errors.append(float(np.sqrt(((calibration.tool_positions(test) - truth) ** 2).sum(axis=1).mean())))
