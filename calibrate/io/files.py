@@ -2,8 +2,9 @@
 
 Files are written to a temporary file beside their target and renamed into place when complete
 (``os.replace`` is atomic on POSIX and Windows). An output folder OUT is written as a whole: the
-run writes a staging folder beside OUT (in OUT's parent), links in the files of the old OUT it
-does not produce, and exchanges the two folders in one step (``renameat2(RENAME_EXCHANGE)`` on
+run writes a staging folder beside OUT (in OUT's parent), puts in every entry of the old OUT it
+does not produce as it was (files hard-linked, symbolic links and folders, empty ones too, made
+anew with their mode, owner and times: :func:`_keep_old_files`), and exchanges the two folders in one step (``renameat2(RENAME_EXCHANGE)`` on
 Linux; elsewhere two renames a few microseconds apart). A lock file beside OUT keeps two runs
 from writing one OUT at once. :func:`check_output_folder` says before any computing whether OUT
 can be written at all, and :func:`check_finite` refuses a NaN or an infinity before any file
@@ -247,25 +248,82 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(code, os.strerror(code), str(b))
 
 
+def _same_owner(source_stat: os.stat_result, dest: Path) -> None:
+    """Give ``dest`` (not followed when a symlink) the owner and group of ``source_stat`` where allowed."""
+    if hasattr(os, "chown"):
+        with contextlib.suppress(OSError):              # another user's entry: only root may keep its owner
+            os.chown(dest, source_stat.st_uid, source_stat.st_gid, follow_symlinks=False)
+
+
 def _keep_old_files(old: Path, staging: Path) -> None:
-    """Hard-link (or copy) into ``staging`` every file of ``old`` the run did not write."""
+    """Put into ``staging`` every entry of ``old`` the run did not write, as it was.
+
+    Files (FIFOs too) are hard-linked (copied with their metadata where a link is impossible), so
+    their mode, owner and times are theirs; symbolic links are made anew with the same target
+    (never followed: what they point to is not read or touched) and their owner and times; folders,
+    empty ones too, are made with the old folder's mode, owner, times and extended attributes
+    (``shutil.copystat``), set after their content so that adding it does not change them. A folder
+    the run wrote too keeps the old folder's mode and owner (its times are the run's). An old entry
+    under a name the run wrote as a file is left out with that name.
+    """
+    written = {Path(folder) for folder, _, _ in os.walk(staging)}
+    made: list[tuple[Path, Path]] = []                  # (old folder, staging folder), parents first
     for folder, dirs, files in os.walk(old):
-        relative = Path(folder).relative_to(old)
-        if relative.parts and relative.parts[0].startswith(".calibrate-staging"):
-            dirs.clear()
+        folder = Path(folder)
+        relative = folder.relative_to(old)
+        if not relative.parts:
+            dirs[:] = [d for d in dirs if not d.startswith(".calibrate-staging")]
+            files = [f for f in files if f != ".calibrate.lock"]
+        target = staging / relative
+        if target != staging and (target.is_symlink() or not target.is_dir()):
+            dirs.clear()                                # the run wrote a file (or made it a folder's name): its own
             continue
-        for name in files + [d for d in dirs if (Path(folder) / d).is_symlink()]:
-            source, dest = Path(folder) / name, staging / relative / name
-            if dest.exists() or dest.is_symlink() or name == ".calibrate.lock":
+        made.append((folder, target))
+        for name in dirs + files:
+            source, dest = folder / name, target / name
+            if dest.exists() or dest.is_symlink():
                 continue
-            dest.parent.mkdir(parents=True, exist_ok=True)
             if source.is_symlink():
                 os.symlink(os.readlink(source), dest)
-                continue
-            try:
-                os.link(source, dest)
-            except OSError:
-                shutil.copy2(source, dest)
+                stat = os.lstat(source)
+                _same_owner(stat, dest)
+                if os.utime in os.supports_follow_symlinks:
+                    os.utime(dest, ns=(stat.st_atime_ns, stat.st_mtime_ns), follow_symlinks=False)
+            elif source.is_dir():
+                dest.mkdir()                            # filled by the walk below it; its metadata at the end
+            else:
+                try:
+                    os.link(source, dest, follow_symlinks=False)
+                except OSError:
+                    shutil.copy2(source, dest, follow_symlinks=False)
+                    _same_owner(os.lstat(source), dest)
+        dirs[:] = [d for d in dirs if not (folder / d).is_symlink()]
+    for source, dest in reversed(made):                 # children before parents: setting a time is the last change
+        if dest == staging:
+            continue
+        stat = os.lstat(source)
+        _same_owner(stat, dest)
+        if dest in written:
+            os.chmod(dest, stat.st_mode & 0o7777)
+        else:
+            shutil.copystat(source, dest, follow_symlinks=False)
+
+
+def _remove_tree(folder: Path) -> None:
+    """Remove ``folder`` and everything in it, also where a kept read-only sub-folder holds entries."""
+    shutil.rmtree(folder, ignore_errors=True)
+    if not os.path.lexists(folder) or os.path.islink(folder):
+        return
+    def open_to_owner(path: str) -> None:
+        with contextlib.suppress(OSError):
+            if not os.path.islink(path):
+                os.chmod(path, os.lstat(path).st_mode | 0o700)
+
+    open_to_owner(str(folder))
+    for root, dirs, _ in os.walk(folder):      # each folder opened before the walk lists it
+        for name in dirs:
+            open_to_owner(os.path.join(root, name))
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 def _move_in_one_by_one(staging: Path, target: Path) -> None:
@@ -286,15 +344,15 @@ def _remove_stale_staging(path: Path) -> None:
         stale += list(path.glob(".calibrate-staging.*"))
     for folder in stale:
         if folder.is_dir() and not folder.is_symlink():
-            shutil.rmtree(folder, ignore_errors=True)
+            _remove_tree(folder)
 
 
 @contextlib.contextmanager
 def atomic_directory(target: str | os.PathLike) -> Iterator[Path]:
     """Yield a fresh staging folder; when the block succeeds it replaces ``target`` as a whole.
 
-    The staging folder lies beside ``target``; files of the old ``target`` that the run does
-    not write are hard-linked into it, then the two folders are exchanged, so a run that fails
+    The staging folder lies beside ``target``; the entries of the old ``target`` that the run
+    does not write are put into it as they were (:func:`_keep_old_files`), then the two folders are exchanged, so a run that fails
     or is killed at any moment leaves ``target`` either as it was or complete. Where ``target``
     cannot be exchanged (its parent is read-only, or it is the working folder or a mount point)
     the files are staged inside it and moved in one by one (each file atomic). The folder's lock
@@ -322,8 +380,10 @@ def atomic_directory(target: str | os.PathLike) -> Iterator[Path]:
                 if not swap:
                     _move_in_one_by_one(staging, path)
                 elif path.is_dir():
-                    os.chmod(staging, os.stat(path).st_mode & 0o7777)
                     _keep_old_files(path, staging)
+                    kept = os.stat(path)
+                    os.chmod(staging, kept.st_mode & 0o7777)
+                    _same_owner(kept, staging)
                     if not _exchange(staging, path):
                         old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
                         os.replace(path, old / "out")
@@ -337,7 +397,7 @@ def atomic_directory(target: str | os.PathLike) -> Iterator[Path]:
                 raise OutputError(f"{target}: the results could not be moved into place ({exc.strerror or exc}); "
                                   f"the folder is as it was before the run") from exc
         finally:
-            shutil.rmtree(staging, ignore_errors=True)
+            _remove_tree(staging)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -7,11 +7,15 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
 import signal
+import stat
+import subprocess
 import time
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 from calibrate.errors import CalibrationError, InternalError, OutputError
 from calibrate.io import files
@@ -23,6 +27,7 @@ from calibrate.io.files import (
     output_lock,
     read_json_document,
 )
+from cli import main
 
 
 def _tree(folder):
@@ -81,6 +86,106 @@ def test_atomic_directory_replaces_out_and_keeps_what_the_run_does_not_write(tmp
     assert _tree(out) == {"a.txt": "new a", "notes.txt": "mine", "sub/b.txt": "old b"}
     assert out.stat().st_ino != old_inode  # a new folder took its place
     assert _leftovers(tmp_path) == []      # no staging folder, no lock file left
+
+
+def _entries(folder):
+    """Every entry under ``folder`` (not following links): kind, mode, owner, mtime, link target or inode."""
+    out = {}
+    for path in sorted(folder.rglob("*")):
+        st = path.lstat()
+        kind = "link" if path.is_symlink() else "dir" if path.is_dir() else "file"
+        out[str(path.relative_to(folder))] = (kind, stat.S_IMODE(st.st_mode), st.st_uid, st.st_gid, st.st_mtime_ns,
+                                              os.readlink(path) if kind == "link" else st.st_ino if kind == "file" else None)
+    return out
+
+
+def test_replacing_out_keeps_every_entry_the_run_does_not_write_as_it_was(tmp_path):
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    (outside / "target.txt").write_text("not mine to touch")
+    os.utime(outside / "target.txt", ns=(1_000_000_000, 1_000_000_000))
+    out = tmp_path / "out"
+    (out / "private" / "deep").mkdir(parents=True)
+    (out / "empty").mkdir()
+    (out / "empty_private").mkdir(mode=0o700)
+    (out / "plots").mkdir()
+    (out / "private" / "deep" / "secret.txt").write_text("s")
+    (out / "plots" / "old.svg").write_text("<svg/>")
+    (out / "read_only.txt").write_text("r")
+    os.chmod(out / "read_only.txt", 0o444)
+    os.chmod(out / "plots", 0o750)
+    (out / "link_to_file").symlink_to(outside / "target.txt")
+    (out / "link_to_folder").symlink_to(outside)
+    (out / "dangling").symlink_to(tmp_path / "nowhere")
+    (out / "report.html").symlink_to(outside / "target.txt")     # the run writes this name: a file of its own
+    os.chmod(out / "private", 0o700)
+    os.chmod(out / "private" / "deep", 0o711)
+    if os.geteuid() == 0:                                          # only root may give an entry another owner
+        os.chown(out / "private" / "deep", 1234, 5678)
+        os.chown(out / "link_to_file", 4321, 8765, follow_symlinks=False)
+    for i, path in enumerate(sorted(out.rglob("*"), reverse=True)):  # distinct times, deepest first
+        os.utime(path, ns=(10**18 + i * 10**9, 10**18 + i * 10**9), follow_symlinks=False)
+    before = _entries(out)
+    with atomic_directory(out) as staging:
+        (staging / "plots").mkdir()
+        (staging / "plots" / "new.svg").write_text("<svg/>")
+        (staging / "report.html").write_text("<html/>")
+    after = _entries(out)
+    written = {"plots/new.svg", "report.html"}
+    assert set(after) == set(before) | {"plots/new.svg"}
+    for name, entry in before.items():
+        if name == "plots":                # written into by the run: mode and owner kept, its times the run's
+            assert after[name][:4] == entry[:4]
+        elif name not in written:
+            assert after[name] == entry, name
+    assert after["report.html"][0] == "file" and (out / "report.html").read_text() == "<html/>"
+    assert (outside / "target.txt").read_text() == "not mine to touch"
+    assert (outside / "target.txt").stat().st_mtime_ns == 1_000_000_000 and sorted(os.listdir(outside)) == ["target.txt"]
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_failed_run_leaves_kept_folders_and_no_staging_even_when_they_are_read_only(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    (out / "locked").mkdir(parents=True)
+    (out / "locked" / "a.txt").write_text("a")
+    os.chmod(out / "locked", 0o500)
+    before = _entries(out)
+
+    def refuse(a, b):
+        raise PermissionError(13, "Permission denied", str(b))
+
+    monkeypatch.setattr(files, "_exchange", refuse)
+    try:
+        with pytest.raises(OutputError, match="as it was before"):
+            with atomic_directory(out) as staging:
+                (staging / "new.txt").write_text("new")
+        assert _entries(out) == before and _leftovers(tmp_path) == []
+    finally:
+        os.chmod(out / "locked", 0o700)
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="git is not installed")
+def test_a_git_repository_used_as_out_still_passes_git_fsck(tmp_path):
+    out = tmp_path / "repo"
+    env = dict(os.environ, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
+               GIT_COMMITTER_EMAIL="t@t", GIT_CONFIG_GLOBAL=os.devnull, GIT_CONFIG_NOSYSTEM="1")
+
+    def git(*args):
+        return subprocess.run(["git", "-C", str(out), *args], env=env, capture_output=True, text=True, check=True)
+
+    subprocess.run(["git", "init", "-q", str(out)], env=env, check=True)
+    (out / "notes.txt").write_text("mine")
+    git("add", "notes.txt")
+    git("commit", "-q", "-m", "notes")
+    empty = [p for p in (out / ".git").rglob("*") if p.is_dir() and not any(p.iterdir())]
+    assert (out / ".git" / "refs" / "tags") in empty and (out / ".git" / "objects" / "pack") in empty
+    before = _entries(out / ".git")
+    result = CliRunner().invoke(main, ["simulate", "arm", "ur5", "--frames", "10", "-o", str(out)])   # a whole run
+    assert result.exit_code == 0, result.output
+    assert _entries(out / ".git") == before
+    git("fsck", "--strict")
+    assert sorted(git("status", "--porcelain", "-uall").stdout.split()[1::2]) == sorted(
+        ["session.toml", "truth.json"] + [f"joint{k}.c3d" for k in range(1, 7)])
 
 
 def test_atomic_directory_failure_leaves_out_as_it_was(tmp_path):
