@@ -1,14 +1,14 @@
 """Atomic file output: a failed run never leaves a half-written file or folder where a good one stood.
 
 Files are written to a temporary file beside their target and renamed into place when complete
-(``os.replace`` is atomic on POSIX and Windows). An output folder OUT is written as a whole: the
-run writes a staging folder beside OUT (in OUT's parent), puts in every entry of the old OUT it
-does not produce as it was (files hard-linked, symbolic links and folders, empty ones too, made
-anew with their mode, owner and times: :func:`_keep_old_files`), and exchanges the two folders in one step (``renameat2(RENAME_EXCHANGE)`` on
-Linux; elsewhere two renames a few microseconds apart). A lock file beside OUT keeps two runs
-from writing one OUT at once. :func:`check_output_folder` says before any computing whether OUT
-can be written at all, and :func:`check_finite` refuses a NaN or an infinity before any file
-is written, naming where in the document it sits.
+(``os.replace`` is atomic on POSIX and Windows). An output folder OUT is written as a whole: the run
+writes a staging folder beside OUT (in OUT's parent), puts in every entry of the old OUT it does not
+produce as it was (files hard-linked, symbolic links and folders, empty ones too, made anew with
+their mode, owner and times: :func:`_keep_old_files`), and exchanges the two folders in one step
+(``renameat2(RENAME_EXCHANGE)`` on Linux; elsewhere two renames a few microseconds apart). A lock
+file beside OUT keeps two runs from writing one OUT at once. :func:`check_output_folder` says before
+any computing whether OUT can be written at all, and :func:`check_finite` refuses a NaN or an
+infinity before any file is written, naming where in the document it sits.
 """
 
 from __future__ import annotations
@@ -351,12 +351,12 @@ def _remove_stale_staging(path: Path) -> None:
 def atomic_directory(target: str | os.PathLike) -> Iterator[Path]:
     """Yield a fresh staging folder; when the block succeeds it replaces ``target`` as a whole.
 
-    The staging folder lies beside ``target``; the entries of the old ``target`` that the run
-    does not write are put into it as they were (:func:`_keep_old_files`), then the two folders are exchanged, so a run that fails
-    or is killed at any moment leaves ``target`` either as it was or complete. Where ``target``
-    cannot be exchanged (its parent is read-only, or it is the working folder or a mount point)
-    the files are staged inside it and moved in one by one (each file atomic). The folder's lock
-    (:func:`output_lock`) is held throughout.
+    The staging folder lies beside ``target``; the entries of the old ``target`` that the run does
+    not write are put into it as they were (:func:`_keep_old_files`), then the two folders are
+    exchanged, so a run that fails or is killed at any moment leaves ``target`` either as it was or
+    complete. Where ``target`` cannot be exchanged (its parent is read-only, or it is the working
+    folder or a mount point) the files are staged inside it and moved in one by one (each file
+    atomic). The folder's lock (:func:`output_lock`) is held throughout.
 
     Raises
     ------

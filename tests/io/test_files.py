@@ -94,8 +94,9 @@ def _entries(folder):
     for path in sorted(folder.rglob("*")):
         st = path.lstat()
         kind = "link" if path.is_symlink() else "dir" if path.is_dir() else "file"
+        identity = os.readlink(path) if kind == "link" else st.st_ino if kind == "file" else None
         out[str(path.relative_to(folder))] = (kind, stat.S_IMODE(st.st_mode), st.st_uid, st.st_gid, st.st_mtime_ns,
-                                              os.readlink(path) if kind == "link" else st.st_ino if kind == "file" else None)
+                                              identity)
     return out
 
 
@@ -140,7 +141,8 @@ def test_replacing_out_keeps_every_entry_the_run_does_not_write_as_it_was(tmp_pa
             assert after[name] == entry, name
     assert after["report.html"][0] == "file" and (out / "report.html").read_text() == "<html/>"
     assert (outside / "target.txt").read_text() == "not mine to touch"
-    assert (outside / "target.txt").stat().st_mtime_ns == 1_000_000_000 and sorted(os.listdir(outside)) == ["target.txt"]
+    assert (outside / "target.txt").stat().st_mtime_ns == 1_000_000_000
+    assert sorted(os.listdir(outside)) == ["target.txt"]
     assert _leftovers(tmp_path) == []
 
 
