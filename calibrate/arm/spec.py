@@ -31,6 +31,7 @@ from pathlib import Path
 
 from ..documents import TOML_LIMIT, loads_toml
 from ..errors import CalibrationError
+from ..names import key_hint, missing_file_hint
 from ..paths import read_text
 
 PASS, FAIL, NOT_JUDGED = "PASS", "FAIL", "NOT JUDGED"
@@ -127,12 +128,13 @@ def load_spec(path: str | os.PathLike) -> Spec:
 
     path = Path(path)
     if not path.exists() and not path.is_symlink():
-        raise SpecError(f"{path}: no such spec file")
+        raise SpecError(f"{path}: no such spec file{missing_file_hint(path.parent, path.name)}")
     what = "a spec file (TOML text)"
     document = loads_toml(read_text(path, error=SpecError, what=what, limit=TOML_LIMIT), path, error=SpecError, what=what)
     unknown = set(document) - _TOP_KEYS
     if unknown:
-        raise SpecError(f"{path}: {', '.join(sorted(unknown))}: unknown key; expected {', '.join(sorted(_TOP_KEYS))}")
+        raise SpecError(f"{path}: {', '.join(sorted(unknown))}: unknown key{key_hint(unknown, _TOP_KEYS)}; "
+                        f"expected {', '.join(sorted(_TOP_KEYS))}")
     name = document.get("name", "")
     if not isinstance(name, str):
         raise SpecError(f"{path}: name: expected text, found {name!r}")
@@ -144,7 +146,8 @@ def load_spec(path: str | os.PathLike) -> Spec:
         raise SpecError(f"{path}: deviation: expected a [deviation] table, found {table!r}")
     unknown = set(table) - _DEVIATION_KEYS
     if unknown:
-        raise SpecError(f"{path}: deviation: {', '.join(sorted(unknown))}: unknown key; expected "
+        raise SpecError(f"{path}: deviation: {', '.join(sorted(unknown))}: unknown key"
+                        f"{key_hint(unknown, _DEVIATION_KEYS)}; expected "
                         f"{', '.join(sorted(_DEVIATION_KEYS))}")
     deviation = {}
     for key, (file_key, scale) in _DEVIATION.items():

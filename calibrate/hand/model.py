@@ -30,6 +30,7 @@ import numpy as np
 from ..documents import TOML_LIMIT, loads_toml
 from ..errors import ModelError
 from ..kinematics.geometry import matrix_from_xyz, transform
+from ..names import did_you_mean, missing_file_hint
 from ..paths import read_text
 
 ALPHA = (math.pi / 2, 0.0, 0.0, 0.0)
@@ -184,5 +185,7 @@ def load_hand(name_or_path: str = "hand_default") -> HandModel:
     if not path.suffix:
         path = Path(str(folder / f"{name_or_path}.toml"))
     if not path.is_file():
-        raise ModelError(f"no hand description '{name_or_path}' (shipped: {', '.join(shipped_hands()) or 'none'})")
+        hint = did_you_mean(str(name_or_path), shipped_hands()) if not Path(name_or_path).suffix else \
+            missing_file_hint(path.parent, path.name)
+        raise ModelError(f"no hand description '{name_or_path}'{hint} (shipped: {', '.join(shipped_hands()) or 'none'})")
     return load_hand_toml(path)

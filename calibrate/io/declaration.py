@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..documents import loads_toml
 from ..errors import SessionError
+from ..names import key_hint, missing_file_hint
 from ..paths import MIB, file_problem, is_inside, read_text
 
 TOML_LIMIT = 16 * MIB  #: largest session file read
@@ -33,14 +34,49 @@ def fail(path: Path, key: str, message: str) -> SessionError:
     return SessionError(f"{path}: {key}: {message}")
 
 
+#: session file -> what a folder holding it is, and the command that reads it
+SESSION_KINDS = {"session.toml": ("an arm session", "calibrate arm"), "hand.toml": ("a hand session", "calibrate hand")}
+#: output document -> the command that wrote a folder holding it
+OUTPUT_KINDS = {"calibration.json": "calibrate arm", "hand.json": "calibrate hand", "track.json": "calibrate track"}
+
+
+def wrong_kind(path: Path, name: str) -> str | None:
+    """Why the folder (or file) ``path`` is not a session with ``name`` but another kind of folder, or None.
+
+    ``calibrate arm`` on a folder holding ``hand.toml`` (no ``session.toml``) is told "this is a
+    hand session: calibrate hand FOLDER", and the reverse; an output folder (``calibration.json``,
+    ``hand.json``) is named as the output of its command.
+    """
+    folder, given = (path, None) if path.is_dir() else (path.parent, path.name)
+    if given is None and (folder / name).exists():
+        return None
+    for other, (kind, command) in SESSION_KINDS.items():
+        if other != name and (given == other or (given is None and (folder / other).is_file())):
+            return f"this is {kind} ({other}, no {name}): {command} {folder}"
+    if given is None:
+        for document, command in OUTPUT_KINDS.items():
+            if (folder / document).is_file():
+                return (f"this is an output folder of {command} ({document}), not a session; expected a folder "
+                        f"with {name}")
+    return None
+
+
 def read_toml(path, name: str, what: str) -> tuple[Path, dict]:
-    """The session file ``name`` in folder ``path`` (or ``path`` itself) parsed as TOML."""
+    """The session file ``name`` in folder ``path`` (or ``path`` itself) parsed as TOML.
+
+    A folder (or file) of the other session kind is refused with the command that reads it
+    (:func:`wrong_kind`).
+    """
     path = Path(path)
+    other = wrong_kind(path, name) if name in SESSION_KINDS else None
+    if other:
+        raise SessionError(f"{path}: {other}")
     if path.is_dir():
         path = path / name
     problem = file_problem(path)
     if problem:
-        raise SessionError(f"{path}: {problem}; expected a {what} file (a {what} is a folder with {name})")
+        hint = missing_file_hint(path.parent, path.name) if problem == "does not exist" else ""
+        raise SessionError(f"{path}: {problem}{hint}; expected a {what} file (a {what} is a folder with {name})")
     text = read_text(path, error=SessionError, what=f"a {what} file (TOML text)", limit=TOML_LIMIT)
     return path, loads_toml(text, path, error=SessionError, what=f"a {what} file")
 
@@ -49,7 +85,8 @@ def check_keys(path: Path, where: str, table: dict, allowed: set[str], required=
     """Refuse unknown keys and missing required ones (default: every allowed key is required)."""
     unknown = set(table) - allowed
     if unknown:
-        raise fail(path, f"{where}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(allowed))}")
+        raise fail(path, f"{where}: {', '.join(sorted(unknown))}",
+                   f"unknown key{key_hint(unknown, allowed)}; expected {', '.join(sorted(allowed))}")
     for key in sorted(allowed if required is None else required):
         if key not in table:
             raise fail(path, f"{where}: {key}", "missing (required)")
@@ -82,7 +119,9 @@ def capture_file(path: Path, key: str, value, *, allow_outside: bool) -> Path:
     target = folder / name
     problem = file_problem(target)
     if problem:
-        raise fail(path, key, f"file '{name}' {problem}" + (f" (looked in {folder})" if problem == "does not exist" else ""))
+        missing = problem == "does not exist"
+        raise fail(path, key, f"file '{name}' {problem}" + (f" (looked in {folder})" if missing else "")
+                   + (missing_file_hint(folder, name) if missing else ""))
     if not allow_outside and not is_inside(target, folder):
         raise fail(path, key, f"file '{name}' lies outside the session folder {folder} (after resolving links); "
                               "expected captures inside it, or run with --allow-outside")

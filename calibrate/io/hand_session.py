@@ -12,6 +12,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..names import key_hint
 from .declaration import capture_file, check_keys, fail, read_toml, shown
 from .session_text import toml_value
 
@@ -95,7 +96,8 @@ def load_hand_session(path, *, allow_outside: bool = False) -> HandSession:
             raise fail(path, where, f"expected a table, found {shown(table)}")
         unknown = set(table) - _FINGER_KEYS
         if unknown:
-            raise fail(path, f"{where}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_FINGER_KEYS))}")
+            raise fail(path, f"{where}: {', '.join(sorted(unknown))}",
+                       f"unknown key{key_hint(unknown, _FINGER_KEYS)}; expected {', '.join(sorted(_FINGER_KEYS))}")
         if "markers" not in table:
             raise fail(path, f"{where}.markers", "missing (required): the labels of m1, m2, m3")
         markers = _labels(path, f"{where}.markers", table["markers"], 3)

@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import CalibrationError, ModelError, SessionError
 from ..kinematics.chain import REVOLUTE, SerialChain, load_model, robot_path
 from ..kinematics.coupling import Coupling, coupling_from_toml
+from ..names import key_hint
 from .capture import Capture
 from .declaration import capture_file, check_keys, fail, marker_links, number, read_toml, shown, table, text
 from .hand_session import (
@@ -370,7 +371,8 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     path, doc = read_toml(path, SESSION_FILE, "session")
     unknown = set(doc) - _TOP_KEYS
     if unknown:
-        raise fail(path, ", ".join(sorted(unknown)), f"unknown key; expected {', '.join(sorted(_TOP_KEYS))}")
+        raise fail(path, ", ".join(sorted(unknown)),
+                   f"unknown key{key_hint(unknown, _TOP_KEYS)}; expected {', '.join(sorted(_TOP_KEYS))}")
     if "robot" not in doc:
         raise fail(path, "robot", "missing (required)")
     if "sweep" not in doc and "poses" not in doc:
@@ -527,7 +529,8 @@ def _meta(path: Path, table) -> dict[str, str]:
         raise fail(path, "meta", "expected a [meta] table")
     unknown = set(table) - set(META_KEYS)
     if unknown:
-        raise fail(path, f"meta: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(META_KEYS)}")
+        raise fail(path, f"meta: {', '.join(sorted(unknown))}",
+                   f"unknown key{key_hint(unknown, META_KEYS)}; expected {', '.join(META_KEYS)}")
     meta = {}
     for key in META_KEYS:
         if key not in table:

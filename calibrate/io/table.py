@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureFormatError
+from ..names import key_hint
 from ..paths import MIB, read_text
 from .capture import UNIT_SCALE, AnalogChannel, Capture
 
@@ -362,7 +363,8 @@ def layout_from_toml(name: str, table, *, where: str, kinds, joint_names, length
         raise error(f"{where}: expected a table of keys ({', '.join(sorted(_KEYS))}), found {_shown(table)}")
     unknown = set(table) - _KEYS
     if unknown:
-        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key; expected {', '.join(sorted(_KEYS))}")
+        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key{key_hint(unknown, _KEYS)}; "
+                    f"expected {', '.join(sorted(_KEYS))}")
     delimiter = table.get("delimiter", "auto")
     if delimiter not in DELIMITERS and delimiter != "auto":
         raise error(f"{where}: delimiter: expected one of ',', ';', '\\t', '|', 'whitespace' (default: from the file "

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..documents import loads_toml
 from ..errors import ModelError
+from ..names import did_you_mean, key_hint, missing_file_hint
 from ..paths import MIB, file_problem, read_text
 from .coupling import Coupling, coupling_from_toml
 from .geometry import matrix_from_rpy, rotation_about, transform, transform_from_dh
@@ -272,7 +273,9 @@ def _dh_row(entry, k: int, path: Path, to_m: float, to_rad: float, angle_unit: s
         raise ModelError(f"{where}: expected a [[joint]] table with a, alpha, d, theta, found {_shown(entry)}")
     unknown = set(entry) - _DH_JOINT_KEYS
     if unknown:
-        raise ModelError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_DH_JOINT_KEYS))}")
+        raise ModelError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}"
+                         f"{key_hint(unknown, _DH_JOINT_KEYS)}; expected "
+                         f"{', '.join(sorted(_DH_JOINT_KEYS))}")
     for key in ("a", "alpha", "d", "theta"):
         if key not in entry:
             raise ModelError(f"{where}: missing key '{key}'")
@@ -315,7 +318,9 @@ def dh_chain_from_text(text: str, path: str | os.PathLike = "<DH table>") -> Ser
     doc = loads_toml(text, path, error=ModelError, what="a DH table")
     unknown = set(doc) - _DH_TOP_KEYS
     if unknown:
-        raise ModelError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_DH_TOP_KEYS))}")
+        raise ModelError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}"
+                         f"{key_hint(unknown, _DH_TOP_KEYS)}; expected "
+                         f"{', '.join(sorted(_DH_TOP_KEYS))}")
     for key in ("name", "description"):
         if key in doc and not isinstance(doc[key], str):
             raise ModelError(f"{path}: {key}: expected a string, found {_shown(doc[key])}")
@@ -528,7 +533,8 @@ def robot_path(spec: str | os.PathLike, base_dir: str | os.PathLike | None = Non
     found = [p for p in (in_session, in_cwd) if os.path.lexists(p)]
     if not found:
         raise ModelError(f"robot file '{spec}' does not exist in the session folder {Path(base_dir)} nor in the working "
-                         f"directory {Path.cwd()}; expected a .toml DH table or a .urdf")
+                         f"directory {Path.cwd()}{missing_file_hint(base_dir, str(path))}; expected a .toml DH table "
+                         "or a .urdf")
     if len(found) == 2 and in_session.resolve() != in_cwd.resolve():
         return in_session, (f"robot file '{spec}' exists in the session folder and in the working directory; the "
                             "session folder's is used")
@@ -557,8 +563,9 @@ def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | N
         return replace(chain, source=f"example-robot-data:{text}")
     suffix = Path(text).suffix.lower()
     if suffix not in (".toml", ".urdf"):
+        known = list(shipped) + list(EXAMPLE_ROBOTS)
         raise ModelError(
-            f"unknown robot '{text}': expected a robots/ name ({', '.join(sorted(shipped))}), an "
+            f"unknown robot '{text}'{did_you_mean(text, known)}: expected a robots/ name ({', '.join(sorted(shipped))}), an "
             f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)}) or a path to a .toml DH table or a .urdf")
     path, _ = robot_path(text, base_dir)
     return load_dh_toml(path) if suffix == ".toml" else load_urdf(path, root, tip)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..names import key_hint
+
 _KEYS = {"matrix", "offset", "identify"}
 
 
@@ -90,7 +92,8 @@ def coupling_from_toml(table, scales, *, where: str, error: type[Exception], sou
                     f"found {_shown(table)}")
     unknown = set(table) - _KEYS
     if unknown:
-        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key; expected {', '.join(sorted(_KEYS))}")
+        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key{key_hint(unknown, _KEYS)}; "
+                    f"expected {', '.join(sorted(_KEYS))}")
     if "matrix" not in table:
         raise error(f"{where}: matrix: missing (required): {n} rows of {n} numbers, physical = matrix @ readings + offset")
     rows = table["matrix"]
