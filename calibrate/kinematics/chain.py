@@ -543,7 +543,8 @@ def robot_path(spec: str | os.PathLike, base_dir: str | os.PathLike | None = Non
 
 def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | None = None,
                base_dir: str | os.PathLike | None = None) -> SerialChain:
-    """A chain from a robots/ name, an example-robot-data name, or a path to a .toml or .urdf.
+    """A chain from a robots/ name, an example-robot-data name, or a path to a .toml, a .urdf or the
+    ``truth.json`` of a simulated arm session (:func:`calibrate.kinematics.truth.load_truth`).
 
     Relative paths are looked up in ``base_dir`` (e.g. the folder of a session file) and in the
     working directory, the former first (:func:`robot_path`).
@@ -562,10 +563,15 @@ def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | N
         chain = load_urdf(example_robot_data_dir() / relative, root or default_root, tip or default_tip, name=text)
         return replace(chain, source=f"example-robot-data:{text}")
     suffix = Path(text).suffix.lower()
+    if suffix == ".json":                       # a simulator's truth.json: the true robot is a robot model too
+        from .truth import load_truth
+
+        return load_truth(robot_path(text, base_dir)[0])
     if suffix not in (".toml", ".urdf"):
         known = list(shipped) + list(EXAMPLE_ROBOTS)
         raise ModelError(
             f"unknown robot '{text}'{did_you_mean(text, known)}: expected a robots/ name ({', '.join(sorted(shipped))}), an "
-            f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)}) or a path to a .toml DH table or a .urdf")
+            f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)}), a path to a .toml DH table or a .urdf, or a "
+            "simulated arm session's truth.json")
     path, _ = robot_path(text, base_dir)
     return load_dh_toml(path) if suffix == ".toml" else load_urdf(path, root, tip)

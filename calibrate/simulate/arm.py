@@ -33,6 +33,7 @@ from ..kinematics.dh import ParallelThresholds, dh_chain_rows, parameter_status
 from ..kinematics.geometry import orthonormal_basis, rotation_about, transform
 
 TRUTH_FORMAT = 1
+TRUTH_SCHEMA = "urn:calibrate:schema:arm-truth:1"  #: the "schema" of truth.json (calibrate/schemas/)
 #: a simulated compliance deflecting a joint beyond this is refused (a unit mistake, not a joint's give), rad
 MAX_DEFLECTION = math.radians(5.0)
 
@@ -427,6 +428,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
     tool_point = sim.true_chain.dh_tool
     return {
         "format": TRUTH_FORMAT,
+        "schema": TRUTH_SCHEMA,
         "robot": sim.robot,
         "seed": sim.seed,
         "units": {"length": "m", "angle": "rad"},
