@@ -115,7 +115,8 @@ def _print_table(rows: list[list[str]], header: list[str]) -> None:
 
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of tables.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON document (schema urn:calibrate:schema:inspect:1) instead of tables.")
 @click.option("--allow-truncated", is_flag=True, help="Read the whole frames of truncated files instead of refusing them.")
 def inspect(files, as_json, allow_truncated):
     """Summarise C3D files: markers, frames, rate, units, missing samples, analogs, events."""
@@ -134,7 +135,9 @@ def inspect(files, as_json, allow_truncated):
             if as_json:
                 summaries.append({"file": path, "error": str(exc)})
     if as_json:
-        _echo(json.dumps(summaries, indent=1))
+        from calibrate.io.schemas import tagged
+
+        _echo(json.dumps(tagged("inspect", {"files": summaries}), indent=1))
     else:
         for summary in summaries:
             _print_capture_summary(summary)
@@ -176,7 +179,7 @@ def _print_capture_summary(s: dict) -> None:
 
 
 @main.command()
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document (schema urn:calibrate:schema:robots:1).")
 def robots(as_json):
     """List the models available: shipped DH tables, example-robot-data arms and the shipped hand models."""
     from calibrate.errors import ModelError
@@ -203,7 +206,9 @@ def robots(as_json):
                      "4 revolute joints; calibrate hand, simulate hand --hand)", "joints": 4 * len(hand_model.fingers),
                      "types": "R" * 4 * len(hand_model.fingers), "coupled": False})
     if as_json:
-        _echo(json.dumps(rows, indent=1))
+        from calibrate.io.schemas import tagged
+
+        _echo(json.dumps(tagged("robots", {"robots": rows}), indent=1))
     else:
         _print_table([[r["name"], r["kind"], str(r["joints"]), r["types"], r["source"]] for r in rows],
                      ["name", "kind", "joints", "types", "source"])
@@ -278,7 +283,8 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
 @click.option("--urdf-root", type=click.Choice(["world", "base"]), default="world", show_default=True,
               help="Root robot.urdf at the capture frame (world) or at the robot's base link (base).")
 @click.option("--json", "as_json", is_flag=True,
-              help="Print report.json's document (several sessions: one JSON row per session) instead of the summary.")
+              help="Print report.json's document (several sessions: JSON Lines, one object per session as it "
+                   "finishes) instead of the summary.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, tolerance_mm,
         geometric_only, allow_outside, spec_file, urdf_root, as_json, quiet):
@@ -313,16 +319,18 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
         def finished(result):
             if result.error:
                 _echo(f"error: {result.session}: {result.error}", err=True)
-            elif not quiet and not as_json:
+            if as_json:                             # JSON Lines: one object per session, as it finishes
+                from calibrate.io.schemas import tagged
+
+                _echo(json.dumps(tagged("batch", batch_rows([result])[0])))
+            elif not quiet and not result.error:
                 spec_text = f", spec {result.spec}" if result.spec else ""
                 _echo(f"{result.session} -> {result.out} ({result.method}, verdict {result.verdict}{spec_text})")
 
         results = calibrate_sessions(sessions, output, options, jobs=jobs, spec=spec, urdf_root=urdf_root,
                                      on_result=finished)
         failed = sum(1 for r in results if r.error or r.verdict == "failed")
-        if as_json:
-            _echo(json.dumps(batch_rows(results), indent=1))
-        elif not quiet:
+        if not quiet and not as_json:
             _echo(f"{len(results) - failed} of {len(results)} sessions calibrated; summary in {output}/summary.csv, "
                   "summary.html")
         specs = {r.spec for r in results}

@@ -35,6 +35,7 @@ from .track import Track
 
 FORMAT = 1
 KIND = "track"
+SCHEMA = "urn:calibrate:schema:track:1"  #: the "schema" of track.json (calibrate/schemas/track.schema.json)
 _PLOT_POINTS = 1500
 
 
@@ -99,7 +100,7 @@ def track_dict(track: Track) -> dict:
     orientation = dorsum_orientations_deg(poses)
     by_name = {tf.finger.name: tf for tf in track.model.fingers} if track.model is not None else {}
     document = {
-        "format": FORMAT, "kind": KIND, "software": {"name": "calibrate", "version": __version__},
+        "format": FORMAT, "schema": SCHEMA, "kind": KIND, "software": {"name": "calibrate", "version": __version__},
         "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "calibration": {"file": track.model_source, "sha256": track.model_sha256},
         "trial": {"file": track.trial, "sha256": track.trial_sha256},

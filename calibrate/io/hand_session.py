@@ -19,10 +19,10 @@ from .session_text import toml_value
 HAND_FILE = "hand.toml"
 _HAND_TOP_KEYS = {"capture", "dorsum", "fingers"}
 _FINGER_KEYS = {"markers", "sensors"}
-#: top-level keys of hand.json, which finger names must not take
-RESERVED_FINGER_NAMES = {"format", "kind", "software", "created_utc", "session", "capture", "method", "model", "dorsum",
-                         "time", "hand_position", "hand_orientation", "fingers", "fit", "warnings", "plots", "verdict",
-                         "swaps", "rejected"}
+#: top-level keys of hand.json and track.json (a finger's entry sits beside them), which finger names must not take
+RESERVED_FINGER_NAMES = {"format", "schema", "kind", "software", "created_utc", "session", "capture", "method", "model",
+                         "dorsum", "time", "hand_position", "hand_orientation", "fingers", "fit", "warnings", "plots",
+                         "verdict", "swaps", "rejected", "calibration", "trial", "smooth", "options", "noise", "passes"}
 
 
 @dataclass(frozen=True)

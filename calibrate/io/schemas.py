@@ -1,9 +1,12 @@
 """The JSON Schemas of calibrate's JSON outputs (``calibrate/schemas/*.schema.json``, shipped with the package).
 
-Every JSON document calibrate writes names its schema in ``"schema"`` (the schema's ``$id``, a URN
-ending in the format number): ``calibration.json``, ``report.json`` (also ``calibrate arm --json``),
-``hand.json``, ``calibrate hand --json`` and ``calibrate validate --json``. Validate one with any
-JSON Schema (2020-12) validator, e.g. ``jsonschema.validate(document, json_schema("calibration"))``.
+Every JSON document calibrate writes or prints names its schema in ``"schema"`` (the schema's
+``$id``, a URN ending in the format number): ``calibration.json``, ``report.json`` (also
+``calibrate arm --json``), ``hand.json``, ``calibrate hand --json``, ``calibrate validate --json``,
+``track.json``, ``calibrate inspect --json``, ``calibrate robots --json``, each line of a batch's
+``calibrate arm S1 S2 ... --json`` (JSON Lines) and the simulators' ``truth.json`` (arm, hand,
+trial). Validate one with any JSON Schema (2020-12) validator, e.g.
+``jsonschema.validate(document, json_schema("calibration"))``.
 """
 
 from __future__ import annotations
@@ -12,8 +15,20 @@ import json
 from importlib import resources
 
 #: schema name -> the file in calibrate/schemas/
-SCHEMAS = {"calibration": "calibration.schema.json", "report": "report.schema.json", "hand": "hand.schema.json",
-           "hand-summary": "hand-summary.schema.json", "validation": "validation.schema.json"}
+SCHEMAS = {name: f"{name}.schema.json" for name in (
+    "calibration", "report", "hand", "hand-summary", "validation", "track", "inspect", "robots", "batch", "arm-truth",
+    "hand-truth", "trial-truth")}
+
+
+def schema_id(name: str, format: int = 1) -> str:
+    """The ``"schema"`` value (the ``$id``) of schema ``name`` at ``format``: ``urn:calibrate:schema:<name>:<format>``."""
+    return f"urn:calibrate:schema:{name}:{format}"
+
+
+def tagged(name: str, fields: dict, format: int = 1) -> dict:
+    """``fields`` as a document of schema ``name``: ``"format"`` and ``"schema"`` first (``calibrate inspect
+    --json``, ``robots --json``, a batch's lines)."""
+    return {"format": format, "schema": schema_id(name, format), **fields}
 
 
 def json_schema(name: str) -> dict:

@@ -31,9 +31,9 @@ from ..io.session import session_toml_text
 from ..kinematics.chain import REVOLUTE, DHRow, Joint, SerialChain, chain_from_dh
 from ..kinematics.dh import ParallelThresholds, dh_chain_rows, parameter_status
 from ..kinematics.geometry import orthonormal_basis, rotation_about, transform
+from ..kinematics.truth import ARM_TRUTH_SCHEMA as TRUTH_SCHEMA  # the "schema" of truth.json, which load_truth reads
 
 TRUTH_FORMAT = 1
-TRUTH_SCHEMA = "urn:calibrate:schema:arm-truth:1"  #: the "schema" of truth.json (calibrate/schemas/)
 #: a simulated compliance deflecting a joint beyond this is refused (a unit mistake, not a joint's give), rad
 MAX_DEFLECTION = math.radians(5.0)
 

@@ -27,6 +27,7 @@ from ..kinematics.geometry import rotation_about, transform, xyz_from_matrix
 #: eq. 3.48: variances of the glove sensor noise of joints 2, 3, 4, V^2
 SENSOR_VARIANCE = (3.5e-5, 4.7e-5, 2.3e-5)
 CHARACTERISTICS = ("exponential", "polynomial", "nonmonotonic", "constant")
+TRUTH_SCHEMA = "urn:calibrate:schema:hand-truth:1"  #: the "schema" of truth.json (calibrate/schemas/)
 
 
 @dataclass(frozen=True)
@@ -227,7 +228,7 @@ def _finger_truth(finger: Finger) -> dict:
 
 def truth_dict(sim: SimulatedHand) -> dict:
     """The simulated truth as written to ``truth.json`` (mm, deg, V)."""
-    doc = {"hand": sim.hand.name, "seed": sim.seed, "dorsum_mm": (sim.hand.dorsum * 1e3).tolist(),
+    doc = {"format": 1, "schema": TRUTH_SCHEMA, "hand": sim.hand.name, "seed": sim.seed, "dorsum_mm": (sim.hand.dorsum * 1e3).tolist(),
            "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(sim.options).items()
                        if k != "sensor_overrides"},
            "fingers": {}}

@@ -39,6 +39,7 @@ from ..io.session import load_hand_session
 from ..kinematics.geometry import rotation_about, transform
 from .hand import SENSOR_VARIANCE, SensorTruth
 
+TRUTH_SCHEMA = "urn:calibrate:schema:trial-truth:1"  #: the "schema" of truth.json (calibrate/schemas/)
 OCCLUSIONS = ("none", "m1m3", "all")
 #: grasp postures: share of each joint's range for (theta2, theta3, theta4), thumb and long fingers
 GRASPS = {
@@ -296,7 +297,7 @@ def truth_angles_csv(sim: SimulatedTrial) -> str:
 
 def trial_truth_dict(sim: SimulatedTrial) -> dict:
     hidden = occlusion_mask(sim.capture.times, sim.options.occlusion)
-    return {"person": sim.truth.source, "seed": sim.seed,
+    return {"format": 1, "schema": TRUTH_SCHEMA, "person": sim.truth.source, "seed": sim.seed,
             "options": {k: v for k, v in vars(sim.options).items()},
             "time": {"values": np.round(sim.capture.times, 6).tolist(), "meas_unit": "s"},
             "grasps": [{"start_s": round(t, 4), "grasp": g} for t, g in sim.grasps],

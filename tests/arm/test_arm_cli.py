@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 from click.testing import CliRunner
 from support import simulated
+from test_schemas import assert_valid
 
 from cli import main
 
@@ -35,7 +34,7 @@ def test_inspect_reads_good_files_and_refuses_bad_ones_with_one_line_each(runner
 def test_inspect_json(runner, shared_c3d):
     result = runner.invoke(main, ["inspect", "--json", str(shared_c3d / "c3dorg_s04_sub_labels.c3d")])
     assert result.exit_code == 0, result.output
-    (summary,) = json.loads(result.stdout)
+    (summary,) = assert_valid(result.stdout)["files"]
     assert summary["frames"] == 333 and summary["markers"] == 114 and summary["rate_hz"] == 60.0
     # the share of C7's missing samples as ezc3d itself sees them (NaN or a negative residual)
     import ezc3d
@@ -59,7 +58,7 @@ def test_inspect_missing_file_exits_1(runner, tmp_path):
 def test_robots_lists_shipped_and_example_robot_data_arms(runner):
     result = runner.invoke(main, ["robots", "--json"])
     assert result.exit_code == 0, result.output
-    rows = {row["name"]: row for row in json.loads(result.stdout)}
+    rows = {row["name"]: row for row in assert_valid(result.stdout)["robots"]}
     assert rows["melfa_rv2a"]["joints"] == 6 and rows["panda"]["joints"] == 7
     assert rows["stanford_arm"]["types"] == "RRPRRR"
 
@@ -72,7 +71,7 @@ def test_simulate_arm_writes_a_session_that_inspect_reads(runner, tmp_path):
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [f"joint{i}.c3d" for i in range(1, 7)] + ["session.toml", "truth.json", "validation.c3d"])
     result = runner.invoke(main, ["inspect", "--json", str(out / "joint3.c3d")])
-    (summary,) = json.loads(result.stdout)
+    (summary,) = assert_valid(result.stdout)["files"]
     assert summary["frames"] == 80 and [a["name"] for a in summary["analogs"]] == [f"q{i}" for i in range(1, 7)]
 
 

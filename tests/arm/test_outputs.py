@@ -181,7 +181,7 @@ def test_every_option_of_every_command_has_a_help_text():
 
 
 def test_calibrate_robots_lists_the_arms_and_the_hand_model():
-    rows = json.loads(CliRunner().invoke(main, ["robots", "--json"]).stdout)
+    rows = json.loads(CliRunner().invoke(main, ["robots", "--json"]).stdout)["robots"]
     kinds = {row["name"]: row["kind"] for row in rows}
     assert kinds["hand_default"] == "hand" and kinds["melfa_rv2a"] == "arm" and kinds["ur5"] == "arm"
     hand = next(row for row in rows if row["name"] == "hand_default")

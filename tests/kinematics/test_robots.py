@@ -153,7 +153,7 @@ def test_calibrate_nominal_errors_are_one_line(tmp_path):
 
 def test_robots_lists_the_industrial_arms():
     result = CliRunner().invoke(main, ["robots", "--json"])
-    rows = {row["name"]: row for row in json.loads(result.output)}
+    rows = {row["name"]: row for row in json.loads(result.output)["robots"]}
     assert {"fanuc_lrmate200id", "kuka_kr6_r900", "abb_irb120", "sawyer", "tiago"} <= set(rows)
     assert rows["fanuc_lrmate200id"]["coupled"] and not rows["kuka_kr6_r900"]["coupled"]
     assert rows["sawyer"]["joints"] == 7 and rows["tiago"]["types"] == "PRRRRRRR"
