@@ -49,7 +49,7 @@ def key_hint(unknown, allowed) -> str:
     return " (did you mean " + ", ".join(f"'{match}' for {key}" for key, match in found) + "?)"
 
 
-def missing_file_hint(folder: str | os.PathLike, name: str) -> str:
+def missing_file_hint(folder: str | os.PathLike, name: str, where: str = "the folder") -> str:
     """What the folder holds that ``name`` (a missing file in it) may have meant, or ``""``.
 
     A name that differs from an existing file only in letter case says so (``joint3.C3D`` where
@@ -65,5 +65,5 @@ def missing_file_hint(folder: str | os.PathLike, name: str) -> str:
         return ""
     shown = str(Path(name).parent / match) if Path(name).parent != Path(".") else match
     if match.casefold() == path.name.casefold():
-        return f"; the folder holds '{shown}', which differs only in letter case (file names are case-sensitive)"
+        return f"; {where} holds '{shown}', which differs only in letter case (file names are case-sensitive)"
     return f"; did you mean '{shown}'?"

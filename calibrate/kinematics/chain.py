@@ -533,7 +533,7 @@ def robot_path(spec: str | os.PathLike, base_dir: str | os.PathLike | None = Non
     found = [p for p in (in_session, in_cwd) if os.path.lexists(p)]
     if not found:
         raise ModelError(f"robot file '{spec}' does not exist in the session folder {Path(base_dir)} nor in the working "
-                         f"directory {Path.cwd()}{missing_file_hint(base_dir, str(path))}; expected a .toml DH table "
+                         f"directory {Path.cwd()}{missing_file_hint(base_dir, str(path), 'the session folder')}; expected a .toml DH table "
                          "or a .urdf")
     if len(found) == 2 and in_session.resolve() != in_cwd.resolve():
         return in_session, (f"robot file '{spec}' exists in the session folder and in the working directory; the "

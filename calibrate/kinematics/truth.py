@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..documents import JSON_LIMIT, loads_json
 from ..errors import ModelError
+from ..names import missing_file_hint
 from ..paths import file_problem, read_text
 from .chain import PRISMATIC, REVOLUTE, DHRow, SerialChain, chain_from_dh
 
@@ -55,7 +56,8 @@ def load_truth(path: str | os.PathLike) -> SerialChain:
     path = Path(path)
     problem = file_problem(path)
     if problem:
-        raise ModelError(f"{path}: {problem}; expected the truth.json of a calibrate simulate arm session")
+        hint = missing_file_hint(path.parent, path.name) if problem == "does not exist" else ""
+        raise ModelError(f"{path}: {problem}{hint}; expected the truth.json of a calibrate simulate arm session")
     what = "the truth.json of calibrate simulate arm"
     document = loads_json(read_text(path, error=ModelError, what=what, limit=JSON_LIMIT), path, error=ModelError,
                           what=what)

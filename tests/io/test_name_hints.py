@@ -164,3 +164,13 @@ def test_the_missing_file_hint_looks_only_where_it_is_asked(tmp_path):
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "a.c3d").write_bytes(b"")
     assert missing_file_hint(tmp_path, "sub/A.c3d").startswith("; the folder holds 'sub/a.c3d'")
+
+
+def test_a_robot_file_in_the_wrong_case_gets_its_own_hint(arm_session, tmp_path):
+    shutil.copy(REPO / "samples" / "rv2a" / "truth.json", arm_session / "truth.json")
+    _replace(arm_session / "session.toml", 'robot = "melfa_rv2a"', 'robot = "Truth.json"')
+    with pytest.raises(SessionError, match=r"robot: robot file 'Truth.json' does not exist .*; the session folder "
+                                           r"holds 'truth.json', which differs only in letter case"):
+        load_arm_session(arm_session)
+    with pytest.raises(ModelError, match=r"Truth.json: does not exist; the folder holds 'truth.json', which differs"):
+        load_model(str(arm_session / "Truth.json"))
