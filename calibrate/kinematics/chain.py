@@ -36,6 +36,7 @@ from ..names import did_you_mean, key_hint, missing_file_hint
 from ..paths import MIB, file_problem, read_text
 from .coupling import Coupling, coupling_from_toml
 from .geometry import matrix_from_rpy, rotation_about, transform, transform_from_dh
+from .truth import read_truth
 from .urdf_chain import direct_chain
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
@@ -564,8 +565,6 @@ def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | N
         return replace(chain, source=f"example-robot-data:{text}")
     suffix = Path(text).suffix.lower()
     if suffix == ".json":                       # a simulator's truth.json: the true robot is a robot model too
-        from .truth import load_truth
-
         return load_truth(robot_path(text, base_dir)[0])
     if suffix not in (".toml", ".urdf"):
         known = list(shipped) + list(EXAMPLE_ROBOTS)
@@ -575,3 +574,10 @@ def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | N
             "simulated arm session's truth.json")
     path, _ = robot_path(text, base_dir)
     return load_dh_toml(path) if suffix == ".toml" else load_urdf(path, root, tip)
+
+
+def load_truth(path: str | os.PathLike) -> SerialChain:
+    """The true robot of a simulated arm session, from its ``truth.json`` (:mod:`.truth`)."""
+    table = read_truth(path)
+    return chain_from_dh([DHRow(**row) for row in table.rows], name=f"{table.robot} (truth)",
+                         tool_point=table.tool_point, home=table.home, source=table.source)

@@ -5,19 +5,22 @@ last DH frame) and the joints' limits, so it is a robot model as a robots/ DH ta
 validate OUT --against DIR/truth.json`` compares a calibration of the session with the robot that
 made it (the frame the capture saw it in, ``dh.base``, is removed by the comparison's alignment as
 any nominal's is). A hand simulation's or a trial's ``truth.json`` is refused naming what it is.
+
+This module reads the file into plain values (:class:`TruthTable`); :func:`calibrate.kinematics.chain.load_truth`
+makes the chain of them (so this module needs nothing of ``chain`` and ``chain`` can dispatch to it).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..documents import JSON_LIMIT, loads_json
 from ..errors import ModelError
 from ..names import missing_file_hint
 from ..paths import file_problem, read_text
-from .chain import PRISMATIC, REVOLUTE, DHRow, SerialChain, chain_from_dh
 
 #: the ``"schema"`` of an arm simulation's truth.json (files written before it carry none and ``"format": 1``)
 ARM_TRUTH_SCHEMA = "urn:calibrate:schema:arm-truth:1"
@@ -26,6 +29,17 @@ _OTHER_TRUTHS = {"urn:calibrate:schema:hand-truth:1": "a hand simulation's (cali
                  "urn:calibrate:schema:trial-truth:1": "a trial simulation's (calibrate simulate trial)"}
 _OTHER_KEYS = {"hand": _OTHER_TRUTHS["urn:calibrate:schema:hand-truth:1"],
                "person": _OTHER_TRUTHS["urn:calibrate:schema:trial-truth:1"]}
+
+
+@dataclass(frozen=True)
+class TruthTable:
+    """The true DH/Hayati table of a truth.json, SI: per row the keyword arguments of a ``DHRow``."""
+
+    robot: str
+    rows: tuple[dict, ...]          #: name, kind, a, alpha, d, theta, beta, limits, convention
+    tool_point: tuple[float, float, float]
+    home: tuple[float, ...] | None
+    source: str
 
 
 def _fail(path, where: str, message: str) -> ModelError:
@@ -44,9 +58,9 @@ def _numbers(path, where: str, value, count: int) -> list[float]:
     return [_number(path, f"{where}[{i}]", v) for i, v in enumerate(value)]
 
 
-def load_truth(path: str | os.PathLike) -> SerialChain:
-    """The true robot of a simulated arm session from its ``truth.json`` (SI; no coupling: its readings are
-    the physical joint values the simulator swept).
+def read_truth(path: str | os.PathLike) -> TruthTable:
+    """The true robot's table of a simulated arm session from its ``truth.json`` (SI; no coupling: its readings
+    are the physical joint values the simulator swept).
 
     Raises
     ------
@@ -80,7 +94,7 @@ def load_truth(path: str | os.PathLike) -> SerialChain:
         if not isinstance(row, dict) or not isinstance(joint, dict):
             raise _fail(path, where, "expected a row {name, type, convention, a, alpha, d, theta, beta}")
         kind = row.get("type")
-        if kind not in (REVOLUTE, PRISMATIC):
+        if kind not in ("revolute", "prismatic"):
             raise _fail(path, f"{where}.type", f"expected 'revolute' or 'prismatic', found {kind!r:.60}")
         convention = row.get("convention", "DH")
         if convention not in ("DH", "Hayati"):
@@ -90,9 +104,10 @@ def load_truth(path: str | os.PathLike) -> SerialChain:
             raise _fail(path, f"joints[{k}].limits", f"[{lower:g}, {upper:g}] are not increasing")
         values = {key: _number(path, f"{where}.{key}", row.get(key)) for key in ("a", "alpha", "d", "theta", "beta")}
         name = row.get("name") if isinstance(row.get("name"), str) and row.get("name") else f"joint{k + 1}"
-        rows.append(DHRow(name=name, kind=kind, limits=(lower, upper), convention=convention, **values))
+        rows.append(dict(name=name, kind=kind, limits=(lower, upper), convention=convention, **values))
     tool_point = _numbers(path, "dh.tool_point", table.get("tool_point"), 3)
     home = document.get("home")
     home = _numbers(path, "home", home, len(rows)) if home is not None else None
     robot = document.get("robot") if isinstance(document.get("robot"), str) else "simulated robot"
-    return chain_from_dh(rows, name=f"{Path(robot).stem} (truth)", tool_point=tool_point, home=home, source=str(path))
+    return TruthTable(robot=Path(robot).stem, rows=tuple(rows), tool_point=tuple(tool_point),
+                      home=None if home is None else tuple(home), source=str(path))

@@ -13,8 +13,8 @@ from conftest import REPO
 
 import calibrate
 from calibrate.errors import ModelError
-from calibrate.kinematics.chain import load_model
-from calibrate.kinematics.truth import ARM_TRUTH_SCHEMA, load_truth
+from calibrate.kinematics.chain import load_model, load_truth
+from calibrate.kinematics.truth import ARM_TRUTH_SCHEMA
 from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
 from cli import main
 
