@@ -32,9 +32,11 @@ import numpy as np
 
 from ..documents import loads_toml
 from ..errors import ModelError
+from ..names import did_you_mean, key_hint, missing_file_hint
 from ..paths import MIB, file_problem, read_text
 from .coupling import Coupling, coupling_from_toml
 from .geometry import matrix_from_rpy, rotation_about, transform, transform_from_dh
+from .truth import read_truth
 from .urdf_chain import direct_chain
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
@@ -272,7 +274,9 @@ def _dh_row(entry, k: int, path: Path, to_m: float, to_rad: float, angle_unit: s
         raise ModelError(f"{where}: expected a [[joint]] table with a, alpha, d, theta, found {_shown(entry)}")
     unknown = set(entry) - _DH_JOINT_KEYS
     if unknown:
-        raise ModelError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_DH_JOINT_KEYS))}")
+        raise ModelError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}"
+                         f"{key_hint(unknown, _DH_JOINT_KEYS)}; expected "
+                         f"{', '.join(sorted(_DH_JOINT_KEYS))}")
     for key in ("a", "alpha", "d", "theta"):
         if key not in entry:
             raise ModelError(f"{where}: missing key '{key}'")
@@ -315,7 +319,9 @@ def dh_chain_from_text(text: str, path: str | os.PathLike = "<DH table>") -> Ser
     doc = loads_toml(text, path, error=ModelError, what="a DH table")
     unknown = set(doc) - _DH_TOP_KEYS
     if unknown:
-        raise ModelError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_DH_TOP_KEYS))}")
+        raise ModelError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}"
+                         f"{key_hint(unknown, _DH_TOP_KEYS)}; expected "
+                         f"{', '.join(sorted(_DH_TOP_KEYS))}")
     for key in ("name", "description"):
         if key in doc and not isinstance(doc[key], str):
             raise ModelError(f"{path}: {key}: expected a string, found {_shown(doc[key])}")
@@ -528,7 +534,8 @@ def robot_path(spec: str | os.PathLike, base_dir: str | os.PathLike | None = Non
     found = [p for p in (in_session, in_cwd) if os.path.lexists(p)]
     if not found:
         raise ModelError(f"robot file '{spec}' does not exist in the session folder {Path(base_dir)} nor in the working "
-                         f"directory {Path.cwd()}; expected a .toml DH table or a .urdf")
+                         f"directory {Path.cwd()}{missing_file_hint(base_dir, str(path), 'the session folder')}; expected a .toml DH table "
+                         "or a .urdf")
     if len(found) == 2 and in_session.resolve() != in_cwd.resolve():
         return in_session, (f"robot file '{spec}' exists in the session folder and in the working directory; the "
                             "session folder's is used")
@@ -537,7 +544,8 @@ def robot_path(spec: str | os.PathLike, base_dir: str | os.PathLike | None = Non
 
 def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | None = None,
                base_dir: str | os.PathLike | None = None) -> SerialChain:
-    """A chain from a robots/ name, an example-robot-data name, or a path to a .toml or .urdf.
+    """A chain from a robots/ name, an example-robot-data name, or a path to a .toml, a .urdf or the
+    ``truth.json`` of a simulated arm session (:func:`calibrate.kinematics.truth.load_truth`).
 
     Relative paths are looked up in ``base_dir`` (e.g. the folder of a session file) and in the
     working directory, the former first (:func:`robot_path`).
@@ -556,9 +564,20 @@ def load_model(spec: str | os.PathLike, *, root: str | None = None, tip: str | N
         chain = load_urdf(example_robot_data_dir() / relative, root or default_root, tip or default_tip, name=text)
         return replace(chain, source=f"example-robot-data:{text}")
     suffix = Path(text).suffix.lower()
+    if suffix == ".json":                       # a simulator's truth.json: the true robot is a robot model too
+        return load_truth(robot_path(text, base_dir)[0])
     if suffix not in (".toml", ".urdf"):
+        known = list(shipped) + list(EXAMPLE_ROBOTS)
         raise ModelError(
-            f"unknown robot '{text}': expected a robots/ name ({', '.join(sorted(shipped))}), an "
-            f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)}) or a path to a .toml DH table or a .urdf")
+            f"unknown robot '{text}'{did_you_mean(text, known)}: expected a robots/ name ({', '.join(sorted(shipped))}), an "
+            f"example-robot-data name ({', '.join(EXAMPLE_ROBOTS)}), a path to a .toml DH table or a .urdf, or a "
+            "simulated arm session's truth.json")
     path, _ = robot_path(text, base_dir)
     return load_dh_toml(path) if suffix == ".toml" else load_urdf(path, root, tip)
+
+
+def load_truth(path: str | os.PathLike) -> SerialChain:
+    """The true robot of a simulated arm session, from its ``truth.json`` (:mod:`.truth`)."""
+    table = read_truth(path)
+    return chain_from_dh([DHRow(**row) for row in table.rows], name=f"{table.robot} (truth)",
+                         tool_point=table.tool_point, home=table.home, source=table.source)

@@ -31,6 +31,7 @@ from ..io.session import session_toml_text
 from ..kinematics.chain import REVOLUTE, DHRow, Joint, SerialChain, chain_from_dh
 from ..kinematics.dh import ParallelThresholds, dh_chain_rows, parameter_status
 from ..kinematics.geometry import orthonormal_basis, rotation_about, transform
+from ..kinematics.truth import ARM_TRUTH_SCHEMA as TRUTH_SCHEMA  # the "schema" of truth.json, which load_truth reads
 
 TRUTH_FORMAT = 1
 #: a simulated compliance deflecting a joint beyond this is refused (a unit mistake, not a joint's give), rad
@@ -427,6 +428,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
     tool_point = sim.true_chain.dh_tool
     return {
         "format": TRUTH_FORMAT,
+        "schema": TRUTH_SCHEMA,
         "robot": sim.robot,
         "seed": sim.seed,
         "units": {"length": "m", "angle": "rad"},
