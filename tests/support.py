@@ -81,13 +81,19 @@ def hand_simulated(seed=0, **options):
     return sim, session_of(sim), {"capture": sim.capture}
 
 
+def doc_pages() -> list[Path]:
+    """The documentation: README.md and every docs/*.md, in that order."""
+    root = Path(__file__).resolve().parents[1]
+    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+
+
 def readme_block(first_line: str) -> str:
-    """The ```toml block of the README whose first line is ``first_line`` (declarations are tested as documented)."""
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    for block in re.findall(r"```toml\n(.*?)```", text, flags=re.S):
-        if block.startswith(first_line + "\n"):
-            return block
-    raise AssertionError(f"the README has no ```toml block starting with {first_line!r}")
+    """The ```toml block of README.md or docs/*.md whose first line is ``first_line`` (declarations are tested as documented)."""
+    for page in doc_pages():
+        for block in re.findall(r"```toml\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S):
+            if block.startswith(first_line + "\n"):
+                return block
+    raise AssertionError(f"neither README.md nor docs/*.md has a ```toml block starting with {first_line!r}")
 
 
 def load_bench(name: str):

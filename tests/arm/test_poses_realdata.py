@@ -1,4 +1,4 @@
-"""The TIAGo static postures of ../shared/realdata/tiago_qualisys, calibrated by the README's declaration.
+"""The TIAGo static postures of ../shared/realdata/tiago_qualisys, calibrated by the declaration in docs/sessions.md.
 
 FIGAROH's published figures (RMS of point BL; SOURCES.md): base registration only 3.37 mm training
 / 4.87 mm validation, full kinematic parameters 1.64 / 3.07 mm. Asserted here is what the physics

@@ -1,6 +1,6 @@
 """The arm pipeline on tables, stops, sweeps that start anywhere and coupled readings (issue 12, sweeps side).
 
-The real data sets of ../shared/realdata calibrate from the README's own declaration blocks (the
+The real data sets of ../shared/realdata calibrate from the declaration blocks of docs/sessions.md (the
 data files are linked into a temporary folder, never copied); a simulated laser-tracker circle
 point analysis of a FANUC-type arm (stops in random order, none at home, J3's reading coupled to
 J2) is built here from the simulator's true chain, independently of the pipeline, and judged

@@ -1,4 +1,4 @@
-"""bench/track.py runs (quick mode), so it cannot rot, and its table says what the README says."""
+"""bench/track.py runs (quick mode), so it cannot rot, and its table says what docs/benchmarks.md says."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
-"""Each file of ../shared/realdata read by a declaration alone: the README's own declaration blocks.
+"""Each file of ../shared/realdata read by a declaration alone: the declaration blocks of docs/sessions.md.
 
-The session files are taken from the README (so the README shows what works); the data files
+The session files are taken from docs/sessions.md (so the documentation shows what works); the data files
 are linked into a temporary session folder, never copied into the repository (the links point
 outside the folder, hence ``allow_outside=True``).
 """
@@ -18,7 +18,7 @@ from calibrate.io.session import load_arm_session
 
 SAWYER_ROWS = {1: 1828, 2: 2162, 3: 1403, 4: 1678, 5: 976, 6: 1005, 7: 805}  # wc -l of each file
 SAWYER_HOME = [90.0, -90.0, 0.0, -90.0, 0.0, 90.0, 0.0]
-#: the README's ranges per joint (deg): where the data put home inside each sweep (README, tests/arm/test_realsweeps.py)
+#: the documented ranges per joint (deg): where the data put home inside each sweep (docs/sessions.md, tests/arm/test_realsweeps.py)
 SAWYER_RANGES = {1: (-35, 105), 2: (-105, 35), 3: (-70, 70), 4: (-110, 30), 5: (-70, 70), 6: (-35, 105), 7: (-52.5, 70)}
 TIAGO_ROWS = {"qualisys_2021-11-30_static_postures.csv": 37, "qualisys_2021-11-26_static_postures.csv": 62}
 
@@ -69,7 +69,7 @@ def tiago(realdata, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def sawyer(realdata, tmp_path_factory):
-    block = readme_block("# session.toml of sawyer_sweeps")   # all seven sweeps, as the README declares them
+    block = readme_block("# session.toml of sawyer_sweeps")   # all seven sweeps, as docs/sessions.md declares them
     return _session(tmp_path_factory.mktemp("sawyer"), block, sorted((realdata / "sawyer_sweeps").glob("j*.csv")))
 
 
