@@ -18,7 +18,7 @@ line and in reports.
   angles through the trial, written by :func:`write_track_outputs`.
 - :mod:`calibrate.simulate`: synthetic sessions with their truth.
 
-The folders are the stages of the data flow (see the README's Architecture section): ``io``
+The folders are the stages of the data flow (see docs/architecture.md): ``io``
 (files in and out), ``kinematics`` (chains, DH), ``estimation`` (fits that know nothing of arms
 or hands), ``arm`` and ``hand`` (the pipelines and their writers), ``simulate``.
 """

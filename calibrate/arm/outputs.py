@@ -1,4 +1,4 @@
-"""The output folder of ``calibrate arm`` (a contract: scripts read it; see the README).
+"""The output folder of ``calibrate arm`` (a contract: scripts read it; see docs/outputs.md).
 
 ``calibration.json`` (SI units, ``"format": 1``), ``dh.csv``, ``dh.md``, ``robot.urdf``,
 ``joint_origins.csv`` (and ``calibration.yaml`` for a Universal Robot), ``report.html`` and

@@ -1,4 +1,4 @@
-"""The output folder of ``calibrate hand`` (a contract: scripts read it; see the README).
+"""The output folder of ``calibrate hand`` (a contract: scripts read it; see docs/hand.md, "Outputs").
 
 ``hand.json`` follows the seed's data structure of section 3.3.3 for the model part: one
 top-level key per finger (as named in ``hand.toml``) with ``dh.values`` (a2, a3, a4) and

@@ -25,7 +25,7 @@ certified bound. Orientation rows have no task function whose Jacobian is the ge
 second-order term of ``log(R(q + dq) R(q)^T)`` is made of. Hessians are central differences of the
 analytic Jacobian (step 1e-5, error about 1e-10).
 
-Two readings of the seed's section 4.6.3, found while reproducing it (see the README): its
+Two readings of the seed's section 4.6.3, found while reproducing it (see docs/compensation.md): its
 ``beta = 9.58`` is the *largest* singular value of ``J J^T`` over the domain (``delta^2``: 3.0955^2 =
 9.582), not the smallest of assumption ii) (0.2929 there; the smallest cannot exceed ``delta^2``);
 this module reports both (``beta`` and ``jjt_max``). Its ``nu_k = 3.09`` lies 0.4 % below the

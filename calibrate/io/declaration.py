@@ -4,7 +4,7 @@ Every value is checked for its type before it is used, and every refusal is a
 :class:`~calibrate.errors.SessionError` naming the file, the key, what was expected and what was
 found (the session file's own value, cut to 60 characters; never the content of a file it names).
 
-Paths to captures follow one policy (README "Paths in session files"): a capture must be a
+Paths to captures follow one policy (docs/sessions.md, "Paths in session files"): a capture must be a
 regular file inside the session's folder once symbolic links are resolved; ``allow_outside``
 (``--allow-outside``) lifts the folder rule, never the regular-file rule.
 """

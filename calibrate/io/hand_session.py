@@ -1,4 +1,4 @@
-"""Hand sessions: ``hand.toml`` and the C3D file it names (a contract; see README).
+"""Hand sessions: ``hand.toml`` and the C3D file it names (a contract; see docs/hand.md, "hand.toml").
 
 A :class:`HandSession` is validated: every key has its type, the dorsum's three labels and every
 finger's labels are distinct, the capture is a regular file inside the session folder (unless
@@ -62,7 +62,7 @@ def load_hand_session(path, *, allow_outside: bool = False) -> HandSession:
     Parameters
     ----------
     allow_outside : bool
-        Accept a capture outside the session folder (README "Paths in session files").
+        Accept a capture outside the session folder (docs/sessions.md, "Paths in session files").
 
     Raises
     ------

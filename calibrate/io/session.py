@@ -1,4 +1,4 @@
-"""Arm calibration sessions: ``session.toml`` and the captures it names (a contract; see README).
+"""Arm calibration sessions: ``session.toml`` and the captures it names (a contract; see docs/sessions.md).
 
 An :class:`ArmSession` is a validated session: the nominal model is loaded, every reading is
 converted to SI (rad for revolute joints; m for prismatic ones, declared in ``length_unit``),
@@ -115,7 +115,7 @@ Validation = PoseSet  #: held-out static poses (``[validation]``) are a pose set
 
 @dataclass(frozen=True, eq=False)
 class ArmSession:
-    """A validated arm calibration session (see the README's "Session format")."""
+    """A validated arm calibration session (see docs/sessions.md)."""
 
     path: Path
     robot: str
@@ -358,7 +358,7 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     path : path-like
         A ``session.toml`` file or the directory holding it.
     allow_outside : bool
-        Accept captures outside the session folder (README "Paths in session files").
+        Accept captures outside the session folder (docs/sessions.md, "Paths in session files").
 
     Raises
     ------

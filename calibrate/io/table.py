@@ -2,7 +2,7 @@
 
 A laser tracker's stop list, a lab's CSV of static postures or a robot's own log of end-effector
 positions is a table: one row per frame (a time series at a frame rate) or per stop (the robot
-standing still, no time). A :class:`TableLayout` (``[tables.<name>]``, README "Tabular
+standing still, no time). A :class:`TableLayout` (``[tables.<name>]``, docs/sessions.md "Tabular
 captures") says which columns hold a marker's x, y, z, which hold joint readings, which says the
 sweep a row belongs to, and the units; :func:`read_table` turns the rows of one
 :class:`TableSource` (a file, its layout and a sweep's rows) into the same

@@ -300,7 +300,7 @@ def _dh_row(entry, k: int, path: Path, to_m: float, to_rad: float, angle_unit: s
 
 
 def load_dh_toml(path: str | os.PathLike) -> SerialChain:
-    """Read a DH table file (TOML; format in the README) into a chain.
+    """Read a DH table file (TOML; format in docs/robots.md) into a chain.
 
     Raises
     ------

@@ -8,7 +8,7 @@ reading is the forearm's angle to the horizontal, so the physical elbow angle is
 
 A chain's forward kinematics (:meth:`SerialChain.link_poses`) takes physical values; a session's
 readings (``home``, ``start``, ``end``, poses, per-frame channels) are controller readings. The
-map is declared in a robot's DH table or in ``session.toml`` (``[coupling]``, README).
+map is declared in a robot's DH table or in ``session.toml`` (``[coupling]``, docs/sessions.md).
 """
 
 from __future__ import annotations

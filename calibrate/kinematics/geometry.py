@@ -132,7 +132,7 @@ def matrix_from_xyz(angles) -> np.ndarray:
     """Rotation ``Rx(phi) Ry(theta) Rz(psi)`` from ``(phi, theta, psi)``, shape (3, 3).
 
     The reading of the seed's Table 3.4 "RPY" angles under which its fingers point away from
-    the wrist and its abduction axes stand normal to the dorsum (see README, hand model).
+    the wrist and its abduction axes stand normal to the dorsum (see docs/hand.md).
     """
     phi, theta, psi = angles
     return rot_x(phi) @ rot_y(theta) @ rot_z(psi)

@@ -83,7 +83,7 @@ def _quoted(text: str) -> str:
 
 def dh_toml_text(rows, *, name: str, tool_point, base=None, home=None, coupling: Coupling | None = None,
                  description: str = "", comment: str = "") -> str:
-    """A DH table file (the README's format; lengths in m, angles in deg) from SI rows.
+    """A DH table file (the format of docs/robots.md; lengths in m, angles in deg) from SI rows.
 
     Parameters
     ----------
