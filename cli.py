@@ -459,7 +459,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
     is written when tracking fails.
     """
     from calibrate.hand.track import TrackOptions, track_hand
-    from calibrate.hand.track_outputs import summary_lines, write_track_outputs
+    from calibrate.hand.track_outputs import status_lines, summary_lines, write_track_outputs
 
     if smooth and method == "thesis":
         raise click.BadParameter("the seed's filter is causal; --smooth applies to --method default",
@@ -475,6 +475,8 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
         for line in summary_lines(result):
             _echo(line)
         _echo(f"wrote {out}/angles.csv, track.json, report.html")
+        for line in status_lines(result):      # last, so the tail of a log says how the track came out
+            _echo(line)
 
 
 @main.command("validate")

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from ..io.files import json_text
-from ..io.html import CHECK_IMAGES, CSS
+from ..io.html import CHECK_IMAGES, SPEC_STATUS, STATUSES, page_start, status_banner, worst
 from ..io.svg import COLOURS, Panel, figure_svg, svg_base64
 from ..io.text import html_text, plain_label
 from .spec import NOT_JUDGED, Spec, judge
@@ -197,20 +197,12 @@ def report_html(document: dict) -> str:
     """The self-contained HTML report of a ``calibration.json`` document."""
     figures = report_dict(document)
     e = html_text
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Calibration of {e(figures['robot'])}</title>"
-             f"<style>{CSS}</style></head><body>"]
+    status = page_status(figures)
     software = figures.get("software") or {}
-    parts.append(f"<h1>Kinematic calibration of {e(figures['robot'])}</h1>")
-    parts.append(_header_table(figures, software))
-    parts += _verdict_blocks(figures)
+    parts = [page_start(f"Calibration of {figures['robot']}", status), _banner(figures, status),
+             f"<h1>Kinematic calibration of {e(figures['robot'])}</h1>", _header_table(figures, software)]
+    parts += _spec_table(figures)
     validation = figures["validation"]
-    if validation:
-        better = validation["calibrated_mm"]["rms"] < validation["nominal_mm"]["rms"]
-        change = abs(validation["improvement_percent"])
-        parts.append(f"<p class='{'ok' if better else 'warn'} big'>Held-out poses: TCP error RMS "
-                     f"{validation['calibrated_mm']['rms']:.2f} mm with the calibrated model, "
-                     f"{validation['nominal_mm']['rms']:.2f} mm with the nominal one ({change:.0f}% "
-                     f"{'lower' if better else 'higher'}).</p>")
     parts.append("<h2>Warnings</h2>")
     parts += [f"<div class='warn'>{e(w)}</div>" for w in figures["warnings"]] or ["<p class='ok'>None.</p>"]
 
@@ -359,38 +351,76 @@ def _header_table(figures: dict, software: dict) -> str:
     return f"<table class='meta'>{cells}</table>"
 
 
-def _status_class(status: str | None) -> str:
-    return {"PASS": "ok", "FAIL": "fail"}.get(status or "", "nj")
-
-
-def _verdict_blocks(figures: dict) -> list[str]:
-    """The spec's PASS / FAIL per criterion and the fit's verdict, at the top of the page."""
-    e = html_text
-    parts = []
+def page_status(figures: dict) -> str:
+    """The page's status: the worst of the fit's verdict and the spec's result (:data:`calibrate.io.html.STATUSES`)."""
+    verdict = (figures.get("verdict") or {}).get("status")
     spec = figures.get("spec")
-    if spec:
-        title = f"Spec {e(spec['name'])} ({e(spec['file'])})" if spec.get("name") else f"Spec {e(spec['file'])}"
-        parts.append(f"<p class='{_status_class(spec['result'])} big' data-spec='{e(spec['result'])}'>{title}: "
-                     f"{e(spec['result'])}</p><table><tr><th class='l'>criterion</th><th>value</th><th>limit</th>"
-                     "<th class='l'>result</th><th class='l'>detail</th></tr>")
-        for c in spec["criteria"]:
-            value = "-" if c["value"] is None else (f"{c['value']:.3f}" if isinstance(c["value"], float) else str(c["value"]))
-            limit = f"{c['limit']:.3f}" if isinstance(c["limit"], float) else str(c["limit"])
-            unit = f" {c['unit']}" if c["unit"] else ""
-            css = {"PASS": "PASS", "FAIL": "FAIL"}.get(c["status"], "NJ")
-            parts.append(f"<tr><td class='l'>{e(c['label'])}</td><td>{e(value)}{e(unit) if c['value'] is not None else ''}"
-                         f"</td><td>&le; {e(limit)}{e(unit)}</td><td class='l {css}' data-criterion='{e(c['name'])}'>"
-                         f"{e(c['status'])}</td><td class='l'>{e(c['detail'])}</td></tr>")
-        parts.append("</table>")
+    return worst(verdict if verdict in STATUSES else None, *([SPEC_STATUS.get(spec["result"])] if spec else []))
+
+
+def _criterion_text(c: dict) -> str:
+    """One spec criterion as a line: its value against its limit."""
+    unit = f" {c['unit']}" if c["unit"] else ""
+    value = "-" if c["value"] is None else (f"{c['value']:.3f}" if isinstance(c["value"], float) else str(c["value"]))
+    limit = f"{c['limit']:.3f}" if isinstance(c["limit"], float) else str(c["limit"])
+    if c["status"] == "FAIL":
+        return f"spec: {c['label']} {value}{unit}, limit {limit}{unit}: FAIL" + (f" ({c['detail']})" if c["detail"] else "")
+    return f"spec: {c['label']} not judged (limit {limit}{unit}): {c['detail']}"
+
+
+def _banner(figures: dict, status: str) -> str:
+    """The page's first element: the worst of the verdict and the spec, the key figure and every reason."""
+    e = html_text
     verdict = figures.get("verdict")
-    if verdict:
-        status = verdict.get("status")
-        css = {"ok": "ok", "suspect": "warn", "failed": "fail"}.get(status, "nj")
-        reasons = "".join(f"<li>{e(r)}</li>" for r in verdict.get("reasons") or [])
-        parts.append(f"<div class='{css}'><b>Verdict of the fit: {e(str(status))}</b>"
-                     f"{'<ul>' + reasons + '</ul>' if reasons else ''}</div>")
+    spec = figures.get("spec")
+    verdict_status = (verdict or {}).get("status")
+    if status == "failed":
+        summary = ("the calibration failed its checks; do not use it" if verdict_status == "failed" else
+                   f"the calibration does not meet spec {e(spec.get('name') or spec['file'])}")
+    elif status == "not judged":
+        summary = ("a criterion of the spec could not be judged" if spec and spec["result"] == NOT_JUDGED else
+                   "this calibration carries no verdict of the fit")
+    elif status == "suspect":
+        summary = "usable, but read the reasons below before relying on it"
     else:
-        parts.append(f"<div class='nj'>Verdict of the fit: {NOT_JUDGED.lower()} (this calibration carries none).</div>")
+        summary = "the calibration passed its checks" + (f" and spec {e(spec.get('name') or spec['file'])}" if spec
+                                                         else "")
+    lines = [f"Verdict of the fit: {e(str(verdict_status)) if verdict else NOT_JUDGED.lower()}"
+             + ("" if verdict else " (this calibration carries none)")]
+    reasons = []
+    if spec:
+        title = f"{spec['name']} ({spec['file']})" if spec.get("name") else spec["file"]
+        lines.append(f"<span data-spec='{e(spec['result'])}'>Spec {e(title)}: <b>{e(spec['result'])}</b></span>")
+        reasons += [_criterion_text(c) for c in spec["criteria"] if c["status"] != "PASS"]
+    validation = figures["validation"]
+    if validation:
+        better = validation["calibrated_mm"]["rms"] < validation["nominal_mm"]["rms"]
+        lines.append(f"Held-out poses: TCP error RMS {validation['calibrated_mm']['rms']:.2f} mm with the calibrated "
+                     f"model, {validation['nominal_mm']['rms']:.2f} mm with the nominal one "
+                     f"({abs(validation['improvement_percent']):.0f}% {'lower' if better else 'higher'}), max "
+                     f"{validation['calibrated_mm']['max']:.2f} mm")
+    reasons += list((verdict or {}).get("reasons") or [])
+    return status_banner(status, summary, lines, reasons)
+
+
+def _spec_table(figures: dict) -> list[str]:
+    """The spec's PASS / FAIL per criterion, under the banner."""
+    e = html_text
+    spec = figures.get("spec")
+    if not spec:
+        return []
+    title = f"Spec {e(spec['name'])} ({e(spec['file'])})" if spec.get("name") else f"Spec {e(spec['file'])}"
+    parts = [f"<h2>{title}: {e(spec['result'])}</h2><table><tr><th class='l'>criterion</th><th>value</th><th>limit</th>"
+             "<th class='l'>result</th><th class='l'>detail</th></tr>"]
+    for c in spec["criteria"]:
+        value = "-" if c["value"] is None else (f"{c['value']:.3f}" if isinstance(c["value"], float) else str(c["value"]))
+        limit = f"{c['limit']:.3f}" if isinstance(c["limit"], float) else str(c["limit"])
+        unit = f" {c['unit']}" if c["unit"] else ""
+        css = {"PASS": "PASS", "FAIL": "FAIL"}.get(c["status"], "NJ")
+        parts.append(f"<tr><td class='l'>{e(c['label'])}</td><td>{e(value)}{e(unit) if c['value'] is not None else ''}"
+                     f"</td><td>&le; {e(limit)}{e(unit)}</td><td class='l {css}' data-criterion='{e(c['name'])}'>"
+                     f"{e(c['status'])}</td><td class='l'>{e(c['detail'])}</td></tr>")
+    parts.append("</table>")
     return parts
 
 

@@ -8,8 +8,9 @@
   the calibration, top-level ``time``, ``hand_position``, ``hand_orientation`` (RPY); we add the
   standard deviations, the rates, the occlusion map, the dorsum frames that were predicted, the
   innovation statistics and the noise and process intensities used. ``"format": 1, "kind": "track"``.
-- ``report.html``: made from ``track.json`` alone: the innovation statistics, and per finger the
-  four angle traces with their 2-sigma bands, occlusions and predicted dorsum frames shaded.
+- ``report.html``: made from ``track.json`` alone: first the track's status (:func:`track_status`:
+  ok, suspect or failed, with its reasons), the innovation statistics, and per finger the four
+  angle traces (deg over s) with their 2-sigma bands, occlusions and predicted dorsum frames shaded.
 
 All three are moved into place only when all are complete.
 """
@@ -17,7 +18,6 @@ All three are moved into place only when all are complete.
 from __future__ import annotations
 
 import csv
-import html
 import io
 import json
 import math
@@ -28,7 +28,9 @@ import numpy as np
 
 from ..errors import CalibrationError
 from ..io.files import atomic_directory, read_json_document
-from ..io.html import CHECK_IMAGES, CSS, png_base64
+from ..io.html import CHECK_IMAGES, page_start, status_banner
+from ..io.svg import COLOURS, Panel, figure_svg, svg_base64
+from ..io.text import html_text, plain_label
 from ..version import __version__
 from .outputs import RPY_CONVENTION, dorsum_orientations_deg
 from .track import Track
@@ -148,81 +150,175 @@ def _mask(runs, n: int) -> np.ndarray:
     return mask
 
 
-def _figure(document: dict) -> str:
-    """One picture: a row per finger, a column per joint; angles with their 2-std bands."""
-    import matplotlib
+#: share of a finger's frames with all four angles given below which the track is suspect, failed
+TRACKED_SUSPECT, TRACKED_FAILED = 0.95, 0.5
+#: share of frames whose dorsum pose was (partly) predicted above which the track is suspect, failed
+PREDICTED_SUSPECT, PREDICTED_FAILED = 0.05, 0.5
+#: mean normalised innovation squared (1 when the noise model is honest): outside NIS_SUSPECT the 2-std bands
+#: are off by more than about 1.4 times; above NIS_FAILED by more than 3 times, and the angles cannot be trusted
+NIS_SUSPECT, NIS_FAILED = (0.5, 2.0), 10.0
+#: share of a finger's frames held at a joint limit above which the track is suspect
+LIMITED_SUSPECT = 0.05
+#: the tracker's warning when the calibration it used had failed its checks
+_FAILED_CALIBRATION = "the calibration's verdict is 'failed'"
+_SUMMARY = {"ok": "every finger tracked through the trial, the filter consistent with its noise model",
+            "suspect": "read the reasons below before using these angles",
+            "failed": "do not use these angles"}
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
 
-    fingers = document["fingers"]
-    t = np.asarray(document["time"]["values"], dtype=float)
-    step = max(1, int(math.ceil(len(t) / _PLOT_POINTS)))
-    ts = t[::step]
-    predicted = _mask(document["dorsum"]["predicted"], len(t))[::step]
-    figure, axes = plt.subplots(len(fingers), 4, figsize=(13, 2.1 * len(fingers) + 0.6), sharex=True, squeeze=False)
-    figure.subplots_adjust(left=0.06, right=0.99, top=1 - 0.5 / (2.1 * len(fingers) + 0.6), bottom=0.06, wspace=0.25,
-                           hspace=0.15)
-    for row, name in zip(axes, fingers):
+def tracked_shares(document: dict) -> dict[str, float]:
+    """Per finger, the share of the trial's frames with all four angles given."""
+    n = len(document["time"]["values"])
+    shares = {}
+    for name in document["fingers"]:
+        values = np.array(document[name]["angles"]["values"], dtype=float).reshape(n, 4)
+        shares[name] = float(np.isfinite(values).all(axis=1).mean()) if n else 0.0
+    return shares
+
+
+def track_status(document: dict) -> tuple[str, list[str]]:
+    """The overall status of a ``track.json`` document: ``ok``, ``suspect`` or ``failed``, with its reasons.
+
+    Failed: the calibration it used had failed its checks, a finger has angles in fewer than
+    :data:`TRACKED_FAILED` of the frames, the dorsum is predicted in more than :data:`PREDICTED_FAILED`
+    of them, or a finger's markers or glove innovate more than :data:`NIS_FAILED` times what the filter
+    expects. Suspect: the milder limits (:data:`TRACKED_SUSPECT`, :data:`PREDICTED_SUSPECT`,
+    :data:`NIS_SUSPECT`, :data:`LIMITED_SUSPECT`) or glove samples outside the calibrated voltages.
+    """
+    failed, suspect = [], []
+    n = len(document["time"]["values"])
+    if any(str(w).startswith(_FAILED_CALIBRATION) for w in document.get("warnings", [])):
+        failed.append("the calibration this track used failed its checks (see the warnings): the angles rest on it")
+    for name, share in tracked_shares(document).items():
+        text = f"finger '{name}': angles in {100 * share:.0f}% of the {n} frames"
+        if share < TRACKED_FAILED:
+            failed.append(text + f" (at least {100 * TRACKED_FAILED:.0f}% needed)")
+        elif share < TRACKED_SUSPECT:
+            suspect.append(text + f" (below {100 * TRACKED_SUSPECT:.0f}%)")
+    predicted = sum(b - a + 1 for a, b in document["dorsum"]["predicted"])
+    share = predicted / n if n else 0.0
+    text = f"the dorsum pose is predicted (fewer than three dorsum markers seen) in {predicted} of {n} frames"
+    if share > PREDICTED_FAILED:
+        failed.append(text + f" (more than {100 * PREDICTED_FAILED:.0f}%)")
+    elif share > PREDICTED_SUSPECT:
+        suspect.append(text + f" (more than {100 * PREDICTED_SUSPECT:.0f}%)")
+    for name in document["fingers"]:
         entry = document[name]
-        values = np.array(entry["angles"]["values"], dtype=float).reshape(len(t), 4)[::step]
-        std = np.array(entry["angles"]["std"], dtype=float).reshape(len(t), 4)[::step]
-        hidden = [_mask(entry["occlusion"]["runs"][key], len(t))[::step] for key in ("m1", "m2", "m3")]
-        for j, axis in enumerate(row):
-            shade = axis.get_xaxis_transform()
-            for mask in hidden:
-                axis.fill_between(ts, 0, 1, where=mask, transform=shade, color="k", alpha=0.1, lw=0, step="mid")
-            axis.fill_between(ts, 0, 1, where=predicted, transform=shade, color="tab:red", alpha=0.15, lw=0, step="mid")
-            axis.fill_between(ts, values[:, j] - 2 * std[:, j], values[:, j] + 2 * std[:, j], color="tab:blue",
-                              alpha=0.3, lw=0)
-            axis.plot(ts, values[:, j], color="tab:blue", lw=0.8)
-            axis.tick_params(labelsize=7)
-            if row is axes[0]:
-                axis.set_title(f"theta{j + 1} [deg]", fontsize=9)
-        row[0].set_ylabel(name, fontsize=9)
-    for axis in axes[-1]:
-        axis.set_xlabel("time [s]", fontsize=8)
-    figure.suptitle("angles with 2-std bands; grey: markers occluded (darker: more of them); red: dorsum predicted",
-                    fontsize=9)
-    return png_base64(figure)
+        for what in ("markers", "glove"):
+            nis = entry["innovations"][what]["nis"]
+            if nis is None:
+                continue
+            text = f"finger '{name}': {what} NIS {nis:.2f} (about 1 when the noise model is honest)"
+            if nis > NIS_FAILED:
+                failed.append(text + f"; above {NIS_FAILED:g}, the angles are off by far more than their bands")
+            elif not NIS_SUSPECT[0] <= nis <= NIS_SUSPECT[1]:
+                suspect.append(text + f"; outside {NIS_SUSPECT[0]:g}-{NIS_SUSPECT[1]:g}, the 2-std bands are "
+                               + ("too narrow" if nis > 1 else "too wide"))
+        out_of_range = entry["glove"]["voltages_out_of_range"]
+        if out_of_range:
+            suspect.append(f"finger '{name}': {out_of_range} glove samples outside the calibrated voltages (not used)")
+        if n and entry["limited_frames"] / n > LIMITED_SUSPECT:
+            suspect.append(f"finger '{name}': held at a joint limit in {entry['limited_frames']} of {n} frames")
+    status = "failed" if failed else "suspect" if suspect else "ok"
+    return status, failed + suspect
+
+
+_JOINTS = ("theta1, abduction", "theta2, MCP flexion", "theta3, PIP flexion", "theta4, DIP flexion")
+
+
+def _finger_figure(document: dict, name: str, step: int, predicted: np.ndarray) -> str:
+    """Base64 SVG: one finger's four angles (deg) over time (s), with their 2-std bands and shading."""
+    t = np.asarray(document["time"]["values"], dtype=float)
+    ts = t[::step]
+    entry = document[name]
+    values = np.array(entry["angles"]["values"], dtype=float).reshape(len(t), 4)[::step]
+    std = np.array(entry["angles"]["std"], dtype=float).reshape(len(t), 4)[::step]
+    hidden = [_mask(entry["occlusion"]["runs"][key], len(t))[::step] for key in ("m1", "m2", "m3")]
+    limits = (float(t[0]), float(t[-1])) if len(t) > 1 else None
+    panels = []
+    for j, joint in enumerate(_JOINTS):
+        first = j == 0
+        panel = Panel(title=plain_label(f"{name}: {joint}"), xlabel="time [s]", ylabel="angle [deg]", xlim=limits)
+        for k, mask in enumerate(hidden):
+            panel.spans(ts, mask, "#000", 0.1, label="marker occluded" if first and k == 0 and mask.any() else None)
+        if predicted.any():
+            panel.spans(ts, predicted, "#d62728", 0.15, label="dorsum predicted" if first else None)
+        panel.band(ts, values[:, j] - 2 * std[:, j], values[:, j] + 2 * std[:, j], COLOURS[0], 0.3,
+                   label="2-std band" if first else None)
+        panel.line(ts, values[:, j], COLOURS[0], label="angle" if first else None, width=1.0)
+        panels.append(panel)
+    return svg_base64(figure_svg(panels, width=1060.0, height=250.0, columns=4))
 
 
 def _fmt(value, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def _flagged(text: str, severity: str | None) -> str:
+    if severity is None:
+        return f"<td>{text}</td>"
+    mark = "&#10006;" if severity == "failed" else "&#9888;"
+    return f"<td class='flag-{severity}' data-flag='{severity}'>{text} {mark}</td>"
+
+
+def _nis_flag(nis) -> str | None:
+    if nis is None:
+        return None
+    return "failed" if nis > NIS_FAILED else None if NIS_SUSPECT[0] <= nis <= NIS_SUSPECT[1] else "suspect"
+
+
 def track_report_html(document: dict) -> str:
     """The self-contained HTML report of a ``track.json`` document."""
-    e = html.escape
+    e = html_text
     fingers = document["fingers"]
     t = document["time"]["values"]
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Track</title><style>{CSS}</style>"
-             "</head><body>",
-             f"<h1>Finger tracking</h1><p class='note'>method {e(document['method'])}"
-             f"{' with RTS smoothing' if document['smooth'] else ''} &middot; {e(document['created_utc'])} &middot; trial "
-             f"{e(str(document['trial']['file']))} ({len(t)} frames, {t[-1] - t[0] if t else 0:.2f} s) &middot; calibration "
-             f"{e(str(document['calibration']['file']))} &middot; marker noise {document['noise']['marker_mm']:.3f} mm</p>",
-             "<h2>Warnings</h2>"]
+    status, reasons = track_status(document)
+    shares = tracked_shares(document)
+    least = min(shares, key=shares.get) if shares else None
+    facts = [f"{len(t)} frames, {t[-1] - t[0] if t else 0:.2f} s of {e(str(document['trial']['file']))}; method "
+             f"{e(document['method'])}{' with RTS smoothing' if document['smooth'] else ''}"]
+    if least is not None:
+        facts.append(f"angles in {100 * min(shares.values()):.0f}% of the frames for the least tracked finger "
+                     f"({e(least)}); {len(reasons)} reason{'' if len(reasons) == 1 else 's'} below")
+    parts = [page_start("Finger tracking", status), status_banner(status, _SUMMARY[status], facts, reasons),
+             f"<h1>Finger tracking</h1><p class='note'>{e(document['created_utc'])} &middot; calibration "
+             f"{e(str(document['calibration']['file']))} &middot; marker noise {document['noise']['marker_mm']:.3f} mm "
+             "per coordinate</p>", "<h2>Warnings</h2>"]
     parts += [f"<div class='warn'>{e(w)}</div>" for w in document["warnings"]] or ["<p class='ok'>None.</p>"]
-    parts.append("<h2>Innovations</h2><p class='note'>Mean squared normalised innovation per measured coordinate at "
-                 "the prediction: about 1 when the noise model is honest; well above 1, the filter trusts its "
+    parts.append("<h2>Innovations</h2><p class='note'>Mean squared normalised innovation (NIS) per measured coordinate "
+                 "at the prediction: about 1 when the noise model is honest; well above 1, the filter trusts its "
                  "model or its measurements more than they deserve (a wrong calibration, slipping markers, faster "
-                 "motion than its process noise allows); well below 1, it trusts them less.</p>"
-                 "<table><tr><th class='l'>finger</th><th>markers NIS</th><th>coordinates</th><th>glove NIS</th>"
-                 "<th>coordinates</th><th>process intensity [rad²/s³]</th><th>m1, m2, m3 occluded [frames]</th>"
-                 "<th>at a joint limit [frames]</th></tr>")
+                 "motion than its process noise allows); well below 1, it trusts them less. Flagged: outside "
+                 f"{NIS_SUSPECT[0]:g}-{NIS_SUSPECT[1]:g} (&#9888;), above {NIS_FAILED:g} (&#10006;).</p>"
+                 "<table><tr><th class='l'>finger</th><th>angles given [% of frames]</th><th>markers NIS</th>"
+                 "<th>coordinates</th><th>glove NIS</th><th>coordinates</th><th>process intensity [rad²/s³]</th>"
+                 "<th>m1, m2, m3 occluded [frames]</th><th>at a joint limit [frames]</th></tr>")
     for name in fingers:
         f = document[name]
         inn, occ = f["innovations"], f["occlusion"]["frames"]
-        parts.append(f"<tr><td class='l'>{e(name)}</td><td>{_fmt(inn['markers']['nis'])}</td>"
-                     f"<td>{inn['markers']['coordinates']}</td><td>{_fmt(inn['glove']['nis'])}</td>"
+        share = shares[name]
+        share_flag = "failed" if share < TRACKED_FAILED else "suspect" if share < TRACKED_SUSPECT else None
+        limit_flag = "suspect" if t and f["limited_frames"] / len(t) > LIMITED_SUSPECT else None
+        parts.append(f"<tr><td class='l'>{e(name)}</td>{_flagged(f'{100 * share:.1f}', share_flag)}"
+                     f"{_flagged(_fmt(inn['markers']['nis']), _nis_flag(inn['markers']['nis']))}"
+                     f"<td>{inn['markers']['coordinates']}</td>"
+                     f"{_flagged(_fmt(inn['glove']['nis']), _nis_flag(inn['glove']['nis']))}"
                      f"<td>{inn['glove']['coordinates']}</td><td>{_fmt(f['process_intensity'], 1)}</td>"
-                     f"<td>{occ['m1']}, {occ['m2']}, {occ['m3']}</td><td>{f['limited_frames']}</td></tr>")
+                     f"<td>{occ['m1']}, {occ['m2']}, {occ['m3']}</td>"
+                     f"{_flagged(str(f['limited_frames']), limit_flag)}</tr>")
     dorsum = document["dorsum"]
     predicted = sum(b - a + 1 for a, b in dorsum["predicted"])
     parts.append(f"</table><p class='note'>Dorsum: {predicted} of {len(t)} frames with fewer than three dorsum "
                  f"markers (pose predicted); dorsum markers NIS {_fmt(dorsum['nis'])}.</p>")
-    parts.append(f"<h2>Angles</h2><img alt='angles of every finger' src='data:image/png;base64,{_figure(document)}'>")
+    parts.append("<h2>Angles</h2><p class='note'>Per finger, theta1-theta4 in degrees over the trial's time in "
+                 "seconds: the line is the angle, the blue band its 2-std band; grey: markers of the finger "
+                 "occluded (darker: more of them); red: the dorsum pose predicted.</p>")
+    if t:
+        step = max(1, int(math.ceil(len(t) / _PLOT_POINTS)))
+        mask = _mask(dorsum["predicted"], len(t))[::step]
+        for name in fingers:
+            parts.append(f"<h3>{e(name)}</h3><img alt='angles of {e(name)}' "
+                         f"src='data:image/svg+xml;base64,{_finger_figure(document, name, step, mask)}'>")
     parts.append(f"{CHECK_IMAGES}</body></html>")
     return "".join(parts)
 
@@ -253,3 +349,9 @@ def summary_lines(track: Track) -> list[str]:
     for warning in track.warnings:
         lines.append(f"warning: {warning}")
     return lines
+
+
+def status_lines(track: Track) -> list[str]:
+    """The track's status and its reasons, for the terminal (as the report shows them)."""
+    status, reasons = track_status(track_dict(track))
+    return [f"status: {status}"] + [f"  {reason}" for reason in reasons]

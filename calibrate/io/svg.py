@@ -7,7 +7,9 @@ hundred points per series, which SVG states directly: each series is one ``<path
 so a picture costs milliseconds. Every text is escaped; the pictures are embedded in the HTML
 as ``data:image/svg+xml;base64`` images, which a browser shows without running anything in them.
 
-Coordinates are in the caller's units (the reports use mm); NaN points are left out.
+Coordinates are in the caller's units (the reports use mm, degrees, volts, seconds); NaN points are
+left out. A figure is a grid of panels (:func:`figure_svg`), each with its title, axis labels (with
+their units) and legend.
 """
 
 from __future__ import annotations
@@ -18,8 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: the colours of the series, in order (matplotlib's default cycle, so the pictures look as before)
-COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+#: the colours of the series, in order: matplotlib's default cycle without its green and red, which the
+#: reports keep for their verdicts (a failed page shows no green, a passing one no alarm in its pictures)
+COLOURS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#17becf", "#393b79")
 _FONT = "font-family='DejaVu Sans,Arial,sans-serif'"
 
 
@@ -60,6 +63,8 @@ class Panel:
     ylabel: str = ""
     equal: bool = False                 #: one data unit is as long on both axes
     series: list = field(default_factory=list)
+    message: str = ""                   #: shown instead of axes when the panel has nothing to draw
+    xlim: tuple | None = None           #: fixed x limits (panels sharing an axis), else from the data
 
     def points(self, x, y, colour: str, label: str | None = None, size: float = 2.2) -> None:
         """Dots of diameter ``size`` px."""
@@ -80,6 +85,15 @@ class Panel:
         x, h = np.asarray(x, float), np.asarray(heights, float)
         self.series.append(("bars", x, h, colour, label, width))
 
+    def band(self, x, low, high, colour: str, opacity: float = 0.3, label: str | None = None) -> None:
+        """The area between ``low`` and ``high`` over ``x`` (left open where either is NaN)."""
+        x, low, high = (np.asarray(v, float) for v in (x, low, high))
+        self.series.append(("band", x, np.stack([low, high]), colour, label, opacity))
+
+    def spans(self, x, mask, colour: str, opacity: float = 0.15, label: str | None = None) -> None:
+        """Full-height shading over the runs of ``mask`` (True) along the sorted ``x``."""
+        self.series.append(("spans", np.asarray(x, float), np.asarray(mask, bool), colour, label, opacity))
+
     def _limits(self):
         xs, ys = [], []
         for kind, x, y, _, _, extra in self.series:
@@ -88,6 +102,8 @@ class Panel:
                 ys += [y, np.zeros(1)]
             elif kind == "hline":
                 ys.append(y)
+            elif kind == "spans":
+                xs.append(x)
             else:
                 xs.append(x)
                 ys.append(y)
@@ -101,12 +117,16 @@ class Panel:
                 low, high = low - 0.5, high + 0.5
             pad = 0.05 * (high - low)
             return low - pad, high + pad
-        return span(xs), span(ys)
+        return (tuple(self.xlim) if self.xlim is not None else span(xs)), span(ys)
 
     def svg(self, left: float, top: float, width: float, height: float) -> str:
         """The panel's SVG elements in the box (px) of the figure."""
         plot_left, plot_top = left + 62.0, top + 24.0
         plot_width, plot_height = width - 74.0, height - 64.0
+        if self.message:
+            return (f"<text x='{left + width / 2:.1f}' y='{top + 15:.1f}' font-size='12' text-anchor='middle' {_FONT}>"
+                    f"{_text(self.title)}</text><text x='{left + width / 2:.1f}' y='{top + height / 2:.1f}' "
+                    f"font-size='12' text-anchor='middle' fill='#555' {_FONT}>{_text(self.message)}</text>")
         (x0, x1), (y0, y1) = self._limits()
         if self.equal:
             scale = max((x1 - x0) / plot_width, (y1 - y0) / plot_height)
@@ -142,7 +162,11 @@ class Panel:
         out.append(f"<clipPath id='{clip}'><rect x='{plot_left:.1f}' y='{plot_top:.1f}' width='{plot_width:.1f}' "
                    f"height='{plot_height:.1f}'/></clipPath><g clip-path='url(#{clip})'>")
         for kind, x, y, colour, _, extra in self.series:
-            if kind == "points":
+            if kind == "spans":
+                out += _spans(x, y, px, plot_top, plot_height, colour, extra)
+            elif kind == "band":
+                out += _band(px(x), py(y[0]), py(y[1]), colour, extra)
+            elif kind == "points":
                 keep = np.isfinite(x) & np.isfinite(y)
                 path = ("M%.1f %.1fh0" * int(keep.sum())) % _pairs(px(x[keep]), py(y[keep]))   # one C-level format
                 out.append(f"<path d='{path}' stroke='{colour}' stroke-width='{extra:g}' stroke-linecap='round'/>")
@@ -180,27 +204,62 @@ class Panel:
         return "".join(out)
 
     def _legend(self, right: float, top: float) -> str:
-        entries = [(colour, label, kind) for kind, _, _, colour, label, _ in self.series if label is not None]
+        entries = [(colour, label, kind, extra) for kind, _, _, colour, label, extra in self.series if label is not None]
         if not entries:
             return ""
-        width = 24.0 + 6.2 * max(len(label) for _, label, _ in entries)
+        width = 24.0 + 6.2 * max(len(label) for _, label, _, _ in entries)
         left = right - width - 6
         out = [f"<rect x='{left:.1f}' y='{top + 6:.1f}' width='{width:.1f}' height='{14 * len(entries) + 6:.1f}' "
                "fill='#fff' fill-opacity='0.85' stroke='#ccc'/>"]
-        for k, (colour, label, kind) in enumerate(entries):
+        for k, (colour, label, kind, extra) in enumerate(entries):
             y = top + 18 + 14 * k
-            if kind == "bars":
-                swatch = f"<rect x='{left + 5:.1f}' y='{y - 8:.1f}' width='10' height='8' fill='{colour}'/>"
+            if kind in ("bars", "band", "spans"):
+                opacity = f" fill-opacity='{extra:g}'" if kind != "bars" else ""
+                swatch = f"<rect x='{left + 5:.1f}' y='{y - 8:.1f}' width='10' height='8' fill='{colour}'{opacity}/>"
             else:
                 swatch = f"<circle cx='{left + 10:.1f}' cy='{y - 4:.1f}' r='3' fill='{colour}'/>"
             out.append(f"{swatch}<text x='{left + 20:.1f}' y='{y:.1f}' font-size='9' {_FONT}>{_text(label)}</text>")
         return "".join(out)
 
 
-def figure_svg(panels, width: float = 840.0, height: float = 336.0) -> str:
-    """An SVG document of ``panels`` side by side, ``width`` x ``height`` px."""
-    share = width / max(len(panels), 1)
-    body = "".join(panel.svg(k * share, 0.0, share, height) for k, panel in enumerate(panels))
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) index of each run of True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
+
+
+def _spans(x, mask, px, top: float, height: float, colour: str, opacity: float) -> list[str]:
+    """Rectangles over the runs of ``mask``, each reaching half a sample step beyond its first and last x."""
+    if x.size == 0:
+        return []
+    half = 0.5 * (float(np.median(np.diff(x))) if x.size > 1 else 1.0)
+    out = []
+    for a, b in _runs(mask):
+        left_, right_ = float(px(x[a] - half)), float(px(x[b] + half))
+        out.append(f"<rect x='{left_:.1f}' y='{top:.1f}' width='{max(right_ - left_, 0.5):.1f}' height='{height:.1f}' "
+                   f"fill='{colour}' fill-opacity='{opacity:g}'/>")
+    return out
+
+
+def _band(x, low, high, colour: str, opacity: float) -> list[str]:
+    """A filled polygon between ``low`` and ``high`` (px) for each run of finite values."""
+    out = []
+    for a, b in _runs(np.isfinite(x) & np.isfinite(low) & np.isfinite(high)):
+        forward = " ".join(["%.1f,%.1f"] * (b - a + 1)) % _pairs(x[a:b + 1], high[a:b + 1])
+        back = " ".join(["%.1f,%.1f"] * (b - a + 1)) % _pairs(x[a:b + 1][::-1], low[a:b + 1][::-1])
+        out.append(f"<polygon points='{forward} {back}' fill='{colour}' fill-opacity='{opacity:g}' stroke='none'/>")
+    return out
+
+
+def figure_svg(panels, width: float = 840.0, height: float = 336.0, columns: int | None = None) -> str:
+    """An SVG document of ``panels`` in rows of ``columns`` (default: all in one row), ``width`` px wide and
+    ``height`` px per row."""
+    columns = max(1, columns or len(panels))
+    rows = max(1, math.ceil(len(panels) / columns))
+    share = width / columns
+    body = "".join(panel.svg((k % columns) * share, (k // columns) * height, share, height)
+                   for k, panel in enumerate(panels))
+    height = height * rows
     return (f"<svg xmlns='http://www.w3.org/2000/svg' width='{width:g}' height='{height:g}' "
             f"viewBox='0 0 {width:g} {height:g}'><rect width='100%' height='100%' fill='#fff'/>{body}</svg>")
 
