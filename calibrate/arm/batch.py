@@ -24,7 +24,7 @@ from pathlib import Path
 
 from ..errors import CalibrationError
 from ..io.files import output_lock, write_text_atomic
-from ..io.html import CSS
+from ..io.html import SPEC_STATUS, STATUSES, page_start, status_banner, worst
 from ..parallel import set_workers
 from .pipeline import ArmOptions
 from .spec import Spec
@@ -156,29 +156,65 @@ def summary_csv_text(results, out_root) -> str:
     return buffer.getvalue()
 
 
+#: summary.html's columns: (heading, the summary.csv columns it shows); the session's output folder is its link
+SUMMARY_HTML_COLUMNS = (("session", ("session",)), ("run", ("status",)), ("serial", ("serial",)),
+                        ("robot id", ("robot_id",)), ("method", ("method",)), ("verdict of the fit", ("verdict",)),
+                        ("spec", ("spec",)), ("TCP RMS [mm]", ("tcp_rms_mm",)), ("TCP max [mm]", ("tcp_max_mm",)),
+                        ("largest deviation from the nominal", ("worst_parameter", "worst_deviation", "worst_unit")),
+                        ("warnings", ("warnings",)), ("time [s]", ("seconds",)), ("error", ("error",)))
+#: summary.html's own style: the table fits a 1280 px window (long paths and errors wrap anywhere)
+_SUMMARY_CSS = ("table.summary{width:100%} table.summary td{vertical-align:top;overflow-wrap:anywhere} "
+                "table.summary td.n{white-space:nowrap} table.summary th{text-align:left;vertical-align:bottom} "
+                "table.summary td.err{min-width:16em}")
+#: summary.html's columns that never wrap (short words and numbers)
+_NOWRAP = ("run", "method", "verdict of the fit", "spec", "TCP RMS [mm]", "TCP max [mm]", "warnings", "time [s]")
+
+
+def _row_status(row: dict) -> str:
+    """A session's status on the page: failed (not calibrated, verdict failed or spec FAIL) ... ok."""
+    if row["status"] == "failed":
+        return "failed"
+    return worst(row["verdict"] if row["verdict"] in STATUSES else None,
+                 *([SPEC_STATUS.get(row["spec"], "not judged")] if row["spec"] else []))
+
+
 def summary_html_text(results, out_root) -> str:
     """``summary.html``: the same table for people, each row linking to the session's report."""
     e = html.escape
     rows = [_cells(result, Path(out_root)) for result in results]
     failed = sum(1 for r in rows if r["status"] == "failed")
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Batch summary</title><style>{CSS}"
-             "</style></head><body><h1>Batch summary</h1>",
-             f"<p class='{'fail' if failed else 'ok'}'>{len(rows) - failed} of {len(rows)} sessions calibrated"
-             f"{f', {failed} failed' if failed else ''}.</p><table><tr>"]
-    parts += [f"<th class='l'>{e(column)}</th>" for column in SUMMARY_COLUMNS if column != "output"]
+    statuses = [_row_status(r) for r in rows]
+    status = worst(*statuses) if rows else "not judged"
+    rejected = sum(1 for r, status_ in zip(rows, statuses) if status_ == "failed" and r["status"] != "failed")
+    lines = [f"{rejected} calibrated session{'' if rejected == 1 else 's'} not acceptable (verdict failed or spec "
+             "FAIL)"] if rejected else []
+    parts = [page_start("Batch summary", status, _SUMMARY_CSS),
+             status_banner(status, f"{len(rows) - failed} of {len(rows)} sessions calibrated"
+                           f"{f', {failed} failed' if failed else ''}.", lines),
+             "<h1>Batch summary</h1><table class='summary'><tr>"]
+    parts += [f"<th>{e(heading)}</th>" for heading, _ in SUMMARY_HTML_COLUMNS]
     parts.append("</tr>")
     for row in rows:
-        css = "FAIL" if row["status"] == "failed" or row["spec"] == "FAIL" else ""
         parts.append(f"<tr data-status='{e(row['status'])}'>")
-        for column in SUMMARY_COLUMNS:
-            if column == "output":
+        for heading, columns in SUMMARY_HTML_COLUMNS:
+            if heading == "session":
+                path = Path(row["session"])
+                name = (path.parent if path.name == "session.toml" else path).name or row["session"]
+                value = e(name) if row["status"] != "ok" else f"<a href='{e(row['output'])}/report.html'>{e(name)}</a>"
+                parts.append(f"<td class='l' title='{e(row['session'])}'>{value}</td>")
                 continue
-            value = e(row[column])
-            if column == "session" and row["status"] == "ok":
-                value = f"<a href='{e(row['output'])}/report.html'>{value}</a>"
-            parts.append(f"<td class='l {css if column in ('status', 'spec') else ''}'>{value}</td>")
+            value = " ".join(row[c] for c in columns if row[c])
+            if heading.startswith("largest") and row["worst_deviation"]:
+                value = f"{row['worst_parameter']}: {row['worst_deviation']} {row['worst_unit']}".strip()
+            bad = ((heading == "run" and row["status"] == "failed") or (heading == "verdict of the fit" and
+                   row["verdict"] == "failed") or (heading == "spec" and row["spec"] == "FAIL"))
+            css = ("" if heading.endswith("]") or heading == "warnings" else "l") + (" FAIL" if bad else "")
+            css += " n" if heading in _NOWRAP else ""
+            css += " err" if heading == "error" and value else ""
+            parts.append(f"<td class='{css.strip()}'>{e(value)}</td>")
         parts.append("</tr>")
-    parts.append("</table></body></html>\n")
+    parts.append("</table><p class='note'>The session's name links to its report; hover it for its path. "
+                 "summary.csv holds the same rows with the raw values.</p></body></html>\n")
     return "".join(parts)
 
 

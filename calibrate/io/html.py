@@ -67,11 +67,12 @@ def worst(*statuses) -> str:
     return max((status or "not judged" for status in statuses), key=STATUSES.index)
 
 
-def page_start(title: str, status: str) -> str:
-    """The page up to and with ``<body>``, which carries the page's status (a failed page shows no green)."""
+def page_start(title: str, status: str, css: str = "") -> str:
+    """The page up to and with ``<body>``, which carries the page's status (a failed page shows no green);
+    ``css``: the page's own style rules after the shared ones."""
     css_status = status.replace(" ", "-")
     return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html_text(title)}</title>"
-            f"<style>{CSS}</style></head><body class='page-{css_status}' data-status='{html_text(status)}'>")
+            f"<style>{CSS}{css}</style></head><body class='page-{css_status}' data-status='{html_text(status)}'>")
 
 
 _HEADLINE = {"ok": "OK", "suspect": "SUSPECT", "not judged": "NOT JUDGED", "failed": "FAILED"}
