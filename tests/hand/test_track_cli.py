@@ -88,7 +88,58 @@ def test_track_writes_the_contract_files(folders, tracked):
     assert len(document["hand_position"]["values"]) == 240 and document["hand_orientation"]["meas_unit"] == "deg"
     assert document["dorsum"]["predicted"] == [] and 0.5 < index["innovations"]["markers"]["nis"] < 3
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 1 and "Innovations" in html
+    assert html.count("data:image/svg+xml;base64,") == 5 and "Innovations" in html     # a picture per finger
+    assert html.index("id='status'") < html.index("<h1>")                               # the status heads the page
+
+
+def test_the_track_status_follows_what_track_json_holds(tracked):
+    """ok, suspect, failed from the frames tracked, the dorsum predicted, the NIS and the calibration's verdict;
+    the report's banner and calibrate track's last lines say the same."""
+    from calibrate.hand import track_outputs as to
+
+    document = json.loads((tracked / "track.json").read_text())
+    status, reasons = to.track_status(document)
+    # the fixture's calibration is the thesis method's, which fails on the thumb: the track says so
+    assert status == "failed" and reasons[0].startswith("the calibration this track used failed its checks")
+    assert "data-status='failed'" in (tracked / "report.html").read_text()
+    document["warnings"] = [w for w in document["warnings"] if not w.startswith("the calibration's verdict")]
+    for name in document["fingers"]:
+        for what in ("markers", "glove"):
+            document[name]["innovations"][what]["nis"] = 1.0
+        document[name]["limited_frames"] = 0
+    assert to.track_status(document) == ("ok", [])
+    n = len(document["time"]["values"])
+
+    def tracked_share(share):
+        """The status with the index finger's angles left empty in the first 1 - share of the frames."""
+        changed = json.loads(json.dumps(document))
+        for k in range(int(round((1 - share) * n))):
+            changed["index"]["angles"]["values"][k] = [None] * 4
+        return to.track_status(changed)
+
+    assert tracked_share(0.5 * (to.TRACKED_FAILED + to.TRACKED_SUSPECT))[0] == "suspect"
+    status, reasons = tracked_share(to.TRACKED_FAILED - 0.05)
+    assert status == "failed" and len(reasons) == 1 and reasons[0].startswith("finger 'index': angles in")
+    document["index"]["innovations"]["markers"]["nis"] = to.NIS_SUSPECT[1] * 1.5
+    assert to.track_status(document)[0] == "suspect"
+    document["index"]["innovations"]["markers"]["nis"] = to.NIS_FAILED * 1.5
+    assert to.track_status(document)[0] == "failed"
+    document["index"]["innovations"]["markers"]["nis"] = 1.0
+    document["dorsum"]["predicted"] = [[0, int(n * to.PREDICTED_SUSPECT) + 2]]
+    assert to.track_status(document)[0] == "suspect"
+    document["dorsum"]["predicted"] = [[0, int(n * to.PREDICTED_FAILED) + 2]]
+    assert to.track_status(document)[0] == "failed"
+    page = to.track_report_html(document)
+    assert "FAILED: do not use these angles" in page and "the dorsum pose is predicted" in page
+
+
+def test_calibrate_track_ends_with_its_status(folders, tmp_path):
+    result = CliRunner().invoke(main, ["track", str(folders / "hand"), str(folders / "trial" / "trial.c3d"), "-o",
+                                       str(tmp_path / "out")])
+    lines = result.output.strip().splitlines()
+    status = [k for k, line in enumerate(lines) if line.startswith("status: ")]
+    assert status and lines[status[0]] == "status: failed" and lines[status[0] - 1].startswith("wrote ")
+    assert all(line.startswith("  ") for line in lines[status[0] + 1:]) and len(lines) > status[0] + 1
 
 
 def test_track_refusals_leave_earlier_outputs_untouched(folders, tracked, tmp_path):
