@@ -31,6 +31,30 @@ def test_the_arm_commands_modules_leave_the_hand_ik_batch_and_scipy_unloaded():
         assert module not in loaded, module
 
 
+def test_no_module_of_calibrate_imports_matplotlib_and_the_reports_leave_it_unloaded():
+    """Every picture is SVG written directly (calibrate.io.svg); matplotlib is at most a bench/ dependency."""
+    import ast
+    from pathlib import Path
+
+    import calibrate
+
+    package = Path(calibrate.__file__).parent
+    importers = []
+    for path in sorted(package.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            importers += [f"{path.relative_to(package)}: {name}" for name in names if name.split(".")[0] == "matplotlib"]
+    assert importers == []
+    code = """
+import json, sys
+import calibrate.arm.report, calibrate.arm.batch, calibrate.hand.report, calibrate.hand.track_outputs
+print(json.dumps(sorted(sys.modules)))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "matplotlib" not in json.loads(done.stdout)
+
+
 @pytest.mark.parametrize("name", ["calibrate", "calibrate.arm", "calibrate.hand", "calibrate.ik", "calibrate.simulate"])
 def test_every_exported_name_resolves_and_is_listed(name):
     import importlib

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import multiprocessing
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -152,3 +153,54 @@ def test_a_batch_refuses_an_out_another_batch_is_writing(sessions, tmp_path):
     finally:
         release.set()
         holder.join(10)
+
+
+def _long_batch(root: Path):
+    from calibrate.arm.batch import BatchResult
+
+    deep = "/srv/production/line-4/2026-12-24/cell-07/robots/SN-0000000001234567/sessions/morning_shift_capture"
+    return [BatchResult(f"{deep}/session.toml", str(root / "morning_shift_capture"), None, method="fused+refine",
+                        serial="SN-0000000001234567", robot_id="cell4-r2-a-long-robot-identifier", verdict="ok",
+                        spec="PASS", tcp_rms_mm=0.123, tcp_max_mm=0.456, worst_deviation=0.0123, worst_unit="deg",
+                        worst_parameter="joint 2 (shoulder_lift_joint_with_a_long_name) alpha", warnings=3, seconds=12.3),
+            BatchResult(f"{deep}-2/session.toml", str(root / "second"), None, method="fused+refine", serial="SN-2",
+                        verdict="failed", spec="FAIL", tcp_rms_mm=2.1, tcp_max_mm=4.4, worst_parameter="joint 6 (j6) theta",
+                        worst_deviation=1.01, worst_unit="deg", warnings=7, seconds=14.0),
+            BatchResult(f"{deep}-3/session.toml", str(root / "third"), f"{deep}-3/session.toml: speed: unknown key; "
+                        "expected one of capture, markers, joints, validation, home, robot, tool, meta",
+                        serial="SN-3", seconds=0.1, error_type="SessionError")]
+
+
+def test_summary_html_has_readable_headings_and_its_status_first(tmp_path):
+    from calibrate.arm.batch import SUMMARY_HTML_COLUMNS, summary_html_text
+
+    page = summary_html_text(_long_batch(tmp_path), tmp_path)
+    headings = re.findall(r"<th>([^<]*)</th>", page)
+    assert headings == [heading for heading, _ in SUMMARY_HTML_COLUMNS]
+    assert "TCP RMS [mm]" in headings and "time [s]" in headings
+    assert not set(headings) & {c for c in SUMMARY_COLUMNS if "_" in c}                # no raw CSV names
+    assert page.index("id='status'") < page.index("<table") and "data-status='failed'" in page   # a failed spec too
+    assert "joint 2 (shoulder_lift_joint_with_a_long_name) alpha: 0.0123 deg" in page
+    assert "href='morning_shift_capture/report.html'>morning_shift_capture</a>" in page
+
+
+def test_summary_html_fits_a_1280_px_window(tmp_path):
+    import subprocess
+
+    from support import CHROMIUM_FLAGS
+
+    from calibrate.arm.batch import summary_html_text
+
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("headless Chromium is not installed (Debian: apt-get install chromium; .ci/run installs it)")
+    page = summary_html_text(_long_batch(tmp_path), tmp_path).replace("</body>", (
+        "<script>window.addEventListener('load', function () { document.body.setAttribute('data-width', "
+        "document.documentElement.scrollWidth); });</script></body>"))
+    (tmp_path / "summary.html").write_text(page)
+    dom = subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,800",
+                          "--virtual-time-budget=10000", "--hide-scrollbars", "--dump-dom",
+                          (tmp_path / "summary.html").as_uri()], capture_output=True, text=True, timeout=120).stdout
+    width = re.search(r'data-width="(\d+)"', dom)
+    assert width, "the page's script did not run"
+    assert int(width[1]) <= 1280

@@ -69,3 +69,44 @@ def test_points_and_lines_are_written_to_a_tenth_of_a_pixel_in_their_order():
     assert pairs == [tuple(map(float, m)) for m in re.findall(r"M(-?[\d.]+) (-?[\d.]+)h0", dots)]
     keep = np.isfinite(x)
     assert np.all(np.diff([a for a, _ in pairs])[np.diff(x[keep]) > 0.05] > 0)   # x in the points' order
+
+
+def test_a_grid_puts_its_panels_in_rows_and_a_message_panel_has_no_axes():
+    panels = [Panel(title=f"p{k}") for k in range(5)]
+    for panel in panels[:4]:
+        panel.points([0, 1], [0, 1], "#111111")
+    panels[4].message = "no sensor"
+    document = xml.dom.minidom.parseString(figure_svg(panels, width=900, height=200, columns=3))
+    assert document.documentElement.getAttribute("height") == "400"                  # two rows of 200 px
+    frames = [(float(r.getAttribute("x")), float(r.getAttribute("y"))) for r in document.getElementsByTagName("rect")
+              if r.getAttribute("stroke") == "#000"]
+    assert frames == [(62.0, 24.0), (362.0, 24.0), (662.0, 24.0), (62.0, 224.0)]     # the message panel: none
+    texts = [node.firstChild.data for node in document.getElementsByTagName("text") if node.firstChild]
+    assert "no sensor" in texts and "p4" in texts
+
+
+def test_a_band_breaks_at_nan_and_spans_shade_each_run():
+    panel = Panel(xlim=(0.0, 9.0))
+    x = np.arange(10.0)
+    low, high = x - 1, x + 1
+    low[4] = np.nan
+    panel.band(x, low, high, "#123456", 0.3, label="band")
+    mask = np.array([1, 1, 0, 0, 1, 0, 0, 0, 1, 1], bool)
+    panel.spans(x, mask, "#654321", 0.2, label="shade")
+    document = xml.dom.minidom.parseString(figure_svg([panel]))
+    polygons = document.getElementsByTagName("polygon")
+    assert [len(p.getAttribute("points").split()) for p in polygons] == [2 * 4, 2 * 5]   # frames 0-3 and 5-9
+    shades = [r for r in document.getElementsByTagName("rect") if r.getAttribute("fill") == "#654321"
+              and r.getAttribute("height") != "8"]                                     # (not the legend's swatch)
+    widths = np.array([float(r.getAttribute("width")) for r in shades])
+    np.testing.assert_allclose(widths / widths[1], [2, 1, 2], atol=0.02)   # each run half a step beyond its ends
+    assert {r.getAttribute("fill-opacity") for r in shades} == {"0.2"}
+
+
+def test_the_series_colours_hold_no_green():
+    """Green is the ok banner's colour: a failed page must show none, pictures included."""
+    from calibrate.io.svg import COLOURS
+
+    for colour in COLOURS:
+        r, g, b = (int(colour[k:k + 2], 16) for k in (1, 3, 5))
+        assert g - max(r, b) <= 40, colour
