@@ -50,7 +50,8 @@ window.addEventListener('load', function () {
   for (var i = 0; i < all.length; i++) {
     var el = all[i], style = getComputedStyle(el), rect = el.getBoundingClientRect();
     if (el.tagName === 'SCRIPT' || rect.width === 0 || rect.height === 0) continue;
-    var text = Array.prototype.some.call(el.childNodes, function (n) { return n.nodeType === 3 && n.textContent.trim(); });
+    var text = Array.prototype.some.call(el.childNodes,
+                                         function (n) { return n.nodeType === 3 && n.textContent.trim(); });
     var mine = banner !== null && banner.contains(el), size = parseFloat(style.fontSize);
     if (text) { if (mine) inside = Math.max(inside, size); else outside = Math.max(outside, size); }
     if (!mine) top = Math.min(top, rect.top);

@@ -364,7 +364,8 @@ def _criterion_text(c: dict) -> str:
     value = "-" if c["value"] is None else (f"{c['value']:.3f}" if isinstance(c["value"], float) else str(c["value"]))
     limit = f"{c['limit']:.3f}" if isinstance(c["limit"], float) else str(c["limit"])
     if c["status"] == "FAIL":
-        return f"spec: {c['label']} {value}{unit}, limit {limit}{unit}: FAIL" + (f" ({c['detail']})" if c["detail"] else "")
+        detail = f" ({c['detail']})" if c["detail"] else ""
+        return f"spec: {c['label']} {value}{unit}, limit {limit}{unit}: FAIL{detail}"
     return f"spec: {c['label']} not judged (limit {limit}{unit}): {c['detail']}"
 
 

@@ -43,8 +43,9 @@ td.flag-failed{background:#fdecea;color:#b71c1c;font-weight:700} td.flag-suspect
 .keyfig{font-size:1.1em;margin:.4em 0} .keyfig.FAIL{color:#c62828;font-weight:600}
 @page{size:A4;margin:14mm}
 @media print{body{max-width:none;margin:0;padding:0;font-size:9.5pt;color:#000} h1{font-size:15pt} h2{font-size:12pt;
-break-after:avoid;page-break-after:avoid} table,img,.signoff,.ok,.fail,.warn,.nj,.banner{break-inside:avoid;page-break-inside:avoid}
-img{max-width:100%} .ok,.fail,.warn,.nj,.banner,td.flag-failed,td.flag-suspect{-webkit-print-color-adjust:exact;print-color-adjust:exact}
+break-after:avoid;page-break-after:avoid} table,img,.signoff,.ok,.fail,.warn,.nj,.banner{break-inside:avoid;
+page-break-inside:avoid} img{max-width:100%} .ok,.fail,.warn,.nj,.banner,td.flag-failed,td.flag-suspect{
+-webkit-print-color-adjust:exact;print-color-adjust:exact}
 .signoff{break-before:auto} .noprint{display:none}}
 """ + "".join(f".banner.s-{status.replace(' ', '-')}{{background:{back};color:{text}}}"
               for status, (back, text) in BANNER_COLOURS.items()) + "\n"

@@ -204,7 +204,8 @@ class Panel:
         return "".join(out)
 
     def _legend(self, right: float, top: float) -> str:
-        entries = [(colour, label, kind, extra) for kind, _, _, colour, label, extra in self.series if label is not None]
+        entries = [(colour, label, kind, extra) for kind, _, _, colour, label, extra in self.series
+                   if label is not None]
         if not entries:
             return ""
         width = 24.0 + 6.2 * max(len(label) for _, label, _, _ in entries)
