@@ -151,7 +151,7 @@ def runs(tmp_path_factory):
                                                "--noise-mm", "0.15"]),
                             ("track failed", [str(root / "hand-failed"), str(root / "trial-s" / "trial.c3d")])):
         out = root / case.replace(" ", "-")
-        _ok(runner.invoke(main, ["track", *arguments, "-o", str(out), "--quiet"]))
+        _ok(runner.invoke(main, ["track", *arguments, "-o", str(out), "--quiet"]), (0, 3))   # 3: not acceptable
         pages[case] = (out / "report.html", track_status(json.loads((out / "track.json").read_text()))[0])
     return pages
 
