@@ -41,9 +41,10 @@ def test_the_wheel_installs_no_top_level_cli_module(wheel):
     assert any(n.startswith("calibrate/robots/") and n.endswith(".toml") for n in wheel.namelist())   # the nominal models
 
 
-def test_the_distribution_name_is_not_the_taken_one(wheel):
+def test_the_distribution_name_is_not_the_taken_one_and_matplotlib_is_not_required(wheel):
     metadata = Parser().parsestr(_dist_info(wheel, "METADATA"))
     assert metadata["Name"] == "mocap-calibrate"      # `calibrate` on the package index is another project
     required = [r.split(";")[0].strip() for r in metadata.get_all("Requires-Dist") or [] if "extra ==" not in r]
     names = {r.split(">")[0].split("=")[0].split("<")[0].strip().lower() for r in required}
     assert {"numpy", "scipy", "ezc3d", "pin", "click"} <= names
+    assert "matplotlib" not in names      # every report draws its SVG itself (calibrate.io.svg)
