@@ -5,18 +5,22 @@ exit status 1. Heavy imports happen inside the commands so ``--help`` stays fast
 out through :func:`_echo`, which spells the few non-ASCII symbols of the summaries in ASCII when
 the terminal's encoding lacks them (a Windows console, a cp1252 CI log).
 
-Exit status of ``calibrate arm``: 0 done (and every criterion of ``--spec`` passed), 1 refused
-(a session, a spec or a model that cannot be used; nothing written), 2 a usage error (including a
-``--nominal`` that is another robot), 3 written but the spec FAILED, 4 written but some criterion
-of the spec could not be judged (none failed). ``calibrate validate``: 0 pass, 1 fail, 2 bad input.
+Every command exits with one scheme (:data:`calibrate.errors.EXIT_STATUSES`, printed by
+``calibrate --help``): 0 done, 1 refused input, 2 usage, 3 not acceptable (written, but the
+verdict failed, a spec criterion FAILED or validate is outside tolerance), 4 a spec criterion not
+judged, 130 interrupted (Ctrl-C: one line ``interrupted``), 141 a closed pipe (quiet).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import click
+
+from calibrate.errors import (EXIT_DONE, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED, EXIT_REFUSED, EXIT_USAGE,  # noqa: F401
+                             worst_exit)
 
 #: ASCII spellings of the symbols the summaries use
 _ASCII = str.maketrans({"Δ": "d", "±": "+-", "°": " deg", "²": "^2", "→": "->", "—": "-", "–": "-", "≤": "<=",
@@ -55,8 +59,37 @@ def _ascii_terminal() -> bool:
     return not _encodable("Δ±°²")
 
 
+def _closed_pipe() -> None:
+    """The reader of stdout went away (``calibrate inspect F | head -1``): exit 141 with nothing on stderr.
+
+    stdout is pointed at the null device first, so the interpreter's last flush of what is still
+    buffered cannot fail again and print its own complaint.
+    """
+    from calibrate.errors import EXIT_CLOSED_PIPE
+
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError):   # a stream without a descriptor (a test's): nothing to redirect
+        pass
+    sys.exit(EXIT_CLOSED_PIPE)
+
+
+def _interrupted() -> None:
+    """Ctrl-C: one line on stderr and exit 130 (an output folder being written is left as it was)."""
+    from calibrate.errors import EXIT_INTERRUPTED
+
+    try:
+        click.echo("interrupted", err=True)
+    except OSError:
+        pass
+    sys.exit(EXIT_INTERRUPTED)
+
+
 class _LibraryErrors(click.Group):
-    """Turn the library's own errors into a one-line message and exit status 1."""
+    """Turn the library's own errors into a one-line message and exit status 1, Ctrl-C into 130 and a closed
+    pipe into 141 (click's own handling would make both a 1, "Aborted!" or silence)."""
 
     def invoke(self, ctx):
         from calibrate.errors import CalibrationError
@@ -66,9 +99,25 @@ class _LibraryErrors(click.Group):
             return super().invoke(ctx)
         except CalibrationError as exc:
             raise click.ClickException(_safe(one_line(exc), err=True)) from exc
+        except KeyboardInterrupt:
+            _interrupted()
+        except BrokenPipeError:
+            _closed_pipe()
 
 
-@click.group(cls=_LibraryErrors)
+def _exit_table() -> str:
+    """The epilog of ``calibrate --help``: the exit statuses, wrapped to fit 100 columns."""
+    import textwrap
+
+    from calibrate.errors import EXIT_STATUSES
+
+    lines = ["Exit status (every command):"]
+    for status, meaning in EXIT_STATUSES:
+        lines += textwrap.wrap(meaning, width=90, initial_indent=f"{status:>3}  ", subsequent_indent=" " * 5)
+    return "\b\n" + "\n".join(lines)
+
+
+@click.group(cls=_LibraryErrors, epilog=_exit_table(), context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="calibrate")
 def main() -> None:
     """Calibrate robot arms and human hands from motion-capture recordings."""
@@ -88,6 +137,10 @@ def run(**options) -> None:
         main(**options)
     finally:
         gc.freeze()
+        try:
+            sys.stdout.flush()       # a reader gone during the last write: 141 as any other closed pipe
+        except BrokenPipeError:
+            _closed_pipe()
 
 
 def _stderr_is_tty() -> bool:
@@ -105,19 +158,48 @@ def _fmt(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
-def _print_table(rows: list[list[str]], header: list[str]) -> None:
-    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
-    _echo("  ".join(h.ljust(w) for h, w in zip(header, widths)))
-    _echo("  ".join("-" * w for w in widths))
+#: the width terminal tables keep to
+_WIDTH = 100
+
+
+def _table_lines(rows: list[list[str]], header: list[str], *, indent: str = "", right: tuple[int, ...] = (),
+                 width: int = _WIDTH) -> list[str]:
+    """A table for the terminal: columns two spaces apart (``right``: right-aligned), no trailing spaces.
+
+    A last column that would pass ``width`` wraps onto continuation lines of its own (at least 24
+    characters wide, so a long name is never cut into letters).
+    """
+    import textwrap
+
+    rows = [[str(cell) for cell in row] for row in rows]
+    widths = [max(len(cell) for cell in column) for column in zip(header, *rows)]
+    start = len(indent) + sum(widths[:-1]) + 2 * (len(widths) - 1)
+    if start + widths[-1] > width:
+        widths[-1] = max(width - start, 24, len(header[-1]))
+
+    def line(cells):
+        return (indent + "  ".join(cell.rjust(w) if k in right else cell.ljust(w)
+                                   for k, (cell, w) in enumerate(zip(cells, widths)))).rstrip()
+
+    lines = [line(header), line(["-" * w for w in widths])]
     for row in rows:
-        _echo("  ".join(str(cell).ljust(w) for cell, w in zip(row, widths)))
+        pieces = textwrap.wrap(row[-1], width=widths[-1], break_on_hyphens=False) or [""]
+        lines.append(line(row[:-1] + pieces[:1]))
+        lines += [line([""] * (len(row) - 1) + [piece]) for piece in pieces[1:]]
+    return lines
+
+
+def _print_table(rows: list[list[str]], header: list[str], **layout) -> None:
+    for line in _table_lines(rows, header, **layout):
+        _echo(line)
 
 
 @main.command()
-@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("files", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of tables.")
 @click.option("--allow-truncated", is_flag=True, help="Read the whole frames of truncated files instead of refusing them.")
-def inspect(files, as_json, allow_truncated):
+@click.option("--quiet", is_flag=True, help="Print nothing but errors (the exit status says whether every file reads).")
+def inspect(files, as_json, allow_truncated, quiet):
     """Summarise C3D files: markers, frames, rate, units, missing samples, analogs, events."""
     from calibrate.errors import CaptureFormatError
     from calibrate.io.c3d import read_c3d
@@ -133,12 +215,14 @@ def inspect(files, as_json, allow_truncated):
             _echo(f"error: {one_line(exc)}", err=True)
             if as_json:
                 summaries.append({"file": path, "error": str(exc)})
-    if as_json:
+    if quiet:
+        pass
+    elif as_json:
         _echo(json.dumps(summaries, indent=1))
     else:
         for summary in summaries:
             _print_capture_summary(summary)
-    sys.exit(1 if failed else 0)
+    sys.exit(EXIT_REFUSED if failed else EXIT_DONE)
 
 
 def _visible(value):
@@ -160,10 +244,12 @@ def _print_capture_summary(s: dict) -> None:
     _echo(f"  {s['markers']} markers, {s['frames']} frames at {s['rate_hz']:g} Hz "
                f"({s['duration_s']:.2f} s from frame {s['first_frame']}); units '{s['units_read']}' -> m; "
                f"{100 * s['missing_share']:.1f}% samples missing")
-    rows = [[m["label"], m["original"] if m["original"] != m["label"] else "", f"{100 * m['missing_share']:.1f}"]
-            for m in s["marker_missing"]]
+    renamed = any(m["original"] != m["label"] for m in s["marker_missing"])
+    rows = [[m["label"]] + ([m["original"] if m["original"] != m["label"] else ""] if renamed else [])
+            + [f"{100 * m['missing_share']:.1f}"] for m in s["marker_missing"]]
     if rows:
-        _print_table(rows, ["  marker", "as written", "missing %"])
+        _print_table(rows, ["marker"] + (["as written"] if renamed else []) + ["missing %"], indent="  ",
+                     right=(len(rows[0]) - 1,))
     if s["analogs"]:
         _echo(f"  {len(s['analogs'])} analog channels: " + ", ".join(
             f"{a['name']} [{a['unit'] or '-'}] {a['rate_hz']:g} Hz" for a in s["analogs"]))
@@ -177,7 +263,8 @@ def _print_capture_summary(s: dict) -> None:
 
 @main.command()
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def robots(as_json):
+@click.option("--quiet", is_flag=True, help="Print nothing but errors (every model is still loaded).")
+def robots(as_json, quiet):
     """List the models available: shipped DH tables, example-robot-data arms and the shipped hand models."""
     from calibrate.errors import ModelError
     from calibrate.hand.model import load_hand, shipped_hands
@@ -202,15 +289,41 @@ def robots(as_json):
         rows.append({"name": name, "kind": "hand", "source": f"robots/ (hand model: {len(hand_model.fingers)} fingers of "
                      "4 revolute joints; calibrate hand, simulate hand --hand)", "joints": 4 * len(hand_model.fingers),
                      "types": "R" * 4 * len(hand_model.fingers), "coupled": False})
+    if quiet:
+        return
     if as_json:
         _echo(json.dumps(rows, indent=1))
     else:
-        _print_table([[r["name"], r["kind"], str(r["joints"]), r["types"], r["source"]] for r in rows],
-                     ["name", "kind", "joints", "types", "source"])
+        # (a long run of one joint type, a hand's 20 R, as "20 x R": the source keeps its room)
+        _print_table([[r["name"], r["kind"], str(r["joints"]), r["types"] if len(set(r["types"])) != 1 or
+                       len(r["types"]) <= 8 else f"{len(r['types'])} x {r['types'][0]}", r["source"]] for r in rows],
+                     ["name", "kind", "joints", "types", "source"], right=(2,))
 
 
-#: exit status of calibrate arm by spec result
-_SPEC_EXIT = {None: 0, "PASS": 0, "FAIL": 3, "NOT JUDGED": 4}
+def _outcome(verdict: str | None, spec_result: str | None) -> int:
+    """The exit status of a written calibration: 3 for a failed verdict or a FAILED spec, 4 for a criterion not
+    judged, else 0 (``ok`` and ``suspect`` are usable)."""
+    if verdict == "failed" or spec_result == "FAIL":
+        return EXIT_NOT_ACCEPTABLE
+    return EXIT_NOT_JUDGED if spec_result == "NOT JUDGED" else EXIT_DONE
+
+
+def _not_acceptable(verdict: str | None, reasons, spec: dict | None, document: str, shown: bool) -> None:
+    """On stderr, why a written calibration is not usable (exit 3 or 4): the failed verdict, the spec's failing
+    criteria. ``shown``: the summary above printed the reasons; else (``--quiet``, ``--json``) they follow here."""
+    from calibrate.arm.report import result_line
+    from calibrate.io.text import one_line
+
+    if verdict == "failed":
+        where = "above" if shown else "below"
+        _echo(f"error: the calibration failed its checks (verdict 'failed'; reasons {where} and in {document}); "
+              "the outputs are written for inspection", err=True)
+        if not shown:
+            for reason in reasons:
+                _echo(f"  {one_line(reason)}", err=True)
+    if not shown and spec and spec["result"] != "PASS":
+        line = result_line(None, 0, spec)
+        _echo(f"error: {line[len('result: '):]}; the outputs are written for inspection", err=True)
 
 
 @main.command()
@@ -272,7 +385,7 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
                    "where the nominal declares masses and the data support it).")
 @click.option("--allow-outside", is_flag=True,
               help="Accept captures outside the session folder (one session at a time; see the README).")
-@click.option("--spec", "spec_file", default=None, type=click.Path(dir_okay=False),
+@click.option("--spec", "spec_file", default=None, type=click.Path(exists=True, dir_okay=False),
               help="Tolerance spec (spec.toml): PASS/FAIL per criterion in the report; exit 3 on FAIL, 4 when a "
                    "criterion cannot be judged.")
 @click.option("--urdf-root", type=click.Choice(["world", "base"]), default="world", show_default=True,
@@ -286,11 +399,13 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
 
     One session writes into OUTPUT; several write into OUTPUT/<session folder name> each plus
     OUTPUT/summary.csv and summary.html, a line per session as it finishes, a failing session
-    (whatever the error) does not stop the others, and the exit status is 1 if any failed.
-    Exit status: 0 done, 1 refused, 2 usage, 3 spec FAIL, 4 spec not judged.
+    (whatever the error) does not stop the others, and the exit status is the most severe of
+    theirs (1, then 3, then 4). Exit status: 0 done, 1 refused, 2 usage, 3 verdict failed or spec
+    FAIL (written for inspection), 4 a spec criterion not judged.
     """
     from calibrate.arm.outputs import run_arm, summary_lines
     from calibrate.arm.pipeline import ArmOptions
+    from calibrate.arm.report import result_line
     from calibrate.arm.spec import load_spec
     from calibrate.arm.validate import WrongRobotError, check_same_robot
     from calibrate.io.session import load_arm_session
@@ -325,8 +440,8 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
         elif not quiet:
             _echo(f"{len(results) - failed} of {len(results)} sessions calibrated; summary in {output}/summary.csv, "
                   "summary.html")
-        specs = {r.spec for r in results}
-        sys.exit(1 if failed else 3 if "FAIL" in specs else 4 if "NOT JUDGED" in specs else 0)
+        # the most severe session decides: refused (1), then not acceptable (3), then not judged (4)
+        sys.exit(worst_exit(EXIT_REFUSED if r.error else _outcome(r.verdict, r.spec) for r in results))
     loaded = load_arm_session(sessions[0], allow_outside=allow_outside)
     nominal_model = load_model(nominal, base_dir=".") if nominal else None
     if nominal_model is not None:
@@ -337,17 +452,19 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
     written = run_arm(loaded, options, output, nominal=nominal_model, progress=_progress(quiet or as_json), spec=spec,
                       urdf_root=urdf_root)
     calibration = written.calibration
+    verdict, spec_figures = calibration.verdict, written.report.get("spec")
     if as_json:
         _echo(json.dumps(written.report, indent=1))
     elif not quiet:
         for line in summary_lines(calibration, report=written.report, ascii=_ascii_terminal()):
             _echo(_visible(line))
         _echo(f"wrote {written.out}/" + ", ".join(written.files))
-    if calibration.verdict.status == "failed":
-        _echo(f"error: the calibration failed its checks (verdict 'failed'; reasons above and in "
-              f"{output}/calibration.json); the outputs are written for inspection", err=True)
-        sys.exit(1)
-    sys.exit(_SPEC_EXIT[written.spec_result])
+        _echo(_visible(result_line(verdict.status, len(verdict.reasons), spec_figures)))   # the last line: the truth
+    status = _outcome(verdict.status, written.spec_result)
+    if status != EXIT_DONE:
+        _not_acceptable(verdict.status, verdict.reasons, spec_figures, f"{output}/calibration.json",
+                        shown=not (quiet or as_json))
+    sys.exit(status)
 
 
 @main.command()
@@ -369,8 +486,8 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
 def hand(session, output, method, circle_fit, degree, max_degree, allow_outside, as_json, quiet):
     """Calibrate a glove user's hand model and glove sensors from SESSION (hand.toml + one C3D file).
 
-    Writes hand.json, hand.urdf, dh.md and report.html into OUTPUT; nothing is written when the
-    calibration fails.
+    Writes hand.json, hand.urdf, dh.md and report.html into OUTPUT. A failed verdict exits 3 with
+    the outputs written for inspection; input that cannot be used exits 1, nothing written.
     """
     from calibrate.hand.outputs import hand_summary_dict, run_hand, summary_lines
     from calibrate.hand.pipeline import HandOptions
@@ -388,47 +505,60 @@ def hand(session, output, method, circle_fit, degree, max_degree, allow_outside,
             _echo(_visible(line))
         _echo(f"wrote {output}/hand.json, hand.urdf, dh.md, report.html")
     if calibration.verdict.status == "failed":
-        _echo(f"error: the calibration failed its checks (verdict 'failed'; reasons above and in {output}/hand.json); "
-              "the outputs are written for inspection", err=True)
-        sys.exit(1)
+        _not_acceptable("failed", calibration.verdict.reasons, None, f"{output}/hand.json", shown=not (quiet or as_json))
+        sys.exit(EXIT_NOT_ACCEPTABLE)
 
 
 @main.command()
-@click.argument("out", type=click.Path(file_okay=False))
-@click.option("--spec", "spec_file", default=None, type=click.Path(dir_okay=False),
+@click.argument("out", type=click.Path(exists=True, file_okay=False))
+@click.option("--spec", "spec_file", default=None, type=click.Path(exists=True, dir_okay=False),
               help="Judge the arm calibration against this tolerance spec (default: the spec it was calibrated with).")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def report(out, spec_file, quiet):
     """Rewrite the report of OUT from its calibration.json (arm) or hand.json (hand) alone.
 
-    Exit status as calibrate arm's: 3 when the spec FAILS, 4 when a criterion cannot be judged.
+    Exit status as calibrate arm's: 3 when the verdict is failed or the spec FAILS, 4 when a
+    criterion cannot be judged (the report is rewritten all the same).
     """
     from pathlib import Path
 
     from calibrate.arm.document import read_calibration_document
     from calibrate.arm.outputs import write_report
-    from calibrate.arm.report import report_dict, summary_lines
+    from calibrate.arm.report import report_dict, result_line, summary_lines
     from calibrate.arm.spec import load_spec
 
     if (Path(out) / "hand.json").is_file() and not (Path(out) / "calibration.json").is_file():
         if spec_file:
             raise click.BadParameter("a spec judges arm calibrations only", param_hint="--spec")
-        from calibrate.hand.outputs import write_hand_report
+        from calibrate.hand.outputs import read_hand_document, write_hand_report
 
         folder = write_hand_report(out)
+        verdict = read_hand_document(folder)[1].get("verdict") or {}
         if not quiet:
             _echo(f"wrote {folder}/report.html")
-        return
+            _echo(result_line(verdict.get("status"), len(verdict.get("reasons") or []), None, reasons_shown=False))
+        status = _outcome(verdict.get("status"), None)
+        if status != EXIT_DONE:
+            _not_acceptable(verdict.get("status"), verdict.get("reasons") or [], None, f"{folder}/hand.json", shown=False)
+        sys.exit(status)
     spec = load_spec(spec_file) if spec_file else None
     folder = write_report(out, spec=spec)
     _, document = read_calibration_document(folder)
     if spec is not None:
         document = dict(document, spec=spec.to_dict())
+    figures = report_dict(document)
+    verdict, spec_figures = figures["verdict"] or {}, figures["spec"]
     if not quiet:
         for line in summary_lines(document):
             _echo(_visible(line))
         _echo(f"wrote {folder}/report.html, report.json")
-    sys.exit(_SPEC_EXIT[(report_dict(document).get("spec") or {}).get("result")])
+        _echo(_visible(result_line(verdict.get("status"), len(verdict.get("reasons") or []), spec_figures,
+                                   reasons_shown=False)))
+    status = _outcome(verdict.get("status"), (spec_figures or {}).get("result"))
+    if status != EXIT_DONE:
+        _not_acceptable(verdict.get("status"), verdict.get("reasons") or [], spec_figures, f"{folder}/calibration.json",
+                        shown=False)
+    sys.exit(status)
 
 
 @main.command("track")
@@ -470,9 +600,9 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
 
 
 @main.command("validate")
-@click.argument("out", type=click.Path())
+@click.argument("out", type=click.Path(exists=True, file_okay=False))
 @click.option("--against", default=None, help="Nominal model: a robots/ name, an example-robot-data name, a URDF or DH file.")
-@click.option("--poses", default=None, type=click.Path(), help="Held-out poses: a session folder or a C3D with channels "
+@click.option("--poses", default=None, type=click.Path(exists=True), help="Held-out poses: a session folder or a C3D with channels "
               "q1..qn (with --against: both checks, exit 0 only when both pass).")
 @click.option("--tol-mm", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
               help="Tolerance of lengths: DH a and d, axis positions, the tool point, the TCP at each pose (mm).")
@@ -481,21 +611,27 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON (mm and degrees, keys name their units).")
 @click.option("--allow-outside", is_flag=True,
               help="Accept held-out captures outside the --poses session's folder (see the README).")
-def validate_command(out, against, poses, tol_mm, tol_deg, as_json, allow_outside):
-    """Check a calibration (OUT of calibrate arm); exit 0 within tolerance, 1 not, 2 on bad input or the wrong robot."""
-    from calibrate.arm.validate import validate
-    from calibrate.errors import CalibrationError
+@click.option("--quiet", is_flag=True, help="Print nothing but errors (the exit status says pass or fail).")
+def validate_command(out, against, poses, tol_mm, tol_deg, as_json, allow_outside, quiet):
+    """Check a calibration (OUT of calibrate arm): exit 0 within tolerance, 3 outside it, 1 on input that cannot be
+    used, 2 on a usage error or an --against that is another robot."""
+    from calibrate.arm.validate import WrongRobotError, validate
 
+    if against is None and poses is None:
+        raise click.UsageError("give --against (a nominal model), --poses (a session or C3D file), or both")
     try:
         result = validate(out, against=against, poses=poses, tol_mm=tol_mm, tol_deg=tol_deg, allow_outside=allow_outside)
-    except CalibrationError as exc:
-        _echo(f"Error: {exc}", err=True)
-        sys.exit(2)
-    if as_json:
+    except WrongRobotError as exc:
+        raise click.BadParameter(_safe(str(exc), err=True), param_hint="--against") from exc
+    if quiet:
+        pass
+    elif as_json:
         _echo(json.dumps(result.to_dict(), indent=1))
     else:
         _print_validation(result)
-    sys.exit(0 if result.passed else 1)
+    if not result.passed and (quiet or as_json):
+        _echo("error: outside tolerance: " + "; ".join(_visible(failure) for failure in result.failures), err=True)
+    sys.exit(EXIT_DONE if result.passed else EXIT_NOT_ACCEPTABLE)
 
 
 _NOT_JUDGED = {"gauge": "gauge", "convention": "conv."}
@@ -547,10 +683,10 @@ def _print_validation(result) -> None:
 
 
 @main.command()
-@click.argument("out", type=click.Path())
-@click.option("--program", type=click.Path(dir_okay=False), default=None,
+@click.argument("out", type=click.Path(exists=True, file_okay=False))
+@click.option("--program", type=click.Path(exists=True, dir_okay=False), default=None,
               help="CSV of joint configurations q1..qn written with the nominal model (session joint units).")
-@click.option("--targets", type=click.Path(dir_okay=False), default=None,
+@click.option("--targets", type=click.Path(exists=True, dir_okay=False), default=None,
               help="CSV of tool targets x, y, z (mm) and rx, ry, rz (deg, URDF rpy) in the nominal base frame.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="The corrected table (CSV).")
 @click.option("--position-only", is_flag=True, help="Compensate the tool point only; the orientation is free.")
@@ -618,9 +754,10 @@ def _floats(text: str | None, what: str) -> list[float] | None:
                    "gravity torque pushes (needs the robot file's masses, as --compliance).")
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
                          placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
-                         readings, home, compliance, backlash_deg, root, tip):
+                         readings, home, compliance, backlash_deg, root, tip, quiet):
     """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
     import math
 
@@ -657,7 +794,8 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
         raise click.BadParameter(str(exc), param_hint=hint) from None
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
     path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
-    _echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "
+    if not quiet:
+        _echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "
                f"({frames} frames per sweep, noise {noise_mm:g} mm)")
 
 
@@ -683,8 +821,9 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
 @click.option("--sensors/--no-sensors", default=True, show_default=True, help="Record the glove channels.")
 @click.option("--wrist-motion/--no-wrist-motion", default=True, show_default=True, help="Let the back of the hand drift.")
 @click.option("--still", multiple=True, help="A finger that never flexes (repeatable).")
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, noise_mm, slip_mm, abduction_deg, occlusions,
-                          dorsum_gaps, characteristic, sensor_noise, sensors, wrist_motion, still):
+                          dorsum_gaps, characteristic, sensor_noise, sensors, wrist_motion, still, quiet):
     """Simulate a glove calibration session of a hand and write it with its truth."""
     import math
 
@@ -705,7 +844,8 @@ def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, noise_m
     sim = simulate_hand(model, np.random.default_rng(seed), options, seed=seed)
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
     path = write_hand_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
-    _echo(f"wrote {path} with {len(model.fingers)} fingers, {frames} frames at {rate:g} Hz "
+    if not quiet:
+        _echo(f"wrote {path} with {len(model.fingers)} fingers, {frames} frames at {rate:g} Hz "
                f"(noise {noise_mm:g} mm{', glove sensors ' + characteristic if sensors else ''})")
 
 
@@ -723,7 +863,8 @@ def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, noise_m
               help="Marker noise per coordinate (default: the session's).")
 @click.option("--sensor-noise", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
               help="Multiplies the sensor noise standard deviations of the seed's eq. 3.48.")
-def simulate_trial_command(hand_truth, output, occlusion, seed, duration, rate, noise_mm, sensor_noise):
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
+def simulate_trial_command(hand_truth, output, occlusion, seed, duration, rate, noise_mm, sensor_noise, quiet):
     """Simulate a manipulation trial of the person of HAND_TRUTH (a folder of calibrate simulate hand).
 
     Writes trial.c3d, truth.json and truth_angles.csv (the true angles, in the layout of angles.csv).
@@ -737,7 +878,8 @@ def simulate_trial_command(hand_truth, output, occlusion, seed, duration, rate, 
                            noise=None if noise_mm is None else noise_mm * 1e-3, sensor_noise=sensor_noise)
     sim = simulate_trial(person, np.random.default_rng(seed), options, seed=seed)
     path = write_trial(sim, output)
-    _echo(f"wrote {path} ({sim.capture.n_frames} frames at {rate:g} Hz, {len(sim.grasps)} grasps, occlusion "
+    if not quiet:
+        _echo(f"wrote {path} ({sim.capture.n_frames} frames at {rate:g} Hz, {len(sim.grasps)} grasps, occlusion "
                f"'{occlusion}') with truth.json and truth_angles.csv")
 
 

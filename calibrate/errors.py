@@ -35,3 +35,36 @@ class OutputError(CalibrationError, OSError):
 
 class InternalError(CalibrationError, RuntimeError):
     """A defect of calibrate itself caught before it reached a file (e.g. a non-finite number at a writer)."""
+
+
+#: The exit status of every ``calibrate`` command (the README's table, ``calibrate --help``'s epilog).
+EXIT_DONE = 0            #: the result is usable
+EXIT_REFUSED = 1         #: an input file cannot be used; nothing written
+EXIT_USAGE = 2           #: the command line itself is wrong
+EXIT_NOT_ACCEPTABLE = 3  #: written for inspection, but the verdict failed, a spec criterion FAILED or validate is outside tolerance
+EXIT_NOT_JUDGED = 4      #: no spec criterion failed, but one could not be judged
+EXIT_INTERRUPTED = 130   #: Ctrl-C (SIGINT): 128 + 2, as a shell reports it
+EXIT_CLOSED_PIPE = 141   #: the reader of stdout went away: 128 + 13 (SIGPIPE), as a shell reports it
+
+EXIT_STATUSES = (
+    (EXIT_DONE, "done: the result is usable (verdict ok or suspect, every spec criterion PASS, validate within "
+                "tolerance)"),
+    (EXIT_REFUSED, "refused input: a file named on the command line or inside a session cannot be used; nothing is "
+                   "written"),
+    (EXIT_USAGE, "usage: unknown command or option, a missing argument, a command-line path that does not exist or "
+                 "is the wrong kind, a --nominal/--against that is another robot"),
+    (EXIT_NOT_ACCEPTABLE, "not acceptable: the outputs are written for inspection, but the verdict is failed, a spec "
+                          "criterion FAILED or validate is outside tolerance"),
+    (EXIT_NOT_JUDGED, "not judged: no spec criterion failed, but one could not be judged"),
+    (EXIT_INTERRUPTED, "interrupted (Ctrl-C): 'interrupted' on stderr, the output folder as it was"),
+    (EXIT_CLOSED_PIPE, "closed pipe (the reader of stdout went away): quiet"),
+)
+
+#: a batch exits with the most severe status of its sessions: refused, then not acceptable, then not judged
+_SEVERITY = (EXIT_REFUSED, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED, EXIT_DONE)
+
+
+def worst_exit(statuses) -> int:
+    """The most severe of ``statuses`` in the order 1 > 3 > 4 > 0 (a batch's exit status); 0 for none."""
+    found = set(statuses)
+    return next((status for status in _SEVERITY if status in found), EXIT_DONE)

@@ -28,7 +28,7 @@ from .crossval import cross_validation_lines
 from .document import FORMAT, SCHEMA, read_calibration_document
 from .exports import export_texts
 from .pipeline import ArmCalibration, ArmOptions, calibrate_arm
-from .report import report_texts
+from .report import report_texts, spec_lines
 from .spec import Spec
 from .tables import dh_csv_text, dh_markdown_text
 from .urdf import check_urdf_names, keeps_nominal_structure, model_file, robot_urdf_text
@@ -418,13 +418,7 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
     report = report or {}
     spec = report.get("spec")
     if spec:
-        lines.append(f"spec {spec['file']}: {spec['result']}")
-        for c in spec["criteria"]:
-            value = "-" if c["value"] is None else (f"{c['value']:.3f}" if isinstance(c["value"], float) else c["value"])
-            limit = f"{c['limit']:.3f}" if isinstance(c["limit"], float) else c["limit"]
-            unit = f" {c['unit']}" if c["unit"] else ""
-            lines.append(f"  {c['status']:<10} {c['label']}: {value}{unit if c['value'] is not None else ''} "
-                         f"(limit {limit}{unit}){'; ' + c['detail'] if c['detail'] else ''}")
+        lines += spec_lines(spec)
     lines += [f"warning: {visible(w)}" for w in cal.warnings]
     count = len(cal.warnings)
     lines.append(f"{count} warning{'' if count == 1 else 's'}")

@@ -426,7 +426,56 @@ def summary_lines(document: dict) -> list[str]:
         lines.append(f"validation: TCP RMS {v['calibrated_mm']['rms']:.3f} mm calibrated vs {v['nominal_mm']['rms']:.3f} mm "
                      f"nominal ({v['improvement_percent']:.0f}% lower), max {v['calibrated_mm']['max']:.3f} mm")
     if figures["spec"]:
-        spec = figures["spec"]
-        lines.append(f"spec {spec['file']}: {spec['result']} (" + ", ".join(
-            f"{c['name']} {c['status']}" for c in spec["criteria"]) + ")")
+        lines += spec_lines(figures["spec"])
     return lines
+
+
+def _figure(value, limit: bool = False) -> str:
+    """A criterion's value (3 decimals, 3 digits when smaller) or limit (as the spec file wrote it)."""
+    if value is None:
+        return "-"
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return str(value)
+    if limit:
+        return f"{value:g}"
+    return f"{value:.3f}" if value == 0 or abs(value) >= 0.1 else f"{value:.3g}"
+
+
+def criterion_text(criterion: dict) -> str:
+    """One judged criterion as people read it: what, its value and its limit with units, and why (the detail)."""
+    unit = f" {criterion['unit']}" if criterion["unit"] else ""
+    value = "not judged" if criterion["value"] is None else f"{_figure(criterion['value'])}{unit}"
+    detail = f"; {criterion['detail']}" if criterion["detail"] else ""
+    return f"{criterion['label']} {value} (limit {_figure(criterion['limit'], limit=True)}{unit}{detail})"
+
+
+def spec_lines(spec: dict) -> list[str]:
+    """A judged spec (``report.json``'s ``spec``) for the terminal: its result, then each criterion.
+
+    ``calibrate arm --spec`` and ``calibrate report --spec`` both print it.
+    """
+    return [f"spec {spec['file']}: {spec['result']}"] + [f"  {c['status']:<10} {criterion_text(c)}"
+                                                           for c in spec["criteria"]]
+
+
+def result_line(verdict: str | None, reasons: int, spec: dict | None, *, reasons_shown: bool = True) -> str:
+    """The summary's last line: the worst of the fit's verdict and the spec, with the failing criteria's figures.
+
+    It starts ``result: failed``, ``result: FAIL``, ``result: NOT JUDGED`` or the verdict (``ok``,
+    ``suspect``), so the tail of a log says what the exit status says.
+    """
+    count = f"{reasons} reason{'' if reasons == 1 else 's'}{' above' if reasons_shown else ''}"
+    if not spec:
+        return f"result: {verdict or 'ok'}" + (f" ({count})" if reasons else "")
+    shown = [c for c in spec["criteria"] if c["status"] == spec["result"]] if spec["result"] != "PASS" else []
+    parts = [f"spec {spec['file']} {spec['result']}" + (": " + ", ".join(map(criterion_text, shown)) if shown else "")]
+    if verdict:
+        parts.append(f"verdict {verdict}" + (f" ({count})" if reasons else ""))
+    if verdict == "failed":
+        word = "failed"
+        parts.reverse()
+    elif spec["result"] != "PASS":
+        word = spec["result"]
+    else:
+        word = verdict or spec["result"]
+    return f"result: {word}" + (" - " + "; ".join(parts) if parts else "")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 
 import pytest
@@ -96,8 +97,14 @@ def test_a_failing_spec_exits_3_and_the_summary_says_which_criterion(qa):
     assert " ± " in result.stdout  # standard deviations beside the values
     count = sum(line.startswith("warning: ") for line in lines)
     assert f"{count} warning{'' if count == 1 else 's'}" in lines
-    assert lines[-2].startswith("verdict: ")   # the fit's verdict, then what was written
-    assert lines[-1].startswith(f"wrote {out}/calibration.json") and "joint_origins.csv" in lines[-1]
+    assert lines[-3].startswith("verdict: ")   # the fit's verdict, what was written, then the worst of verdict and spec
+    assert lines[-2].startswith(f"wrote {out}/calibration.json") and "joint_origins.csv" in lines[-2]
+    spec = json.loads((out / "report.json").read_text())["spec"]
+    failing = [c for c in spec["criteria"] if c["status"] == "FAIL"]
+    assert failing and lines[-1].startswith("result: FAIL - spec fail.toml FAIL: ")   # the tail of a CI log is the truth
+    for criterion in failing:  # each failing criterion with its value and its limit, as the spec file wrote it
+        value, limit = re.search(re.escape(criterion["label"]) + r" ([\d.]+) mm \(limit ([\d.e-]+) mm", lines[-1]).groups()
+        assert float(value) == pytest.approx(criterion["value"], rel=5e-3) and float(limit) == criterion["limit"]
 
 
 def test_urdf_root_base_leaves_the_capture_frame_out(qa):
