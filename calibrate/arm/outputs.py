@@ -21,7 +21,7 @@ import numpy as np
 
 from ..io.files import atomic_directory, check_finite, json_text, output_lock, sha256_of
 from ..io.session import ArmSession
-from ..io.text import visible
+from ..io.text import fixed, visible
 from ..kinematics.geometry import transform
 from ..version import __version__
 from .crossval import cross_validation_lines
@@ -356,32 +356,39 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
     poses = sum(r.poses for r in cal.poses.residuals) if cal.poses is not None else 0
     lines = [f"{cal.nominal.name}: {cal.method} calibration from {len(cal.axes)} sweeps"
              + (f" and {poses} static poses" if poses else "")]
-    header = ["joint", "a mm", f"{delta}a", f"alpha{deg}", f"{delta}alpha", "d mm", f"{delta}d", f"theta{deg}",
-              f"{delta}theta", f"beta{deg}"]
-    rows = []
+    # two tables, so each fits 100 columns: the calibrated values (± one standard deviation), then the change
+    # from the nominal beside the joints' names
+    header = ["joint", "a mm", f"alpha{deg}", "d mm", f"theta{deg}", f"beta{deg}"]
+    changes_header = ["joint", f"{delta}a mm", f"{delta}alpha{deg}", f"{delta}d mm", f"{delta}theta{deg}"]
+    rows, changes = [], []
     for k, (row, ref) in enumerate(zip(cal.rows, cal.nominal_rows)):
         spread = (cal.std[k] if k < len(cal.std) else None) or {}
         status = cal.status[k] if k < len(cal.status) else {}
-        cells = [f"{k + 1} {visible(row.name)}"]
+        cells, moved = [str(k + 1)], [f"{k + 1} {visible(row.name)}"]
         for name in ("a", "alpha", "d", "theta", "beta"):
             angle = name != "a" and name != "d"
             scale, digits = (180 / math.pi, 4) if angle else (1e3, 3)
             value = getattr(row, name)
-            text = f"{value * scale:.{digits}f}"
-            if spread.get(name) is not None:
-                text += f"{pm}{spread[name] * scale:.{digits}f}"
-            text += _MARK.get(status.get(name, "identified"), "")
-            cells.append(text)
+            suffix = f"{pm}{fixed(spread[name] * scale, digits)}" if spread.get(name) is not None else ""
+            cells.append((fixed(value * scale, digits), suffix + _MARK.get(status.get(name, "identified"), "")))
             if name != "beta":
                 difference = value - getattr(ref, name)
                 if angle:
                     difference = (difference + math.pi) % (2 * math.pi) - math.pi
-                cells.append(f"{difference * scale:.{digits}f}")
+                moved.append(fixed(difference * scale, digits))
         rows.append(cells)
-    lines += _table(header, rows)
-    lines.append("(g) gauge and (c) convention: the nominal's or the convention's value, not measured;"
-                 + (" (u) undetermined: the poses do not determine it, the nominal's value;" if cal.poses is not None
-                    and cal.poses.undetermined else "") + f"{pm.rstrip()} one standard deviation")
+        changes.append(moved)
+    for column in range(1, len(header)):   # values aligned on their decimal point, "± 0.007" or "(g)" after them
+        value_width = max([len(row[column][0]) for row in rows] + [len(header[column])])
+        suffix_width = max(len(row[column][1]) for row in rows)
+        header[column] = header[column].rjust(value_width).ljust(value_width + suffix_width)   # over the values
+        for row in rows:
+            row[column] = row[column][0].rjust(value_width) + row[column][1].ljust(suffix_width)
+    lines += [line.rstrip() for line in _table(header, rows, left=1)]
+    lines.append(f"{pm.strip()} one standard deviation; (g) gauge, (c) convention: not measured, the nominal's value")
+    if cal.poses is not None and cal.poses.undetermined:
+        lines.append("(u) undetermined: the poses do not determine it, the nominal's value")
+    lines += _table(changes_header, changes, left=1)
     fits = []
     for fit in cal.axes:
         arc = f"{math.degrees(fit.arc):.1f}{deg}" if fit.kind == "revolute" else f"{fit.arc * 1e3:.1f} mm"

@@ -80,3 +80,10 @@ def plain_label(text) -> str:
     """
     text = one_line(text)
     return f" {text}" if text.startswith("_") else text
+
+
+def fixed(value: float, digits: int) -> str:
+    """``value`` with ``digits`` decimals as people read it: a value that rounds to zero is ``0.000``, never
+    ``-0.000`` (a difference of -2e-7 mm is no difference with a sign)."""
+    text = f"{value:.{digits}f}"
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text

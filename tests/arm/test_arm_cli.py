@@ -50,10 +50,10 @@ def test_inspect_json(runner, shared_c3d):
     assert len(summary["events"]) == 8
 
 
-def test_inspect_missing_file_exits_1(runner, tmp_path):
+def test_inspect_missing_file_is_a_usage_error(runner, tmp_path):
     result = runner.invoke(main, ["inspect", str(tmp_path / "nope.c3d")])
-    assert result.exit_code == 1
-    assert "no such file" in result.stderr
+    assert result.exit_code == 2   # a command-line path that does not exist: the command line is wrong
+    assert "nope.c3d' does not exist" in result.stderr
 
 
 def test_robots_lists_shipped_and_example_robot_data_arms(runner):

@@ -110,11 +110,14 @@ def test_output_folders_never_give_two_sessions_one_folder(tmp_path):
     ([("ok", "PASS"), ("ok", "PASS")], 0),
     ([("ok", "PASS"), ("suspect", "NOT JUDGED")], 4),
     ([("ok", "FAIL"), ("ok", "NOT JUDGED")], 3),
-    ([("failed", "PASS"), ("ok", "FAIL")], 1),        # a failed verdict counts as a failed session
-    ([(None, None), ("ok", "PASS")], 1),              # an error
+    ([("failed", "PASS"), ("ok", "PASS")], 3),        # a failed verdict: written, not acceptable
+    ([("suspect", "NOT JUDGED"), ("failed", "PASS")], 3),
+    ([("suspect", None), ("ok", None)], 0),           # suspect is usable
+    ([(None, None), ("ok", "PASS")], 1),              # a refused session
+    ([("failed", "FAIL"), (None, None)], 1),          # refused outranks not acceptable
 ])
-def test_a_batch_exits_1_on_any_failure_else_3_for_a_spec_fail_else_4_for_not_judged(tmp_path, monkeypatch, outcomes,
-                                                                                       code):
+def test_a_batch_exits_1_on_a_refused_session_else_3_for_a_failure_else_4_for_not_judged(tmp_path, monkeypatch, outcomes,
+                                                                                           code):
     import calibrate.arm.batch as batch
 
     def fake(sessions, out_root, options, **kwargs):

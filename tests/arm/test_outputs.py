@@ -105,7 +105,7 @@ def test_calibrate_arm_command_on_the_shipped_sample(tmp_path):
     assert result.returncode == 0, result.stderr.decode("cp1252")
     stdout = result.stdout.decode("cp1252")
     assert "melfa_rv2a: fused+refine calibration from 6 sweeps" in stdout and "Traceback" not in result.stderr.decode()
-    assert " +- " in stdout and "  da  " in stdout  # the ASCII names of the ± and Δ columns
+    assert " +- " in stdout and "  da mm  " in stdout  # the ASCII names of the ± and Δ columns
     assert_valid(tmp_path / "out" / "calibration.json", "calibration")
     assert_valid(tmp_path / "out" / "report.json", "report")
     damaged = json.loads((tmp_path / "out" / "calibration.json").read_text())

@@ -131,7 +131,7 @@ def test_a_wrong_reading_in_one_pose_is_flagged_and_left_out(tmp_path):
 def test_a_marker_on_the_wrong_link_fails_the_run_by_name(tmp_path):
     _, session = _faulty(tmp_path / "s", "link")
     result = CliRunner().invoke(main, ["arm", str(tmp_path / "s"), "-o", str(tmp_path / "out"), "--quiet"])
-    assert result.exit_code == 1, result.output
+    assert result.exit_code == 3, result.output   # failed: written for inspection
     document = json.loads((tmp_path / "out" / "calibration.json").read_text())
     assert document["verdict"]["status"] == "failed"
     assert any("'L5_A'" in reason and "not on one rigid link" in reason for reason in document["verdict"]["reasons"])
@@ -173,7 +173,7 @@ def test_cli_poses_alone_then_validate_held_out_poses(tmp_path):
     assert all(0.1 < m["rms"] < 0.35 for m in poses["markers_mm"].values())
     strict = runner.invoke(main, ["validate", str(tmp_path / "out"), "--poses", str(tmp_path / "held"),
                                   "--tol-mm", "0.05"])
-    assert strict.exit_code == 1 and "marker TCP" in strict.output and "fails: marker 'L" in strict.output
+    assert strict.exit_code == 3 and "marker TCP" in strict.output and "fails: marker 'L" in strict.output
 
 
 def test_coupled_readings_of_poses_go_through_the_coupling(tmp_path):

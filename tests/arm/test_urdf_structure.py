@@ -11,6 +11,7 @@ import csv
 import io
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -273,9 +274,17 @@ def test_the_terminal_summary_fits_long_joint_names_and_shows_standard_deviation
     width = max(len(name) for name in names)
     for ascii in (False, True):
         lines = summary_lines(calibration, ascii=ascii)
-        table = lines[1:8]  # the header and six joints
-        assert len({len(line) for line in table}) == 1  # right-aligned columns, as wide as they need
-        assert [line[:width].rstrip() for line in table[1:]] == names and all(line[width:width + 2] == "  " for line in table)
+        table = lines[1:8]  # the header and six joints: the values, each column's decimal points in one place
+        assert all(len(line) <= 100 and line == line.rstrip() for line in table)
+        assert [line.split()[0] for line in table[1:]] == [str(k + 1) for k in range(6)]
+        points = {tuple(m.end(2) for m in re.finditer(r"(±|\+-)? (-?\d+)\.\d+", line) if not m.group(1))
+                  for line in table[1:]}
+        assert len(points) == 1 and len(next(iter(points))) == 5, table
         assert (" +- " if ascii else " ± ") in lines[2]
+        changes = lines.index(next(line for line in lines if line.startswith("joint") and ("da mm" if ascii else "Δa mm")
+                                   in line))
+        table = lines[changes:changes + 7]   # the change from the nominal beside the joints' names
+        assert [line[:width].rstrip() for line in table[1:]] == names and all(line[width:width + 2] == "  " for line in table)
+        assert all(len(line) <= 100 and line == line.rstrip() for line in table)
         if ascii:
             assert all(line.isascii() for line in lines)

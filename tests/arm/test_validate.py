@@ -57,7 +57,7 @@ def test_a_robot_passes_against_its_own_calibrated_urdf_exactly(outs):
 def test_a_typical_robot_fails_against_its_nominal_and_the_joint_is_named(outs):
     _, typical = outs
     result = CliRunner().invoke(main, ["validate", str(typical), "--against", "ur5"])
-    assert result.exit_code == 1
+    assert result.exit_code == 3   # outside tolerance: not acceptable
     assert result.stdout.startswith("FAIL")
     assert "fails: joint 2 (shoulder_lift_joint)" in result.stdout
     document = assert_valid(CliRunner().invoke(main, ["validate", str(typical), "--against", "ur5", "--json"]).stdout,
@@ -72,7 +72,7 @@ def test_poses_check_passes_and_fails_with_the_pose_named(outs):
     ok = CliRunner().invoke(main, ["validate", str(typical), "--poses", str(session), "--tol-mm", "2"])
     assert ok.exit_code == 0, ok.output
     strict = CliRunner().invoke(main, ["validate", str(typical), "--poses", str(session), "--tol-mm", "0.05"])
-    assert strict.exit_code == 1 and "fails: pose 1: TCP off by" in strict.stdout
+    assert strict.exit_code == 3 and "fails: pose 1: TCP off by" in strict.stdout
 
 
 def test_poses_from_a_capture_with_reading_channels(outs, tmp_path):
@@ -97,27 +97,30 @@ def test_poses_from_a_capture_with_reading_channels(outs, tmp_path):
     assert not wrong.passed and wrong.poses.tcp["max_m"] > 50e-3
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["--against", "nosuchbot"], "unknown robot 'nosuchbot'"),
-    (["--against", "panda"], "wrong robot: panda has 7 joints (RRRRRRR), the calibrated robot (ur5) 6 (RRRRRR)"),
-    ([], "give against (a nominal model), poses (a session or C3D file), or both"),
+@pytest.mark.parametrize("arguments, message, code", [
+    (["--against", "nosuchbot"], "unknown robot 'nosuchbot'", 1),   # a model that cannot be used: refused input
+    (["--against", "panda"], "wrong robot: panda has 7 joints (RRRRRRR), the calibrated robot (ur5) 6 (RRRRRR)", 2),
+    ([], "give --against (a nominal model), --poses (a session or C3D file), or both", 2),
 ])
-def test_bad_input_exits_2(outs, arguments, message):
+def test_bad_input_is_refused_and_a_wrong_command_line_is_a_usage_error(outs, arguments, message, code):
     _, typical = outs
     result = CliRunner().invoke(main, ["validate", str(typical), *arguments])
-    assert result.exit_code == 2 and message in result.stderr
+    assert result.exit_code == code and message in result.stderr
 
 
-def test_missing_output_folder_exits_2(tmp_path):
+def test_missing_output_folder_is_a_usage_error(tmp_path):
     result = CliRunner().invoke(main, ["validate", str(tmp_path / "none"), "--against", "ur5"])
-    assert result.exit_code == 2 and "no such file; expected the output folder of calibrate arm" in result.stderr
+    assert result.exit_code == 2 and "none' does not exist" in result.stderr
+    (tmp_path / "empty").mkdir()   # a folder that is not an output of calibrate arm: refused input
+    result = CliRunner().invoke(main, ["validate", str(tmp_path / "empty"), "--against", "ur5"])
+    assert result.exit_code == 1 and "no such file; expected the output folder of calibrate arm" in result.stderr
 
 
-def test_poses_capture_without_readings_exits_2(outs, tmp_path):
+def test_poses_capture_without_readings_is_refused(outs, tmp_path):
     _, typical = outs
     write_c3d(Capture(labels=("TCP",), positions=np.ones((3, 1, 3)), rate=100.0), tmp_path / "bare.c3d")
     result = CliRunner().invoke(main, ["validate", str(typical), "--poses", str(tmp_path / "bare.c3d")])
-    assert result.exit_code == 2 and "no analog channel q1" in result.stderr
+    assert result.exit_code == 1 and "no analog channel q1" in result.stderr
 
 
 def test_gauge_values_are_shown_as_not_judged(outs):
@@ -175,7 +178,7 @@ def test_against_and_poses_in_one_call_pass_only_together(outs):
     assert "PASS: nominal check against ur5" in both.stdout and f"PASS: poses check against {session}" in both.stdout
     strict = CliRunner().invoke(main, ["validate", str(good), "--against", "ur5", "--poses", session, "--tol-mm", "0.05",
                                        "--json"])
-    assert strict.exit_code == 1
+    assert strict.exit_code == 3 and "error: outside tolerance: " in strict.stderr   # --json: the failures on stderr
     document = assert_valid(strict.stdout, "validation")
     assert document["poses"]["passed"] is False and document["nominal"] is not None
     assert any(failure.startswith("pose ") for failure in document["failures"])

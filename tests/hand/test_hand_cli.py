@@ -127,12 +127,13 @@ def test_report_opens_in_headless_chromium_with_every_picture(out, tmp_path):
 
 
 def test_thesis_method_runs_from_the_command_line_and_its_verdict_names_the_thumb(session_dir, tmp_path):
-    """The seed's Kasa recursion fails on the thumb's short arcs (tens of mm): the verdict says so, exit 1,
-    and the outputs are there to inspect."""
+    """The seed's Kasa recursion fails on the thumb's short arcs (tens of mm): the verdict says so, exit 3,
+    and the outputs are there to inspect; under --quiet the reasons are on stderr (none was printed above)."""
     result = CliRunner().invoke(main, ["hand", str(session_dir), "-o", str(tmp_path / "t"), "--method", "thesis",
                                        "--quiet"])
-    assert result.exit_code == 1, result.output
-    assert "verdict 'failed'" in result.stderr
+    assert result.exit_code == 3, result.output
+    assert "verdict 'failed'; reasons below" in result.stderr and result.stdout == ""
+    assert "finger 'thumb'" in result.stderr.splitlines()[1]
     document = json.loads((tmp_path / "t" / "hand.json").read_text())
     assert document["method"] == "thesis" and document["verdict"]["status"] == "failed"
     assert document["verdict"]["reasons"][0].startswith("finger 'thumb'")   # failed reasons come first
