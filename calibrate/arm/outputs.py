@@ -379,9 +379,10 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
         rows.append(cells)
         changes.append(moved)
     for column in range(1, len(header)):   # values aligned on their decimal point, "± 0.007" or "(g)" after them
-        value_width = max([len(row[column][0]) for row in rows] + [len(header[column])])
+        value_width = max(len(row[column][0]) for row in rows)
         suffix_width = max(len(row[column][1]) for row in rows)
-        header[column] = header[column].rjust(value_width).ljust(value_width + suffix_width)   # over the values
+        name = header[column]   # over the values; a longer one (ASCII's "alpha deg") from the cell's start
+        header[column] = (name.rjust(value_width) if len(name) <= value_width else name).ljust(value_width + suffix_width)
         for row in rows:
             row[column] = row[column][0].rjust(value_width) + row[column][1].ljust(suffix_width)
     lines += [line.rstrip() for line in _table(header, rows, left=1)]
