@@ -20,6 +20,7 @@ what a nominal has above it stays as it was).
 from __future__ import annotations
 
 import os
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,9 +69,42 @@ def urdf_model(chain: SerialChain, base: np.ndarray, *, name: str, tip_link: str
     return URDF(robot=Robot(name=name, links=links, joints=joints), build_scene_graph=False, load_meshes=False)
 
 
+#: an origin's number below this (m or rad) is the rounding of a rotation (2.5e-18 rad of an rpy): written as 0.
+#: 1e-13 m is 1e-10 mm, 1e-13 rad moves a point 1 m away by as little: the URDF stays exact to 1e-9 mm.
+ORIGIN_NOISE = 1e-13
+_ORIGIN = re.compile(r'\b(xyz|rpy)="([^"]*)"')
+
+
+def _tidy_number(text: str) -> str:
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    noise = abs(value) < ORIGIN_NOISE and (value != 0.0 or text.startswith("-"))
+    return "0.0" if noise else text
+
+
+def _tidy(values: str) -> str:
+    return " ".join(_tidy_number(v) for v in values.split())
+
+
+def tidy_origins(text: str) -> str:
+    """URDF text whose ``xyz`` and ``rpy`` say 0.0 where they held rounding noise (``2.5e-18``, ``-0.0``);
+    every other number is left exactly as written."""
+    return _ORIGIN.sub(lambda m: f'{m.group(1)}="{_tidy(m.group(2))}"', text)
+
+
+def _set_origin(element: ET.Element, pose) -> None:
+    """:func:`set_origin`, rounding noise written as 0.0 (the nominal's own elements are left as they are)."""
+    set_origin(element, pose)
+    origin = element.find("origin")
+    for key in ("xyz", "rpy"):
+        origin.set(key, _tidy(origin.get(key)))
+
+
 def urdf_text(chain: SerialChain, base: np.ndarray, *, name: str, tip_link: str = "tcp", root: str = "world") -> str:
     """URDF XML of a DH ``chain`` at ``base``."""
-    return urdf_xml(urdf_model(chain, base, name=name, tip_link=tip_link, root=root))
+    return tidy_origins(urdf_xml(urdf_model(chain, base, name=name, tip_link=tip_link, root=root)))
 
 
 def write_urdf(chain: SerialChain, base: np.ndarray, path: str | os.PathLike, *, name: str, tip_link: str = "tcp",
@@ -160,7 +194,7 @@ def _structured(cal, root: str):
             raise ModelError(f"{path}: no joint '{joint.name}' (the nominal chain's joint {k + 1})")
         written = origin_of(element)
         folded = joint.origin @ invert_transform(written)   # fixed joints between the previous moving joint and this one
-        set_origin(element, invert_transform(folded) @ origins.origins[k])
+        _set_origin(element, invert_transform(folded) @ origins.origins[k])
         changed.append(JointOrigin(joint.name, joint.kind, element.find("parent").get("link"),
                                    element.find("child").get("link"), origin_of(element), written, joint.axis))
     tcp = "tcp" if "tcp" not in links else "tcp_calibrated"
@@ -201,7 +235,7 @@ def _add_fixed(robot: ET.Element, *, parent: str, child: str, joint: str, origin
     element = ET.SubElement(robot, "joint", {"name": name, "type": "fixed"})
     ET.SubElement(element, "parent", {"link": parent})
     ET.SubElement(element, "child", {"link": child})
-    set_origin(element, origin)
+    _set_origin(element, origin)
     joints[name] = element
     return element
 
@@ -232,7 +266,7 @@ def _mount(robot: ET.Element, path: Path, base_link: str, mount: np.ndarray, joi
     if tree_root == "world" and base_link != "world":
         joint = above[base_link]
         parent = joint.find("parent").get("link")
-        set_origin(joint, invert_transform(pose_in_root(parent)) @ mount)
+        _set_origin(joint, invert_transform(pose_in_root(parent)) @ mount)
         return joint
     if "world" in links:
         raise ModelError(f"{path}: has a link 'world' that is not its root, so the capture frame cannot be added as "
@@ -245,6 +279,6 @@ def _mount(robot: ET.Element, path: Path, base_link: str, mount: np.ndarray, joi
     element = ET.Element("joint", {"name": name, "type": "fixed"})
     ET.SubElement(element, "parent", {"link": "world"})
     ET.SubElement(element, "child", {"link": tree_root})
-    set_origin(element, mount @ invert_transform(pose_in_root(base_link)))
+    _set_origin(element, mount @ invert_transform(pose_in_root(base_link)))
     robot.insert(1, element)
     return element

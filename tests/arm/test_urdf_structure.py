@@ -288,3 +288,30 @@ def test_the_terminal_summary_fits_long_joint_names_and_shows_standard_deviation
         assert all(len(line) <= 100 and line == line.rstrip() for line in table)
         if ascii:
             assert all(line.isascii() for line in lines)
+
+
+def test_written_origins_hold_no_rounding_noise_and_stay_exact(ur5, monkeypatch):
+    """2.5e-18 rad in an rpy, -0.0: written as 0.0; every origin still the exact pose (to 1e-9 mm)."""
+    import calibrate.arm.urdf as urdf
+    from calibrate.io.urdf import origin_of
+
+    _, calibration, paths = ur5
+    noisy = []
+    for root, path in paths.items():
+        written = ET.parse(path).getroot()
+        numbers = [(joint.get("name"), text) for joint in written.findall("joint") if joint.find("origin") is not None
+                   for key in ("xyz", "rpy") for text in joint.find("origin").get(key).split()]
+        assert numbers and not [(name, text) for name, text in numbers
+                                if text.startswith("-0.0") and float(text) == 0 or 0 < abs(float(text)) < urdf.ORIGIN_NOISE]
+        with monkeypatch.context() as patch:
+            patch.setattr(urdf, "ORIGIN_NOISE", 0.0)    # nothing tidied: the origins as computed
+            raw = ET.fromstring(robot_urdf_text(calibration, root=root).split("?>", 1)[-1])
+        exact = {joint.get("name"): origin_of(joint) for joint in raw.findall("joint")}
+        noisy += [text for joint in raw.findall("joint") if joint.find("origin") is not None for key in ("xyz", "rpy")
+                  for text in joint.find("origin").get(key).split() if 0 < abs(float(text)) < 1e-13 or text == "-0.0"]
+        for joint in written.findall("joint"):
+            difference = origin_of(joint) - exact[joint.get("name")]
+            assert np.abs(difference[:3, 3]).max() < 1e-12 and np.abs(difference[:3, :3]).max() < 1e-12   # 1e-9 mm
+    assert noisy   # what was tidied: the computed origins do hold such noise
+    assert urdf.tidy_origins('<origin xyz="0 -0.0 1e-20" rpy="2.5e-18 0.5 -1.5e-12"/>') == \
+        '<origin xyz="0 0.0 0.0" rpy="0.0 0.5 -1.5e-12"/>'
