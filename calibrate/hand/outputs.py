@@ -376,16 +376,23 @@ def hand_summary_dict(document: dict) -> dict:
 
 def summary_lines(cal: HandCalibration, *, ascii: bool = False) -> list[str]:
     """A few lines for the terminal (``ascii``: ± spelled +-)."""
-    pm = " +- " if ascii else " ± "
+    pm, deg = (" +- ", " deg") if ascii else (" ± ", "°")
     lines = [f"hand calibrated ({cal.method}): {len(cal.fingers)} fingers, marker residual RMS {cal.rms * 1e3:.3f} mm "
              f"(noise {cal.noise * 1e3:.2f} mm per coordinate)"]
+    # a table that fits 100 columns: the phalanx lengths (± one standard deviation), then each glove sensor's
+    # curve as joint, degree and residual
+    rows = []
     for fc in cal.fingers:
-        a = ", ".join(f"{v * 1e3:.2f}" for v in fc.finger.lengths)
-        std = (pm + ", ".join(f"{v * 1e3:.2f}" for v in fc.std["lengths"])) if fc.std else ""
+        spread = fc.std["lengths"] if fc.std else [None] * len(fc.finger.lengths)
+        lengths = [f"{v * 1e3:.2f}" + ("" if s is None else f"{pm}{s * 1e3:.2f}") for v, s in zip(fc.finger.lengths, spread)]
         curves = [c for c in fc.sensors if c is not None]
-        sensor = ("; sensors: " + ", ".join(f"j{c.joint} deg {c.degree} res {math.degrees(c.residual_rms):.2f} deg"
-                                              for c in curves)) if curves else ""
-        lines.append(f"  {fc.spec.name}: a2, a3, a4 = {a} mm{std}{sensor}")
+        sensors = ", ".join(f"j{c.joint} {c.degree} {math.degrees(c.residual_rms):.2f}{deg}" for c in curves) or "-"
+        rows.append([visible(fc.spec.name), *lengths, sensors])
+    header = ["finger", "a2 mm", "a3 mm", "a4 mm", "sensors: joint, degree, residual"]
+    widths = [max(len(cell) for cell in column) for column in zip(header, *rows)]
+    for cells in [header] + rows:
+        lines.append(("  " + "  ".join(cell.rjust(w) if 0 < k < 4 else cell.ljust(w)
+                                      for k, (cell, w) in enumerate(zip(cells, widths)))).rstrip())
     for warning in cal.warnings:
         lines.append(f"warning: {visible(warning)}")
     lines.append(f"verdict: {cal.verdict.status}")
