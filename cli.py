@@ -155,7 +155,9 @@ def _progress(quiet: bool):
 
 
 def _fmt(value: float, digits: int = 3) -> str:
-    return f"{value:.{digits}f}"
+    from calibrate.io.text import fixed
+
+    return fixed(value, digits)   # never -0.000
 
 
 #: the width terminal tables keep to
@@ -163,8 +165,9 @@ _WIDTH = 100
 
 
 def _table_lines(rows: list[list[str]], header: list[str], *, indent: str = "", right: tuple[int, ...] = (),
-                 width: int = _WIDTH) -> list[str]:
-    """A table for the terminal: columns two spaces apart (``right``: right-aligned), no trailing spaces.
+                 width: int = _WIDTH, units: list[str] | None = None) -> list[str]:
+    """A table for the terminal: columns two spaces apart (``right``: right-aligned), no trailing spaces;
+    ``units``, a second header row under the names (so a column is as wide as its numbers, not its title).
 
     A last column that would pass ``width`` wraps onto continuation lines of its own (at least 24
     characters wide, so a long name is never cut into letters).
@@ -172,7 +175,8 @@ def _table_lines(rows: list[list[str]], header: list[str], *, indent: str = "", 
     import textwrap
 
     rows = [[str(cell) for cell in row] for row in rows]
-    widths = [max(len(cell) for cell in column) for column in zip(header, *rows)]
+    heads = [header] + ([units] if units else [])
+    widths = [max(len(cell) for cell in column) for column in zip(*heads, *rows)]
     start = len(indent) + sum(widths[:-1]) + 2 * (len(widths) - 1)
     if start + widths[-1] > width:
         widths[-1] = max(width - start, 24, len(header[-1]))
@@ -181,7 +185,7 @@ def _table_lines(rows: list[list[str]], header: list[str], *, indent: str = "", 
         return (indent + "  ".join(cell.rjust(w) if k in right else cell.ljust(w)
                                    for k, (cell, w) in enumerate(zip(cells, widths)))).rstrip()
 
-    lines = [line(header), line(["-" * w for w in widths])]
+    lines = [line(head) for head in heads] + [line(["-" * w for w in widths])]
     for row in rows:
         pieces = textwrap.wrap(row[-1], width=widths[-1], break_on_hyphens=False) or [""]
         lines.append(line(row[:-1] + pieces[:1]))
@@ -659,11 +663,11 @@ def _print_validation(result) -> None:
                  "-" if j.position_m is None else _fmt(j.position_m * 1e3, 3),
                  cell(j, "a", 3), cell(j, "alpha", 4), cell(j, "d", 3), cell(j, "theta", 4), cell(j, "beta", 4),
                  "ok" if j.passed else "FAIL"] for j in nominal.joints]
-        _print_table(rows, ["joint", "name", "axis dir deg", "axis pos mm", "da mm", "dalpha deg", "dd mm", "dtheta deg",
-                            "dbeta deg", "verdict"])
+        _print_table(rows, ["joint", "name", "axis dir", "axis pos", "da", "dalpha", "dd", "dtheta", "dbeta", "verdict"],
+                     units=["", "", "deg", "mm", "mm", "deg", "mm", "deg", "deg", ""], right=tuple(range(2, 9)))
         if any(v != "identified" for j in nominal.joints for v in j.status.values()):
-            _echo("(gauge): gauge, not judged (set by the nominal: frame 0 on axis 1, the last row); "
-                  "(conv.): fixed by the convention, not judged")
+            _echo("(gauge): gauge, not judged (set by the nominal: frame 0 on axis 1, the last row)")
+            _echo("(conv.): fixed by the convention, not judged")
         _echo(f"base alignment removed: {nominal.alignment['translation_m'] * 1e3:.3f} mm, "
               f"{math.degrees(nominal.alignment['rotation_rad']):.4f} deg")
         tcp = nominal.tcp

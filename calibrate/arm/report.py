@@ -454,7 +454,7 @@ def spec_lines(spec: dict) -> list[str]:
 
     ``calibrate arm --spec`` and ``calibrate report --spec`` both print it.
     """
-    return [f"spec {spec['file']}: {spec['result']}"] + [f"  {c['status']:<10} {criterion_text(c)}"
+    return [f"spec {spec['file']}: {spec['result']}"] + [f"  {c['status']}: {criterion_text(c)}"
                                                            for c in spec["criteria"]]
 
 
