@@ -19,8 +19,8 @@ import sys
 
 import click
 
-from calibrate.errors import (EXIT_DONE, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED, EXIT_REFUSED, EXIT_USAGE,  # noqa: F401
-                             worst_exit)
+from calibrate.errors import (EXIT_CLOSED_PIPE, EXIT_DONE, EXIT_INTERRUPTED, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED,
+                             EXIT_REFUSED, EXIT_STATUSES, worst_exit)
 
 #: ASCII spellings of the symbols the summaries use
 _ASCII = str.maketrans({"Δ": "d", "±": "+-", "°": " deg", "²": "^2", "→": "->", "—": "-", "–": "-", "≤": "<=",
@@ -65,8 +65,6 @@ def _closed_pipe() -> None:
     stdout is pointed at the null device first, so the interpreter's last flush of what is still
     buffered cannot fail again and print its own complaint.
     """
-    from calibrate.errors import EXIT_CLOSED_PIPE
-
     try:
         null = os.open(os.devnull, os.O_WRONLY)
         os.dup2(null, sys.stdout.fileno())
@@ -78,8 +76,6 @@ def _closed_pipe() -> None:
 
 def _interrupted() -> None:
     """Ctrl-C: one line on stderr and exit 130 (an output folder being written is left as it was)."""
-    from calibrate.errors import EXIT_INTERRUPTED
-
     try:
         click.echo("interrupted", err=True)
     except OSError:
@@ -108,8 +104,6 @@ class _LibraryErrors(click.Group):
 def _exit_table() -> str:
     """The epilog of ``calibrate --help``: the exit statuses, wrapped to fit 100 columns."""
     import textwrap
-
-    from calibrate.errors import EXIT_STATUSES
 
     lines = ["Exit status (every command):"]
     for status, meaning in EXIT_STATUSES:
