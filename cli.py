@@ -309,7 +309,7 @@ def _outcome(verdict: str | None, spec_result: str | None) -> int:
 def _not_acceptable(verdict: str | None, reasons, spec: dict | None, document: str, shown: bool) -> None:
     """On stderr, why a written calibration is not usable (exit 3 or 4): the failed verdict, the spec's failing
     criteria. ``shown``: the summary above printed the reasons; else (``--quiet``, ``--json``) they follow here."""
-    from calibrate.arm.report import result_line
+    from calibrate.arm.report import spec_result_text
     from calibrate.io.text import one_line
 
     if verdict == "failed":
@@ -320,8 +320,7 @@ def _not_acceptable(verdict: str | None, reasons, spec: dict | None, document: s
             for reason in reasons:
                 _echo(f"  {one_line(reason)}", err=True)
     if not shown and spec and spec["result"] != "PASS":
-        line = result_line(None, 0, spec)
-        _echo(f"error: {line[len('result: '):]}; the outputs are written for inspection", err=True)
+        _echo(f"error: {one_line(spec_result_text(spec))}; the outputs are written for inspection", err=True)
 
 
 @main.command()
@@ -554,8 +553,9 @@ def report(out, spec_file, quiet):
                                    reasons_shown=False)))
     status = _outcome(verdict.get("status"), (spec_figures or {}).get("result"))
     if status != EXIT_DONE:
-        _not_acceptable(verdict.get("status"), verdict.get("reasons") or [], spec_figures, f"{folder}/calibration.json",
-                        shown=False)
+        # the reasons: the summary above names none; the spec's failing criteria: only when it was not printed
+        _not_acceptable(verdict.get("status"), verdict.get("reasons") or [], spec_figures if quiet else None,
+                        f"{folder}/calibration.json", shown=False)
     sys.exit(status)
 
 
@@ -598,7 +598,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
 
 
 @main.command("validate")
-@click.argument("out", type=click.Path(exists=True, file_okay=False))
+@click.argument("out", type=click.Path(exists=True))
 @click.option("--against", default=None, help="Nominal model: a robots/ name, an example-robot-data name, a URDF or DH file.")
 @click.option("--poses", default=None, type=click.Path(exists=True), help="Held-out poses: a session folder or a C3D with channels "
               "q1..qn (with --against: both checks, exit 0 only when both pass).")
@@ -681,7 +681,7 @@ def _print_validation(result) -> None:
 
 
 @main.command()
-@click.argument("out", type=click.Path(exists=True, file_okay=False))
+@click.argument("out", type=click.Path(exists=True))
 @click.option("--program", type=click.Path(exists=True, dir_okay=False), default=None,
               help="CSV of joint configurations q1..qn written with the nominal model (session joint units).")
 @click.option("--targets", type=click.Path(exists=True, dir_okay=False), default=None,

@@ -458,6 +458,12 @@ def spec_lines(spec: dict) -> list[str]:
                                                            for c in spec["criteria"]]
 
 
+def spec_result_text(spec: dict) -> str:
+    """``spec FILE RESULT``, with the criteria that made it FAIL (or NOT JUDGED): value and limit of each."""
+    shown = [c for c in spec["criteria"] if c["status"] == spec["result"]] if spec["result"] != "PASS" else []
+    return f"spec {spec['file']} {spec['result']}" + (": " + ", ".join(map(criterion_text, shown)) if shown else "")
+
+
 def result_line(verdict: str | None, reasons: int, spec: dict | None, *, reasons_shown: bool = True) -> str:
     """The summary's last line: the worst of the fit's verdict and the spec, with the failing criteria's figures.
 
@@ -467,8 +473,7 @@ def result_line(verdict: str | None, reasons: int, spec: dict | None, *, reasons
     count = f"{reasons} reason{'' if reasons == 1 else 's'}{' above' if reasons_shown else ''}"
     if not spec:
         return f"result: {verdict or 'ok'}" + (f" ({count})" if reasons else "")
-    shown = [c for c in spec["criteria"] if c["status"] == spec["result"]] if spec["result"] != "PASS" else []
-    parts = [f"spec {spec['file']} {spec['result']}" + (": " + ", ".join(map(criterion_text, shown)) if shown else "")]
+    parts = [spec_result_text(spec)]
     if verdict:
         parts.append(f"verdict {verdict}" + (f" ({count})" if reasons else ""))
     if verdict == "failed":
