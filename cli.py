@@ -627,8 +627,10 @@ def validate_command(out, against, poses, tol_mm, tol_deg, as_json, allow_outsid
         _echo(json.dumps(result.to_dict(), indent=1))
     else:
         _print_validation(result)
-    if not result.passed and (quiet or as_json):
-        _echo("error: outside tolerance: " + "; ".join(_visible(failure) for failure in result.failures), err=True)
+    if not result.passed and (quiet or as_json):   # the failures were not printed above: here, one a line
+        _echo(f"error: outside tolerance ({len(result.failures)} failing):", err=True)
+        for failure in result.failures:
+            _echo(f"  fails: {_visible(failure)}", err=True)
     sys.exit(EXIT_DONE if result.passed else EXIT_NOT_ACCEPTABLE)
 
 

@@ -234,7 +234,9 @@ def test_validate(arm_out, tmp_path):
     outside = run("validate", out, "--against", "ur5")     # the calibrated robot is off its nominal by millimetres
     assert outside.exit_code == EXIT_NOT_ACCEPTABLE and outside.stdout.startswith("FAIL")
     quiet = run("validate", out, "--against", "ur5", "--quiet")
-    assert quiet.exit_code == EXIT_NOT_ACCEPTABLE and quiet.stdout == "" and "outside tolerance: " in quiet.stderr
+    assert quiet.exit_code == EXIT_NOT_ACCEPTABLE and quiet.stdout == "" and "outside tolerance (" in quiet.stderr
+    fails = [line for line in outside.stdout.splitlines() if line.startswith("  fails: ")]
+    assert fails and [line for line in quiet.stderr.splitlines() if line.startswith("  fails: ")] == fails
     assert run("validate", out, "--poses", SAMPLES / "ur5", "--tol-mm", "5", "--quiet").output == ""
     (tmp_path / "empty").mkdir()
     assert run("validate", tmp_path / "empty", "--against", "ur5").exit_code == EXIT_REFUSED

@@ -178,7 +178,7 @@ def test_against_and_poses_in_one_call_pass_only_together(outs):
     assert "PASS: nominal check against ur5" in both.stdout and f"PASS: poses check against {session}" in both.stdout
     strict = CliRunner().invoke(main, ["validate", str(good), "--against", "ur5", "--poses", session, "--tol-mm", "0.05",
                                        "--json"])
-    assert strict.exit_code == 3 and "error: outside tolerance: " in strict.stderr   # --json: the failures on stderr
+    assert strict.exit_code == 3 and "error: outside tolerance (" in strict.stderr   # --json: the failures on stderr
     document = assert_valid(strict.stdout, "validation")
     assert document["poses"]["passed"] is False and document["nominal"] is not None
     assert any(failure.startswith("pose ") for failure in document["failures"])
