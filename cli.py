@@ -194,7 +194,8 @@ def _print_table(rows: list[list[str]], header: list[str], **layout) -> None:
 
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of tables.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON document (schema urn:calibrate:schema:inspect:1) instead of tables.")
 @click.option("--allow-truncated", is_flag=True, help="Read the whole frames of truncated files instead of refusing them.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors (the exit status says whether every file reads).")
 def inspect(files, as_json, allow_truncated, quiet):
@@ -216,7 +217,9 @@ def inspect(files, as_json, allow_truncated, quiet):
     if quiet:
         pass
     elif as_json:
-        _echo(json.dumps(summaries, indent=1))
+        from calibrate.io.schemas import tagged
+
+        _echo(json.dumps(tagged("inspect", {"files": summaries}), indent=1))
     else:
         for summary in summaries:
             _print_capture_summary(summary)
@@ -260,7 +263,7 @@ def _print_capture_summary(s: dict) -> None:
 
 
 @main.command()
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON document (schema urn:calibrate:schema:robots:1).")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors (every model is still loaded).")
 def robots(as_json, quiet):
     """List the models available: shipped DH tables, example-robot-data arms and the shipped hand models."""
@@ -290,7 +293,9 @@ def robots(as_json, quiet):
     if quiet:
         return
     if as_json:
-        _echo(json.dumps(rows, indent=1))
+        from calibrate.io.schemas import tagged
+
+        _echo(json.dumps(tagged("robots", {"robots": rows}), indent=1))
     else:
         # (a long run of one joint type, a hand's 20 R, as "20 x R": the source keeps its room)
         _print_table([[r["name"], r["kind"], str(r["joints"]), r["types"] if len(set(r["types"])) != 1 or
@@ -306,7 +311,8 @@ def _outcome(verdict: str | None, spec_result: str | None) -> int:
     return EXIT_NOT_JUDGED if spec_result == "NOT JUDGED" else EXIT_DONE
 
 
-def _not_acceptable(verdict: str | None, reasons, spec: dict | None, document: str, shown: bool) -> None:
+def _not_acceptable(verdict: str | None, reasons, spec: dict | None, document: str, shown: bool,
+                    what: str = "the calibration failed its checks (verdict 'failed'") -> None:
     """On stderr, why a written calibration is not usable (exit 3 or 4): the failed verdict, the spec's failing
     criteria. ``shown``: the summary above printed the reasons; else (``--quiet``, ``--json``) they follow here."""
     from calibrate.arm.report import spec_result_text
@@ -314,8 +320,7 @@ def _not_acceptable(verdict: str | None, reasons, spec: dict | None, document: s
 
     if verdict == "failed":
         where = "above" if shown else "below"
-        _echo(f"error: the calibration failed its checks (verdict 'failed'; reasons {where} and in {document}); "
-              "the outputs are written for inspection", err=True)
+        _echo(f"error: {what}; reasons {where} and in {document}); the outputs are written for inspection", err=True)
         if not shown:
             for reason in reasons:
                 _echo(f"  {one_line(reason)}", err=True)
@@ -388,7 +393,8 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
 @click.option("--urdf-root", type=click.Choice(["world", "base"]), default="world", show_default=True,
               help="Root robot.urdf at the capture frame (world) or at the robot's base link (base).")
 @click.option("--json", "as_json", is_flag=True,
-              help="Print report.json's document (several sessions: one JSON row per session) instead of the summary.")
+              help="Print report.json's document (several sessions: JSON Lines, one object per session as it "
+                   "finishes) instead of the summary.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_parallel, refine, tolerance_mm,
         geometric_only, allow_outside, spec_file, urdf_root, as_json, quiet):
@@ -425,16 +431,18 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
         def finished(result):
             if result.error:
                 _echo(f"error: {result.session}: {result.error}", err=True)
-            elif not quiet and not as_json:
+            if as_json:                             # JSON Lines: one object per session, as it finishes
+                from calibrate.io.schemas import tagged
+
+                _echo(json.dumps(tagged("batch", batch_rows([result])[0])))
+            elif not quiet and not result.error:
                 spec_text = f", spec {result.spec}" if result.spec else ""
                 _echo(f"{result.session} -> {result.out} ({result.method}, verdict {result.verdict}{spec_text})")
 
         results = calibrate_sessions(sessions, output, options, jobs=jobs, spec=spec, urdf_root=urdf_root,
                                      on_result=finished)
         failed = sum(1 for r in results if r.error or r.verdict == "failed")
-        if as_json:
-            _echo(json.dumps(batch_rows(results), indent=1))
-        elif not quiet:
+        if not quiet and not as_json:
             _echo(f"{len(results) - failed} of {len(results)} sessions calibrated; summary in {output}/summary.csv, "
                   "summary.html")
         # the most severe session decides: refused (1), then not acceptable (3), then not judged (4)
@@ -579,7 +587,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
     is written when tracking fails.
     """
     from calibrate.hand.track import TrackOptions, track_hand
-    from calibrate.hand.track_outputs import summary_lines, write_track_outputs
+    from calibrate.hand.track_outputs import status_lines, summary_lines, track_dict, track_status, write_track_outputs
 
     if smooth and method == "thesis":
         raise click.BadParameter("the seed's filter is causal; --smooth applies to --method default",
@@ -595,6 +603,13 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
         for line in summary_lines(result):
             _echo(line)
         _echo(f"wrote {out}/angles.csv, track.json, report.html")
+        for line in status_lines(result):      # last, so the tail of a log says how the track came out
+            _echo(line)
+    status, reasons = track_status(track_dict(result))
+    if status == "failed":                      # written for inspection, not acceptable: 3
+        _not_acceptable("failed", reasons, None, f"{out}/track.json", shown=not quiet,
+                        what="the track failed its checks (status 'failed'")
+        sys.exit(EXIT_NOT_ACCEPTABLE)
 
 
 @main.command("validate")

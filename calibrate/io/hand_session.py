@@ -1,4 +1,4 @@
-"""Hand sessions: ``hand.toml`` and the C3D file it names (a contract; see README).
+"""Hand sessions: ``hand.toml`` and the C3D file it names (a contract; see docs/hand.md, "hand.toml").
 
 A :class:`HandSession` is validated: every key has its type, the dorsum's three labels and every
 finger's labels are distinct, the capture is a regular file inside the session folder (unless
@@ -12,16 +12,17 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..names import key_hint
 from .declaration import capture_file, check_keys, fail, read_toml, shown
 from .session_text import toml_value
 
 HAND_FILE = "hand.toml"
 _HAND_TOP_KEYS = {"capture", "dorsum", "fingers"}
 _FINGER_KEYS = {"markers", "sensors"}
-#: top-level keys of hand.json, which finger names must not take
-RESERVED_FINGER_NAMES = {"format", "kind", "software", "created_utc", "session", "capture", "method", "model", "dorsum",
-                         "time", "hand_position", "hand_orientation", "fingers", "fit", "warnings", "plots", "verdict",
-                         "swaps", "rejected"}
+#: top-level keys of hand.json and track.json (a finger's entry sits beside them), which finger names must not take
+RESERVED_FINGER_NAMES = {"format", "schema", "kind", "software", "created_utc", "session", "capture", "method", "model",
+                         "dorsum", "time", "hand_position", "hand_orientation", "fingers", "fit", "warnings", "plots",
+                         "verdict", "swaps", "rejected", "calibration", "trial", "smooth", "options", "noise", "passes"}
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ def load_hand_session(path, *, allow_outside: bool = False) -> HandSession:
     Parameters
     ----------
     allow_outside : bool
-        Accept a capture outside the session folder (README "Paths in session files").
+        Accept a capture outside the session folder (docs/sessions.md, "Paths in session files").
 
     Raises
     ------
@@ -95,7 +96,8 @@ def load_hand_session(path, *, allow_outside: bool = False) -> HandSession:
             raise fail(path, where, f"expected a table, found {shown(table)}")
         unknown = set(table) - _FINGER_KEYS
         if unknown:
-            raise fail(path, f"{where}: {', '.join(sorted(unknown))}", f"unknown key; expected {', '.join(sorted(_FINGER_KEYS))}")
+            raise fail(path, f"{where}: {', '.join(sorted(unknown))}",
+                       f"unknown key{key_hint(unknown, _FINGER_KEYS)}; expected {', '.join(sorted(_FINGER_KEYS))}")
         if "markers" not in table:
             raise fail(path, f"{where}.markers", "missing (required): the labels of m1, m2, m3")
         markers = _labels(path, f"{where}.markers", table["markers"], 3)

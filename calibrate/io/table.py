@@ -2,7 +2,7 @@
 
 A laser tracker's stop list, a lab's CSV of static postures or a robot's own log of end-effector
 positions is a table: one row per frame (a time series at a frame rate) or per stop (the robot
-standing still, no time). A :class:`TableLayout` (``[tables.<name>]``, README "Tabular
+standing still, no time). A :class:`TableLayout` (``[tables.<name>]``, docs/sessions.md "Tabular
 captures") says which columns hold a marker's x, y, z, which hold joint readings, which says the
 sweep a row belongs to, and the units; :func:`read_table` turns the rows of one
 :class:`TableSource` (a file, its layout and a sweep's rows) into the same
@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureFormatError
+from ..names import key_hint
 from ..paths import MIB, read_text
 from .capture import UNIT_SCALE, AnalogChannel, Capture
 
@@ -362,7 +363,8 @@ def layout_from_toml(name: str, table, *, where: str, kinds, joint_names, length
         raise error(f"{where}: expected a table of keys ({', '.join(sorted(_KEYS))}), found {_shown(table)}")
     unknown = set(table) - _KEYS
     if unknown:
-        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key; expected {', '.join(sorted(_KEYS))}")
+        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key{key_hint(unknown, _KEYS)}; "
+                    f"expected {', '.join(sorted(_KEYS))}")
     delimiter = table.get("delimiter", "auto")
     if delimiter not in DELIMITERS and delimiter != "auto":
         raise error(f"{where}: delimiter: expected one of ',', ';', '\\t', '|', 'whitespace' (default: from the file "

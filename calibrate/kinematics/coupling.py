@@ -8,7 +8,7 @@ reading is the forearm's angle to the horizontal, so the physical elbow angle is
 
 A chain's forward kinematics (:meth:`SerialChain.link_poses`) takes physical values; a session's
 readings (``home``, ``start``, ``end``, poses, per-frame channels) are controller readings. The
-map is declared in a robot's DH table or in ``session.toml`` (``[coupling]``, README).
+map is declared in a robot's DH table or in ``session.toml`` (``[coupling]``, docs/sessions.md).
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..names import key_hint
 
 _KEYS = {"matrix", "offset", "identify"}
 
@@ -90,7 +92,8 @@ def coupling_from_toml(table, scales, *, where: str, error: type[Exception], sou
                     f"found {_shown(table)}")
     unknown = set(table) - _KEYS
     if unknown:
-        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key; expected {', '.join(sorted(_KEYS))}")
+        raise error(f"{where}: {', '.join(sorted(unknown))}: unknown key{key_hint(unknown, _KEYS)}; "
+                    f"expected {', '.join(sorted(_KEYS))}")
     if "matrix" not in table:
         raise error(f"{where}: matrix: missing (required): {n} rows of {n} numbers, physical = matrix @ readings + offset")
     rows = table["matrix"]

@@ -31,6 +31,7 @@ from ..io.session import session_toml_text
 from ..kinematics.chain import REVOLUTE, DHRow, Joint, SerialChain, chain_from_dh
 from ..kinematics.dh import ParallelThresholds, dh_chain_rows, parameter_status
 from ..kinematics.geometry import orthonormal_basis, rotation_about, transform
+from ..kinematics.truth import ARM_TRUTH_SCHEMA as TRUTH_SCHEMA  # the "schema" of truth.json, which load_truth reads
 
 TRUTH_FORMAT = 1
 #: a simulated compliance deflecting a joint beyond this is refused (a unit mistake, not a joint's give), rad
@@ -98,13 +99,13 @@ class SimulatedArm:
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if self.masses is None:
             return q
-        from ..kinematics.gravity import gravity_torques
+        from ..kinematics.gravity import gravity_torques, load_side
 
         torques = gravity_torques(self.nominal, self.masses, q)
         n = q.shape[1]
         c = np.asarray(self.options.compliance or (0.0,) * n, dtype=float)
         b = np.asarray(self.options.backlash or (0.0,) * n, dtype=float)
-        return q + c * torques + b * np.sign(torques) / 2.0
+        return q + c * torques + b * load_side(torques) / 2.0
 
     def sweep_file(self, joint: int) -> str:
         return f"joint{joint + 1}.c3d"
@@ -427,6 +428,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
     tool_point = sim.true_chain.dh_tool
     return {
         "format": TRUTH_FORMAT,
+        "schema": TRUTH_SCHEMA,
         "robot": sim.robot,
         "seed": sim.seed,
         "units": {"length": "m", "angle": "rad"},
