@@ -607,8 +607,9 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
             _echo(line)
     status, reasons = track_status(track_dict(result))
     if status == "failed":                      # written for inspection, not acceptable: 3
-        _not_acceptable("failed", reasons, None, f"{out}/track.json", shown=not quiet,
-                        what="the track failed its checks (status 'failed'")
+        if quiet:                               # (else the status and its reasons are the output's last lines)
+            _not_acceptable("failed", reasons, None, f"{out}/track.json", shown=False,
+                            what="the track failed its checks (status 'failed'")
         sys.exit(EXIT_NOT_ACCEPTABLE)
 
 

@@ -59,7 +59,7 @@ def test_simulate_trial_writes_the_trial_and_its_truth(folders):
 def tracked(folders):
     out = folders / "out"
     result = CliRunner().invoke(main, ["track", str(folders / "hand"), str(folders / "trial" / "trial.c3d"), "-o", str(out)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == 3, result.output   # its status is failed (a failed thesis calibration): written, exit 3
     assert "tracked 5 fingers over 240 frames (default filter" in result.output and "wrote" in result.output
     return out
 
@@ -140,6 +140,11 @@ def test_calibrate_track_ends_with_its_status(folders, tmp_path):
     status = [k for k, line in enumerate(lines) if line.startswith("status: ")]
     assert status and lines[status[0]] == "status: failed" and lines[status[0] - 1].startswith("wrote ")
     assert all(line.startswith("  ") for line in lines[status[0] + 1:]) and len(lines) > status[0] + 1
+    assert result.exit_code == 3   # failed: written for inspection, not acceptable
+    quiet = CliRunner().invoke(main, ["track", str(folders / "hand"), str(folders / "trial" / "trial.c3d"), "-o",
+                                      str(tmp_path / "quiet"), "--quiet"])
+    assert quiet.exit_code == 3 and quiet.stdout == "" and "the track failed its checks" in quiet.stderr
+    assert [line for line in quiet.stderr.splitlines() if line.startswith("  ")] == lines[status[0] + 1:]
 
 
 def test_track_refusals_leave_earlier_outputs_untouched(folders, tracked, tmp_path):
@@ -231,5 +236,6 @@ def test_track_on_a_cp1252_stdout_spells_symbols_in_ascii(folders, tmp_path):
     result = subprocess.run([sys.executable, "-m", "calibrate", "track", str(tmp_path / "hand"),
                              str(folders / "trial" / "trial.c3d"), "-o", str(tmp_path / "out")], cwd=REPO,
                             env=dict(os.environ, PYTHONIOENCODING="cp1252"), capture_output=True)
-    assert result.returncode == 0, result.stderr.decode("cp1252")
+    assert result.returncode == 3, result.stderr.decode("cp1252")   # a failed calibration: the track is failed
+    assert "Traceback" not in result.stderr.decode("cp1252")
     assert "(finger 'index': a2 3.0 +- 0.2 mm off -> d)" in result.stdout.decode("cp1252")
