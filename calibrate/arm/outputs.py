@@ -21,14 +21,14 @@ import numpy as np
 
 from ..io.files import atomic_directory, check_finite, json_text, output_lock, sha256_of
 from ..io.session import ArmSession
-from ..io.text import visible
+from ..io.text import fixed, visible
 from ..kinematics.geometry import transform
 from ..version import __version__
 from .crossval import cross_validation_lines
 from .document import FORMAT, SCHEMA, read_calibration_document
 from .exports import export_texts
 from .pipeline import ArmCalibration, ArmOptions, calibrate_arm
-from .report import report_texts
+from .report import report_texts, spec_lines
 from .spec import Spec
 from .tables import dh_csv_text, dh_markdown_text
 from .urdf import check_urdf_names, keeps_nominal_structure, model_file, robot_urdf_text
@@ -356,32 +356,40 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
     poses = sum(r.poses for r in cal.poses.residuals) if cal.poses is not None else 0
     lines = [f"{cal.nominal.name}: {cal.method} calibration from {len(cal.axes)} sweeps"
              + (f" and {poses} static poses" if poses else "")]
-    header = ["joint", "a mm", f"{delta}a", f"alpha{deg}", f"{delta}alpha", "d mm", f"{delta}d", f"theta{deg}",
-              f"{delta}theta", f"beta{deg}"]
-    rows = []
+    # two tables, so each fits 100 columns: the calibrated values (± one standard deviation), then the change
+    # from the nominal beside the joints' names
+    header = ["joint", "a mm", f"alpha{deg}", "d mm", f"theta{deg}", f"beta{deg}"]
+    changes_header = ["joint", f"{delta}a mm", f"{delta}alpha{deg}", f"{delta}d mm", f"{delta}theta{deg}"]
+    rows, changes = [], []
     for k, (row, ref) in enumerate(zip(cal.rows, cal.nominal_rows)):
         spread = (cal.std[k] if k < len(cal.std) else None) or {}
         status = cal.status[k] if k < len(cal.status) else {}
-        cells = [f"{k + 1} {visible(row.name)}"]
+        cells, moved = [str(k + 1)], [f"{k + 1} {visible(row.name)}"]
         for name in ("a", "alpha", "d", "theta", "beta"):
             angle = name != "a" and name != "d"
             scale, digits = (180 / math.pi, 4) if angle else (1e3, 3)
             value = getattr(row, name)
-            text = f"{value * scale:.{digits}f}"
-            if spread.get(name) is not None:
-                text += f"{pm}{spread[name] * scale:.{digits}f}"
-            text += _MARK.get(status.get(name, "identified"), "")
-            cells.append(text)
+            suffix = f"{pm}{fixed(spread[name] * scale, digits)}" if spread.get(name) is not None else ""
+            cells.append((fixed(value * scale, digits), suffix + _MARK.get(status.get(name, "identified"), "")))
             if name != "beta":
                 difference = value - getattr(ref, name)
                 if angle:
                     difference = (difference + math.pi) % (2 * math.pi) - math.pi
-                cells.append(f"{difference * scale:.{digits}f}")
+                moved.append(fixed(difference * scale, digits))
         rows.append(cells)
-    lines += _table(header, rows)
-    lines.append("(g) gauge and (c) convention: the nominal's or the convention's value, not measured;"
-                 + (" (u) undetermined: the poses do not determine it, the nominal's value;" if cal.poses is not None
-                    and cal.poses.undetermined else "") + f"{pm.rstrip()} one standard deviation")
+        changes.append(moved)
+    for column in range(1, len(header)):   # values aligned on their decimal point, "± 0.007" or "(g)" after them
+        value_width = max(len(row[column][0]) for row in rows)
+        suffix_width = max(len(row[column][1]) for row in rows)
+        name = header[column]   # over the values; a longer one (ASCII's "alpha deg") from the cell's start
+        header[column] = (name.rjust(value_width) if len(name) <= value_width else name).ljust(value_width + suffix_width)
+        for row in rows:
+            row[column] = row[column][0].rjust(value_width) + row[column][1].ljust(suffix_width)
+    lines += [line.rstrip() for line in _table(header, rows, left=1)]
+    lines.append(f"{pm.strip()} one standard deviation; (g) gauge, (c) convention: not measured, the nominal's value")
+    if cal.poses is not None and cal.poses.undetermined:
+        lines.append("(u) undetermined: the poses do not determine it, the nominal's value")
+    lines += _table(changes_header, changes, left=1)
     fits = []
     for fit in cal.axes:
         arc = f"{math.degrees(fit.arc):.1f}{deg}" if fit.kind == "revolute" else f"{fit.arc * 1e3:.1f} mm"
@@ -418,13 +426,7 @@ def summary_lines(cal: ArmCalibration, *, report: dict | None = None, ascii: boo
     report = report or {}
     spec = report.get("spec")
     if spec:
-        lines.append(f"spec {spec['file']}: {spec['result']}")
-        for c in spec["criteria"]:
-            value = "-" if c["value"] is None else (f"{c['value']:.3f}" if isinstance(c["value"], float) else c["value"])
-            limit = f"{c['limit']:.3f}" if isinstance(c["limit"], float) else c["limit"]
-            unit = f" {c['unit']}" if c["unit"] else ""
-            lines.append(f"  {c['status']:<10} {c['label']}: {value}{unit if c['value'] is not None else ''} "
-                         f"(limit {limit}{unit}){'; ' + c['detail'] if c['detail'] else ''}")
+        lines += spec_lines(spec)
     lines += [f"warning: {visible(w)}" for w in cal.warnings]
     count = len(cal.warnings)
     lines.append(f"{count} warning{'' if count == 1 else 's'}")

@@ -11,6 +11,7 @@ import csv
 import io
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -273,9 +274,44 @@ def test_the_terminal_summary_fits_long_joint_names_and_shows_standard_deviation
     width = max(len(name) for name in names)
     for ascii in (False, True):
         lines = summary_lines(calibration, ascii=ascii)
-        table = lines[1:8]  # the header and six joints
-        assert len({len(line) for line in table}) == 1  # right-aligned columns, as wide as they need
-        assert [line[:width].rstrip() for line in table[1:]] == names and all(line[width:width + 2] == "  " for line in table)
+        table = lines[1:8]  # the header and six joints: the values, each column's decimal points in one place
+        assert all(len(line) <= 100 and line == line.rstrip() for line in table)
+        assert [line.split()[0] for line in table[1:]] == [str(k + 1) for k in range(6)]
+        points = {tuple(m.end(2) for m in re.finditer(r"(±|\+-)? (-?\d+)\.\d+", line) if not m.group(1))
+                  for line in table[1:]}
+        assert len(points) == 1 and len(next(iter(points))) == 5, table
         assert (" +- " if ascii else " ± ") in lines[2]
+        changes = lines.index(next(line for line in lines if line.startswith("joint") and ("da mm" if ascii else "Δa mm")
+                                   in line))
+        table = lines[changes:changes + 7]   # the change from the nominal beside the joints' names
+        assert [line[:width].rstrip() for line in table[1:]] == names and all(line[width:width + 2] == "  " for line in table)
+        assert all(len(line) <= 100 and line == line.rstrip() for line in table)
         if ascii:
             assert all(line.isascii() for line in lines)
+
+
+def test_written_origins_hold_no_rounding_noise_and_stay_exact(ur5, monkeypatch):
+    """2.5e-18 rad in an rpy, -0.0: written as 0.0; every origin still the exact pose (to 1e-9 mm)."""
+    import calibrate.arm.urdf as urdf
+    from calibrate.io.urdf import origin_of
+
+    _, calibration, paths = ur5
+    noisy = []
+    for root, path in paths.items():
+        written = ET.parse(path).getroot()
+        numbers = [(joint.get("name"), text) for joint in written.findall("joint") if joint.find("origin") is not None
+                   for key in ("xyz", "rpy") for text in joint.find("origin").get(key).split()]
+        assert numbers and not [(name, text) for name, text in numbers
+                                if text.startswith("-0.0") and float(text) == 0 or 0 < abs(float(text)) < urdf.ORIGIN_NOISE]
+        with monkeypatch.context() as patch:
+            patch.setattr(urdf, "ORIGIN_NOISE", 0.0)    # nothing tidied: the origins as computed
+            raw = ET.fromstring(robot_urdf_text(calibration, root=root).split("?>", 1)[-1])
+        exact = {joint.get("name"): origin_of(joint) for joint in raw.findall("joint")}
+        noisy += [text for joint in raw.findall("joint") if joint.find("origin") is not None for key in ("xyz", "rpy")
+                  for text in joint.find("origin").get(key).split() if 0 < abs(float(text)) < 1e-13 or text == "-0.0"]
+        for joint in written.findall("joint"):
+            difference = origin_of(joint) - exact[joint.get("name")]
+            assert np.abs(difference[:3, 3]).max() < 1e-12 and np.abs(difference[:3, :3]).max() < 1e-12   # 1e-9 mm
+    assert noisy   # what was tidied: the computed origins do hold such noise
+    assert urdf.tidy_origins('<origin xyz="0 -0.0 1e-20" rpy="2.5e-18 0.5 -1.5e-12"/>') == \
+        '<origin xyz="0 0.0 0.0" rpy="0.0 0.5 -1.5e-12"/>'
