@@ -2,8 +2,8 @@
 
 :func:`validate` is what ``calibrate validate`` runs; it reads an output folder of
 ``calibrate arm`` (``calibration.json``) and returns a :class:`ValidationResult` (SI units, every
-key naming its unit) whose ``passed`` decides the exit status (0 pass, 1 fail; bad input raises
-:class:`ValidationInputError`, 2; a nominal that is another robot, :class:`WrongRobotError`, 2).
+key naming its unit) whose ``passed`` decides the exit status (0 pass, 3 fail; bad input raises
+:class:`ValidationInputError`, 1; a nominal that is another robot, :class:`WrongRobotError`, 2).
 
 A nominal is the wrong robot when its joint count or joint types differ, or when an identified
 ``a``, ``d`` or ``alpha`` differs from the calibrated one by more than :data:`WRONG_ROBOT_LENGTH`
@@ -47,7 +47,7 @@ WRONG_ROBOT_ANGLE = math.radians(10.0)
 
 
 class ValidationInputError(CalibrationError, ValueError):
-    """Input that ``calibrate validate`` cannot judge (exit status 2)."""
+    """Input that ``calibrate validate`` cannot judge (exit status 1, refused input)."""
 
 
 class WrongRobotError(ValidationInputError):

@@ -1,4 +1,4 @@
-"""The output folder of ``calibrate track`` (a contract: scripts read it; see the README).
+"""The output folder of ``calibrate track`` (a contract: scripts read it; see docs/tracking.md).
 
 - ``angles.csv``: a header, ``time`` (s), then per finger ``<finger>_theta1``, ``<finger>_theta1_std``,
   ... ``<finger>_theta4_std`` in degrees, one row per frame of the trial; a value the filter cannot
