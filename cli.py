@@ -386,7 +386,7 @@ def nominal(robot, root, tip, output, session, allow_outside, quiet):
               help="fused+refine: a rigid model only (no joint compliance under gravity, which is otherwise identified "
                    "where the nominal declares masses and the data support it).")
 @click.option("--allow-outside", is_flag=True,
-              help="Accept captures outside the session folder (one session at a time; docs/sessions.md, "Paths in session files").")
+              help="Accept captures outside the session folder (one session at a time; docs/sessions.md, 'Paths in session files').")
 @click.option("--spec", "spec_file", default=None, type=click.Path(exists=True, dir_okay=False),
               help="Tolerance spec (spec.toml): PASS/FAIL per criterion in the report; exit 3 on FAIL, 4 when a "
                    "criterion cannot be judged.")
@@ -485,7 +485,7 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
                    "the joint fit take --max-degree).")
 @click.option("--max-degree", type=click.IntRange(1, 9), default=5, show_default=True,
               help="Largest degree the cross-validation tries.")
-@click.option("--allow-outside", is_flag=True, help="Accept a capture outside the session folder (docs/sessions.md, "Paths in session files").")
+@click.option("--allow-outside", is_flag=True, help="Accept a capture outside the session folder (docs/sessions.md, 'Paths in session files').")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON document instead of text.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def hand(session, output, method, circle_fit, degree, max_degree, allow_outside, as_json, quiet):
@@ -624,7 +624,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
               help="Tolerance of angles: DH alpha, theta and beta, axis directions (degrees).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON (mm and degrees, keys name their units).")
 @click.option("--allow-outside", is_flag=True,
-              help="Accept held-out captures outside the --poses session's folder (docs/sessions.md, "Paths in session files").")
+              help="Accept held-out captures outside the --poses session's folder (docs/sessions.md, 'Paths in session files').")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors (the exit status says pass or fail).")
 def validate_command(out, against, poses, tol_mm, tol_deg, as_json, allow_outside, quiet):
     """Check a calibration (OUT of calibrate arm): exit 0 within tolerance, 3 outside it, 1 on input that cannot be
