@@ -4,8 +4,11 @@ An in-sample residual flatters a model with many parameters and few configuratio
 stops, a static-pose set's 37 postures): it is what the fit made small. Here the configurations are
 split into ``K`` folds (``K = min(10, configurations)``; with at most 10, leave-one-out); each fold
 is left out in turn, the session-wide least squares refitted on the rest from the calibrated
-solution (the outliers as the calibration left them, no assumption tests, joint compliance kept at
-its identified values) and the left-out configurations' tool marker predicted from their readings.
+solution (the outliers as the calibration left them, no assumption tests; the joint compliances and
+backlashes the calibration kept are refitted too, by Gauss-Newton over their values, so that the
+left-out configurations take no part in any number that predicts them: kept at their values fitted
+on every configuration, the TIAGo's 10-fold error read 1.83 mm instead of 2.26 mm) and the left-out
+configurations' tool marker predicted from their readings.
 The RMS of those 3D errors is the cross-validated TCP error, beside the in-sample one over the same
 samples. Only sessions whose every frame is pinned to its readings qualify (a sweep frame's angle
 without a reading is fitted from its own markers, so it cannot be predicted), and only stops and
@@ -88,6 +91,57 @@ def cross_validation_lines(cv) -> list[str]:
             f"{cv.rms * 1e3:.3f} mm, max {cv.maximum * 1e3:.3f} mm; in-sample {cv.in_sample_rms * 1e3:.3f} mm"]
 
 
+#: Gauss-Newton steps over the kept non-geometric terms in each fold at most, and the relative change that ends them
+TERM_STEPS, TERM_SETTLED = 6, 1e-4
+
+
+def kept_terms(compliance, configurations):
+    """The kept compliance and backlash terms as (regressors (F, T), values (T,), joints (T,)): joint j moves by
+    ``regressors[:, t] * values[t]`` for each term t of it (``c tau`` or ``b side / 2``)."""
+    from ..kinematics.gravity import gravity_torques, load_side
+
+    torques = gravity_torques(compliance.nominal, compliance.masses, configurations)
+    columns, values, joints = [], [], []
+    for j in compliance.kept:
+        columns.append(torques[:, j])
+        values.append(compliance.values[j])
+        joints.append(j)
+    for j in compliance.kept_backlash:
+        columns.append(load_side(torques[:, j]) / 2.0)
+        values.append(compliance.backlash[j])
+        joints.append(j)
+    return np.array(columns).T.reshape(len(configurations), -1), np.array(values, dtype=float), np.array(joints, int)
+
+
+def refit_terms(refit, frames, regressors, values, joints):
+    """``refit(frames)``'s refinement with the kept terms' ``values`` refitted beside it (Gauss-Newton, one refit
+    per term for the finite differences, each term's step deflecting its joint by 1e-4 rad at its largest
+    regressor): the refinement at the values found."""
+    n_terms = values.size
+
+    def run(v):
+        moved = frames.configurations.copy()
+        np.add.at(moved.T, joints, (regressors * v).T)
+        refinement = refit(replace(frames, configurations=moved))
+        return refinement, refinement.residual[refinement.used].ravel()
+
+    refinement, r0 = run(values)
+    steps = 1e-4 / np.maximum(np.abs(regressors).max(axis=0), 1e-12)
+    for _ in range(TERM_STEPS):
+        jacobian = np.empty((r0.size, n_terms))
+        for t in range(n_terms):
+            _, r = run(values + steps[t] * np.eye(n_terms)[t])
+            jacobian[:, t] = (r - r0) / steps[t]
+        delta = np.linalg.lstsq(jacobian, -r0, rcond=None)[0]
+        trial, r1 = run(values + delta)
+        if not r1 @ r1 < r0 @ r0:
+            break
+        values, refinement, r0 = values + delta, trial, r1
+        if np.all(np.abs(delta) <= TERM_SETTLED * np.maximum(np.abs(values), steps)):
+            break
+    return refinement
+
+
 def cross_validated(inputs, refinement, compliance, tcp):
     """The cross-validated TCP error of a session of stops or poses (:mod:`calibrate.arm.crossval`), or None."""
     from .refine import refine_arm
@@ -95,11 +149,19 @@ def cross_validated(inputs, refinement, compliance, tcp):
     if refinement is None or not tcp or tcp not in refinement.labels:
         return None
     frames = inputs["frames"]
-    if compliance is not None:
+    terms = None
+    if compliance is not None and (compliance.kept or compliance.kept_backlash):
+        terms = kept_terms(compliance, frames.configurations)
+    elif compliance is not None:
         frames = replace(frames, configurations=compliance.deflected(frames.configurations))
 
-    def refit(left_out):
-        return refine_arm(refinement.rows, refinement.base, inputs["fixed"], frames, inputs["marker_links"],
+    def fit(left_out, fold_frames):
+        return refine_arm(refinement.rows, refinement.base, inputs["fixed"], fold_frames, inputs["marker_links"],
                           dict(refinement.local), rejected=left_out, robust=False, assumptions=False)
+
+    def refit(left_out):
+        if terms is None:
+            return fit(left_out, frames)
+        return refit_terms(lambda moved: fit(left_out, moved), frames, *terms)
 
     return cross_validate(refit, frames, refinement.rejected, refinement.labels.index(tcp), tcp, refinement.residual)

@@ -627,3 +627,35 @@ def test_the_verdicts_structure_reasons_each_fire_and_stay_quiet_where_they_shou
                    sweep_fit_rms=0.2e-3).status == "suspect"
     assert _judged(tolerance=1.0, model_sigma=0.5e-3, model_rms=3e-3, sweep_fit_sigma=0.1e-3,
                    sweep_fit_rms=0.2e-3).status == "failed"              # failed is never tolerated away
+
+
+def test_the_cross_validation_refits_the_kept_terms_in_each_fold():
+    """crossval.refit_terms: Gauss-Newton over the kept terms' values around any refit, here a noise-free toy whose
+    observations are sin of the deflected joints (truth c = 0.3, b = -0.02 rad on joint 0, c = 0.1 on joint 1), from
+    values off by half: the values come back to 1e-8 and the refinement returned is the one at them."""
+    from dataclasses import dataclass
+    from types import SimpleNamespace
+
+    from calibrate.arm.crossval import refit_terms
+
+    @dataclass(frozen=True)
+    class Frames:
+        configurations: np.ndarray
+
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-1, 1, (40, 2))
+    regressors = np.c_[np.cos(q[:, 0]), np.sign(q[:, 0]) / 2, q[:, 1] ** 2]
+    joints = np.array([0, 0, 1])
+    truth = np.array([0.3, -0.02, 0.1])
+    moved_truth = q.copy()
+    np.add.at(moved_truth.T, joints, (regressors * truth).T)
+    observed = np.sin(moved_truth)
+
+    def refit(frames):
+        residual = np.zeros((len(q), 1, 3))
+        residual[:, 0, :2] = observed - np.sin(frames.configurations)
+        return SimpleNamespace(residual=residual, used=np.ones((len(q), 1), bool), at=frames.configurations)
+
+    refinement = refit_terms(refit, Frames(q), regressors, truth * 0.5, joints)
+    assert np.abs(refinement.residual).max() < 1e-8
+    assert np.allclose(refinement.at, moved_truth, atol=1e-8)

@@ -78,7 +78,8 @@ def test_tiago_training_below_base_registration_and_validation_reported(tiago):
     # FIGAROH's published full-model 3.07 mm (measured 3.01 mm; 3.73 mm rigid); the same session rigid:
     assert calibration.compliance is not None and calibration.compliance.kept == (2, 3, 6)
     assert validated_rms < 3.07e-3
-    # within the training day, 10-fold over its 37 postures: between the training residual and the other day's
+    # within the training day, 10-fold over its 37 postures, the compliances refitted in every fold (2.26 mm;
+    # 1.83 mm when they were kept at the values fitted on all 37): between the training residual and the other day's
     cv = calibration.cross_validation
     assert cv is not None and cv.configurations == 37 and cv.marker == "BL"
     assert trained_rms < cv.rms < validated_rms
