@@ -25,10 +25,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 NOT_RUN = re.compile(r"<!-- not run: (.+?) -->")
 EXITS = re.compile(r"#\s*exits (\d+)\b")
-#: documented status -> the status a command gave before the exit-code table of docs/commands.md
-#: was applied (outside tolerance and a failed verdict were 1); accepted, as an expected failure,
-#: only while `calibrate --help` does not print that table
-BEFORE_THE_TABLE = {3: 1}
 
 
 @dataclass(frozen=True)
@@ -99,11 +95,6 @@ def _calibrate_bin() -> Path:
     return Path(found).parent
 
 
-def _table_applied(env) -> bool:
-    text = subprocess.run(["calibrate", "--help"], capture_output=True, text=True, env=env, timeout=60).stdout
-    return "130" in text and "141" in text
-
-
 @pytest.mark.parametrize("block", [b for b in all_blocks() if not b.not_run], ids=lambda b: f"{b.page}:{b.line}")
 def test_the_block_runs_and_exits_as_documented(block, tmp_path):
     if any("../shared" in c for c, _ in block.commands) and not SHARED.is_dir():
@@ -113,19 +104,13 @@ def test_the_block_runs_and_exits_as_documented(block, tmp_path):
     if SHARED.is_dir():
         (tmp_path / "shared").symlink_to(SHARED)
     env = dict(os.environ, PATH=f"{_calibrate_bin()}{os.pathsep}{os.environ.get('PATH', '')}")
-    pending = []
     for command, expected in block.commands:
         done = subprocess.run(["bash", "-c", command], cwd=work, env=env, capture_output=True, text=True, timeout=600)
         if done.returncode == expected:
             continue
-        if BEFORE_THE_TABLE.get(expected) == done.returncode and not _table_applied(env):
-            pending.append(f"`{command}` exits {done.returncode}, documented {expected}")
-            continue
         tail = (done.stderr or done.stdout).strip().splitlines()[-5:]
         pytest.fail(f"{block.page}:{block.line}: `{command}` exited {done.returncode}, documented {expected}: "
                     + " | ".join(tail))
-    if pending:
-        pytest.xfail(f"{block.page}:{block.line}: " + "; ".join(pending) + ": the exit-code table is not applied yet")
 
 
 def test_a_command_that_exits_otherwise_than_documented_fails_its_block(tmp_path):
