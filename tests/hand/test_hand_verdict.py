@@ -1,0 +1,69 @@
+"""Every reason of the hand verdict at both sides of its named threshold (issue 26).
+
+One finger's figures at a time: its implied-over-consecutive-sample noise ratio (``RATIO_SUSPECT``,
+``RATIO_FAILED``) and its phalanx lengths against the adult (``PLAUSIBLE``) and the possible (``POSSIBLE``)
+ranges; the dorsum depths are in tests/hand/test_hand_faults.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from calibrate.hand.verdict import PLAUSIBLE, POSSIBLE, RATIO_FAILED, RATIO_SUSPECT, finger_ratio, judge_hand
+
+NOISE, SAMPLES, FRAMES = 0.3e-3, 3000, 500
+LENGTHS = np.array([0.045, 0.025, 0.02])
+
+
+def _rms(ratio):
+    """The residual RMS that gives this ratio for SAMPLES samples in FRAMES frames of four angles."""
+    return ratio * NOISE / math.sqrt(SAMPLES / (3 * SAMPLES - 4 * FRAMES))
+
+
+def _judge(ratio=1.0, lengths=LENGTHS):
+    return judge_hand([("index", _rms(ratio), SAMPLES, FRAMES, np.asarray(lengths))], NOISE)
+
+
+def test_the_ratio_counts_four_angles_per_frame():
+    assert finger_ratio(_rms(1.7), SAMPLES, FRAMES, NOISE) == pytest.approx(1.7, rel=1e-12)
+    assert finger_ratio(1e-3, 10, 10, NOISE) is None                    # no degrees of freedom left
+
+
+def test_the_noise_ratio_is_suspect_then_failed_just_beyond_its_limits():
+    assert _judge(0.98 * RATIO_SUSPECT).status == "ok"
+    suspect = _judge(1.02 * RATIO_SUSPECT)
+    assert suspect.status == "suspect"
+    assert suspect.reasons == (f"finger 'index': its markers leave {_rms(1.02 * RATIO_SUSPECT) * 1e3:.2f} mm RMS, "
+                               f"{1.02 * RATIO_SUSPECT:.1f} times what the marker noise (0.30 mm) allows",)
+    assert _judge(0.98 * RATIO_FAILED).status == "suspect"
+    failed = _judge(1.02 * RATIO_FAILED)
+    assert failed.status == "failed" and "are m1, m2, m3 in order from the knuckle" in failed.reasons[0]
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_a_phalanx_outside_the_adult_range_is_suspect_and_outside_the_possible_failed(k):
+    def with_length(length):
+        lengths = LENGTHS.copy()
+        lengths[k] = length
+        return _judge(lengths=lengths)
+
+    for inside in (1.02 * PLAUSIBLE[0], 0.98 * PLAUSIBLE[1]):
+        assert with_length(inside).status == "ok"
+    for outside in (0.98 * PLAUSIBLE[0], 1.02 * PLAUSIBLE[1]):
+        verdict = with_length(outside)
+        assert verdict.status == "suspect"
+        assert verdict.reasons == (f"finger 'index': a{k + 2} = {outside * 1e3:.1f} mm is outside the range of adult "
+                                   "phalanges (8-75 mm)",)
+    for impossible in (0.98 * POSSIBLE[0], 1.02 * POSSIBLE[1]):
+        verdict = with_length(impossible)
+        assert verdict.status == "failed" and f"a{k + 2} = {impossible * 1e3:.1f} mm cannot be a phalanx" in verdict.reasons[0]
+    assert with_length(1.02 * POSSIBLE[0]).status == "suspect"
+
+
+def test_extra_reasons_are_suspect_and_failed_ones_fail():
+    assert _judge().status == "ok"
+    assert judge_hand([], NOISE, extra=["a glove channel saturates"]).reasons == ("a glove channel saturates",)
+    assert judge_hand([], NOISE, failed=["the dorsum slipped"]).status == "failed"
