@@ -1,0 +1,282 @@
+"""Semantic mutants of the core modules, one at a time: does the suite see a defect a user would see? (issue 26)
+
+Each mutant is a small change a plausible mistake would make (a threshold loosened tenfold, a sign, a factor
+left out, a step of a derivative dropped), with the test files that reach the code. The tool copies the
+checkout's files (tracked and untracked, not ignored) into a scratch directory beside a link to ``../shared``
+(the third-party data the tests read), applies one mutant at a time there, runs its test files in one process
+(``-n 0 -x -q``, with a timeout) and prints a table: killed (a test failed), survived (every test passed) or
+timeout (counted as killed: a user would see a hang). The working tree is never touched.
+
+A mutant whose old text no longer occurs exactly once in its file is reported ``stale`` (the code moved: update
+the entry); a survivor argued equivalent carries its argument in ``equivalent`` and is listed apart.
+
+    python bench/mutants.py                 # all of them (about half an hour on one core)
+    python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
+    python bench/mutants.py --list
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    file: str               #: relative to the checkout
+    old: str                #: exact text, occurring once in the file
+    new: str
+    tests: tuple[str, ...]  #: test files that reach the code
+    description: str
+    equivalent: str = ""    #: why no user-visible behaviour changes, when it survives by design
+
+
+MUTANTS = (
+    # --- verdicts: thresholds loosened tenfold, reasons dropped -------------------------------------------------
+    Mutant("verdict-consistency-suspect", "calibrate/arm/verdict.py",
+           "CONSISTENCY_SUSPECT, CONSISTENCY_FAILED = 1.25, 3.0", "CONSISTENCY_SUSPECT, CONSISTENCY_FAILED = 2.9, 3.0",
+           ("tests/arm/test_verdict_reasons.py",), "the consistency suspect band alone loosened (1.25 -> 2.9)"),
+    Mutant("verdict-noise-ratio", "calibrate/arm/verdict.py",
+           "NOISE_SUSPECT, NOISE_FAILED = 3.0, 8.0", "NOISE_SUSPECT, NOISE_FAILED = 30.0, 80.0",
+           ("tests/arm/test_verdict_reasons.py",), "noise-ratio limits tenfold (markers wobbling 2 mm are ok)"),
+    Mutant("verdict-plausible", "calibrate/arm/verdict.py",
+           "PLAUSIBLE_LENGTH, PLAUSIBLE_ANGLE = 0.02, math.radians(5.0)",
+           "PLAUSIBLE_LENGTH, PLAUSIBLE_ANGLE = 0.2, math.radians(50.0)",
+           ("tests/arm/test_verdict_reasons.py",), "plausibility limits tenfold (a robot 22 mm off its nominal is ok)"),
+    Mutant("verdict-wrong-robot", "calibrate/arm/verdict.py",
+           "WRONG_LENGTH, WRONG_ANGLE = 0.1, math.radians(45.0)", "WRONG_LENGTH, WRONG_ANGLE = 1.0, math.radians(450.0)",
+           ("tests/arm/test_verdict_reasons.py",), "another-robot limits tenfold"),
+    Mutant("verdict-rejected-share", "calibrate/arm/verdict.py",
+           "REJECTED_SUSPECT = 0.02", "REJECTED_SUSPECT = 0.2",
+           ("tests/arm/test_verdict_reasons.py",), "share of samples left out before suspect tenfold"),
+    Mutant("verdict-marker-rejected", "calibrate/arm/verdict.py",
+           "        if seen and left_out > MARKER_REJECTED_FAILED * seen:",
+           "        if seen and left_out > 1.5 * seen:",
+           ("tests/arm/test_verdict_reasons.py",), "a marker the model contradicts never fails"),
+    Mutant("verdict-gross-model", "calibrate/arm/verdict.py",
+           "GROSS_MODEL_RMS = 2e-3", "GROSS_MODEL_RMS = 2e-2",
+           ("tests/arm/test_verdict_reasons.py",), "another-session limit (mm beyond the fit) tenfold"),
+    Mutant("verdict-coupled-theta", "calibrate/arm/verdict.py",
+           "elif key == \"theta\" and j in coupled and abs(delta) > PLAUSIBLE_ANGLE:",
+           "elif key == \"theta\" and j in coupled and abs(delta) > WRONG_ANGLE:",
+           ("tests/arm/test_verdict_reasons.py",), "a coupled joint's theta off the nominal is only suspect"),
+    Mutant("verdict-scale", "calibrate/arm/verdict.py",
+           "SCALE_COUNT, SCALE_LENGTH, SCALE_SUSPECT, SCALE_EXPLAINED = 4, 0.05, 0.005, 0.95",
+           "SCALE_COUNT, SCALE_LENGTH, SCALE_SUSPECT, SCALE_EXPLAINED = 4, 0.05, 0.05, 0.95",
+           ("tests/arm/test_verdict.py",), "a capture 2 % off in scale is not reported"),
+    Mutant("verdict-frame-moved", "calibrate/arm/verdict.py",
+           "FRAME_MOVED_MARKERS = 3", "FRAME_MOVED_MARKERS = 30",
+           ("tests/arm/test_verdict_reasons.py",), "a bumped camera is never named"),
+    Mutant("ends-suspect-sigmas", "calibrate/arm/ends.py",
+           "FLOOR_ANGLE, FLOOR_TRAVEL, SUSPECT_SIGMAS = math.radians(0.05), 5e-5, 5.0",
+           "FLOOR_ANGLE, FLOOR_TRAVEL, SUSPECT_SIGMAS = math.radians(0.5), 5e-4, 5.0",
+           ("tests/arm/test_ends.py",), "end-reading floors tenfold (an end 0.4 deg wrong is ok)"),
+    Mutant("ends-failed", "calibrate/arm/ends.py",
+           "FAILED_ANGLE, FAILED_TRAVEL, FAILED_SIGMAS = math.radians(1.0), 1e-3, 10.0",
+           "FAILED_ANGLE, FAILED_TRAVEL, FAILED_SIGMAS = math.radians(10.0), 1e-2, 10.0",
+           ("tests/arm/test_ends.py",), "end-reading failed limits tenfold (an end 2 deg wrong is suspect)"),
+    Mutant("extras-significant", "calibrate/arm/verdict.py",
+           "EXTRA_SIGNIFICANT = 3.0", "EXTRA_SIGNIFICANT = 30.0",
+           ("tests/arm/test_rounds.py",), "freed offsets and shifts are dropped from the verdict"),
+    Mutant("drift-floor", "calibrate/arm/drift.py",
+           "DRIFT_FLOOR = 1e-4", "DRIFT_FLOOR = 1e-3",
+           ("tests/arm/test_drift.py",), "a common drift below 1 mm is not named"),
+    Mutant("hand-ratio", "calibrate/hand/verdict.py",
+           "RATIO_SUSPECT, RATIO_FAILED = 1.5, 3.0", "RATIO_SUSPECT, RATIO_FAILED = 15.0, 30.0",
+           ("tests/hand/test_hand_verdict.py",), "hand noise-ratio limits tenfold"),
+    Mutant("hand-plausible", "calibrate/hand/verdict.py",
+           "PLAUSIBLE, POSSIBLE = (0.008, 0.075), (0.005, 0.15)", "PLAUSIBLE, POSSIBLE = (0.0008, 0.75), (0.005, 0.15)",
+           ("tests/hand/test_hand_verdict.py",), "adult phalanx range tenfold wider"),
+    Mutant("hand-depth-all", "calibrate/hand/verdict.py",
+           "            if len(outside) == len(fingers):", "            if len(outside) > len(fingers):",
+           ("tests/hand/test_hand_faults.py",), "dorsum labels exchanged is only suspect"),
+    Mutant("spike-threshold", "calibrate/estimation/robust.py",
+           "THRESHOLD = 5.54", "THRESHOLD = 55.4",
+           ("tests/estimation/test_swaps.py", "tests/arm/test_faults.py"),
+           "the spike and outlier threshold tenfold (fewer spikes reported)"),
+    # --- sigmas ----------------------------------------------------------------------------------------------
+    Mutant("refine-dof-3n", "calibrate/arm/refine.py",
+           "    dof = max(3 * n_samples - model.G - free_angles, 1)", "    dof = max(3 * n_samples, 1)",
+           ("tests/arm/test_uncertainty.py",), "the refinement's degrees of freedom taken as 3N (stds too small)"),
+    Mutant("refine-correlation", "calibrate/arm/refine.py",
+           "    variance = factor * cost / dof", "    variance = cost / dof",
+           ("tests/arm/test_uncertainty.py",), "the arm refinement without its serial-correlation factor"),
+    Mutant("hand-correlation", "calibrate/hand/fit.py",
+           "    variance = factor * cost / dof", "    variance = cost / dof",
+           ("tests/hand/test_hand.py",), "the hand fit without its serial-correlation factor (AR(1): stds 2.6x small)"),
+    Mutant("correlation-formula", "calibrate/estimation/noise.py",
+           "    return (1.0 + rho) / (1.0 - rho)", "    return 1.0 / (1.0 - rho)",
+           ("tests/estimation/test_noise.py", "tests/arm/test_uncertainty.py"),
+           "the AR(1) variance inflation as 1/(1 - rho)"),
+    Mutant("axis-flip-covariance", "calibrate/estimation/axis.py",
+           "        flip = np.diag([1.0, -1.0, -1.0, 1.0])", "        flip = np.diag([1.0, -1.0, 1.0, -1.0])",
+           ("tests/arm/test_uncertainty.py",),
+           "a reversed axis' covariance with a wrong sign map (--no-refine DH stds +64 %/-31 %)"),
+    # --- derivatives -----------------------------------------------------------------------------------------
+    Mutant("glove-slope-chain-rule", "calibrate/hand/sensors.py",
+           "np.polynomial.polynomial.polyder(coefficients)) / half",
+           "np.polynomial.polynomial.polyder(coefficients))",
+           ("tests/hand/test_hand_model.py",), "the glove curve's slope without its chain-rule factor"),
+    Mutant("jacobian-lever-sign", "calibrate/ik/jacobian.py",
+           "np.cross(directions, lever), directions)", "np.cross(lever, directions), directions)",
+           ("tests/ik/test_jacobian.py",), "the geometric Jacobian's linear rows with the lever crossed the wrong way"),
+    Mutant("geometric-circle-jacobian", "calibrate/estimation/circle.py",
+           "        return np.column_stack([-delta / distance[:, None], -np.ones(len(points))])",
+           "        return np.column_stack([delta / distance[:, None], -np.ones(len(points))])",
+           ("tests/estimation/test_circle.py",), "the geometric circle fit's Jacobian with the centre columns' sign wrong"),
+    # --- circle fits -----------------------------------------------------------------------------------------
+    Mutant("hyper-constraint-sign", "calibrate/estimation/circle.py",
+           "\"hyper\": 2 * taubin - pratt}", "\"hyper\": 2 * taubin + pratt}",
+           ("tests/estimation/test_circle.py",), "Hyper's constraint with the wrong sign"),
+    Mutant("taubin-z-mean", "calibrate/estimation/circle.py",
+           "taubin = np.array([[4 * z_mean, 0, 0, 0]", "taubin = np.array([[2 * z_mean, 0, 0, 0]",
+           ("tests/estimation/test_circle.py",), "Taubin's constraint with 2 z instead of 4 z"),
+    Mutant("kasa-centre", "calibrate/estimation/circle.py",
+           "    center = np.array([-d / 2, -e / 2])", "    center = np.array([-d / 2, e / 2])",
+           ("tests/estimation/test_circle.py",), "Kasa's centre y with the wrong sign"),
+    # --- readers and writers ---------------------------------------------------------------------------------
+    Mutant("c3d-unit-guess", "calibrate/io/c3d.py",
+           "            scales[i] = 1e-3 if magnitude > 10.0 else 1.0", "            scales[i] = 1e-3 if magnitude > 1e4 else 1.0",
+           ("tests/io/test_c3d_units.py",), "C3D without POINT:UNITS: millimetres guessed as metres"),
+    Mutant("table-writer-units", "calibrate/io/table.py",
+           "    to_length, to_angle = 1.0 / LENGTH_UNITS[length_unit], 1.0 / ANGLE_UNITS[angle_unit]",
+           "    to_length, to_angle = 1.0 / LENGTH_UNITS[length_unit], 1.0",
+           ("tests/io/test_table.py",), "the CSV writer leaves revolute readings in rad under a 'deg' declaration"),
+    Mutant("arm-text-table-deg", "calibrate/arm/outputs.py",
+           "            scale, digits = (180 / math.pi, 4) if angle else (1e3, 3)",
+           "            scale, digits = (1.0, 4) if angle else (1e3, 3)",
+           ("tests/arm/test_outputs.py",), "the summary's DH table prints angles in rad under 'deg'"),
+    Mutant("hand-json-lengths", "calibrate/hand/outputs.py",
+           "        \"dh\": {\"values\": _list(finger.lengths, 1e3), \"meas_unit\": \"mm\",",
+           "        \"dh\": {\"values\": _list(finger.lengths), \"meas_unit\": \"mm\",",
+           ("tests/hand/test_hand_cli.py",), "hand.json phalanx lengths in m labelled mm"),
+    # --- non-geometric terms ---------------------------------------------------------------------------------
+    Mutant("backlash-half", "calibrate/arm/compliance.py",
+           "            out = out + self.backlash * load_side(torques) / 2.0",
+           "            out = out + self.backlash * load_side(torques)",
+           ("tests/arm/test_compliance.py",), "the backlash's whole play instead of half on the loaded side"),
+    Mutant("backlash-candidates", "calibrate/arm/compliance.py",
+           "if (tau > 0.5 * MIN_TORQUE_SPAN).sum() >= 2 and (tau < -0.5 * MIN_TORQUE_SPAN).sum() >= 2]",
+           "if (tau > 0.5 * MIN_TORQUE_SPAN).sum() >= 2 or (tau < -0.5 * MIN_TORQUE_SPAN).sum() >= 2]",
+           ("tests/arm/test_compliance.py",), "backlash tested on joints whose load never changes side"),
+    Mutant("compliance-span", "calibrate/arm/compliance.py",
+           "MIN_TORQUE_SPAN = 1.0", "MIN_TORQUE_SPAN = 1e4",
+           ("tests/arm/test_compliance.py",), "no joint is a compliance candidate (torque span limit 10^4 N m)"),
+    Mutant("gravity-arm-sign", "calibrate/kinematics/gravity.py",
+           "        arms = centres[:, j:] - frame[:, None, :3, 3]", "        arms = frame[:, None, :3, 3] - centres[:, j:]",
+           ("tests/arm/test_compliance.py",), "gravity torques of the wrong sign (arms reversed)"),
+    Mutant("gravity-payload-centre", "calibrate/kinematics/gravity.py",
+           "            centres[-1] = (masses[-1] * centres[-1] + mass * np.asarray(centre, dtype=float)) / total",
+           "            centres[-1] = (centres[-1] + np.asarray(centre, dtype=float)) / 2",
+           ("tests/arm/test_compliance.py",), "a payload's centre averaged unweighted with the last link's"),
+)
+
+
+def _files() -> list[str]:
+    out = subprocess.run(["git", "-C", str(REPO), "ls-files", "-co", "--exclude-standard", "-z"],
+                         capture_output=True, check=True).stdout.decode()
+    return [name for name in out.split("\0") if name and not name.startswith("bench/results")]
+
+
+def scratch_copy(root: Path) -> Path:
+    """The checkout's files under ``root``/repo, and ``root``/shared linking to the real ../shared."""
+    copy = root / "repo"
+    for name in _files():
+        source = REPO / name
+        if source.is_file():
+            target = copy / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target)
+    shared = REPO.parent / "shared"
+    if shared.exists():
+        (root / "shared").symlink_to(shared)
+    return copy
+
+
+def _environment(copy: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(copy) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               PYTHONDONTWRITEBYTECODE="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    found = subprocess.run([sys.executable, "-c", "import calibrate; print(calibrate.__file__)"], cwd=copy, env=env,
+                           capture_output=True, text=True, check=True).stdout.strip()
+    if not Path(found).resolve().is_relative_to(copy.resolve()):
+        raise SystemExit(f"the scratch copy's tests would import calibrate from {found}, not from the copy")
+    return env
+
+
+def run(mutant: Mutant, copy: Path, env: dict, timeout: float) -> tuple[str, float, str]:
+    """(killed / survived / timeout / stale, seconds, the first failing test or the last output line)."""
+    path = copy / mutant.file
+    original = path.read_text(encoding="utf-8")
+    if original.count(mutant.old) != 1:
+        return "stale", 0.0, f"old text occurs {original.count(mutant.old)} times in {mutant.file}"
+    path.write_text(original.replace(mutant.old, mutant.new), encoding="utf-8")
+    start = time.perf_counter()
+    try:
+        done = subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-x", "-q", "-p", "no:cacheprovider",
+                               *mutant.tests], cwd=copy, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.perf_counter() - start, ""
+    finally:
+        path.write_text(original, encoding="utf-8")
+    seconds = time.perf_counter() - start
+    lines = [line for line in done.stdout.splitlines() if line.strip()]
+    failed = next((line for line in lines if line.startswith(("FAILED", "ERROR"))), lines[-1] if lines else "")
+    if done.returncode == 0:
+        return "survived", seconds, failed
+    if done.returncode in (1, 2):           # a test failed, or the mutated code broke the collection
+        return "killed", seconds, failed
+    return "error", seconds, failed         # a usage error or no test collected: the entry's test files are wrong
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this mutant (repeatable)")
+    parser.add_argument("--list", action="store_true", help="list the mutants and exit")
+    parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
+    args = parser.parse_args(argv)
+    names = {m.name for m in MUTANTS}
+    if len(names) != len(MUTANTS):
+        raise SystemExit("two mutants share a name")
+    unknown = set(args.only) - names
+    if unknown:
+        raise SystemExit(f"no mutant named {', '.join(sorted(unknown))}")
+    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+    if args.list:
+        for m in chosen:
+            count = (REPO / m.file).read_text(encoding="utf-8").count(m.old)
+            print(f"{m.name:28s} {'ok   ' if count == 1 else 'STALE'} {m.file:36s} {m.description}")
+        return 0
+    results = []
+    with tempfile.TemporaryDirectory(prefix="mutants-") as root:
+        copy = scratch_copy(Path(root))
+        env = _environment(copy)
+        for m in chosen:
+            outcome, seconds, detail = run(m, copy, env, args.timeout)
+            results.append((m, outcome))
+            print(f"{m.name:28s} {outcome:9s} {seconds:6.1f} s  {detail[:110]}", flush=True)
+    killed = sum(outcome in ("killed", "timeout") for _, outcome in results)
+    judged = [(m, o) for m, o in results if o not in ("stale", "error")]
+    equivalent = [m for m, o in judged if o == "survived" and m.equivalent]
+    print(f"\n{killed} killed of {len(judged)} ({100 * killed / max(len(judged), 1):.0f} %); "
+          f"{len(equivalent)} survivors argued equivalent; "
+          f"{sum(o == 'stale' for _, o in results)} stale, {sum(o == 'error' for _, o in results)} errors")
+    for m, outcome in results:
+        if outcome == "survived":
+            print(f"  survived {m.name}: {m.description}" + (f"\n    equivalent: {m.equivalent}" if m.equivalent else ""))
+        elif outcome in ("stale", "error"):
+            print(f"  {outcome} {m.name}")
+    return 0 if all(o in ("killed", "timeout") or (o == "survived" and m.equivalent) for m, o in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
