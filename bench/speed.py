@@ -356,6 +356,15 @@ def main(argv=None) -> int:
     print(f"{'stage':<64}{'wall s':>9}{'cpu s':>9}")
     for name, (wall, cpu) in results["stages"].items():
         print(f"{name:<64}{wall:>9.3f}{'' if cpu is None else f'{cpu:9.3f}'}")
+    parts = [wall for name, (wall, _) in results["stages"].items() if name in dict(_MARKS)]
+    whole = next(wall for name, (wall, _) in results["stages"].items() if name.startswith("calibration, all stages (captures"))
+    results["stages_partition"] = sum(parts) / whole if whole > 0 else None
+    # the stage rows partition the calibration (each timed from its own start to the next one's): their medians sum
+    # to the median whole within a few % on a quiet machine; a timing check, so here and not in the test suite
+    if results["stages_partition"] is not None:
+        share = results["stages_partition"]
+        print(f"the stage rows sum to {100 * share:.1f} % of the whole calibration"
+              + ("" if abs(share - 1.0) < 0.05 else " (more than 5 % off: the machine was busy, or a stage is untimed)"))
     t = results["targets"]
     print(f"whole command / warm read: {t['whole_over_read']:.1f} (target <= 6: {'met' if t['whole_met'] else 'not met'}); "
           f"computation / warm read: {t['compute_over_read']:.1f} (target <= 3: {'met' if t['compute_met'] else 'not met'})")

@@ -123,6 +123,8 @@ def test_swaps_with_occlusions_on_other_robots_keep_the_calibration(tmp_path, ro
                 continue
             assert bad.verdict.status != "failed", (robot, seed, method, bad.verdict.reasons)
             errors[method].append((tcp_rms(sim, clean, count=300), tcp_rms(sim, bad, count=300)))
+    # the default judged every session, the thesis method at least one (no vacuous pass over empty lists)
+    assert len(errors["fused"]) == 2 and errors["thesis"], (robot, errors)
     assert all(bad < 1.6 * clean for clean, bad in errors["fused"]), errors
     assert all(bad < 3.0 * clean for clean, bad in errors["thesis"]), errors       # measured: at most 2.3 times
 

@@ -67,6 +67,10 @@ def test_the_consistency_is_suspect_just_above_its_limit_and_quiet_just_below(me
     assert consistent(1.02 * CONSISTENCY_FAILED, rms=0.98 * GROSS_MODEL_RMS).status == "suspect"
     below = consistent(0.98 * CONSISTENCY_FAILED, rms=1.02 * GROSS_MODEL_RMS)
     assert below.status == "suspect" and "describe one robot" not in below.reasons[0]
+    # what a user sees, whatever the constants: a model twice the sweep fit's noise is suspect; a tracker CPA with
+    # home mistyped by 1 deg (the model 5 mm RMS off, ten times its sweep fit's noise) is another session
+    assert consistent(2.0).status == "suspect"
+    assert "the sweeps do not describe one robot" in consistent(10.0, rms=5e-3).reasons[0]
 
 
 def test_the_worst_marker_is_named_only_beyond_its_share(melfa):
@@ -92,6 +96,8 @@ def test_the_rigid_rotation_noise_ratio_at_both_of_its_limits(melfa):
     assert ratio(0.98 * NOISE_FAILED).status == "suspect"
     failed = ratio(1.02 * NOISE_FAILED)
     assert failed.status == "failed" and "the markers do not turn rigidly about one axis" in failed.reasons[0]
+    # whatever the constants: markers wobbling 0.5 mm on their links over 0.1 mm of noise are suspect, 2 mm failed
+    assert ratio(5.0).status == "suspect" and ratio(20.0).status == "failed"
 
 
 def test_samples_left_out_beyond_their_share_are_suspect(melfa):

@@ -73,3 +73,56 @@ def test_fit_circle_refuses_too_few_or_collinear_points():
             fit_circle(line, method)
     with pytest.raises(ValueError, match="unknown circle fit"):
         fit_circle(_arc([0, 0], 1, 90), "best")
+
+
+def _chernov_svd(points, method):
+    """Chernov's published SVD algorithms (HyperSVD, PrattSVD, TaubinSVD; "Circular and linear regression",
+    2010, and his MATLAB files), written here independently of calibrate.estimation.circle: centre and radius."""
+    centroid = points.mean(axis=0)
+    x, y = (points - centroid).T
+    z = x * x + y * y
+    if method == "taubin":
+        z_mean = z.mean()
+        _, _, vt = np.linalg.svd(np.column_stack([(z - z_mean) / (2 * np.sqrt(z_mean)), x, y]), full_matrices=False)
+        a = vt[-1].copy()
+        a[0] /= 2 * np.sqrt(z_mean)
+        a = np.append(a, -z_mean * a[0])
+    else:
+        design = np.column_stack([z, x, y, np.ones_like(z)])
+        _, s, vt = np.linalg.svd(design, full_matrices=False)
+        v = vt.T
+        r = design.mean(axis=0)
+        n = (np.array([[8 * r[0], 4 * r[1], 4 * r[2], 2], [4 * r[1], 1, 0, 0], [4 * r[2], 0, 1, 0], [2, 0, 0, 0]])
+             if method == "hyper" else
+             np.array([[0, 0, 0, -2], [0, 1, 0, 0], [0, 0, 1, 0], [-2, 0, 0, 0]], dtype=float))
+        w = v @ np.diag(s) @ v.T
+        eigenvalues, vectors = np.linalg.eig(w @ np.linalg.inv(n) @ w)
+        order = np.argsort(np.real(eigenvalues))
+        a = np.linalg.solve(w, np.real(vectors[:, order[1]]))   # the smallest positive one (N has one negative)
+    centre = -a[1:3] / a[0] / 2 + centroid
+    return centre, np.sqrt(a[1] ** 2 + a[2] ** 2 - 4 * a[0] * a[3]) / abs(a[0]) / 2
+
+
+@pytest.mark.parametrize("method", ["hyper", "pratt", "taubin"])
+def test_the_algebraic_fits_equal_chernovs_svd_algorithms_on_a_noisy_short_arc(method):
+    """A reference value from an independent computation: on a noisy 30 deg arc (where the fits differ from one
+    another by about 0.1 mm) each algebraic fit equals Chernov's SVD algorithm for it to rounding."""
+    rng = np.random.default_rng(11)
+    points = _arc([0.2, -0.1], 0.15, 30.0, n=60) + rng.normal(0, 2e-3, (60, 2))
+    centre, radius = _chernov_svd(points, method)
+    fit = fit_circle(points, method)
+    assert np.abs(fit.center - centre).max() < 1e-9 and abs(fit.radius - radius) < 1e-9
+    others = [fit_circle(points, m) for m in ("hyper", "pratt", "taubin", "kasa") if m != method]
+    assert min(abs(other.radius - radius) for other in others) > 1e-5      # the check can tell the fits apart
+
+
+def test_the_geometric_fit_equals_a_plain_least_squares_solution():
+    """Orthogonal distances minimised by scipy from a far start with numerical derivatives: the same circle."""
+    import scipy.optimize
+
+    rng = np.random.default_rng(5)
+    points = _arc([0.2, -0.1], 0.15, 50.0, n=80) + rng.normal(0, 2e-3, (80, 2))
+    reference = scipy.optimize.least_squares(lambda p: np.hypot(*(points - p[:2]).T) - p[2], [0.25, -0.05, 0.1],
+                                             xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    fit = fit_circle(points, "geometric")
+    assert np.abs(fit.center - reference[:2]).max() < 1e-8 and abs(fit.radius - reference[2]) < 1e-8

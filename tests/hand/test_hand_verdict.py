@@ -41,6 +41,8 @@ def test_the_noise_ratio_is_suspect_then_failed_just_beyond_its_limits():
     assert _judge(0.98 * RATIO_FAILED).status == "suspect"
     failed = _judge(1.02 * RATIO_FAILED)
     assert failed.status == "failed" and "are m1, m2, m3 in order from the knuckle" in failed.reasons[0]
+    # whatever the constants: twice the noise is suspect, five times failed
+    assert _judge(2.0).status == "suspect" and _judge(5.0).status == "failed"
 
 
 @pytest.mark.parametrize("k", [0, 1, 2])
@@ -61,6 +63,9 @@ def test_a_phalanx_outside_the_adult_range_is_suspect_and_outside_the_possible_f
         verdict = with_length(impossible)
         assert verdict.status == "failed" and f"a{k + 2} = {impossible * 1e3:.1f} mm cannot be a phalanx" in verdict.reasons[0]
     assert with_length(1.02 * POSSIBLE[0]).status == "suspect"
+    # whatever the constants: a 6 mm or a 100 mm phalanx is no adult's, a 3 mm or a 20 cm one no phalanx at all
+    assert with_length(0.006).status == with_length(0.1).status == "suspect"
+    assert with_length(0.003).status == with_length(0.2).status == "failed"
 
 
 def test_extra_reasons_are_suspect_and_failed_ones_fail():
