@@ -97,6 +97,26 @@ def test_dh_csv_rows_line_up_with_the_nominal(calibrated):
     assert "### Nominal" in text and "### Calibrated minus nominal" in text and "Gauge:" in text
 
 
+def test_the_summary_table_shows_the_calibrated_rows_in_mm_and_deg(calibrated):
+    """Each row of the terminal summary's table holds the calibrated a and d in mm and alpha and theta in degrees
+    (and their differences from the nominal), as its header says."""
+    import math
+
+    from calibrate.arm.outputs import summary_lines
+
+    _, calibration, _ = calibrated
+    lines = summary_lines(calibration, ascii=True)
+    for k, (row, ref) in enumerate(zip(calibration.rows, calibration.nominal_rows)):
+        line = next(line for line in lines if line.strip().startswith(f"{k + 1} {row.name}"))
+        cells = line.split()
+        for key in ("a", "d"):
+            assert any(cell.startswith(f"{getattr(row, key) * 1e3:.3f}") for cell in cells), (key, line)
+        for key in ("alpha", "theta"):
+            assert any(cell.startswith(f"{math.degrees(getattr(row, key)):.4f}") for cell in cells), (key, line)
+            wrapped = (getattr(row, key) - getattr(ref, key) + math.pi) % (2 * math.pi) - math.pi
+            assert f"{math.degrees(wrapped):.4f}" in cells, (key, line)
+
+
 def test_calibrate_arm_command_on_the_shipped_sample(tmp_path):
     # exactly as a user on a Windows console or a cp1252 CI log runs it: the summary falls back to ASCII
     environment = dict(os.environ, PYTHONIOENCODING="cp1252")

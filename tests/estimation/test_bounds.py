@@ -80,6 +80,25 @@ def test_fused_fit_reaches_the_line_bound_and_reports_its_covariance_with_the_ri
         np.testing.assert_allclose(correlation(mean)[strong], correlation(bound)[strong], atol=0.05, err_msg=str(sense))
 
 
+def test_one_sweep_fitted_in_either_sense_reports_one_line_covariance():
+    """The same paths with the readings' sense reversed: the fit reverses its direction and basis, and its covariance
+    in a common basis (offset-tilt terms at 0.3 m from the markers, where they are large, included) is the same to
+    rounding: a wrong sign map of the reversed parameters changes those terms (and the DH stds of --no-refine)."""
+    angles = np.radians(np.linspace(0.0, 100.0, 60))
+    paths = _sweep(angles, np.random.default_rng(2), 1e-3)
+    _, _, basis = line_bound(AXIS_POINT, AXIS, MARKERS, angles, np.ones((60, 2), bool), 1e-3)
+    move = np.eye(4)
+    move[0, 2] = move[1, 3] = 0.3
+    covariances = []
+    for sense in (1.0, -1.0):
+        fit = fit_axis_fused(0, "revolute", paths, ("a", "b"), 0.0, sense * float(angles[-1]))
+        assert fit.direction @ AXIS * sense > 0
+        covariances.append(move @ _in_bound_coordinates(fit, basis) @ move.T)
+    forward, reverse = covariances
+    assert np.abs(forward[:2, 2:]).max() > 0.3 * np.sqrt(np.diag(forward)[:2].max() * np.diag(forward)[2:].max())
+    np.testing.assert_allclose(reverse, forward, rtol=1e-6, atol=1e-9 * np.abs(forward).max())
+
+
 def test_line_bound_shrinks_as_the_square_root_of_the_samples():
     angles = np.radians(np.linspace(0.0, 90.0, 100))
     _, few, _ = line_bound(AXIS_POINT, AXIS, MARKERS, angles, np.ones((100, 2), bool), 1e-3)

@@ -138,7 +138,10 @@ def test_layout_defaults_follow_the_session_and_the_names():
     assert math.isclose(layout.scale(0), math.pi / 180) and layout.scale(2) == 1e-3
 
 
-def test_table_text_writes_what_read_table_reads_back(tmp_path):
+@pytest.mark.parametrize("length_unit,angle_unit", [("m", "rad"), ("mm", "deg")])
+def test_table_text_writes_what_read_table_reads_back(tmp_path, length_unit, angle_unit):
+    """In SI exactly (repr round-trips floats); in mm and deg to rounding (a reading left in rad under a 'deg'
+    declaration would come back 57 times too small)."""
     from calibrate.io.capture import AnalogChannel, Capture
     from calibrate.io.table import table_text
 
@@ -151,16 +154,17 @@ def test_table_text_writes_what_read_table_reads_back(tmp_path):
         analogs = tuple(AnalogChannel(name=f"q{k + 1}", unit="rad" if KINDS[k] == "revolute" else "m", rate=1.0,
                                       samples=q[:, k]) for k in range(3))
         captures[joint] = Capture(labels=("R1", "R2"), positions=positions, rate=1.0, analogs=analogs, stops=True)
-    text, declaration = table_text(captures, kinds=KINDS, length_unit="m", angle_unit="rad")
+    text, declaration = table_text(captures, kinds=KINDS, length_unit=length_unit, angle_unit=angle_unit)
     (tmp_path / "cpa.csv").write_text(text)
     layout = layout_from_toml("cpa", declaration, where="t", kinds=KINDS, joint_names=NAMES, length_unit="mm",
                               angle_unit="deg", error=SessionError)
     for joint, capture in captures.items():
         back = read_table(TableSource(tmp_path / "cpa.csv", layout, select=str(joint)))
         assert back.stops and back.labels == ("R1", "R2")
-        np.testing.assert_array_equal(back.positions, capture.positions)  # repr round-trips floats exactly
+        np.testing.assert_allclose(back.positions, capture.positions, rtol=0 if length_unit == "m" else 1e-14)
         for k in range(3):
-            np.testing.assert_array_equal(back.analog(f"q{k + 1}").samples, capture.analog(f"q{k + 1}").samples)
+            np.testing.assert_allclose(back.analog(f"q{k + 1}").samples, capture.analog(f"q{k + 1}").samples,
+                                       rtol=0 if angle_unit == "rad" else 1e-14)
 
 
 def test_rows_whose_sweep_column_names_no_sweep_are_said(tmp_path):
