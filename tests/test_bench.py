@@ -110,3 +110,22 @@ def test_silent_scenarios_run_and_are_judged():
     assert all(row["status"] in ("ok", "suspect", "failed", "refused") for row in rows)
     assert all(row["status"] == "ok" for row in fused if row["clean"])
     assert not any(row["silent"] for row in fused), [row["scenario"] for row in fused if row["silent"]]
+
+
+def test_mutants_are_current_and_one_is_killed_in_a_scratch_copy(capsys):
+    """bench/mutants.py: every mutant's text occurs once in its file and its test files exist (a change to the code
+    shows here, so the list is kept up to date); one mutant runs end to end in a scratch copy, and the working tree
+    is left as it was."""
+    from pathlib import Path
+
+    mutants = load_bench("mutants")
+    root = Path(mutants.REPO)
+    assert len(mutants.MUTANTS) >= 30
+    for m in mutants.MUTANTS:
+        assert (root / m.file).read_text(encoding="utf-8").count(m.old) == 1, m.name
+        assert m.old != m.new and all((root / test).is_file() for test in m.tests), m.name
+    before = (root / "calibrate/estimation/circle.py").read_text(encoding="utf-8")
+    assert mutants.main(["--only", "kasa-centre"]) == 0
+    printed = capsys.readouterr().out
+    assert "kasa-centre" in printed and "killed" in printed and "1 killed of 1 (100 %)" in printed
+    assert (root / "calibrate/estimation/circle.py").read_text(encoding="utf-8") == before

@@ -93,6 +93,23 @@ def test_the_bar_reading_is_exact_without_noise_and_the_common_scale_too():
         measure_scale(ScaleBar(markers=("A", "C"), length=0.5, std=1e-5), {"c.c3d": capture})
 
 
+def test_captures_are_one_scale_within_the_spread_limit_and_two_beyond_it():
+    """Noise-free bars (their sigmas alone would call any difference significant): captures whose lengths differ by
+    less than SCALE_SPREAD of the bar are one scale, beyond it not; whatever the constant, 0.2 % (1 mm over the
+    500 mm bar, 8 mm at a UR5's tool) is two scales and 0.02 % one."""
+    from calibrate.arm.scale import SCALE_SPREAD
+
+    def reading(share):
+        captures = {}
+        for name, length in (("a.c3d", 0.5), ("b.c3d", 0.5 * (1 + share))):
+            ends = np.stack([np.zeros((30, 3)), np.tile([length, 0.0, 0.0], (30, 1))], axis=1)
+            captures[name] = Capture(labels=("A", "B"), positions=ends, rate=100.0)
+        return measure_scale(ScaleBar(markers=("A", "B"), length=0.5, std=1e-5), captures)
+
+    assert reading(0.98 * SCALE_SPREAD).consistent and not reading(1.02 * SCALE_SPREAD).consistent
+    assert reading(2e-4).consistent and not reading(2e-3).consistent
+
+
 @pytest.mark.parametrize("entry, message", [
     ('markers = ["BAR1"]\nlength_mm = 500.0\nstd_mm = 0.01', "expected the labels of two different markers"),
     ('markers = ["BAR1", "BAR1"]\nlength_mm = 500.0\nstd_mm = 0.01', "expected the labels of two different markers"),

@@ -65,3 +65,19 @@ def test_an_exchange_never_seen_back_is_reported_open_and_not_repaired():
     assert swaps == [Swap(0, 1, 300, 399, closed=False)]
     repaired, _ = repair_swaps(positions, NOISE)
     assert np.array_equal(repaired, positions, equal_nan=True)
+
+
+def test_a_swap_is_exchanged_back_before_spikes_are_judged():
+    """Cleaning (calibrate.estimation.cleaning.clean): a spike recorded under the swapped label belongs to the other
+    marker; judged on the paths as recorded, the spike would stay in that marker's path and a good sample of the
+    first marker would be left out in its place."""
+    from calibrate.estimation.cleaning import clean
+
+    positions = _swapped(_paths(np.random.default_rng(4)), 100, 159)
+    positions[130, 0] += [0.05, 0.0, 0.0]          # recorded as 'm', physically the still marker 's' (swapped)
+    positions[300, 0] += [0.05, 0.0, 0.0]          # after the swap: 'm' itself
+    repaired, note = clean(positions, ("m", "s"))
+    assert note.swaps == (("m", "s", 100, 159),)
+    assert {label: frames.tolist() for label, frames in sorted(note.spikes.items())} == {"m": [300], "s": [130]}
+    left_out = ~np.isfinite(repaired).all(axis=2)
+    assert np.flatnonzero(left_out[:, 0]).tolist() == [300] and np.flatnonzero(left_out[:, 1]).tolist() == [130]
