@@ -198,6 +198,22 @@ MUTANTS = (
            "        \"dh\": {\"values\": _list(finger.lengths, 1e3), \"meas_unit\": \"mm\",",
            "        \"dh\": {\"values\": _list(finger.lengths), \"meas_unit\": \"mm\",",
            ("tests/hand/test_hand_cli.py",), "hand.json phalanx lengths in m labelled mm"),
+    Mutant("c3d-negative-residual", "calibrate/io/c3d.py",
+           "    flagged = ~np.isfinite(xyz).all(axis=2) | (residuals < 0)",
+           "    flagged = ~np.isfinite(xyz).all(axis=2)",
+           ("tests/io/test_c3d_units.py", "tests/io/test_capture.py"),
+           "C3D samples flagged invalid by a negative residual read as positions",
+           equivalent="ezc3d (the only C3D backend, calibrate/io/c3d.py) already returns NaN coordinates for every "
+                      "sample with a negative residual (checked with ezc3d 1.7.2 on a tests/c3d_bytes.py file), so the "
+                      "reader's own test is a second guard; tests/io/test_c3d_units.py asserts the behaviour"),
+    Mutant("table-reader-scale", "calibrate/io/table.py",
+           "        return self.angle_scale if self.kinds[joint] == \"revolute\" else self.length_scale",
+           "        return self.length_scale if self.kinds[joint] == \"revolute\" else self.angle_scale",
+           ("tests/io/test_table.py",), "a table's revolute readings scaled as lengths"),
+    Mutant("urdf-writer-rpy", "calibrate/io/urdf.py",
+           "rpy_from_matrix(pose[:3, :3])))", "rpy_from_matrix(pose[:3, :3].T)))",
+           ("tests/kinematics/test_urdf_chain.py", "tests/arm/test_urdf_structure.py"),
+           "URDF origins written with the inverse rotation"),
     # --- non-geometric terms ---------------------------------------------------------------------------------
     Mutant("backlash-half", "calibrate/arm/compliance.py",
            "            out = out + self.backlash * load_side(torques) / 2.0",

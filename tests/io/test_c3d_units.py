@@ -158,3 +158,19 @@ def test_inspect_shows_control_characters_of_labels_visibly(tmp_path):
     result = CliRunner().invoke(cli.main, ["inspect", str(path)])
     assert result.exit_code == 0, result.output
     assert "\x1b" not in result.stdout and r"A\x1b[2J" in result.stdout
+
+
+@pytest.mark.parametrize("storage", ["float", "integer"])
+def test_read_c3d_takes_a_negative_residual_for_a_missing_sample_whatever_its_coordinates(tmp_path, storage):
+    """A writer that leaves the last coordinates in an invalid sample flags it by a negative residual (C3D
+    specification): read as missing, not as a position (a sample at a stale place would pull every fit)."""
+    points = _points()
+    residuals = np.zeros(points.shape[:2])
+    residuals[5:9, 1] = -1.0
+    c = _read(tmp_path, c3d_bytes(points, residuals=residuals, storage=storage))
+    missing = ~np.isfinite(c.positions).all(axis=2)
+    assert np.array_equal(missing, residuals < 0)
+    if storage == "integer":          # scaled integers of 0.1 mm
+        np.testing.assert_allclose(c.positions[~missing], points[~missing] * 1e-3, rtol=0, atol=0.06e-3)
+    else:
+        np.testing.assert_allclose(c.positions[~missing], points[~missing] * 1e-3, rtol=1e-6)
