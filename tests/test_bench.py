@@ -94,8 +94,11 @@ def test_c3d_reader_quick_prints_scaling_and_fuzzing(tmp_path, capsys):
     results = json.loads((tmp_path / "c3d.json").read_text())
     assert [row["frames"] for row in results["scaling"]] == [1000, 10000, 70001]
     assert all(row["read_s"] < row["time_limit_s"] for row in results["scaling"])
-    if "fuzz" in results:  # ../shared present
+    # the fuzzing needs the shared C3D files: with them (CI) it must have run, not been dropped silently
+    if (bench.REPO.parent / "shared" / "c3d" / "SOURCES.md").is_file():
         assert results["fuzz"]["defects"] == 0 and results["fuzz"]["read"] + results["fuzz"]["refused"] == 10
+    else:
+        assert "fuzz" not in results and "(no fuzzing:" in printed
 
 
 def test_silent_scenarios_run_and_are_judged():
