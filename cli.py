@@ -21,6 +21,7 @@ import click
 
 from calibrate.errors import (EXIT_CLOSED_PIPE, EXIT_DONE, EXIT_INTERRUPTED, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED,
                              EXIT_REFUSED, EXIT_STATUSES, worst_exit)
+from calibrate.version import __version__
 
 #: ASCII spellings of the symbols the summaries use
 _ASCII = str.maketrans({"Δ": "d", "±": "+-", "°": " deg", "²": "^2", "→": "->", "—": "-", "–": "-", "≤": "<=",
@@ -112,7 +113,7 @@ def _exit_table() -> str:
 
 
 @click.group(cls=_LibraryErrors, epilog=_exit_table(), context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="calibrate")
+@click.version_option(version=__version__, prog_name="calibrate")   # not looked up by distribution name
 def main() -> None:
     """Calibrate robot arms and human hands from motion-capture recordings."""
 

@@ -6,6 +6,7 @@ as a user's ``pip install .`` does); skips with pip's reason when that build can
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -15,10 +16,18 @@ import pytest
 from conftest import REPO
 
 
+#: what a build of the checkout must not see or leave behind (setuptools writes build/ and *.egg-info into the
+#: source tree it builds: a second egg-info beside the checkout's makes `calibrate` two distributions)
+_NOT_SOURCES = shutil.ignore_patterns(".git", ".venv", ".ci-venv", "build", "*.egg-info", "__pycache__", "out",
+                                      ".pytest_cache", "*.whl")
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
     out = tmp_path_factory.mktemp("wheel")
-    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(REPO)],
+    source = out / "source"
+    shutil.copytree(REPO, source, ignore=_NOT_SOURCES, symlinks=True)
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(source)],
                            capture_output=True, text=True, timeout=300)
     files = sorted(out.glob("*.whl"))
     if built.returncode != 0 or not files:
