@@ -98,8 +98,8 @@ def test_dh_csv_rows_line_up_with_the_nominal(calibrated):
 
 
 def test_the_summary_table_shows_the_calibrated_rows_in_mm_and_deg(calibrated):
-    """Each row of the terminal summary's table holds the calibrated a and d in mm and alpha and theta in degrees
-    (and their differences from the nominal), as its header says."""
+    """The terminal summary's first table holds, per joint, the calibrated a and d in mm and alpha and theta in
+    degrees, the second (beside the joint's name) their differences from the nominal, as the headers say."""
     import math
 
     from calibrate.arm.outputs import summary_lines
@@ -107,14 +107,18 @@ def test_the_summary_table_shows_the_calibrated_rows_in_mm_and_deg(calibrated):
     _, calibration, _ = calibrated
     lines = summary_lines(calibration, ascii=True)
     for k, (row, ref) in enumerate(zip(calibration.rows, calibration.nominal_rows)):
-        line = next(line for line in lines if line.strip().startswith(f"{k + 1} {row.name}"))
-        cells = line.split()
+        values, changes = [line for line in lines if line.split()[:1] == [str(k + 1)]][:2]
+        assert changes.split()[1] == row.name and row.name not in values
+        cells = values.split()
         for key in ("a", "d"):
-            assert any(cell.startswith(f"{getattr(row, key) * 1e3:.3f}") for cell in cells), (key, line)
+            assert any(cell.startswith(f"{getattr(row, key) * 1e3:.3f}") for cell in cells), (key, values)
+            shown = float(changes.split()[{"a": 2, "d": 4}[key]])       # Δa mm, Δd mm (no -0.000 is printed)
+            assert shown == pytest.approx((getattr(row, key) - getattr(ref, key)) * 1e3, abs=5.1e-4), (key, changes)
         for key in ("alpha", "theta"):
-            assert any(cell.startswith(f"{math.degrees(getattr(row, key)):.4f}") for cell in cells), (key, line)
+            assert any(cell.startswith(f"{math.degrees(getattr(row, key)):.4f}") for cell in cells), (key, values)
             wrapped = (getattr(row, key) - getattr(ref, key) + math.pi) % (2 * math.pi) - math.pi
-            assert f"{math.degrees(wrapped):.4f}" in cells, (key, line)
+            shown = float(changes.split()[{"alpha": 3, "theta": 5}[key]])
+            assert shown == pytest.approx(math.degrees(wrapped), abs=5.1e-5), (key, changes)
 
 
 def test_calibrate_arm_command_on_the_shipped_sample(tmp_path):
