@@ -141,6 +141,10 @@ MUTANTS = (
            "        flip = np.diag([1.0, -1.0, -1.0, 1.0])", "        flip = np.diag([1.0, -1.0, 1.0, -1.0])",
            ("tests/estimation/test_bounds.py",),
            "a reversed axis' covariance with a wrong sign map (--no-refine DH stds +64 %/-31 %)"),
+    Mutant("axis-carry-covariance", "calibrate/estimation/axis.py",
+           "        carry[0, 2] = carry[1, 3] = along", "        carry[0, 2] = carry[1, 3] = 0.0",
+           ("tests/estimation/test_bounds.py",),
+           "the line's covariance left at the fit's internal point, not the point it reports"),
     # --- derivatives -----------------------------------------------------------------------------------------
     Mutant("glove-slope-chain-rule", "calibrate/hand/sensors.py",
            "np.polynomial.polynomial.polyder(coefficients)) / half",

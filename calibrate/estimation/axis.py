@@ -497,13 +497,20 @@ def fit_axis_fused(joint: int, kind: str, paths: np.ndarray, labels, start: floa
     # to (offset u, -offset w, -tilt u, tilt w)
     sign = _orient_sign(turn, start, end)
     direction, basis = sign * state.v, np.stack([state.u, sign * state.w])
+    centroid = mask.ravel().astype(float) @ observed.reshape(-1, 3) / n_samples
+    along = float((centroid - state.point) @ state.v)
+    point = state.point + along * state.v
+    if covariance is not None:
+        # the line's offsets are those at the fitted point; the point reported lies ``along`` further on the axis,
+        # where a tilt a moves the line by along * a: carry the offsets' covariance there
+        carry = np.eye(4)
+        carry[0, 2] = carry[1, 3] = along
+        covariance = carry @ covariance @ carry.T
     if sign < 0 and covariance is not None:
         flip = np.diag([1.0, -1.0, -1.0, 1.0])
         covariance = flip @ covariance @ flip
     angles = np.full(paths.shape[0], np.nan)
     angles[seen] = sign * (theta - known[0])
-    centroid = mask.ravel().astype(float) @ observed.reshape(-1, 3) / n_samples
-    point = state.point + ((centroid - state.point) @ state.v) * state.v
     plane = np.column_stack([state.u, sign * state.w, direction])
     circles = {}
     in_plane_centre = (state.point @ plane)[:2]

@@ -217,3 +217,38 @@ def test_fused_normal_equations_are_the_finite_difference_gauss_newton_system():
         np.testing.assert_allclose(system.schur, a - (b / d) @ b.T, rtol=1e-6, atol=1e-9 * scale)
         np.testing.assert_allclose(system.rhs, gradient[:G] - b @ (gradient[G:] / d), rtol=1e-6,
                                    atol=1e-9 * np.abs(gradient).max())
+
+
+def test_the_reported_covariance_is_the_lines_at_the_reported_point():
+    """Two markers 0.4 m apart along the axis, the near one seen in the first 40 % of the frames: the fit's internal
+    point (the markers' mean height) and the point it reports (on the axis at the samples' centroid) are about
+    0.09 m apart, and a tilt moves the line between them. Over 200 noisy sweeps the reported covariance must be
+    the scatter of the line's offsets at the reported point (and their correlations with the tilts); left at
+    the internal point its offset variances and offset-tilt correlations are wrong."""
+    sigma, T, trials = 1e-3, 60, 200
+    angles = np.radians(np.linspace(0.0, 100.0, T))
+    markers = AXIS_POINT + np.array([[0.12, 0.03, 0.0], [-0.05, 0.09, 0.0]]) + np.outer([0.0, 0.4], AXIS)
+    mask = np.ones((T, 2), dtype=bool)
+    mask[24:, 0] = False
+    rotations = rotation_about(AXIS, angles)
+    clean = np.einsum("tij,mj->tmi", rotations, markers - AXIS_POINT) + AXIS_POINT
+    centroid = clean[mask].mean(axis=0)
+    point = AXIS_POINT + ((centroid - AXIS_POINT) @ AXIS) * AXIS
+    _, _, basis = line_bound(AXIS_POINT, AXIS, markers, angles, mask, sigma)
+    rng = np.random.default_rng(5)
+    estimates, reported = [], []
+    for _ in range(trials):
+        paths = clean + rng.normal(0.0, sigma, clean.shape)
+        paths[~mask] = np.nan
+        fit = fit_axis_fused(0, "revolute", paths, ("a", "b"), 0.0, float(angles[-1]), robust=False)
+        assert fit.rms < 2 * sigma and fit.direction @ AXIS > 0.999
+        assert abs((fit.point - point) @ AXIS) < 2e-3
+        estimates.append(_line_parameters(fit, point, basis))
+        reported.append(_in_bound_coordinates(fit, basis))
+    scatter, mean = np.cov(np.array(estimates).T), np.mean(reported, axis=0)
+
+    def correlation(c):
+        return c / np.sqrt(np.outer(np.diag(c), np.diag(c)))
+
+    np.testing.assert_allclose(np.diag(mean) / np.diag(scatter), 1.0, atol=0.3)
+    np.testing.assert_allclose(correlation(mean)[:2, 2:], correlation(scatter)[:2, 2:], atol=0.15)
