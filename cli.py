@@ -13,11 +13,25 @@ judged, 130 interrupted (Ctrl-C: one line ``interrupted``), 141 a closed pipe (q
 
 from __future__ import annotations
 
-import json
 import os
+import signal
 import sys
 
-import click
+
+def _interrupted_while_starting(signum, frame) -> None:       # pragma: no cover - the process ends here
+    """Ctrl-C before the command runs (the imports below, click's parsing): nothing is written yet."""
+    os.write(2, b"interrupted\n")
+    os._exit(130)
+
+
+# the installed script and python -m calibrate (not a test importing cli), unless SIGINT is ignored (nohup, a script's
+# background job): that stays so
+if __name__ == "calibrate_cli.cli" and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_while_starting)
+
+import json  # noqa: E402
+
+import click  # noqa: E402
 
 from calibrate.errors import (EXIT_CLOSED_PIPE, EXIT_DONE, EXIT_INTERRUPTED, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED,
                              EXIT_REFUSED, EXIT_STATUSES, worst_exit)
@@ -88,10 +102,28 @@ class _LibraryErrors(click.Group):
     """Turn the library's own errors into a one-line message and exit status 1, Ctrl-C into 130 and a closed
     pipe into 141 (click's own handling would make both a 1, "Aborted!" or silence)."""
 
-    def invoke(self, ctx):
-        from calibrate.errors import CalibrationError
-        from calibrate.io.text import one_line
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        """click's standalone handling, but a Ctrl-C that reaches click (its parsing, before a command runs) is
+        130 and ``interrupted`` too, not click's "Aborted!" and 1."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, False, **extra)
+        try:
+            code = super().main(args, prog_name, complete_var, False, **extra)
+        except (click.exceptions.Abort, KeyboardInterrupt):
+            _interrupted()
+        except click.ClickException as exc:
+            exc.show()
+            sys.exit(exc.exit_code)
+        except BrokenPipeError:
+            _closed_pipe()
+        sys.exit(code if isinstance(code, int) else 0)
 
+    def invoke(self, ctx):
+        try:
+            from calibrate.errors import CalibrationError
+            from calibrate.io.text import one_line
+        except KeyboardInterrupt:
+            _interrupted()
         try:
             return super().invoke(ctx)
         except CalibrationError as exc:
@@ -128,6 +160,8 @@ def run(**options) -> None:
     """
     import gc
 
+    if signal.getsignal(signal.SIGINT) is _interrupted_while_starting:
+        signal.signal(signal.SIGINT, signal.default_int_handler)   # from here on Ctrl-C unwinds (OUT left as it was)
     try:
         main(**options)
     finally:

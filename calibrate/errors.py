@@ -56,7 +56,8 @@ EXIT_STATUSES = (
     (EXIT_NOT_ACCEPTABLE, "not acceptable: the outputs are written for inspection, but the verdict is failed, a spec "
                           "criterion FAILED or validate is outside tolerance"),
     (EXIT_NOT_JUDGED, "not judged: no spec criterion failed, but one could not be judged"),
-    (EXIT_INTERRUPTED, "interrupted (Ctrl-C): 'interrupted' on stderr, the output folder as it was"),
+    (EXIT_INTERRUPTED, "interrupted (Ctrl-C): 'interrupted' on stderr, the output folder as it was (a batch: the "
+                       "sessions finished stay, its summary lists the others as interrupted)"),
     (EXIT_CLOSED_PIPE, "closed pipe (the reader of stdout went away): quiet"),
 )
 

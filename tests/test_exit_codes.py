@@ -383,6 +383,18 @@ def _tree(folder: Path) -> dict:
             for p in sorted(folder.rglob("*"))}
 
 
+def test_ctrl_c_before_the_command_runs_is_130_not_clicks_aborted(monkeypatch):
+    """A Ctrl-C that lands in click's parsing (the first tenths of a second of a run, before any command) is 130
+    and `interrupted`, as later: click alone would print "Aborted!" and exit 1."""
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(main, "make_context", interrupt)
+    result = CliRunner().invoke(main, ["robots"])
+    assert result.exit_code == EXIT_INTERRUPTED, result.output
+    assert "interrupted" in result.output and "Aborted" not in result.output
+
+
 @needs_executable
 def test_ctrl_c_during_calibrate_arm_is_130_one_line_and_out_as_it_was(tmp_path):
     session = tmp_path / "session"      # a session slow enough to interrupt in the middle (3000 frames per sweep)

@@ -137,13 +137,18 @@ def _cells(result: BatchResult, out_root: Path) -> dict[str, str]:
         output = str(Path(result.out).relative_to(out_root))
     except ValueError:
         output = result.out
-    return {"session": result.session, "output": output, "status": "failed" if result.failed else "ok",
+    status = ("interrupted" if result.error_type == INTERRUPTED else "failed") if result.failed else "ok"
+    return {"session": result.session, "output": output, "status": status,
             "serial": result.serial, "robot_id": result.robot_id, "method": result.method or "",
             "verdict": "" if result.failed else (result.verdict or "not judged"), "spec": result.spec or "",
             "tcp_rms_mm": number(result.tcp_rms_mm), "tcp_max_mm": number(result.tcp_max_mm),
             "worst_parameter": result.worst_parameter, "worst_deviation": number(result.worst_deviation, 4),
             "worst_unit": result.worst_unit, "warnings": "" if result.failed else str(result.warnings),
             "seconds": f"{result.seconds:.1f}", "error": result.error or ""}
+
+
+#: the error_type of a session a Ctrl-C stopped before it finished (its row says "interrupted", not "failed")
+INTERRUPTED = "KeyboardInterrupt"
 
 
 def summary_csv_text(results, out_root) -> str:
@@ -171,26 +176,40 @@ _NOWRAP = ("run", "method", "verdict of the fit", "spec", "TCP RMS [mm]", "TCP m
 
 
 def _row_status(row: dict) -> str:
-    """A session's status on the page: failed (not calibrated, verdict failed or spec FAIL) ... ok."""
+    """A session's status on the page: failed (not calibrated, verdict failed or spec FAIL) ... ok; not judged for
+    one a Ctrl-C stopped."""
+    if row["status"] == "interrupted":
+        return "not judged"
     if row["status"] == "failed":
         return "failed"
     return worst(row["verdict"] if row["verdict"] in STATUSES else None,
                  *([SPEC_STATUS.get(row["spec"], "not judged")] if row["spec"] else []))
 
 
-def summary_html_text(results, out_root) -> str:
-    """``summary.html``: the same table for people, each row linking to the session's report."""
+def summary_html_text(results, out_root, total: int | None = None) -> str:
+    """``summary.html``: the same table for people, each row linking to the session's report.
+
+    ``total``: the batch's number of sessions; while fewer have finished (a batch still running, or killed) the
+    banner says how many are missing and is never green."""
     e = html.escape
     rows = [_cells(result, Path(out_root)) for result in results]
+    total = len(rows) if total is None else total
     failed = sum(1 for r in rows if r["status"] == "failed")
-    statuses = [_row_status(r) for r in rows]
-    status = worst(*statuses) if rows else "not judged"
+    stopped = sum(1 for r in rows if r["status"] == "interrupted")
+    missing = total - len(rows) + stopped
+    statuses = [_row_status(r) for r in rows] + (["not judged"] if missing else [])
+    status = worst(*statuses) if statuses else "not judged"
     rejected = sum(1 for r, status_ in zip(rows, statuses) if status_ == "failed" and r["status"] != "failed")
     lines = [f"{rejected} calibrated session{'' if rejected == 1 else 's'} not acceptable (verdict failed or spec "
              "FAIL)"] if rejected else []
+    unfinished = ""
+    if missing:
+        unfinished = f", {missing} not finished" + (" (the batch was interrupted)" if stopped else
+                                                    " (still running, or the batch was stopped)")
+    calibrated = len(rows) - failed - stopped
     parts = [page_start("Batch summary", status, _SUMMARY_CSS),
-             status_banner(status, f"{len(rows) - failed} of {len(rows)} sessions calibrated"
-                           f"{f', {failed} failed' if failed else ''}.", lines),
+             status_banner(status, f"{calibrated} of {total} sessions calibrated"
+                           f"{f', {failed} failed' if failed else ''}{unfinished}.", lines),
              "<h1>Batch summary</h1><table class='summary'><tr>"]
     parts += [f"<th>{e(heading)}</th>" for heading, _ in SUMMARY_HTML_COLUMNS]
     parts.append("</tr>")
@@ -218,11 +237,11 @@ def summary_html_text(results, out_root) -> str:
     return "".join(parts)
 
 
-def write_summary(results, out_root) -> None:
-    """Write ``summary.csv`` and ``summary.html`` into ``out_root`` (each atomically)."""
+def write_summary(results, out_root, total: int | None = None) -> None:
+    """Write ``summary.csv`` and ``summary.html`` into ``out_root`` (each atomically); ``total`` sessions in all."""
     out_root = Path(out_root)
     write_text_atomic(out_root / "summary.csv", summary_csv_text(results, out_root))
-    write_text_atomic(out_root / "summary.html", summary_html_text(results, out_root))
+    write_text_atomic(out_root / "summary.html", summary_html_text(results, out_root, total))
 
 
 def calibrate_sessions(sessions, out_root, options: ArmOptions = ArmOptions(), *, jobs: int = 1,
@@ -254,10 +273,22 @@ def _calibrate_sessions(sessions, out_root, options, jobs, spec, urdf_root, on_r
 
     def finished(index: int, result: BatchResult) -> None:
         results[index] = result
-        write_summary([results[k] for k in sorted(results)], out_root)
+        write_summary([results[k] for k in sorted(results)], out_root, len(sessions))
         if on_result is not None:
             on_result(result)
 
+    try:
+        _run_all(sessions, folders, options, jobs, spec, urdf_root, finished)
+    except KeyboardInterrupt:
+        # the summary says which sessions a Ctrl-C stopped, not a complete-looking batch of the finished ones
+        stopped = {k: BatchResult(sessions[k], folders[k], "interrupted before it finished (Ctrl-C)",
+                                  error_type=INTERRUPTED) for k in range(len(sessions)) if k not in results}
+        write_summary([{**results, **stopped}[k] for k in range(len(sessions))], out_root, len(sessions))
+        raise
+    return [results[k] for k in range(len(sessions))]
+
+
+def _run_all(sessions, folders, options, jobs, spec, urdf_root, finished) -> None:
     if jobs <= 1:
         for index, (session, folder) in enumerate(zip(sessions, folders)):
             finished(index, _one(session, folder, options, spec, urdf_root))
@@ -269,7 +300,6 @@ def _calibrate_sessions(sessions, out_root, options, jobs, spec, urdf_root, on_r
                 finished(lost, BatchResult(sessions[lost], folders[lost], "the worker process calibrating this session "
                                            "died (the process ended without a Python error)",
                                            error_type="BrokenProcessPool"))
-    return [results[k] for k in range(len(sessions))]
 
 
 def _pool(indices, jobs, sessions, folders, options, spec, urdf_root, finished) -> list[int]:

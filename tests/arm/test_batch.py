@@ -207,3 +207,42 @@ def test_summary_html_fits_a_1280_px_window(tmp_path):
     width = re.search(r'data-width="(\d+)"', dom)
     assert width, "the page's script did not run"
     assert int(width[1]) <= 1280
+
+
+def test_a_batch_stopped_by_ctrl_c_says_so_in_its_summary(sessions, tmp_path, monkeypatch):
+    """Ctrl-C during the second of three sessions: the KeyboardInterrupt goes on (the command exits 130), and the
+    summary lists the first session as it finished and the other two as interrupted; its banner is not green and
+    counts the sessions not finished (before, it read "OK: 1 of 1 sessions calibrated", the rest nowhere)."""
+    import calibrate.arm.batch as batch
+
+    real, calls = batch._one, []
+
+    def stopped(*args, **kwargs):
+        calls.append(args[0])
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(batch, "_one", stopped)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        calibrate_sessions([sessions["good"], sessions["broken"], sessions["good"]], out)
+    rows = _rows(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["ok", "interrupted", "interrupted"]
+    page = (out / "summary.html").read_text()
+    assert "1 of 3 sessions calibrated, 2 not finished (the batch was interrupted)" in page
+    assert "data-status='not judged'" in page.split("<h1>")[0]
+
+
+def test_a_summary_of_a_batch_still_running_is_not_green(sessions, tmp_path):
+    """Rewritten as each session finishes: with one of two finished and it ok, the page says one is missing and
+    its banner is grey, so a batch killed outright (no Ctrl-C handler runs) is not read as complete."""
+    from calibrate.arm.batch import summary_html_text
+
+    out = tmp_path / "out"
+    [done] = calibrate_sessions([sessions["good"]], out)
+    assert not done.failed
+    page = summary_html_text([done], out, total=2)
+    assert "1 of 2 sessions calibrated, 1 not finished" in page
+    assert "data-status='not judged'" in page.split("<h1>")[0]
+    assert "not finished" not in summary_html_text([done], out, total=1)
