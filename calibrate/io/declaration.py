@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 import re
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 from ..documents import loads_toml
@@ -110,6 +112,21 @@ def number(path: Path, key: str, value, what: str) -> float:
     return float(value)
 
 
+#: set by :func:`before_capturing`: a capture that does not exist yet is accepted (its name is still checked)
+_NOT_CAPTURED_YET = ContextVar("not_captured_yet", default=False)
+
+
+@contextmanager
+def before_capturing():
+    """Read a session whose captures are not recorded yet (``calibrate nominal --session``, planning the sweeps):
+    a capture that does not exist is accepted; one that exists is checked as always."""
+    token = _NOT_CAPTURED_YET.set(True)
+    try:
+        yield
+    finally:
+        _NOT_CAPTURED_YET.reset(token)
+
+
 def capture_file(path: Path, key: str, value, *, allow_outside: bool) -> Path:
     """A capture named by a session file: a regular file inside the session folder (see module)."""
     name = text(path, key, value, "a file name")
@@ -118,6 +135,8 @@ def capture_file(path: Path, key: str, value, *, allow_outside: bool) -> Path:
     folder = path.parent
     target = folder / name
     problem = file_problem(target)
+    if problem == "does not exist" and _NOT_CAPTURED_YET.get():
+        problem = None
     if problem:
         missing = problem == "does not exist"
         raise fail(path, key, f"file '{name}' {problem}" + (f" (looked in {folder})" if missing else "")

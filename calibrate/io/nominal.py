@@ -21,6 +21,7 @@ from ..errors import SessionError
 from ..kinematics.chain import REVOLUTE, load_model
 from ..kinematics.nominal import NominalTable, dh_table
 from .files import write_text_atomic
+from .declaration import before_capturing
 from .session import ArmSession, load_arm_session
 
 
@@ -115,7 +116,8 @@ def nominal_report(spec: str, rng: np.random.Generator, *, root: str | None = No
     senses = ()
     loaded = None
     if session is not None:
-        loaded = load_arm_session(session, allow_outside=allow_outside)
+        with before_capturing():          # the sweeps are planned before they are recorded
+            loaded = load_arm_session(session, allow_outside=allow_outside)
         senses = _senses(loaded, table)
     written = None
     if output is not None:

@@ -267,7 +267,7 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -
     declared = {name: number(path, f"{key}: {name}", entry[name], f"the reading at the {where} frame")
                 for name, where in (("start", "first"), ("end", "last")) if name in entry}
     readings = None
-    if source is not None:
+    if source is not None and capture.exists():         # (a capture not recorded yet: declaration.before_capturing)
         captured = _read(path, f"{key}: capture", source)
         readings = channel_readings(captured, joint, model.joints[joint].kind)
     if readings is not None:
