@@ -210,3 +210,11 @@ def test_no_finger_name_can_take_a_key_of_hand_json_or_track_json(hand_run):
     root, text = hand_run
     for document in (json.loads((root / "hand" / "hand.json").read_text()), json.loads(text)):
         assert set(document) - set(document["fingers"]) <= RESERVED_FINGER_NAMES
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "samples").glob("*/*.json")),
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_every_json_file_of_the_samples_names_and_meets_its_schema(path):
+    """The shipped samples are outputs too (the simulators' truth.json): each names a shipped schema and meets it
+    (they were written before truths carried one; an independent review found them failing their own schemas)."""
+    assert_valid(path)

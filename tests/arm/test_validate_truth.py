@@ -4,7 +4,6 @@ compares a calibration with the robot that made the session."""
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pytest
@@ -62,8 +61,10 @@ def test_the_truth_read_as_a_model_is_the_simulators_true_robot(tmp_path):
 
 
 def test_a_truth_written_before_the_schema_key_still_reads(tmp_path):
-    shutil.copy(REPO / "samples" / "rv2a" / "truth.json", tmp_path / "truth.json")
-    assert "schema" not in json.loads((tmp_path / "truth.json").read_text())
+    old = json.loads((REPO / "samples" / "rv2a" / "truth.json").read_text())
+    for key in ("schema", "backlash_rad", "compliance_rad_per_Nm", "payload"):     # what older simulators lacked
+        old.pop(key, None)
+    (tmp_path / "truth.json").write_text(json.dumps(old, indent=1))
     model = load_truth(tmp_path / "truth.json")
     assert model.n_joints == 6 and model.name == "melfa_rv2a (truth)"
 
