@@ -127,8 +127,12 @@ def before_capturing():
         _NOT_CAPTURED_YET.reset(token)
 
 
-def capture_file(path: Path, key: str, value, *, allow_outside: bool) -> Path:
-    """A capture named by a session file: a regular file inside the session folder (see module)."""
+def capture_file(path: Path, key: str, value, *, allow_outside: bool, taken=()) -> Path:
+    """A capture named by a session file: a regular file inside the session folder (see module).
+
+    ``taken``: the captures the session file's other entries name; a missing capture's hint never
+    suggests one of them (:func:`calibrate.names.missing_file_hint`).
+    """
     name = text(path, key, value, "a file name")
     if "\x00" in name:
         raise fail(path, key, f"expected a file name, found {shown(value)} (it contains a NUL character)")
@@ -140,7 +144,7 @@ def capture_file(path: Path, key: str, value, *, allow_outside: bool) -> Path:
     if problem:
         missing = problem == "does not exist"
         raise fail(path, key, f"file '{name}' {problem}" + (f" (looked in {folder})" if missing else "")
-                   + (missing_file_hint(folder, name) if missing else ""))
+                   + (missing_file_hint(folder, name, taken=taken) if missing else ""))
     if not allow_outside and not is_inside(target, folder):
         raise fail(path, key, f"file '{name}' lies outside the session folder {folder} (after resolving links); "
                               "expected captures inside it, or run with --allow-outside")

@@ -253,7 +253,7 @@ def _table_source(path, key, entry, layouts, capture: Path, joint: int | None) -
     return TableSource(path=capture, layout=layout, select=None if select is None else str(select), joint=joint)
 
 
-def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -> Sweep:
+def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=()) -> Sweep:
     key = f"sweep {k}"
     entry = table(path, key, entry, "a [[sweep]] table")
     check_keys(path, key, entry, _SWEEP_KEYS, required={"joint", "capture"})
@@ -261,7 +261,7 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -
     if any(s.joint == joint for s in sweeps):
         raise fail(path, f"{key}: joint", f"joint {joint + 1} ({model.joint_names[joint]}) is swept twice; expected one "
                                           "sweep per joint")
-    capture = capture_file(path, f"{key}: capture", entry["capture"], allow_outside=allow_outside)
+    capture = capture_file(path, f"{key}: capture", entry["capture"], allow_outside=allow_outside, taken=taken)
     source = _table_source(path, key, entry, layouts, capture, joint)
     scale = reading_scale(model, joint, *units)
     declared = {name: number(path, f"{key}: {name}", entry[name], f"the reading at the {where} frame")
@@ -291,14 +291,15 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps) -
     return Sweep(joint=joint, capture=capture, start=start, end=end, table=source)
 
 
-def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_default, *, legacy: bool) -> PoseSet:
+def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_default, *, legacy: bool,
+              taken=()) -> PoseSet:
     allowed = _POSE_KEYS | ({"poses"} if legacy else set())
     entry = table(path, key, entry, f"a [{key}] table")
     check_keys(path, key, entry, allowed, required={"capture"})
     if legacy and "poses" in entry and "readings" in entry:
         raise fail(path, key, "give the readings once: 'readings' (or its older name 'poses'), not both")
     inline_key = "poses" if legacy and "poses" in entry else "readings"
-    capture = capture_file(path, f"{key}: capture", entry["capture"], allow_outside=allow_outside)
+    capture = capture_file(path, f"{key}: capture", entry["capture"], allow_outside=allow_outside, taken=taken)
     source = _table_source(path, key, entry, layouts, capture, None)
     if source is not None and inline_key in entry:
         raise fail(path, f"{key}: {inline_key}", "the table's columns give the readings; give them once")
@@ -412,10 +413,11 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
         layouts[name] = layout_from_toml(name, entry, where=f"{path}: tables.{name}", kinds=[j.kind for j in model.joints],
                                          joint_names=model.joint_names, length_unit=length_unit, angle_unit=joint_units,
                                          error=SessionError)
+    named = _named_captures(doc)
     sweeps: list[Sweep] = []
     rows_of: dict = {}
     for k, entry in enumerate(entries, start=1):
-        sweeps.append(_sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps))
+        sweeps.append(_sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=named))
         rows = (sweeps[-1].capture.resolve(), sweeps[-1].table.select) if sweeps[-1].table else None
         if rows in rows_of:
             raise fail(path, f"sweep {k}: capture", f"sweeps {rows_of[rows]} and {k} read the same rows of "
@@ -426,12 +428,13 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     poses_doc = doc.get("poses", [])
     if not isinstance(poses_doc, list) or ("poses" in doc and not poses_doc):
         raise fail(path, "poses", f"expected [[poses]] tables of static poses, found {shown(poses_doc)}")
-    poses = tuple(_pose_set(path, f"poses {k}", entry, model, units, layouts, allow_outside, tcp_marker, legacy=False)
+    poses = tuple(_pose_set(path, f"poses {k}", entry, model, units, layouts, allow_outside, tcp_marker, legacy=False,
+                            taken=named)
                   for k, entry in enumerate(poses_doc, start=1))
     validation = None
     if "validation" in doc:
         validation = _pose_set(path, "validation", doc["validation"], model, units, layouts, allow_outside, tcp_marker,
-                               legacy=True)
+                               legacy=True, taken=named)
     markers = marker_links(path, "markers", doc["markers"], model.n_joints) if "markers" in doc else {}
     _check_tcp(path, "markers", markers, tcp_marker, model.n_joints)
     coupling = model.coupling
@@ -441,12 +444,20 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                                       source=str(path))
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
-    scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside) if "scale_bar" in doc else None
+    scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
                       meta=_meta(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
+
+
+def _named_captures(doc: dict) -> frozenset[str]:
+    """Every capture name the session file gives (sweeps, poses, validation, scale bar): a missing
+    capture's hint suggests none of them, since another entry reads it."""
+    entries = [e for key in ("sweep", "poses") if isinstance(doc.get(key), list) for e in doc[key]]
+    entries += [doc[key] for key in ("validation", "scale_bar") if key in doc]
+    return frozenset(e["capture"] for e in entries if isinstance(e, dict) and isinstance(e.get("capture"), str))
 
 
 @dataclass(frozen=True)
@@ -463,7 +474,7 @@ class ScaleBar:
 SCALE_BAR_SHORTEST, SCALE_BAR_WORST = 0.05, 0.01
 
 
-def _scale_bar(path: Path, value, allow_outside: bool) -> ScaleBar:
+def _scale_bar(path: Path, value, allow_outside: bool, taken=()) -> ScaleBar:
     """``[scale_bar]``: ``markers`` (two labels), ``length_mm``, ``std_mm`` and optionally ``capture``."""
     entry = table(path, "scale_bar", value, "a [scale_bar] table with markers, length_mm and std_mm")
     check_keys(path, "scale_bar", entry, {"markers", "length_mm", "std_mm", "capture"},
@@ -482,7 +493,7 @@ def _scale_bar(path: Path, value, allow_outside: bool) -> ScaleBar:
                    f"{100 * SCALE_BAR_WORST:g} % of the length, found {entry['std_mm']!r}")
     capture = None
     if "capture" in entry:
-        capture = capture_file(path, "scale_bar: capture", entry["capture"], allow_outside=allow_outside)
+        capture = capture_file(path, "scale_bar: capture", entry["capture"], allow_outside=allow_outside, taken=taken)
     return ScaleBar(markers=(labels[0], labels[1]), length=length, std=std, capture=capture)
 
 

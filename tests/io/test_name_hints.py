@@ -46,6 +46,14 @@ def test_nearest_prefers_a_case_only_difference_and_suggests_nothing_far():
     assert key_hint({"tcp_markers"}, ["tcp_marker"]) == " (did you mean 'tcp_marker'?)"
 
 
+def test_equally_near_candidates_give_no_hint():
+    assert nearest("joint3.c3d", ["joint1.c3d", "joint2.c3d", "joint6.c3d"]) is None
+    assert nearest("joint3.c3d", ["joint1.c3d", "joint2.c3d", "joint6.c3d", "joint3.c3e"]) is None
+    assert nearest("JOINT3.c3d", ["joint3.c3d", "Joint3.c3d"]) is None      # two case-only matches: which?
+    assert nearest("TCP_MARKERS", ["tcp_marker", "Tcp_Marker"]) is None
+    assert nearest("jiont3.c3d", ["joint3.c3d", "joint3.c3d", "joint1.c3d"]) == "joint3.c3d"  # a repeat is no tie
+
+
 def test_calibrate_arm_on_a_hand_session_names_calibrate_hand(hand_session):
     with pytest.raises(SessionError, match=rf"this is a hand session \(hand.toml, no session.toml\): calibrate hand "
                                            rf"{hand_session}$"):
@@ -123,6 +131,31 @@ def test_a_misspelt_capture_name_suggests_the_nearest_file(arm_session):
         load_arm_session(arm_session)
 
 
+@pytest.fixture
+def ur5_session(tmp_path):
+    return shutil.copytree(REPO / "samples" / "ur5", tmp_path / "S")
+
+
+def test_a_missing_capture_suggests_no_file_another_entry_reads(ur5_session, tmp_path):
+    (ur5_session / "joint3.c3d").unlink()     # every other jointN.c3d is as near, and each is read by its sweep
+    result = CliRunner().invoke(main, ["arm", str(ur5_session), "-o", str(tmp_path / "X")])
+    assert result.exit_code == 1
+    assert "sweep 3: capture: file 'joint3.c3d' does not exist" in result.output
+    assert "did you mean" not in result.output
+    assert not (tmp_path / "X").exists()
+
+
+def test_a_misnamed_capture_suggests_the_file_no_entry_reads(ur5_session):
+    _replace(ur5_session / "session.toml", 'capture = "joint3.c3d"', 'capture = "joint9.c3d"')
+    with pytest.raises(SessionError, match=r"sweep 3: capture: file 'joint9.c3d' does not exist .*; did you mean "
+                                           r"'joint3.c3d'\?$"):
+        load_arm_session(ur5_session)
+    _replace(ur5_session / "session.toml", 'capture = "validation.c3d"', 'capture = "joint3.c3d"')
+    with pytest.raises(SessionError) as refused:   # joint3.c3d is the validation's now: no file is left to suggest
+        load_arm_session(ur5_session)
+    assert "joint9.c3d' does not exist" in str(refused.value) and "did you mean" not in str(refused.value)
+
+
 def test_a_missing_hand_capture_suggests_the_file_there(hand_session):
     _replace(hand_session / "hand.toml", 'capture = "flexion.c3d"', 'capture = "Flexion.c3d"')
     with pytest.raises(SessionError, match=r"the folder holds 'flexion.c3d', which differs only in letter case"):
@@ -158,7 +191,13 @@ def test_the_missing_file_hint_looks_only_where_it_is_asked(tmp_path):
     (tmp_path / ".hidden.c3d").write_bytes(b"")
     assert missing_file_hint(tmp_path, "hidden.c3d") == ""         # hidden files are never suggested
     (tmp_path / "joint3.c3d").write_bytes(b"")
+    # a lone near file that nothing else claims is suggested; once another entry of the session
+    # names it (the sweep of joint 3 reads joint3.c3d), suggesting it for joint4.c3d would be wrong
     assert missing_file_hint(tmp_path, "joint4.c3d") == "; did you mean 'joint3.c3d'?"
+    assert missing_file_hint(tmp_path, "joint4.c3d", taken={"joint3.c3d"}) == ""
+    (tmp_path / "joint5.c3d").write_bytes(b"")
+    assert missing_file_hint(tmp_path, "joint4.c3d") == ""          # joint3 and joint5 are as near: no guess
+    assert missing_file_hint(tmp_path, "joint4.c3d", taken={"./joint3.c3d"}) == "; did you mean 'joint5.c3d'?"
     assert missing_file_hint(tmp_path, "poses.csv") == ""
     assert missing_file_hint(tmp_path / "nowhere", "joint3.c3d") == ""
     (tmp_path / "sub").mkdir()
