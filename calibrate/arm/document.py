@@ -1,10 +1,11 @@
 """``calibration.json``, the document every output of ``calibrate arm`` is made from: its format and its reader.
 
-The writers (:mod:`calibrate.arm.outputs`) make it; ``calibrate report`` and ``calibrate validate``
-read it back through :func:`read_calibration_document`, so no consumer needs the pipeline. The
-reader checks the shape of what it returns (:data:`SHAPE`: every key the report and the
-validation use, with its type), so a file edited by hand or damaged is refused with the key,
-what was expected and what was found.
+The writers (:mod:`calibrate.arm.outputs`) make it; ``calibrate report``, ``calibrate validate``
+and ``calibrate compensate`` read it back through :func:`read_calibration_document`, so no
+consumer needs the pipeline. The reader checks the shape of what it returns (:data:`SHAPE`: every
+key the report, the validation and the compensation read, with its type, and the SI ``units``
+the schema fixes), so a file edited by hand or damaged is refused with the key, what was expected
+and what was found, the same line for all three.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 
 from ..errors import CalibrationError
 from ..io.files import read_json_document
-from ..io.shape import NUMBER, Each, Length, Nullable, Optional, Within, check_shape
+from ..io.shape import NUMBER, Each, Exactly, Length, Nullable, Optional, Within, check_shape
 
 #: the format number of calibration.json (a contract: changed only compatibly)
 FORMAT = 1
@@ -28,13 +29,15 @@ _STATS = {"mean_m": NUMBER, "rms_m": NUMBER, "max_m": NUMBER}
 SHAPE = {
     "format": int,
     "method": str,
+    "units": {"length": Exactly("m"), "angle": Exactly("rad")},   # the readers take every value as SI
     "robot": {"nominal": str},
     "joints": [{"name": str, "type": str, "convention": str, **_ROW, "std": Each(Nullable(NUMBER)),
-                "status": Optional(Each(str)), "limits": Optional(Length(2, NUMBER))}],
-    "nominal_joints": [_ROW],
+                "status": Optional(Each(str)), "limits": Length(2, NUMBER)}],
+    "nominal_joints": [{"name": str, "type": str, **_ROW}],
     "base": Length(4, Length(4, Within(1e4))),
-    "tool": Optional(Length(4, Length(4, Within(1e4)))),
+    "tool": Length(4, Length(4, Within(1e4))),
     "axes": [{"joint": int, "name": str, "type": str, "method": str, "markers": [str], "samples": int, "rms_m": NUMBER,
+              "point": Length(3, Within(1e4)),
               "arc_deg": Optional(Nullable(NUMBER)), "travel_m": Optional(NUMBER)}],
     "plots": Optional([{"joint": int, "markers": Each({"xy": [Length(2, NUMBER)], "center": Optional(Length(2, NUMBER)),
                                                        "radius": Optional(NUMBER), "mse_m2": Optional(Nullable(NUMBER))})}]),
@@ -60,7 +63,7 @@ SHAPE = {
     "warnings": Optional([str]),
     "inputs": Optional([{"file": str, "sha256": str}]),
     "schema": Optional(str),
-    "home": Optional([NUMBER]),
+    "home": [NUMBER],
     "joint_units": Optional(str),
     "coupling": Optional(Nullable({"matrix": [[NUMBER]], "offset": [NUMBER]})),
 }
@@ -86,7 +89,7 @@ def check_calibration_document(document, name: str, *, error=CalibrationError) -
         limits = joint.get("limits")
         if limits is not None and not limits[0] <= limits[1]:
             raise error(f"{name}: joints[{j}].limits is {limits}; expected [lower, upper] with lower <= upper")
-    if "home" in document and len(document["home"]) != n:
+    if len(document["home"]) != n:
         raise error(f"{name}: home has {len(document['home'])} values; expected one per joint ({n})")
     if document.get("joint_units", "deg") not in JOINT_UNITS:
         raise error(f"{name}: joint_units is {document['joint_units']!r}; expected one of {', '.join(JOINT_UNITS)}")

@@ -15,6 +15,8 @@ A description is built from:
 - a one-item ``list`` ``[description]``: an array whose items all match;
 - ``Each(description)``: an object whose values (any keys) all match;
 - ``Nullable(description)``: ``null`` or a match; ``Length(n, description)``: an array of n;
+- ``Exactly(value)``: that one value (a string such as the unit ``"m"``: a document in other
+  units would be read as if it were in these);
 - ``Within(limit)``: a finite number of magnitude at most ``limit`` (a length in metres, an angle
   in radians: a value no robot or hand has is damage, and would overflow the products downstream).
 """
@@ -55,6 +57,11 @@ class Within:
     limit: float
 
 
+@dataclass(frozen=True)
+class Exactly:
+    value: object
+
+
 _NAMES = {str: "a string", int: "an integer", float: "a number", bool: "true or false", dict: "an object",
           list: "an array", type(None): "null"}
 
@@ -84,6 +91,8 @@ def _expected(shape) -> str:
         return f"an array of {shape.count}"
     if isinstance(shape, Within):
         return f"a number within +-{shape.limit:g}"
+    if isinstance(shape, Exactly):
+        return _found(shape.value)
     if isinstance(shape, (dict, Each)):
         return "an object"
     if isinstance(shape, list):
@@ -147,6 +156,9 @@ def check_shape(document, shape, name: str, *, error=CalibrationError, at: tuple
                 problem = f"expected {expected}"
             else:
                 stack += [(parts + [i], v, inner, False) for i, v in reversed(list(enumerate(value)))]
+        elif isinstance(want, Exactly):
+            if type(value) is not type(want.value) or value != want.value:
+                problem = f"expected {expected}"
         elif isinstance(want, Within):
             if not (_matches_type(value, NUMBER) and abs(value) <= want.limit):
                 problem = f"expected {expected}"
