@@ -5,7 +5,11 @@ Files are written to a temporary file beside their target and renamed into place
 writes a staging folder beside OUT (in OUT's parent), puts in every entry of the old OUT it does not
 produce as it was (files hard-linked, symbolic links and folders, empty ones too, made anew with
 their mode, owner and times: :func:`_keep_old_files`), and exchanges the two folders in one step
-(``renameat2(RENAME_EXCHANGE)`` on Linux; elsewhere two renames a few microseconds apart). A lock
+(``renameat2(RENAME_EXCHANGE)`` on Linux; elsewhere two renames a few microseconds apart). An old
+entry under a name the run writes is replaced only when it is of the kind the run writes there (a
+regular file, or a symbolic link to one, for a file; a folder for a folder): anything else, a
+folder named ``report.html`` say, is the user's, and the run is refused before OUT is touched
+(:func:`_refuse_replacing`). A lock
 file beside OUT keeps two runs from writing one OUT at once. :func:`check_output_folder` says before
 any computing whether OUT can be written at all, and :func:`check_finite` refuses a NaN or an
 infinity before any file is written, naming where in the document it sits.
@@ -23,6 +27,7 @@ import numbers
 import os
 import re
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -309,6 +314,41 @@ def _keep_old_files(old: Path, staging: Path) -> None:
             shutil.copystat(source, dest, follow_symlinks=False)
 
 
+def _kind(path: Path) -> str:
+    """What ``path`` is, in words (a symbolic link not followed)."""
+    if path.is_symlink():
+        return "a link to a folder" if path.is_dir() else "a link to nothing (dangling)" if not path.exists() \
+            else "a link to a special file" if not path.is_file() else "a link to a file"
+    if path.is_dir():
+        return "a folder"
+    return "a file" if path.is_file() else "a FIFO" if stat.S_ISFIFO(os.lstat(path).st_mode) else "a special file"
+
+
+def _refuse_replacing(old: Path, staging: Path, target) -> None:
+    """Refuse the run when an entry of ``old`` under a name it wrote in ``staging`` is not of the kind
+    it wrote: a file may replace a regular file or a link to one, a folder only a folder (not a link
+    to one); anything else would be dropped from OUT with everything in it."""
+    for folder, dirs, files in os.walk(staging):
+        folder = Path(folder)
+        relative = folder.relative_to(staging)
+        for name in sorted(dirs):
+            if (folder / name).is_symlink():
+                files.append(name)                      # a link the run made: judged as a file below
+                continue
+            before = old / relative / name
+            if os.path.lexists(before) and (before.is_symlink() or not before.is_dir()):
+                raise OutputError(f"{target}: {relative / name} is {_kind(before)}, and the run writes a folder of that "
+                                  "name (replacing it would lose it); move or rename it, or choose another output "
+                                  "folder (nothing was written)")
+        dirs[:] = [d for d in dirs if not (folder / d).is_symlink()]
+        for name in sorted(files):
+            before = old / relative / name
+            if os.path.lexists(before) and not before.is_file():
+                raise OutputError(f"{target}: {relative / name} is {_kind(before)}, and the run writes a file of that "
+                                  "name (replacing it would lose it); move or rename it, or choose another output "
+                                  "folder (nothing was written)")
+
+
 def _remove_tree(folder: Path) -> None:
     """Remove ``folder`` and everything in it, also where a kept read-only sub-folder holds entries."""
     shutil.rmtree(folder, ignore_errors=True)
@@ -376,6 +416,8 @@ def atomic_directory(target: str | os.PathLike) -> Iterator[Path]:
             raise OutputError(f"{target}: cannot create a staging folder ({exc.strerror or exc})") from exc
         try:
             yield staging
+            if path.is_dir():
+                _refuse_replacing(path, staging, target)
             try:
                 if not swap:
                     _move_in_one_by_one(staging, path)

@@ -7,6 +7,7 @@ import json
 import math
 import multiprocessing
 import os
+import re
 import shutil
 import signal
 import stat
@@ -144,6 +145,64 @@ def test_replacing_out_keeps_every_entry_the_run_does_not_write_as_it_was(tmp_pa
     assert (outside / "target.txt").stat().st_mtime_ns == 1_000_000_000
     assert sorted(os.listdir(outside)) == ["target.txt"]
     assert _leftovers(tmp_path) == []
+
+
+def _fifo(path):
+    os.mkfifo(path)
+
+
+_NOT_A_FILE = {"a folder": lambda p: (p.mkdir(), (p / "x").write_text("mine")),
+               "a link to a folder": lambda p: p.symlink_to(p.parents[2] / "elsewhere"),
+               "a link to nothing (dangling)": lambda p: p.symlink_to(p.parent / "nowhere"),
+               "a FIFO": _fifo}
+_NOT_A_FOLDER = {"a file": lambda p: p.write_text("mine"),
+                 "a link to a folder": lambda p: p.symlink_to(p.parents[2] / "elsewhere"),
+                 "a link to a file": lambda p: p.symlink_to(p.parents[2] / "elsewhere" / "kept.txt")}
+
+
+@pytest.mark.parametrize("read_only_parent", [False, True], ids=["exchanged", "moved in one by one"])
+@pytest.mark.parametrize("written, kind", [("file", k) for k in _NOT_A_FILE] + [("folder", k) for k in _NOT_A_FOLDER])
+def test_an_entry_the_run_would_replace_by_another_kind_is_refused_and_out_left_alone(tmp_path, monkeypatch, written,
+                                                                                       kind, read_only_parent):
+    if kind == "a FIFO" and not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this platform")
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "kept.txt").write_text("not mine to touch")
+    out = tmp_path / "out"
+    (out / "plots").mkdir(parents=True)
+    (out / "a.txt").write_text("old a")
+    name = "plots/report.html" if written == "file" else "plots/figures"
+    (_NOT_A_FILE if written == "file" else _NOT_A_FOLDER)[kind](out / name)
+    if read_only_parent:
+        real = os.access
+        monkeypatch.setattr(files.os, "access", lambda path, mode: real(path, mode) and os.fspath(path) != str(tmp_path))
+    before = _entries(out)
+    with pytest.raises(OutputError, match=rf"out: {name} is {re.escape(kind)}, and the run writes a {written} of that "
+                                          r"name .*\(nothing was written\)$"):
+        with atomic_directory(out) as staging:
+            (staging / "a.txt").write_text("new a")
+            (staging / "plots").mkdir()
+            if written == "file":
+                (staging / name).write_text("<html/>")
+            else:
+                (staging / name).mkdir()
+                (staging / name / "j1.svg").write_text("<svg/>")
+    assert _entries(out) == before and (out / "a.txt").read_text() == "old a"
+    assert _leftovers(tmp_path) == [] and _leftovers(out) == []
+    assert sorted(os.listdir(tmp_path / "elsewhere")) == ["kept.txt"]
+
+
+def test_a_file_the_run_writes_replaces_a_file_or_a_link_to_one(tmp_path):
+    (tmp_path / "target.txt").write_text("not mine to touch")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.html").write_text("old")
+    (out / "dh.md").symlink_to(tmp_path / "target.txt")
+    with atomic_directory(out) as staging:
+        (staging / "report.html").write_text("new")
+        (staging / "dh.md").write_text("new dh")
+    assert _tree(out) == {"report.html": "new", "dh.md": "new dh"} and not (out / "dh.md").is_symlink()
+    assert (tmp_path / "target.txt").read_text() == "not mine to touch"
 
 
 def test_a_failed_run_leaves_kept_folders_and_no_staging_even_when_they_are_read_only(tmp_path, monkeypatch):

@@ -239,6 +239,18 @@ def test_calibrate_arm_refuses_out_under_a_file_before_computing(tmp_path, arm, 
     assert "plain is a file" in _one_error_line(result)
 
 
+def test_calibrate_arm_refuses_an_out_holding_a_folder_named_like_an_output(tmp_path, arm):
+    session, _ = arm
+    out = tmp_path / "out"
+    (out / "report.html").mkdir(parents=True)
+    (out / "report.html" / "x").write_text("mine")
+    result = CliRunner().invoke(cli.main, ["arm", str(session.path.parent), "-o", str(out)])
+    assert "report.html is a folder, and the run writes a file of that name" in _one_error_line(result)
+    assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == ["report.html", "report.html/x"]
+    assert (out / "report.html" / "x").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]      # no staging folder, no lock file left
+
+
 def _hold(out, ready, release):
     with output_lock(out):
         ready.set()
