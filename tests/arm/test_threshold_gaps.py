@@ -1,0 +1,66 @@
+"""Four gaps the mutation review of issue 26 found: a threshold or an axis no test could tell from a wrong one.
+
+Each test sits on the boundary a user meets (a knock just worth a split, the joint a coupling composes, a pose
+set's residual ratio between its limits, a drift that goes out and comes back), so that the threshold tenfold,
+the wrong axis or the end-to-end displacement fails it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from calibrate.arm.coupled import coupled_joints
+from calibrate.arm.drift import DRIFT_CHI2, DRIFT_FLOOR, common_trend
+from calibrate.arm.posed import POSE_FAILED, POSE_SUSPECT, PoseResiduals, pose_verdict
+from calibrate.kinematics.coupling import Coupling
+
+
+def test_a_fanuc_coupling_composes_joint_three_not_joint_two():
+    """J3's physical value follows J2's reading (FANUC): the coupled joint is J3 (0-based 2), the one whose row has
+    an entry off the diagonal, not J2, whose column has it."""
+    matrix = np.eye(6)
+    matrix[2, 1] = 1.0
+    assert coupled_joints(Coupling(matrix=matrix, offset=np.zeros(6))) == (2,)
+    assert coupled_joints(None) == ()
+
+
+def _pose_set(ratio, rigid=0.1e-3):
+    sigma = ratio * rigid
+    return PoseResiduals(set=1, file="poses.c3d", poses=60, samples=600, rejected=0, model_rms=math.sqrt(3) * sigma,
+                         model_sigma=sigma, rigid_sigma=rigid, worst_marker="TCP", worst_marker_rms=2 * sigma,
+                         worst_pose=7, worst_pose_rms=2 * sigma)
+
+
+def test_a_pose_sets_residual_ratio_is_ok_suspect_and_failed_at_its_two_limits():
+    """The model's noise over the rigid bodies' noise: about 1 is quiet; a few times is effects beyond the geometric
+    model; tens of times is poses that do not describe this robot. The scenes are fixed ratios (a threshold moved
+    tenfold changes their verdict), and each limit is checked from both sides."""
+    assert 1.0 < POSE_SUSPECT < 4.5 < POSE_FAILED < 25.0                                # the scenes below are apart
+    assert pose_verdict([_pose_set(1.0)], [], []) == ([], [])
+    failed, suspect = pose_verdict([_pose_set(4.5)], [], [])
+    assert failed == [] and len(suspect) == 1
+    assert suspect[0].startswith("poses 1 (poses.c3d): the calibrated model leaves ") and "(ratio 4.50)" in suspect[0]
+    assert suspect[0].endswith(": effects beyond the geometric model (elasticity, backlash) or reading errors")
+    failed, suspect = pose_verdict([_pose_set(25.0)], [], [])
+    assert suspect == [] and len(failed) == 1 and "(ratio 25.00)" in failed[0]
+    assert failed[0].endswith(": the poses do not describe this robot at these readings")
+    assert pose_verdict([_pose_set(0.98 * POSE_SUSPECT)], [], []) == ([], [])
+    assert [len(reasons) for reasons in pose_verdict([_pose_set(1.02 * POSE_SUSPECT)], [], [])] == [0, 1]
+    assert [len(reasons) for reasons in pose_verdict([_pose_set(0.98 * POSE_FAILED)], [], [])] == [0, 1]
+    assert [len(reasons) for reasons in pose_verdict([_pose_set(1.02 * POSE_FAILED)], [], [])] == [1, 0]
+
+
+def test_a_drift_that_goes_out_and_comes_back_is_found_and_reported_by_its_peak():
+    """A common trend peaking mid-sweep at 0.5 mm and back where it began: the displacement is the peak, not the
+    (zero) distance between the first and last frames."""
+    T, sigma, peak = 201, 1e-4, 5e-4         # odd: the middle frame is the peak
+    t = np.linspace(-1.0, 1.0, T)
+    direction = np.array([0.6, -0.8, 0.0])
+    out_and_back = (peak * (1.0 - t ** 2))[:, None] * direction                        # 0 at both ends
+    still = out_and_back[:, None] + np.array([[0.0, 0.0, 0.0], [1e-3, 0, 0], [0, 2e-3, 0]])
+    displacement, chi2, markers = common_trend(still, np.ones((T, 3), bool), sigma)
+    assert displacement == pytest.approx(peak, rel=1e-9) and markers == 3
+    assert chi2 > DRIFT_CHI2 and displacement > DRIFT_FLOOR                            # what sweep_drifts names
