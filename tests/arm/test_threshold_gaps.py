@@ -64,3 +64,34 @@ def test_a_drift_that_goes_out_and_comes_back_is_found_and_reported_by_its_peak(
     displacement, chi2, markers = common_trend(still, np.ones((T, 3), bool), sigma)
     assert displacement == pytest.approx(peak, rel=1e-9) and markers == 3
     assert chi2 > DRIFT_CHI2 and displacement > DRIFT_FLOOR                            # what sweep_drifts names
+
+
+@pytest.fixture(scope="module")
+def ur5(tmp_path_factory):
+    from support import simulated
+
+    return simulated(tmp_path_factory.mktemp("ur5"), "ur5", seed=2, noise=0.5e-3, frames=300)
+
+
+def test_a_knock_just_worth_a_split_is_split_and_named_and_a_smaller_one_is_quiet(ur5):
+    """The TCP marker knocked 0.6 mm (1.2 noise sigmas) in the middle of the sweep of joint 4: the refinement frees
+    a shift at joint 4 and joint 5, and the best split of joint 4's sweep gains a chi-square about 110 (measured:
+    4.7 times ``SPLIT_CHI2``, half of ten times it): the sweep is split at the knock and the marker's move named
+    there. Knocked 0.2 mm, nothing moved is worth a reason."""
+    from support import knocked_mid_sweep
+
+    from calibrate.arm.pipeline import calibrate_arm
+
+    sim, session = ur5
+    knocked = calibrate_arm(session, captures=knocked_mid_sweep(sim, "TCP", 3, np.array([0.6e-3, 0.0, 0.0])).captures)
+    names = knocked.refinement.frames.group_names
+    split = [n for n in names if n.startswith("sweep of joint 4 (joint4.c3d) from frame ")]
+    assert len(split) == 1 and abs(int(split[0].rsplit(" ", 1)[1]) - 150) <= 5, names
+    (((label, first), (value, std)),) = knocked.refinement.shifts.items()
+    assert label == "TCP" and names[first] == split[0]
+    assert knocked.verdict.status == "suspect"
+    (reason,) = [r for r in knocked.verdict.reasons if r.startswith("marker 'TCP' moved ")]
+    assert float(reason.split()[3]) == pytest.approx(0.6, abs=0.05) and split[0] in reason, reason
+    quiet = calibrate_arm(session, captures=knocked_mid_sweep(sim, "TCP", 3, np.array([0.2e-3, 0.0, 0.0])).captures)
+    assert quiet.verdict.status == "ok" and not quiet.refinement.shifts, quiet.verdict.reasons
+    assert len(quiet.refinement.frames.group_names) == len(sim.captures)
