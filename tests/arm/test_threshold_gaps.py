@@ -8,6 +8,7 @@ the wrong axis or the end-to-end displacement fails it.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,16 +16,29 @@ import pytest
 from calibrate.arm.coupled import coupled_joints
 from calibrate.arm.drift import DRIFT_CHI2, DRIFT_FLOOR, common_trend
 from calibrate.arm.posed import POSE_FAILED, POSE_SUSPECT, PoseResiduals, pose_verdict
-from calibrate.kinematics.coupling import Coupling
+from calibrate.arm.verdict import judge
+from calibrate.kinematics.chain import load_model
+from calibrate.kinematics.dh import dh_chain_rows
 
 
 def test_a_fanuc_coupling_composes_joint_three_not_joint_two():
-    """J3's physical value follows J2's reading (FANUC): the coupled joint is J3 (0-based 2), the one whose row has
-    an entry off the diagonal, not J2, whose column has it."""
-    matrix = np.eye(6)
-    matrix[2, 1] = 1.0
-    assert coupled_joints(Coupling(matrix=matrix, offset=np.zeros(6))) == (2,)
-    assert coupled_joints(None) == ()
+    """J3's physical value follows J2's reading (the FANUC robot file's coupling): the coupled joint is J3 (0-based
+    2), whose row has an entry off the diagonal, not J2, whose column has it; a theta of J3 far off the nominal
+    then fails naming joint 3, one of J2 is only far beyond assembly tolerances."""
+    nominal = load_model("fanuc_lrmate200id")
+    coupled = coupled_joints(nominal.coupling)
+    assert coupled == (2,) and coupled_joints(None) == ()
+    rows, _ = dh_chain_rows(nominal, np.zeros(6))
+    status = [{} for _ in rows]
+
+    def off(j):
+        shifted = list(rows)
+        shifted[j] = replace(rows[j], theta=rows[j].theta + math.radians(10.0))
+        return judge([], rows=shifted, nominal_rows=rows, status=status, coupled=coupled)
+
+    third, second = off(2), off(1)
+    assert third.status == "failed" and "and a coupling composes joint 3's physical value" in third.reasons[0]
+    assert second.status == "suspect" and second.reasons[0].startswith("row 2 (") and "coupling" not in second.reasons[0]
 
 
 def _pose_set(ratio, rigid=0.1e-3):
@@ -95,3 +109,23 @@ def test_a_knock_just_worth_a_split_is_split_and_named_and_a_smaller_one_is_quie
     quiet = calibrate_arm(session, captures=knocked_mid_sweep(sim, "TCP", 3, np.array([0.2e-3, 0.0, 0.0])).captures)
     assert quiet.verdict.status == "ok" and not quiet.refinement.shifts, quiet.verdict.reasons
     assert len(quiet.refinement.frames.group_names) == len(sim.captures)
+
+
+def test_a_drift_out_and_back_during_a_sweep_is_named_by_its_peak(ur5):
+    """Every marker of the sweep of joint 2 carried 0.5 mm out and back along a seeded direction (a parabola
+    peaking mid-sweep, zero at both ends): the reason names the drift, by its peak."""
+    from dataclasses import replace as replaced
+
+    from calibrate.arm.pipeline import calibrate_arm
+
+    sim, session = ur5
+    direction = np.random.default_rng(2801).normal(size=3)
+    direction /= np.linalg.norm(direction)
+    name = sim.sweep_file(1)
+    capture = sim.captures[name]
+    t = np.linspace(-1.0, 1.0, capture.n_frames)
+    positions = capture.positions + (0.5e-3 * (1.0 - t ** 2))[:, None, None] * direction
+    calibration = calibrate_arm(session, captures=dict(sim.captures, **{name: replaced(capture, positions=positions)}))
+    (reason,) = [r for r in calibration.verdict.reasons if "drifted together" in r]
+    assert reason.startswith("sweep of joint 2 (joint2.c3d): the 2 markers it does not move drifted together by ")
+    assert float(reason.split(" by ")[1].split()[0]) == pytest.approx(0.5, abs=0.1), reason
