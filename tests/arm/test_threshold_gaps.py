@@ -129,3 +129,33 @@ def test_a_drift_out_and_back_during_a_sweep_is_named_by_its_peak(ur5):
     (reason,) = [r for r in calibration.verdict.reasons if "drifted together" in r]
     assert reason.startswith("sweep of joint 2 (joint2.c3d): the 2 markers it does not move drifted together by ")
     assert float(reason.split(" by ")[1].split()[0]) == pytest.approx(0.5, abs=0.1), reason
+
+
+@pytest.mark.parametrize("error_deg, status, ending", [
+    (0.0, "ok", None),
+    (0.1, "suspect", ": effects beyond the geometric model (elasticity, backlash) or reading errors"),
+    (0.6, "failed", ": the poses do not describe this robot at these readings"),
+])
+def test_static_poses_whose_readings_are_off_are_judged_by_their_residual_ratio(tmp_path, error_deg, status, ending):
+    """60 static poses of a UR5 with two markers per link (their distances give the noise, 0.1 mm), the readings
+    off by seeded random errors per pose and joint: exact readings leave a ratio about 1; 0.1 deg, about 4
+    (measured 4.2, between the limits); 0.6 deg, about 23 (beyond the failed limit)."""
+    from support import UR5_HOME
+    from test_poses_session import _session
+
+    from calibrate.arm.pipeline import calibrate_arm
+    from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, simulate_poses
+
+    sim = simulate_arm(load_model("ur5"), np.random.default_rng(3), robot="ur5", home=UR5_HOME, seed=3,
+                       options=ArmSimulationOptions(frames=50, noise=0.1e-3, markers_per_link=2, last_link_markers=2,
+                                                    readings=True))
+    capture, q = simulate_poses(sim, 60, np.random.default_rng(4))
+    readings = np.degrees(q) + np.random.default_rng(5).normal(0.0, error_deg, q.shape)
+    calibration = calibrate_arm(_session(tmp_path, sim, capture, sweeps=False, inline=readings),
+                                captures={"poses.c3d": capture})
+    ratio = [r for r in calibration.verdict.reasons if "where the markers of one link show" in r]
+    assert calibration.verdict.status == status, calibration.verdict.reasons
+    if ending is None:
+        assert ratio == [] and calibration.poses.residuals[0].ratio == pytest.approx(1.0, abs=0.3)
+    else:
+        assert len(ratio) == 1 and ratio[0].startswith("poses 1 (poses.c3d): ") and ratio[0].endswith(ending), ratio
