@@ -38,7 +38,8 @@ def test_a_fanuc_coupling_composes_joint_three_not_joint_two():
 
     third, second = off(2), off(1)
     assert third.status == "failed" and "and a coupling composes joint 3's physical value" in third.reasons[0]
-    assert second.status == "suspect" and second.reasons[0].startswith("row 2 (") and "coupling" not in second.reasons[0]
+    assert second.status == "suspect" and second.reasons[0].startswith("row 2 (")
+    assert "coupling" not in second.reasons[0]
 
 
 def _pose_set(ratio, rigid=0.1e-3):
