@@ -2,7 +2,9 @@
 
 Each test builds the smallest input that gives the reason (one sweep's figures, or a table off the nominal by
 one parameter), asserts the status and the wording a user reads, and a case just inside the threshold that
-gives no reason. The thresholds are imported, so loosening one (tenfold, or by a fraction) fails a test here.
+gives no reason. Cases placed relative to an imported threshold move with it when the threshold is changed, so
+each reason also has cases at fixed physical values (markers wobbling 2 mm over 0.1 mm of noise, a 22 mm offset):
+those are what fail when a threshold is loosened tenfold (bench/mutants.py).
 The end check's limits are in tests/arm/test_ends.py, the structure reasons in tests/arm/test_compliance.py,
 the scale reading in tests/arm/test_verdict.py, the freed extras in tests/arm/test_rounds.py.
 """
