@@ -100,10 +100,10 @@ MUTANTS = (
     Mutant("hand-depth-all", "calibrate/hand/verdict.py",
            "            if len(outside) == len(fingers):", "            if len(outside) > len(fingers):",
            ("tests/hand/test_hand_faults.py",), "dorsum labels exchanged is only suspect"),
-    Mutant("spike-threshold", "calibrate/estimation/robust.py",
+    Mutant("outlier-threshold", "calibrate/estimation/robust.py",
            "THRESHOLD = 5.54", "THRESHOLD = 55.4",
            ("tests/estimation/test_swaps.py", "tests/arm/test_faults.py"),
-           "the spike and outlier threshold tenfold (fewer spikes reported)"),
+           "the outlier rejection threshold (robust.THRESHOLD, not SPIKE_SIGMAS) tenfold: fewer frames rejected"),
     Mutant("spikes-before-swaps", "calibrate/estimation/cleaning.py",
            "    masks = marker_spikes(repaired, np.where(levels > 0, levels, noise))",
            "    masks = marker_spikes(positions, np.where(levels > 0, levels, noise))",
@@ -237,6 +237,103 @@ MUTANTS = (
            "            centres[-1] = (masses[-1] * centres[-1] + mass * np.asarray(centre, dtype=float)) / total",
            "            centres[-1] = (centres[-1] + np.asarray(centre, dtype=float)) / 2",
            ("tests/arm/test_compliance.py",), "a payload's centre averaged unweighted with the last link's"),
+    # --- review 2: an independent reviewer's mutants (test files widened where the reviewer widened them) ------
+    Mutant("r2-html-status-order", "calibrate/io/html.py",
+           'STATUSES = ("ok", "suspect", "not judged", "failed")', 'STATUSES = ("ok", "suspect", "failed", "not judged")',
+           ("tests/test_report_screens.py", "tests/test_exit_codes.py", "tests/arm/test_batch.py", "tests/hand/test_hand.py", "tests/hand/test_track_cli.py", "tests/arm/test_report.py", "tests/arm/test_outputs_qa.py", "tests/arm/test_verdict_reasons.py"),
+           "a page whose verdict failed but a spec criterion was not judged shows the grey NOT JUDGED banner"),
+    Mutant("r2-cli-spec-fail-exit", "cli.py",
+           '    if verdict == "failed" or spec_result == "FAIL":', '    if verdict == "failed":',
+           ("tests/test_exit_codes.py", "tests/arm/test_outputs_qa.py", "tests/test_report_screens.py"),
+           "a FAILED tolerance spec exits 0"),
+    Mutant("r2-exit-severity", "calibrate/errors.py",
+           "_SEVERITY = (EXIT_REFUSED, EXIT_NOT_ACCEPTABLE, EXIT_NOT_JUDGED, EXIT_DONE)",
+           "_SEVERITY = (EXIT_REFUSED, EXIT_NOT_JUDGED, EXIT_NOT_ACCEPTABLE, EXIT_DONE)",
+           ("tests/test_exit_codes.py", "tests/arm/test_batch.py"), "a batch with a failed and a not-judged session exits 4"),
+    Mutant("r2-hand-ratio-dof", "calibrate/hand/verdict.py",
+           "    dof = 3 * samples - 4 * frames", "    dof = 3 * samples",
+           ("tests/hand/test_hand_verdict.py", "tests/hand/test_hand_faults.py", "tests/hand/test_hand.py"),
+           "the finger's implied noise without the fitted angles' dof (ratio 1.2x small)"),
+    Mutant("r2-hand-depth-tolerance", "calibrate/hand/verdict.py",
+           "for (name, *_), depth in zip(fingers, depths) if depth < 0]",
+           "for (name, *_), depth in zip(fingers, depths) if depth < -0.01]",
+           ("tests/hand/test_hand_verdict.py", "tests/hand/test_hand_faults.py", "tests/hand/test_hand.py"),
+           "a finger base up to 10 mm on the back of the hand is not reported"),
+    Mutant("r2-knocks-split-chi2", "calibrate/arm/knocks.py",
+           "SPLIT_CHI2 = 23.93", "SPLIT_CHI2 = 239.3",
+           ("tests/arm/test_faults.py", "tests/arm/test_rounds.py", "tests/arm/test_prismatic_refine.py", "tests/estimation/test_swaps.py", "tests/arm/test_compliance.py"),
+           "a knock inside a sweep is split only at a tenfold chi-square gain"),
+    Mutant("r2-coupled-joints-axis", "calibrate/arm/coupled.py",
+           "np.flatnonzero(np.any(off != 0.0, axis=1))", "np.flatnonzero(np.any(off != 0.0, axis=0))",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_coupling_check.py", "tests/kinematics/test_robots.py", "tests/arm/test_poses_session.py", "tests/arm/test_session_model.py", "tests/arm/test_compensate.py", "tests/arm/test_moments.py", "tests/arm/test_realsweeps.py"),
+           "the driving joints taken for the coupled ones (FANUC: J2 instead of J3)"),
+    Mutant("r2-posed-ratio", "calibrate/arm/posed.py",
+           "POSE_SUSPECT, POSE_FAILED = 2.0, 10.0", "POSE_SUSPECT, POSE_FAILED = 20.0, 100.0",
+           ("tests/arm/test_poses_session.py", "tests/arm/test_verdict_reasons.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_validate.py", "tests/arm/test_arm_cli.py", "tests/arm/test_compliance.py"),
+           "pose-set model/noise ratio limits tenfold"),
+    Mutant("r2-posed-rigid", "calibrate/arm/posed.py",
+           "RIGID_FAILED, RIGID_FLOOR = 8.0, 0.5e-3", "RIGID_FAILED, RIGID_FLOOR = 80.0, 5e-3",
+           ("tests/arm/test_poses_session.py", "tests/arm/test_verdict_reasons.py", "tests/arm/test_poses_realdata.py"),
+           "a link's markers that moved between poses (4 mm) are not failed"),
+    Mutant("r2-noise-mad-consistency", "calibrate/estimation/noise.py",
+           "    return float(median(residual) / 0.6745)", "    return float(median(residual))",
+           ("tests/estimation/test_noise.py",), "noise level as the median absolute residual (1.48x small)"),
+    Mutant("r2-noise-tied-share", "calibrate/estimation/noise.py",
+           "TIED_SHARE = 0.25", "TIED_SHARE = 2.5",
+           ("tests/estimation/test_noise.py", "tests/io/test_table_realdata.py", "tests/io/test_table.py", "tests/arm/test_realsweeps.py"),
+           "quantized data (a robot's own log) read as noise-free"),
+    Mutant("r2-correlation-negative-rho", "calibrate/estimation/noise.py",
+           "    rho = min(max(rho, 0.0), 0.95)", "    rho = min(rho, 0.95)",
+           ("tests/estimation/test_noise.py", "tests/arm/test_refine_variance.py", "tests/hand/test_hand_variance.py", "tests/arm/test_uncertainty.py"),
+           "anti-correlated residuals shrink the stds (factor below 1)"),
+    Mutant("r2-drift-end-to-end", "calibrate/arm/drift.py",
+           "    displacement = float(np.linalg.norm(path - path[0], axis=1).max())",
+           "    displacement = float(np.linalg.norm(path[-1] - path[0]))",
+           ("tests/arm/test_drift.py", "tests/arm/test_poses_realdata.py", "tests/hand/test_track.py"), "a drift that returns reported by its end-to-end displacement"),
+    Mutant("r2-scale-rigid", "calibrate/arm/scale.py",
+           "RIGID_SPREAD, RIGID_SHARE = 1e-3, 2e-3", "RIGID_SPREAD, RIGID_SHARE = 1e-2, 2e-2",
+           ("tests/arm/test_scale_bar.py",), "a scale bar whose markers wobble 5 mm is trusted"),
+    Mutant("r2-ends-unknown", "calibrate/arm/ends.py",
+           "UNKNOWN_SUSPECT_ANGLE, UNKNOWN_SUSPECT_TRAVEL = math.radians(1.0), 1e-3",
+           "UNKNOWN_SUSPECT_ANGLE, UNKNOWN_SUSPECT_TRAVEL = math.radians(10.0), 1e-2",
+           ("tests/arm/test_ends.py",), "an end reading of unknown precision 5 deg off is not suspect"),
+    Mutant("r2-compliance-plausible", "calibrate/arm/compliance.py",
+           "PLAUSIBLE_DEFLECTION = math.radians(0.5)", "PLAUSIBLE_DEFLECTION = math.radians(5.0)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_ends.py", "tests/arm/test_moments.py"),
+           "a compliance deflecting its joint 2 deg is not warned about"),
+    Mutant("r2-compliance-wald", "calibrate/arm/compliance.py",
+           "WALD = 23.93", "WALD = 239.3",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           "compliance/backlash kept only at a tenfold Wald statistic"),
+    Mutant("r2-payload-mass", "calibrate/kinematics/gravity.py",
+           "        masses[-1] = total\n", "\n",
+           ("tests/arm/test_compliance.py", "tests/arm/test_validate_truth.py"),
+           "a payload's mass not added to the last link (only its centre moves)"),
+    Mutant("r2-outputs-mdeg", "calibrate/arm/outputs.py",
+           "f\"to {math.degrees(compliance.max_deflection[j]) * 1e3:.1f} mdeg;",
+           "f\"to {compliance.max_deflection[j] * 1e3:.1f} mdeg;",
+           ("tests/arm/test_compliance.py", "tests/arm/test_outputs.py"),
+           "the summary's maximum deflection in mrad labelled mdeg"),
+    Mutant("r2-unit-inch", "calibrate/io/capture.py",
+           '"in": 0.0254, "inch"', '"in": 0.254, "inch"',
+           ("tests/io/test_c3d_units.py", "tests/io/test_table.py", "tests/io/test_session.py"),
+           "a file in 'in' scaled 10x"),
+    Mutant("r2-rotvec-pi-sign", "calibrate/ik/task.py",
+           "        if skew[i] @ axis < 0:", "        if skew[i] @ axis > 0:",
+           ("tests/ik/test_jacobian.py", "tests/ik/test_clik.py"),
+           "rotation vectors near pi with the axis reversed (orientation error ~2 pi - angle)"),
+    Mutant("r2-transpose-gain", "calibrate/ik/bounds.py",
+           "        return 1.0 / (sampling_time * self.delta ** 2)", "        return 2.0 / (sampling_time * self.delta ** 2)",
+           ("tests/ik/test_section_4_6_3.py", "tests/ik/test_bench_ik.py"),
+           "Theorem 2's gain bound doubled"),
+    Mutant("r2-beyond-model", "calibrate/arm/verdict.py",
+           "BEYOND_MODEL = 1.2", "BEYOND_MODEL = 12.0",
+           ("tests/arm/test_compliance.py", "tests/arm/test_realsweeps.py"),
+           "effects beyond the model are reported only at 12x the noise"),
+    Mutant("r2-spike-sigmas", "calibrate/estimation/robust.py",
+           "SPIKE_SIGMAS = 10.0", "SPIKE_SIGMAS = 100.0",
+           ("tests/estimation/test_swaps.py", "tests/arm/test_faults.py"),
+           "the spike threshold (not the outlier THRESHOLD that spike-threshold mutates) tenfold"),
 )
 
 
@@ -262,36 +359,70 @@ def scratch_copy(root: Path) -> Path:
 
 
 def _environment(copy: Path) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(copy) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-               PYTHONDONTWRITEBYTECODE="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    found = subprocess.run([sys.executable, "-c", "import calibrate; print(calibrate.__file__)"], cwd=copy, env=env,
-                           capture_output=True, text=True, check=True).stdout.strip()
-    if not Path(found).resolve().is_relative_to(copy.resolve()):
-        raise SystemExit(f"the scratch copy's tests would import calibrate from {found}, not from the copy")
+    """The tests' environment: ``calibrate`` and ``calibrate_cli.cli`` (the CLI that subprocess tests run, which the
+    editable install maps to the checkout's cli.py) both imported from the copy, or a loud stop."""
+    shim = copy.parent / "shim" / "calibrate_cli"
+    shim.mkdir(parents=True, exist_ok=True)
+    # a package whose path is the copy's top, so calibrate_cli.cli is the copy's cli.py, found before the editable
+    # install's finder (which sits after the path finder)
+    (shim / "__init__.py").write_text(f"__path__ = [{str(copy)!r}]\n", encoding="utf-8")
+    path = os.pathsep.join([str(copy), str(shim.parent), os.environ.get("PYTHONPATH", "")])
+    env = dict(os.environ, PYTHONPATH=path, PYTHONDONTWRITEBYTECODE="1", OMP_NUM_THREADS="1",
+               OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    code = "import calibrate, calibrate_cli.cli as c; print(calibrate.__file__); print(c.__file__)"
+    found = subprocess.run([sys.executable, "-c", code], cwd=copy.parent, env=env,
+                           capture_output=True, text=True, check=True).stdout.split("\n")
+    for module, where in zip(("calibrate", "calibrate_cli.cli"), found):
+        if not Path(where.strip()).resolve().is_relative_to(copy.resolve()):
+            raise SystemExit(f"the scratch copy's tests would import {module} from {where.strip()}, not from the copy")
     return env
 
 
-def run(mutant: Mutant, copy: Path, env: dict, timeout: float) -> tuple[str, float, str]:
-    """(killed / survived / timeout / stale, seconds, the first failing test or the last output line)."""
-    path = copy / mutant.file
-    original = path.read_text(encoding="utf-8")
-    if original.count(mutant.old) != 1:
-        return "stale", 0.0, f"old text occurs {original.count(mutant.old)} times in {mutant.file}"
-    path.write_text(original.replace(mutant.old, mutant.new), encoding="utf-8")
+def _pytest(tests, copy: Path, env: dict, timeout: float):
+    """(return code or None on a timeout, seconds, the first failing test or the last output line)."""
     start = time.perf_counter()
     try:
-        done = subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-x", "-q", "-p", "no:cacheprovider",
-                               *mutant.tests], cwd=copy, env=env, capture_output=True, text=True, timeout=timeout)
+        done = subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                              cwd=copy, env=env, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
-        return "timeout", time.perf_counter() - start, ""
-    finally:
-        path.write_text(original, encoding="utf-8")
-    seconds = time.perf_counter() - start
+        return None, time.perf_counter() - start, ""
     lines = [line for line in done.stdout.splitlines() if line.strip()]
     failed = next((line for line in lines if line.startswith(("FAILED", "ERROR"))), lines[-1] if lines else "")
-    if done.returncode == 0:
+    return done.returncode, time.perf_counter() - start, failed
+
+
+def run(mutant: Mutant, copy: Path, env: dict, timeout: float, baselines: dict) -> tuple[str, float, str]:
+    """(killed / survived / timeout / stale / error / baseline fails, seconds, the first failing test or the last
+    output line). The entry's tests run first unmutated (once per set of test files, cached in ``baselines``): a
+    failure there is no kill. A failing mutated run is run again and counts as killed only if it fails again (a
+    test that fails once under load is a flake, not a kill)."""
+    path = copy / mutant.file
+    original = path.read_text(encoding="utf-8")
+    if mutant.new == mutant.old:
+        return "error", 0.0, "the entry's new text is its old text: no mutant"
+    if original.count(mutant.old) != 1:
+        return "stale", 0.0, f"old text occurs {original.count(mutant.old)} times in {mutant.file}"
+    if mutant.tests not in baselines:
+        baselines[mutant.tests] = _pytest(mutant.tests, copy, env, timeout)
+    code, seconds, detail = baselines[mutant.tests]
+    if code != 0:
+        return "baseline fails", seconds, detail or "timeout"
+    path.write_text(original.replace(mutant.old, mutant.new), encoding="utf-8")
+    try:
+        code, seconds, failed = _pytest(mutant.tests, copy, env, timeout)
+        if code in (1, 2, None):            # a test failed, the mutated code broke the collection, or a hang
+            again, more, failed_again = _pytest(mutant.tests, copy, env, timeout)
+            seconds += more
+            if again not in (1, 2, None):
+                return ("survived" if again == 0 else "error"), seconds, f"failed once only (flake): {failed}"
+            code, failed = again, failed_again
+    finally:
+        path.write_text(original, encoding="utf-8")
+    if code is None:
+        return "timeout", seconds, ""
+    if code == 0:
         return "survived", seconds, failed
-    if done.returncode in (1, 2):           # a test failed, or the mutated code broke the collection
+    if code in (1, 2):
         return "killed", seconds, failed
     return "error", seconds, failed         # a usage error or no test collected: the entry's test files are wrong
 
@@ -318,20 +449,22 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="mutants-") as root:
         copy = scratch_copy(Path(root))
         env = _environment(copy)
+        baselines = {}
         for m in chosen:
-            outcome, seconds, detail = run(m, copy, env, args.timeout)
+            outcome, seconds, detail = run(m, copy, env, args.timeout, baselines)
             results.append((m, outcome))
             print(f"{m.name:28s} {outcome:9s} {seconds:6.1f} s  {detail[:110]}", flush=True)
     killed = sum(outcome in ("killed", "timeout") for _, outcome in results)
-    judged = [(m, o) for m, o in results if o not in ("stale", "error")]
+    judged = [(m, o) for m, o in results if o not in ("stale", "error", "baseline fails")]
     equivalent = [m for m, o in judged if o == "survived" and m.equivalent]
     print(f"\n{killed} killed of {len(judged)} ({100 * killed / max(len(judged), 1):.0f} %); "
           f"{len(equivalent)} survivors argued equivalent; "
-          f"{sum(o == 'stale' for _, o in results)} stale, {sum(o == 'error' for _, o in results)} errors")
+          f"{sum(o == 'stale' for _, o in results)} stale, {sum(o == 'error' for _, o in results)} errors, "
+          f"{sum(o == 'baseline fails' for _, o in results)} whose unmutated tests fail")
     for m, outcome in results:
         if outcome == "survived":
             print(f"  survived {m.name}: {m.description}" + (f"\n    equivalent: {m.equivalent}" if m.equivalent else ""))
-        elif outcome in ("stale", "error"):
+        elif outcome in ("stale", "error", "baseline fails"):
             print(f"  {outcome} {m.name}")
     return 0 if all(o in ("killed", "timeout") or (o == "survived" and m.equivalent) for m, o in results) else 1
 
