@@ -397,8 +397,10 @@ def test_ctrl_c_before_the_command_runs_is_130_not_clicks_aborted(monkeypatch):
 
 @needs_executable
 def test_ctrl_c_during_calibrate_arm_is_130_one_line_and_out_as_it_was(tmp_path):
-    session = tmp_path / "session"      # a session slow enough to interrupt in the middle (3000 frames per sweep)
-    made = run("simulate", "arm", "ur5", "-o", session, "--frames", "3000", "--markers-per-link", "3", "--quiet")
+    # a session slow enough to interrupt in the middle: 6000 frames per sweep take some 4 s to calibrate (3000 took
+    # 2.2 s, too close to the 2 s wait: on a fast or idle machine the run had ended before the interrupt)
+    session = tmp_path / "session"
+    made = run("simulate", "arm", "ur5", "-o", session, "--frames", "6000", "--markers-per-link", "3", "--quiet")
     assert made.exit_code == EXIT_DONE, made.output
     out = tmp_path / "out"
     out.mkdir()

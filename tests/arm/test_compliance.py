@@ -135,6 +135,15 @@ def test_a_deflecting_ur10_with_little_noise_is_recovered_closely(tmp_path):
         assert abs(compliance.values[j] - UR10_COMPLIANCE[j]) < 3e-3 * UR10_COMPLIANCE[j]
     assert calibration.verdict.status == "ok", calibration.verdict.reasons
     assert tcp_rms(sim, calibration) < 1e-5
+    # the summary states each kept joint's largest deflection in mdeg (the model holds it in rad)
+    from calibrate.arm.outputs import summary_lines
+    stated = {int(j) - 1: float(value) for j, value in
+              (re.match(r"  joint (\d+): c = .*deflection up to (-?[\d.]+) mdeg;", line).groups()
+               for line in summary_lines(calibration) if re.match(r"  joint \d+: c = ", line))}
+    assert set(stated) == set(compliance.kept)
+    for j, value in stated.items():
+        assert value == pytest.approx(math.degrees(compliance.max_deflection[j]) * 1e3, abs=0.051)
+        assert value > 0.5                              # a few mdeg: the check above is not one of zeros
 
 
 @pytest.mark.parametrize("robot, seed, faults", [

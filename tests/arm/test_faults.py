@@ -229,3 +229,23 @@ def test_an_arc_refused_after_an_unrepaired_exchange_names_the_exchange(tmp_path
     with pytest.raises(FitError, match=r"sweep of joint 7 .*the labels of markers .*'L7_B'.* were exchanged and not "
                                        r"exchanged back \(not repaired\), which can explain it.*else check 'end'"):
         calibrate_arm(session, captures=faulty.captures)
+
+
+def test_single_frame_spikes_are_reported_as_spikes_and_only_they(tmp_path):
+    """Three single-frame jumps of 20 noise sigmas in one marker of the first sweep: the rejected table lists
+    exactly those three as that marker's spikes (not as outliers of a fit), and no other sample as a spike."""
+    noise = 2e-4
+    sim, session = simulated(tmp_path, "melfa_rv2a", seed=3, noise=noise)
+    name = sim.sweep_file(0)
+    capture = sim.captures[name]
+    label = capture.labels[0]
+    positions = capture.positions.copy()
+    frames = positions.shape[0]
+    spiked = [frames // 4, frames // 2, 3 * frames // 4]
+    direction = np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0)
+    for f in spiked:
+        positions[f, 0] += 20 * noise * direction
+    captures = dict(sim.captures, **{name: replace(capture, positions=positions)})
+    calibration = calibrate_arm(session, captures=captures)
+    rows = [row for row in calibration.rejected if row["spikes"]]
+    assert [(row["file"], row["marker"], row["spikes"]) for row in rows] == [(name, label, len(spiked))], rows

@@ -85,3 +85,23 @@ def test_report_opens_in_headless_chromium_with_every_picture(out, tmp_path):
     picture = np.asarray(Image.open(shot).convert("L"), dtype=float)
     assert picture.shape == (2400, 1200)
     assert picture.std() > 20  # text, tables and plots, not a blank page
+
+
+def test_a_failed_verdict_outranks_a_spec_not_judged_on_the_page(out):
+    """The page's status is the worst of the verdict and the spec, failed worse than not judged: a failed
+    calibration whose spec could not be judged (a TCP criterion without held-out poses) shows the red FAILED
+    banner, not the grey NOT JUDGED one."""
+    from calibrate.arm.report import report_dict, report_html
+    from calibrate.io.html import worst
+
+    assert worst("failed", "not judged") == "failed" and worst("not judged", "failed") == "failed"
+    assert worst("suspect", "not judged") == "not judged" and worst("ok", None) == "not judged"
+    document = json.loads((out / "calibration.json").read_text())
+    document["verdict"] = dict(document["verdict"], status="failed", reasons=["a reason"])
+    document["spec"] = {"name": "loose", "file": "loose.toml", "tcp_rms_m": 1.0}
+    document.pop("validation", None)
+    assert report_dict(document)["spec"]["result"] == "NOT JUDGED"       # the case this test is about
+    page = report_html(document)
+    banner = re.search(r"<div class='banner[^>]*data-status='([^']*)'", page)
+    assert banner and banner.group(1) == "failed", page[:2000]
+    assert "data-status='not judged'" not in page

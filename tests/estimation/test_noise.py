@@ -60,3 +60,16 @@ def test_moving_markers_equal_each_markers_is_moving():
         order = [0, 1, 3, 4, 5, 6, 2]
         shown = moving_markers(np.ascontiguousarray(paths[:, order]), limits[order], factor=1.0, floor=0.0)
         assert shown.tolist() == [judged[m] for m in order]
+
+
+def test_anti_correlated_residuals_give_a_factor_of_exactly_one():
+    """Residuals that alternate in sign from frame to frame (lag-1 autocorrelation near -1) would shrink the stds
+    if taken at face value ((1 + rho) / (1 - rho) < 1): the factor is at least 1, so exactly 1 here."""
+    from calibrate.estimation.noise import correlation_factor
+
+    rng = np.random.default_rng(7)
+    frames, markers = 400, 3
+    signs = np.where(np.arange(frames) % 2 == 0, 1.0, -1.0)[:, None, None]
+    residual = signs * (1e-3 + 1e-4 * rng.standard_normal((frames, markers, 3)))
+    mask = np.ones((frames, markers), dtype=bool)
+    assert correlation_factor(residual, mask, [0]) == 1.0
