@@ -132,3 +132,31 @@ def test_mutants_are_current_and_one_is_killed_in_a_scratch_copy(capsys):
     printed = capsys.readouterr().out
     assert "kasa-centre" in printed and "killed" in printed and "1 killed of 1 (100 %)" in printed
     assert (root / "calibrate/estimation/circle.py").read_text(encoding="utf-8") == before
+
+
+def test_mutants_judge_a_kill_against_the_unmutated_run_and_a_second_failure(tmp_path):
+    """bench/mutants.py's verdicts on a toy copy: a mutant that breaks a test is killed; a test failing unmutated is
+    "baseline fails", not a kill; a test that fails once only (a flake) is no kill; an entry changing nothing is an
+    error; the file is restored after each."""
+    import os
+
+    mutants = load_bench("mutants")
+    (tmp_path / "m.py").write_text("X = 1\n")
+    (tmp_path / "test_value.py").write_text("from m import X\n\ndef test_x():\n    assert X == 1\n")
+    (tmp_path / "test_broken.py").write_text("def test_broken():\n    assert False\n")
+    (tmp_path / "test_flaky.py").write_text(          # fails on its second run only: the first mutated one
+        "from pathlib import Path\n\ndef test_flaky():\n    runs = Path(__file__).with_name('runs')\n"
+        "    count = int(runs.read_text()) + 1 if runs.exists() else 1\n    runs.write_text(str(count))\n"
+        "    assert count != 2\n")
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), PYTHONDONTWRITEBYTECODE="1")
+    baselines = {}
+
+    def outcome(new, test):
+        return mutants.run(mutants.Mutant("toy", "m.py", "X = 1", new, (test,), "toy"), tmp_path, env, 60.0,
+                           baselines)[0]
+
+    assert outcome("X = 2", "test_value.py") == "killed"
+    assert outcome("X = 2", "test_broken.py") == "baseline fails"
+    assert outcome("X = 2", "test_flaky.py") == "survived"
+    assert outcome("X = 1", "test_value.py") == "error"
+    assert (tmp_path / "m.py").read_text() == "X = 1\n"
