@@ -114,8 +114,6 @@ class _LibraryErrors(click.Group):
         except click.ClickException as exc:
             exc.show()
             sys.exit(exc.exit_code)
-        except BrokenPipeError:
-            _closed_pipe()
         sys.exit(code if isinstance(code, int) else 0)
 
     def invoke(self, ctx):

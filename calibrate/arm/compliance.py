@@ -203,6 +203,17 @@ def sweep_outliers(residual: np.ndarray, finite: np.ndarray, groups: np.ndarray)
     return found
 
 
+def term_regressors(torques: np.ndarray) -> np.ndarray:
+    """The regressors of every joint's terms at gravity torques ``torques`` (F, n): (F, 2n), columns 0..n-1 those
+    of the compliances c_j (``tau_j``), n..2n-1 those of the backlashes b_j (``load_side(tau_j) / 2``)."""
+    return np.hstack([torques, load_side(torques) / 2.0])
+
+
+def difference_step(regressor: np.ndarray) -> float:
+    """A term's finite-difference step: the one that deflects its joint by 1e-4 rad at its largest regressor."""
+    return 1e-4 / max(float(np.abs(regressor).max()), 1e-9)
+
+
 def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses, start=None):
     """The supported compliances and the refinement with them, or (None, None) when the data support none.
 
@@ -220,7 +231,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     n = nominal.n_joints
     shows = frames.pinned | (frames.moving < 0)
     # the parameters: c_j (columns 0..n-1, regressor tau_j) and b_j (n..2n-1, regressor sign(tau_j) / 2)
-    regressors = np.hstack([torques, load_side(torques) / 2.0])
+    regressors = term_regressors(torques)
     pool = candidates(nominal, torques, shows, frames.moving) + [
         n + j for j in backlash_candidates(nominal, torques, shows, frames.moving)]
     if not pool:
@@ -264,7 +275,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
         each step deflecting its joint by 1e-4 rad at the largest regressor."""
         jacobian = np.empty((r0.size, len(active)))
         for column, j in enumerate(active):
-            step = 1e-4 / max(float(np.abs(regressors[:, j]).max()), 1e-9)
+            step = difference_step(regressors[:, j])
             trial = c.copy()
             trial[j] += step
             jacobian[:, column] = (run(trial)[1] - r0) / step

@@ -97,26 +97,24 @@ TERM_STEPS, TERM_SETTLED = 6, 1e-4
 
 def kept_terms(compliance, configurations):
     """The kept compliance and backlash terms as (regressors (F, T), values (T,), joints (T,)): joint j moves by
-    ``regressors[:, t] * values[t]`` for each term t of it (``c tau`` or ``b side / 2``)."""
-    from ..kinematics.gravity import gravity_torques, load_side
+    ``regressors[:, t] * values[t]`` for each term t of it (``c tau`` or ``b side / 2``, as
+    :func:`~calibrate.arm.compliance.term_regressors` has them)."""
+    from ..kinematics.gravity import gravity_torques
+    from .compliance import term_regressors
 
-    torques = gravity_torques(compliance.nominal, compliance.masses, configurations)
-    columns, values, joints = [], [], []
-    for j in compliance.kept:
-        columns.append(torques[:, j])
-        values.append(compliance.values[j])
-        joints.append(j)
-    for j in compliance.kept_backlash:
-        columns.append(load_side(torques[:, j]) / 2.0)
-        values.append(compliance.backlash[j])
-        joints.append(j)
-    return np.array(columns).T.reshape(len(configurations), -1), np.array(values, dtype=float), np.array(joints, int)
+    n = compliance.nominal.n_joints
+    columns = list(compliance.kept) + [n + j for j in compliance.kept_backlash]
+    backlash = np.zeros(n) if compliance.backlash is None else compliance.backlash
+    regressors = term_regressors(gravity_torques(compliance.nominal, compliance.masses, configurations))
+    return regressors[:, columns], np.r_[compliance.values, backlash][columns], np.array(columns, int) % n
 
 
 def refit_terms(refit, frames, regressors, values, joints):
     """``refit(frames)``'s refinement with the kept terms' ``values`` refitted beside it (Gauss-Newton, one refit
-    per term for the finite differences, each term's step deflecting its joint by 1e-4 rad at its largest
-    regressor): the refinement at the values found."""
+    per term for the finite differences, :func:`~calibrate.arm.compliance.difference_step`): the refinement at
+    the values found."""
+    from .compliance import difference_step
+
     n_terms = values.size
 
     def run(v):
@@ -126,7 +124,7 @@ def refit_terms(refit, frames, regressors, values, joints):
         return refinement, refinement.residual[refinement.used].ravel()
 
     refinement, r0 = run(values)
-    steps = 1e-4 / np.maximum(np.abs(regressors).max(axis=0), 1e-12)
+    steps = np.array([difference_step(regressors[:, t]) for t in range(n_terms)])
     for _ in range(TERM_STEPS):
         jacobian = np.empty((r0.size, n_terms))
         for t in range(n_terms):
@@ -149,11 +147,9 @@ def cross_validated(inputs, refinement, compliance, tcp):
     if refinement is None or not tcp or tcp not in refinement.labels:
         return None
     frames = inputs["frames"]
-    terms = None
+    terms = None             # (a compliance that kept no term deflects nothing)
     if compliance is not None and (compliance.kept or compliance.kept_backlash):
         terms = kept_terms(compliance, frames.configurations)
-    elif compliance is not None:
-        frames = replace(frames, configurations=compliance.deflected(frames.configurations))
 
     def fit(left_out, fold_frames):
         return refine_arm(refinement.rows, refinement.base, inputs["fixed"], fold_frames, inputs["marker_links"],
