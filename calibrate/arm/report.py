@@ -15,7 +15,7 @@ import numpy as np
 from ..io.files import json_text
 from ..io.html import CHECK_IMAGES, SPEC_STATUS, STATUSES, page_start, status_banner, worst
 from ..io.svg import COLOURS, Panel, figure_svg, svg_base64
-from ..io.text import html_text, plain_label
+from ..io.text import fixed, html_text, plain_label
 from .spec import NOT_JUDGED, Spec, judge
 
 REPORT_FORMAT = 1
@@ -190,7 +190,7 @@ def _validation_figure(validation: dict) -> str:
 # HTML
 
 def _cell(value, digits) -> str:
-    return "" if value is None else f"{value:.{digits}f}"
+    return "" if value is None else fixed(value, digits)
 
 
 def report_html(document: dict) -> str:

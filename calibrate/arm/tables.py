@@ -10,7 +10,7 @@ import csv
 import io
 import math
 
-from ..io.text import markdown_text
+from ..io.text import fixed, markdown_text
 from ..kinematics.chain import REVOLUTE, DHRow
 
 _PARAMS = (("a", "mm", 1e3), ("alpha", "deg", 180 / math.pi), ("d", "mm", 1e3), ("theta", "deg", 180 / math.pi),
@@ -22,10 +22,6 @@ def _difference(name: str, calibrated: float, nominal: float) -> float:
     if name in ("alpha", "theta", "beta"):
         diff = (diff + math.pi) % (2 * math.pi) - math.pi
     return diff
-
-
-def _fmt(value, digits: int) -> str:
-    return "" if value is None else f"{value:.{digits}f}"
 
 
 def dh_csv_text(rows: list[DHRow], nominal: list[DHRow], std: list) -> str:
@@ -42,8 +38,8 @@ def dh_csv_text(rows: list[DHRow], nominal: list[DHRow], std: list) -> str:
         for name, _, scale in _PARAMS:
             value, reference = getattr(row, name), getattr(ref, name)
             deviation = spread.get(name)
-            line += [f"{reference * scale:.6f}", f"{value * scale:.6f}", f"{_difference(name, value, reference) * scale:.6f}",
-                     "" if deviation is None else f"{deviation * scale:.6f}"]
+            line += [fixed(reference * scale, 6), fixed(value * scale, 6), fixed(_difference(name, value, reference) * scale, 6),
+                     "" if deviation is None else fixed(deviation * scale, 6)]
         writer.writerow(line)
     return buffer.getvalue()
 
@@ -69,9 +65,9 @@ def dh_markdown_text(rows: list[DHRow], nominal: list[DHRow], std: list, *, titl
                 value = getattr(row, name) * scale
                 deviation = (std[k] or {}).get(name) if with_std else None
                 digits = 3 if name in ("a", "d") else 4
-                cell = f"{value:.{digits}f}"
+                cell = fixed(value, digits)
                 if deviation is not None:
-                    cell += f" ± {deviation * scale:.{digits}f}"
+                    cell += f" ± {fixed(deviation * scale, digits)}"
                 if with_std and status:
                     cell += _MARKS.get(status[k][name], f" ({md(status[k][name])})")
                 cells.append(cell)
@@ -84,7 +80,7 @@ def dh_markdown_text(rows: list[DHRow], nominal: list[DHRow], std: list, *, titl
     lines += ["### Calibrated minus nominal", "", "| joint | Δa [mm] | Δalpha [deg] | Δd [mm] | Δtheta [deg] | Δbeta [deg] |",
               "|---|---|---|---|---|---|"]
     for k, (row, ref) in enumerate(zip(rows, nominal)):
-        cells = [f"{_difference(name, getattr(row, name), getattr(ref, name)) * scale:.{3 if name in ('a', 'd') else 4}f}"
+        cells = [fixed(_difference(name, getattr(row, name), getattr(ref, name)) * scale, 3 if name in ('a', 'd') else 4)
                  for name, _, scale in _PARAMS]
         lines.append(f"| {k + 1} {md(row.name)} | " + " | ".join(cells) + " |")
     lines += ["", "(c) fixed by the convention (d between parallel axes, beta outside Hayati rows); (g) gauge: the "

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -95,6 +97,16 @@ def test_dh_csv_rows_line_up_with_the_nominal(calibrated):
     assert max(diffs) < 2.0  # lined up row by row: no 180 deg flips
     text = (out / "dh.md").read_text()
     assert "### Nominal" in text and "### Calibrated minus nominal" in text and "Gauge:" in text
+
+
+def test_no_table_prints_a_signed_zero(calibrated):
+    """A value that rounds to zero reads 0.000, never -0.000 (UR5's nominal alpha2 is -0.0 from its URDF)."""
+    _, calibration, out = calibrated
+    assert any(row.alpha == 0 and math.copysign(1.0, row.alpha) < 0 for row in calibration.nominal_rows), \
+        "the fixture no longer has a negative zero to print"
+    for name in ("dh.csv", "dh.md", "report.html"):
+        text = (out / name).read_text()
+        assert re.search(r"(?<![0-9.])-0\.0+(?![0-9.]*[1-9])(?![0-9])", text) is None, name
 
 
 def test_the_summary_table_shows_the_calibrated_rows_in_mm_and_deg(calibrated):
