@@ -59,3 +59,20 @@ def test_the_readme_check_before_capturing_runs_without_captures(tmp_path, monke
     (tmp_path / "joint2.c3d").mkdir()
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 1 and "joint2.c3d" in result.output
+
+
+def test_the_tiago_declaration_before_capturing_plans_with_its_poses_table_missing(tmp_path):
+    """docs/sessions.md's TIAGo declaration reads its readings from a poses table: before that table is recorded,
+    ``calibrate nominal tiago --session`` still answers (no sweep, nothing to check, exit 0), and calibrating the
+    same folder is refused naming the missing table."""
+    from click.testing import CliRunner
+
+    from calibrate.errors import SessionError
+    from cli import main
+
+    (tmp_path / "session.toml").write_text(readme_block("# session.toml of tiago_qualisys"))
+    result = CliRunner().invoke(main, ["nominal", "tiago", "--session", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "no sweep of joint(s) 1, 2, 3, 4, 5, 6, 7, 8" in result.output
+    with pytest.raises(SessionError, match="qualisys_2021-11-30_static_postures.csv' does not exist"):
+        load_arm_session(tmp_path)

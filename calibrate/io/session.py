@@ -308,6 +308,8 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
         if not isinstance(value, list) or not value:
             raise fail(path, f"{key}: {inline_key}", f"expected a list of poses, one list of readings each, found {shown(value)}")
         poses = np.stack([_readings(path, f"{key}: {inline_key}[{i}]", pose, model, units) for i, pose in enumerate(value)])
+    elif not capture.exists():  # not recorded yet (declaration.before_capturing): its readings are unknown
+        poses = np.empty((0, model.n_joints))
     else:  # the readings travel in the capture: a table's columns or a C3D's channels q1..qn
         captured = _read(path, f"{key}: capture", capture if source is None else source)
         columns = [channel_readings(captured, k, joint.kind, *units) for k, joint in enumerate(model.joints)]
