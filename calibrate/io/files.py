@@ -581,6 +581,24 @@ def sha256_of(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
+#: the file that says what a folder is, and what that is: the hint a command given the wrong folder gets
+FOLDER_KINDS = (("calibration.json", "the output folder of calibrate arm"),
+                ("hand.json", "the output folder of calibrate hand"),
+                ("track.json", "the output folder of calibrate track"),
+                ("summary.csv", "the output folder of calibrate batch (each session's output is a folder inside it)"),
+                ("session.toml", "an arm session (calibrate arm {folder} -o OUT calibrates it)"),
+                ("hand.toml", "a hand session (calibrate hand {folder} -o OUT calibrates it)"))
+
+
+def folder_kind(folder: str | os.PathLike) -> str | None:
+    """What ``folder`` is, from the first file of :data:`FOLDER_KINDS` it holds; None for any other folder."""
+    folder = Path(folder)
+    for name, kind in FOLDER_KINDS:
+        if (folder / name).is_file():
+            return kind.format(folder=folder)
+    return None
+
+
 def read_json_document(out, name: str, producer: str, *, error=CalibrationError) -> tuple[Path, dict]:
     """Read the JSON object ``name`` of an output folder (or the file itself); ``error`` when unreadable.
 
@@ -592,7 +610,9 @@ def read_json_document(out, name: str, producer: str, *, error=CalibrationError)
     if path.is_dir() or not path.suffix:
         path = path / name
     if not path.exists() and not path.is_symlink():
-        raise error(f"{path}: no such file; expected the output folder of {producer} (run {producer} first)")
+        kind = folder_kind(path.parent) if path.parent.is_dir() else None
+        found = f"; {path.parent} is {kind}" if kind else ""
+        raise error(f"{path}: no such file; expected the output folder of {producer} (run {producer} first){found}")
     what = f"the {name} written by {producer}"
     document = loads_json(read_text(path, error=error, what=what, limit=JSON_LIMIT), path, error=error, what=what)
     if not isinstance(document, dict):

@@ -213,3 +213,30 @@ def test_a_robot_file_in_the_wrong_case_gets_its_own_hint(arm_session, tmp_path)
         load_arm_session(arm_session)
     with pytest.raises(ModelError, match=r"Truth.json: does not exist; the folder holds 'truth.json', which differs"):
         load_model(str(arm_session / "Truth.json"))
+
+
+@pytest.mark.parametrize("held, command, said", [
+    ("hand.json", ["validate", "{f}", "--against", "ur5"], "is the output folder of calibrate hand"),
+    ("calibration.json", ["track", "{f}", "{f}/trial.c3d", "-o", "{f}/t"], "is the output folder of calibrate arm"),
+    ("session.toml", ["report", "{f}"], "is an arm session (calibrate arm {f} -o OUT calibrates it)"),
+    ("hand.toml", ["compensate", "{f}", "--targets", "{f}/t.csv", "-o", "{f}/c"], "is a hand session"),
+    ("summary.csv", ["report", "{f}"], "is the output folder of calibrate batch"),
+    (None, ["report", "{f}"], None),
+])
+def test_a_command_given_the_wrong_folder_says_what_the_folder_is(tmp_path, held, command, said):
+    """Handing `calibrate validate` a hand's output, `track` an arm's, `report` a session: the one-line refusal
+    says what the folder is, so the user sees the mix-up, not only the missing file."""
+    folder = tmp_path / "given"
+    folder.mkdir()
+    (folder / "trial.c3d").write_bytes(b"")
+    (folder / "t.csv").write_text("x,y,z\n0,0,0\n")
+    if held:
+        (folder / held).write_text("{}")
+    result = CliRunner().invoke(main, [part.format(f=folder) for part in command])
+    assert result.exit_code != 0
+    lines = [line for line in result.output.splitlines() if line.startswith("Error:")]
+    assert len(lines) == 1 and "no such file" in lines[0], result.output
+    if said:
+        assert f"{folder} {said.format(f=folder)}" in lines[0]
+    else:
+        assert "; " + str(folder) + " is" not in lines[0]
