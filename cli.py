@@ -440,6 +440,7 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
     FAIL (written for inspection), 4 a spec criterion not judged.
     """
     from calibrate.arm.outputs import run_arm, summary_lines
+    from calibrate.io.text import wrapped
     from calibrate.arm.pipeline import ArmOptions
     from calibrate.arm.report import result_line
     from calibrate.arm.spec import load_spec
@@ -494,7 +495,7 @@ def arm(sessions, output, jobs, method, circle_fit, nominal, parallel, near_para
     if as_json:
         _echo(json.dumps(written.report, indent=1))
     elif not quiet:
-        for line in summary_lines(calibration, report=written.report, ascii=_ascii_terminal()):
+        for line in wrapped(summary_lines(calibration, report=written.report, ascii=_ascii_terminal())):
             _echo(_visible(line))
         _echo(f"wrote {written.out}/" + ", ".join(written.files))
         _echo(_visible(result_line(verdict.status, len(verdict.reasons), spec_figures)))   # the last line: the truth
@@ -528,6 +529,7 @@ def hand(session, output, method, circle_fit, degree, max_degree, allow_outside,
     the outputs written for inspection; input that cannot be used exits 1, nothing written.
     """
     from calibrate.hand.outputs import hand_summary_dict, run_hand, summary_lines
+    from calibrate.io.text import wrapped
     from calibrate.hand.pipeline import HandOptions
     from calibrate.io.session import load_hand_session
 
@@ -539,7 +541,7 @@ def hand(session, output, method, circle_fit, degree, max_degree, allow_outside,
 
         _echo(json.dumps(hand_summary_dict(hand_document(calibration)), indent=1))
     elif not quiet:
-        for line in summary_lines(calibration, ascii=_ascii_terminal()):
+        for line in wrapped(summary_lines(calibration, ascii=_ascii_terminal())):
             _echo(_visible(line))
         _echo(f"wrote {output}/hand.json, hand.urdf, dh.md, report.html")
     if calibration.verdict.status == "failed":
@@ -563,6 +565,7 @@ def report(out, spec_file, quiet):
     from calibrate.arm.document import read_calibration_document
     from calibrate.arm.outputs import write_report
     from calibrate.arm.report import report_dict, result_line, summary_lines
+    from calibrate.io.text import wrapped
     from calibrate.arm.spec import load_spec
 
     if (Path(out) / "hand.json").is_file() and not (Path(out) / "calibration.json").is_file():
@@ -587,7 +590,7 @@ def report(out, spec_file, quiet):
     figures = report_dict(document)
     verdict, spec_figures = figures["verdict"] or {}, figures["spec"]
     if not quiet:
-        for line in summary_lines(document):
+        for line in wrapped(summary_lines(document)):
             _echo(_visible(line))
         _echo(f"wrote {folder}/report.html, report.json")
         _echo(_visible(result_line(verdict.get("status"), len(verdict.get("reasons") or []), spec_figures,
@@ -621,6 +624,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
     """
     from calibrate.hand.track import TrackOptions, track_hand
     from calibrate.hand.track_outputs import status_lines, summary_lines, track_dict, track_status, write_track_outputs
+    from calibrate.io.text import wrapped
 
     if smooth and method == "thesis":
         raise click.BadParameter("the seed's filter is causal; --smooth applies to --method default",
@@ -633,7 +637,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
         progress(f"writing {output}")
     out = write_track_outputs(result, output)
     if not quiet:
-        for line in summary_lines(result):
+        for line in wrapped(summary_lines(result)):
             _echo(line)
         _echo(f"wrote {out}/angles.csv, track.json, report.html")
         for line in status_lines(result):      # last, so the tail of a log says how the track came out
@@ -746,13 +750,14 @@ def compensate(out, program, targets, output, position_only, null_space, quiet):
     """Joint commands (or targets) that bring the calibrated robot of OUT to where the nominal model meant."""
     from calibrate.arm.compensate import compensate as compensate_table
     from calibrate.arm.compensate import summary_lines
+    from calibrate.io.text import wrapped
 
     if (program is None) == (targets is None):
         raise click.UsageError("give exactly one of --program or --targets")
     result = compensate_table(out, program=program, targets=targets, output=output, position_only=position_only,
                               null_space=None if null_space == "none" else null_space)
     if not quiet:
-        for line in summary_lines(result, output):
+        for line in wrapped(summary_lines(result, output)):
             _echo(line)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html
 import re
+import textwrap
 
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 _LINE_BREAKS = re.compile(r"[\r\n\u2028\u2029]")
@@ -87,3 +88,23 @@ def fixed(value: float, digits: int) -> str:
     ``-0.000`` (a difference of -2e-7 mm is no difference with a sign)."""
     text = f"{value:.{digits}f}"
     return text[1:] if text.startswith("-") and not text.strip("-0.") else text
+
+
+#: the terminal width the summaries are laid out for (their tables fit it; prose lines are wrapped to it)
+TERMINAL_WIDTH = 100
+
+
+def wrapped(lines, width: int = TERMINAL_WIDTH) -> list[str]:
+    """Summary ``lines`` for a terminal: a prose line longer than ``width`` is wrapped at spaces, its
+    continuation indented two more columns; a table row (columns aligned by runs of spaces, or a Markdown
+    ``|`` row) and a line of one long word (a path) stay as they are, so nothing is cut or re-aligned."""
+    out = []
+    for line in lines:
+        body = line.lstrip(" ")
+        if len(line) <= width or body.startswith("|") or re.search(r"\S {2,}\S", body):
+            out.append(line)
+            continue
+        indent = line[:len(line) - len(body)]
+        out += textwrap.wrap(body, width=width, initial_indent=indent, subsequent_indent=indent + "  ",
+                             break_long_words=False, break_on_hyphens=False) or [line]
+    return out
