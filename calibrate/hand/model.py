@@ -129,10 +129,24 @@ def base_from_seed(position, angles) -> np.ndarray:
     return transform(matrix_from_xyz(angles), position)
 
 
-def _numbers(path: Path, key: str, value, count: int) -> np.ndarray:
+#: the plausible range of each value of a hand description, in the file's units (mm, deg): a hand is a
+#: few hundred millimetres across; flexion limits lie in (0, 180] deg (a sensor curve divides by them)
+RANGES = {"dorsum": (-500.0, 500.0), "a_mm": (0.0, 300.0), "position_mm": (-500.0, 500.0),
+          "rpy_deg": (-360.0, 360.0), "m_mm": (-300.0, 300.0), "flexion_deg": (0.0, 180.0)}
+#: the dorsum markers l, r, u must span a plane: r at least this far from l, u this far off the line l-r (mm)
+DORSUM_SPREAD_MM = 5.0
+
+
+def _numbers(path: Path, key: str, value, count: int, bounds: tuple[float, float], *, open_low=False) -> np.ndarray:
     if (not isinstance(value, list) or len(value) != count
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
-        raise ModelError(f"{path}: {key}: expected {count} finite numbers, found {value!r}")
+        shown = repr(value) if len(repr(value)) <= 80 else repr(value)[:77] + "..."
+        raise ModelError(f"{path}: {key}: expected {count} finite numbers, found {shown}")
+    low, high = bounds
+    for v in value:
+        if v > high or v < low or open_low and v <= low:
+            raise ModelError(f"{path}: {key}: {v:.6g} is out of range; expected values in "
+                             f"{'(' if open_low else '['}{low:g}, {high:g}]")
     return np.array(value, dtype=float)
 
 
@@ -147,7 +161,13 @@ def load_hand_toml(path) -> HandModel:
     dorsum = data.get("dorsum")
     if not isinstance(dorsum, dict) or set(dorsum) != {"l_mm", "r_mm", "u_mm"}:
         raise ModelError(f"{path}: [dorsum]: expected l_mm, r_mm, u_mm")
-    markers = np.stack([_numbers(path, f"dorsum.{k}", dorsum[k], 3) for k in ("l_mm", "r_mm", "u_mm")]) * 1e-3
+    markers = np.stack([_numbers(path, f"dorsum.{k}", dorsum[k], 3, RANGES["dorsum"]) for k in ("l_mm", "r_mm", "u_mm")])
+    across = np.linalg.norm(markers[1] - markers[0])
+    off = np.linalg.norm(np.cross(markers[1] - markers[0], markers[2] - markers[0])) / across if across else 0.0
+    if across < DORSUM_SPREAD_MM or off < DORSUM_SPREAD_MM:
+        raise ModelError(f"{path}: [dorsum]: l, r, u span no plane (r {across:.3g} mm from l, u {off:.3g} mm off the "
+                         f"line l-r); expected both at least {DORSUM_SPREAD_MM:g} mm")
+    markers = markers * 1e-3
     tables = data.get("fingers")
     if not isinstance(tables, dict) or not tables:
         raise ModelError(f"{path}: expected [fingers.<name>] tables")
@@ -158,17 +178,16 @@ def load_hand_toml(path) -> HandModel:
             found = sorted(table) if isinstance(table, dict) else table
             raise ModelError(f"{path}: [fingers.{name}]: expected keys {', '.join(sorted(required))}, found {found}")
         where = f"fingers.{name}"
-        lengths = _numbers(path, f"{where}.a_mm", table["a_mm"], 3) * 1e-3
-        if (lengths <= 0).any():
-            raise ModelError(f"{path}: {where}.a_mm: link lengths must be positive, found {table['a_mm']}")
-        base = base_from_seed(_numbers(path, f"{where}.position_mm", table["position_mm"], 3) * 1e-3,
-                              np.radians(_numbers(path, f"{where}.rpy_deg", table["rpy_deg"], 3)))
-        m = np.stack([_numbers(path, f"{where}.m{i}_mm", table[f"m{i}_mm"], 3) for i in (1, 2, 3)]) * 1e-3
+        lengths = _numbers(path, f"{where}.a_mm", table["a_mm"], 3, RANGES["a_mm"], open_low=True) * 1e-3
+        base = base_from_seed(_numbers(path, f"{where}.position_mm", table["position_mm"], 3, RANGES["position_mm"]) * 1e-3,
+                              np.radians(_numbers(path, f"{where}.rpy_deg", table["rpy_deg"], 3, RANGES["rpy_deg"])))
+        m = np.stack([_numbers(path, f"{where}.m{i}_mm", table[f"m{i}_mm"], 3, RANGES["m_mm"]) for i in (1, 2, 3)]) * 1e-3
         if m[0, 2] != 0.0 or m[2, 0] != 0.0 or m[2, 1] != 0.0:
             raise ModelError(f"{path}: {where}: m1 must have z = 0 (it defines the finger plane) and m3 must be "
                              f"(0, 0, z) (it defines the fingertip)")
         fingers.append(Finger(name=name, base=base, lengths=lengths, markers=m))
-        flexion[name] = np.radians(_numbers(path, f"{where}.flexion_deg", table["flexion_deg"], 3))
+        flexion[name] = np.radians(_numbers(path, f"{where}.flexion_deg", table["flexion_deg"], 3, RANGES["flexion_deg"],
+                                            open_low=True))
     return HandModel(name=str(data.get("name", path.stem)), dorsum=markers, fingers=tuple(fingers), flexion=flexion)
 
 

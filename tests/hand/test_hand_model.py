@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ import pytest
 from calibrate.errors import ModelError
 from calibrate.hand.model import SEED_FINGERS, dh_matrices, load_hand, load_hand_toml
 from calibrate.kinematics.geometry import matrix_from_xyz, transform_from_dh, xyz_from_matrix
+
+REPO = Path(__file__).resolve().parents[2]
 
 TABLE_3_2 = {"thumb": (49.13, 31.79, 24.11), "index": (45.02, 25.53, 20.47), "medium": (50.07, 29.64, 19.16),
              "ring": (48.40, 22.42, 20.92), "little": (34.20, 19.18, 16.98)}
@@ -69,7 +72,7 @@ def test_hand_toml_errors_name_the_key(tmp_path):
     path.write_text("[dorsum]\nl_mm = [0, 0, 0]\nr_mm = [70, 0, 0]\nu_mm = [35, 55, 0]\n"
                     "[fingers.index]\na_mm = [45, 25, 0]\nposition_mm = [0, 0, 0]\nrpy_deg = [0, 0, 0]\n"
                     "m1_mm = [-20, -8, 0]\nm2_mm = [-12, -7, 0]\nm3_mm = [0, 0, 0]\nflexion_deg = [80, 90, 60]\n")
-    with pytest.raises(ModelError, match=r"fingers.index.a_mm: link lengths must be positive"):
+    with pytest.raises(ModelError, match=r"fingers.index.a_mm: 0 is out of range; expected values in \(0, 300\]"):
         load_hand_toml(path)
     path.write_text(path.read_text().replace("[45, 25, 0]", "[45, 25, 20]").replace("m1_mm = [-20, -8, 0]", "m1_mm = [-20, -8, 1]"))
     with pytest.raises(ModelError, match=r"fingers.index: m1 must have z = 0"):
@@ -79,3 +82,27 @@ def test_hand_toml_errors_name_the_key(tmp_path):
         load_hand_toml(path)
     with pytest.raises(ModelError, match="no hand description 'nope'"):
         load_hand("nope")
+
+
+@pytest.mark.parametrize("line, replacement, message", [
+    ("flexion_deg = [80.0, 95.0, 65.0]", "flexion_deg = [80.0, 0.0, 65.0]",
+     r"fingers.index.flexion_deg: 0 is out of range; expected values in \(0, 180\]"),   # a sensor curve divides by it
+    ("a_mm = [45.02, 25.53, 20.47]", "a_mm = [45.02, 1e300, 20.47]", r"fingers.index.a_mm: 1e\+300 is out of range"),
+    ("position_mm = [-7.902, -30.54, 20.05]", "position_mm = [-7.902, -3054.0, 20.05]",
+     r"fingers.index.position_mm: -3054 is out of range; expected values in \[-500, 500\]"),
+    ("rpy_deg = [9.099, 5.442, -74.36]", "rpy_deg = [9.099, 5.442, -7436.0]", r"fingers.index.rpy_deg: -7436 is out"),
+    ("m2_mm = [-12.5, -7.0, 0.0]", "m2_mm = [-12.5, -7.0e6, 0.0]", r"fingers.index.m2_mm: -7e\+06 is out of range"),
+    ("r_mm = [70.0, 0.0, 0.0]", "r_mm = [0.0, 0.0, 0.0]", r"\[dorsum\]: l, r, u span no plane \(r 0 mm from l"),
+    ("u_mm = [35.0, 55.0, 0.0]", "u_mm = [35.0, 0.0, 0.0]", r"\[dorsum\]: l, r, u span no plane \(r 70 mm from l, u 0 mm"),
+])
+def test_hand_description_values_out_of_range_are_refused_naming_the_key(tmp_path, line, replacement, message):
+    """As DH tables' values are (issue 31): a hand file's numbers must be a hand's, or simulating it divides by zero
+    (a flexion limit of 0) or overflows."""
+    text = (REPO / "robots" / "hand_default.toml").read_text()
+    assert line in text
+    path = tmp_path / "hand.toml"
+    path.write_text(text.replace(line, replacement, 1))
+    with pytest.raises(ModelError, match=message):
+        load_hand_toml(path)
+    path.write_text(text)
+    load_hand_toml(path)            # the shipped values are inside every range
