@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import csv
 import difflib
+import io
 import itertools
 import math
 import re
+import warnings
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +37,9 @@ from .capture import UNIT_SCALE, AnalogChannel, Capture
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".tab", ".txt", ".dat")
 TABLE_LIMIT = 256 * MIB  #: largest table read
+#: most data rows a table file may hold: a sweep at 100 Hz for 2.8 hours, ten times the longest real sweep
+#: table we know of (docs/sessions.md, "Tabular captures"); a million rows read in about a second
+ROW_LIMIT = 1_000_000
 DELIMITERS = {",": ",", ";": ";", "\t": "\t", "tab": "\t", "|": "|", "whitespace": "whitespace"}
 ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
 LENGTH_UNITS = {unit: UNIT_SCALE[unit] for unit in ("m", "cm", "mm", "in")}
@@ -204,7 +209,8 @@ def read_table(source: TableSource) -> Capture:
     Raises
     ------
     CaptureFormatError
-        The file is not a readable regular text file of at most 256 MiB, a declared column is
+        The file is not a readable regular text file of at most 256 MiB and :data:`ROW_LIMIT`
+        data rows, a declared column is
         absent, a row has a different number of columns, a coordinate or a reading is not a
         number (or a reading is missing or infinite), or no row belongs to the sweep.
     """
@@ -212,12 +218,11 @@ def read_table(source: TableSource) -> Capture:
     text = read_text(path, error=CaptureFormatError, what="a table (CSV, TSV or whitespace-separated text)",
                      limit=TABLE_LIMIT)
     delimiter = _delimiter(layout, path)
-    lines = ((number, line) for number, line in enumerate(text.splitlines(), start=1)
-             if line.strip() and not line.lstrip().startswith("#"))
     names = None
-    first = next(lines, None)
-    if first is None:
+    found = _first_line(text)
+    if found is None:
         raise _fail(source, "no rows (the file is empty or holds only comments)")
+    first, (start, after) = found[:2], found[2:]
     if layout.header:
         names = [name.strip() for name in _split(first[1], delimiter)]
         width, pending = len(names), []
@@ -237,6 +242,52 @@ def read_table(source: TableSource) -> Capture:
         readings = [(source.joint, _resolve(source, layout.reading, names, width, "reading"))]
     sweep_column = None if layout.sweep_column is None else _resolve(source, layout.sweep_column, names, width,
                                                                      "sweep_column")
+    _check_rows(source, text, names is not None)
+    body, number = (text[after:], first[0] + 1) if layout.header else (text[start:], first[0])
+    block = _numeric_block(source, body, number, width, delimiter, markers, readings, sweep_column)
+    if block is None:      # not a plain block of numbers: row by row, naming the line and column of what is wrong
+        lines = ((number, line) for number, line in enumerate(text.splitlines(), start=1)
+                 if number > first[0] and line.strip() and not line.lstrip().startswith("#"))
+        positions, values, used_lines, seen_values, stray = _rows_one_by_one(
+            source, first, pending, lines, width, delimiter, markers, readings, sweep_column, names)
+    else:
+        positions, values, used_lines, seen_values, stray = block
+    if not used_lines:
+        if source.select is not None:
+            raise _fail(source, f"no row has {source.select} in the sweep column ({_describe(sweep_column, names)}, "
+                                f"{len(seen_values)} distinct values in the file); expected the rows of this sweep")
+        raise _fail(source, "no data rows after the header")
+    positions *= layout.length_scale
+    far = np.abs(np.nan_to_num(positions, nan=0.0)) > WORKSPACE
+    if far.any():
+        row, m, axis = (int(i[0]) for i in np.nonzero(far))
+        label, columns = markers[m]
+        raise _fail(source, f"line {used_lines[row]}, {_describe(columns[axis], names)}: a coordinate of marker "
+                            f"'{label}' is {positions[row, m, axis]:.3g} m, beyond {WORKSPACE:g} m of the capture "
+                            f"origin; expected a position in the capture volume ({layout.length_unit})")
+    partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
+    warnings = []
+    if stray:
+        warnings.append(f"{path.name}: {len(stray)} row(s) (line {stray[0]}{' and others' if len(stray) > 1 else ''}) have a "
+                        f"sweep column value that is not a joint number ({_describe(sweep_column, names)}): no sweep "
+                        "takes them")
+    if partial.any():
+        warnings.append(f"{path.name}: {int(partial.sum())} samples had some but not all of x, y, z: read as missing")
+    positions[np.isnan(positions).any(axis=2)] = np.nan
+    rate = STOP_RATE if layout.stops else layout.rate
+    analogs = tuple(AnalogChannel(name=f"q{joint + 1}", unit="rad" if layout.kinds[joint] == "revolute" else "m",
+                                  rate=rate, samples=out * layout.scale(joint),
+                                  label=f"q{joint + 1}")
+                    for (joint, _), out in zip(readings, values))
+    return Capture(labels=tuple(label for label, _ in markers), positions=positions, rate=rate, analogs=analogs,
+                   source=str(path), warnings=tuple(warnings), units_read=layout.length_unit, stops=layout.stops)
+
+
+def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, delimiter: str, markers, readings,
+                     sweep_column, names):
+    """The rows read one at a time (any table): positions (n, markers, 3) in table units, readings, the lines
+    used, the sweep column's values and the lines whose sweep value is no joint number."""
+    layout = source.layout
     coordinates = [array("d") for _ in range(3 * len(markers))]
     values = [array("d") for _ in readings]
     used_lines, seen_values, stray = [], set(), []
@@ -283,40 +334,88 @@ def read_table(source: TableSource) -> Capture:
                                     f"({layout.joint_names[joint]}) is {'missing' if not cell else 'not a finite number'}"
                                     f"; expected a number on every row{hint}")
             out.append(value)
-    if not used_lines:
-        if source.select is not None:
-            raise _fail(source, f"no row has {source.select} in the sweep column ({_describe(sweep_column, names)}, "
-                                f"{len(seen_values)} distinct values in the file); expected the rows of this sweep")
-        raise _fail(source, "no data rows after the header")
     n = len(used_lines)
     positions = np.empty((n, len(markers), 3))
     for m in range(len(markers)):
         for axis in range(3):
             positions[:, m, axis] = np.frombuffer(coordinates[3 * m + axis], dtype=float)
-    positions *= layout.length_scale
-    far = np.abs(np.nan_to_num(positions, nan=0.0)) > WORKSPACE
-    if far.any():
-        row, m, axis = (int(i[0]) for i in np.nonzero(far))
-        label, columns = markers[m]
-        raise _fail(source, f"line {used_lines[row]}, {_describe(columns[axis], names)}: a coordinate of marker "
-                            f"'{label}' is {positions[row, m, axis]:.3g} m, beyond {WORKSPACE:g} m of the capture "
-                            f"origin; expected a position in the capture volume ({layout.length_unit})")
-    partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
-    warnings = []
-    if stray:
-        warnings.append(f"{path.name}: {len(stray)} row(s) (line {stray[0]}{' and others' if len(stray) > 1 else ''}) have a "
-                        f"sweep column value that is not a joint number ({_describe(sweep_column, names)}): no sweep "
-                        "takes them")
-    if partial.any():
-        warnings.append(f"{path.name}: {int(partial.sum())} samples had some but not all of x, y, z: read as missing")
-    positions[np.isnan(positions).any(axis=2)] = np.nan
-    rate = STOP_RATE if layout.stops else layout.rate
-    analogs = tuple(AnalogChannel(name=f"q{joint + 1}", unit="rad" if layout.kinds[joint] == "revolute" else "m",
-                                  rate=rate, samples=np.frombuffer(out, dtype=float) * layout.scale(joint),
-                                  label=f"q{joint + 1}")
-                    for (joint, _), out in zip(readings, values))
-    return Capture(labels=tuple(label for label, _ in markers), positions=positions, rate=rate, analogs=analogs,
-                   source=str(path), warnings=tuple(warnings), units_read=layout.length_unit, stops=layout.stops)
+    return positions, [np.frombuffer(out, dtype=float) for out in values], used_lines, seen_values, stray
+
+
+_BREAK = re.compile("\r\n|[\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029]")  #: what :meth:`str.splitlines` splits at
+
+
+def _first_line(text: str):
+    """(number, text, start offset, offset after its line break) of the first line that is not blank or a ``#``
+    comment, numbered as :meth:`str.splitlines` numbers them; None when there is none."""
+    number, position = 0, 0
+    while position < len(text):
+        found = _BREAK.search(text, position)
+        end, after = (found.start(), found.end()) if found else (len(text), len(text))
+        number += 1
+        line = text[position:end]
+        if line.strip() and not line.lstrip().startswith("#"):
+            return number, line, position, after
+        position = after
+    return None
+
+
+#: line breaks other than ``\n`` that :meth:`str.splitlines` honours (the row-by-row reader's line numbers)
+_OTHER_BREAKS = "\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
+_BLANK_LINE = re.compile(r"\n[ \t]+\n")
+
+
+def _check_rows(source: TableSource, text: str, header: bool) -> None:
+    """Refuse a table of more than :data:`ROW_LIMIT` data rows (counted only when the line count could exceed it)."""
+    if text.count("\n") <= ROW_LIMIT:
+        return
+    rows = sum(1 for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")) - header
+    if rows > ROW_LIMIT:
+        raise _fail(source, f"{rows:,} data rows; a table may hold at most {ROW_LIMIT:,} (split a longer recording "
+                            "into several files, or keep every n-th row)")
+
+
+def _numeric_block(source: TableSource, body: str, number: int, width: int, delimiter: str, markers, readings,
+                   sweep_column):
+    """The data rows ``body`` (from line ``number`` on) of a table that is one plain block of numbers (no comment,
+    blank line, quote or missing cell), parsed at once by numpy: as :func:`_rows_one_by_one` returns them; None
+    for any other table, or one holding a value that is refused (the row-by-row reader then names its line and
+    column)."""
+    if "\r" in body:
+        body = body.replace("\r\n", "\n")
+    body = body.rstrip("\n")
+    if not body or "#" in body or '"' in body or "\n\n" in body or _BLANK_LINE.search(body) \
+            or not body.rsplit("\n", 1)[-1].strip() or not body.split("\n", 1)[0].strip() \
+            or any(c in body for c in _OTHER_BREAKS[:6]) or not body.isascii() and any(c in body for c in _OTHER_BREAKS):
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            cells = np.loadtxt(io.BytesIO(body.encode()), dtype=float, comments=None, ndmin=2, encoding="utf-8",
+                               delimiter=None if delimiter == "whitespace" else delimiter)
+    except (ValueError, Warning):
+        return None
+    if cells.shape[1] != width:
+        return None
+    lines = np.arange(number, number + len(cells))
+    seen_values, stray = set(), []
+    if sweep_column is not None:
+        column = cells[:, sweep_column]
+        whole = np.isfinite(column) & (column == np.round(column))
+        stray = [int(k) for k in lines[~whole]]
+        seen_values = set(column.tolist())
+        if source.select is not None:
+            try:
+                chosen = float(source.select)
+            except ValueError:
+                return None
+            keep = column == chosen
+            cells, lines = cells[keep], lines[keep]
+    positions = cells[:, [c for _, columns in markers for c in columns]].reshape(len(cells), len(markers), 3)
+    values = [cells[:, column].copy() for _, column in readings]
+    if np.isinf(positions).any() or not all(np.isfinite(v).all() for v in values):
+        return None
+    return positions, values, [int(k) for k in lines], seen_values, stray
 
 
 # ---------------------------------------------------------------------------------------------
