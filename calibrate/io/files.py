@@ -585,8 +585,9 @@ def read_json_document(out, name: str, producer: str, *, error=CalibrationError)
     """Read the JSON object ``name`` of an output folder (or the file itself); ``error`` when unreadable.
 
     Refuses a file that is missing, not a regular file (a FIFO would hang the reader), over
-    :data:`calibrate.documents.JSON_LIMIT`, not UTF-8, not JSON (nesting, huge integers and NaN
-    literals included: :func:`calibrate.documents.loads_json`), or JSON whose top level is not an object.
+    :data:`calibrate.documents.JSON_LIMIT`, not UTF-8, not JSON (nesting and huge integers included:
+    :func:`calibrate.documents.loads_json`), JSON whose top level is not an object, or one holding a
+    NaN or an infinity anywhere (the writers never write one: :func:`check_finite`), naming its key.
     """
     path = Path(out)
     if path.is_dir() or not path.suffix:
@@ -598,4 +599,8 @@ def read_json_document(out, name: str, producer: str, *, error=CalibrationError)
     if not isinstance(document, dict):
         raise error(f"{path}: expected a JSON object (the {name} written by {producer}), found a JSON "
                     f"{type(document).__name__.replace('list', 'array').replace('str', 'string')}")
+    found = first_non_finite(document)
+    if found is not None:
+        raise error(f"{path}: {found[0]}: expected a finite number, found {found[1]} (never written by {producer}: "
+                    "the file was altered)")
     return path, document
