@@ -1,10 +1,15 @@
 """A seeded fuzz test of the documents a command reads besides captures (issue 31, "keep the fuzz cases").
 
-Mutants of the shipped sample's session.toml, of a spec file and of a calibration.json (values swapped
-for huge, non-finite, negative, wrong-typed or deeply nested ones, keys deleted or duplicated, text cut
-short, brackets doubled) go through their readers: each must load, or raise one of the tool's own errors
-(:class:`calibrate.errors.CalibrationError`) with a one-line message naming the file; never another
-exception. The whole campaign is ``bench/`` work; this is the fast subset.
+Two parts. Mutants of the shipped sample's session.toml, of a spec file and of a calibration.json (values
+swapped for huge, non-finite, negative, wrong-typed or deeply nested ones, keys deleted or duplicated, text
+cut short, brackets doubled) go through their readers: each must load, or raise one of the tool's own
+errors (:class:`calibrate.errors.CalibrationError`) with a one-line message naming the file; never another
+exception. Then a fast subset of ``bench/fuzz_documents.py``'s campaign goes through the commands
+themselves (``arm``, ``hand``, ``simulate hand``, ``track``, ``report``, ``validate``, ``compensate``), each
+in a forked process with a time limit: three cases per surface, a FIFO or a folder in the file's place,
+deep nesting or junk; a non-finite or huge number (or a bad path, a pose row deleted); a BOM or CRLF. None may end in a
+traceback or a hang, accept a plainly wrong file, change the good output that was there when it refuses,
+refuse a BOM or CRLF line ends, or write a NaN.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import json
 import random
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,11 +27,14 @@ from calibrate.arm.spec import load_spec
 from calibrate.errors import CalibrationError
 from calibrate.io.session import load_arm_session
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from support import load_bench  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[1]
 SEED, COUNT = 31, 40
 VALUES = ["1e308", "-1e308", "nan", "inf", "-1", "0", '"x"', "[]", "{}", "true", "9" * 5000, "[" * 3000 + "]" * 3000,
           '"' + "a" * 10000 + '"', "1.5"]
-SPEC = "[tolerances]\ntcp_rms_mm = 0.5\nheld_out_max_mm = 1.0\n"
+SPEC = "name = \"fuzz\"\ntcp_rms_mm = 0.5\ntcp_max_mm = 1.0\n[deviation]\nlength_mm = 20.0\n"
 
 
 def _mutant(text: str, rng: random.Random) -> str:
@@ -87,3 +96,48 @@ def calibration_text(tmp_path_factory):
 
     _, session = simulated(tmp_path_factory.mktemp("arm") / "s", frames=40, markers_per_link=1)
     return json.dumps(calibration_dict(calibrate_arm(session, ArmOptions(refine=False))), indent=1)
+
+
+def test_the_good_spec_of_the_mutants_loads(tmp_path):
+    """The mutants start from a spec that loads (a mutant of a refused file tests nothing)."""
+    (tmp_path / "spec.toml").write_text(SPEC)
+    assert load_spec(tmp_path / "spec.toml").tcp_rms == pytest.approx(0.5e-3)
+
+
+BENCH = load_bench("fuzz_documents")
+PER_SURFACE = 3
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    work = tmp_path_factory.mktemp("fuzz_documents")
+    surfaces = [s for s in BENCH.SURFACES if s not in BENCH.NEEDS_SHARED or BENCH.SHARED.is_dir()]
+    return BENCH.campaign(surfaces, PER_SURFACE, work, fast=True)
+
+
+def test_the_fast_campaign_covers_every_surface_and_the_special_files(campaign):
+    surfaces = {o.case.surface for o in campaign}
+    assert surfaces >= set(BENCH.SURFACES) - BENCH.NEEDS_SHARED
+    mutations = [o.case.mutation for o in campaign]
+    assert any(m in ("fifo", "folder") for m in mutations) and any(m in ("deep", "junk", "empty") for m in mutations)
+    assert sum(o.case.wrong for o in campaign) >= len(surfaces)      # the oracle has plainly wrong cases to judge
+    assert any(o.kind == "refused" for o in campaign) and any(o.kind == "accepted" for o in campaign)
+
+
+def test_no_mutant_through_the_commands_crashes_hangs_is_wrongly_accepted_or_changes_a_good_output(campaign):
+    bad = [f"{o.case.surface} {o.case.index} ({o.case.mutation[:30]}): {', '.join(BENCH.defects(o))}: {o.message[:200]}"
+           for o in campaign if BENCH.defects(o)]
+    assert not bad, "\n".join(bad)
+    refused = [o for o in campaign if o.kind == "refused"]
+    assert all(o.message.startswith("Error: ") and "\n" not in o.message for o in refused)
+
+
+def test_the_oracle_sees_a_traceback_a_hang_a_changed_folder_and_a_written_nan(tmp_path):
+    """The campaign's judge must be able to fail: each kind of defect, made on purpose, is counted."""
+    case = BENCH.Case("report", 0, "value nan", True, b"{}")
+    assert BENCH.defects(BENCH.Outcome(case, "accepted", 0, "", False, [])) == ["wrong accepted"]
+    assert BENCH.defects(BENCH.Outcome(case, "refused", 1, "", True, ["report.json"])) == ["folder changed", "NaN written"]
+    hang = BENCH.run_command(["--version"], tmp_path, timeout=0.0)
+    assert hang == {"hang": True}
+    crash = BENCH.run_command(["report", str(tmp_path / "nothing")], tmp_path)
+    assert crash["code"] in (1, 2) and crash["traceback"] is None

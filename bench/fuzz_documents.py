@@ -1,0 +1,663 @@
+"""A seeded fuzz campaign over every document a command reads besides C3D files (issue 31), through the commands.
+
+Surfaces (the file mutated, the command that reads it; each run in a forked process with a 30 s limit):
+
+    session     session.toml of samples/rv2a                 calibrate arm S -o OUT
+    poses       its inline [validation] poses                calibrate arm S -o OUT
+    paths       its capture and robot paths                  calibrate arm S -o OUT
+    robot       a DH table named by the session              calibrate arm S -o OUT
+    spec        spec.toml                                    calibrate arm S --spec F -o OUT
+    sweeps      a CSV sweep table (the sample as one table)  calibrate arm S -o OUT
+    stops       SScanSS-2 table.txt (../shared)              calibrate arm S -o OUT
+    postures    TIAGo static postures CSV (../shared)        calibrate arm S -o OUT
+    hand_toml   samples/hand hand.toml                       calibrate hand S -o OUT
+    hand_file   robots/hand_default.toml                     calibrate simulate hand --hand F -o OUT
+    hand_json   hand.json of calibrate hand                  calibrate track H T -o OUT
+    report      calibration.json                             calibrate report OUT
+    validate    calibration.json                             calibrate validate OUT --poses S
+    compensate  calibration.json                             calibrate compensate OUT --program P -o F
+    program     a program CSV                                calibrate compensate OUT --program P -o F
+    targets     a targets CSV                                calibrate compensate OUT --targets P -o F
+
+Mutations: a number swapped for NaN, Inf, 1e300, -1e308, a 5,000-digit integer, a string, a list, a
+boolean; a list cut short or lengthened; text cut; a line deleted or doubled; stray brackets; deep
+nesting; an empty file; binary junk; a BOM; CRLF line ends; the file replaced by a FIFO or a folder.
+Each case is one of: refused (exit 1 or 2 with one line), accepted (0, 3 or 4), a traceback, a hang
+(> 30 s). A case whose mutation makes the file plainly wrong (non-finite or absurd numbers, junk,
+FIFOs...) counts as "wrong accepted" when it is not refused; a refused case must leave the good output
+that was there byte-identical ("folder changed"); no written file may hold NaN or Infinity.
+
+    python bench/fuzz_documents.py                    # the whole campaign (about 30 cases per surface)
+    python bench/fuzz_documents.py --per-surface 5 --surface report
+    python bench/fuzz_documents.py --show             # every case's outcome, then the table
+
+``tests/test_fuzz_documents.py`` runs a fast subset of the same cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import random
+import re
+import select
+import shutil
+import signal
+import sys
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "realdata"
+TIMEOUT = 30.0
+SEED = 31
+
+#: replacements of one number; the second field: the file is then plainly wrong (must be refused)
+VALUES = [("nan", True), ("inf", True), ("-inf", True), ("1e300", True), ("-1e308", True), ("9" * 5000, True),
+          ('"x"', False), ("[]", False), ("{}", False), ("true", False), ("-1", False), ("0", False), ("1.5", False)]
+#: replacements of one table cell: (text, wrong in a coordinate, wrong in a reading or a target)
+CELLS = [("nan", False, True), ("", False, True), ("inf", True, True), ("-inf", True, True), ("1e300", True, True),
+         ("1e200", True, True), ("x", True, True), ("9" * 5000, True, True), ("-1", False, False), ("0", False, False),
+         ("1e7", True, True), ("0x10", True, True)]
+#: surface -> (0-based columns holding coordinates, columns holding readings or targets); other columns are
+#: carried through or select sweeps (a stray value there is a warning, not an error)
+TABLE_COLUMNS = {"sweeps": (range(1, 100), ()), "stops": (range(1, 4), (4,)), "postures": (range(12), range(12, 20)),
+                 "program": ((), range(1, 7)), "targets": ((), range(3))}
+#: replacements of one TOML string (none is a value a session could mean)
+STRINGS = ['""', '"no such thing"', "1", "[]", '"' + "a" * 10000 + '"', '"\\u0000"', "true"]
+NUMBER = re.compile(r"(?<![\w.\"])-?\d+(\.\d+)?([eE][-+]?\d+)?(?![\w.\"])")
+WRITTEN_NAN = re.compile(rb"(?<![A-Za-z_])(NaN|-?Infinity|nan|-?inf)(?![A-Za-z_])")
+
+
+@dataclass(frozen=True)
+class Case:
+    surface: str
+    index: int
+    mutation: str
+    wrong: bool            #: plainly wrong: anything but a refusal is a defect
+    text: bytes | None     #: the mutated file's bytes; None: a special file (``mutation`` says which)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    case: Case
+    kind: str              #: refused, accepted, traceback, hang
+    code: int | None
+    message: str
+    folder_changed: bool
+    nan_written: list
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# mutations of text
+
+def _code_spans(text: str, fmt: str):
+    """Spans of numbers outside comments (TOML ``#``, CSV ``#`` lines)."""
+    spans = []
+    offset = 0
+    for line in text.splitlines(True):
+        body = line
+        if fmt in ("toml", "csv"):
+            stripped = line.lstrip()
+            if stripped.startswith("#"):
+                offset += len(line)
+                continue
+            if fmt == "toml" and "#" in line and '"' not in line.split("#", 1)[0]:
+                body = line.split("#", 1)[0]
+        for m in NUMBER.finditer(body):
+            spans.append((offset + m.start(), offset + m.end()))
+        offset += len(line)
+    return spans
+
+
+def _deep(fmt: str) -> str:
+    return {"toml": "deep = " + "[" * 5000 + "]" * 5000 + "\n", "json": "[" * 100000 + "]" * 100000,
+            "csv": "[" * 100000 + "\n"}[fmt]
+
+
+def _cell_mutant(text: str, rng: random.Random, columns):
+    lines = text.splitlines(True)
+    data = [k for k, line in enumerate(lines) if line.strip() and not line.lstrip().startswith("#") and k > 0]
+    k = rng.choice(data)
+    line = lines[k]
+    ending = line[len(line.rstrip("\r\n")):]
+    sep = "," if "," in line else "\t" if "\t" in line else " "
+    cells = line.rstrip("\r\n").split(sep)
+    kind = rng.choice(["cell", "cell", "cell", "extra", "missing"])
+    if kind == "extra":
+        cells.append("1")
+        wrong = True
+    elif kind == "missing":
+        del cells[rng.randrange(len(cells))]
+        wrong = True
+    else:
+        numeric = [i for i, c in enumerate(cells) if NUMBER.fullmatch(c.strip() or "x")]
+        if not numeric:
+            return None
+        i = rng.choice(numeric)
+        value, in_coordinate, in_reading = rng.choice(CELLS)
+        coordinates, readings = columns
+        wrong = in_coordinate if i in coordinates else in_reading if i in readings else False
+        cells[i] = value
+        kind = f"cell {i + 1} {value[:8]!s}"
+    lines[k] = sep.join(cells) + ending
+    return kind, wrong, "".join(lines)
+
+
+def _string_mutant(text: str, rng: random.Random):
+    spans = []
+    offset = 0
+    for line in text.splitlines(True):
+        if not line.lstrip().startswith("#"):
+            spans += [(offset + m.start(), offset + m.end()) for m in re.finditer(r'(?<==\s)"[^"]*"', line)]
+            spans += [(offset + m.start(), offset + m.end()) for m in re.finditer(r'(?<=[\[,{]\s)"[^"]*"|(?<=[\[,])"[^"]*"', line)]
+        offset += len(line)
+    if not spans:
+        return None
+    start, end = rng.choice(spans)
+    value = rng.choice(STRINGS)
+    return f"string {value[:8]}", value != '"no such thing"', text[:start] + value + text[end:]
+
+
+def mutant(text: str, fmt: str, rng: random.Random, *, region: tuple[int, int] | None = None, columns=((), ())):
+    """(mutation, plainly wrong, bytes or None) of a document's ``text`` (``fmt``: toml, json or csv)."""
+    kinds = ["value"] * 6 + ["string"] * (fmt == "toml") * 2 + ["short", "long", "cut", "delete", "duplicate", "bracket", "deep", "empty", "junk",
+                             "bom", "crlf", "fifo", "folder"]
+    if fmt == "csv":
+        kinds = ["cell"] * 8 + ["cut", "delete", "duplicate", "empty", "junk", "bom", "crlf", "fifo", "folder", "deep",
+                                "header"]
+    kind = rng.choice(kinds)
+    if kind in ("fifo", "folder"):
+        return kind, True, None
+    if kind == "empty":
+        return kind, True, b""
+    if kind == "junk":
+        return kind, True, bytes(rng.randrange(256) for _ in range(rng.randrange(1, 4000)))
+    if kind == "bom":
+        return kind, False, b"\xef\xbb\xbf" + text.encode()
+    if kind == "crlf":
+        return kind, False, text.replace("\r\n", "\n").replace("\n", "\r\n").encode()
+    if kind == "deep":
+        if fmt == "json":
+            return kind, True, _deep("json").encode()
+        return kind, True, (text + _deep(fmt)).encode()
+    if kind == "cut":
+        return kind, False, text[:rng.randrange(len(text))].encode()
+    lines = text.splitlines(True)
+    if kind == "delete":
+        del lines[rng.randrange(len(lines))]
+        return kind, False, "".join(lines).encode()
+    if kind == "duplicate":
+        k = rng.randrange(len(lines))
+        return kind, False, "".join(lines[:k + 1] + lines[k:]).encode()
+    if kind == "header":
+        return kind, False, "".join(lines[1:]).encode()
+    if kind == "bracket":
+        k = rng.randrange(len(text))
+        return kind, False, (text[:k] + rng.choice(["[[", "]]", "{", "}", '"', "=", ","]) + text[k:]).encode()
+    if kind == "string":
+        out = _string_mutant(text, rng)
+        if out is not None:
+            kind, wrong, new = out
+            return kind, wrong, new.encode()
+        kind = "value"
+    if kind == "cell":
+        out = _cell_mutant(text, rng, columns)
+        if out is None:
+            return "crlf", False, text.replace("\n", "\r\n").encode()
+        kind, wrong, new = out
+        return kind, wrong, new.encode()
+    spans = [s for s in _code_spans(text, fmt) if region is None or region[0] <= s[0] < region[1]]
+    if not spans:
+        out = _string_mutant(text, rng) if fmt == "toml" else None
+        if out is None:
+            return "bom", False, b"\xef\xbb\xbf" + text.encode()
+        kind, wrong, new = out
+        return kind, wrong, new.encode()
+    start, end = rng.choice(spans)
+    if kind in ("short", "long"):
+        # a list around the number loses or repeats an element
+        left, right = text.rfind("[", 0, start), text.find("]", end)
+        inner = text[left + 1:right] if left >= 0 and right > 0 else ""
+        if left < 0 or right < 0 or "[" in inner or "]" in inner or "," not in inner:
+            kind = "value"
+        else:
+            items = inner.split(",")
+            items = items[:-1] if kind == "short" else items + items[-1:]
+            return kind, False, (text[:left + 1] + ",".join(items) + text[right:]).encode()
+    value, wrong = rng.choice(VALUES)
+    if fmt == "json" and value in ("nan", "inf", "-inf"):
+        value = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}[value]
+    return f"value {value[:8]}", wrong, (text[:start] + value + text[end:]).encode()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the fixtures: good sessions and outputs, made once
+
+def _run(argv, cwd=None) -> int:
+    from click.testing import CliRunner
+
+    from cli import main
+
+    old = os.getcwd()
+    try:
+        if cwd:
+            os.chdir(cwd)
+        result = CliRunner().invoke(main, [str(a) for a in argv])
+    finally:
+        os.chdir(old)
+    if result.exit_code not in (0, 3):
+        raise RuntimeError(f"fixture {argv}: exit {result.exit_code}: {result.output[-2000:]}")
+    return result.exit_code
+
+
+def _sweep_table_session(folder: Path) -> None:
+    """samples/rv2a's sweeps as one CSV (a sweep column), declared as a table."""
+    from calibrate.io.reader import read_capture
+    from calibrate.io.session import load_arm_session
+    from calibrate.io.table import table_text
+
+    session = load_arm_session(REPO / "samples" / "rv2a")
+    captures = {k + 1: read_capture(sweep.source) for k, sweep in enumerate(session.sweeps)}
+    text, declaration = table_text(captures, kinds=[j.kind for j in session.model.joints], length_unit="mm")
+    folder.mkdir(parents=True)
+    (folder / "sweeps.csv").write_text(text)
+    original = (REPO / "samples" / "rv2a" / "session.toml").read_text()
+    head = original[:original.index("[[sweep]]")]
+    markers = "\n".join(f'{label} = [{", ".join(json.dumps(c) for c in cols)}]'
+                        for label, cols in declaration["markers"].items())
+    body = [head.replace('tcp_marker = "TCP"', 'tcp_marker = "TCP"'),
+            "[tables.log]", f'rate = {declaration["rate"]!r}', 'length_unit = "mm"', 'sweep_column = "sweep"',
+            "[tables.log.markers]", markers, ""]
+    for sweep in session.sweeps:
+        joint = sweep.joint + 1
+        end = re.search(rf"joint = {joint}\ncapture = \"joint{joint}.c3d\"\nend = ([-0-9.]+)", original).group(1)
+        body += ["[[sweep]]", f"joint = {joint}", 'capture = "sweeps.csv"', 'table = "log"', f"end = {end}", ""]
+    (folder / "session.toml").write_text("\n".join(body))
+
+
+def _readme_block(first_line: str) -> str:
+    sys.path.insert(0, str(REPO / "tests"))
+    from support import readme_block
+
+    return readme_block(first_line)
+
+
+def prepare(work: Path, surfaces) -> None:
+    """Make in ``work`` the good inputs and outputs the ``surfaces`` mutate (and only those)."""
+    surfaces = set(surfaces)
+    rv2a = work / "rv2a"
+    shutil.copytree(REPO / "samples" / "rv2a", rv2a)
+    _run(["arm", rv2a, "-o", work / "rv2a_out"])
+    if "robot" in surfaces:
+        robot = work / "rv2a_robot"
+        shutil.copytree(rv2a, robot)
+        shutil.copy(REPO / "robots" / "melfa_rv2a.toml", robot / "robot.toml")
+        text = (robot / "session.toml").read_text().replace('robot = "melfa_rv2a"', 'robot = "robot.toml"')
+        (robot / "session.toml").write_text(text)
+    (work / "spec.toml").write_text('name = "fuzz"\ntcp_rms_mm = 5.0\ntcp_max_mm = 10.0\nverdict = false\n'
+                                    "[deviation]\nlength_mm = 20.0\nangle_deg = 2.0\n")
+    if surfaces & {"compensate", "program", "targets"}:
+        rows = ["name," + ",".join(f"q{k}" for k in range(1, 7))]
+        rng = random.Random(7)
+        home = [-41.0, 64.0, 74.0, 14.0, -6.0, -3.0]       # the sample's, inside every limit (+0..20 deg too)
+        for r in range(8):
+            rows.append(f"p{r}," + ",".join(f"{h + rng.uniform(0, 20):.6f}" for h in home))
+        (work / "program.csv").write_text("\n".join(rows) + "\n")
+        _run(["compensate", work / "rv2a_out", "--program", work / "program.csv", "-o", work / "program_out.csv"])
+        import numpy as np
+
+        from calibrate.arm.compensate import read_compensation_model
+
+        model = read_compensation_model(work / "rv2a_out")
+        q = np.array([[float(v) for v in line.split(",")[1:]] for line in rows[1:]]) * model.reading_scale()
+        points = (model.root2frame0 @ model.nominal.tool_pose(q))[:, :3, 3] * 1e3   # the nominal tool points, mm
+        (work / "targets.csv").write_text("x,y,z\n" + "\n".join(",".join(f"{v:.6f}" for v in p) for p in points) + "\n")
+        _run(["compensate", work / "rv2a_out", "--targets", work / "targets.csv", "--position-only", "-o",
+              work / "targets_out.csv"])
+    if "sweeps" in surfaces:
+        _sweep_table_session(work / "sweeps")
+        _run(["arm", work / "sweeps", "-o", work / "sweeps_out"])
+    if "stops" in surfaces:
+        stops = work / "stops"
+        stops.mkdir()
+        shutil.copy(SHARED / "sscanss_table" / "table.txt", stops / "table.txt")
+        (stops / "session.toml").write_text(_readme_block("# session.toml of sscanss_table"))
+        (stops / "sscanss_table.toml").write_text(_readme_block("# sscanss_table.toml"))
+        _run(["arm", stops, "-o", work / "stops_out"])
+    if "postures" in surfaces:
+        postures = work / "postures"
+        postures.mkdir()
+        for path in sorted((SHARED / "tiago_qualisys").glob("*.csv")):
+            shutil.copy(path, postures / path.name)
+        (postures / "session.toml").write_text(_readme_block("# session.toml of tiago_qualisys"))
+        _run(["arm", postures, "-o", work / "postures_out"])
+    hand = work / "hand"
+    shutil.copytree(REPO / "samples" / "hand", hand)
+    if surfaces & {"hand_toml", "hand_json"}:
+        _run(["hand", hand, "-o", work / "hand_out"])
+        _run(["track", work / "hand_out", hand / "flexion.c3d", "-o", work / "track_out"])
+    shutil.copy(REPO / "robots" / "hand_default.toml", work / "hand_file.toml")
+    if "hand_file" in surfaces:
+        _run(["simulate", "hand", "--hand", work / "hand_file.toml", "-o", work / "hand_sim", "--quiet"])
+
+
+def _rv2a_validation_region(text: str):
+    start = text.index("[validation]")
+    return start, len(text)
+
+
+#: surface -> (file to mutate relative to the case folder, format, command, outputs that a refusal must leave alone,
+#:             the folders copied into the case folder)
+def _surface(name: str):
+    arm = lambda s: ["arm", s, "-o", "out"]  # noqa: E731
+    return {
+        "session": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
+        "poses": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
+        "paths": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
+        "robot": ("rv2a/robot.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a_robot", "out": "rv2a_out"}),
+        "spec": ("spec.toml", "toml", ["arm", "rv2a", "--spec", "spec.toml", "-o", "out"], ["out"],
+                 {"rv2a": "rv2a", "out": "rv2a_out", "spec.toml": "spec.toml"}),
+        "sweeps": ("s/sweeps.csv", "csv", arm("s"), ["out"], {"s": "sweeps", "out": "sweeps_out"}),
+        "stops": ("s/table.txt", "csv", arm("s"), ["out"], {"s": "stops", "out": "stops_out"}),
+        "postures": ("s/qualisys_2021-11-30_static_postures.csv", "csv", arm("s"), ["out"],
+                     {"s": "postures", "out": "postures_out"}),
+        "hand_toml": ("s/hand.toml", "toml", ["hand", "s", "-o", "out"], ["out"], {"s": "hand", "out": "hand_out"}),
+        "hand_file": ("hand.toml", "toml", ["simulate", "hand", "--hand", "hand.toml", "-o", "out", "--quiet"], ["out"],
+                      {"hand.toml": "hand_file.toml", "out": "hand_sim"}),
+        "hand_json": ("h/hand.json", "json", ["track", "h", "flexion.c3d", "-o", "out"], ["out", "h"],
+                      {"h": "hand_out", "flexion.c3d": "hand/flexion.c3d", "out": "track_out"}),
+        "report": ("o/calibration.json", "json", ["report", "o"], ["o"], {"o": "rv2a_out"}),
+        "validate": ("o/calibration.json", "json", ["validate", "o", "--poses", "rv2a"], ["o"],
+                     {"o": "rv2a_out", "rv2a": "rv2a"}),
+        "compensate": ("o/calibration.json", "json", ["compensate", "o", "--program", "p.csv", "-o", "c.csv"],
+                       ["o", "c.csv"], {"o": "rv2a_out", "p.csv": "program.csv", "c.csv": "program_out.csv"}),
+        "program": ("p.csv", "csv", ["compensate", "o", "--program", "p.csv", "-o", "c.csv"], ["o", "c.csv"],
+                    {"o": "rv2a_out", "p.csv": "program.csv", "c.csv": "program_out.csv"}),
+        "targets": ("t.csv", "csv", ["compensate", "o", "--targets", "t.csv", "--position-only", "-o", "c.csv"],
+                    ["o", "c.csv"], {"o": "rv2a_out", "t.csv": "targets.csv", "c.csv": "targets_out.csv"}),
+    }[name]
+
+
+SURFACES = ("session", "poses", "paths", "robot", "spec", "sweeps", "stops", "postures", "hand_toml", "hand_file",
+            "hand_json", "report", "validate", "compensate", "program", "targets")
+NEEDS_SHARED = {"stops", "postures"}
+
+PATHS = [('"../outside.c3d"', True), ('"/dev/zero"', True), ('"/etc/hostname"', True), ('"fifo.c3d"', True),
+         ('"folder.c3d"', True), ('"loop.c3d"', True), ('""', True), ('"joint1.c3d\\u0000"', True),
+         ('"' + "x" * 5000 + '.c3d"', True), ('"missing.c3d"', True), ('"link.c3d"', True), ('"joint1.C3D"', True),
+         ('"./joint1.c3d"', False), ('"sub/../joint1.c3d"', False)]
+
+
+def realise(case: Case, good: str, fmt: str) -> Case:
+    """The case's mutation of the good text ``good`` (deterministic in seed, surface and index)."""
+    rng = random.Random(f"{SEED}/{case.surface}/{case.index}")
+    if case.surface == "paths":
+        value, wrong = PATHS[case.index % len(PATHS)] if case.index < len(PATHS) else rng.choice(PATHS)
+        key = rng.choice(["capture"] * 3 + ["robot"])
+        if key == "robot":
+            new = re.sub(r'robot = "[^"]*"', lambda m: f"robot = {value.replace('.c3d', '.toml')}", good, count=1)
+            return Case(case.surface, case.index, f"robot = {value[:24]}", wrong, new.encode())
+        captures = [m for m in re.finditer(r'capture = "[^"]*"', good)]
+        m = rng.choice(captures)
+        new = good[:m.start()] + f"capture = {value}" + good[m.end():]
+        return Case(case.surface, case.index, f"capture = {value[:24]}", wrong, new.encode())
+    region = _rv2a_validation_region(good) if case.surface == "poses" else None
+    if case.surface == "poses" and rng.random() < 0.4:
+        lines = good.splitlines(True)
+        rows = [k for k, line in enumerate(lines) if line.startswith("  [")]
+        k = rng.choice(rows)
+        choice = rng.choice(["delete", "duplicate", "swap"])
+        if choice == "delete":
+            del lines[k]
+        elif choice == "duplicate":
+            lines.insert(k, lines[k])
+        else:
+            j = rng.choice(rows)
+            lines[k], lines[j] = lines[j], lines[k]
+            if j == k:
+                choice = "swap itself"
+        wrong = choice in ("delete", "duplicate")
+        return Case(case.surface, case.index, f"pose row {choice}", wrong, "".join(lines).encode())
+    mutation, wrong, data = mutant(good, fmt, rng, region=region, columns=TABLE_COLUMNS.get(case.surface, ((), ())))
+    if case.surface == "spec" and mutation.startswith("value") and mutation.split()[1] in ("1e300", "-1e308", "9" * 8):
+        wrong = mutation.split()[1] != "1e300"   # a huge tolerance is a loose one; a negative one is wrong
+    if fmt == "json" and mutation.startswith("value") and mutation.split()[1] in ("1e300", "-1e308"):
+        wrong = False                            # a read-back document may hold numbers it never uses
+    return Case(case.surface, case.index, mutation, wrong, data)
+
+
+def chosen(surface: str, good: str, fmt: str, count: int) -> list[Case]:
+    """``count`` cases of ``surface`` for a fast run: the first whose mutation is each of a special file (FIFO,
+    folder), deep nesting or junk, a non-finite or huge number, a BOM or CRLF line ends (to be accepted), then
+    the next ones in order."""
+    wanted = [("fifo", "folder", "deep", "junk", "empty"), ("value nan", "value inf", "value NaN", "value Infinit",
+                                                             "value 99999999", "value 1e300", "cell", "capture", "robot",
+                                                             "pose row"), ("bom", "crlf")]
+    cases = [realise(Case(surface, index, "", False, None), good, fmt) for index in range(60)]
+    picked = []
+    for prefixes in wanted:
+        hit = next((c for c in cases if c.mutation.startswith(prefixes) and c not in picked), None)
+        if hit is not None:
+            picked.append(hit)
+    picked += [c for c in cases if c not in picked]
+    return sorted(picked[:count], key=lambda c: c.index)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# running one case
+
+def _digest(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    if path.is_file():
+        return {"": hashlib.sha256(path.read_bytes()).hexdigest()}
+    return {str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(path.rglob("*")) if p.is_file()}
+
+
+def _nan_files(folder: Path, since: float, skip: Path) -> list:
+    hits = []
+    for p in ([folder] if folder.is_file() else folder.rglob("*")):
+        if p.is_file() and p != skip and p.stat().st_mtime >= since:
+            if WRITTEN_NAN.search(p.read_bytes()):
+                hits.append(str(p.name))
+    return hits
+
+
+def _child(argv, cwd, fd) -> None:
+    try:
+        os.chdir(cwd)
+        from click.testing import CliRunner
+
+        from cli import main
+
+        result = CliRunner().invoke(main, argv)
+        tb = None
+        if result.exception is not None and not isinstance(result.exception, SystemExit):
+            tb = "".join(traceback.format_exception(*result.exc_info))[-3000:]
+        payload = {"code": result.exit_code, "output": result.output[-3000:], "traceback": tb}
+    except BaseException:  # noqa: BLE001 - the report of a child that must not die silently
+        payload = {"code": -1, "output": "", "traceback": traceback.format_exc()[-3000:]}
+    data = json.dumps(payload).encode()
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+    os._exit(0)
+
+
+def run_command(argv, cwd: Path, timeout: float = TIMEOUT) -> dict:
+    """The command ``argv`` run in a forked process in ``cwd``: {code, output, traceback} or {hang: True}."""
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        _child([str(a) for a in argv], cwd, write)
+    os.close(write)
+    chunks, deadline = [], time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            os.close(read)
+            return {"hang": True}
+        ready, _, _ = select.select([read], [], [], left)
+        if ready:
+            chunk = os.read(read, 1 << 16)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    os.close(read)
+    os.waitpid(pid, 0)
+    try:
+        return json.loads(b"".join(chunks))
+    except ValueError:
+        return {"code": -1, "output": "", "traceback": "the child died without a report"}
+
+
+def run_case(case: Case, work: Path, fixtures: Path) -> Outcome:
+    path, fmt, argv, outputs, copies = _surface(case.surface)
+    folder = work / f"{case.surface}{case.index:03d}"
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
+    for target, source in copies.items():
+        source = fixtures / source
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, folder / target)
+    target = folder / path
+    if case.surface == "paths":
+        session = target.parent
+        os.mkfifo(session / "fifo.c3d")
+        os.mkfifo(session / "fifo.toml")
+        (session / "folder.c3d").mkdir()
+        (session / "folder.toml").mkdir()
+        os.symlink("loop.c3d", session / "loop.c3d")
+        os.symlink("loop.toml", session / "loop.toml")
+        os.symlink("/dev/zero", session / "link.c3d")
+        os.symlink("/dev/zero", session / "link.toml")
+        (folder / "outside.c3d").write_bytes((session / "joint1.c3d").read_bytes())
+        (session / "sub").mkdir()
+    if case.text is None:
+        target.unlink()
+        if case.mutation == "fifo":
+            os.mkfifo(target)
+        else:
+            target.mkdir()
+    else:
+        target.write_bytes(case.text)
+    before = {o: _digest(folder / o) for o in outputs}
+    started = time.time() - 1.0
+    result = run_command(argv, folder)
+    if result.get("hang"):
+        return Outcome(case, "hang", None, "", False, [])
+    code, output = result["code"], result["output"]
+    message = output.strip().splitlines()[-1] if output.strip() else ""
+    if result["traceback"]:
+        kind, message = "traceback", result["traceback"].strip().splitlines()[-1]
+    elif code in (1, 2):
+        errors = [line for line in output.splitlines() if line.startswith("Error:") or line.startswith("error:")]
+        kind, message = "refused", (errors[-1] if errors else message)
+        if "Traceback" in output:
+            kind = "traceback"
+    else:
+        kind = "accepted"
+    changed = kind == "refused" and any(_digest(folder / o) != before[o] for o in outputs)
+    nan = []
+    for o in outputs:
+        nan += _nan_files(folder / o, started, skip=target)
+    if case.surface == "validate" and kind == "accepted" and WRITTEN_NAN.search(output.encode()):
+        nan.append("stdout")
+    return Outcome(case, kind, code, message, changed, nan)
+
+
+def good_text(surface: str, fixtures: Path) -> tuple[str, str]:
+    """The good text of the document ``surface`` mutates, and its format."""
+    path, fmt, _, _, copies = _surface(surface)
+    first, _, rest = path.partition("/")
+    return (fixtures / copies[first] / rest if rest else fixtures / copies[first]).read_text(), fmt
+
+
+def campaign(surfaces, per_surface: int, work: Path, *, show=False, fixtures: Path | None = None,
+             fast=False) -> list[Outcome]:
+    """Every case of ``surfaces`` run (``fast``: the :func:`chosen` ones); the fixtures are made in ``work``
+    unless given."""
+    if fixtures is None:
+        fixtures = work / "fixtures"
+        fixtures.mkdir(parents=True)
+        prepare(fixtures, set(surfaces))
+    outcomes = []
+    for surface in surfaces:
+        good, fmt = good_text(surface, fixtures)
+        picked = chosen(surface, good, fmt, per_surface) if fast else \
+            [realise(Case(surface, index, "", False, None), good, fmt) for index in range(per_surface)]
+        for case in picked:
+            outcome = run_case(case, work / "cases", fixtures)
+            shutil.rmtree(work / "cases" / f"{surface}{case.index:03d}", ignore_errors=True)
+            outcomes.append(outcome)
+            if show:
+                flag = f" [{', '.join(defects(outcome))}]" if defects(outcome) else ""
+                print(f"{surface:11s} {case.index:3d} {case.mutation[:24]:24s} {outcome.kind:9s} {outcome.code!s:4s}"
+                      f"{flag} {outcome.message[:150]}", flush=True)
+    return outcomes
+
+
+def defects(outcome: Outcome) -> list[str]:
+    """What is wrong with an outcome (empty: fine)."""
+    found = []
+    if outcome.kind in ("traceback", "hang"):
+        found.append(outcome.kind)
+    if outcome.kind == "accepted" and outcome.case.wrong:
+        found.append("wrong accepted")
+    if outcome.kind == "refused" and outcome.case.mutation in ("bom", "crlf"):
+        found.append("good refused")
+    if outcome.folder_changed:
+        found.append("folder changed")
+    if outcome.nan_written:
+        found.append("NaN written")
+    return found
+
+
+def table(outcomes) -> str:
+    rows = [("surface", "cases", "refused", "accepted", "wrong-acc", "tracebacks", "hangs", "folder-chg", "NaN-written",
+             "good-refused")]
+    for surface in dict.fromkeys(o.case.surface for o in outcomes):
+        mine = [o for o in outcomes if o.case.surface == surface]
+        rows.append((surface, len(mine), sum(o.kind == "refused" for o in mine), sum(o.kind == "accepted" for o in mine),
+                     sum("wrong accepted" in defects(o) for o in mine), sum(o.kind == "traceback" for o in mine),
+                     sum(o.kind == "hang" for o in mine), sum(o.folder_changed for o in mine),
+                     sum(bool(o.nan_written) for o in mine), sum("good refused" in defects(o) for o in mine)))
+    totals = ("total",) + tuple(sum(r[k] for r in rows[1:]) for k in range(1, len(rows[0])))
+    rows.append(totals)
+    widths = [max(len(str(r[k])) for r in rows) for k in range(len(rows[0]))]
+    return "\n".join("  ".join(str(v).rjust(w) if k else str(v).ljust(w) for k, (v, w) in enumerate(zip(r, widths)))
+                     for r in rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--per-surface", type=int, default=30)
+    parser.add_argument("--surface", action="append", choices=SURFACES)
+    parser.add_argument("--show", action="store_true", help="print every case's outcome")
+    args = parser.parse_args()
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    surfaces = [s for s in (args.surface or SURFACES) if SHARED.is_dir() or s not in NEEDS_SHARED]
+    sys.path.insert(0, str(REPO))
+    started = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="fuzz_documents_") as work:
+        outcomes = campaign(surfaces, args.per_surface, Path(work), show=args.show)
+    print(table(outcomes))
+    bad = [o for o in outcomes if defects(o)]
+    for o in bad:
+        print(f"defect: {o.case.surface} {o.case.index} {o.case.mutation[:30]}: {', '.join(defects(o))}: {o.message[:200]}")
+    print(f"{len(outcomes)} cases in {time.monotonic() - started:.0f} s (seed {SEED}; load {os.getloadavg()[0]:.1f})")
+    sys.exit(1 if bad else 0)
+
+
+if __name__ == "__main__":
+    main()
