@@ -22,8 +22,9 @@ Surfaces (the file mutated, the command that reads it; each run in a forked proc
 Mutations: a number swapped for NaN, Inf, 1e300, -1e308, a 5,000-digit integer, a string, a list, a
 boolean; a list cut short or lengthened; text cut; a line deleted or doubled; stray brackets; deep
 nesting; an empty file; binary junk; a BOM; CRLF line ends; the file replaced by a FIFO or a folder.
-Each case is one of: refused (exit 1 or 2 with one line), accepted (0, 3 or 4), a traceback, a hang
-(> 30 s). A case whose mutation makes the file plainly wrong (non-finite or absurd numbers, junk,
+Each case is one of: refused (exit 1 or 2 with one line), accepted (0, 3 or 4), a traceback, an internal
+error (exit 1 with the InternalError's "a defect of calibrate": the input reached a stage it should not), a
+hang (> 30 s). A case whose mutation makes the file plainly wrong (non-finite or absurd numbers, junk,
 FIFOs...) counts as "wrong accepted" when it is not refused; a refused case must leave the good output
 that was there byte-identical ("folder changed"); no written file may hold NaN or Infinity.
 
@@ -252,7 +253,7 @@ def _run(argv, cwd=None) -> int:
     finally:
         os.chdir(old)
     if result.exit_code not in (0, 3):
-        raise RuntimeError(f"fixture {argv}: exit {result.exit_code}: {result.output[-2000:]}")
+        raise RuntimeError(f"fixture {argv}: exit {result.exit_code}: {result.output[-2000:]} {result.exception!r}")
     return result.exit_code
 
 
@@ -565,6 +566,8 @@ def run_case(case: Case, work: Path, fixtures: Path) -> Outcome:
         kind, message = "refused", (errors[-1] if errors else message)
         if "Traceback" in output:
             kind = "traceback"
+        elif "a defect of calibrate" in output:       # an InternalError: the input reached a stage it should not
+            kind = "internal"
     else:
         kind = "accepted"
     changed = kind == "refused" and any(_digest(folder / o) != before[o] for o in outputs)
@@ -612,6 +615,8 @@ def defects(outcome: Outcome) -> list[str]:
     found = []
     if outcome.kind in ("traceback", "hang"):
         found.append(outcome.kind)
+    if outcome.kind == "internal":
+        found.append("internal error")
     if outcome.kind == "accepted" and outcome.case.wrong:
         found.append("wrong accepted")
     if outcome.kind == "refused" and outcome.case.mutation in ("bom", "crlf"):
@@ -624,12 +629,13 @@ def defects(outcome: Outcome) -> list[str]:
 
 
 def table(outcomes) -> str:
-    rows = [("surface", "cases", "refused", "accepted", "wrong-acc", "tracebacks", "hangs", "folder-chg", "NaN-written",
-             "good-refused")]
+    rows = [("surface", "cases", "refused", "accepted", "wrong-acc", "tracebacks", "internal", "hangs", "folder-chg",
+             "NaN-written", "good-refused")]
     for surface in dict.fromkeys(o.case.surface for o in outcomes):
         mine = [o for o in outcomes if o.case.surface == surface]
         rows.append((surface, len(mine), sum(o.kind == "refused" for o in mine), sum(o.kind == "accepted" for o in mine),
                      sum("wrong accepted" in defects(o) for o in mine), sum(o.kind == "traceback" for o in mine),
+                     sum(o.kind == "internal" for o in mine),
                      sum(o.kind == "hang" for o in mine), sum(o.folder_changed for o in mine),
                      sum(bool(o.nan_written) for o in mine), sum("good refused" in defects(o) for o in mine)))
     totals = ("total",) + tuple(sum(r[k] for r in rows[1:]) for k in range(1, len(rows[0])))
