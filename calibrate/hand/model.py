@@ -188,7 +188,12 @@ def load_hand_toml(path) -> HandModel:
         fingers.append(Finger(name=name, base=base, lengths=lengths, markers=m))
         flexion[name] = np.radians(_numbers(path, f"{where}.flexion_deg", table["flexion_deg"], 3, RANGES["flexion_deg"],
                                             open_low=True))
-    return HandModel(name=str(data.get("name", path.stem)), dorsum=markers, fingers=tuple(fingers), flexion=flexion)
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name.strip() or any(ord(c) < 32 for c in name) or len(name) > 200:
+        shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."
+        raise ModelError(f"{path}: name: expected the hand's name (text of at most 200 characters, no control "
+                         f"characters), found {shown}")
+    return HandModel(name=name, dorsum=markers, fingers=tuple(fingers), flexion=flexion)
 
 
 def shipped_hands() -> list[str]:

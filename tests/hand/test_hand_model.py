@@ -94,6 +94,8 @@ def test_hand_toml_errors_name_the_key(tmp_path):
     ("m2_mm = [-12.5, -7.0, 0.0]", "m2_mm = [-12.5, -7.0e6, 0.0]", r"fingers.index.m2_mm: -7e\+06 is out of range"),
     ("r_mm = [70.0, 0.0, 0.0]", "r_mm = [0.0, 0.0, 0.0]", r"\[dorsum\]: l, r, u span no plane \(r 0 mm from l"),
     ("u_mm = [35.0, 55.0, 0.0]", "u_mm = [35.0, 0.0, 0.0]", r"\[dorsum\]: l, r, u span no plane \(r 70 mm from l, u 0 mm"),
+    ('name = "hand_default"', "name = true", r"name: expected the hand's name \(text of at most 200 characters"),
+    ('name = "hand_default"', 'name = "a\\u0000b"', r"name: expected the hand's name .*found 'a\\x00b'"),
 ])
 def test_hand_description_values_out_of_range_are_refused_naming_the_key(tmp_path, line, replacement, message):
     """As DH tables' values are (issue 31): a hand file's numbers must be a hand's, or simulating it divides by zero
