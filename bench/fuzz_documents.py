@@ -4,6 +4,7 @@ Surfaces (the file mutated, the command that reads it; each run in a forked proc
 
     session     session.toml of samples/rv2a                 calibrate arm S -o OUT
     poses       its inline [validation] poses                calibrate arm S -o OUT
+    static      the same as static poses ([[poses]])         calibrate arm S -o OUT
     paths       its capture and robot paths                  calibrate arm S -o OUT
     robot       a DH table named by the session              calibrate arm S -o OUT
     spec        spec.toml                                    calibrate arm S --spec F -o OUT
@@ -321,6 +322,9 @@ def prepare(work: Path, surfaces) -> None:
         (work / "targets.csv").write_text("x,y,z\n" + "\n".join(",".join(f"{v:.6f}" for v in p) for p in points) + "\n")
         _run(["compensate", work / "rv2a_out", "--targets", work / "targets.csv", "--position-only", "-o",
               work / "targets_out.csv"])
+    if "static" in surfaces:
+        _static_session(work / "static")
+        _run(["arm", work / "static", "-o", work / "static_out"])
     if "sweeps" in surfaces:
         _sweep_table_session(work / "sweeps")
         _run(["arm", work / "sweeps", "-o", work / "sweeps_out"])
@@ -348,9 +352,20 @@ def prepare(work: Path, surfaces) -> None:
         _run(["simulate", "hand", "--hand", work / "hand_file.toml", "-o", work / "hand_sim", "--quiet"])
 
 
-def _rv2a_validation_region(text: str):
+def _poses_region(text: str):
+    """Where a surface of static poses mutates: the sample's [validation] poses, or its [[poses]] table."""
+    start = text.find("[validation]")
+    return (start if start >= 0 else text.index("[[poses]]")), len(text)
+
+
+def _static_session(folder: Path) -> None:
+    """samples/rv2a with its validation poses as static poses of the calibration ([[poses]], inline readings)."""
+    shutil.copytree(REPO / "samples" / "rv2a", folder)
+    text = (folder / "session.toml").read_text()
     start = text.index("[validation]")
-    return start, len(text)
+    readings = text[text.index("poses = [", start) + len("poses"):]
+    (folder / "session.toml").write_text(text[:start] + '[[poses]]\ncapture = "validation.c3d"\nreadings' + readings
+                                         + '[poses.markers]\nlink6 = ["TCP"]\n')
 
 
 #: surface -> (file to mutate relative to the case folder, format, command, outputs that a refusal must leave alone,
@@ -361,6 +376,7 @@ def _surface(name: str):
         "session": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
         "poses": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
         "paths": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
+        "static": ("s/session.toml", "toml", arm("s"), ["out"], {"s": "static", "out": "static_out"}),
         "robot": ("rv2a/robot.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a_robot", "out": "rv2a_out"}),
         "spec": ("spec.toml", "toml", ["arm", "rv2a", "--spec", "spec.toml", "-o", "out"], ["out"],
                  {"rv2a": "rv2a", "out": "rv2a_out", "spec.toml": "spec.toml"}),
@@ -385,7 +401,7 @@ def _surface(name: str):
     }[name]
 
 
-SURFACES = ("session", "poses", "paths", "robot", "spec", "sweeps", "stops", "postures", "hand_toml", "hand_file",
+SURFACES = ("session", "poses", "static", "paths", "robot", "spec", "sweeps", "stops", "postures", "hand_toml", "hand_file",
             "hand_json", "report", "validate", "compensate", "program", "targets")
 NEEDS_SHARED = {"stops", "postures"}
 
@@ -408,8 +424,8 @@ def realise(case: Case, good: str, fmt: str) -> Case:
         m = rng.choice(captures)
         new = good[:m.start()] + f"capture = {value}" + good[m.end():]
         return Case(case.surface, case.index, f"capture = {value[:24]}", wrong, new.encode())
-    region = _rv2a_validation_region(good) if case.surface == "poses" else None
-    if case.surface == "poses" and rng.random() < 0.4:
+    region = _poses_region(good) if case.surface in ("poses", "static") else None
+    if case.surface in ("poses", "static") and rng.random() < 0.4:
         lines = good.splitlines(True)
         rows = [k for k, line in enumerate(lines) if line.startswith("  [")]
         k = rng.choice(rows)
@@ -428,6 +444,8 @@ def realise(case: Case, good: str, fmt: str) -> Case:
     mutation, wrong, data = mutant(good, fmt, rng, region=region, columns=TABLE_COLUMNS.get(case.surface, ((), ())))
     if case.surface == "spec" and mutation.startswith("value") and mutation.split()[1] in ("1e300", "-1e308", "9" * 8):
         wrong = mutation.split()[1] != "1e300"   # a huge tolerance is a loose one; a negative one is wrong
+    if case.surface == "spec" and mutation == 'string ""':
+        wrong = False                            # a spec's only text is its name: an empty one names nothing
     if fmt == "json" and mutation.startswith("value") and mutation.split()[1] in ("1e300", "-1e308"):
         wrong = False                            # a read-back document may hold numbers it never uses
     return Case(case.surface, case.index, mutation, wrong, data)
