@@ -31,7 +31,7 @@ SHAPE = {
     "method": str,
     "units": {"length": Exactly("m"), "angle": Exactly("rad")},   # the readers take every value as SI
     "robot": {"nominal": str},
-    "joints": [{"name": str, "type": str, "convention": str, **_ROW, "std": Each(Nullable(NUMBER)),
+    "joints": [{"name": str, "type": str, "convention": str, **_ROW, "std": {key: Nullable(NUMBER) for key in _ROW},
                 "status": Optional(Each(str)), "limits": Length(2, NUMBER)}],
     "nominal_joints": [{"name": str, "type": str, **_ROW}],
     "base": Length(4, Length(4, Within(1e4))),
@@ -68,6 +68,8 @@ SHAPE = {
     "coupling": Optional(Nullable({"matrix": [[NUMBER]], "offset": [NUMBER]})),
 }
 JOINT_TYPES, JOINT_UNITS = ("revolute", "prismatic"), ("deg", "rad")
+#: what a parameter's ``status`` may say (the schema's enumeration)
+STATUSES = ("identified", "gauge", "convention", "undetermined")
 
 
 def check_calibration_document(document, name: str, *, error=CalibrationError) -> None:
@@ -86,6 +88,12 @@ def check_calibration_document(document, name: str, *, error=CalibrationError) -
     for j, joint in enumerate(joints):
         if joint["type"] not in JOINT_TYPES:
             raise error(f"{name}: joints[{j}].type is {joint['type']!r}; expected one of {', '.join(JOINT_TYPES)}")
+        for key, value in joint["std"].items():
+            if value is not None and not value >= 0:
+                raise error(f"{name}: joints[{j}].std.{key} is {value!r}; expected a standard deviation (>= 0) or null")
+        for key, value in joint.get("status", {}).items():
+            if value not in STATUSES:
+                raise error(f"{name}: joints[{j}].status.{key} is {value!r}; expected one of {', '.join(STATUSES)}")
         limits = joint.get("limits")
         if limits is not None and not limits[0] <= limits[1]:
             raise error(f"{name}: joints[{j}].limits is {limits}; expected [lower, upper] with lower <= upper")

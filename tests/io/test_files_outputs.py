@@ -134,7 +134,6 @@ def test_report_draws_labels_as_plain_text_and_escapes_every_text(tmp_path, arm)
     entries = list(plot["markers"].values())
     plot["markers"] = {r"$\undefinedmacro$": entries[0], "_hidden": entries[0], HOSTILE: entries[0]}
     document["joints"][0]["name"] = HOSTILE
-    document["joints"][0]["status"]["a"] = "gauge' onmouseover='alert(1)"
     document["warnings"] = ["<img src=x onerror=alert(1)>"]
     document["robot"]["nominal"] = "</title><script>alert(2)</script>"
     out = tmp_path / "out"
@@ -143,7 +142,7 @@ def test_report_draws_labels_as_plain_text_and_escapes_every_text(tmp_path, arm)
     result = CliRunner().invoke(cli.main, ["report", str(out)])
     assert result.exit_code == 0, result.output
     page = (out / "report.html").read_text()
-    assert "<script>alert" not in page and "<img src=x" not in page and "onmouseover='alert" not in page
+    assert "<script>alert" not in page and "<img src=x" not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page and "&lt;img src=x onerror=alert(1)&gt;" in page
     assert page.count("data:image/svg+xml;base64,") == 1
 
@@ -185,18 +184,23 @@ def _damaged(document, edit):
     (lambda d: d["joints"][2].update(d=-10 ** 400), r"joints\[2\]\.d: .* found the number -1\.00000e\+400$"),
     (lambda d: d["base"][1].__setitem__(3, 2e4), r"base\[1\]\[3\]: expected a number within \+-10000, found the number 20000"),
     (lambda d: d["plots"][0].update(joint="<h3>"), r"plots\[0\]\.joint: expected an integer, found the string '<h3>'"),
-    (lambda d: d["joints"][0]["std"].update(a=float("nan")), r"joints\[0\]\.std\.a: expected a number or null \(finite\)"),
+    (lambda d: d["joints"][0]["std"].update(a=float("nan")), r"joints\[0\]\.std\.a: expected a finite number, found nan"),
     (lambda d: d.update(markers=[]), "markers: expected an object, found an array of 0"),
     (lambda d: d["nominal_joints"].pop(), "joints has 6 rows and nominal_joints 5"),
     (lambda d: d.update(format=2), "format 2; this version reads format 1"),
     # issue 31: what report accepted and validate or compensate then crashed on or misread
-    (lambda d: d["home"].__setitem__(0, float("nan")), r"home\[0\]: expected a number"),
+    (lambda d: d["home"].__setitem__(0, float("nan")), r"home\[0\]: expected a finite number, found nan"),
     (lambda d: d.update(home=[0.0]), "home has 1 values; expected one per joint"),
     (lambda d: d["joints"][0].update(limits=[1.0, -1.0]), r"joints\[0\]\.limits is \[1\.0, -1\.0\]; expected"),
     (lambda d: d["joints"][0].update(type="spherical"), r"joints\[0\]\.type is 'spherical'; expected one of revolute"),
     (lambda d: d.update(joint_units="grad"), "joint_units is 'grad'; expected one of deg, rad"),
     (lambda d: d.update(schema="urn:other:2"), "schema 'urn:other:2'; this version reads"),
     (lambda d: d.update(coupling={"matrix": [[1, 0], [0, 1]], "offset": [0, 0]}), "coupling.matrix is 2 rows"),
+    # the fuzz campaign (bench/fuzz_documents.py): a std key deleted, a negative std, a status nobody writes
+    (lambda d: d["joints"][0]["std"].pop("alpha"), r"joints\[0\]\.std\.alpha is missing"),
+    (lambda d: d["joints"][1]["std"].update(a=-1e-3), r"joints\[1\]\.std\.a is -0\.001; expected a standard deviation"),
+    (lambda d: d["joints"][2].setdefault("status", {}).update(d="guessed"),
+     r"joints\[2\]\.status\.d is 'guessed'; expected one of identified, gauge, convention, undetermined"),
 ])
 def test_report_refuses_a_damaged_calibration_json_in_one_line(tmp_path, document, edit, message):
     out = _old_out(tmp_path)
