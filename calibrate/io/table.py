@@ -215,19 +215,9 @@ def read_table(source: TableSource) -> Capture:
         number (or a reading is missing or infinite), or no row belongs to the sweep.
     """
     layout, path = source.layout, source.path
-    text = read_text(path, error=CaptureFormatError, what="a table (CSV, TSV or whitespace-separated text)",
-                     limit=TABLE_LIMIT)
     delimiter = _delimiter(layout, path)
-    names = None
-    found = _first_line(text)
-    if found is None:
-        raise _fail(source, "no rows (the file is empty or holds only comments)")
-    first, (start, after) = found[:2], found[2:]
-    if layout.header:
-        names = [name.strip() for name in _split(first[1], delimiter)]
-        width, pending = len(names), []
-    else:
-        width, pending = len(_split(first[1], delimiter)), [first]
+    first, names, width, number, cells, text = _parsed(source, delimiter)
+    pending = [] if layout.header else [first]
     markers = [(label, tuple(_resolve(source, c, names, width, f"marker '{label}'") for c in columns))
                for label, columns in layout.markers]
     readings = [(joint, _resolve(source, c, names, width, f"reading of joint {joint + 1} ({layout.joint_names[joint]})"))
@@ -242,9 +232,7 @@ def read_table(source: TableSource) -> Capture:
         readings = [(source.joint, _resolve(source, layout.reading, names, width, "reading"))]
     sweep_column = None if layout.sweep_column is None else _resolve(source, layout.sweep_column, names, width,
                                                                      "sweep_column")
-    _check_rows(source, text, names is not None)
-    body, number = (text[after:], first[0] + 1) if layout.header else (text[start:], first[0])
-    block = _numeric_block(source, body, number, width, delimiter, markers, readings, sweep_column)
+    block = None if cells is None else _selected(source, cells, number, markers, readings, sweep_column)
     if block is None:      # not a plain block of numbers: row by row, naming the line and column of what is wrong
         lines = ((number, line) for number, line in enumerate(text.splitlines(), start=1)
                  if number > first[0] and line.strip() and not line.lstrip().startswith("#"))
@@ -375,12 +363,46 @@ def _check_rows(source: TableSource, text: str, header: bool) -> None:
                             "into several files, or keep every n-th row)")
 
 
-def _numeric_block(source: TableSource, body: str, number: int, width: int, delimiter: str, markers, readings,
-                   sweep_column):
-    """The data rows ``body`` (from line ``number`` on) of a table that is one plain block of numbers (no comment,
-    blank line, quote or missing cell), parsed at once by numpy: as :func:`_rows_one_by_one` returns them; None
-    for any other table, or one holding a value that is refused (the row-by-row reader then names its line and
-    column)."""
+def _text(path: Path) -> str:
+    return read_text(path, error=CaptureFormatError, what="a table (CSV, TSV or whitespace-separated text)",
+                     limit=TABLE_LIMIT)
+
+
+#: the cells of plain numeric tables parsed lately, by their text (its length and hash) and how it is split: a
+#: session reads a table once per sweep when it is loaded and again when it is calibrated, and one file often
+#: holds every sweep (a million rows parse in about a second; reading and hashing the text is a tenth of that)
+_PARSED: dict = {}
+PARSED_BUDGET = 256 * MIB   #: most bytes of parsed cells kept
+
+
+def _parsed(source: TableSource, delimiter: str):
+    """(first line, header names or None, width, number of the first data line, every cell as floats or None,
+    the text): the file read, and its plain block of numbers parsed (or taken from the last ones parsed)."""
+    header = source.layout.header
+    text = _text(source.path)
+    key = (len(text), hash(text), delimiter, header)
+    if key in _PARSED:
+        return _PARSED[key] + (text,)
+    found = _first_line(text)
+    if found is None:
+        raise _fail(source, "no rows (the file is empty or holds only comments)")
+    first, (start, after) = found[:2], found[2:]
+    names = [name.strip() for name in _split(first[1], delimiter)] if header else None
+    width = len(names) if header else len(_split(first[1], delimiter))
+    _check_rows(source, text, header)
+    body, number = (text[after:], first[0] + 1) if header else (text[start:], first[0])
+    cells = _plain_block(body, delimiter, width)
+    if cells is not None and cells.nbytes <= PARSED_BUDGET:
+        cells.setflags(write=False)
+        while _PARSED and sum(entry[4].nbytes for entry in _PARSED.values()) + cells.nbytes > PARSED_BUDGET:
+            del _PARSED[next(iter(_PARSED))]                      # the oldest first
+        _PARSED[key] = (first, names, width, number, cells)
+    return first, names, width, number, cells, text
+
+
+def _plain_block(body: str, delimiter: str, width: int) -> np.ndarray | None:
+    """Every cell of the data rows ``body`` as floats (rows, width) when they are one plain block of numbers (no
+    comment, blank line, quote or empty cell; one line break); None for any other table."""
     if "\r" in body:
         body = body.replace("\r\n", "\n")
     body = body.rstrip("\n")
@@ -397,6 +419,13 @@ def _numeric_block(source: TableSource, body: str, number: int, width: int, deli
         return None
     if cells.shape[1] != width:
         return None
+    return cells
+
+
+def _selected(source: TableSource, cells: np.ndarray, number: int, markers, readings, sweep_column):
+    """The rows of a parsed block (first data line ``number``) that make the capture, as
+    :func:`_rows_one_by_one` returns them; None when one holds a value that is refused (the row-by-row
+    reader then names its line and column)."""
     lines = np.arange(number, number + len(cells))
     seen_values, stray = set(), []
     if sweep_column is not None:

@@ -38,19 +38,23 @@ def _text(rows: int, delimiter: str, *, sweep=False, seed=0) -> str:
 def _both(monkeypatch, source):
     """The capture read with the block parser allowed (and whether it was used), then row by row."""
     used = []
-    block = table_module._numeric_block
+    block = table_module._selected
 
     def spy(*args):
         result = block(*args)
         used.append(result is not None)
         return result
 
-    monkeypatch.setattr(table_module, "_numeric_block", spy)
+    monkeypatch.setattr(table_module, "_PARSED", {})
+    monkeypatch.setattr(table_module, "_selected", spy)
     fast = read_table(source)
-    monkeypatch.setattr(table_module, "_numeric_block", lambda *args: None)
+    again = read_table(source)                       # the cells parsed once serve every read of the same text
+    _same(again, fast)
+    monkeypatch.setattr(table_module, "_PARSED", {})
+    monkeypatch.setattr(table_module, "_plain_block", lambda *args: None)
     slow = read_table(source)
-    monkeypatch.setattr(table_module, "_numeric_block", block)
-    return fast, slow, used[0]
+    monkeypatch.undo()
+    return fast, slow, bool(used) and used[0]
 
 
 def _same(fast, slow):
@@ -129,3 +133,25 @@ def test_a_table_beyond_the_row_limit_is_refused_naming_the_count_and_the_limit(
     path.write_text(text + "1,2,3,4,5,6,7\n")
     with pytest.raises(CaptureFormatError, match=r"t.csv: 101 data rows; a table may hold at most 100 \(split"):
         read_table(TableSource(path, layout))
+
+
+def test_a_table_read_again_is_parsed_once_and_a_changed_one_again(tmp_path, monkeypatch):
+    """A session reads a table once per sweep when loaded and again when calibrated: the cells are parsed once per
+    text (the key is the text itself, so a file rewritten with the same size and time is parsed anew)."""
+    monkeypatch.setattr(table_module, "_PARSED", {})
+    parses = []
+    plain = table_module._plain_block
+    monkeypatch.setattr(table_module, "_plain_block", lambda *args: parses.append(1) or plain(*args))
+    path = tmp_path / "t.csv"
+    text = _text(50, ",", sweep=True)
+    path.write_text(text)
+    layout = _layout(sweep_column=6)
+    captures = [read_table(TableSource(path, layout, select=str(k))) for k in (1, 2, 3)]
+    assert len(parses) == 1 and sum(c.n_frames for c in captures) == 50
+    first = text.split(",", 1)[0]
+    changed = ("1" if first[-1] != "1" else "2").join([first[:-1], ""]) + text[len(first):]
+    assert len(changed) == len(text) and changed != text
+    path.write_text(changed)
+    again = read_table(TableSource(path, layout, select=text.split("\n")[0].split(",")[-1]))
+    assert len(parses) == 2
+    assert again.positions[0, 0, 0] == float(changed.split(",", 1)[0])
