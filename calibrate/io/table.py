@@ -23,6 +23,7 @@ import io
 import itertools
 import math
 import re
+import threading
 import warnings
 from array import array
 from dataclasses import dataclass
@@ -372,6 +373,7 @@ def _text(path: Path) -> str:
 #: session reads a table once per sweep when it is loaded and again when it is calibrated, and one file often
 #: holds every sweep (a million rows parse in about a second; reading and hashing the text is a tenth of that)
 _PARSED: dict = {}
+_PARSED_LOCK = threading.Lock()   # captures may be read by several threads (calibrate.parallel)
 PARSED_BUDGET = 256 * MIB   #: most bytes of parsed cells kept
 
 
@@ -381,8 +383,10 @@ def _parsed(source: TableSource, delimiter: str):
     header = source.layout.header
     text = _text(source.path)
     key = (len(text), hash(text), delimiter, header)
-    if key in _PARSED:
-        return _PARSED[key] + (text,)
+    with _PARSED_LOCK:
+        hit = _PARSED.get(key)
+    if hit is not None:
+        return hit + (text,)
     found = _first_line(text)
     if found is None:
         raise _fail(source, "no rows (the file is empty or holds only comments)")
@@ -394,9 +398,10 @@ def _parsed(source: TableSource, delimiter: str):
     cells = _plain_block(body, delimiter, width)
     if cells is not None and cells.nbytes <= PARSED_BUDGET:
         cells.setflags(write=False)
-        while _PARSED and sum(entry[4].nbytes for entry in _PARSED.values()) + cells.nbytes > PARSED_BUDGET:
-            del _PARSED[next(iter(_PARSED))]                      # the oldest first
-        _PARSED[key] = (first, names, width, number, cells)
+        with _PARSED_LOCK:
+            while _PARSED and sum(entry[4].nbytes for entry in _PARSED.values()) + cells.nbytes > PARSED_BUDGET:
+                del _PARSED[next(iter(_PARSED))]                      # the oldest first
+            _PARSED[key] = (first, names, width, number, cells)
     return first, names, width, number, cells, text
 
 
