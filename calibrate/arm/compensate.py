@@ -503,21 +503,6 @@ def _check_limits(table: Table, model: CompensationModel, q: np.ndarray) -> None
                                     f"limits [{lower / scale[i]:.6g}, {upper / scale[i]:.6g}] ({_unit(model, i)})")
 
 
-#: a tool target farther than this from the nominal base origin (m) is a corrupt cell, not a target
-TARGET_REACH = 100.0
-
-
-def _plausible(table: Table, columns, bound: float, unit: str, why: str) -> np.ndarray:
-    """The numbers of ``columns`` (rows, k), each within +-``bound``; else refused naming the row and column."""
-    values = np.column_stack([table.numbers(c) for c in columns])
-    bad = np.argwhere(np.abs(values) > bound)
-    if bad.size:
-        r, k = (int(i) for i in bad[0])
-        raise CompensationError(f"{table.where(r)}, column {columns[k]}: {values[r, k]:.6g} {unit} is beyond "
-                                f"{bound:g} {unit} {why}; expected a target")
-    return values
-
-
 def _unit(model: CompensationModel, i: int) -> str:
     return model.joint_units if model.revolute[i] else "m"
 
@@ -591,10 +576,9 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
             raise CompensationError(f"{table.path.name}: no rx, ry, rz columns (deg) for the tool orientation; give them, "
                                     "or compensate the position only (--position-only)")
         poses = np.tile(np.eye(4), (len(table.cells), 1, 1))
-        poses[:, :3, 3] = _plausible(table, POSITION_COLUMNS, TARGET_REACH * 1e3, "mm", "from the nominal base origin: "
-                                     "no robot reaches it") * 1e-3
+        poses[:, :3, 3] = table.target_points()
         if all(has_rotation):
-            angles = np.radians(_plausible(table, ROTATION_COLUMNS, 360.0, "deg", "(roll-pitch-yaw angles)"))
+            angles = np.radians(table.within(ROTATION_COLUMNS, 360.0, "deg (roll-pitch-yaw angles)"))
             poses[:, :3, :3] = [matrix_from_rpy(a) for a in angles]
         joints = _joint_columns(table, n, required=False)
         start = None

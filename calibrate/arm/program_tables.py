@@ -59,6 +59,25 @@ class Table:
                 raise CompensationError(f"{self.where(r)}, column {column}: {text!r}; expected a finite number")
         return out
 
+    def within(self, columns, bound: float, unit: str) -> np.ndarray:
+        """The numbers of ``columns`` (rows, k), each of magnitude at most ``bound``: a value beyond it is a corrupt
+        cell (refused naming the row and column, before any inverse kinematics)."""
+        values = np.column_stack([self.numbers(c) for c in columns])
+        bad = np.argwhere(np.abs(values) > bound)
+        if bad.size:
+            r, k = (int(i) for i in bad[0])
+            raise CompensationError(f"{self.where(r)}, column {columns[k]}: {values[r, k]:.6g} is beyond {bound:g} "
+                                    f"{unit}; expected a target")
+        return values
+
+    def target_points(self) -> np.ndarray:
+        """The x, y, z of a targets table (rows, 3), m; beyond :data:`TARGET_REACH` of the origin refused."""
+        return self.within(POSITION_COLUMNS, TARGET_REACH * 1e3, "mm from the nominal base origin") * 1e-3
+
+
+#: a tool target farther than this from the nominal base origin (m) is a corrupt cell: no robot reaches it
+TARGET_REACH = 100.0
+
 
 #: the largest program or target table read, bytes
 TABLE_LIMIT = 256 << 20

@@ -36,9 +36,9 @@ def _compensate(out, tmp_path, text, *options):
 
 @pytest.mark.parametrize("text, options, message", [
     ("x,y,z\n300,100,400\n1e6,0,0\n", ["--position-only"],
-     r"targets.csv: row 2 \(line 3\), column x: 1e\+06 mm is beyond 100000 mm from the nominal base origin"),
-    ("x,y,z\n300,-2e8,400\n", ["--position-only"], r"row 1 \(line 2\), column y: -2e\+08 mm is beyond 100000 mm"),
-    ("x,y,z,rx,ry,rz\n300,100,400,0,0,1e4\n", [], r"row 1 \(line 2\), column rz: 10000 deg is beyond 360 deg"),
+     r"targets.csv: row 2 \(line 3\), column x: 1e\+06 is beyond 100000 mm from the nominal base origin"),
+    ("x,y,z\n300,-2e8,400\n", ["--position-only"], r"row 1 \(line 2\), column y: -2e\+08 is beyond 100000 mm"),
+    ("x,y,z,rx,ry,rz\n300,100,400,0,0,1e4\n", [], r"row 1 \(line 2\), column rz: 10000 is beyond 360 deg"),
 ])
 def test_targets_beyond_any_robot_are_refused_before_the_inverse_kinematics(out, tmp_path, text, options, message):
     result, left = _compensate(out, tmp_path, text, *options)
