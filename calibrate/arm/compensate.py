@@ -576,9 +576,9 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
             raise CompensationError(f"{table.path.name}: no rx, ry, rz columns (deg) for the tool orientation; give them, "
                                     "or compensate the position only (--position-only)")
         poses = np.tile(np.eye(4), (len(table.cells), 1, 1))
-        poses[:, :3, 3] = np.column_stack([table.numbers(c) for c in POSITION_COLUMNS]) * 1e-3
+        poses[:, :3, 3] = table.target_points()
         if all(has_rotation):
-            angles = np.radians(np.column_stack([table.numbers(c) for c in ROTATION_COLUMNS]))
+            angles = np.radians(table.within(ROTATION_COLUMNS, 360.0, "deg (roll-pitch-yaw angles)"))
             poses[:, :3, :3] = [matrix_from_rpy(a) for a in angles]
         joints = _joint_columns(table, n, required=False)
         start = None
