@@ -36,6 +36,12 @@ from .scale import common_scale
 from .verdict import beyond_model
 
 
+def _spread(std) -> float | None:
+    """A standard deviation as calibration.json holds it: null where the fit could not determine it (a singular
+    system leaves the extras' spread NaN, and no NaN reaches a file)."""
+    return float(std) if math.isfinite(std) else None
+
+
 def _line_std(fit) -> dict:
     if fit.covariance is None:
         return {"point_m": None, "direction_rad": None}
@@ -114,11 +120,11 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "swaps": [{"joint": joint, "markers": [a, b], "frames": [first + 1, last + 1]}
                   for joint, a, b, first, last in cal.swaps],
         "offsets": [] if cal.refinement is None else [
-            {"sweep_joint": cal.refinement_group_joint(group), "joint": joint + 1, "value": value, "std": std}
+            {"sweep_joint": cal.refinement_group_joint(group), "joint": joint + 1, "value": value, "std": _spread(std)}
             for (group, joint), (value, std) in cal.refinement.offsets.items()],
         "marker_shifts": [] if cal.refinement is None else [
             {"marker": label, "from_sweep_joint": cal.refinement_group_joint(first), "shift_m": list(map(float, shift)),
-             "std_m": list(map(float, std))} for (label, first), (shift, std) in cal.refinement.shifts.items()],
+             "std_m": list(map(_spread, std))} for (label, first), (shift, std) in cal.refinement.shifts.items()],
         "plots": cal.plots,
         # joint compliance under gravity the data supported (issue 29); null: none identified or not tested
         "compliance": None if getattr(cal, "compliance", None) is None else cal.compliance.to_dict(),

@@ -320,8 +320,12 @@ def freed_extras_notes(refinement, labels_of_group) -> list[str]:
         if math.isfinite(std) and abs(value) <= EXTRA_SIGNIFICANT * std:
             continue
         kind = refinement.rows[joint].kind
-        shown = f"{math.degrees(value):+.3f} ± {math.degrees(std):.3f} deg" if kind == "revolute" else \
-            f"{value * 1e3:+.3f} ± {std * 1e3:.3f} mm"
+        if not math.isfinite(std):
+            shown = (f"{math.degrees(value):+.3f} deg" if kind == "revolute" else f"{value * 1e3:+.3f} mm") + \
+                " (its std not determined)"
+        else:
+            shown = f"{math.degrees(value):+.3f} ± {math.degrees(std):.3f} deg" if kind == "revolute" else \
+                f"{value * 1e3:+.3f} ± {std * 1e3:.3f} mm"
         notes.append(f"joint {joint + 1} sat {shown} off its home reading during the {labels_of_group[group]}; "
                      "estimated as an offset of that sweep (check that every sweep starts from home)")
     for (label, first), (shift, std) in refinement.shifts.items():
