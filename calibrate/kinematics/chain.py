@@ -255,6 +255,21 @@ def _number(value, where: str) -> float:
     return float(value)
 
 
+#: the largest length (m) and angle (rad) a DH table may hold: a kilometre, about 160 turns. Far beyond any
+#: robot, but finite values such as 1e300 overflow the kinematics (the writers' guard then met NaN)
+LENGTH_BOUND, ANGLE_BOUND = 1e3, 1e3
+
+
+def _bounded(value: float, scale: float, angle: bool, where: str, what: str) -> float:
+    """``value`` (in the file's unit) times ``scale`` (to SI), refused beyond :data:`ANGLE_BOUND` (an ``angle``)
+    or :data:`LENGTH_BOUND`."""
+    bound, units = (ANGLE_BOUND, _ANGLE_UNITS) if angle else (LENGTH_BOUND, _LENGTH_UNITS)
+    if abs(value * scale) > bound:
+        unit = next((f" {name}" for name, factor in units.items() if factor == scale), "")
+        raise ModelError(f"{where}: {value:g} is beyond +-{bound / scale:g}{unit}; expected {what}")
+    return value * scale
+
+
 def _numbers(value, count: int, where: str, what: str) -> list[float]:
     if not isinstance(value, list) or len(value) != count:
         raise ModelError(f"{where}: expected {what}, found {_shown(value)}")
@@ -288,14 +303,19 @@ def _dh_row(entry, k: int, path: Path, to_m: float, to_rad: float, angle_unit: s
         raise ModelError(f"{where}: name: expected a joint name, found {_shown(name)}")
     reading_unit = to_rad if kind == REVOLUTE else to_m
     limits = entry.get("limits", [-180.0, 180.0] if kind == REVOLUTE and angle_unit == "deg" else [-math.pi, math.pi])
-    lower, upper = (v * reading_unit for v in _numbers(limits, 2, f"{where}, limits", "[lower, upper] (2 numbers)"))
+    lower, upper = (_bounded(v, reading_unit, kind == REVOLUTE, f"{where}, limits", "a joint limit")
+                    for v in _numbers(limits, 2, f"{where}, limits", "[lower, upper] (2 numbers)"))
     if not lower < upper:
         raise ModelError(f"{where}: limits [{limits[0]}, {limits[1]}] are not increasing")
-    return DHRow(name=name, kind=kind, a=_number(entry["a"], f"{where}, a") * to_m,
-                 alpha=_number(entry["alpha"], f"{where}, alpha") * to_rad,
-                 d=_number(entry["d"], f"{where}, d") * to_m,
-                 theta=_number(entry["theta"], f"{where}, theta") * to_rad,
-                 beta=_number(entry.get("beta", 0.0), f"{where}, beta") * to_rad,
+    def length(key):
+        return _bounded(_number(entry[key], f"{where}, {key}"), to_m, False, f"{where}, {key}", "a length")
+
+    def angle(key):
+        return _bounded(_number(entry.get(key, 0.0), f"{where}, {key}"), to_rad, True, f"{where}, {key}",
+                        "an angle")
+
+    return DHRow(name=name, kind=kind, a=length("a"), alpha=angle("alpha"), d=length("d"), theta=angle("theta"),
+                 beta=angle("beta"),
                  limits=(lower, upper), convention="Hayati" if "beta" in entry else "DH")
 
 
@@ -339,20 +359,26 @@ def dh_chain_from_text(text: str, path: str | os.PathLike = "<DH table>") -> Ser
     tool = doc.get("tool", {})
     if not isinstance(tool, dict) or set(tool) - {"point"}:
         raise ModelError(f"{path}: [tool]: expected a table with only 'point', found {_shown(tool)}")
-    tool_point = np.array(_numbers(tool.get("point", [0.0, 0.0, 0.0]), 3, f"{path}: [tool] point", "[x, y, z] (3 numbers)")) * to_m
+    tool_point = np.array([_bounded(v, to_m, False, f"{path}: [tool] point", "a length") for v in
+                           _numbers(tool.get("point", [0.0, 0.0, 0.0]), 3, f"{path}: [tool] point", "[x, y, z] (3 numbers)")])
     base = None
     if "base" in doc:
         table = doc["base"]
         if not isinstance(table, dict) or set(table) - {"xyz", "rpy"}:
             raise ModelError(f"{path}: [base]: expected a table with xyz and rpy (DH frame 0 in the root frame), "
                              f"found {_shown(table)}")
-        xyz = np.array(_numbers(table.get("xyz", [0.0, 0.0, 0.0]), 3, f"{path}: [base] xyz", "[x, y, z] (3 numbers)")) * to_m
-        rpy = np.array(_numbers(table.get("rpy", [0.0, 0.0, 0.0]), 3, f"{path}: [base] rpy", "[roll, pitch, yaw] (3 numbers)")) * to_rad
+        xyz = np.array([_bounded(v, to_m, False, f"{path}: [base] xyz", "a length") for v in
+                        _numbers(table.get("xyz", [0.0, 0.0, 0.0]), 3, f"{path}: [base] xyz", "[x, y, z] (3 numbers)")])
+        rpy = np.array([_bounded(v, to_rad, True, f"{path}: [base] rpy", "an angle") for v in
+                        _numbers(table.get("rpy", [0.0, 0.0, 0.0]), 3, f"{path}: [base] rpy", "[roll, pitch, yaw] (3 numbers)")])
         base = transform(matrix_from_rpy(rpy), xyz)
     scales = [to_rad if row.kind == REVOLUTE else to_m for row in rows]
     home = doc.get("home")
     if home is not None:
-        home = np.array(_numbers(home, len(rows), f"{path}: home", f"{len(rows)} readings (one per joint)")) * scales
+        home = np.array([_bounded(v, scale, row.kind == REVOLUTE, f"{path}: home",
+                                  f"a reading of joint {k + 1} ({row.name})") for k, (v, scale, row) in
+                         enumerate(zip(_numbers(home, len(rows), f"{path}: home", f"{len(rows)} readings (one per joint)"),
+                                       scales, rows))])
     coupling = None
     if "coupling" in doc:
         coupling = coupling_from_toml(doc["coupling"], scales, where=f"{path}: coupling", error=ModelError,

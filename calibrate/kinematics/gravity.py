@@ -115,10 +115,26 @@ def _number_list(value, count: int, where: str) -> np.ndarray:
     return np.array(value, dtype=float)
 
 
+#: the largest link or payload mass (kg), centre offset (m) and gravity (m/s^2) a robot file may declare: far
+#: beyond any arm, but finite values such as 1e300 overflow the torques
+MASS_BOUND, CENTRE_BOUND, GRAVITY_BOUND = 1e6, 1e3, 1e3
+
+
+def _within(values: np.ndarray, bound: float, where: str, what: str) -> np.ndarray:
+    if np.abs(values).max(initial=0.0) > bound:
+        raise ModelError(f"{where}: {np.abs(values).max():g} is beyond {bound:g}; expected {what}")
+    return values
+
+
 def _mass(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
         raise ModelError(f"{where}: expected a mass in kg (a finite number >= 0), found {value!r}"[:300])
     return float(value)
+
+
+def _link_mass(value, where: str) -> float:
+    """A mass a robot file declares: :func:`_mass`, at most :data:`MASS_BOUND`."""
+    return float(_within(np.array([_mass(value, where)]), MASS_BOUND, where, "a mass in kg")[0])
 
 
 def payload_from_toml(table, where: str, to_m: float = 1.0) -> tuple[float, np.ndarray]:
@@ -154,13 +170,17 @@ def _dh_masses(chain: SerialChain, path: Path) -> LinkMasses | None:
         if "mass" not in entry:
             raise ModelError(f"{path}: joint {k + 1}: mass: missing; a table that declares masses declares one per "
                              "joint (kg, the link the joint moves; 0 for a massless link)")
-        masses[k] = _mass(entry["mass"], f"{path}: joint {k + 1}: mass")
-        centre = _number_list(entry.get("centre", [0.0, 0.0, 0.0]), 3, f"{path}: joint {k + 1}: centre") * to_m
+        masses[k] = _link_mass(entry["mass"], f"{path}: joint {k + 1}: mass")
+        centre = _within(_number_list(entry.get("centre", [0.0, 0.0, 0.0]), 3, f"{path}: joint {k + 1}: centre") * to_m,
+                         CENTRE_BOUND, f"{path}: joint {k + 1}: centre", "a centre within a kilometre of its frame (m)")
         centres[k] = _from_dh_frame(chain, k, centre)
-    gravity = _number_list(doc.get("gravity", list(STANDARD_GRAVITY)), 3, f"{path}: gravity")
+    gravity = _within(_number_list(doc.get("gravity", list(STANDARD_GRAVITY)), 3, f"{path}: gravity"), GRAVITY_BOUND,
+                      f"{path}: gravity", "an acceleration in m/s^2")
     out = LinkMasses(masses=masses, centres=centres, gravity=gravity, source=str(path))
     if "payload" in doc:
         mass, centre = payload_from_toml(doc["payload"], f"{path}: [payload]", to_m)
+        _link_mass(mass, f"{path}: [payload]: mass")
+        _within(centre, CENTRE_BOUND, f"{path}: [payload]: centre", "a centre within a kilometre of the flange (m)")
         out = out.with_payload(mass, _from_dh_frame(chain, n - 1, centre))
     return out
 

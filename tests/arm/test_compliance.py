@@ -102,6 +102,22 @@ def test_a_dh_table_that_declares_masses_for_some_joints_only_is_refused_naming_
         chain_masses(load_model(str(path)))
 
 
+@pytest.mark.parametrize("edit, message", [
+    (("mass = 2.0", "mass = 1e300"), r"joint 2: mass: 1e\+300 is beyond 1e\+06; expected a mass in kg"),
+    (("centre = [-0.5, 0.0, 0.0]", "centre = [-1e300, 0.0, 0.0]"), r"joint 1: centre: 1e\+300 is beyond 1000"),
+    (("gravity = [0.0, -9.81, 0.0]", "gravity = [0.0, -1e300, 0.0]"), r"gravity: 1e\+300 is beyond 1000"),
+    (("", "\n[payload]\nmass = 2.0\ncentre = [0.0, 5e3, 0.0]\n"), r"\[payload\]: centre: 5000 is beyond"),
+])
+def test_finite_but_absurd_masses_centres_and_gravity_are_refused_naming_the_key(tmp_path, edit, message):
+    """1e300 kg or a centre 1e300 m out overflow the gravity torques; the reader refuses them (fuzz campaign)."""
+    path = tmp_path / "planar2.toml"
+    old, new = edit
+    assert old in PLANAR
+    path.write_text(PLANAR.replace(old, new, 1) if old else PLANAR + new)
+    with pytest.raises(ModelError, match=message):
+        chain_masses(load_model(str(path)))
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_the_compliances_of_a_deflecting_ur10_are_recovered(tmp_path, seed):
     """Truth: the simulator deflects the shoulder and the elbow (c = 1.5e-5 and 1e-5 rad/(N m), deflections of
@@ -182,7 +198,7 @@ def test_the_cli_simulates_a_deflecting_arm_and_geometric_only_switches_the_comp
     assert result.exit_code in (0, 3) and "compliance under gravity" not in result.output   # ok or suspect, not failed
     assert "verdict: failed" not in result.output
     assert re.search(r"effects beyond the model: 0\.0\d\d mm RMS beyond the noise \(or the sweep's own fit\), largest on joint \d's sweep .*"
-                     r"joint compliance was not tested \(--geometric-only\)", result.output)
+                     r"joint compliance was not tested \(--geometric-only\)", " ".join(result.output.split()))  # unwrapped
     document = json.loads((tmp_path / "rigid" / "calibration.json").read_text())
     assert document["compliance"] is None and document["beyond_model"]["rms_m"] > 1e-5
 

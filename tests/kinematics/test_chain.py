@@ -159,6 +159,13 @@ def test_chain_from_dh_hayati_row():
     ("home = [1, 2]\n[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = 0\n", r"home: expected 1 readings \(one per joint\), found \[1, 2\]"),
     ("[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = 0\nlimits = [10, -10]\n", "not increasing"),
     ("not toml [", "not valid TOML"),
+    # finite but absurd values overflow the kinematics: refused at the reader, in the file's unit
+    ("length_unit = 'mm'\n[[joint]]\na = 1e300\nalpha = 0\nd = 0\ntheta = 0\n", r"joint 1, a: 1e\+300 is beyond \+-1e\+06 mm"),
+    ("[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = -1e300\n", r"joint 1, theta: -1e\+300 is beyond \+-57295.8 deg"),
+    ("home = [1e300]\n[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = 0\n", "home: 1e\\+300 is beyond"),
+    ("[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = 0\nlimits = [-1e300, 10]\n", "limits: -1e\\+300 is beyond"),
+    ("[tool]\npoint = [0, 0, 2e3]\n[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = 0\n", r"\[tool\] point: 2000 is beyond \+-1000 m"),
+    ("[base]\nrpy = [0, 1e6, 0]\n[[joint]]\na = 0\nalpha = 0\nd = 0\ntheta = 0\n", r"\[base\] rpy: 1e\+06 is beyond"),
 ])
 def test_load_dh_toml_refuses_malformed_tables(tmp_path, text, message):
     path = tmp_path / "bad.toml"
