@@ -283,14 +283,18 @@ def _glove(model: TrackModel, capture: Capture, *, hysteresis: bool = True):
 
 
 def _starts(observed_0: np.ndarray, glove: np.ndarray, lengths, markers) -> tuple[np.ndarray, np.ndarray]:
-    """Each finger's first frame with m1 and m2 seen (-1: none), and its angles there: a damped
-    Gauss-Newton fit of the markers (frame 0, (F, N, 3, 3)) from the glove's theta2..4 (or the
-    extended pose where a joint has no sensor) and theta1 = 0."""
+    """Each finger's first frame with m1 and m2 seen or a glove reading for each of theta2..4
+    (-1: none), and its angles there: a damped Gauss-Newton fit of the markers (frame 0,
+    (F, N, 3, 3)) from the glove's theta2..4 (or the extended pose where a joint has no sensor)
+    and theta1 = 0; where the markers do not show m1 and m2 (a trial that begins inside an
+    occlusion), the glove's angles and theta1 = 0, the filter's prior spreading them."""
     seen = np.isfinite(observed_0).all(axis=3)                               # (F, N, 3)
     usable = seen[:, :, 0] & seen[:, :, 1]
-    starts = np.where(usable.any(axis=0), usable.argmax(axis=0), -1)
+    ready = usable | np.isfinite(glove).all(axis=2)
+    starts = np.where(ready.any(axis=0), ready.argmax(axis=0), -1)
     pick = np.maximum(starts, 0)
     columns = np.arange(len(starts))
+    fitted = usable[pick, columns]
     y = observed_0[pick, columns].reshape(len(starts), 9)
     rows = np.isfinite(y)
     y = np.where(rows, y, 0.0)
@@ -318,7 +322,9 @@ def _starts(observed_0: np.ndarray, glove: np.ndarray, lengths, markers) -> tupl
         damping = np.where(better, damping / 10, damping * 10)
         if np.abs(step).max() < 1e-12:
             break
-    return starts, theta
+    seed = np.zeros_like(theta)
+    seed[:, 1:] = np.nan_to_num(glove[pick, columns])
+    return starts, np.where(fitted[:, None], theta, seed)
 
 
 def _nis(innovation: np.ndarray, cov: np.ndarray, rows: slice) -> tuple[float, int]:
@@ -412,7 +418,8 @@ def track_trial(model: TrackModel, capture: Capture, options: TrackOptions = Tra
     for tf, k in zip(model.fingers, starts):
         if k < 0:
             warnings.append(f"finger '{tf.finger.name}': no frame shows its markers {tf.finger.labels[0]} and "
-                            f"{tf.finger.labels[1]} with the dorsum; its angles are left empty")
+                            f"{tf.finger.labels[1]} with the dorsum, nor a glove reading of each flexion joint; its "
+                            "angles are left empty")
     n_frames, n_fingers = capture.n_frames, len(model.fingers)
     lower, upper = _limits()
     say(f"tracking {n_fingers} fingers over {n_frames} frames ({options.method} filter)")

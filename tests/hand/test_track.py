@@ -227,16 +227,43 @@ def test_bad_inputs_are_refused_naming_what_is_missing(person):
         track_trial(model, trial.capture, TrackOptions(method="kalman"))
 
 
-def test_a_finger_whose_markers_are_never_seen_is_left_empty(person):
+def test_a_finger_whose_markers_and_glove_are_never_seen_is_left_empty(person):
     truth, model = person
     trial = simulate_trial(truth, np.random.default_rng(8), TrialOptions(duration=2.0))
     positions = trial.capture.positions.copy()
     positions[:, [trial.capture.labels.index(label) for label in ("Li1", "Li2")]] = np.nan
-    result = track_trial(model, replace(trial.capture, positions=positions), TrackOptions())
+    dead = tuple(replace(a, samples=np.full_like(a.samples, np.nan)) if a.name.startswith("V_Li") else a
+                 for a in trial.capture.analogs)
+    result = track_trial(model, replace(trial.capture, positions=positions, analogs=dead), TrackOptions())
     little = result.fingers[4]
     assert little.start == -1 and np.isnan(little.angles).all() and np.isnan(little.std).all()
     assert any("finger 'little': no frame shows its markers Li1 and Li2" in w for w in result.warnings)
     assert math.isfinite(result.fingers[0].nis_markers)
+
+
+def test_a_trial_that_begins_inside_an_occlusion_has_angles_in_every_frame(person):
+    """Issue 28: m1 and m3 of every finger hidden for 250 ms every second from t = 0 (the first
+    15 frames occluded). Every frame gets angles and standard deviations, started from the glove
+    and the calibration; the first frames' flexion angles are as good as the glove's, and their
+    stds say so (no tighter than the glove's own noise, errors within 4 of them)."""
+    truth, model = person
+    trial = simulate_trial(truth, np.random.default_rng(5), TrialOptions(duration=4.0))
+    t = trial.capture.times
+    hidden = (t % 1.0) < 0.25
+    assert hidden[:15].all() and not hidden[15]
+    positions = trial.capture.positions.copy()
+    for f in range(5):
+        positions[np.ix_(hidden, [3 + 3 * f, 5 + 3 * f])] = np.nan
+    capture = replace(trial.capture, positions=positions)
+    for method in ("default", "thesis"):
+        result = track_trial(model, capture, TrackOptions(method=method))
+        for f, finger in enumerate(result.fingers):
+            assert finger.start == 0, (method, finger.name)
+            assert np.isfinite(finger.angles).all() and np.isfinite(finger.std).all(), (method, finger.name)
+            if method == "default":
+                error = finger.angles[:15, 1:] - trial.angles[finger.name][:15, 1:]
+                assert np.abs(error).max() < math.radians(3.0), (finger.name, np.degrees(np.abs(error).max()))
+                assert (np.abs(error) < 4 * finger.std[:15, 1:]).all(), finger.name
 
 
 def test_the_default_method_undoes_the_gloves_hysteresis_band():
