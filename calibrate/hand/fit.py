@@ -16,12 +16,18 @@ finger markers thus help to place the dorsum in each frame. The per-frame parame
 eliminated by a Schur complement (blocks of 6 + 4 x fingers), and every derivative is analytic.
 Gauge, as per finger: theta1 = theta2 = 0 in each finger's first frame (the extended pose).
 
-Glove sensors (:class:`SensorRows`) can join the fit: each adds, per frame, the residual
-``weight * (P(x) - theta)`` of its polynomial curve ``P`` (coefficients fitted too) in the scaled
-voltage ``x``. With one marker per phalanx, the marker data alone leave theta3 and theta4 of a
-frame uncertain by several degrees; those per-frame unknowns make the markers-only maximum
-likelihood drift towards a shorter a4 and a longer a3 (measured in ``bench/hand.py``). The
-sensors pin the angles of every frame and remove that drift.
+Glove sensors (:class:`SensorRows`) can join the fit. With one marker per phalanx, the marker
+data alone leave theta3 and theta4 of a frame uncertain by several degrees; a sensor pins its
+joint's angle in every frame. Its noise is in its voltage, so its row is the voltage's residual,
+``weight * (x - Q(theta))``, with ``Q`` a polynomial of the angle (coefficients fitted too): the
+angles are seen through both the markers and the glove (errors in both), and the fit is the
+maximum likelihood of that errors-in-variables model when ``weight`` is the ratio of the noises.
+The former row ``weight * (P(x) - theta)``, the angle as a polynomial of the noisy voltage, made
+``P`` the regression of the angle on the voltage: flattened where the motion dwells at the ends
+of its range (an extended finger reads an angle above 0), so the angles came out compressed and
+a3 short, a4 long, by 0.05-0.12 mm at 0.3 mm of marker noise and 0.3 mm with three times the
+glove's noise (issue 28, ``bench/glove_sessions.py``). After the fit, with ``debias``, the
+second-order bias of the per-frame unknowns is removed (:mod:`calibrate.hand.curvature`).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import numpy as np
 
 from ..estimation.noise import correlation_factor
 from ..estimation.schur import ArrowBlocks, covariance_blocks, free_local_count, levenberg_marquardt
+from .curvature import debiased, finger_curvature, pose_curvature
 from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, rotation_jacobian, usable_frames
 from .model import Finger
 
@@ -39,18 +46,23 @@ from .model import Finger
 @dataclass(frozen=True, eq=False)
 class SensorRows:
     """One glove sensor in the joint fit: finger ``finger`` (index), angle ``joint`` (1..3 for
-    theta2..theta4), scaled voltage ``x`` per frame (NaN missing), initial ``coefficients`` and
-    the ``weight`` sigma_marker / sigma_sensor (m/rad) of its rows.
+    theta2..theta4), scaled voltage ``x`` per frame (NaN missing), the ``weight`` sigma_marker /
+    sigma_x (m per scaled volt) of its rows, and its curve: the scaled voltage as a polynomial
+    ``Q`` of the scaled angle ``u = (theta - angle_centre) / angle_half``, initial ``coefficients``
+    ascending. The row of a frame is ``weight * (x - Q(u))``: the sensor's noise is in its voltage,
+    so the voltage is what the curve predicts (see the module docstring).
 
     With ``direction`` (per frame +1 flexing, -1 extending, 0 still) the sensor has hysteresis:
-    its model is ``P(x) + c * direction`` and ``c`` (half the band's width, rad) is the last of
-    ``coefficients``."""
+    it reads the angle ``theta - c * direction``, its model is ``Q(u(theta - c * direction))``,
+    and ``c`` (half the band's width, rad) is the last of ``coefficients``."""
 
     finger: int
     joint: int
     x: np.ndarray
     coefficients: np.ndarray
-    weight: float
+    weight: float | np.ndarray
+    angle_centre: float = 0.0
+    angle_half: float = 1.0
     direction: np.ndarray | None = None
 
 
@@ -117,7 +129,7 @@ def _pose_update(poses: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 
 def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *, sensors=(),
-             max_iterations: int = 50) -> HandFit:
+             max_iterations: int = 50, debias: bool = True) -> HandFit:
     """Refine fingers, angles and dorsum poses (and sensor curves) over every sample.
 
     Parameters
@@ -135,6 +147,8 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
     start_angles : sequence of ndarray, shape (F, 4)
         Initial angles; the first finite row of each is the finger's gauge frame.
     sensors : sequence of SensorRows
+    debias : bool
+        Remove the second-order bias of the per-frame unknowns (:mod:`calibrate.hand.curvature`).
     """
     n = len(starts)
     dorsum_seen = np.isfinite(dorsum_samples).all(axis=(1, 2))
@@ -171,10 +185,8 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         sensor_mask[:, k] = np.isfinite(x) & seen_frames[sensor.finger]
         sensor_mask[:np.flatnonzero(seen_frames[sensor.finger])[0], k] = 0.0
     xs = [np.where(np.isfinite(x), x, 0.0) for x in xs]
-    powers = [np.vander(x, len(s.coefficients), increasing=True) if s.direction is None else
-              np.column_stack([np.vander(x, len(s.coefficients) - 1, increasing=True), np.asarray(s.direction, dtype=float)[idx]])
-              for s, x in zip(sensors, xs)]   # (F, deg + 1 [+ 1]): the regressors of each sensor's curve
-    weights = np.array([s.weight for s in sensors])
+    directions = [None if s.direction is None else np.asarray(s.direction, dtype=float)[idx] for s in sensors]
+    weights = [np.broadcast_to(np.asarray(s.weight, dtype=float), (len(dorsum_samples),))[idx] for s in sensors]
     fingers = list(starts)
     poses = poses[idx].copy()
 
@@ -194,10 +206,31 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
             out[..., k, 3 + k] = 1.0
         return out
 
+    def sensor_curve(k, theta, coefficients):
+        """Sensor k's predicted scaled voltage (F,) at the angles ``theta`` (F,), its derivatives
+        by the coefficients (F, n), and its first and second derivatives by the angle (F,) each.
+        With a band, the sensor reads the angle theta - c * direction (c the last coefficient)."""
+        sensor = sensors[k]
+        banded = directions[k] is not None
+        polynomial = coefficients[:-1] if banded else coefficients
+        shift = coefficients[-1] * directions[k] if banded else 0.0
+        half = sensor.angle_half
+        u = (theta - shift - sensor.angle_centre) / half
+        powers = np.vander(u, len(polynomial), increasing=True)
+        order = np.arange(len(polynomial))
+        first = np.zeros_like(powers)
+        second = np.zeros_like(powers)
+        first[:, 1:] = powers[:, :-1] * order[1:] / half
+        second[:, 2:] = powers[:, :-2] * (order[2:] * order[1:-1]) / half ** 2
+        slope, bend = first @ polynomial, second @ polynomial
+        design = np.column_stack([powers, -directions[k] * slope]) if banded else powers
+        return powers @ polynomial, design, slope, bend
+
     def sensor_residuals(angles, coefficients):
         out = np.zeros((F, S))
         for k, sensor in enumerate(sensors):
-            out[:, k] = weights[k] * (powers[k] @ coefficients[k] - angles[sensor.finger][:, sensor.joint])
+            value, _, _, _ = sensor_curve(k, angles[sensor.finger][:, sensor.joint], coefficients[k])
+            out[:, k] = weights[k] * (xs[k] - value)
         return out * sensor_mask
 
     def evaluate(state):
@@ -252,10 +285,12 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
             gg[mine] = flat.T @ r.ravel()
             coupling = np.matmul(jg.transpose(0, 2, 1), jl)
             shared_b[:, :, mine], own_b[f][:, :FINGER_PARAMETERS] = coupling[..., :6].transpose(0, 2, 1), coupling[..., 6:]
-        for k, sensor in enumerate(sensors):   # prediction w (theta - P(x)); observation 0
+        for k, sensor in enumerate(sensors):   # prediction w Q(u); observation w x
             column, curve = 6 + 4 * sensor.finger + sensor.joint, slice(offsets[k], offsets[k + 1])
-            local = weights[k] * sensor_mask[:, k]
-            coefficient = -weights[k] * sensor_mask[:, k, None] * powers[k]
+            _, design, slope, _ = sensor_curve(k, angles[sensor.finger][:, sensor.joint], state[3][k])
+            scale = weights[k] * sensor_mask[:, k]
+            local = scale * slope
+            coefficient = scale[:, None] * design
             r = residual[:, 3 * M + k]
             d[:, column, column] += local ** 2
             gl[:, column] += local * r
@@ -281,10 +316,27 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
     state = (fingers, angles, poses, [np.asarray(s.coefficients, dtype=float).copy() for s in sensors])
     state, cost, residual, (a, b, d), iterations, converged = levenberg_marquardt(
         state, evaluate, linearise, apply, rough_dof=rough_dof, max_iterations=max_iterations)
-    fingers, angles, poses, coefficients = state
-    marker_residual = residual[:, :3 * M].reshape(F, M, 3)
     n_samples = int(mask.sum())
     dof = max(3 * n_samples + int(sensor_mask.sum()) - G - free_local_count(d), 1)
+    if debias and cost > 0:
+        def displacement(state, local_covariance):
+            fingers, angles, poses, _ = state
+            rotation = poses[:, :3, :3]
+            h = np.zeros((F, M, 3))
+            h[:, :3] = pose_curvature(np.matmul(shape, rotation.transpose(0, 2, 1)), local_covariance[:, :3, :3])
+            for f, finger in enumerate(fingers):
+                block = np.r_[0:6, 6 + 4 * f:10 + 4 * f]
+                h[:, 3 + 3 * f:6 + 3 * f] = finger_curvature(finger.base, finger.lengths, finger.markers, angles[f],
+                                                             rotation, local_covariance[:, block][:, :, block])
+            bent = np.zeros((F, S))   # a sensor's voltage bends in its angle: Q'' C
+            for k, sensor in enumerate(sensors):
+                column = 6 + 4 * sensor.finger + sensor.joint
+                _, _, _, bend = sensor_curve(k, angles[sensor.finger][:, sensor.joint], state[3][k])
+                bent[:, k] = weights[k] * sensor_mask[:, k] * bend * local_covariance[:, column, column]
+            return np.concatenate([(h * mask[..., None]).reshape(F, -1), bent], axis=1)
+        state, residual = debiased(state, d, cost / dof, displacement, linearise, apply, evaluate)
+    fingers, angles, poses, coefficients = state
+    marker_residual = residual[:, :3 * M].reshape(F, M, 3)
     factor = correlation_factor(marker_residual, mask > 0, [0])
     marker_cost = float((marker_residual ** 2).sum())
     variance = factor * cost / dof

@@ -49,6 +49,8 @@ MIN_DORSUM_SHARE = 0.5
 SENSOR_FLOOR = 1e-4
 #: per-frame bound of the markers-only theta3/theta4 above which the session is warned of, rad
 WEAK_ANGLES = math.radians(5.0)
+#: degree of a joined sensor's voltage as a polynomial of its angle in the joint fit (without --degree)
+VOLTAGE_DEGREE = 5
 #: a band of hysteresis wider than this (and 5 standard deviations) is reported, rad
 HYSTERESIS = math.radians(1.0)
 
@@ -265,14 +267,12 @@ def _curve_warnings(spec: FingerSpec, curves) -> list[str]:
     return warnings
 
 
-def _band_warnings(session: HandSession, rows, joint) -> tuple[dict, dict, list[str]]:
+def _band_warnings(session: HandSession, rows, curves) -> tuple[dict, dict, list[str]]:
     """The hysteresis bands the joint fit found: (finger, joint) -> width and std (rad), and a warning per
-    band wider than :data:`HYSTERESIS` and 5 standard deviations."""
+    band wider than :data:`HYSTERESIS` and 5 standard deviations. ``curves``: per row, what
+    :func:`_angle_curve` gives."""
     bands, spreads, warnings = {}, {}, []
-    for k, ((row, key), coefficients) in enumerate(zip(rows, joint.coefficients)):
-        width = 2.0 * float(coefficients[-1])
-        std = joint.coefficient_std[k]
-        spread = 2.0 * float(std[-1]) if std is not None else float("inf")
+    for (row, key), (_, width, spread) in zip(rows, curves):
         bands[key], spreads[key] = width, spread
         if abs(width) > max(HYSTERESIS, 5.0 * spread):
             spec = session.fingers[row.finger]
@@ -283,41 +283,96 @@ def _band_warnings(session: HandSession, rows, joint) -> tuple[dict, dict, list[
     return bands, spreads, warnings
 
 
-def _sensor_rows(session: HandSession, fits, first, volts, options: HandOptions) -> list:
+def _voltage_basis(row: SensorRows, theta: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The powers (n, size) of a row's scaled angle at ``theta`` (n,) and their derivatives by the angle."""
+    u = (theta - row.angle_centre) / row.angle_half
+    powers = np.vander(u, size, increasing=True)
+    slope = np.zeros_like(powers)
+    slope[:, 1:] = powers[:, :-1] * np.arange(1, size) / row.angle_half
+    return powers, slope
+
+
+def _angle_curve(row: SensorRows, coefficients, std, angles, start: SensorCurve, degree: int):
+    """A joined sensor's curve as the pipeline reports it (angle as a polynomial of ``degree`` in the
+    scaled voltage of ``start``) from the joint fit's voltage-of-angle curve, by least squares over
+    the pairs (its voltage, the angle) at the angles the fit found in its frames (the inversion of
+    a smooth monotonic curve where the session went: no noise in either);
+    and the hysteresis band's full width and its std (rad)."""
+    size = len(coefficients) - (1 if row.direction is not None else 0)
+    finite = angles[np.isfinite(angles)]
+    powers, _ = _voltage_basis(row, finite, size)
+    x = powers @ coefficients[:size]     # the row's x is in the scaling of ``start`` (the same voltages)
+    angle_coefficients = np.polynomial.polynomial.polyfit(x, finite, degree)
+    if row.direction is None:
+        return angle_coefficients, 0.0, 0.0
+    return angle_coefficients, 2.0 * float(coefficients[-1]), 2.0 * float(std[-1]) if std is not None else float("inf")
+
+
+def _sensor_rows(session: HandSession, fits, first, volts, options: HandOptions, noise: float) -> list:
     """The glove sensors that join the joint fit, with their weights, and their (finger, joint) keys.
 
     A sensor joins when its first curve is monotonic and follows the angle. In the joint fit its
     curve has the largest degree (``options.degree`` or ``max_degree``): the markers pin the
     angles, so the extra coefficients are determined, and a curve too stiff for the sensor's
     characteristic would bend every frame's angles (measured: the cross-validated degree 2-3 of
-    an exponential characteristic biased a2-a4 by about 1 mm). Its own noise in angle is what its
-    curve's residual leaves beyond the angles' noise (a variance split), at least what its voltage
-    noise makes through the curve's slope; the weight is the marker noise over it. Without noise
-    both vanish and the sensor takes no part. Every joined sensor may have hysteresis: its model is
-    ``P(x) + c * direction`` (direction +1 flexing, -1 extending, from its voltage), ``c`` fitted
-    with the curve; a sensor without any has ``c`` near 0.
+    an exponential characteristic biased a2-a4 by about 1 mm). Its noise is in its voltage (the
+    channel's own, from consecutive frames), so its noise in angle is that through the curve's slope
+    at each frame's voltage, and the weight of a frame's row is the marker noise (the capture's, or
+    the finger's residual where that is smaller: noise-free data) over it. The weights must be these
+    variances' ratio, frame by frame: the joint fit is an errors-in-variables fit (the angles are
+    seen through both the markers and the glove), consistent only with the true ratio (issue 28:
+    one constant weight from a variance split, 1.3-2 times off and blind to the slope, biased a3
+    and a4 by -0.05/+0.05 mm, 0.12 mm with partial flexions, at 0.3 mm). Without noise
+    both vanish and the sensor takes no part. The curve in the joint fit is the voltage as a
+    polynomial of the angle (:class:`SensorRows`), started from the first curve inverted. Every
+    joined sensor may have hysteresis: it reads the angle ``theta - c * direction`` (direction +1
+    flexing, -1 extending, from its voltage), ``c`` fitted with the curve; a sensor without any
+    has ``c`` near 0.
     """
     rows = []
     for f, (spec, fit, curves) in enumerate(zip(session.fingers, fits, first)):
-        marker_sigma = math.sqrt(max(fit.variance, 0.0))
+        # the capture's noise, or the finger's own residual where that is smaller (noise-free data)
+        marker_sigma = min(noise, math.sqrt(max(fit.variance, 0.0)))
         for j, curve in enumerate(curves):
             if curve is None or not curve.monotonic or curve.explained < MIN_EXPLAINED or fit.angle_std is None:
                 continue
-            voltages, angles = volts[(spec.name, j)], fit.angles[:, j + 1]
-            curve = fit_sensor_curve(voltages, angles, channel=curve.channel, joint=j + 2,
-                                     where=f"finger '{spec.name}'", degree=options.degree or options.max_degree)
+            voltages = volts[(spec.name, j)]
             x = (voltages - curve.centre) / curve.half
-            direction = motion_direction(curve, voltages)   # the band: angle = P(x) + c * direction
-            design = np.column_stack([np.vander(x, len(curve.coefficients), increasing=True), direction])
-            ok = np.isfinite(x) & np.isfinite(angles)
-            coefficients = np.linalg.lstsq(design[ok], angles[ok], rcond=None)[0]
-            residual_rms = float(np.sqrt(np.mean((angles[ok] - design[ok] @ coefficients) ** 2)))
-            angle_variance = float(np.nanmean(fit.angle_std[:, j + 1] ** 2))
-            slope = float(np.sqrt(np.mean(curve.slope(curve.voltages) ** 2)))
-            own = max(residual_rms ** 2 - angle_variance, (curve.voltage_noise * slope) ** 2, SENSOR_FLOOR ** 2)
-            rows.append((SensorRows(finger=f, joint=j + 1, x=x, coefficients=coefficients,
-                                    weight=marker_sigma / math.sqrt(own), direction=direction), (spec.name, j)))
+            direction = motion_direction(curve, voltages)   # the band: x = Q(u(theta - c * direction))
+            # the start: the first curve (angle on voltage: its noise is in the angles) inverted on a grid
+            grid = np.linspace(-1.0, 1.0, 200)
+            inverse = curve.angle(curve.centre + curve.half * grid)
+            low, high = float(inverse.min()), float(inverse.max())
+            row = SensorRows(finger=f, joint=j + 1, x=x, coefficients=np.zeros(0), weight=0.0,
+                             angle_centre=(low + high) / 2, angle_half=max((high - low) / 2, 1e-6), direction=direction)
+            powers, _ = _voltage_basis(row, inverse, (options.degree or VOLTAGE_DEGREE) + 1)
+            coefficients = np.append(np.linalg.lstsq(powers, grid, rcond=None)[0], 0.0)
+            # sigma_x: the channel's noise, scaled; at least SENSOR_FLOOR in angle through the curve's slope
+            floor = SENSOR_FLOOR / (curve.half * float(np.sqrt(np.mean(curve.slope(curve.voltages) ** 2))))
+            sigma_x = math.hypot(curve.voltage_noise / curve.half, floor)
+            rows.append((replace(row, coefficients=coefficients, weight=marker_sigma / sigma_x), (spec.name, j)))
     return rows
+
+
+def _misfit_rows(rows, joint) -> list | None:
+    """The rows again, with their coefficients from ``joint``, where a sensor has a band of
+    hysteresis (beyond 3 standard deviations): in the frames where its joint barely moves
+    (direction 0) the branch it reads on is not known, so there its voltage is uncertain by the
+    band's half-width through the curve's slope as well as by its noise; None when no sensor has
+    a band. (Weighted as its noise there, a 3 deg band cost a2-a4 0.4 mm RMS.)"""
+    out, changed = [], False
+    for k, (row, key) in enumerate(rows):
+        coefficients, std = joint.coefficients[k], joint.coefficient_std[k]
+        weight = row.weight
+        if row.direction is not None and std is not None and abs(coefficients[-1]) > 3.0 * std[-1]:
+            theta = np.nan_to_num(joint.angles[row.finger][:, row.joint])
+            size = len(coefficients) - 1
+            _, slope = _voltage_basis(row, theta - coefficients[-1] * row.direction, size)
+            sigma_x = math.sqrt(max(joint.variance, 0.0)) / float(np.max(row.weight))
+            unknown = (row.direction == 0) * (coefficients[-1] * (slope @ coefficients[:size])) ** 2
+            weight, changed = np.max(row.weight) * sigma_x / np.sqrt(sigma_x ** 2 + unknown), True
+        out.append((replace(row, coefficients=coefficients, weight=weight), key))
+    return out if changed else None
 
 
 def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *, capture: Capture | None = None,
@@ -377,12 +432,21 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
     fused: dict = {}
     bands, hysteresis_warnings = {}, []
     if joint_fit:
-        rows = _sensor_rows(session, fits, first, volts, options) if options.fuse_sensors else []
+        rows = _sensor_rows(session, fits, first, volts, options, noise) if options.fuse_sensors else []
         say(f"fitting the whole hand in the capture frame ({len(rows)} glove sensors joined)")
         joint = fit_hand(samples, finger_paths, shape, poses, [f.finger for f in fits], [f.angles for f in fits],
                          sensors=[row for row, _ in rows])
-        fused = {key: coefficients[:-1] for (_, key), coefficients in zip(rows, joint.coefficients)}
-        bands, _, hysteresis_warnings = _band_warnings(session, rows, joint)
+        misfit = _misfit_rows(rows, joint)
+        if misfit is not None:   # a band of hysteresis: its still frames weighted by it, once more
+            say("fitting the whole hand again, the hysteretic sensors' still frames weighted by their band")
+            rows = misfit
+            joint = fit_hand(samples, finger_paths, shape, joint.dorsum_poses, joint.fingers, joint.angles,
+                             sensors=[row for row, _ in rows])
+        curves = [_angle_curve(row, coefficients, std, joint.angles[row.finger][:, row.joint],
+                               first[row.finger][key[1]], options.degree or options.max_degree)
+                  for (row, key), coefficients, std in zip(rows, joint.coefficients, joint.coefficient_std)]
+        fused = {key: curve[0] for (_, key), curve in zip(rows, curves)}
+        bands, _, hysteresis_warnings = _band_warnings(session, rows, curves)
         warnings += hysteresis_warnings
         poses, iterations, factor, rms = joint.dorsum_poses, joint.iterations, joint.correlation_factor, joint.rms
         paths_w = [to_dorsum(poses, paths) for paths in finger_paths]

@@ -44,10 +44,14 @@ def test_noise_free_session_is_recovered_exactly(exact, options):
         for joined, curve, truth in zip(fc.fused_sensors, fc.sensors, sim.sensors[fc.spec.name]):
             # the simulated cubic, picked by the cross-validation; a sensor in the joint fit has the largest degree
             assert curve.degree == (options.max_degree if joined else 3)
+            grid = np.linspace(*curve.voltage_range, 50)
+            if joined:   # the joint fit models the voltage (degree 7 in the angle): the cubic through its inverse
+                assert np.abs(curve.angle(grid) - truth.angle(grid)).max() < 3e-6
+                assert curve.monotonic and curve.residual_rms < 1e-6
+                continue
             coefficients = np.zeros(len(curve.coefficients))
             coefficients[:4] = truth.coefficients   # the simulated cubic (higher powers 0)
             assert np.allclose(curve.power_coefficients(), coefficients, rtol=0, atol=1e-9)
-            grid = np.linspace(*curve.voltage_range, 50)
             assert np.abs(curve.angle(grid) - truth.angle(grid)).max() < 1e-9
             assert curve.monotonic and curve.residual_rms < 1e-9
 
