@@ -27,6 +27,12 @@ from ..kinematics.geometry import rotation_about, transform, xyz_from_matrix
 #: eq. 3.48: variances of the glove sensor noise of joints 2, 3, 4, V^2
 SENSOR_VARIANCE = (3.5e-5, 4.7e-5, 2.3e-5)
 CHARACTERISTICS = ("exponential", "polynomial", "nonmonotonic", "constant")
+#: flexion patterns: "cycles" (``cycles`` flexions, amplitudes varying per joint, joint 3 and 4 lagging a
+#: little); "together" (after the hold every flexion joint at once, each at its own incommensurate rate,
+#: 0.35, 0.38, 0.41 Hz, over its full range); "partial" (the same rates, each cycle a random 30-100 %
+#: of the range). The last two expose what one rhythm hides (issue 28: a3 and a4 slide along their ridge)
+MOTIONS = ("cycles", "together", "partial")
+RATES = (0.35, 0.38, 0.41)
 TRUTH_SCHEMA = "urn:calibrate:schema:hand-truth:1"  #: the "schema" of truth.json (calibrate/schemas/)
 
 
@@ -51,6 +57,7 @@ class HandSimulationOptions:
     sensor_overrides: dict = field(default_factory=dict)  #: (finger, joint 2..4) -> characteristic
     hysteresis: float = 0.0             #: glove hysteresis: the sensors read the angle -+ half this flexing / extending, rad
     marker_swaps: tuple = ()            #: (finger, marker a 0..2, marker b 0..2, first frame, frames): labels exchanged
+    motion: str = "cycles"              #: "cycles", or the joints at once at their own rates: "together", "partial" (see MOTIONS)
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,7 +126,17 @@ class SimulatedHand:
 
 
 def _profile(t: np.ndarray, options: HandSimulationOptions, rng: np.random.Generator, flexion: np.ndarray) -> np.ndarray:
-    """Flexion angles (F, 3) of joints 2-4: still, then cycles whose amplitudes vary per joint."""
+    """Flexion angles (F, 3) of joints 2-4: still, then the motion of ``options.motion``."""
+    if options.motion not in MOTIONS:
+        raise ValueError(f"unknown motion '{options.motion}'; expected one of {', '.join(MOTIONS)}")
+    if options.motion != "cycles":
+        local = np.clip(t - options.hold, 0.0, None)
+        out = np.zeros((len(t), 3))
+        for j, rate in enumerate(RATES):
+            cycle = np.floor(rate * local).astype(int)
+            share = rng.uniform(0.3, 1.0, int(cycle.max()) + 1) if options.motion == "partial" else np.ones(int(cycle.max()) + 1)
+            out[:, j] = flexion[j] * share[cycle] * 0.5 * (1.0 - np.cos(2.0 * np.pi * rate * local))
+        return out
     span = t[-1] - options.hold if len(t) > 1 else 1.0
     tau = np.clip((t - options.hold) / max(span, 1e-9), 0.0, 1.0) * options.cycles
     cycle = np.minimum(tau.astype(int), options.cycles - 1)
