@@ -18,6 +18,15 @@ the calibrated model for every method.
     python bench/hand.py              # all scenarios, 8 seeds each
     python bench/hand.py --quick      # one short scenario, one seed
     python bench/hand.py --json out.json
+    python bench/hand.py --independent --seeds 20   # bias and coverage per parameter (issue 28)
+
+``--independent`` runs the glove sessions of ``bench/glove_sessions.py`` (written independently of
+the project's simulator: 1800 frames, all flexion joints at once at their own rates, partial
+flexions, slow wrist motion; occlusion bursts; an asinh glove characteristic sampled 4x faster)
+and reports, per motion pattern and marker noise, for a2, a3, a4 over every finger of every
+session: the mean error (the bias) with its standard error, the mean error over the mean
+reported std, the share of 95 % intervals that cover the truth (with the binomial band), the
+worst error, and the thesis procedure's RMS error beside it.
 """
 
 from __future__ import annotations
@@ -140,12 +149,82 @@ def _print(results: dict) -> None:
         print(f"default / thesis on a2-a4: {ratio:.3f}; per-frame bound of the markers-only (RIK) angles: {bound:.2f} deg")
 
 
+def _glove_sessions():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("glove_sessions", Path(__file__).with_name("glove_sessions.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("glove_sessions", module)   # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_independent(seeds: int, noises=(0.3e-3,), patterns=None, frames: int = 1800) -> dict:
+    """Bias and coverage per parameter on the independent sessions (see the module docstring)."""
+    glove = _glove_sessions()
+    results = {}
+    for noise in noises:
+        for pattern in patterns or glove.PATTERNS:
+            errors, stds, thesis, seconds = [], [], [], []
+            for seed in range(seeds):
+                s = glove.glove_session(seed, pattern=pattern, noise=noise, frames=frames)
+                start = time.perf_counter()
+                cal = calibrate_hand(s.session, HandOptions(), capture=s.capture)
+                seconds.append(time.perf_counter() - start)
+                old = calibrate_hand(s.session, HandOptions(method="thesis"), capture=s.capture)
+                for fc, ft in zip(cal.fingers, old.fingers):
+                    errors.append(fc.finger.lengths - s.lengths[fc.spec.name])
+                    stds.append(fc.std["lengths"])
+                    thesis.append(ft.finger.lengths - s.lengths[ft.spec.name])
+            e, sd, t = np.array(errors), np.array(stds), np.array(thesis)
+            covered = (np.abs(e) <= 1.96 * sd).mean(axis=0)
+            n = len(e)
+            band = 1.96 * math.sqrt(0.95 * 0.05 / n)
+            results[f"{pattern}, {noise * 1e3:.1f} mm"] = {
+                "fingers": n, "seconds": float(np.mean(seconds)),
+                "bias_mm": (e.mean(axis=0) * 1e3).tolist(), "bias_se_mm": (e.std(axis=0) / math.sqrt(n) * 1e3).tolist(),
+                "bias_over_std": (e.mean(axis=0) / sd.mean(axis=0)).tolist(), "std_mm": (sd.mean(axis=0) * 1e3).tolist(),
+                "coverage": covered.tolist(), "band": [0.95 - band, 0.95 + band],
+                "worst_mm": (np.abs(e).max(axis=0) * 1e3).tolist(),
+                "thesis_rms_mm": (np.sqrt((t ** 2).mean(axis=0)) * 1e3).tolist()}
+    return results
+
+
+def _print_independent(results: dict) -> None:
+    print("independent glove sessions (bench/glove_sessions.py): per parameter a2 / a3 / a4")
+    header = ["pattern, noise", "fingers", "bias [mm]", "bias/std", "std [mm]", "coverage 95%", "worst [mm]",
+              "thesis RMS [mm]", "s/session"]
+    rows = []
+    for name, r in results.items():
+        triple = lambda values, f: " / ".join(format(v, f) for v in values)  # noqa: E731
+        rows.append([name, str(r["fingers"]),
+                     " / ".join(f"{b:+.3f}±{se:.3f}" for b, se in zip(r["bias_mm"], r["bias_se_mm"])),
+                     triple(r["bias_over_std"], "+.2f"), triple(r["std_mm"], ".3f"),
+                     triple(r["coverage"], ".2f") + f" (band {r['band'][0]:.2f}-{r['band'][1]:.2f})",
+                     triple(r["worst_mm"], ".3f"), triple(r["thesis_rms_mm"], ".2f"), f"{r['seconds']:.2f}"])
+    widths = [max(len(row[i]) for row in rows + [header]) for i in range(len(header))]
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+    for row in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(row, widths)))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="one short scenario, one seed (for the tests)")
     parser.add_argument("--seeds", type=int, default=8, help="seeds per scenario (default 8)")
     parser.add_argument("--json", type=Path, help="also write the tables as JSON")
+    parser.add_argument("--independent", action="store_true",
+                        help="bias and coverage per parameter on bench/glove_sessions.py's sessions")
+    parser.add_argument("--noise", type=float, nargs="+", default=[0.3], help="marker noise(s) for --independent, mm")
     args = parser.parse_args(argv)
+    if args.independent:
+        frames = 600 if args.quick else 1800
+        results = run_independent(1 if args.quick else args.seeds, tuple(v * 1e-3 for v in args.noise),
+                                  patterns=("together",) if args.quick else None, frames=frames)
+        _print_independent(results)
+        if args.json:
+            args.json.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
+        return 0
     scenarios = QUICK if args.quick else tuple(SCENARIOS)
     results = run(scenarios, 1 if args.quick else args.seeds)
     _print(results)
