@@ -861,6 +861,10 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
               help="Frames of the capture.")
 @click.option("--rate", type=click.FloatRange(min=1.0), default=60.0, show_default=True, help="Frame rate, Hz (the glove's too).")
 @click.option("--cycles", type=click.IntRange(1, 1000), default=5, show_default=True, help="Flexion cycles.")
+@click.option("--motion", type=click.Choice(["cycles", "together", "partial"]), default="cycles", show_default=True,
+              help="cycles: --cycles flexions of every finger; together: after the hold every flexion joint at once, "
+                   "each at its own rate (0.35, 0.38, 0.41 Hz) over its range; partial: the same, each cycle 30-100 % "
+                   "of the range.")
 @click.option("--noise-mm", type=click.FloatRange(min=0.0), default=0.3, show_default=True, help="Marker noise per coordinate.")
 @click.option("--slip-mm", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
               help="Largest slip of a marker along its phalanx (grows with the flexion of its joint).")
@@ -876,7 +880,7 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
 @click.option("--wrist-motion/--no-wrist-motion", default=True, show_default=True, help="Let the back of the hand drift.")
 @click.option("--still", multiple=True, help="A finger that never flexes (repeatable).")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, noise_mm, slip_mm, abduction_deg, occlusions,
+def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, motion, noise_mm, slip_mm, abduction_deg, occlusions,
                           dorsum_gaps, characteristic, sensor_noise, sensors, wrist_motion, still, quiet):
     """Simulate a glove calibration session of a hand and write it with its truth."""
     import math
@@ -891,7 +895,8 @@ def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, noise_m
     if unknown:
         raise click.BadParameter(f"no finger {', '.join(unknown)} in {model.name} "
                                  f"({', '.join(f.name for f in model.fingers)})", param_hint="--still")
-    options = HandSimulationOptions(frames=frames, rate=rate, cycles=cycles, noise=noise_mm * 1e-3, slip=slip_mm * 1e-3,
+    options = HandSimulationOptions(frames=frames, rate=rate, cycles=cycles, motion=motion, noise=noise_mm * 1e-3,
+                                    slip=slip_mm * 1e-3,
                                     abduction=math.radians(abduction_deg), occlusions=occlusions, dorsum_gaps=dorsum_gaps,
                                     wrist_motion=wrist_motion, sensors=sensors, characteristic=characteristic,
                                     sensor_noise=sensor_noise, still_fingers=tuple(still))

@@ -207,3 +207,23 @@ def test_calibrate_report_rewrites_a_hand_report_from_hand_json_alone(out, tmp_p
     (copy / "hand.json").write_text("{not json")
     result = CliRunner().invoke(main, ["report", str(copy)])
     assert result.exit_code == 1 and "hand.json: not valid JSON" in result.output
+
+
+@pytest.mark.parametrize("motion", ["together", "partial"])
+def test_simulate_hand_motion_patterns_calibrate_within_their_stds(tmp_path, motion):
+    """`simulate hand --motion` (every flexion joint at once at its own rate, full or partial ranges: the motions
+    that exposed issue 28's a3/a4 bias) writes a session whose calibration lies within 4.5 of its own stds of the
+    truth for every a_k of every finger (15 values; at honest stds all 15 inside with probability 0.9999)."""
+    session, out = tmp_path / "s", tmp_path / "o"
+    result = CliRunner().invoke(main, ["simulate", "hand", "-o", str(session), "--motion", motion, "--frames", "1200",
+                                       "--seed", "2", "--quiet"])
+    assert result.exit_code == 0, result.output
+    truth = json.loads((session / "truth.json").read_text())
+    assert truth["options"]["motion"] == motion
+    result = CliRunner().invoke(main, ["hand", str(session), "-o", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    document = json.loads((out / "hand.json").read_text())
+    for name in document["fingers"]:
+        dh = document[name]["dh"]
+        z = np.subtract(dh["values"], truth["fingers"][name]["dh"]["values"]) / np.array(dh["std"])
+        assert np.abs(z).max() < 4.5, (name, z)
