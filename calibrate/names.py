@@ -1,4 +1,5 @@
-"""The nearest name: the hint a refused key, robot name or file name gets (``tcp_markers`` -> ``tcp_marker``).
+"""The nearest name: the hint a refused key, robot name or file name gets (``tcp_markers`` -> ``tcp_marker``),
+and what a folder given in place of another is (:func:`folder_kind`).
 
 Rank 0 with :mod:`calibrate.paths`: both ``kinematics`` (robot names, DH table keys) and ``io``
 (session files, captures) use it. A name that differs from a candidate only in letter case is
@@ -92,3 +93,21 @@ def missing_file_hint(folder: str | os.PathLike, name: str, where: str = "the fo
     if match.casefold() == path.name.casefold():
         return f"; {where} holds '{shown}', which differs only in letter case (file names are case-sensitive)"
     return f"; did you mean '{shown}'?"
+
+
+#: the file that says what a folder is, and what that is: the hint a command given the wrong folder gets
+FOLDER_KINDS = (("calibration.json", "the output folder of calibrate arm"),
+                ("hand.json", "the output folder of calibrate hand"),
+                ("track.json", "the output folder of calibrate track"),
+                ("summary.csv", "the output folder of calibrate batch (each session's output is a folder inside it)"),
+                ("session.toml", "an arm session (calibrate arm {folder} -o OUT calibrates it)"),
+                ("hand.toml", "a hand session (calibrate hand {folder} -o OUT calibrates it)"))
+
+
+def folder_kind(folder: str | os.PathLike) -> str | None:
+    """What ``folder`` is, from the first file of :data:`FOLDER_KINDS` it holds; None for any other folder."""
+    folder = Path(folder)
+    for name, kind in FOLDER_KINDS:
+        if (folder / name).is_file():
+            return kind.format(folder=folder)
+    return None

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..documents import JSON_LIMIT, loads_json
 from ..errors import CalibrationError, InternalError, OutputError
+from ..names import folder_kind
 from ..paths import read_text
 
 
@@ -581,24 +582,6 @@ def sha256_of(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
-#: the file that says what a folder is, and what that is: the hint a command given the wrong folder gets
-FOLDER_KINDS = (("calibration.json", "the output folder of calibrate arm"),
-                ("hand.json", "the output folder of calibrate hand"),
-                ("track.json", "the output folder of calibrate track"),
-                ("summary.csv", "the output folder of calibrate batch (each session's output is a folder inside it)"),
-                ("session.toml", "an arm session (calibrate arm {folder} -o OUT calibrates it)"),
-                ("hand.toml", "a hand session (calibrate hand {folder} -o OUT calibrates it)"))
-
-
-def folder_kind(folder: str | os.PathLike) -> str | None:
-    """What ``folder`` is, from the first file of :data:`FOLDER_KINDS` it holds; None for any other folder."""
-    folder = Path(folder)
-    for name, kind in FOLDER_KINDS:
-        if (folder / name).is_file():
-            return kind.format(folder=folder)
-    return None
-
-
 def read_json_document(out, name: str, producer: str, *, error=CalibrationError) -> tuple[Path, dict]:
     """Read the JSON object ``name`` of an output folder (or the file itself); ``error`` when unreadable.
 
@@ -611,7 +594,7 @@ def read_json_document(out, name: str, producer: str, *, error=CalibrationError)
     if path.is_dir() or not path.suffix:
         path = path / name
     if not path.exists() and not path.is_symlink():
-        kind = folder_kind(path.parent) if path.parent.is_dir() else None
+        kind = folder_kind(path.parent) if path.parent.is_dir() else None   # the hint: what was given instead
         found = f"; {path.parent} is {kind}" if kind else ""
         raise error(f"{path}: no such file; expected the output folder of {producer} (run {producer} first){found}")
     what = f"the {name} written by {producer}"
