@@ -778,6 +778,8 @@ def _floats(text: str | None, what: str) -> list[float] | None:
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of every random choice.")
 @click.option("--frames", type=click.IntRange(10, 65535), default=500, show_default=True, help="Frames per sweep.")
 @click.option("--rate", type=click.FloatRange(min=1.0), default=100.0, show_default=True, help="Frame rate, Hz.")
+@click.option("--dwell-s", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+              help="Seconds the arm rests at home before each sweep and at its end after it, within --frames.")
 @click.option("--markers-per-link", type=click.IntRange(0, 20), default=2, show_default=True,
               help="Markers on each link (besides TCP).")
 @click.option("--last-link-markers", type=click.IntRange(0, 20), default=None,
@@ -804,7 +806,7 @@ def _floats(text: str | None, what: str) -> list[float] | None:
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
+def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
                          placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
                          readings, home, compliance, backlash_deg, root, tip, quiet):
     """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
@@ -814,7 +816,7 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
 
     from calibrate.errors import ModelError
     from calibrate.kinematics.chain import load_model
-    from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
+    from calibrate.simulate.arm import ArmSimulationOptions, dwell_frames, simulate_arm, write_arm_session
 
     nominal = load_model(robot, root=root, tip=tip)
     offset = _floats(frame_offset_mm, "--frame-offset-mm") or [0.0, 0.0, 0.0]
@@ -825,7 +827,7 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
         if len(home_values) != nominal.n_joints:
             raise click.BadParameter(f"expected {nominal.n_joints} readings, found {len(home_values)}", param_hint="--home")
         home_values = [math.radians(v) if j.kind == "revolute" else v for v, j in zip(home_values, nominal.joints)]
-    options = ArmSimulationOptions(frames=frames, rate=rate, markers_per_link=markers_per_link,
+    options = ArmSimulationOptions(frames=frames, rate=rate, dwell=dwell_s, markers_per_link=markers_per_link,
                                    last_link_markers=last_link_markers, tcp_marker=tcp,
                                    noise=noise_mm * 1e-3, placement_translation=placement_mm * 1e-3,
                                    placement_rotation=math.radians(placement_deg),
@@ -834,6 +836,10 @@ def simulate_arm_command(robot, output, seed, frames, rate, markers_per_link, la
                                    validation_poses=validation_poses, readings=readings,
                                    compliance=tuple(_floats(compliance, "--compliance") or ()),
                                    backlash=tuple(math.radians(v) for v in _floats(backlash_deg, "--backlash-deg") or ()))
+    try:
+        dwell_frames(options)        # dwells that leave a sweep no motion
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--dwell-s") from None
     try:
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
     except ModelError:               # the robot file's masses: its own message, naming the file

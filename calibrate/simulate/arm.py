@@ -5,7 +5,7 @@ the nominal DH/Hayati table that a calibration identifies (:func:`true_rows`: th
 known by construction, in the nominal's gauge, so a calibration can be compared with it row by
 row without the code under test), places its base in the capture frame, attaches markers to the
 links, sweeps one joint at a time from a common home configuration with a smooth velocity
-profile, and records the markers as a motion-capture system would: Gaussian noise, dropouts,
+profile (optionally resting at both ends of each sweep: ``dwell``), and records the markers as a motion-capture system would: Gaussian noise, dropouts,
 occlusion bursts, optionally a constant offset of the capture frame. It also makes the faults of
 real cells on request: spikes, label swaps, a joint sitting off home during another joint's
 sweep, a marker knocked between sweeps. Everything is drawn from the ``numpy.random.Generator``
@@ -44,6 +44,9 @@ class ArmSimulationOptions:
 
     frames: int = 500                  #: frames per sweep
     rate: float = 100.0
+    #: seconds the arm rests at home before each sweep and at its end after it, within ``frames`` (an operator's
+    #: pause at both ends; 0: the cosine profile starts and ends on a single frame)
+    dwell: float = 0.0
     markers_per_link: int = 2
     last_link_markers: int | None = None  #: markers on the last link besides TCP (default markers_per_link)
     tcp_marker: bool = True            #: a marker named TCP at the tool point
@@ -109,6 +112,15 @@ class SimulatedArm:
 
     def sweep_file(self, joint: int) -> str:
         return f"joint{joint + 1}.c3d"
+
+    def sweep_readings(self, joint: int) -> np.ndarray:
+        """The readings (frames, n), SI, of the sweep of ``joint`` (0-based) as the simulator moved the arm: every
+        joint at home but ``joint``, which follows :func:`sweep_profile` from home to its sweep end (an off-home
+        fault of the options is not applied here)."""
+        profile = sweep_profile(self.options)
+        q = np.tile(self.home, (profile.size, 1))
+        q[:, joint] = self.home[joint] + (self.sweep_ends[joint] - self.home[joint]) * profile
+        return q
 
     def true_marker_positions(self, q, points: dict | None = None) -> dict[str, np.ndarray]:
         """Noise-free marker positions in the capture frame for readings ``q`` (m, n): label -> (m, 3).
@@ -250,6 +262,32 @@ def smooth_profile(frames: int) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(math.pi * t)
 
 
+#: a sweep keeps at least this many frames of motion between its two dwells
+MIN_MOTION_FRAMES = 10
+
+
+def dwell_frames(options: ArmSimulationOptions) -> int:
+    """Frames of each of a sweep's two dwells: ``options.dwell`` seconds at ``options.rate``, rounded.
+
+    Raises ``ValueError`` (naming the option) when the dwells leave fewer than ``MIN_MOTION_FRAMES`` of motion."""
+    if not (math.isfinite(options.dwell) and options.dwell >= 0.0):
+        raise ValueError(f"dwell: expected a finite number of seconds >= 0, found {options.dwell!r}")
+    count = int(round(options.dwell * options.rate))
+    if options.frames - 2 * count < MIN_MOTION_FRAMES:
+        raise ValueError(f"dwell: {options.dwell:g} s is {count} frames at {options.rate:g} Hz at each end of a "
+                         f"{options.frames}-frame sweep, leaving {options.frames - 2 * count} frames of motion; "
+                         f"expected at least {MIN_MOTION_FRAMES} (a shorter dwell or more frames)")
+    return count
+
+
+def sweep_profile(options: ArmSimulationOptions) -> np.ndarray:
+    """Progress 0..1 over a sweep's ``options.frames`` samples: at rest for :func:`dwell_frames` frames, the cosine
+    profile of :func:`smooth_profile` over the rest, at rest again for as many frames."""
+    count = dwell_frames(options)
+    moving = smooth_profile(options.frames - 2 * count)
+    return np.concatenate([np.zeros(count), moving, np.ones(count)])
+
+
 def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
                  options: ArmSimulationOptions = ArmSimulationOptions(), home=None, sweep_ends=None,
                  base: np.ndarray | None = None, seed: int | None = None) -> SimulatedArm:
@@ -268,6 +306,7 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
     base : ndarray, shape (4, 4), optional
         Chain root frame in the capture frame; default a random pose about 1 m from the origin.
     """
+    dwell_frames(options)           # a dwell that leaves no motion: refused before anything is drawn
     home = default_home(nominal) if home is None else np.asarray(home, dtype=float)
     rows, tool_point = true_rows(nominal, home, rng, options.placement_translation, options.placement_rotation)
     true_chain = chain_from_dh(rows, name=f"{nominal.name} (true)", tool_point=tool_point, home=nominal.home)
@@ -299,10 +338,8 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
     labels = tuple(marker_links)
     captures: dict[str, Capture] = {}
     faults: list[dict] = []
-    profile = smooth_profile(options.frames)
     for i in range(nominal.n_joints):
-        q = np.tile(home, (options.frames, 1))
-        q[:, i] = home[i] + (ends[i] - home[i]) * profile
+        q = sim.sweep_readings(i)
         for sweep, joint, offset in options.off_home:
             if sweep == i:
                 q[:, joint] += offset

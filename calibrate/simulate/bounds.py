@@ -21,7 +21,6 @@ import numpy as np
 from ..estimation.bounds import line_bound
 from ..kinematics.chain import chain_from_dh
 from ..kinematics.dh import dh_chain_rows, dh_from_axes, line_jacobian, row_angle_mask, rows_vector
-from .arm import smooth_profile
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,12 +49,9 @@ def session_bound(sim, sigma: float, configurations: np.ndarray) -> SessionBound
         Readings at which the TCP bound is evaluated.
     """
     n = sim.true_chain.n_joints
-    frames = sim.options.frames
-    profile = smooth_profile(frames)
     points, directions, covariances, bases = [], [], [], []
     for j in range(n):
-        q = np.tile(sim.home, (frames, 1))
-        q[:, j] = sim.home[j] + (sim.sweep_ends[j] - sim.home[j]) * profile
+        q = sim.sweep_readings(j)
         labels = [label for label, link in sim.marker_links.items() if link > j]
         capture = sim.captures[sim.sweep_file(j)]
         true_paths = sim.true_marker_positions(q)
@@ -130,15 +126,13 @@ def session_model_bound(sim, sigma: float, configurations: np.ndarray, captures:
     _, directions = chain.axis_lines(sim.home)
     fixed = fixed_parameters(rows, directions, ParallelThresholds())
     labels = list(sim.marker_links)
-    profile = smooth_profile(sim.options.frames)
     observations, configurations_, moving, pinned, groups = [], [], [], [], []
     for j in range(chain.n_joints):
         capture = captures[sim.sweep_file(j)]
-        q = np.tile(sim.home, (capture.n_frames, 1))
         if sweep_configurations is not None:
             q = np.asarray(sweep_configurations[j], dtype=float)
         else:
-            q[:, j] = sim.home[j] + (sim.sweep_ends[j] - sim.home[j]) * profile
+            q = sim.sweep_readings(j)
         observations.append(np.stack([capture.marker(label) for label in labels], axis=1))
         configurations_.append(q)
         moving.append(np.full(capture.n_frames, j))

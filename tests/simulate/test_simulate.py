@@ -119,3 +119,48 @@ def test_truth_json_carries_the_true_dh_table_in_the_nominal_gauge(tmp_path):
     expected = (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
     np.testing.assert_allclose((np.array(table["base"]) @ chain.tool_pose(q))[:, :3, 3], expected, atol=1e-12)
     assert rows[-1].a == sim.nominal.dh[-1].a  # the last row is the nominal's gauge
+
+
+def test_simulate_arm_dwell_rests_at_both_ends_of_each_sweep_and_the_default_has_none():
+    """An operator rests at home before a sweep and at its end after it: the markers stand still there (noise-free
+    to 1e-12), the readings say the same, and the motion between is the cosine profile over the frames left."""
+    frames, dwell = 200, 0.3                       # 30 frames at 100 Hz at each end
+    sim = _sim(2, noise=0.0, frames=frames, dwell=dwell, readings=True)
+    plain = _sim(2, noise=0.0, frames=frames)
+    rest = 30
+    for i in (1, 4):
+        capture = sim.captures[sim.sweep_file(i)]
+        q = sim.sweep_readings(i)
+        assert q.shape == (frames, 6)
+        np.testing.assert_allclose(q[:rest + 1, i], sim.home[i], atol=1e-15)
+        np.testing.assert_allclose(q[-rest - 1:, i], sim.sweep_ends[i], atol=1e-15)
+        assert np.all(np.abs(np.diff(q[rest:-rest, i])) > 0)                # moving strictly between the dwells
+        np.testing.assert_allclose(capture.analog(f"q{i + 1}").samples, np.degrees(q[:, i]), atol=1e-12)
+        label = next(label for label, link in sim.marker_links.items() if link > i)
+        path = capture.marker(label)
+        assert np.ptp(path[:rest + 1], axis=0).max() < 1e-12 and np.ptp(path[-rest - 1:], axis=0).max() < 1e-12
+        assert np.ptp(path[rest + 1:-rest - 1], axis=0).max() > 1e-2
+        # without a dwell the sweep moves from its second frame to its second last
+        still = plain.sweep_readings(i)[:, i]
+        assert still[1] != still[0] and still[-2] != still[-1]
+        np.testing.assert_allclose(still, sim.home[i] + (sim.sweep_ends[i] - sim.home[i])
+                                   * (0.5 - 0.5 * np.cos(np.linspace(0, math.pi, frames))), atol=1e-15)
+
+
+def test_a_dwell_that_leaves_a_sweep_no_motion_is_refused_naming_the_option(tmp_path):
+    import pytest
+    from click.testing import CliRunner
+
+    from cli import main
+
+    with pytest.raises(ValueError, match=r"dwell: 1 s is 100 frames at 100 Hz at each end of a 200-frame sweep"):
+        _sim(1, frames=200, dwell=1.0)
+    result = CliRunner().invoke(main, ["simulate", "arm", "ur5", "-o", str(tmp_path / "s"), "--frames", "200",
+                                       "--dwell-s", "0.96"])
+    assert result.exit_code == 2 and "--dwell-s" in result.output and "leaving 8 frames of motion" in result.output
+    ok = CliRunner().invoke(main, ["simulate", "arm", "ur5", "-o", str(tmp_path / "t"), "--frames", "100",
+                                   "--dwell-s", "0.2", "--quiet"])
+    assert ok.exit_code == 0, ok.output
+    capture = read_c3d(tmp_path / "t" / "joint2.c3d")
+    moving = np.linalg.norm(np.diff(capture.marker("TCP"), axis=0), axis=1)
+    assert moving[:19].max() < 5e-3 and moving[30:70].min() > 5e-3     # still (noise only) for 20 frames, then moving
