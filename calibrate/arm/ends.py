@@ -7,8 +7,9 @@ d) by ``-e`` and fits every other sweep exactly as well as the true one (it look
 offset): the model is then wrong by ``e`` at that joint everywhere, millimetres at the tool for a
 fraction of a degree. The one redundancy is the sweep's arc, ``end - start`` against the markers'
 turn, so the check is made at the estimator's own precision, not at a round number: the angle at
-the end is a quadratic in time fitted over the sweep's final dwell (the last frames it explains within the
-noise: at rest, or coming to rest) and evaluated at the last frame, with the fit's standard deviation.
+the end is a polynomial in time (a constant, a line or a quadratic) fitted over the sweep's final dwell (the
+last frames it explains within the noise: at rest, or coming to rest) and evaluated at the last frame, with
+the fit's standard deviation, widened for the serial correlation of the noise the dwell's residuals show.
 
 A wrong ``end`` reading changes nothing else (the angles are fitted); a wrong ``home`` changes
 theta. The data cannot in general tell the two apart; the nominal can hint at it: when theta as
@@ -35,14 +36,26 @@ FAILED_ANGLE, FAILED_TRAVEL, FAILED_SIGMAS = math.radians(1.0), 1e-3, 10.0
 STRUCTURED_FAILED_ANGLE, STRUCTURED_FAILED_TRAVEL = math.radians(5.0), 5e-3
 #: an end angle of unknown precision (the thesis method's sweep fit has no noise estimate): suspect and failed beyond
 UNKNOWN_SUSPECT_ANGLE, UNKNOWN_SUSPECT_TRAVEL = math.radians(1.0), 1e-3
-#: the final dwell: the last frames a quadratic in time explains within this many sigmas of chi-square, at most
+#: the final dwell: the last frames a polynomial in time explains within this many sigmas of chi-square, at most
 #: this share of the sweep's frames, at least this many
 DWELL_SIGMAS, DWELL_SHARE, DWELL_MIN = 3.0, 0.2, 6
-#: ... and without a cubic term beyond this many of its sigmas (the quadratic's value at the end would carry it)
-CUBIC_SIGMAS = 2.0
-#: the window is chosen by the data, so the fit's std understates the estimate's: by 1.05-1.39 over seeded
-#: trials of rests and decelerations (tests/arm/test_ends.py); the std reported is the fit's times this
+#: ... and without the next two powers of time beyond this chi-square of 2 degrees of freedom (p = 0.05): a trend
+#: the polynomial misses, which its value at the end would carry
+TREND_CHI2 = 6.0
+#: the polynomials tried: at rest (a constant), drifting to rest (a line), coming to rest at a steady deceleration
+ORDERS = (0, 1, 2)
+#: ... orders below 2 over this many frames or more: over fewer, a deceleration that ends on the last frame passes
+#: for a rest (its lack of fit below the noise) and pulls a constant's value by up to twice its std
+REST_MIN = 12
+#: the serial correlation is measured over at least this many frames (a quadratic leaves 3 fewer degrees of freedom)
+RHO_MIN = 12
+#: ... unless its quadratic leaves less than this share of the noise's variance (noise-free data)
+QUIET = 0.01
+#: the window and the order are chosen by the data, so the fit's std understates the estimate's: by 1.05-1.39
+#: over seeded trials of rests and decelerations (tests/arm/test_ends.py); the std reported is the fit's times this
 SELECTION = 1.4
+#: the serial correlation of the angles is measured over the dwell's residuals up to this lag-1 coefficient
+MAX_RHO = 0.995
 #: theta (or d) off the nominal beyond this share of the home-corrected one (and beyond the floor) points to one reading
 HINT_RATIO = 3.0
 
@@ -71,33 +84,80 @@ def end_sigma(fit) -> float | None:
     return float(fit.sigma / math.sqrt(sum(r * r for r in radii)))
 
 
-def _quadratic_end(times: np.ndarray, values: np.ndarray, sigma: float) -> tuple[float, float, float, float]:
-    """A quadratic in ``times`` fitted to ``values``: (its value at time 0, that value's std, chi-square, and the
-    significance of a cubic term in sigmas: a trend the quadratic misses, which its value at the end would carry)."""
-    design = np.stack([np.ones_like(times), times, times ** 2, times ** 3], axis=1)
+def _design(times: np.ndarray, order: int) -> np.ndarray:
     scale = max(float(np.abs(times).max()), 1.0)
-    design = design / np.array([1.0, scale, scale ** 2, scale ** 3])
-    quadratic = design[:, :3]
-    coefficients, *_ = np.linalg.lstsq(quadratic, values, rcond=None)
-    chi2 = float(((values - quadratic @ coefficients) ** 2).sum()) / sigma ** 2
-    spread = math.sqrt(max(float(np.linalg.inv(quadratic.T @ quadratic)[0, 0]), 0.0)) * sigma
-    cubic, *_ = np.linalg.lstsq(design, values, rcond=None)
-    cubic_std = math.sqrt(max(float(np.linalg.inv(design.T @ design)[3, 3]), 1e-300)) * sigma
-    return float(coefficients[0]), spread, chi2, abs(float(cubic[3])) / cubic_std
+    return np.stack([(times / scale) ** k for k in range(order + 1)], axis=1)
+
+
+def _polynomial_end(times: np.ndarray, values: np.ndarray, sigma: float, order: int
+                    ) -> tuple[float, np.ndarray, float, float]:
+    """A polynomial of ``order`` in ``times`` fitted to ``values``: (its value at time 0, the weights that give
+    it from ``values``, chi-square, and the chi-square the next two powers of time would remove: a trend the
+    polynomial misses, which its value at the end would carry)."""
+    wider = _design(times, order + 2)
+    design = wider[:, :order + 1]
+    weights = np.linalg.pinv(design)[0]                   # the value at time 0 is the constant term
+    fitted = design @ np.linalg.lstsq(design, values, rcond=None)[0]
+    chi2 = float(((values - fitted) ** 2).sum()) / sigma ** 2
+    richer = wider @ np.linalg.lstsq(wider, values, rcond=None)[0]
+    return float(weights @ values), weights, chi2, chi2 - float(((values - richer) ** 2).sum()) / sigma ** 2
+
+
+def _ar1(rho: float, size: int) -> np.ndarray:
+    """The correlation matrix of a stationary AR(1) series of lag-1 coefficient ``rho``, (size, size)."""
+    lags = np.abs(np.subtract.outer(np.arange(size), np.arange(size)))
+    return rho ** lags
+
+
+def serial_correlation(residuals: np.ndarray, design: np.ndarray) -> float:
+    """The lag-1 coefficient ``rho`` of an AR(1) noise that gives the residuals of a least-squares fit of
+    ``design`` (frames, k) their lag-1 autocorrelation, in [0, ``MAX_RHO``].
+
+    The residuals' own autocorrelation understates the noise's: the fit takes up the slow part of a correlated
+    noise (a quadratic over 48 frames of AR(1) noise of rho 0.97 leaves residuals of autocorrelation near 0.8).
+    So rho is the one whose expected residual autocorrelation, through the fit's residual projection M,
+    ``tr(M S M R) / tr(M R)`` (S the lag-1 pairs, R the AR(1) correlation), equals the one seen (moment matching).
+    """
+    size = len(residuals)
+    if size < design.shape[1] + 3:
+        return 0.0
+    seen = float(residuals[1:] @ residuals[:-1]) / max(float(residuals @ residuals), 1e-300)
+    projection = np.eye(size) - design @ np.linalg.pinv(design)
+    pairs = np.eye(size, k=1)
+    paired = projection @ ((pairs + pairs.T) / 2.0) @ projection        # tr(M S M R) = sum(M S M * R): R symmetric
+    lags = np.abs(np.subtract.outer(np.arange(size), np.arange(size)))
+
+    def expected(rho: float) -> float:
+        correlation = rho ** lags
+        return float((paired * correlation).sum()) / max(float((projection * correlation).sum()), 1e-300)
+
+    low, high = 0.0, MAX_RHO
+    if seen <= expected(low):
+        return 0.0
+    if seen >= expected(high):
+        return high
+    for _ in range(30):                                    # expected() increases with rho: bisection
+        middle = (low + high) / 2.0
+        low, high = (middle, high) if expected(middle) < seen else (low, middle)
+    return (low + high) / 2.0
 
 
 def final_dwell(angles: np.ndarray, informed: np.ndarray, sigma: float | None) -> EndEstimate | None:
     """The angle at a sweep's last ``informed`` frame from its final dwell.
 
-    The dwell is the longest run of last frames (``DWELL_MIN`` doubling, within the last ``DWELL_SHARE`` of the
-    sweep) over which a quadratic in time explains the angles within the noise (chi-square within
-    ``DWELL_SIGMAS`` of its degrees of freedom): the robot at rest, or coming to rest at a steady
-    deceleration. The quadratic at the last frame is the estimate, its standard deviation the fit's (times
-    ``SELECTION``, for the window the data chose). A
-    window chosen by each frame's value would keep the frames that happen to agree with the last one and
-    pull the estimate towards it; a window chosen by the fit's lack of fit does not. With no such run, or
-    where it is no better, the last frame alone. None when no frame is informed; the last frame without a
-    standard deviation when ``sigma`` is unknown.
+    The dwell is a run of last frames (``DWELL_MIN`` doubling, within the last ``DWELL_SHARE`` of the sweep)
+    over which a polynomial in time of order 0, 1 or 2 (``ORDERS``; orders below 2 over ``REST_MIN`` frames
+    or more) explains the angles within the noise (chi-square within ``DWELL_SIGMAS`` of its degrees of
+    freedom, and the next two powers of time removing no more than ``TREND_CHI2``): the robot at rest,
+    drifting to rest, or coming to rest at a steady deceleration. The search ends at the first window of
+    ``REST_MIN`` frames or more that no order explains (over fewer, a lack of fit is too often chance). The polynomial at the last frame is the estimate, the candidate of the smallest standard
+    deviation is taken: the fit's under AR(1) noise of the lag-1 coefficient the dwell's residuals show
+    (:func:`serial_correlation` over the longest window explained, at least ``RHO_MIN`` frames, of the
+    quadratic; white noise: about 0), times ``SELECTION`` for the window and order the data chose. A window
+    chosen by each frame's value would keep the frames that happen to agree with the last one and pull the
+    estimate towards it; one chosen by the fit's lack of fit does not. With no such run, or where it is no
+    better, the last frame alone (its std ``sigma``, right under correlated noise too). None when no frame is
+    informed; the last frame without a standard deviation when ``sigma`` is unknown.
     """
     angles = np.asarray(angles, dtype=float)
     index = np.flatnonzero(np.asarray(informed, dtype=bool) & np.isfinite(angles))
@@ -106,18 +166,41 @@ def final_dwell(angles: np.ndarray, informed: np.ndarray, sigma: float | None) -
     last = index[-1]
     if not sigma or not math.isfinite(sigma):
         return EndEstimate(float(angles[last]), None, 1)
-    best = EndEstimate(float(angles[last]), float(sigma), 1)
     cap = max(int(DWELL_SHARE * len(angles)), DWELL_MIN)
+    candidates, longest = [], 0          # (value, weights, frames) the lack of fit accepts
     length = DWELL_MIN
     while length <= min(cap, index.size):
         taken = index[-length:]
-        value, spread, chi2, trend = _quadratic_end((taken - last).astype(float), angles[taken], sigma)
-        dof = length - 3
-        if chi2 > dof + DWELL_SIGMAS * math.sqrt(2.0 * dof) or trend > CUBIC_SIGMAS:
+        times, values = (taken - last).astype(float), angles[taken]
+        explained = False
+        for order in ORDERS:
+            if order < 2 and length < REST_MIN:
+                continue
+            value, weights, chi2, trend = _polynomial_end(times, values, sigma, order)
+            dof = length - order - 1
+            if chi2 <= dof + DWELL_SIGMAS * math.sqrt(2.0 * dof) and trend <= TREND_CHI2:
+                candidates.append((value, weights, length))
+                explained = True
+        if explained:
+            longest = length
+        elif length >= REST_MIN:    # a shorter window's lack of fit, at 3 degrees of freedom, is too often chance
             break
-        if SELECTION * spread < best.std:
-            best = EndEstimate(value, SELECTION * spread, length)
         length *= 2
+    best = EndEstimate(float(angles[last]), float(sigma), 1)
+    if not candidates:
+        return best
+    measured = index[-min(max(longest, RHO_MIN), index.size):]
+    design = _design((measured - last).astype(float), 2)
+    values = angles[measured]
+    residual = values - design @ np.linalg.lstsq(design, values, rcond=None)[0]
+    # residuals far below the noise (a noise-free test: the polynomial's own misfit, or rounding) are no noise to
+    # measure a correlation of; AR(1) noise up to a lag-1 of 0.99 leaves more over 12 frames or more
+    noisy = float(residual @ residual) > QUIET * sigma ** 2 * residual.size
+    rho = serial_correlation(residual, design) if noisy else 0.0
+    for value, weights, frames in candidates:
+        spread = SELECTION * sigma * math.sqrt(max(float(weights @ _ar1(rho, frames) @ weights), 0.0))
+        if spread < best.std:
+            best = EndEstimate(value, spread, frames)
     return best
 
 

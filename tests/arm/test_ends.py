@@ -41,23 +41,81 @@ def test_the_dwell_of_a_noise_free_sweep_gives_its_end_exactly_at_rest_and_withi
     assert lone.frames == 1 and lone.std is None
 
 
-def test_the_dwell_estimate_is_unbiased_and_its_std_is_right_over_seeded_trials():
+def _trials(truth, sigma, rho=0.0, seeds=300):
+    """(errors, stds) of the end estimate over seeded noisy copies of ``truth`` (AR(1) noise of lag-1 ``rho``)."""
+    errors, stds = [], []
+    for seed in range(seeds):
+        white = np.random.default_rng(seed).normal(size=truth.size)
+        for t in range(1, truth.size):
+            white[t] = rho * white[t - 1] + math.sqrt(1.0 - rho * rho) * white[t]
+        estimate = final_dwell(truth + sigma * white, np.ones(truth.size, bool), sigma)
+        errors.append(estimate.value - truth[-1])
+        stds.append(estimate.std)
+    return np.array(errors), np.array(stds)
+
+
+@pytest.mark.parametrize("frames, rest", [(500, 0), (400, 100), (200, 50), (250, 25)])
+def test_the_dwell_estimate_is_unbiased_and_its_std_is_right_over_seeded_trials(frames, rest):
     """A mean over the frames that agree with the last one is pulled towards it and back along the
-    deceleration (the first version's bias: 0.8 of its std); the quadratic over a window its lack of fit
-    chooses is not, and its std covers the spread seen."""
+    deceleration (the first version's bias: 0.8 of its std); a polynomial over a window its lack of fit
+    chooses is not, and its std covers the spread seen. Measured (300 seeds): bias 0.00-0.12 of the spread,
+    spread 0.70-1.07 of the stated std; a rest of 50 frames at 0.17 of one frame's sigma (a constant over
+    48 frames; the quadratic alone gave 0.67)."""
     sigma = 2e-4
-    for rest in (0, 100):
-        truth = _approach(rest=rest)
-        errors, stds = [], []
-        for seed in range(400):
-            noisy = truth + np.random.default_rng(seed).normal(0.0, sigma, truth.size)
-            estimate = final_dwell(noisy, np.ones(truth.size, bool), sigma)
-            errors.append(estimate.value - 1.2)
-            stds.append(estimate.std)
-        errors = np.array(errors)
-        assert abs(errors.mean()) < 0.3 * errors.std()              # measured: 0.02-0.24 of the std, either sign
-        assert 0.7 < errors.std() / math.sqrt(np.mean(np.square(stds))) < 1.05   # the std covers the spread
-        assert errors.std() < (0.6 if rest else 0.8) * sigma                     # better than one frame
+    errors, stds = _trials(_approach(frames, rest=rest), sigma)
+    assert abs(errors.mean()) < 0.3 * errors.std()
+    assert 0.6 < errors.std() / math.sqrt(np.mean(np.square(stds))) < 1.15   # the std covers the spread
+    assert errors.std() < (0.3 if rest >= 50 else 0.8) * sigma                # better than one frame, much at rest
+    assert np.abs(errors / stds).max() < 4.0
+
+
+def test_a_rest_is_averaged_by_a_constant_and_a_deceleration_by_a_quadratic():
+    sigma = 2e-4
+    at_rest = final_dwell(_approach(200, rest=50) + np.random.default_rng(3).normal(0, sigma, 250), np.ones(250, bool),
+                          sigma)
+    assert at_rest.frames == 48 and at_rest.std < 0.25 * sigma     # about 1.4 sigma / sqrt(48): a constant's
+    # a deceleration to the last frame: no constant over 12 frames or more explains it, whatever the noise
+    coming = [final_dwell(_approach(500) + np.random.default_rng(s).normal(0, sigma, 500), np.ones(500, bool), sigma)
+              for s in range(20)]
+    assert min(c.std for c in coming) > 0.4 * sigma
+
+
+def test_serial_correlation_recovers_the_noise_lag_one_coefficient_through_the_fit():
+    """The residuals of a quadratic over 48 frames understate an AR(1) noise's correlation; the moment match
+    through the fit's projection recovers it (mean over seeds), and white noise gives about 0."""
+    from calibrate.arm.ends import _design, serial_correlation
+
+    design = _design(np.arange(-47.0, 1.0), 2)
+    projection = np.eye(48) - design @ np.linalg.pinv(design)
+    for rho in (0.0, 0.6, 0.9):
+        found, naive = [], []
+        for seed in range(200):
+            noise = np.random.default_rng(seed).normal(size=48)
+            for t in range(1, 48):
+                noise[t] = rho * noise[t - 1] + math.sqrt(1.0 - rho * rho) * noise[t]
+            residual = projection @ noise
+            found.append(serial_correlation(residual, design))
+            naive.append(residual[1:] @ residual[:-1] / (residual @ residual))
+        assert abs(np.mean(found) - rho) < (0.07 if rho else 0.1), (rho, np.mean(found))
+        if rho >= 0.6:
+            assert np.mean(naive) < rho - 0.15          # what the correction is for
+    assert serial_correlation(np.zeros(3), design[:3]) == 0.0       # too few frames to tell: white
+
+
+def test_the_end_std_stays_honest_under_strongly_correlated_noise(monkeypatch):
+    """AR(1) noise of lag-1 0.97 (a capture system's smoothing filter): the end check's |error| / std reached 5.6
+    in a review. With the std widened for the correlation its residuals show, the spread stays within 1.25 of
+    the stated std (measured 1.09-1.13) and no |error| / std reaches 6; without the factor, 1.75-2.07."""
+    import calibrate.arm.ends as ends
+
+    sigma = 2e-4
+    for truth in (_approach(200, rest=50), _approach(500)):
+        errors, stds = _trials(truth, sigma, rho=0.97)
+        assert errors.std() / math.sqrt(np.mean(np.square(stds))) < 1.25
+        assert np.abs(errors / stds).max() < 6.0 and np.mean(np.abs(errors / stds) > 4.0) < 0.02
+    monkeypatch.setattr(ends, "serial_correlation", lambda residual, design: 0.0)   # the check can fail
+    errors, stds = _trials(_approach(200, rest=50), sigma, rho=0.97)
+    assert errors.std() / math.sqrt(np.mean(np.square(stds))) > 1.4
 
 
 def test_the_end_reasons_at_both_sides_of_their_limits():
