@@ -1,15 +1,16 @@
 """No silent wrong answer (issue 27): faults a cell really makes, and whether the verdict says so.
 
-Per robot (ur5, ur10, panda, kuka_kr6_r900, abb_irb120, stanford_arm) and seed (1, 2, 3), a clean
-simulated session (``simulate_arm``, 300 frames per sweep, the simulator's default 0.5 mm noise and
-placement errors, the model's home) is written, loaded and calibrated with the default method
+Per robot (ur5, ur10, panda, kuka_kr6_r900, abb_irb120, stanford_arm), seed (1, 2, 3) and dwell (0 and
+0.5 s: ``DWELLS``, the arm at rest for 50 of the 300 frames at both ends of each sweep, as an operator
+pauses, or the cosine profile alone), a clean simulated session (``simulate_arm``, 300 frames per sweep,
+the simulator's default 0.5 mm noise and placement errors, the model's home) is written, loaded and calibrated with the default method
 (``fused``) and with ``thesis``; then each fault below is applied to a copy (``dataclasses.replace``,
 nothing mutated) and calibrated again. A result is scored by its tool-point RMS over 500 random
 configurations against the simulator's truth (as ``bench/compliance.py``'s ``_tcp``; in the capture
 frame, so a scale error also moves the base) and by ``calibration.verdict.status`` (``ok``,
 ``suspect``, ``failed``), or ``refused`` when ``calibrate_arm`` raises a
 ``calibrate.errors.CalibrationError``. A case is SILENT when its status is ``ok`` and its error
-exceeds both 1.5 times the clean session's (same robot, seed, method and setup: plain, readings,
+exceeds both 1.5 times the clean session's (same robot, seed, method, dwell and setup: plain, readings,
 end-effector only, bar) and 0.2 mm. A false alarm is a clean session whose status is not ``ok``.
 
 Clean sessions (the false-alarm count): 8 robots (the six above, melfa_rv2a and xarm7), seeds 1-3,
@@ -47,9 +48,10 @@ A fault that does not apply to a robot (e.g. an angle offset of a prismatic join
 ``n/a`` with the reason. Each family prints a markdown table (errors RMS over the seeds that were
 not refused; ratio: the worst seed's faulty over clean error; verdicts ok/suspect/failed/refused
 over the seeds), then a summary: silent cases per family, method and robot, false alarms on
-clean sessions per setup and method, the end check of the typed joint for every silent home typo of
-the default method (error, std, frames of the final dwell), and the scale bar's factor against the
-truth. An exception that is not a ``CalibrationError`` is a row ``crashed`` (counted and printed,
+clean sessions per setup, method and dwell, the end check's precision on the clean sessions (std, frames
+of the final dwell, |error| / std per dwell and joint), the end check of the typed joint for every silent
+home typo of the default method (error, std, frames of the final dwell), and the scale bar's factor
+against the truth. An exception that is not a ``CalibrationError`` is a row ``crashed`` (counted and printed,
 never hidden). Worker processes: ``--jobs`` (default 2), each with one refinement thread.
 Measured on a 2-core machine with other work on it, 2026-12-25: the full run (168 jobs, 1512
 calibrations) 225 s (314-397 s when the other work was heavier), ``--quick`` 16 s (37-38 s); every
@@ -84,6 +86,8 @@ CLEAN_SEEDS = SEEDS
 QUICK_ROBOTS, QUICK_SEEDS = ("ur5", "stanford_arm"), (1,)
 METHODS = ("fused", "thesis")
 FRAMES = 300
+#: every session with and without an operator's rest at both ends of each sweep (s; 50 of the 300 frames each)
+DWELLS = (0.0, 0.5)
 TYPO_JOINTS = (1, 2, 4)                       #: 0-based
 TYPO_SIZES = (0.1, 0.3, 0.8, 3.0)             #: deg, or mm for a prismatic joint
 TCP_KNOCK = np.array([3e-3, 0.0, 0.0])        #: m, in the TCP's link frame
@@ -140,16 +144,6 @@ def home_typo(joint: int, size: float):
     return scenario
 
 
-def _sweep_q(sim, i: int) -> np.ndarray:
-    """The readings of the sweep of joint ``i`` (0-based), (frames, n), as the simulator made them."""
-    from calibrate.simulate.arm import smooth_profile
-
-    profile = smooth_profile(sim.options.frames)
-    q = np.tile(sim.home, (profile.size, 1))
-    q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * profile
-    return q
-
-
 def tcp_knock(sim, session):
     """The TCP marker moved by TCP_KNOCK from the middle of sweep TCP_KNOCK_SWEEP on (tests/arm/test_rounds.py's logic).
 
@@ -160,7 +154,7 @@ def tcp_knock(sim, session):
     captures = dict(sim.captures)
     points = {label: sim.marker_points[label] + TCP_KNOCK}
     for i in range(TCP_KNOCK_SWEEP, sim.nominal.n_joints):
-        q = _sweep_q(sim, i)
+        q = sim.sweep_readings(i)
         moved = sim.true_marker_positions(q, points)[label] - sim.true_marker_positions(q)[label]
         name = sim.sweep_file(i)
         m = list(captures[name].labels).index(label)
@@ -303,8 +297,11 @@ def _calibrate(sim, session, method: str) -> dict:
                 "seconds": time.perf_counter() - start}
     seconds = time.perf_counter() - start
     bar = calibration.scale_bar
-    # each sweep's end check (sweeps without per-frame readings): joint (1-based), end error, its std (rad or m), frames
-    ends = [[r.joint, r.end_error, r.end_std, r.end_frames] for r in calibration.residuals if r.end_error is not None]
+    # each sweep's end check (sweeps without per-frame readings): joint (1-based), end error, its std (rad or m), frames,
+    # the joint's kind
+    kinds = [j.kind for j in calibration.session.model.joints]
+    ends = [[r.joint, r.end_error, r.end_std, r.end_frames, kinds[r.joint - 1]] for r in calibration.residuals
+            if r.end_error is not None]
     return {"status": calibration.verdict.status, "tcp_mm": _tcp(sim, calibration) * 1e3,
             "reasons": list(calibration.verdict.reasons), "warnings": list(calibration.warnings), "seconds": seconds,
             "scale_factor": None if bar is None else [bar.factor, bar.factor_std], "ends": ends}
@@ -321,20 +318,23 @@ def _setup(family: str) -> str:
 
 
 def run_job(job) -> list[dict]:
-    """Every scenario of one family on one simulated session, both methods (the clean family: each setup)."""
-    robot, seed, family = job
+    """Every scenario of one family on one simulated session, both methods (the clean family: each setup).
+
+    ``job`` is (robot, seed, family) or (robot, seed, family, dwell s); the dwell defaults to 0."""
+    robot, seed, family, *rest = job
+    dwell = float(rest[0]) if rest else 0.0
     if family == "clean":
-        return [row for setup, changes in SETUPS.items() for row in _run(robot, seed, family, setup, changes)]
-    return _run(robot, seed, family, _setup(family), SETUPS.get(_setup(family), {}))
+        return [row for setup, changes in SETUPS.items() for row in _run(robot, seed, family, setup, changes, dwell)]
+    return _run(robot, seed, family, _setup(family), SETUPS.get(_setup(family), {}), dwell)
 
 
-def _run(robot: str, seed: int, family: str, setup: str, changes: dict) -> list[dict]:
+def _run(robot: str, seed: int, family: str, setup: str, changes: dict, dwell: float = 0.0) -> list[dict]:
     from calibrate.io.session import load_arm_session
     from calibrate.kinematics.chain import load_model
     from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, write_arm_session
 
     nominal = load_model(robot)
-    options = ArmSimulationOptions(frames=FRAMES, **changes)
+    options = ArmSimulationOptions(frames=FRAMES, dwell=dwell, **changes)
     sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, seed=seed, options=options)
     kinds = tuple(j.kind for j in nominal.joints)
     named = scenarios(family, kinds)
@@ -347,7 +347,7 @@ def _run(robot: str, seed: int, family: str, setup: str, changes: dict) -> list[
             toml.write_text(toml.read_text() + BAR_TOML)
         session = load_arm_session(folder)
         for name, scenario in named:
-            base = {"robot": robot, "seed": seed, "family": family, "scenario": name, "setup": setup,
+            base = {"robot": robot, "seed": seed, "family": family, "scenario": name, "setup": setup, "dwell": dwell,
                     "readings": options.readings, "clean": name in CLEAN_NAMES}
             try:
                 sim2, session2 = (sim, session) if scenario is None else scenario(sim, session)
@@ -378,9 +378,10 @@ def _worker_init() -> None:
 
 def mark_silent(rows: list[dict]) -> None:
     """Each row's clean error (same robot, seed, method, setup) and whether it is silent, in place."""
-    clean = {(r["robot"], r["seed"], r["method"], r["setup"]): r["tcp_mm"] for r in rows if r["clean"]}
+    clean = {(r["robot"], r["seed"], r["method"], r["setup"], r.get("dwell", 0.0)): r["tcp_mm"]
+             for r in rows if r["clean"]}
     for r in rows:
-        c = clean.get((r["robot"], r["seed"], r["method"], r["setup"]))
+        c = clean.get((r["robot"], r["seed"], r["method"], r["setup"], r.get("dwell", 0.0)))
         r["clean_tcp_mm"] = c
         r["ratio"] = None if c is None or r["tcp_mm"] is None else r["tcp_mm"] / c
         r["silent"] = bool(r["status"] == "ok" and c is not None and r["tcp_mm"] is not None and not r["clean"]
@@ -397,22 +398,20 @@ def _mm(value):
 
 
 def grouped(rows: list[dict]) -> list[dict]:
-    """One line per family, robot, scenario and method, over the seeds."""
+    """One line per family, robot, scenario, method and dwell, over the seeds."""
     order = {f: i for i, f in enumerate(FAMILIES)}
-    keys = []
+    groups: dict = {}
     for r in rows:
-        key = (r["family"], r["robot"], r["scenario"], r["method"])
-        if key not in keys:
-            keys.append(key)
-    keys.sort(key=lambda k: (order[k[0]], CLEAN_ROBOTS.index(k[1]), METHODS.index(k[3])))
+        groups.setdefault((r["family"], r["robot"], r["scenario"], r["method"], r.get("dwell", 0.0)), []).append(r)
+    keys = sorted(groups, key=lambda k: (order[k[0]], CLEAN_ROBOTS.index(k[1]), k[4], METHODS.index(k[3])))
     out = []
-    for family, robot, scenario, method in keys:
-        group = [r for r in rows
-                 if (r["family"], r["robot"], r["scenario"], r["method"]) == (family, robot, scenario, method)]
+    for family, robot, scenario, method, dwell in keys:
+        group = groups[(family, robot, scenario, method, dwell)]
         counts = {s: sum(r["status"] == s for r in group)
                   for s in ("ok", "suspect", "failed", "refused", "crashed", "n/a")}
         ratios = [r["ratio"] for r in group if r["ratio"] is not None]
-        out.append({"family": family, "robot": robot, "scenario": scenario, "method": method, "seeds": len(group),
+        out.append({"family": family, "robot": robot, "scenario": scenario, "method": method, "dwell": dwell,
+                    "seeds": len(group),
                     "clean_tcp_mm": _rms([r["clean_tcp_mm"] for r in group]),
                     "tcp_mm": _rms([r["tcp_mm"] for r in group]), "worst_ratio": max(ratios) if ratios else None,
                     "counts": counts, "silent": sum(r["silent"] for r in group),
@@ -421,7 +420,7 @@ def grouped(rows: list[dict]) -> list[dict]:
 
 
 def print_tables(lines: list[dict]) -> None:
-    header = ("robot", "scenario", "method", "clean TCP mm", "faulty TCP mm", "ratio (worst seed)",
+    header = ("robot", "scenario", "method", "dwell s", "clean TCP mm", "faulty TCP mm", "ratio (worst seed)",
               "ok/suspect/failed/refused", "silent")
     for family in FAMILIES:
         mine = [t for t in lines if t["family"] == family]
@@ -434,14 +433,42 @@ def print_tables(lines: list[dict]) -> None:
             c = t["counts"]
             if c["n/a"] == t["seeds"]:
                 why = "; ".join(t["why_na"])
-                print(f"| {t['robot']} | {t['scenario']} | {t['method']} | n/a | n/a | n/a | n/a: {why} | - |")
+                print(f"| {t['robot']} | {t['scenario']} | {t['method']} | {t['dwell']:g} | n/a | n/a | n/a | n/a: {why} | - |")
                 continue
             verdicts = f"{c['ok']}/{c['suspect']}/{c['failed']}/{c['refused']}"
             if c["crashed"]:
                 verdicts += f" ({c['crashed']} crashed)"
             ratio = "-" if t["worst_ratio"] is None else f"{t['worst_ratio']:.2f}"
-            print(f"| {t['robot']} | {t['scenario']} | {t['method']} | {_mm(t['clean_tcp_mm'])} | {_mm(t['tcp_mm'])} | "
+            print(f"| {t['robot']} | {t['scenario']} | {t['method']} | {t['dwell']:g} | {_mm(t['clean_tcp_mm'])} | "
+                  f"{_mm(t['tcp_mm'])} | "
                   f"{ratio} | {verdicts} | {t['silent']} |")
+
+
+def print_end_precision(rows: list[dict], dwells) -> None:
+    """The end check on the clean sessions without readings (fused): per dwell and joint, its std (deg, or mm for a
+    prismatic joint), the frames of its final dwell, and |error| / std (RMS and largest): its precision and its
+    margin to the 5-sigma limit."""
+    print("\nend check on clean sessions without readings (fused): std, frames averaged, |error| / std")
+    for dwell in dwells:
+        clean = [r for r in rows if r["clean"] and r["method"] == "fused" and r.get("dwell", 0.0) == dwell
+                 and r["setup"] in ("plain", "end-effector only", "bar") and r.get("ends")]
+        joints = sorted({e[0] for r in clean for e in r["ends"]})
+        for joint in joints:
+            found = [(r, e) for r in clean for e in r["ends"] if e[0] == joint and e[2]]
+            if not found:
+                continue
+            z = np.array([abs(e[1]) / e[2] for _, e in found])
+            frames = [e[3] for _, e in found]
+            single = sum(f == 1 for f in frames)
+            texts = []
+            for kind, unit, scale in (("revolute", "deg", 180.0 / math.pi), ("prismatic", "mm", 1e3)):
+                stds = np.array([e[2] for _, e in found if e[4] == kind]) * scale
+                if stds.size:
+                    texts.append(f"std {stds.min():.4f}-{stds.max():.4f} {unit} (median {np.median(stds):.4f})")
+            std_text = ", ".join(texts)
+            print(f"- dwell {dwell:g} s, joint {joint}: {len(found)} sweeps, {std_text}; frames median "
+                  f"{np.median(frames):.0f}, single-frame {single}; |error|/std RMS {np.sqrt(np.mean(z ** 2)):.2f}, "
+                  f"max {z.max():.2f}")
 
 
 def print_summary(rows: list[dict], robots) -> None:
@@ -449,38 +476,45 @@ def print_summary(rows: list[dict], robots) -> None:
     print(f"\n### summary\n\n{len(faulty)} faulty cases (scenario x seed x method), "
           f"{sum(r['silent'] for r in faulty)} silent; "
           f"{sum(r['status'] == 'n/a' for r in rows)} n/a; {sum(r['status'] == 'crashed' for r in rows)} crashed\n")
-    header = ("family", "method", *robots, "all")
+    dwells = sorted({r.get("dwell", 0.0) for r in rows})
+    header = ("family", "method", "dwell s", *robots, "all")
     print("| silent / cases | " + " | ".join(header[1:]) + " |")
     print("|" + "---|" * len(header))
     for family in FAMILIES[1:]:
         for method in METHODS:
-            mine = [r for r in faulty if r["family"] == family and r["method"] == method]
-            if not mine:
-                continue
-            cells = []
-            for robot in (*robots, None):
-                sub = [r for r in mine if robot is None or r["robot"] == robot]
-                cells.append(f"{sum(r['silent'] for r in sub)}/{len(sub)}" if sub else "-")
-            print(f"| {family} | {method} | " + " | ".join(cells) + " |")
+            for dwell in dwells:
+                mine = [r for r in faulty if r["family"] == family and r["method"] == method
+                        and r.get("dwell", 0.0) == dwell]
+                if not mine:
+                    continue
+                cells = []
+                for robot in (*robots, None):
+                    sub = [r for r in mine if robot is None or r["robot"] == robot]
+                    cells.append(f"{sum(r['silent'] for r in sub)}/{len(sub)}" if sub else "-")
+                print(f"| {family} | {method} | {dwell:g} | " + " | ".join(cells) + " |")
     print("\nfalse alarms (clean sessions not ok; refused counted apart):")
-    for setup in (*SETUPS, "bar"):
-        for method in METHODS:
-            clean = [r for r in rows if r["clean"] and r["setup"] == setup and r["method"] == method]
-            if not clean:
-                continue
-            alarms = [r for r in clean if r["status"] not in ("ok", "refused")]
-            refused = [r for r in clean if r["status"] == "refused"]
-            sessions = len({(r["robot"], r["seed"]) for r in clean})
-            robots_seen = len({r["robot"] for r in clean})
-            print(f"- {setup}, {method}: {len(alarms)} of {len(clean)} ({robots_seen} robots, {sessions} sessions)"
-                  + (f", {len(refused)} refused" if refused else "")
-                  + "".join(f"\n  - {r['robot']} seed {r['seed']}: {r['status']}: {'; '.join(r['reasons'])[:200]}"
-                            for r in alarms + refused))
-    for method in METHODS:
-        clean = [r for r in rows if r["clean"] and r["method"] == method]
+    for setup, method, dwell in [(setup, method, dwell) for setup in (*SETUPS, "bar") for method in METHODS
+                                 for dwell in dwells]:
+        clean = [r for r in rows if r["clean"] and r["setup"] == setup and r["method"] == method
+                 and r.get("dwell", 0.0) == dwell]
+        if not clean:
+            continue
+        alarms = [r for r in clean if r["status"] not in ("ok", "refused")]
+        refused = [r for r in clean if r["status"] == "refused"]
+        sessions = len({(r["robot"], r["seed"]) for r in clean})
+        robots_seen = len({r["robot"] for r in clean})
+        print(f"- {setup}, {method}, dwell {dwell:g} s: {len(alarms)} of {len(clean)} ({robots_seen} robots, "
+              f"{sessions} sessions)"
+              + (f", {len(refused)} refused" if refused else "")
+              + "".join(f"\n  - {r['robot']} seed {r['seed']}: {r['status']}: {'; '.join(r['reasons'])[:200]}"
+                        for r in alarms + refused))
+    for method, dwell in [(method, dwell) for method in METHODS for dwell in dwells]:
+        clean = [r for r in rows if r["clean"] and r["method"] == method and r.get("dwell", 0.0) == dwell]
         if clean:
-            print(f"- every clean session, {method}: {sum(r['status'] not in ('ok', 'refused') for r in clean)} of "
+            print(f"- every clean session, {method}, dwell {dwell:g} s: "
+                  f"{sum(r['status'] not in ('ok', 'refused') for r in clean)} of "
                   f"{len(clean)} not ok, {sum(r['status'] == 'refused' for r in clean)} refused")
+    print_end_precision(rows, dwells)
     typos = [r for r in rows if r["silent"] and r.get("typo_end") and r["method"] == "fused"]
     if typos:
         print("\nsilent home typos (fused): the typed joint's end check (error, std, sigmas, frames of its final "
@@ -489,12 +523,12 @@ def print_summary(rows: list[dict], robots) -> None:
             e = r["typo_end"]
             sigmas = "-" if not e["std"] else f"{abs(e['error']) / e['std']:.1f}"
             std = "-" if e["std"] is None else f"{e['std']:.3f}"
-            print(f"- {r['robot']} seed {r['seed']}: {r['scenario']}: TCP {r['tcp_mm']:.3f} mm "
+            print(f"- {r['robot']} seed {r['seed']}, dwell {r.get('dwell', 0.0):g} s: {r['scenario']}: TCP {r['tcp_mm']:.3f} mm "
                   f"(clean {r['clean_tcp_mm']:.3f}); end {e['error']:+.3f} +- {std} {e['unit']} ({sigmas} sigma), "
                   f"{e['frames']} frame(s)")
     barred = [r for r in rows if r["setup"] == "bar" and r.get("scale_factor")]
     if barred:
-        plain = {(r["robot"], r["seed"], r["method"]): r["tcp_mm"] for r in rows
+        plain = {(r["robot"], r["seed"], r["method"], r.get("dwell", 0.0)): r["tcp_mm"] for r in rows
                  if r["clean"] and r["setup"] == "plain"}
         print("\nscale bar: the factor found against the truth 1 / (1 + s), in its sigmas; the clean session with the "
               "bar against the one without (same robot, seed, method):")
@@ -506,9 +540,9 @@ def print_summary(rows: list[dict], robots) -> None:
             print(f"- {name}: (factor - truth) / sigma {min(z):+.2f} to {max(z):+.2f}, sigma {min(sd):.2e} to "
                   f"{max(sd):.2e} ({len(mine)} calibrations)")
         for method in METHODS:
-            ratios = [r["tcp_mm"] / plain[(r["robot"], r["seed"], method)] for r in barred
-                      if r["clean"] and r["method"] == method and plain.get((r["robot"], r["seed"], method))
-                      and r["tcp_mm"] is not None]
+            ratios = [r["tcp_mm"] / plain[(r["robot"], r["seed"], method, r.get("dwell", 0.0))] for r in barred
+                      if r["clean"] and r["method"] == method
+                      and plain.get((r["robot"], r["seed"], method, r.get("dwell", 0.0))) and r["tcp_mm"] is not None]
             if ratios:
                 print(f"- clean (bar) / clean TCP, {method}: {min(ratios):.2f} to {max(ratios):.2f}")
     crashed = [r for r in rows if r["status"] == "crashed"]
@@ -527,26 +561,28 @@ def main(argv=None) -> int:
     robots, seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (ROBOTS, SEEDS)
     clean_robots, clean_seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (CLEAN_ROBOTS, CLEAN_SEEDS)
     # the long families first, so the two workers finish together
-    jobs = [(robot, seed, family) for family in ("readings", "home typo", "off home", "drift", "link knock", "scale",
-                                                 "scale bar", "tcp knock") for robot in robots for seed in seeds]
-    jobs += [(robot, seed, "clean") for robot in clean_robots for seed in clean_seeds]
+    jobs = [(robot, seed, family, dwell) for family in ("readings", "home typo", "off home", "drift", "link knock",
+                                                        "scale", "scale bar", "tcp knock")
+            for dwell in DWELLS for robot in robots for seed in seeds]
+    jobs += [(robot, seed, "clean", dwell) for dwell in DWELLS for robot in clean_robots for seed in clean_seeds]
     start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs, initializer=_worker_init) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for done, future in enumerate(as_completed(futures), 1):
             rows += future.result()
-            robot, seed, family = futures[future]
-            print(f"[{done}/{len(jobs)} {time.perf_counter() - start:6.0f} s] {robot} seed {seed}: {family}",
+            robot, seed, family, dwell = futures[future]
+            print(f"[{done}/{len(jobs)} {time.perf_counter() - start:6.0f} s] {robot} seed {seed}: {family}, dwell {dwell:g} s",
                   file=sys.stderr, flush=True)
     mark_silent(rows)
-    rows.sort(key=lambda r: (FAMILIES.index(r["family"]), CLEAN_ROBOTS.index(r["robot"]), r["scenario"], r["seed"],
-                             METHODS.index(r["method"])))
+    rows.sort(key=lambda r: (FAMILIES.index(r["family"]), CLEAN_ROBOTS.index(r["robot"]), r["scenario"], r["dwell"],
+                             r["seed"], METHODS.index(r["method"])))
     lines = grouped(rows)
     elapsed = time.perf_counter() - start
     print(f"robots {', '.join(robots)}; seeds {', '.join(map(str, seeds))}; clean sessions: robots "
           f"{', '.join(clean_robots)}, seeds {', '.join(map(str, clean_seeds))}, setups {', '.join(SETUPS)}; "
-          f"{FRAMES} frames per sweep; {args.jobs} workers; {elapsed:.0f} s")
+          f"{FRAMES} frames per sweep, each with a dwell of {' and '.join(f'{d:g}' for d in DWELLS)} s at both ends; "
+          f"{args.jobs} workers; {elapsed:.0f} s")
     print_tables(lines)
     print_summary(rows, robots)
     if args.json:
