@@ -8,7 +8,10 @@ well as the true one, and nothing in the residuals shows it (0.5 % is 5 mm at a 
   standard deviation) seen in the session's captures or a capture of its own. Their distance is
   measured per capture (median-screened, the mean over frames), the captures pooled, and every
   capture is scaled by declared / measured before the calibration: the result is in the bar's
-  scale, with the factor and its standard deviation reported. Captures whose bar lengths disagree
+  scale, with the factor and its standard deviation reported. That standard deviation moves every
+  length of the result together (the lengths, the base's translation, the markers' and the tool's
+  positions, a prismatic joint's offsets; never an angle): :func:`with_scale_covariance` adds it to
+  the refinement's covariance, so the parameters' and the tool point's stds include it. Captures whose bar lengths disagree
   with one another beyond their sigmas (and by more than ``SCALE_SPREAD`` of the length) cannot
   share one factor: the calibration fails with the lengths.
 - Without a bar, :func:`common_scale` reports the identified lengths' common scale to the nominal's
@@ -33,7 +36,7 @@ SCALE_SPREAD = 5e-4
 MIN_FRAMES = 10
 #: a bar whose length varies from frame to frame by more than this (std, m) or this share of it is not rigid
 RIGID_SPREAD, RIGID_SHARE = 1e-3, 2e-3
-#: a scale known to worse than this (relative std) is said: it is not propagated into the parameters' stds
+#: a scale known to worse than this (relative std) is said: the parameters' stds, which carry it, are dominated by it
 LOOSE_FACTOR = 2e-4
 
 
@@ -75,8 +78,8 @@ class ScaleReading:
                           "of markers on two links, or of another marker?)")
         if self.factor_std > LOOSE_FACTOR:
             warnings.append(f"the scale bar fixes the scale only to ±{self.factor_std:.1e} (±{self.factor_std * 1e3:.2f} mm "
-                            "at a metre), more than the residuals allow: its standard deviation is not in the parameters' "
-                            "(a longer or better-known bar, or more frames of it)")
+                            "at a metre), more than the residuals allow: it dominates the lengths' and the tool point's "
+                            "standard deviations (a longer or better-known bar, or more frames of it)")
         if not self.consistent:
             shown = ", ".join(f"{name} {value * 1e3:.3f} ± {std * 1e3:.3f} mm" for name, value, std, _ in self.captures)
             failed.append(f"the scale bar {self.markers[0]}-{self.markers[1]} measured different lengths in the captures "
@@ -184,3 +187,81 @@ def common_scale(rows, nominal_rows, status, *, shortest: float = 0.05) -> dict 
     if not (math.isfinite(scale) and math.isfinite(std)):
         return None
     return {"to_nominal": scale, "std": std, "lengths": len(pairs), "shortest_m": shortest}
+
+
+def length_direction(refinement, links: dict | None = None) -> np.ndarray:
+    """How the refinement's parameters (the columns of its covariance) move when the capture scale grows by a
+    share ``e``: ``e`` times this vector (G,). Lengths scale (the base's translation, the free ``a`` and ``d``,
+    a prismatic joint's per-group offsets, the marker shifts and positions, m), angles do not (0).
+
+    A length the gauge holds (``d1``, frame 0's offset along axis 1) cannot scale: the base moves along axis 1
+    by ``e d1`` instead, and the markers of link 1 (``links``: label -> link 1..n), which turn about axis 1
+    before ``d1``, back by as much. (The last row's lengths, also held, come after every marker's link frame.)"""
+    from ..kinematics.chain import PRISMATIC
+
+    base = np.asarray(refinement.base, dtype=float)
+    held = 0.0 if (0, "d") in refinement.free else float(refinement.rows[0].d)
+    blocks = [np.zeros(3), base[:3, 3] + held * base[:3, 2]]
+    blocks.append(np.array([getattr(refinement.rows[j], key) if key in ("a", "d") else 0.0
+                            for j, key in refinement.free]))
+    blocks.append(np.array([refinement.offsets[key][0] if refinement.rows[key[1]].kind == PRISMATIC else 0.0
+                            for key in refinement.extras.offsets]))
+    blocks += [np.asarray(refinement.shifts[key][0], dtype=float) for key in _shift_keys(refinement)]
+    blocks += [np.asarray(refinement.local[label], dtype=float) - (held * np.array([0.0, 0.0, 1.0])
+                                                                   if (links or {}).get(label) == 1 else 0.0)
+               for label in refinement.labels]
+    return np.concatenate([np.ravel(b) for b in blocks])
+
+
+def _shift_keys(refinement) -> list:
+    """The keys of ``refinement.shifts`` in the order of its covariance's columns ((label, first group) pairs)."""
+    return [(refinement.labels[m], first) for m, first in refinement.extras.shifts]
+
+
+def with_scale_covariance(refinement, reading: "ScaleReading | None", links: dict | None = None):
+    """The refinement with the scale bar's standard deviation in its covariance and its stds (unchanged without a
+    bar or a covariance).
+
+    The captures were scaled by the bar's factor ``f`` (std ``s_f``): a factor off by ``e f`` scales every length
+    of the result by ``1 + e``, all together. So the covariance gains ``(s_f / f)^2 g g^T``, ``g`` the
+    parameters' lengths (:func:`length_direction`, ``links`` the markers' links); the rows', offsets' and
+    shifts' stds are read again from its diagonal. A 58 mm bar (factor std 3e-4) left a UR5's a2 seven of its stated stds off before."""
+    if reading is None or refinement is None or refinement.covariance is None:
+        return refinement
+    share = reading.factor_std / reading.factor
+    direction = length_direction(refinement, links)
+    if direction.size != refinement.covariance.shape[0]:
+        raise ValueError(f"the refinement's covariance has {refinement.covariance.shape[0]} columns, its parameters "
+                         f"{direction.size}")
+    covariance = refinement.covariance + share ** 2 * np.outer(direction, direction)   # NaN (undetermined) stays NaN
+    spread = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    spread = np.where(np.isfinite(np.diag(covariance)), spread, np.nan)
+    k_rows = 6 + len(refinement.free)
+    std = [dict(row) for row in refinement.std]
+    for (j, key), value in zip(refinement.free, spread[6:k_rows]):
+        std[j][key] = float(value) if np.isfinite(value) else None
+    extras = spread[k_rows:k_rows + refinement.extras.size]
+    count = len(refinement.extras.offsets)
+    offsets = {key: (refinement.offsets[key][0], float(extras[i])) for i, key in enumerate(refinement.extras.offsets)}
+    shifts = {key: (refinement.shifts[key][0], extras[count + 3 * i:count + 3 * i + 3].copy())
+              for i, key in enumerate(_shift_keys(refinement))}
+    return replace(refinement, covariance=covariance, std=std, offsets=offsets, shifts=shifts)
+
+
+def with_scale_std(std: list, rows, reading: "ScaleReading | None") -> list:
+    """Closed-form standard deviations (per row, key -> std or None) with the bar's share of every ``a`` and ``d``
+    (its relative std times the length) in quadrature; unchanged without a bar."""
+    if reading is None:
+        return std
+    share = reading.factor_std / reading.factor
+    out = []
+    for row, entry in zip(rows, std):
+        if entry is None:
+            out.append(entry)
+            continue
+        entry = dict(entry)
+        for key in ("a", "d"):
+            if entry.get(key) is not None:
+                entry[key] = math.hypot(entry[key], share * getattr(row, key))
+        out.append(entry)
+    return out

@@ -9,6 +9,7 @@ markers 500 mm apart with the same noise.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -30,14 +31,15 @@ from cli import main
 BAR = '\n[scale_bar]\nmarkers = ["BAR1", "BAR2"]\nlength_mm = 500.0\nstd_mm = 0.01\n'
 
 
-def with_bar(sim, scale, per_capture=None, noise=0.5e-3):
-    """The captures as a capture system off in ``scale`` records them, a 500 mm bar lying in each."""
+def with_bar(sim, scale, per_capture=None, noise=0.5e-3, length=0.5):
+    """The captures as a capture system off in ``scale`` records them, a bar of ``length`` (m) lying in each."""
     rng = np.random.default_rng(7)
     a = np.array([0.6, -0.4, 0.0])
     captures = {}
     for name, capture in sorted(sim.captures.items()):
         factor = (per_capture or {}).get(name, scale)
-        bar = np.stack([np.tile(a, (capture.n_frames, 1)), np.tile(a + [0.5, 0.0, 0.0], (capture.n_frames, 1))], axis=1)
+        bar = np.stack([np.tile(a, (capture.n_frames, 1)), np.tile(a + [length, 0.0, 0.0], (capture.n_frames, 1))],
+                       axis=1)
         positions = np.concatenate([capture.positions, bar + rng.normal(0.0, noise, bar.shape)], axis=1)
         captures[name] = replace(capture, labels=capture.labels + ("BAR1", "BAR2"), positions=positions * factor)
     return replace(sim, captures=captures)
@@ -163,3 +165,78 @@ def test_a_loosely_known_bar_is_said(sessions, tmp_path):
     assert any("fixes the scale only to" in w for w in calibration.warnings)
     tight = calibrate_arm(sessions[2], captures=with_bar(sim, 1.0).captures)
     assert not any("fixes the scale only to" in w for w in tight.warnings)
+
+
+def test_the_bars_std_is_in_the_lengths_and_the_tool_points_stds(sessions, tmp_path):
+    """Review: a 58 mm bar left a2 seven of its stated stds off (the bar's sigma was in no parameter's). Here a
+    58 mm bar declared 58.1 ± 0.05 mm (its length off by two of its stated sigmas, 0.17 %): every length comes out
+    0.17 % long, and the stds say so; the angles' stay those of the session without the bar."""
+    from calibrate.simulate.arm import true_dh_table
+
+    sim, plain, _ = sessions
+    folder = tmp_path / "short"
+    short = with_bar(sim, 1.0, length=0.058)
+    write_arm_session(short, folder)
+    entry = BAR.replace("length_mm = 500.0", "length_mm = 58.1").replace("std_mm = 0.01", "std_mm = 0.05")
+    (folder / "session.toml").write_text((folder / "session.toml").read_text() + entry)
+    barred = calibrate_arm(load_arm_session(folder), captures=short.captures)
+    unbarred = calibrate_arm(plain, captures=sim.captures)
+    share = barred.scale_bar.factor_std / barred.scale_bar.factor
+    assert 8e-4 < share < 1.1e-3                                       # the declared 8.6e-4 and the reading's
+    truth = true_dh_table(sim).rows
+    a2, std = barred.rows[1].a, barred.std[1]["a"]
+    assert std > 10 * unbarred.std[1]["a"] and std == pytest.approx(math.hypot(unbarred.std[1]["a"], share * a2),
+                                                                    rel=0.05)
+    assert 1.0 < abs(a2 - truth[1].a) / std < 3.0                     # off by the bar's two sigmas, and said
+    assert barred.std[1]["alpha"] == pytest.approx(unbarred.std[1]["alpha"], rel=0.05)    # an angle does not scale
+    q = sim.true_chain.random_configurations(30, np.random.default_rng(4))
+    error = barred.tool_positions(q) - (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
+    covariance = barred.tool_covariance(q)
+    distance = np.sqrt(np.einsum("mi,mij,mj->m", error, np.linalg.inv(covariance), error))
+    assert np.linalg.norm(error, axis=1).min() > 1e-3 and distance.max() < 3.5     # mm off, within its stated std
+    assert np.linalg.norm(barred.tool_std) > 2 * np.linalg.norm(unbarred.tool_std)    # the tool point on its link
+
+
+def test_the_bar_screens_glitches_by_their_median_deviation():
+    """A reflection taken for BAR2 in 15 of 300 frames (30 mm off) is left out of the bar's length: the length is
+    that of the 285 others, where their plain mean would be 1.5 mm long."""
+    from calibrate.arm.scale import bar_length
+
+    rng = np.random.default_rng(11)
+    a = np.tile([0.6, -0.4, 0.0], (300, 1)) + rng.normal(0.0, 0.5e-3, (300, 3))
+    b = np.tile([1.1, -0.4, 0.0], (300, 1)) + rng.normal(0.0, 0.5e-3, (300, 3))
+    b[100:115, 0] += 0.03
+    capture = Capture(labels=("A", "B"), positions=np.stack([a, b], axis=1), rate=100.0)
+    mean, std, frames, spread = bar_length(capture, ("A", "B"))
+    assert frames == 285 and abs(mean - 0.5) < 3 * std and spread < 1e-3
+    assert np.linalg.norm(a - b, axis=1).mean() - 0.5 > 20 * std       # what the screening removes
+
+
+def test_the_declared_std_of_the_bar_is_in_its_factors():
+    """A noise-free bar: the factor's std is the declared length's alone (0.05 mm on 500 mm: 1e-4); a noisy one
+    adds the reading's, in quadrature."""
+    frames = 200
+    ends = np.stack([np.zeros((frames, 3)), np.tile([0.5, 0.0, 0.0], (frames, 1))], axis=1)
+    exact = Capture(labels=("A", "B"), positions=ends, rate=100.0)
+    loose = measure_scale(ScaleBar(markers=("A", "B"), length=0.5, std=5e-5), {"c.c3d": exact})
+    assert loose.factor == pytest.approx(1.0, abs=1e-12) and loose.factor_std == pytest.approx(1e-4, rel=1e-6)
+    noisy = Capture(labels=("A", "B"), positions=ends + np.random.default_rng(2).normal(0.0, 5e-4, ends.shape),
+                    rate=100.0)
+    reading = measure_scale(ScaleBar(markers=("A", "B"), length=0.5, std=5e-5), {"c.c3d": noisy})
+    measured = reading.measured_std / reading.measured
+    assert 1e-5 < measured < 1e-4
+    assert reading.factor_std == pytest.approx(reading.factor * math.hypot(1e-4, measured), rel=1e-9)
+
+
+def test_closed_form_stds_take_the_bars_share_of_each_length():
+    from calibrate.arm.scale import with_scale_std
+
+    rows, _ = dh_chain_rows(load_model("ur5"), np.zeros(6))
+    std = [{"a": 1e-4, "alpha": 1e-3, "d": 2e-4, "theta": 1e-3, "beta": None} for _ in rows]
+    reading = replace(measure_scale(ScaleBar(markers=("A", "B"), length=0.5, std=5e-4),
+                                    {"c.c3d": Capture(labels=("A", "B"), positions=np.stack(
+                                        [np.zeros((20, 3)), np.tile([0.5, 0.0, 0.0], (20, 1))], axis=1), rate=100.0)}))
+    out = with_scale_std(std, rows, reading)
+    assert out[1]["a"] == pytest.approx(math.hypot(1e-4, 1e-3 * rows[1].a), rel=1e-9)
+    assert out[0]["d"] == pytest.approx(math.hypot(2e-4, 1e-3 * rows[0].d), rel=1e-9)
+    assert out[1]["alpha"] == 1e-3 and out[1]["beta"] is None and with_scale_std(std, rows, None) is std
