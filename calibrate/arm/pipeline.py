@@ -53,7 +53,7 @@ from .coupled import (coupled_joints, coupled_reach, coupling_contradictions, id
 from .model import tool_jacobian
 from .drift import sweep_drifts
 from .posed import load_pose_sets, pose_calibration, pose_effect
-from .scale import with_scale_bar
+from .scale import with_scale_bar, with_scale_covariance, with_scale_std
 from .sweeps import (
     assign_links,
     check_contradictions,
@@ -451,7 +451,8 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     rows, base = dh.rows, dh.base
     refines = options.method == "fused" and options.refine
     # the closed form's standard deviations, where no refinement will replace them
-    std = [None] * n if refines else _propagate(ordered, session, nominal_rows, options.thresholds, dh.rows)
+    std = [None] * n if refines else with_scale_std(_propagate(ordered, session, nominal_rows, options.thresholds,
+                                                                 dh.rows), dh.rows, scale_bar)
     refinement, compliance, cross = None, None, None
     base_std, tool_std = None, None
     if refines:
@@ -476,6 +477,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                                                                   session.payload)
             warnings += said
         cross = cross_validated(inputs, refinement, compliance, session.tcp_marker)
+        refinement = with_scale_covariance(refinement, scale_bar, links)   # the bar's std moves every length together
         rows, base, std = refinement.rows, refinement.base, refinement.std
         covariance = refinement.covariance
         if covariance is not None and np.isfinite(covariance[refinement.block("base"), refinement.block("base")]).all():
