@@ -269,11 +269,12 @@ MIN_MOTION_FRAMES = 10
 def dwell_frames(options: ArmSimulationOptions) -> int:
     """Frames of each of a sweep's two dwells: ``options.dwell`` seconds at ``options.rate``, rounded.
 
-    Raises ``ValueError`` (naming the option) when the dwells leave fewer than ``MIN_MOTION_FRAMES`` of motion."""
+    Raises ``ValueError`` (naming the option) when dwells leave fewer than ``MIN_MOTION_FRAMES`` of motion (without
+    a dwell any count of frames is the cosine profile's)."""
     if not (math.isfinite(options.dwell) and options.dwell >= 0.0):
         raise ValueError(f"dwell: expected a finite number of seconds >= 0, found {options.dwell!r}")
     count = int(round(options.dwell * options.rate))
-    if options.frames - 2 * count < MIN_MOTION_FRAMES:
+    if count and options.frames - 2 * count < MIN_MOTION_FRAMES:
         raise ValueError(f"dwell: {options.dwell:g} s is {count} frames at {options.rate:g} Hz at each end of a "
                          f"{options.frames}-frame sweep, leaving {options.frames - 2 * count} frames of motion; "
                          f"expected at least {MIN_MOTION_FRAMES} (a shorter dwell or more frames)")
