@@ -557,14 +557,20 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="ur5 and stanford_arm, seed 1")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--json", type=Path, default=None, help="also write every row (one per seed) as JSON")
+    parser.add_argument("--families", default=None,
+                        help="comma-separated families to run (default all), e.g. 'clean,home typo'")
     args = parser.parse_args(argv)
+    chosen = set(FAMILIES) if args.families is None else {f.strip() for f in args.families.split(",")}
+    if not chosen <= set(FAMILIES):
+        parser.error(f"--families: unknown {sorted(chosen - set(FAMILIES))}; expected some of {', '.join(FAMILIES)}")
     robots, seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (ROBOTS, SEEDS)
     clean_robots, clean_seeds = (QUICK_ROBOTS, QUICK_SEEDS) if args.quick else (CLEAN_ROBOTS, CLEAN_SEEDS)
     # the long families first, so the two workers finish together
     jobs = [(robot, seed, family, dwell) for family in ("readings", "home typo", "off home", "drift", "link knock",
                                                         "scale", "scale bar", "tcp knock")
-            for dwell in DWELLS for robot in robots for seed in seeds]
-    jobs += [(robot, seed, "clean", dwell) for dwell in DWELLS for robot in clean_robots for seed in clean_seeds]
+            for dwell in DWELLS for robot in robots for seed in seeds if family in chosen]
+    jobs += [(robot, seed, "clean", dwell) for dwell in DWELLS for robot in clean_robots for seed in clean_seeds
+             if "clean" in chosen]
     start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs, initializer=_worker_init) as pool:

@@ -67,6 +67,7 @@ class EndEstimate:
     value: float
     std: float | None        #: of ``value``; None when the single frame's is unknown
     frames: int              #: frames averaged
+    start_frames: int = 0    #: frames of the rest after the first frame that measured the reference's error (0: none)
 
 
 def end_sigma(fit) -> float | None:
@@ -142,22 +143,70 @@ def serial_correlation(residuals: np.ndarray, design: np.ndarray) -> float:
     return (low + high) / 2.0
 
 
+def _dwell(angles: np.ndarray, index: np.ndarray, at: int, sigma: float, cap: int) -> tuple[float, float, int, int]:
+    """The angle at frame ``at`` from the frames ``index`` (ascending, the nearest to ``at`` last) of ``angles``:
+    (value, std, frames, order) of the best polynomial over the nearest frames (see :func:`final_dwell`); frames 0
+    when none explains them."""
+    candidates, longest = [], 0          # (value, weights, frames, order) the lack of fit accepts
+    length = DWELL_MIN
+    while length <= min(cap, index.size):
+        taken = index[-length:]
+        times, values = (taken - at).astype(float), angles[taken]
+        explained = False
+        for order in ORDERS:
+            if order < 2 and length < REST_MIN:
+                continue
+            value, weights, chi2, trend = _polynomial_end(times, values, sigma, order)
+            dof = length - order - 1
+            if chi2 <= dof + DWELL_SIGMAS * math.sqrt(2.0 * dof) and trend <= TREND_CHI2:
+                candidates.append((value, weights, length, order))
+                explained = True
+        if explained:
+            longest = length
+        elif length >= REST_MIN:    # a shorter window's lack of fit, at 3 degrees of freedom, is too often chance
+            break
+        length *= 2
+    if not candidates:
+        return math.nan, math.inf, 0, -1
+    measured = index[-min(max(longest, RHO_MIN), index.size):]
+    design = _design((measured - at).astype(float), 2)
+    values = angles[measured]
+    residual = values - design @ np.linalg.lstsq(design, values, rcond=None)[0]
+    # residuals far below the noise (a noise-free test: the polynomial's own misfit, or rounding) are no noise to
+    # measure a correlation of; AR(1) noise up to a lag-1 of 0.99 leaves more over 12 frames or more
+    noisy = float(residual @ residual) > QUIET * sigma ** 2 * residual.size
+    rho = serial_correlation(residual, design) if noisy else 0.0
+    best = (math.nan, math.inf, 0, -1)
+    for value, weights, frames, order in candidates:
+        spread = SELECTION * sigma * math.sqrt(max(float(weights @ _ar1(rho, frames) @ weights), 0.0))
+        if spread < best[1]:
+            best = (value, spread, frames, order)
+    return best
+
+
 def final_dwell(angles: np.ndarray, informed: np.ndarray, sigma: float | None) -> EndEstimate | None:
-    """The angle at a sweep's last ``informed`` frame from its final dwell.
+    """The angle at a sweep's last ``informed`` frame from its final dwell, measured from its first one's rest.
 
     The dwell is a run of last frames (``DWELL_MIN`` doubling, within the last ``DWELL_SHARE`` of the sweep)
     over which a polynomial in time of order 0, 1 or 2 (``ORDERS``; orders below 2 over ``REST_MIN`` frames
     or more) explains the angles within the noise (chi-square within ``DWELL_SIGMAS`` of its degrees of
     freedom, and the next two powers of time removing no more than ``TREND_CHI2``): the robot at rest,
     drifting to rest, or coming to rest at a steady deceleration. The search ends at the first window of
-    ``REST_MIN`` frames or more that no order explains (over fewer, a lack of fit is too often chance). The polynomial at the last frame is the estimate, the candidate of the smallest standard
-    deviation is taken: the fit's under AR(1) noise of the lag-1 coefficient the dwell's residuals show
-    (:func:`serial_correlation` over the longest window explained, at least ``RHO_MIN`` frames, of the
-    quadratic; white noise: about 0), times ``SELECTION`` for the window and order the data chose. A window
-    chosen by each frame's value would keep the frames that happen to agree with the last one and pull the
-    estimate towards it; one chosen by the fit's lack of fit does not. With no such run, or where it is no
-    better, the last frame alone (its std ``sigma``, right under correlated noise too). None when no frame is
-    informed; the last frame without a standard deviation when ``sigma`` is unknown.
+    ``REST_MIN`` frames or more that no order explains (over fewer, a lack of fit is too often chance). The
+    polynomial at the last frame is the estimate, the candidate of the smallest standard deviation is taken:
+    the fit's under AR(1) noise of the lag-1 coefficient the dwell's residuals show (:func:`serial_correlation`
+    over the longest window explained, at least ``RHO_MIN`` frames, of the quadratic; white noise: about 0),
+    times ``SELECTION`` for the window and order the data chose. A window chosen by each frame's value would
+    keep the frames that happen to agree with the last one and pull the estimate towards it; one chosen by the
+    fit's lack of fit does not. With no such run, or where it is no better, the last frame alone (its std
+    ``sigma``, right under correlated noise too).
+
+    The first informed frame is the sweep's reference (pinned at the start reading, or the closed form's zero);
+    where the arm rested after it (a constant over ``REST_MIN`` frames or more explains the next frames), the rest's angle at the first frame less the reference's value is the reference's own error (the
+    model's offset of that joint, or the first frame's noise), common to both ends: it is taken off the end and
+    its std added (``start_frames`` says how many frames). A wrong ``start`` still shows in full: the free
+    angles of the rest follow the pinned one. None when no frame is informed; the last frame without a standard
+    deviation when ``sigma`` is unknown.
     """
     angles = np.asarray(angles, dtype=float)
     index = np.flatnonzero(np.asarray(informed, dtype=bool) & np.isfinite(angles))
@@ -167,40 +216,15 @@ def final_dwell(angles: np.ndarray, informed: np.ndarray, sigma: float | None) -
     if not sigma or not math.isfinite(sigma):
         return EndEstimate(float(angles[last]), None, 1)
     cap = max(int(DWELL_SHARE * len(angles)), DWELL_MIN)
-    candidates, longest = [], 0          # (value, weights, frames) the lack of fit accepts
-    length = DWELL_MIN
-    while length <= min(cap, index.size):
-        taken = index[-length:]
-        times, values = (taken - last).astype(float), angles[taken]
-        explained = False
-        for order in ORDERS:
-            if order < 2 and length < REST_MIN:
-                continue
-            value, weights, chi2, trend = _polynomial_end(times, values, sigma, order)
-            dof = length - order - 1
-            if chi2 <= dof + DWELL_SIGMAS * math.sqrt(2.0 * dof) and trend <= TREND_CHI2:
-                candidates.append((value, weights, length))
-                explained = True
-        if explained:
-            longest = length
-        elif length >= REST_MIN:    # a shorter window's lack of fit, at 3 degrees of freedom, is too often chance
-            break
-        length *= 2
-    best = EndEstimate(float(angles[last]), float(sigma), 1)
-    if not candidates:
-        return best
-    measured = index[-min(max(longest, RHO_MIN), index.size):]
-    design = _design((measured - last).astype(float), 2)
-    values = angles[measured]
-    residual = values - design @ np.linalg.lstsq(design, values, rcond=None)[0]
-    # residuals far below the noise (a noise-free test: the polynomial's own misfit, or rounding) are no noise to
-    # measure a correlation of; AR(1) noise up to a lag-1 of 0.99 leaves more over 12 frames or more
-    noisy = float(residual @ residual) > QUIET * sigma ** 2 * residual.size
-    rho = serial_correlation(residual, design) if noisy else 0.0
-    for value, weights, frames in candidates:
-        spread = SELECTION * sigma * math.sqrt(max(float(weights @ _ar1(rho, frames) @ weights), 0.0))
-        if spread < best.std:
-            best = EndEstimate(value, spread, frames)
+    value, spread, frames, _ = _dwell(angles, index, last, sigma, cap)
+    best = EndEstimate(value, spread, frames) if spread < sigma else EndEstimate(float(angles[last]), float(sigma), 1)
+    after = index[1:][index[1:] - index[0] <= cap]                 # the frames after the reference, nearest last
+    if after.size >= REST_MIN:
+        size = len(angles) - 1
+        rest, rest_std, rest_frames, order = _dwell(angles[::-1], (size - after)[::-1], size - int(index[0]), sigma, cap)
+        if rest_frames and order == 0:      # at rest: a line would also fit a start accelerating from rest
+            offset = rest - float(angles[index[0]])
+            return EndEstimate(best.value - offset, math.hypot(best.std, rest_std), best.frames, rest_frames)
     return best
 
 

@@ -19,10 +19,11 @@ from calibrate.arm.ends import (DWELL_MIN, FAILED_ANGLE, FLOOR_ANGLE, FLOOR_TRAV
 from calibrate.arm.pipeline import calibrate_arm
 
 
-def _approach(frames=500, end=1.2, rest=0):
-    """A sweep's angles: a cosine profile from 0 to ``end`` over ``frames`` frames, then ``rest`` frames at rest."""
+def _approach(frames=500, end=1.2, rest=0, start=0):
+    """A sweep's angles: ``start`` frames at 0, a cosine profile from 0 to ``end`` over ``frames`` frames, then
+    ``rest`` frames at rest."""
     progress = 0.5 * (1.0 - np.cos(np.pi * np.linspace(0.0, 1.0, frames)))
-    return np.concatenate([end * progress, np.full(rest, end)])
+    return np.concatenate([np.zeros(start), end * progress, np.full(rest, end)])
 
 
 def test_the_dwell_of_a_noise_free_sweep_gives_its_end_exactly_at_rest_and_within_noise_while_decelerating():
@@ -41,14 +42,18 @@ def test_the_dwell_of_a_noise_free_sweep_gives_its_end_exactly_at_rest_and_withi
     assert lone.frames == 1 and lone.std is None
 
 
-def _trials(truth, sigma, rho=0.0, seeds=300):
-    """(errors, stds) of the end estimate over seeded noisy copies of ``truth`` (AR(1) noise of lag-1 ``rho``)."""
+def _trials(truth, sigma, rho=0.0, seeds=300, offset=0.0):
+    """(errors, stds) of the end estimate over seeded noisy copies of ``truth`` (AR(1) noise of lag-1 ``rho``), the
+    first frame exact (pinned, as the refinement's), every other one ``offset`` off it (the model's error)."""
     errors, stds = [], []
     for seed in range(seeds):
         white = np.random.default_rng(seed).normal(size=truth.size)
         for t in range(1, truth.size):
             white[t] = rho * white[t - 1] + math.sqrt(1.0 - rho * rho) * white[t]
-        estimate = final_dwell(truth + sigma * white, np.ones(truth.size, bool), sigma)
+        white[0] = 0.0
+        noisy = truth + sigma * white
+        noisy[1:] += offset
+        estimate = final_dwell(noisy, np.ones(truth.size, bool), sigma)
         errors.append(estimate.value - truth[-1])
         stds.append(estimate.std)
     return np.array(errors), np.array(stds)
@@ -67,6 +72,29 @@ def test_the_dwell_estimate_is_unbiased_and_its_std_is_right_over_seeded_trials(
     assert 0.6 < errors.std() / math.sqrt(np.mean(np.square(stds))) < 1.15   # the std covers the spread
     assert errors.std() < (0.3 if rest >= 50 else 0.8) * sigma                # better than one frame, much at rest
     assert np.abs(errors / stds).max() < 4.0
+
+
+def test_the_rest_after_the_first_frame_takes_the_references_error_off_the_end():
+    """The refinement pins a sweep's first frame at its start reading and fits theta over every sweep: its free
+    angles sit off the pinned one by theta's error, at the end as at the start. With a dwell that error matched
+    the end's std (UR5: theta2 0.0023 deg, end 0.0026 deg) and it was in no std: two clean end-effector-only
+    sessions of the bench went suspect at 5.2-5.4 sigma. The start's rest measures it; a wrong start reading
+    still shows in full (the free angles follow the pinned one)."""
+    sigma = 2e-4
+    truth = _approach(200, rest=50, start=50)
+    errors, stds = _trials(truth, sigma, offset=sigma / 2)          # theta off by 2.5 of the end's std
+    assert abs(errors.mean()) < 0.3 * errors.std() and errors.std() / math.sqrt(np.mean(stds ** 2)) < 1.2
+    assert abs(np.median(errors)) < 0.1 * sigma                                  # not 0.5 sigma: the offset is off
+    one = final_dwell(truth + np.r_[0.0, np.full(truth.size - 1, 3 * sigma)], np.ones(truth.size, bool), sigma)
+    assert one.start_frames == 48 and one.value == pytest.approx(1.2, abs=1e-9)
+    # without a rest at the start nothing is taken off (a start accelerating from rest is no rest)
+    moving = _approach(250, rest=50)
+    plain = final_dwell(moving + np.r_[0.0, np.full(moving.size - 1, 3 * sigma)], np.ones(moving.size, bool), sigma)
+    assert plain.start_frames == 0 and plain.value == pytest.approx(1.2 + 3 * sigma, abs=1e-9)
+    # a start typed e off: the free angles follow the pinned one, so the end is e off, with or without the rest
+    typed = truth + 0.01
+    typed[0] = 0.01
+    assert final_dwell(typed, np.ones(truth.size, bool), sigma).value == pytest.approx(1.21, abs=1e-9)
 
 
 def test_a_rest_is_averaged_by_a_constant_and_a_deceleration_by_a_quadratic():
