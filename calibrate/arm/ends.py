@@ -47,6 +47,8 @@ ORDERS = (0, 1, 2)
 #: ... orders below 2 over this many frames or more: over fewer, a deceleration that ends on the last frame passes
 #: for a rest (its lack of fit below the noise) and pulls a constant's value by up to twice its std
 REST_MIN = 12
+#: the rest after a sweep's first frame that measures the reference's error: a constant over this many frames or more
+START_REST_MIN = 24
 #: the serial correlation is measured over at least this many frames (a quadratic leaves 3 fewer degrees of freedom)
 RHO_MIN = 12
 #: ... unless its quadratic leaves less than this share of the noise's variance (noise-free data)
@@ -202,9 +204,10 @@ def final_dwell(angles: np.ndarray, informed: np.ndarray, sigma: float | None) -
     ``sigma``, right under correlated noise too).
 
     The first informed frame is the sweep's reference (pinned at the start reading, or the closed form's zero);
-    where the arm rested after it (a constant over ``REST_MIN`` frames or more explains the next frames), the rest's angle at the first frame less the reference's value is the reference's own error (the
-    model's offset of that joint, or the first frame's noise), common to both ends: it is taken off the end and
-    its std added (``start_frames`` says how many frames). A wrong ``start`` still shows in full: the free
+    where the arm rested after it (a constant over ``START_REST_MIN`` frames or more explains the next frames),
+    the rest's angle at the first frame less the reference's value is the reference's own error (the model's
+    offset of that joint, or the first frame's noise), common to both ends: it is taken off the end and its std
+    added (``start_frames`` says how many frames). A wrong ``start`` still shows in full: the free
     angles of the rest follow the pinned one. None when no frame is informed; the last frame without a standard
     deviation when ``sigma`` is unknown.
     """
@@ -219,10 +222,12 @@ def final_dwell(angles: np.ndarray, informed: np.ndarray, sigma: float | None) -
     value, spread, frames, _ = _dwell(angles, index, last, sigma, cap)
     best = EndEstimate(value, spread, frames) if spread < sigma else EndEstimate(float(angles[last]), float(sigma), 1)
     after = index[1:][index[1:] - index[0] <= cap]                 # the frames after the reference, nearest last
-    if after.size >= REST_MIN:
+    if after.size >= START_REST_MIN:
         size = len(angles) - 1
         rest, rest_std, rest_frames, order = _dwell(angles[::-1], (size - after)[::-1], size - int(index[0]), sigma, cap)
-        if rest_frames and order == 0:      # at rest: a line would also fit a start accelerating from rest
+        # at rest, and for long enough that a start accelerating from rest cannot pass for it (a line would also
+        # fit one, and a constant its first 12 frames of a wrist joint's noise)
+        if rest_frames >= START_REST_MIN and order == 0:
             offset = rest - float(angles[index[0]])
             return EndEstimate(best.value - offset, math.hypot(best.std, rest_std), best.frames, rest_frames)
     return best
