@@ -3,9 +3,9 @@
 Per robot (ur5, ur10, panda, kuka_kr6_r900, abb_irb120, stanford_arm), seed (1, 2, 3) and dwell (0 and
 0.5 s: ``DWELLS``, the arm at rest for 50 of the 300 frames at both ends of each sweep, as an operator
 pauses, or the cosine profile alone), a clean simulated session (``simulate_arm``, 300 frames per sweep,
-the simulator's default 0.5 mm noise and placement errors, the model's home) is written, loaded and calibrated with the default method
-(``fused``) and with ``thesis``; then each fault below is applied to a copy (``dataclasses.replace``,
-nothing mutated) and calibrated again. A result is scored by its tool-point RMS over 500 random
+the simulator's default 0.5 mm noise and placement errors, the model's home) is written, loaded and
+calibrated with the default method (``fused``) and with ``thesis``; then each fault below is applied to
+a copy (``dataclasses.replace``, nothing mutated) and calibrated again. A result is scored by its tool-point RMS over 500 random
 configurations against the simulator's truth (as ``bench/compliance.py``'s ``_tcp``; in the capture
 frame, so a scale error also moves the base) and by ``calibration.verdict.status`` (``ok``,
 ``suspect``, ``failed``), or ``refused`` when ``calibrate_arm`` raises a

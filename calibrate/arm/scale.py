@@ -11,9 +11,9 @@ well as the true one, and nothing in the residuals shows it (0.5 % is 5 mm at a 
   scale, with the factor and its standard deviation reported. That standard deviation moves every
   length of the result together (the lengths, the base's translation, the markers' and the tool's
   positions, a prismatic joint's offsets; never an angle): :func:`with_scale_covariance` adds it to
-  the refinement's covariance, so the parameters' and the tool point's stds include it. Captures whose bar lengths disagree
-  with one another beyond their sigmas (and by more than ``SCALE_SPREAD`` of the length) cannot
-  share one factor: the calibration fails with the lengths.
+  the refinement's covariance, so the parameters' and the tool point's stds include it. Captures
+  whose bar lengths disagree with one another beyond their sigmas (and by more than
+  ``SCALE_SPREAD`` of the length) cannot share one factor: the calibration fails with the lengths.
 - Without a bar, :func:`common_scale` reports the identified lengths' common scale to the nominal's
   with its standard deviation (their scatter about it): an assembled robot's lengths differ from
   the nominal's by millimetres of either sign, a scale by a common share.
@@ -225,7 +225,8 @@ def with_scale_covariance(refinement, reading: "ScaleReading | None", links: dic
     The captures were scaled by the bar's factor ``f`` (std ``s_f``): a factor off by ``e f`` scales every length
     of the result by ``1 + e``, all together. So the covariance gains ``(s_f / f)^2 g g^T``, ``g`` the
     parameters' lengths (:func:`length_direction`, ``links`` the markers' links); the rows', offsets' and
-    shifts' stds are read again from its diagonal. A 58 mm bar (factor std 3e-4) left a UR5's a2 seven of its stated stds off before."""
+    shifts' stds are read again from its diagonal. A 58 mm bar (factor std 3e-4) left a UR5's a2 seven of its
+    stated stds off before."""
     if reading is None or refinement is None or refinement.covariance is None:
         return refinement
     share = reading.factor_std / reading.factor

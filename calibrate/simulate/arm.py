@@ -5,8 +5,9 @@ the nominal DH/Hayati table that a calibration identifies (:func:`true_rows`: th
 known by construction, in the nominal's gauge, so a calibration can be compared with it row by
 row without the code under test), places its base in the capture frame, attaches markers to the
 links, sweeps one joint at a time from a common home configuration with a smooth velocity
-profile (optionally resting at both ends of each sweep: ``dwell``), and records the markers as a motion-capture system would: Gaussian noise, dropouts,
-occlusion bursts, optionally a constant offset of the capture frame. It also makes the faults of
+profile (optionally resting at both ends of each sweep: ``dwell``), and records the markers as a
+motion-capture system would: Gaussian noise, dropouts, occlusion bursts, optionally a constant offset
+of the capture frame. It also makes the faults of
 real cells on request: spikes, label swaps, a joint sitting off home during another joint's
 sweep, a marker knocked between sweeps. Everything is drawn from the ``numpy.random.Generator``
 passed in, so a seed remakes a session exactly.
