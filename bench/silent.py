@@ -53,9 +53,10 @@ of the final dwell, |error| / std per dwell and joint), the end check of the typ
 home typo of the default method (error, std, frames of the final dwell), and the scale bar's factor
 against the truth. An exception that is not a ``CalibrationError`` is a row ``crashed`` (counted and printed,
 never hidden). Worker processes: ``--jobs`` (default 2), each with one refinement thread.
-Measured on a 2-core machine with other work on it, 2026-12-25: the full run (168 jobs, 1512
-calibrations) 225 s (314-397 s when the other work was heavier), ``--quick`` 16 s (37-38 s); every
-seed of every robot fits the budget, none is dropped. docs/silent.md has the results.
+Measured on a 2-core machine with other work on it (load average about 7), 2026-12-25: the full run
+with both dwells (336 jobs, 3024 calibrations) 1475 s, ``--quick`` 146 s (without the dwell sessions,
+at lighter loads: 225-397 s and 16-38 s); every seed of every robot fits the budget, none is
+dropped. ``--families`` runs some families only. docs/silent.md has the results.
 The per-seed rows (scenario, status, errors, reasons, warnings, end checks, scale bar factor, seconds) are in
 ``--json``.
 
