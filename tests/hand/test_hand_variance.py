@@ -41,3 +41,22 @@ def test_the_hand_covariance_carries_the_correlation_factor_under_ar1_noise(monk
     assert joint.variance == pytest.approx(SIGMA ** 2, rel=0.15)               # per coordinate, white part excluded
     inverse = inverses[-1][0]
     assert np.allclose(joint.covariance, factor * joint.variance * inverse, rtol=1e-9, atol=0)
+
+
+def test_the_per_frame_angle_stds_match_the_angle_errors_against_the_truth():
+    """Each frame's four angles carry their own std (the per-frame block of the covariance: 6 dorsum-pose columns,
+    then 4 per finger). Against the simulation's true angles, the errors over 400 frames divided by those stds have
+    an RMS near 1 for every finger's theta1 and theta2; theta3 and theta4 rest on the glove curves too, whose
+    model error adds a bias the stds leave out (up to about twice). Read from another block (a finger's stds taken
+    from the dorsum pose's translation, in m, or from the previous finger's), the ratios are off by 10-1000x."""
+    sim, session, keywords = hand_simulated(seed=1, noise=0.3e-3, frames=400, cycles=3)
+    calibration = calibrate_hand(session, **keywords)
+    assert len(calibration.fingers) == 5
+    for fc in calibration.fingers:
+        std = fc.angle_std
+        ok = np.isfinite(fc.angles) & np.isfinite(std) & (std > 0)
+        assert ok[1:].all(), fc.spec.name                      # every frame but the gauge's first one has its stds
+        z = (fc.angles - sim.angles[fc.spec.name])[1:] / std[1:]
+        ratio = np.sqrt(np.nanmean(z ** 2, axis=0))
+        assert np.all((0.6 < ratio[:2]) & (ratio[:2] < 1.5)), (fc.spec.name, ratio)
+        assert np.all((0.4 < ratio[2:]) & (ratio[2:] < 3.0)), (fc.spec.name, ratio)
