@@ -315,3 +315,24 @@ def test_written_origins_hold_no_rounding_noise_and_stay_exact(ur5, monkeypatch)
     assert noisy   # what was tidied: the computed origins do hold such noise
     assert urdf.tidy_origins('<origin xyz="0 -0.0 1e-20" rpy="2.5e-18 0.5 -1.5e-12"/>') == \
         '<origin xyz="0 0.0 0.0" rpy="0.0 0.5 -1.5e-12"/>'
+
+
+def test_joint_origins_csv_differences_are_those_of_its_own_origin_columns(ur5):
+    """difference_mm and difference_deg: the distance of the calibrated origin from the nominal one and the angle of
+    the rotation between them (R_nominal^T R), recomputed here from the file's own x..yaw and nominal_x..yaw."""
+    _, calibration, _ = ur5
+    rows = list(csv.DictReader(io.StringIO(export_texts(calibration)["joint_origins.csv"])))
+    judged = [row for row in rows if row["difference_deg"] != ""]
+    assert len(judged) >= 6
+    turned = []
+    for row in judged:
+        pose = _pose([float(row[k]) for k in ("x_m", "y_m", "z_m")],
+                     [float(row[k]) for k in ("roll_rad", "pitch_rad", "yaw_rad")])
+        nominal = _pose([float(row[f"nominal_{k}"]) for k in ("x_m", "y_m", "z_m")],
+                        [float(row[f"nominal_{k}"]) for k in ("roll_rad", "pitch_rad", "yaw_rad")])
+        cosine = np.clip((np.trace(nominal[:3, :3].T @ pose[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+        assert float(row["difference_deg"]) == pytest.approx(math.degrees(math.acos(cosine)), abs=1e-5), row["joint"]
+        assert float(row["difference_mm"]) == pytest.approx(
+            1e3 * np.linalg.norm(pose[:3, 3] - nominal[:3, 3]), abs=1e-5), row["joint"]
+        turned.append(abs(np.trace(nominal[:3, :3]) - 3.0) > 0.1)
+    assert any(turned)              # some nominal origins are turned (R_nominal R would differ from R_nominal^T R)
