@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -83,6 +84,25 @@ def test_calibration_json_holds_the_contract(calibrated):
     assert names[0] == "session.toml" and "joint1.c3d" in names
     assert all(len(entry["sha256"]) == 64 for entry in document["inputs"])
 
+
+
+def test_calibration_json_axis_figures_are_in_their_units_against_the_truth(calibrated):
+    """Each axis' std (m, rad: standard deviations, not variances) against the fit's real error: the true axis
+    directions (the simulated robot at home, in the capture frame) differ from the fitted ones, along the two tilts
+    of the entry's basis, by about one of their stds (12 tilts: an RMS ratio well inside 0.3-2.5); circle_rms_m,
+    an RMS in m, lies between the per-coordinate noise (the in-plane radial part alone) and sqrt(3) times it."""
+    sim, calibration, out = calibrated
+    document = json.loads((out / "calibration.json").read_text())
+    noise = 0.3e-3
+    _, directions = sim.true_chain.axis_lines(sim.home)
+    ratios = []
+    for fit, axis in zip(calibration.axes, document["axes"]):
+        truth = sim.base[:3, :3] @ directions[fit.joint]
+        truth = truth * np.sign(truth @ fit.direction)
+        ratios += list(fit.basis @ (truth - fit.direction) / np.array(axis["std"]["direction_rad"]))
+        assert all(1e-7 < s < 1e-3 for s in axis["std"]["point_m"])     # noise / sqrt(samples): some 1e-5 m
+        assert noise < axis["circle_rms_m"] < 1.05 * math.sqrt(3) * noise, axis["joint"]
+    assert len(ratios) == 12 and 0.3 < math.sqrt(np.mean(np.square(ratios))) < 2.5, ratios
 
 def test_dh_csv_rows_line_up_with_the_nominal(calibrated):
     sim, calibration, out = calibrated
