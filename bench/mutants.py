@@ -8,7 +8,9 @@ checkout's files (tracked and untracked, not ignored) into a scratch directory b
 timeout (counted as killed: a user would see a hang). The working tree is never touched.
 
 A mutant whose old text no longer occurs exactly once in its file is reported ``stale`` (the code moved: update
-the entry); a survivor argued equivalent carries its argument in ``equivalent`` and is listed apart.
+the entry), one whose mutated file does not compile ``error`` (a syntax error is no kill); a survivor argued
+equivalent carries its argument in ``equivalent`` and is listed apart. ``--set r3`` runs the third review's list
+only, ``--set base`` the first two rounds'.
 
     python bench/mutants.py                 # all of them (about half an hour on one core)
     python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
@@ -545,7 +547,7 @@ MUTANTS_R3 = (
            "\"\" if deviation is None else f\"{deviation * scale:.6f}\"", "\"\" if deviation is None else f\"{deviation:.6f}\"",
            ("tests/arm/test_dh_csv_values.py", "tests/arm/test_outputs.py", "tests/io/test_files_outputs.py"), "dh.csv stds in m and rad under mm/deg"),
     Mutant("r3-dh-csv-diff-wrap", "calibrate/arm/tables.py",
-           "        diff = (diff + math.pi) % (2 * math.pi) - math.pi\n", "\n",
+           "        diff = (diff + math.pi) % (2 * math.pi) - math.pi\n", "        pass\n",
            ("tests/arm/test_dh_csv_values.py", "tests/arm/test_outputs.py", "tests/io/test_files_outputs.py"),
            "dh.csv angle differences not wrapped (179.9 vs -179.9 deg: 359.8 deg)"),
     Mutant("r3-json-line-std", "calibrate/arm/outputs.py",
@@ -632,7 +634,7 @@ def _pytest(tests, copy: Path, env: dict, timeout: float):
 
 def run(mutant: Mutant, copy: Path, env: dict, timeout: float, baselines: dict) -> tuple[str, float, str]:
     """(killed / survived / timeout / stale / error / baseline fails, seconds, the first failing test or the last
-    output line). The entry's tests run first unmutated (once per set of test files, cached in ``baselines``): a
+    output line). A mutated Python file that does not compile is an error (the entry is wrong), not a kill. The entry's tests run first unmutated (once per set of test files, cached in ``baselines``): a
     failure there is no kill. A failing mutated run is run again and counts as killed only if it fails again (a
     test that fails once under load is a flake, not a kill)."""
     path = copy / mutant.file
@@ -641,6 +643,11 @@ def run(mutant: Mutant, copy: Path, env: dict, timeout: float, baselines: dict) 
         return "error", 0.0, "the entry's new text is its old text: no mutant"
     if original.count(mutant.old) != 1:
         return "stale", 0.0, f"old text occurs {original.count(mutant.old)} times in {mutant.file}"
+    if path.suffix == ".py":
+        try:                                # a mutant that is no Python is no defect a user would see: no kill
+            compile(original.replace(mutant.old, mutant.new), str(path), "exec")
+        except SyntaxError as exc:
+            return "error", 0.0, f"the mutated {mutant.file} does not compile ({exc.msg}, line {exc.lineno})"
     if mutant.tests not in baselines:
         baselines[mutant.tests] = _pytest(mutant.tests, copy, env, timeout)
     code, seconds, detail = baselines[mutant.tests]

@@ -160,4 +160,5 @@ def test_mutants_judge_a_kill_against_the_unmutated_run_and_a_second_failure(tmp
     assert outcome("X = 2", "test_broken.py") == "baseline fails"
     assert outcome("X = 2", "test_flaky.py") == "survived"
     assert outcome("X = 1", "test_value.py") == "error"
+    assert outcome("X = (", "test_value.py") == "error"          # no Python: the entry is wrong, nothing is killed
     assert (tmp_path / "m.py").read_text() == "X = 1\n"
