@@ -12,7 +12,8 @@ the entry), one whose mutated file does not compile ``error`` (a syntax error is
 equivalent carries its argument in ``equivalent`` and is listed apart. ``--set r3`` runs the third review's list
 only, ``--set base`` the first two rounds'.
 
-    python bench/mutants.py                 # all of them (about half an hour on one core)
+    python bench/mutants.py                 # every list (the r3 list alone took 75 minutes on a shared machine)
+    python bench/mutants.py --set r3        # the third review's list only
     python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
     python bench/mutants.py --list
 """
