@@ -48,7 +48,7 @@ def test_the_per_frame_angle_stds_match_the_angle_errors_against_the_truth():
     then 4 per finger). Against the simulation's true angles, the errors over 400 frames divided by those stds have
     an RMS near 1 for every finger's theta1 and theta2; theta3 and theta4 rest on the glove curves too, whose
     model error adds a bias the stds leave out (up to about twice). Read from another block (a finger's stds taken
-    from the dorsum pose's translation, in m, or from the previous finger's), the ratios are off by 10-1000x."""
+    from the dorsum pose's, whose translations are in m, or from the previous finger's), the ratios leave the band."""
     sim, session, keywords = hand_simulated(seed=1, noise=0.3e-3, frames=400, cycles=3)
     calibration = calibrate_hand(session, **keywords)
     assert len(calibration.fingers) == 5
