@@ -8,9 +8,12 @@ checkout's files (tracked and untracked, not ignored) into a scratch directory b
 timeout (counted as killed: a user would see a hang). The working tree is never touched.
 
 A mutant whose old text no longer occurs exactly once in its file is reported ``stale`` (the code moved: update
-the entry); a survivor argued equivalent carries its argument in ``equivalent`` and is listed apart.
+the entry), one whose mutated file does not compile ``error`` (a syntax error is no kill); a survivor argued
+equivalent carries its argument in ``equivalent`` and is listed apart. ``--set r3`` runs the third review's list
+only, ``--set base`` the first two rounds'.
 
-    python bench/mutants.py                 # all of them (about half an hour on one core)
+    python bench/mutants.py                 # every list (the r3 list alone took 75 minutes on a shared machine)
+    python bench/mutants.py --set r3        # the third review's list only
     python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
     python bench/mutants.py --list
 """
@@ -337,6 +340,245 @@ MUTANTS = (
 )
 
 
+#: review 3 (issue 26, a fresh reviewer): 50 new semantic mutants, none a variant of the entries above; run with
+#: ``--set r3`` (the default run takes both lists). Entries in calibrate/hand (issue 28), calibrate/io and
+#: documents.py (issue 31) and arm/ends.py, arm/scale.py, arm/knocks.py (issue 27) touch code that is moving.
+MUTANTS_R3 = (
+    # --- verdicts (arm, hand, track) -------------------------------------------------------------------------
+    Mutant("r3-verdict-angle-wrap", "calibrate/arm/verdict.py",
+           "            delta = _wrap(delta) if angle else delta\n", "\n",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_verdict.py", "tests/arm/test_threshold_gaps.py",
+            "tests/arm/test_realsweeps.py"),
+           "a calibrated angle a whole turn from its nominal (theta 179.9 vs -179.9 deg) fails as 'another robot'"),
+    Mutant("r3-verdict-scale-explained", "calibrate/arm/verdict.py",
+           "            and after <= (1.0 - SCALE_EXPLAINED) * before):",
+           "            and after <= SCALE_EXPLAINED * before):",
+           ("tests/arm/test_verdict.py", "tests/arm/test_verdict_reasons.py"),
+           "assembly errors of either sign read as a capture off in scale (the common scale need explain only 5 %)"),
+    Mutant("r3-verdict-frame-one-link", "calibrate/arm/verdict.py",
+           "len({links.get(label) for label in labels}) >= 2:", "len({links.get(label) for label in labels}) >= 1:",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_rounds.py", "tests/arm/test_faults.py"),
+           "three markers knocked on one link (a tool remounted) failed as a moved camera"),
+    Mutant("r3-verdict-gross-or", "calibrate/arm/verdict.py",
+           "if r.consistency > CONSISTENCY_FAILED and r.model_rms > GROSS_MODEL_RMS:",
+           "if r.consistency > CONSISTENCY_FAILED or r.model_rms > GROSS_MODEL_RMS:",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_faults.py", "tests/arm/test_threshold_gaps.py"),
+           "a consistent session with 2 mm noise (model RMS > 2 mm) fails as 'not one robot'"),
+    Mutant("r3-hand-length-index", "calibrate/hand/verdict.py",
+           "        for k, length in enumerate(lengths, start=2):", "        for k, length in enumerate(lengths, start=1):",
+           ("tests/hand/test_hand_verdict.py", "tests/hand/test_hand_faults.py", "tests/hand/test_hand.py"),
+           "the hand verdict names a phalanx one off (a1 for a2): the user checks the wrong bone"),
+    Mutant("r3-track-predicted-count", "calibrate/hand/track_outputs.py",
+           "    predicted = sum(b - a + 1 for a, b in document[\"dorsum\"][\"predicted\"])",
+           "    predicted = sum(b - a for a, b in document[\"dorsum\"][\"predicted\"])",
+           ("tests/hand/test_track_status_limits.py", "tests/hand/test_track_cli.py", "tests/hand/test_track.py", "tests/test_report_screens.py"),
+           "predicted dorsum frames counted exclusive of the range's end (single-frame gaps count 0)"),
+    Mutant("r3-track-nis-low", "calibrate/hand/track_outputs.py",
+           "            elif not NIS_SUSPECT[0] <= nis <= NIS_SUSPECT[1]:", "            elif nis > NIS_SUSPECT[1]:",
+           ("tests/hand/test_track_status_limits.py", "tests/hand/test_track_cli.py", "tests/hand/test_track.py", "tests/test_report_screens.py"),
+           "a track whose 2-std bands are far too wide (NIS 0.1) is ok"),
+    # --- sigmas ----------------------------------------------------------------------------------------------
+    Mutant("r3-hand-fit-dof-angles", "calibrate/hand/fit.py",
+           "    dof = max(3 * n_samples + int(sensor_mask.sum()) - G - free_local_count(d), 1)",
+           "    dof = max(3 * n_samples + int(sensor_mask.sum()) - G, 1)",
+           ("tests/hand/test_hand_variance.py", "tests/hand/test_hand.py"),
+           "the hand fit's dof without the per-frame dorsum pose and angles (stds about 25 % small)"),
+    Mutant("r3-hand-angle-std-columns", "calibrate/hand/fit.py",
+           "per_frame[:, 6 + 4 * f:10 + 4 * f]", "per_frame[:, 4 * f:4 + 4 * f]",
+           ("tests/hand/test_hand_variance.py", "tests/hand/test_hand.py", "tests/hand/test_hand_cli.py"),
+           "a finger's per-frame angle stds read from the dorsum pose's block"),
+    Mutant("r3-fused-axis-dof", "calibrate/estimation/axis.py",
+           "    dof = max(3 * n_samples - (schur.shape[0] + int(mask.any(axis=1).sum())), 1)",
+           "    dof = max(3 * n_samples - schur.shape[0], 1)",
+           ("tests/estimation/test_bounds.py", "tests/estimation/test_thesis_readings.py"),
+           "the fused axis fit's dof without its per-frame angles (--no-refine line stds too small)"),
+    Mutant("r3-refine-extras-std", "calibrate/arm/refine.py",
+           "    spread = np.sqrt(diagonal[k_rows:model.K])", "    spread = diagonal[k_rows:model.K]",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_rounds.py", "tests/arm/test_threshold_gaps.py",
+            "tests/arm/test_faults.py"),
+           "the freed offsets' and shifts' stds as variances (every freed extra 'significant')"),
+    Mutant("r3-compliance-std-correlation", "calibrate/arm/compliance.py",
+           "        variance = refinement.correlation_factor * float(r @ r) / dof",
+           "        variance = float(r @ r) / dof",
+           ("tests/arm/test_compliance_variance.py", "tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           "compliance and backlash stds without the serial-correlation factor (too small, terms kept on noise)"),
+    Mutant("r3-correlation-across-sweeps", "calibrate/estimation/noise.py",
+           "    pair = mask[1:] & mask[:-1] & ~boundaries[1:, None]", "    pair = mask[1:] & mask[:-1]",
+           ("tests/estimation/test_correlation_sweeps.py", "tests/estimation/test_noise.py", "tests/arm/test_refine_variance.py", "tests/arm/test_uncertainty.py"),
+           "lag-1 pairs taken across the boundary of two sweeps (or stops)"),
+    Mutant("r3-noise-second-difference", "calibrate/estimation/noise.py",
+           "/ np.sqrt(1.0 + 0.25 + 0.25))", "/ np.sqrt(1.0 + 0.5 + 0.5))",
+           ("tests/estimation/test_noise.py", "tests/arm/test_verdict_reasons.py", "tests/arm/test_faults.py"),
+           "the fast noise path's second difference scaled as sqrt(2) (noise 13 % small, ratios 15 % large)"),
+    Mutant("r3-crossval-held-marker", "calibrate/arm/crossval.py",
+           "        left_out[held, :] = True", "        left_out[held, marker] = True",
+           ("tests/arm/test_crossval_folds.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_compliance.py", "tests/arm/test_realsweeps.py"),
+           "a fold leaves out only the tool marker of its configurations (the others still fit them)"),
+    # --- derivatives -----------------------------------------------------------------------------------------
+    Mutant("r3-jacobian-prismatic-angular", "calibrate/ik/jacobian.py",
+           "np.swapaxes(directions * revolute[None, :, None], 1, 2)", "np.swapaxes(directions, 1, 2)",
+           ("tests/ik/test_jacobian.py", "tests/ik/test_clik.py", "tests/arm/test_compensate.py"),
+           "a prismatic joint given angular velocity in the geometric Jacobian"),
+    Mutant("r3-clik-null-space", "calibrate/ik/clik.py",
+           "            projected = qdot0 - np.einsum(\"ank,akj,aj->an\", inverse, jacobian, qdot0)",
+           "            projected = qdot0",
+           ("tests/ik/test_clik.py", "tests/ik/test_section_4_6_3.py"),
+           "the secondary task's step not projected into the null space (it disturbs the primary task)"),
+    Mutant("r3-clik-weights-inverted", "calibrate/ik/clik.py",
+           "    root = 1.0 / np.sqrt(weights)", "    root = np.sqrt(weights)",
+           ("tests/ik/test_clik.py", "tests/ik/test_section_4_6_3.py"),
+           "the weighted pseudo-inverse with W instead of W^-1 (heavy joints move most)"),
+    Mutant("r3-task-error-frame", "calibrate/ik/task.py",
+           "rotation_vectors(targets[:, :3, :3] @ np.swapaxes(tool[:, :3, :3], 1, 2))",
+           "rotation_vectors(np.swapaxes(tool[:, :3, :3], 1, 2) @ targets[:, :3, :3])",
+           ("tests/ik/test_jacobian.py", "tests/ik/test_clik.py", "tests/arm/test_compensate.py"),
+           "the orientation error in the tool frame while the Jacobian's rows are in the root frame"),
+    Mutant("r3-screw-alpha-lever", "calibrate/arm/model.py",
+           "                from_centre = points - (origin + row.d * z + row.a * x)",
+           "                from_centre = points - (origin + row.d * z)",
+           ("tests/arm/test_session_model.py", "tests/arm/test_arm.py", "tests/arm/test_uncertainty.py"),
+           "the alpha (and beta) columns turn about a line through the row's start, not its end (a left out)"),
+    Mutant("r3-screw-beta-axis", "calibrate/arm/model.py",
+           "                    [0.0, math.cos(row.alpha), math.sin(row.alpha)]))",
+           "                    [0.0, math.cos(row.alpha), -math.sin(row.alpha)]))",
+           ("tests/arm/test_session_model.py", "tests/arm/test_arm.py", "tests/arm/test_uncertainty.py"),
+           "the Hayati beta column about a y axis tilted the wrong way by alpha"),
+    Mutant("r3-base-rotation-columns", "calibrate/arm/model.py",
+           "            dense[k, ..., i] = -lever[..., j]\n            dense[k, ..., j] = lever[..., i]",
+           "            dense[k, ..., i] = lever[..., j]\n            dense[k, ..., j] = -lever[..., i]",
+           ("tests/arm/test_session_model.py", "tests/arm/test_arm.py", "tests/arm/test_uncertainty.py"),
+           "the base's rotation columns as lever x e_k (the wrong sense)"),
+    Mutant("r3-tool-jacobian-lever", "calibrate/arm/model.py",
+           "    columns = [np.cross(np.eye(3)[k], tip - base[:3, 3]) for k in range(3)]",
+           "    columns = [np.cross(tip - base[:3, 3], np.eye(3)[k]) for k in range(3)]",
+           ("tests/arm/test_tool_jacobian.py", "tests/arm/test_uncertainty.py", "tests/arm/test_outputs.py", "tests/arm/test_validate.py"),
+           "the tool point's base-rotation columns reversed (the TCP std's correlations with the base wrong)"),
+    Mutant("r3-joint-column-links", "calibrate/arm/model.py",
+           "        column[:, self.links <= joint] = 0.0", "        column[:, self.links < joint] = 0.0",
+           ("tests/arm/test_session_model.py", "tests/arm/test_moments.py", "tests/arm/test_ends.py",
+            "tests/arm/test_compliance.py"),
+           "d prediction / d reading moves the markers of the joint's own parent link"),
+    Mutant("r3-compliance-difference-sign", "calibrate/arm/compliance.py",
+           "            jacobian[:, column] = (run(trial)[1] - r0) / step",
+           "            jacobian[:, column] = (r0 - run(trial)[1]) / step",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           "the compliance selection's finite-difference Jacobian with the wrong sign"),
+    Mutant("r3-crossval-terms-jacobian", "calibrate/arm/crossval.py",
+           "            jacobian[:, t] = (r - r0) / steps[t]", "            jacobian[:, t] = (r0 - r) / steps[t]",
+           ("tests/arm/test_compliance.py", "tests/arm/test_poses_realdata.py"),
+           "the per-fold refit of the kept terms steps away (the terms stay at their all-configuration values)"),
+    # --- fits ------------------------------------------------------------------------------------------------
+    Mutant("r3-pratt-constraint-sign", "calibrate/estimation/circle.py",
+           "pratt = np.array([[0, 0, 0, -2], [0, 1, 0, 0], [0, 0, 1, 0], [-2, 0, 0, 0]], dtype=float)",
+           "pratt = np.array([[0, 0, 0, 2], [0, 1, 0, 0], [0, 0, 1, 0], [2, 0, 0, 0]], dtype=float)",
+           ("tests/estimation/test_circle.py",), "Pratt's constraint B^2 + C^2 + 4AD (and Hyper's with it)"),
+    Mutant("r3-algebraic-largest-eta", "calibrate/estimation/circle.py",
+           "    best = candidates[np.argmin(values[candidates])]", "    best = candidates[np.argmax(values[candidates])]",
+           ("tests/estimation/test_circle.py",), "the algebraic fits take the largest admissible eigenvalue"),
+    Mutant("r3-kasa-radius", "calibrate/estimation/circle.py",
+           "    radius_sq = center @ center - f", "    radius_sq = center @ center + f",
+           ("tests/estimation/test_circle.py",), "Kasa's radius with the constant's sign wrong"),
+    Mutant("r3-algebraic-radius", "calibrate/estimation/circle.py",
+           "    radius_sq = (b * b + c * c - 4 * a * d) / (4 * a * a)",
+           "    radius_sq = (b * b + c * c - 2 * a * d) / (4 * a * a)",
+           ("tests/estimation/test_circle.py", "tests/estimation/test_bounds.py"),
+           "the algebraic fits' radius with 2AD for 4AD"),
+    Mutant("r3-pca-uncentred", "calibrate/estimation/axis.py",
+           "            centred.append(valid - valid.mean(axis=0))", "            centred.append(valid)",
+           ("tests/estimation/test_thesis_readings.py", "tests/estimation/test_bounds.py", "tests/arm/test_arm.py"),
+           "PCA of the marker paths not mean-centred (eq. 5.6: the plane's normal drawn to the origin)"),
+    Mutant("r3-line-bound-point", "calibrate/estimation/bounds.py",
+           "    point = axis_point + ((centroid - axis_point) @ v) * v", "    point = axis_point",
+           ("tests/estimation/test_bounds.py",), "the Cramer-Rao bound of a line given at a point far from the markers"),
+    # --- non-geometric terms ---------------------------------------------------------------------------------
+    Mutant("r3-compliance-negative-kept", "calibrate/arm/compliance.py",
+           "(size > MIN_DEFLECTION) & (c[active] > 0)", "(size > MIN_DEFLECTION)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           "a negative compliance (a joint stiffening against its load) or play kept"),
+    Mutant("r3-compliance-max-deflection", "calibrate/arm/compliance.py",
+           "max_deflection=np.abs(values * torques).max(axis=0)", "max_deflection=(values * torques).max(axis=0)",
+           ("tests/arm/test_compliance_deflection.py", "tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py", "tests/arm/test_outputs.py"),
+           "the maximum deflection signed (a joint loaded negatively reports 0 or less, never implausible)"),
+    Mutant("r3-commands-fixed-point", "calibrate/arm/compliance.py",
+           "        command = q - compliance.deflection(command)", "        command = q - compliance.deflection(q)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compensate.py"),
+           "the commands under deflection taken after one step (the deflection at q, not at the command)"),
+    Mutant("r3-gravity-prismatic-load", "calibrate/kinematics/gravity.py",
+           "            out[:, j] = axis @ forces[j:].sum(axis=0)", "            out[:, j] = axis @ forces[j]",
+           ("tests/kinematics/test_gravity_cases.py", "tests/arm/test_compliance.py", "tests/kinematics/test_robots.py"),
+           "a prismatic joint's gravity force of its own link only, not of the links it carries"),
+    Mutant("r3-load-side-unloaded", "calibrate/kinematics/gravity.py",
+           "    return np.where(np.abs(torques) > UNLOADED, np.sign(torques), 0.0)", "    return np.sign(torques)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           "an unloaded joint's play thrown to a side chosen by a rounded zero"),
+    Mutant("r3-compliance-payload-key", "calibrate/arm/compliance.py",
+           "    payload = entry.get(\"payload\")\n", "    payload = document.get(\"payload\")\n",
+           ("tests/arm/test_compliance_document.py", "tests/arm/test_compliance.py", "tests/arm/test_compensate.py", "tests/arm/test_validate_truth.py"),
+           "calibration.json's compliance read without its payload (the deflection of the arm alone)"),
+    # --- readers ---------------------------------------------------------------------------------------------
+    Mutant("r3-payload-centre-units", "calibrate/kinematics/gravity.py",
+           "                                                                 f\"{where}: centre\") * to_m",
+           "                                                                 f\"{where}: centre\")",
+           ("tests/kinematics/test_gravity_cases.py", "tests/arm/test_compliance.py", "tests/arm/test_validate_truth.py", "tests/io/test_session.py"),
+           "a DH table's [payload] centre read in the file's unit (mm as m)"),
+    Mutant("r3-c3d-first-frame", "calibrate/io/c3d.py",
+           "    first_frame = raw[\"first_frame\"] + 1\n", "    first_frame = raw[\"first_frame\"]\n",
+           ("tests/io/test_capture.py", "tests/io/test_c3d_units.py", "tests/io/test_c3d_damage.py"),
+           "a C3D's first frame number read 0-based (frame numbers one off in every message)"),
+    Mutant("r3-c3d-analog-rate", "calibrate/io/c3d.py",
+           "        rate = point_rate * max(1, analog_data.shape[2] // max(1, n_frames))", "        rate = point_rate",
+           ("tests/io/test_capture.py", "tests/io/test_c3d_damage.py", "tests/io/test_c3d_units.py"),
+           "analog channels without ANALOG:RATE assumed at the frame rate whatever their sample count",
+           equivalent="the fallback it changes is never reached: ezc3d (1.7.2, the only C3D backend) reads no analog "
+                      "sample of a file whose ANALOG:RATE is missing, 0 or below the point rate (1e-5, 1e-3 Hz), which "
+                      "the reader then refuses ('the C3D library read 0 analog channels ...'), a negative rate is "
+                      "refused by c3d_layout and 1.5e9-1e12 Hz by the memory limit (files of tests/c3d_bytes.py, "
+                      "checked on this machine): no file reaches _read_analogs with a rate outside its range"),
+    Mutant("r3-channel-empty-unit", "calibrate/io/session.py",
+           "or (joint_units if kind == REVOLUTE else length_unit)", "or (\"rad\" if kind == REVOLUTE else length_unit)",
+           ("tests/io/test_channel_units.py", "tests/io/test_session.py", "tests/io/test_c3d_units.py", "tests/io/test_session_declarations.py",
+            "tests/arm/test_poses_session.py"),
+           "a reading channel without a unit taken as rad under joint_units = 'deg'"),
+    Mutant("r3-documents-recursion", "calibrate/documents.py",
+           "    except (RecursionError, ValueError, MemoryError) as exc:", "    except (ValueError, MemoryError) as exc:",
+           ("tests/io/test_documents.py", "tests/test_fuzz_documents.py"),
+           "a document nested beyond the recursion limit crashes with a traceback"),
+    # --- writers ---------------------------------------------------------------------------------------------
+    Mutant("r3-dh-csv-std-units", "calibrate/arm/tables.py",
+           "\"\" if deviation is None else f\"{deviation * scale:.6f}\"", "\"\" if deviation is None else f\"{deviation:.6f}\"",
+           ("tests/arm/test_dh_csv_values.py", "tests/arm/test_outputs.py", "tests/io/test_files_outputs.py"), "dh.csv stds in m and rad under mm/deg"),
+    Mutant("r3-dh-csv-diff-wrap", "calibrate/arm/tables.py",
+           "        diff = (diff + math.pi) % (2 * math.pi) - math.pi\n", "        pass\n",
+           ("tests/arm/test_dh_csv_values.py", "tests/arm/test_outputs.py", "tests/io/test_files_outputs.py"),
+           "dh.csv angle differences not wrapped (179.9 vs -179.9 deg: 359.8 deg)"),
+    Mutant("r3-json-line-std", "calibrate/arm/outputs.py",
+           "    return {\"point_m\": np.sqrt(variances[:2]).tolist(), \"direction_rad\": np.sqrt(variances[2:]).tolist()}",
+           "    return {\"point_m\": variances[:2].tolist(), \"direction_rad\": variances[2:].tolist()}",
+           ("tests/arm/test_outputs.py", "tests/arm/test_validate.py", "tests/test_schemas.py"),
+           "calibration.json's axis stds as variances"),
+    Mutant("r3-json-circle-rms", "calibrate/arm/outputs.py",
+           "entry[\"circle_rms_m\"] = float(np.sqrt(np.mean(used))) if used else fit.rms",
+           "entry[\"circle_rms_m\"] = float(np.mean(used)) if used else fit.rms",
+           ("tests/arm/test_outputs.py", "tests/arm/test_faults.py"), "calibration.json's circle RMS as the mean square"),
+    Mutant("r3-joint-origins-turned", "calibrate/arm/exports.py",
+           "rotation_angle(joint.nominal[:3, :3].T @ joint.origin[:3, :3])",
+           "rotation_angle(joint.nominal[:3, :3] @ joint.origin[:3, :3])",
+           ("tests/arm/test_outputs.py", "tests/arm/test_outputs_qa.py", "tests/arm/test_urdf_structure.py"),
+           "joint_origins.csv's difference_deg of R_nominal R instead of R_nominal^T R"),
+    Mutant("r3-ur-yaml-rpy-order", "calibrate/arm/exports.py",
+           "        values = list(origin[:3, 3]) + list(rpy_from_matrix(origin[:3, :3]))",
+           "        values = list(origin[:3, 3]) + list(rpy_from_matrix(origin[:3, :3]))[::-1]",
+           ("tests/arm/test_outputs.py", "tests/arm/test_urdf_structure.py"),
+           "calibration.yaml's roll, pitch, yaw written as yaw, pitch, roll"),
+    Mutant("r3-glove-power-coefficients", "calibrate/hand/sensors.py",
+           "Polynomial([-self.centre / self.half, 1.0 / self.half])", "Polynomial([self.centre / self.half, 1.0 / self.half])",
+           ("tests/hand/test_hand.py", "tests/hand/test_sensor_curves.py", "tests/hand/test_hand_cli.py"),
+           "hand.json's glove curve coefficients in the raw voltage shifted the wrong way"),
+)
+ALL_MUTANTS = MUTANTS + MUTANTS_R3
+SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3}
+
+
 def _files() -> list[str]:
     out = subprocess.run(["git", "-C", str(REPO), "ls-files", "-co", "--exclude-standard", "-z"],
                          capture_output=True, check=True).stdout.decode()
@@ -393,7 +635,7 @@ def _pytest(tests, copy: Path, env: dict, timeout: float):
 
 def run(mutant: Mutant, copy: Path, env: dict, timeout: float, baselines: dict) -> tuple[str, float, str]:
     """(killed / survived / timeout / stale / error / baseline fails, seconds, the first failing test or the last
-    output line). The entry's tests run first unmutated (once per set of test files, cached in ``baselines``): a
+    output line). A mutated Python file that does not compile is an error (the entry is wrong), not a kill. The entry's tests run first unmutated (once per set of test files, cached in ``baselines``): a
     failure there is no kill. A failing mutated run is run again and counts as killed only if it fails again (a
     test that fails once under load is a flake, not a kill)."""
     path = copy / mutant.file
@@ -402,6 +644,11 @@ def run(mutant: Mutant, copy: Path, env: dict, timeout: float, baselines: dict) 
         return "error", 0.0, "the entry's new text is its old text: no mutant"
     if original.count(mutant.old) != 1:
         return "stale", 0.0, f"old text occurs {original.count(mutant.old)} times in {mutant.file}"
+    if path.suffix == ".py":
+        try:                                # a mutant that is no Python is no defect a user would see: no kill
+            compile(original.replace(mutant.old, mutant.new), str(path), "exec")
+        except SyntaxError as exc:
+            return "error", 0.0, f"the mutated {mutant.file} does not compile ({exc.msg}, line {exc.lineno})"
     if mutant.tests not in baselines:
         baselines[mutant.tests] = _pytest(mutant.tests, copy, env, timeout)
     code, seconds, detail = baselines[mutant.tests]
@@ -431,15 +678,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this mutant (repeatable)")
     parser.add_argument("--list", action="store_true", help="list the mutants and exit")
+    parser.add_argument("--set", choices=sorted(SETS), default="all",
+                        help="which list: base (rounds 1-2), r3 (review 3) or all (default)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
     args = parser.parse_args(argv)
-    names = {m.name for m in MUTANTS}
-    if len(names) != len(MUTANTS):
+    names = {m.name for m in ALL_MUTANTS}
+    if len(names) != len(ALL_MUTANTS):
         raise SystemExit("two mutants share a name")
     unknown = set(args.only) - names
     if unknown:
         raise SystemExit(f"no mutant named {', '.join(sorted(unknown))}")
-    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+    chosen = [m for m in (ALL_MUTANTS if args.only else SETS[args.set]) if not args.only or m.name in args.only]
     if args.list:
         for m in chosen:
             count = (REPO / m.file).read_text(encoding="utf-8").count(m.old)
