@@ -545,7 +545,7 @@ MUTANTS_R3 = (
            "a document nested beyond the recursion limit crashes with a traceback"),
     # --- writers ---------------------------------------------------------------------------------------------
     Mutant("r3-dh-csv-std-units", "calibrate/arm/tables.py",
-           "\"\" if deviation is None else f\"{deviation * scale:.6f}\"", "\"\" if deviation is None else f\"{deviation:.6f}\"",
+           "\"\" if deviation is None else fixed(deviation * scale, 6)]", "\"\" if deviation is None else fixed(deviation, 6)]",
            ("tests/arm/test_dh_csv_values.py", "tests/arm/test_outputs.py", "tests/io/test_files_outputs.py"), "dh.csv stds in m and rad under mm/deg"),
     Mutant("r3-dh-csv-diff-wrap", "calibrate/arm/tables.py",
            "        diff = (diff + math.pi) % (2 * math.pi) - math.pi\n", "        pass\n",
