@@ -7,7 +7,6 @@ scaled by is compared with the one recomputed from the refinement's own residual
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from support import simulated
 
