@@ -819,9 +819,8 @@ def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per
 
     import numpy as np
 
-    from calibrate.errors import ModelError
     from calibrate.kinematics.chain import load_model
-    from calibrate.simulate.arm import ArmSimulationOptions, dwell_frames, simulate_arm, write_arm_session
+    from calibrate.simulate.arm import ArmSimulationOptions, OptionError, dwell_frames, simulate_arm, write_arm_session
 
     nominal = load_model(robot, root=root, tip=tip)
     offset = _floats(frame_offset_mm, "--frame-offset-mm") or [0.0, 0.0, 0.0]
@@ -841,17 +840,12 @@ def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per
                                    validation_poses=validation_poses, readings=readings,
                                    compliance=tuple(_floats(compliance, "--compliance") or ()),
                                    backlash=tuple(math.radians(v) for v in _floats(backlash_deg, "--backlash-deg") or ()))
+    flags = {"dwell": "--dwell-s", "compliance": "--compliance", "backlash": "--backlash-deg"}
     try:
-        dwell_frames(options)        # dwells that leave a sweep no motion
-    except ValueError as exc:
-        raise click.BadParameter(str(exc), param_hint="--dwell-s") from None
-    try:
+        dwell_frames(options)        # dwells that leave a sweep no motion, before any work
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)
-    except ModelError:               # the robot file's masses: its own message, naming the file
-        raise
-    except ValueError as exc:        # compliance: a count that is not the robot's, or a robot without masses
-        hint = "--backlash-deg" if str(exc).startswith("backlash") else "--compliance"
-        raise click.BadParameter(str(exc), param_hint=hint) from None
+    except OptionError as exc:       # a count that is not the robot's, a robot without masses (the file's own: ModelError)
+        raise click.BadParameter(str(exc), param_hint=flags[exc.option]) from None
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
     path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
     if not quiet:

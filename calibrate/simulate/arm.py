@@ -39,6 +39,15 @@ TRUTH_FORMAT = 1
 MAX_DEFLECTION = math.radians(5.0)
 
 
+class OptionError(ValueError):
+    """An option the simulator cannot simulate (a count that is not the robot's joints, a robot without masses,
+    dwells that leave no motion); ``option`` names it: ``"compliance"``, ``"backlash"`` or ``"dwell"``."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(message)
+        self.option = option
+
+
 @dataclass(frozen=True)
 class ArmSimulationOptions:
     """What :func:`simulate_arm` varies. Lengths in m, angles in rad, rates in Hz."""
@@ -273,10 +282,10 @@ def dwell_frames(options: ArmSimulationOptions) -> int:
     Raises ``ValueError`` (naming the option) when dwells leave fewer than ``MIN_MOTION_FRAMES`` of motion (without
     a dwell any count of frames is the cosine profile's)."""
     if not (math.isfinite(options.dwell) and options.dwell >= 0.0):
-        raise ValueError(f"dwell: expected a finite number of seconds >= 0, found {options.dwell!r}")
+        raise OptionError("dwell", f"dwell: expected a finite number of seconds >= 0, found {options.dwell!r}")
     count = int(round(options.dwell * options.rate))
     if count and options.frames - 2 * count < MIN_MOTION_FRAMES:
-        raise ValueError(f"dwell: {options.dwell:g} s is {count} frames at {options.rate:g} Hz at each end of a "
+        raise OptionError("dwell", f"dwell: {options.dwell:g} s is {count} frames at {options.rate:g} Hz at each end of a "
                          f"{options.frames}-frame sweep, leaving {options.frames - 2 * count} frames of motion; "
                          f"expected at least {MIN_MOTION_FRAMES} (a shorter dwell or more frames)")
     return count
@@ -323,13 +332,13 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
 
         for what, values, unit in (("compliance", options.compliance, "rad/(N m)"), ("backlash", options.backlash, "rad")):
             if values and len(values) != nominal.n_joints:
-                raise ValueError(f"{what}: {len(values)} values for {nominal.n_joints} joints")
+                raise OptionError(what, f"{what}: {len(values)} values for {nominal.n_joints} joints")
             if not all(math.isfinite(c) and c >= 0 for c in values):
-                raise ValueError(f"{what}: expected finite values >= 0 {unit}, found {list(values)}")
+                raise OptionError(what, f"{what}: expected finite values >= 0 {unit}, found {list(values)}")
         masses = chain_masses(nominal)
         if masses is None:
-            raise ValueError(f"{'compliance' if options.compliance else 'backlash'}: {nominal.source or nominal.name} "
-                             "declares no link masses")
+            what = "compliance" if options.compliance else "backlash"
+            raise OptionError(what, f"{what}: {nominal.source or nominal.name} declares no link masses")
         if options.payload:
             from ..kinematics.gravity import flange_payload
 
@@ -354,7 +363,7 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
         if masses is not None:
             bent = np.abs(sim.deflected(q) - q).max()
             if bent > MAX_DEFLECTION:
-                raise ValueError(f"compliance: joints deflect by up to {math.degrees(bent):.1f} deg in the sweep of "
+                raise OptionError("compliance", f"compliance: joints deflect by up to {math.degrees(bent):.1f} deg in the sweep of "
                                  f"joint {i + 1}, beyond {math.degrees(MAX_DEFLECTION):.0f} deg: no joint's compliance "
                                  "(values are rad/(N m), typically 1e-6 to 1e-4)")
         movers = [m for m, label in enumerate(labels) if marker_links[label] > i]
