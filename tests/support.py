@@ -13,7 +13,7 @@ import numpy as np
 
 from calibrate.io.session import load_arm_session
 from calibrate.kinematics.chain import load_model
-from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, smooth_profile, true_dh_table, write_arm_session
+from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, true_dh_table, write_arm_session
 
 UR5_HOME = np.radians([20.0, -70.0, 80.0, -100.0, -90.0, 30.0])
 #: headless Chromium for the report tests (no network, no first-run work)
@@ -35,16 +35,14 @@ def simulated(tmp_path, robot="melfa_rv2a", seed=0, *, nominal=None, home=None, 
 def knocked_mid_sweep(sim, label, sweep, shift):
     """The captures with ``label`` moved by ``shift`` (its link's frame) from the middle of ``sweep`` (0-based) on."""
     captures = dict(sim.captures)
-    profile = smooth_profile(sim.options.frames)
     points = dict(sim.marker_points, **{label: sim.marker_points[label] + shift})
     for i in range(sweep, sim.nominal.n_joints):
-        q = np.tile(sim.home, (profile.size, 1))
-        q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * profile
+        q = sim.sweep_readings(i)                  # as the simulator moved the arm (its dwells included)
         moved = sim.true_marker_positions(q, points)[label] - sim.true_marker_positions(q)[label]
         name = sim.sweep_file(i)
         m = list(captures[name].labels).index(label)
         positions = captures[name].positions.copy()
-        first = profile.size // 2 if i == sweep else 0
+        first = len(q) // 2 if i == sweep else 0
         positions[first:, m] += moved[first:]
         captures[name] = replace(captures[name], positions=positions)
     return replace(sim, captures=captures)
