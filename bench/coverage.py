@@ -4,10 +4,14 @@ Seeded simulated sessions of the Melfa RV-2A (one marker per link, 0.5 mm noise)
 the default method; per kind of quantity (each DH parameter, the base translation and rotation,
 the tool point, the predicted TCP at 5 random configurations) the share of errors inside
 1.96 standard deviations, and the mean correlation factor of the refinement. White noise, then
-AR(1) noise with rho = 0.8 (the effective-sample correction must widen the intervals).
+AR(1) noise with rho = 0.8 (the effective-sample correction must widen the intervals), the closed
+form without the refinement (``--no-refine``: its DH stds only, propagated from the axis fits), and
+an end-effector-only session (the tool point and one marker on the last link, as a tracker sees an
+arm: every sweep's axis from one or two markers).
 
-    python bench/coverage.py             # 200 white-noise sessions, 50 correlated
-    python bench/coverage.py --quick     # 30 and 12
+    python bench/coverage.py             # 200 sessions per scenario, 50 correlated
+    python bench/coverage.py --quick     # 30 per scenario, 12 correlated
+    python bench/coverage.py --scenario "end-effector only"
     python bench/coverage.py --json out.json
 
 The truth comes from the simulator (calibrate.simulate.arm.true_dh_table), not from the
@@ -26,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate.arm.pipeline import calibrate_arm
+from calibrate.arm.pipeline import ArmOptions, calibrate_arm
 from calibrate.io.session import load_arm_session
 from calibrate.kinematics.chain import load_model
 from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, true_dh_table, write_arm_session
@@ -46,17 +50,21 @@ def _wrap(angle):
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def coverage(folder, sessions: int, *, robot: str = "melfa_rv2a", **options) -> tuple[dict, float]:
-    """Per kind, (share of errors within 1.96 sigma, count); and the mean correlation factor."""
+def coverage(folder, sessions: int, *, robot: str = "melfa_rv2a", arm_options: ArmOptions = ArmOptions(),
+             **options) -> tuple[dict, float]:
+    """Per kind, (share of errors within 1.96 sigma, count); and the mean correlation factor (NaN without the
+    refinement). Quantities a calibration gives no standard deviation for (the closed form's base, tool and
+    TCP) are left out of their kind."""
     hits = {kind: [] for kind in KINDS}
     factors = []
     nominal = load_model(robot)
+    simulated = {"markers_per_link": 1, **options}
     for seed in range(sessions):
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, seed=seed,
-                           options=ArmSimulationOptions(markers_per_link=1, **options))
+                           options=ArmSimulationOptions(**simulated))
         write_arm_session(sim, Path(folder) / str(seed))
-        calibration = calibrate_arm(load_arm_session(Path(folder) / str(seed)), captures=sim.captures)
-        factors.append(calibration.refinement.correlation_factor)
+        calibration = calibrate_arm(load_arm_session(Path(folder) / str(seed)), arm_options, captures=sim.captures)
+        factors.append(calibration.refinement.correlation_factor if calibration.refinement is not None else math.nan)
         truth = true_dh_table(sim)
         for row, true, spread in zip(calibration.rows, truth.rows, calibration.std):
             if row.convention != true.convention:  # a row on the other side of a threshold: not comparable
@@ -66,6 +74,8 @@ def coverage(folder, sessions: int, *, robot: str = "melfa_rv2a", **options) -> 
                     error = getattr(row, key) - getattr(true, key)
                     error = _wrap(error) if key in ("alpha", "theta", "beta") else error
                     hits[key].append(abs(error) < 1.96 * spread[key])
+        if calibration.base_std is None or calibration.tool_std is None:     # the closed form: DH stds only
+            continue
         hits["base translation"] += list(np.abs(calibration.base[:3, 3] - truth.base[:3, 3])
                                          < 1.96 * calibration.base_std["translation_m"])
         rotation_error = _rotation_vector(calibration.base[:3, :3] @ truth.base[:3, :3].T)
@@ -76,24 +86,33 @@ def coverage(folder, sessions: int, *, robot: str = "melfa_rv2a", **options) -> 
         covariance = calibration.tool_covariance(q)
         error = calibration.tool_positions(q) - (sim.base @ sim.true_chain.tool_pose(q))[:, :3, 3]
         hits["predicted TCP"] += list((np.abs(error) < 1.96 * np.sqrt(np.einsum("mii->mi", covariance))).ravel())
-    return {kind: (float(np.mean(v)), len(v)) for kind, v in hits.items()}, float(np.mean(factors))
+    return ({kind: (float(np.mean(v)) if v else math.nan, len(v)) for kind, v in hits.items()},
+            float(np.mean(factors)))
 
 
-SCENARIOS = {"white noise": {"noise": 0.5e-3, "frames": 150},
-             "AR(1) noise, rho 0.8": {"noise": 0.5e-3, "frames": 300, "noise_correlation": 0.8}}
+#: name -> (simulation options, calibration options); every one a sigma path of its own (issue 26)
+SCENARIOS = {"white noise": ({"noise": 0.5e-3, "frames": 150}, ArmOptions()),
+             "AR(1) noise, rho 0.8": ({"noise": 0.5e-3, "frames": 300, "noise_correlation": 0.8}, ArmOptions()),
+             "no refinement (--no-refine)": ({"noise": 0.5e-3, "frames": 150}, ArmOptions(refine=False)),
+             "end-effector only": ({"noise": 0.5e-3, "frames": 150, "markers_per_link": 0, "last_link_markers": 1},
+                                   ArmOptions())}
+COUNTS = {"white noise": (200, 30), "AR(1) noise, rho 0.8": (50, 12), "no refinement (--no-refine)": (200, 30), "end-effector only": (200, 30)}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="30 white-noise and 12 correlated sessions")
+    parser.add_argument("--quick", action="store_true", help="30 sessions per scenario, 12 correlated")
+    parser.add_argument("--scenario", action="append", choices=list(SCENARIOS), help="run only these (repeatable)")
     parser.add_argument("--json", type=Path, help="write the table as JSON")
     args = parser.parse_args(argv)
-    counts = {"white noise": 30 if args.quick else 200, "AR(1) noise, rho 0.8": 12 if args.quick else 50}
+    counts = {name: full_quick[1 if args.quick else 0] for name, full_quick in COUNTS.items()}
     results = {}
     with tempfile.TemporaryDirectory() as folder:
-        for name, options in SCENARIOS.items():
+        for k, (name, (options, arm_options)) in enumerate(SCENARIOS.items()):
+            if args.scenario and name not in args.scenario:
+                continue
             started = time.perf_counter()
-            shares, factor = coverage(Path(folder) / name.split()[0], counts[name], **options)
+            shares, factor = coverage(Path(folder) / str(k), counts[name], arm_options=arm_options, **options)
             results[name] = {"sessions": counts[name], "correlation_factor": factor,
                              "seconds": time.perf_counter() - started,
                              "coverage": {kind: {"share": s, "count": c} for kind, (s, c) in shares.items()}}

@@ -20,7 +20,8 @@ def _band(count: int) -> tuple[float, float]:
 
 def test_95_percent_intervals_cover_the_truth_over_30_sessions(tmp_path):
     bench = load_bench("coverage")
-    coverage, factor = bench.coverage(tmp_path, 30, **bench.SCENARIOS["white noise"])
+    options, arm_options = bench.SCENARIOS["white noise"]
+    coverage, factor = bench.coverage(tmp_path, 30, arm_options=arm_options, **options)
     for kind, (share, count) in coverage.items():
         assert count >= 30, kind   # at least one per session (beta: the one Hayati row)
         low, high = _band(count)
@@ -37,7 +38,8 @@ def test_intervals_stay_honest_when_the_noise_is_serially_correlated(tmp_path):
     """AR(1) noise with rho = 0.8: the effective-sample correction widens the intervals ~3x."""
     bench = load_bench("coverage")
     # the bench's 300 frames per sweep: at 150 the correction falls short (predicted TCP: 0.77 of 120 covered)
-    coverage, factor = bench.coverage(tmp_path, 6, **bench.SCENARIOS["AR(1) noise, rho 0.8"])
+    options, arm_options = bench.SCENARIOS["AR(1) noise, rho 0.8"]
+    coverage, factor = bench.coverage(tmp_path, 6, arm_options=arm_options, **options)
     assert factor > 5.0
     for kind, (share, count) in coverage.items():
         low, _ = _band(count)
@@ -45,3 +47,25 @@ def test_intervals_stay_honest_when_the_noise_is_serially_correlated(tmp_path):
     # not far too wide either: pooled over every kind (hundreds of intervals), all of them covering would mean that
     pooled = sum(share * count for share, count in coverage.values()) / sum(count for _, count in coverage.values())
     assert pooled < 0.995, pooled
+
+
+@pytest.mark.parametrize("scenario", ["no refinement (--no-refine)", "end-effector only"])
+def test_the_closed_form_and_end_effector_only_sigma_paths_cover_too(tmp_path, scenario):
+    """Two sigma paths of their own: the closed form's DH stds (propagated from the axis fits, no refinement; it
+    reports no base, tool or TCP std) and a session whose only markers are the tool point and one on the last
+    link (each sweep's axis from one or two markers, as a tracker sees an arm). 30 sessions each."""
+    bench = load_bench("coverage")
+    options, arm_options = bench.SCENARIOS[scenario]
+    coverage, factor = bench.coverage(tmp_path, 30, arm_options=arm_options, **options)
+    judged = {kind: (share, count) for kind, (share, count) in coverage.items() if count}
+    expected = {"a", "alpha", "d", "theta", "beta"} | (set() if scenario.startswith("no refinement") else
+                                                       {"base translation", "base rotation", "tool", "predicted TCP"})
+    assert set(judged) == expected
+    for kind, (share, count) in judged.items():
+        low, high = _band(count)
+        assert low <= share <= high, f"{kind}: {share:.3f} of {count} (expected {low:.3f}..{high:.3f})"
+    total = sum(count for _, count in judged.values())
+    pooled = sum(share * count for share, count in judged.values()) / total
+    low, high = _band(total)
+    assert low <= pooled <= high < 1.0, (pooled, total)
+    assert math.isnan(factor) if scenario.startswith("no refinement") else factor == pytest.approx(1.0, abs=0.1)
