@@ -562,7 +562,7 @@ def robot_path(spec: str | os.PathLike, base_dir: str | os.PathLike | None = Non
         raise ModelError(f"robot file '{spec}' does not exist in the session folder {Path(base_dir)} nor in the working "
                          f"directory {Path.cwd()}{missing_file_hint(base_dir, str(path), 'the session folder')}; expected a .toml DH table "
                          "or a .urdf")
-    if len(found) == 2 and in_session.resolve() != in_cwd.resolve():
+    if len(found) == 2 and os.path.realpath(in_session) != os.path.realpath(in_cwd):   # (realpath: a loop is no error)
         return in_session, (f"robot file '{spec}' exists in the session folder and in the working directory; the "
                             "session folder's is used")
     return found[0], None

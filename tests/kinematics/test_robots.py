@@ -157,3 +157,14 @@ def test_robots_lists_the_industrial_arms():
     assert {"fanuc_lrmate200id", "kuka_kr6_r900", "abb_irb120", "sawyer", "tiago"} <= set(rows)
     assert rows["fanuc_lrmate200id"]["coupled"] and not rows["kuka_kr6_r900"]["coupled"]
     assert rows["sawyer"]["joints"] == 7 and rows["tiago"]["types"] == "PRRRRRRR"
+
+
+@pytest.mark.parametrize("name", ["loop.toml", "loop.urdf", "loop.json"])
+def test_a_robot_argument_that_is_a_symlink_loop_is_refused_in_one_line(tmp_path, monkeypatch, name):
+    """`calibrate nominal loop.toml` with loop.toml -> loop.toml: Path.resolve raised RuntimeError (a traceback)
+    when the name was looked up in the working directory and the session folder alike."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / name).symlink_to(name)
+    result = CliRunner().invoke(main, ["nominal", name])
+    assert result.exit_code == 1 and "symbolic link loop" in result.output, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
