@@ -106,6 +106,64 @@ def check_calibration_document(document, name: str, *, error=CalibrationError) -
                                  or len(coupling["offset"]) != n):
         raise error(f"{name}: coupling.matrix is {len(coupling['matrix'])} rows (offset {len(coupling['offset'])}); "
                     f"expected {n} x {n} and {n} values for the {n} joints")
+    _check_meaning(document, name, n, error)
+
+
+#: a reading beyond a thousand radians (or metres) is damage: the session reader refuses beyond 100 turns
+READING = 1e3
+#: how far a pose's rotation may be from orthonormal (the writer's are to ~1e-15)
+RIGID = 1e-6
+VERDICTS = ("ok", "suspect", "failed")
+
+
+def _check_meaning(document: dict, name: str, n: int, error) -> None:
+    """What the shape cannot say: values of the right type that no calibration writes (a home of 1e6 rad, a
+    pose that is not rigid, a marker on a link the robot lacks, a singular coupling, an unknown verdict)."""
+    import numpy as np
+
+    names = [joint["name"] for joint in document["joints"]]
+    if len(set(names)) != len(names):
+        raise error(f"{name}: joints name {sorted({x for x in names if names.count(x) > 1})} twice; expected one name "
+                    "per joint")
+    joints = document.get("robot", {}).get("joints")
+    if joints is not None and joints != n:
+        raise error(f"{name}: robot.joints is {joints!r}; the document holds {n} joints")
+    for key, values in (("home", document["home"]),) + tuple((f"joints[{j}].limits", joint["limits"])
+                                                          for j, joint in enumerate(document["joints"])):
+        worst = max((abs(v) for v in values), default=0.0)
+        if worst > READING:
+            raise error(f"{name}: {key} holds {worst:g}; expected readings within +-{READING:g} (rad or m, SI)")
+    for key in ("base", "tool"):
+        pose = np.array(document[key], dtype=float)
+        rotation = pose[:3, :3]
+        if not (np.abs(rotation.T @ rotation - np.eye(3)).max() <= RIGID and np.linalg.det(rotation) > 0
+                and np.array_equal(pose[3], [0.0, 0.0, 0.0, 1.0])):
+            raise error(f"{name}: {key} is not a rigid transform (an orthonormal rotation, last row 0 0 0 1)")
+    for label, marker in document["markers"].items():
+        if not 0 <= marker["link"] <= n:
+            raise error(f"{name}: markers.{label}.link is {marker['link']}; expected link0..link{n}")
+        local = marker.get("local_m")
+        if local is not None and not (isinstance(local, list) and len(local) == 3
+                                      and all(isinstance(v, (int, float)) and abs(v) <= READING for v in local)):
+            raise error(f"{name}: markers.{label}.local_m is {str(local)[:60]}; expected [x, y, z] within "
+                        f"+-{READING:g} m")
+    coupling = document.get("coupling")
+    if coupling is not None:
+        matrix = np.array(coupling["matrix"], dtype=float)
+        worst = max(np.abs(matrix).max(), max((abs(v) for v in coupling["offset"]), default=0.0))
+        if worst > READING or not np.linalg.cond(matrix) < 1e12:
+            raise error(f"{name}: coupling is singular or beyond +-{READING:g}; expected the invertible matrix "
+                        "that turns readings into joint values")
+    status = (document.get("verdict") or {}).get("status")
+    if status is not None and status not in VERDICTS:
+        raise error(f"{name}: verdict.status is {status!r}; expected one of {', '.join(VERDICTS)}")
+    for k, residual in enumerate(document.get("residuals") or []):
+        if not residual["model_rms_m"] >= 0:
+            raise error(f"{name}: residuals[{k}].model_rms_m is {residual['model_rms_m']!r}; expected an RMS (>= 0)")
+    validation = document.get("validation") or {}
+    for key in ("errors_calibrated_m", "errors_nominal_m"):
+        if any(v is not None and not v >= 0 for v in validation.get(key, [])):
+            raise error(f"{name}: validation.{key} holds a negative distance; expected distances (>= 0) or null")
 
 
 def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:

@@ -89,3 +89,80 @@ def test_a_nan_in_hand_json_is_refused_by_track_naming_its_key(hand_out, tmp_pat
     assert result.exit_code == 1, result.output
     assert f"hand.json: {finger}.{key}.values[5][1]: expected a finite number, found nan" in result.output
     assert not (tmp_path / "t").exists()
+
+
+def _edit_home(d):
+    d["home"][0] = 1e6
+
+
+def _edit_base(d):
+    d["base"][0][0] *= 2
+
+
+def _edit_tool(d):
+    d["tool"][0][0] = 5.0
+
+
+def _edit_link(d):
+    next(iter(d["markers"].values()))["link"] = 99
+
+
+def _edit_local(d):
+    next(iter(d["markers"].values()))["local_m"] = [1e6, 0, 0]
+
+
+def _edit_verdict(d):
+    d["verdict"]["status"] = "great"
+
+
+def _edit_robot(d):
+    d["robot"]["joints"] = 7
+
+
+def _edit_names(d):
+    d["joints"][1]["name"] = d["joints"][0]["name"]
+
+
+def _edit_limits(d):
+    d["joints"][0]["limits"] = [-1e300, 1e300]
+
+
+def _edit_coupling(d):
+    n = len(d["joints"])
+    d["coupling"] = {"matrix": [[1.0 if c == r else 0.0 for c in range(n)] for r in range(n)], "offset": [0.0] * n}
+    d["coupling"]["matrix"][2] = [0.0, 1.0] + [0.0] * (n - 2)
+
+
+def _edit_residual(d):
+    d["residuals"][0]["model_rms_m"] = -1e-3
+
+
+@pytest.mark.parametrize("edit, message", [
+    (_edit_home, r"home holds 1e\+06; expected readings within"),
+    (_edit_base, "base is not a rigid transform"),
+    (_edit_tool, "tool is not a rigid transform"),
+    (_edit_link, r"markers\.\w+\.link is 99; expected link0\.\.link6"),
+    (_edit_local, r"markers\.\w+\.local_m is \[1000000\.0, 0, 0\]"),
+    (_edit_verdict, "verdict.status is 'great'; expected one of ok, suspect, failed"),
+    (_edit_robot, "robot.joints is 7; the document holds 6 joints"),
+    (_edit_names, "twice; expected one name per joint"),
+    (_edit_limits, r"joints\[0\]\.limits holds 1e\+300"),
+    (_edit_coupling, "coupling is singular"),
+    (_edit_residual, r"residuals\[0\]\.model_rms_m is -0\.001"),
+])
+@pytest.mark.parametrize("command", [["report", "{o}"], ["validate", "{o}", "--poses", str(REPO / "samples" / "rv2a")],
+                                     ["compensate", "{o}", "--targets", "{t}", "--position-only", "-o", "{o}/../c.csv"]])
+def test_a_calibration_json_of_the_right_types_but_no_calibration_is_refused_alike(out, tmp_path, edit, message,
+                                                                                    command):
+    """Hand edits that parse and have the right types but that no calibration writes (the independent review of
+    issue 31): every reading command refuses them with the same line, exit 1, before any use (validate raised an
+    IndexError on the marker link; report and compensate accepted the rest)."""
+    folder = tmp_path / "o"
+    shutil.copytree(out, folder)
+    document = json.loads((folder / "calibration.json").read_text())
+    edit(document)
+    (folder / "calibration.json").write_text(json.dumps(document))
+    (tmp_path / "t.csv").write_text("x,y,z\n300,100,400\n")
+    result = CliRunner().invoke(main, [part.format(o=folder, t=tmp_path / "t.csv") for part in command])
+    assert result.exit_code == 1 and isinstance(result.exception, SystemExit), result.output
+    assert re.search(message, result.output), result.output
