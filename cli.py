@@ -623,12 +623,14 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
     is written when tracking fails.
     """
     from calibrate.hand.track import TrackOptions, track_hand
-    from calibrate.hand.track_outputs import status_lines, summary_lines, track_dict, track_status, write_track_outputs
+    from calibrate.hand.track_outputs import (check_track_output, status_lines, summary_lines, track_dict, track_status,
+                                              write_track_outputs)
     from calibrate.io.text import wrapped
 
     if smooth and method == "thesis":
         raise click.BadParameter("the seed's filter is causal; --smooth applies to --method default",
                                  param_hint="--smooth")
+    check_track_output(hand_out, trial, output)
     progress = _progress(quiet)
     result = track_hand(hand_out, trial, TrackOptions(method=method, smooth=smooth,
                                                  marker_noise=None if noise_mm is None else noise_mm * 1e-3),

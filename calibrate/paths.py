@@ -100,3 +100,19 @@ def read_text(path: str | os.PathLike, *, error: type[Exception], what: str, lim
     except UnicodeDecodeError as exc:
         raise error(f"{path}: not UTF-8 text (an invalid byte at offset {exc.start}); expected {what}") from None
     return text[1:] if text.startswith("\ufeff") else text
+
+
+def output_clash(output: str | os.PathLike, inputs=(), folders=()) -> str | None:
+    """Why writing ``output`` would destroy what the command reads, or None: it is one of ``inputs`` (the table
+    being corrected) or lies inside one of ``folders`` (another command's output folder, whose files belong
+    together). Paths are compared after resolving links (a loop compares as written)."""
+    target = os.path.realpath(output)
+    for path in inputs:
+        if target == os.path.realpath(path):
+            return f"is the input {path}"
+    for folder in folders:
+        if target == os.path.realpath(folder):
+            return "is the folder the command reads"
+        if is_inside(target, folder):
+            return f"lies in {folder}, the folder the command reads (whose files belong together)"
+    return None

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +44,7 @@ from ..errors import ModelError
 from ..ik import CLIKOptions, IKResult, pose_task, position_task, solve_ik
 from ..ik.clik import gain_warnings, row_warnings
 from ..io.files import write_text_atomic
+from ..paths import output_clash
 from ..kinematics.chain import REVOLUTE, DHRow, SerialChain, chain_from_dh, load_model
 from ..kinematics.coupling import Coupling
 from ..kinematics.dh import dh_from_axes
@@ -50,12 +52,12 @@ from ..kinematics.geometry import matrix_from_rpy, transform
 from .compliance import UNSETTLED, commands_for, compliance_from_document, deflected_by
 from .document import read_calibration_document
 from .program_tables import (
-    JOINT_COLUMN,
     OUTPUT_COLUMNS,
     POSITION_COLUMNS,
     ROTATION_COLUMNS,
     CompensationError,
     Table,
+    joint_columns,
     output_text,
     read_table,
 )
@@ -480,17 +482,6 @@ def _finish(model, mode, position_only, orientation_given, q_input, targets, res
 # ---------------------------------------------------------------------------------------------
 # the file edge
 
-def _joint_columns(table: Table, n: int, required: bool) -> list[str] | None:
-    found = sorted((int(m.group(1)), h) for h in table.header if (m := JOINT_COLUMN.match(h)))
-    expected = [f"q{k}" for k in range(1, n + 1)]
-    if not found and not required:
-        return None
-    if [h for _, h in found] != expected:
-        raise CompensationError(f"{table.path.name}: joint columns {', '.join(h for _, h in found) or 'none'}, but the "
-                                f"calibration has {n} joints: expected columns {', '.join(expected)}")
-    return expected
-
-
 def _check_limits(table: Table, model: CompensationModel, q: np.ndarray) -> None:
     scale = model.reading_scale()
     for i, (lower, upper) in enumerate(model.calibrated.limits):
@@ -548,20 +539,22 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
     Raises
     ------
     CompensationError
-        Naming the file, row and column: not a calibration folder, a wrong joint count, a cell
-        that is not a number, joints beyond their limits, targets out of reach.
-    """
+        Naming the file, row and column: not a calibration folder, a wrong joint count, a cell that is not a
+        number, joints beyond their limits, targets out of reach, an output over what is read."""
     if (program is None) == (targets is None):
         raise CompensationError("give exactly one of a program (joint table) or targets (tool table)")
+    source = program if program is not None else targets
+    clash = output_clash(output, [source], [out if Path(out).is_dir() else Path(out).parent])
+    if clash:   # -o naming the program, or calibration.json or report.html of OUT, would destroy what is read
+        raise CompensationError(f"{output}: {clash}; expected a new file for the corrected table")
     model = read_compensation_model(out)
-    n = model.n_joints
-    scale = model.reading_scale()
-    table = read_table(program if program is not None else targets)
+    n, scale = model.n_joints, model.reading_scale()
+    table = read_table(source)
     taken = [h for h in table.header if h in OUTPUT_COLUMNS or h.startswith("d") and h[1:] in table.header]
     if taken:
         raise CompensationError(f"{table.path.name}: column(s) {', '.join(taken)} are names of output columns; rename them")
     if program is not None:
-        joints = _joint_columns(table, n, required=True)
+        joints = joint_columns(table, n, required=True)
         q_in = model.physical(np.column_stack([table.numbers(c) for c in joints]) * scale, nominal=True)
         _check_limits(table, model, q_in)
         result = compensate_program(model, q_in, position_only=position_only, null_space=null_space, options=options)
@@ -580,7 +573,7 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
         if all(has_rotation):
             angles = np.radians(table.within(ROTATION_COLUMNS, 360.0, "deg (roll-pitch-yaw angles)"))
             poses[:, :3, :3] = [matrix_from_rpy(a) for a in angles]
-        joints = _joint_columns(table, n, required=False)
+        joints = joint_columns(table, n, required=False)
         start = None
         if joints is not None:
             start = model.physical(np.column_stack([table.numbers(c) for c in joints]) * scale, nominal=True)

@@ -83,6 +83,11 @@ TARGET_REACH = 100.0
 TABLE_LIMIT = 256 << 20
 
 
+#: most rows of a program or targets table: each is a solve of about 0.1 ms (100,000 rows took 11 s and 400 MB;
+#: 1,000,001 took 117 s and 3.1 GB before this cap), far more than a robot program's points
+ROW_LIMIT = 100_000
+
+
 def read_table(path) -> Table:
     """Read a CSV table with a header line; ``#`` lines and blank lines are skipped."""
     path = Path(path)
@@ -102,6 +107,9 @@ def read_table(path) -> Table:
         if len(fields) != len(header):
             raise CompensationError(f"{path.name}: row {len(cells) + 1} (line {number}): {len(fields)} values for the "
                                     f"{len(header)} columns of the header ({', '.join(header)})")
+        if len(cells) == ROW_LIMIT:
+            raise CompensationError(f"{path.name}: more than {ROW_LIMIT:,} rows (line {number}); a program or target "
+                                    "table may hold at most that many (split it: each row is an inverse kinematics)")
         cells.append(tuple(fields))
         lines.append(number)
     if header is None or not cells:
@@ -164,3 +172,13 @@ def output_text(table: Table, model, result) -> str:
     return buffer.getvalue()
 
 
+def joint_columns(table: Table, n: int, required: bool) -> list[str] | None:
+    """The columns q1..qn of ``table`` for ``n`` joints, or None when it has none and they are not ``required``."""
+    found = sorted((int(m.group(1)), h) for h in table.header if (m := JOINT_COLUMN.match(h)))
+    expected = [f"q{k}" for k in range(1, n + 1)]
+    if not found and not required:
+        return None
+    if [h for _, h in found] != expected:
+        raise CompensationError(f"{table.path.name}: joint columns {', '.join(h for _, h in found) or 'none'}, but the "
+                                f"calibration has {n} joints: expected columns {', '.join(expected)}")
+    return expected

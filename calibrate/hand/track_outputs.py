@@ -31,6 +31,7 @@ from ..io.files import atomic_directory, read_json_document
 from ..io.html import CHECK_IMAGES, page_start, status_banner
 from ..io.svg import COLOURS, Panel, figure_svg, svg_base64
 from ..io.text import html_text, plain_label
+from ..paths import output_clash
 from ..version import __version__
 from .outputs import RPY_CONVENTION, dorsum_orientations_deg
 from .track import Track
@@ -321,6 +322,14 @@ def track_report_html(document: dict) -> str:
                          f"src='data:image/svg+xml;base64,{_finger_figure(document, name, step, mask)}'>")
     parts.append(f"{CHECK_IMAGES}</body></html>")
     return "".join(parts)
+
+
+def check_track_output(hand_out, trial, out) -> None:
+    """Refuse an output folder that would replace what ``calibrate track`` reads: the trial, or the folder of the
+    hand calibration (its report.html would become the track's), before any tracking is done."""
+    clash = output_clash(out, [trial], [hand_out])
+    if clash:
+        raise CalibrationError(f"{out}: {clash}; expected a folder of its own for the track's outputs")
 
 
 def write_track_outputs(track: Track, out) -> Path:
