@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..io.files import sha256_of
-from .model import Finger
+from .model import RANGES, Finger
 from .outputs import read_hand_document
 from .sensors import curve_angle, curve_slope
 
@@ -133,11 +133,40 @@ def _noise(document: dict, path: Path) -> float:
     return noise * 1e-3
 
 
+def _check_finger(document: dict, name: str, path: Path, base, lengths, markers) -> None:
+    """What a hand.json's finger must mean, as hand.toml's reader requires it (:data:`calibrate.hand.model.RANGES`):
+    mm units, phalanx lengths in (0, 300] mm, markers within 300 mm, a rigid base, stds >= 0, and each sensor on
+    its joint with an increasing voltage range."""
+    for key in ("dh.meas_unit", "markers.meas_unit", "base.tr_meas_unit"):
+        if _field(document, f"{name}.{key}", path) != "mm":
+            raise ModelError(f"{path}: '{name}.{key}' is {_field(document, f'{name}.{key}', path)!r}; expected 'mm'")
+    low, high = RANGES["a_mm"]
+    if not (np.all(lengths > low * 1e-3) and np.all(lengths <= high * 1e-3)):
+        raise ModelError(f"{path}: '{name}.dh.values' {np.round(lengths * 1e3, 3).tolist()} mm; expected phalanx lengths "
+                         f"in ({low:g}, {high:g}] mm")
+    if np.abs(markers).max() > RANGES["m_mm"][1] * 1e-3:
+        raise ModelError(f"{path}: '{name}.markers.values' lie beyond {RANGES['m_mm'][1]:g} mm of their phalanx")
+    rotation = base[:3, :3]
+    if not (np.abs(rotation.T @ rotation - np.eye(3)).max() < 1e-6 and np.linalg.det(rotation) > 0
+            and np.array_equal(base[3], [0.0, 0.0, 0.0, 1.0]) and np.abs(base[:3, 3]).max() <= 0.5):
+        raise ModelError(f"{path}: '{name}.base.values' is not a rigid transform within 500 mm of the dorsum")
+    spread = document[name]["dh"].get("std")
+    if spread is not None and any(v is not None and not (isinstance(v, (int, float)) and v >= 0) for v in spread):
+        raise ModelError(f"{path}: '{name}.dh.std' is {spread!r}; expected standard deviations (>= 0) or null")
+    for j, sensor in enumerate(document[name]["sensors"]):
+        if sensor is not None and (sensor.get("joint") != j + 2 or not sensor["voltage_range_v"][0]
+                                   < sensor["voltage_range_v"][1]):
+            raise ModelError(f"{path}: '{name}.sensors[{j}]' must be joint {j + 2}'s curve over an increasing "
+                             f"voltage range, found joint {sensor.get('joint')!r}, {sensor.get('voltage_range_v')!r} V")
+
+
 def track_model_from_document(document: dict, path: Path, sha256: str = "") -> TrackModel:
     """The :class:`TrackModel` of a ``hand.json`` document (mm and degrees there, SI here)."""
     names = _field(document, "fingers", path)
     if not isinstance(names, list) or not names:
         raise ModelError(f"{path}: 'fingers' must list the calibrated fingers")
+    if len(set(names)) != len(names):
+        raise ModelError(f"{path}: 'fingers' names {sorted({n for n in names if names.count(n) > 1})} twice")
     labels = _field(document, "dorsum.labels", path)
     if not isinstance(labels, dict) or set(labels) != {"l", "r", "u"}:
         raise ModelError(f"{path}: 'dorsum.labels' must give the labels of l, r and u")
@@ -153,6 +182,7 @@ def track_model_from_document(document: dict, path: Path, sha256: str = "") -> T
         sensors = _field(document, f"{name}.sensors", path)
         if not isinstance(sensors, list) or len(sensors) != 3:
             raise ModelError(f"{path}: '{name}.sensors' must hold one entry (or null) per joint 2, 3, 4")
+        _check_finger(document, name, path, base, lengths, markers)
         curves = tuple(None if s is None else _curve(s, f"finger '{name}', joint {j + 2}", path)
                        for j, s in enumerate(sensors))
         fingers.append(TrackFinger(finger=Finger(name=name, base=base, lengths=lengths, markers=markers,

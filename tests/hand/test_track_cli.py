@@ -210,6 +210,18 @@ def test_hand_json_band_and_verdict_reach_the_tracker(folders):
     (lambda d: d["index"]["sensors"][0]["scaled"].update(coefficients_deg=[1e308, 1e308]),
      r"sensor 'V_I2': its curve gives angles beyond 360 deg"),
     (lambda d: d["index"]["sensors"][0]["scaled"].update(centre_v=float("inf")), r"sensor 'V_I2' has no usable curve"),
+    # the independent review of issue 31: right types, no calibration's meaning
+    (lambda d: d["index"]["dh"].update(values=[-45, 25, 20]), r"'index.dh.values' \[-45.0, 25.0, 20.0\] mm; expected"),
+    (lambda d: d["index"]["dh"].update(values=[1e6, 25, 20]), r"'index.dh.values' .*expected phalanx lengths in \(0, 300\]"),
+    (lambda d: d["index"]["dh"].update(meas_unit="furlong"), r"'index.dh.meas_unit' is 'furlong'; expected 'mm'"),
+    (lambda d: d["index"]["base"].update(tr_meas_unit="parsec"), r"'index.base.tr_meas_unit' is 'parsec'"),
+    (lambda d: d["index"]["markers"].update(meas_unit="m"), r"'index.markers.meas_unit' is 'm'"),
+    (lambda d: d["index"]["base"]["values"].__setitem__(3, [1, 1, 1, 1]), r"'index.base.values' is not a rigid transform"),
+    (lambda d: d["index"]["dh"].update(std=[-1, 0.1, 0.1]), r"'index.dh.std' is \[-1, 0.1, 0.1\]"),
+    (lambda d: d["index"]["sensors"][0].update(joint=9), r"'index.sensors\[0\]' must be joint 2's curve"),
+    (lambda d: d["index"]["sensors"][0].update(voltage_range_v=[2.0, 1.0]), r"over an increasing voltage range"),
+    (lambda d: d["index"]["markers"]["values"].__setitem__(0, [-1e9, -8, 0]), r"'index.markers.values' lie beyond 300"),
+    (lambda d: d.update(fingers=["index", "index"]), r"'fingers' names \['index'\] twice"),
 ])
 def test_a_damaged_hand_json_is_refused_naming_the_key(folders, change, message):
     """Values of the right type but no calibration's (a list for a number, an infinite noise, a curve
