@@ -104,8 +104,9 @@ def read_text(path: str | os.PathLike, *, error: type[Exception], what: str, lim
 
 def output_clash(output: str | os.PathLike, inputs=(), folders=()) -> str | None:
     """Why writing ``output`` would destroy what the command reads, or None: it is one of ``inputs`` (the table
-    being corrected) or lies inside one of ``folders`` (another command's output folder, whose files belong
-    together). Paths are compared after resolving links (a loop compares as written)."""
+    being corrected), one of ``folders`` (another command's output folder, whose files belong together), or a
+    file or folder that already exists inside one of them (it would be replaced). A new name inside such a folder
+    is allowed. Paths are compared after resolving links (a loop compares as written)."""
     target = os.path.realpath(output)
     for path in inputs:
         if target == os.path.realpath(path):
@@ -113,6 +114,6 @@ def output_clash(output: str | os.PathLike, inputs=(), folders=()) -> str | None
     for folder in folders:
         if target == os.path.realpath(folder):
             return "is the folder the command reads"
-        if is_inside(target, folder):
-            return f"lies in {folder}, the folder the command reads (whose files belong together)"
+        if is_inside(target, folder) and os.path.lexists(output):
+            return f"would replace a file of {folder}, the folder the command reads (whose files belong together)"
     return None

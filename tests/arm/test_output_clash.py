@@ -30,8 +30,8 @@ def out(tmp_path_factory):
     return folder
 
 
-@pytest.mark.parametrize("target, message", [("{out}/calibration.json", "lies in .*the folder the command reads"),
-                                             ("{out}/report.html", "lies in .*the folder the command reads"),
+@pytest.mark.parametrize("target, message", [("{out}/calibration.json", "would replace a file of .*the folder the command"),
+                                             ("{out}/report.html", "would replace a file of .*the folder the command"),
                                              ("{program}", "is the input")])
 def test_compensate_refuses_an_output_over_what_it_reads(out, tmp_path, target, message):
     program = tmp_path / "p.csv"
@@ -42,8 +42,10 @@ def test_compensate_refuses_an_output_over_what_it_reads(out, tmp_path, target, 
     assert result.exit_code == 1, result.output
     assert re.search(message, result.output), result.output
     assert _digests(out) == before and program.read_text() == text
-    ok = CliRunner().invoke(main, ["compensate", str(out), "--program", str(program), "-o", str(tmp_path / "c.csv")])
-    assert ok.exit_code == 0, ok.output      # the same run with an output of its own works
+    for own in (tmp_path / "c.csv", out / f"corrected-{tmp_path.name}.csv"):   # an output of its own works, also in OUT
+        ok = CliRunner().invoke(main, ["compensate", str(out), "--program", str(program), "-o", str(own)])
+        assert ok.exit_code == 0, ok.output
+        own.unlink()
 
 
 def test_a_program_beyond_the_row_cap_is_refused_with_the_count(out, tmp_path):
