@@ -92,6 +92,24 @@ class Extras:
         return Extras(self.offsets + other.offsets, self.shifts + other.shifts)
 
 
+def spreads_of(diagonal: np.ndarray, free, extras: Extras, labels, n_rows: int, offset_values, shift_values):
+    """The standard deviations a covariance's ``diagonal`` (G,: the base's 6, the ``free`` (joint, key) rows, then
+    the ``extras``) gives: per row ``key -> std`` (None where not free or not finite), ``offsets`` as
+    ``(group, joint) -> (value, std)`` and ``shifts`` as ``(label, first group) -> (shift (3,), std (3,))``, the
+    values taken from ``offset_values`` and ``shift_values`` in the extras' order."""
+    k_rows = 6 + len(free)
+    std = [{key: None for key in KEYS} for _ in range(n_rows)]
+    for (j, key), s in zip(free, np.sqrt(diagonal[6:k_rows])):
+        std[j][key] = float(s) if np.isfinite(s) else None
+    spread = np.sqrt(diagonal[k_rows:k_rows + extras.size])
+    n_offsets = len(extras.offsets)
+    offsets = {key: (float(value), float(spread[i])) for i, (key, value) in enumerate(zip(extras.offsets, offset_values))}
+    shifts = {(labels[m], first): (np.array(shift_values[i], dtype=float),
+                                   spread[n_offsets + 3 * i:n_offsets + 3 * i + 3].copy())
+              for i, (m, first) in enumerate(extras.shifts)}
+    return std, offsets, shifts
+
+
 @dataclass(frozen=True, eq=False)
 class Parameters:
     """A point of the session model's parameter space (SI)."""

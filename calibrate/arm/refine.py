@@ -31,7 +31,7 @@ from ..estimation.schur import minimise
 from ..kinematics.chain import DHRow
 from .assumptions import _Sums, test_extras
 from .knocks import extras_after_split, knocked_within, split_group
-from .model import KEYS, Extras, FrameSet, Parameters, SessionModel, rows_with
+from .model import Extras, FrameSet, Parameters, SessionModel, rows_with, spreads_of
 from .normal import normal_equations
 from .residual import residual_of
 
@@ -328,15 +328,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     variance = factor * cost / dof
     covariance = _covariance(system.schur, variance)
     diagonal = np.full(model.G, np.nan) if covariance is None else np.diag(covariance)
-    k_rows = 6 + len(model.free)
-    std = [{key: None for key in KEYS} for _ in range(len(rows))]
-    for (j, key), s in zip(model.free, np.sqrt(diagonal[6:k_rows])):
-        std[j][key] = float(s) if np.isfinite(s) else None
-    spread = np.sqrt(diagonal[k_rows:model.K])
-    n_offsets = len(model.extras.offsets)
-    offsets = {key: (float(value), float(spread[i])) for i, (key, value) in enumerate(zip(model.extras.offsets, p.offsets))}
-    shifts = {(labels[m], first): (p.shifts[i].copy(), spread[n_offsets + 3 * i:n_offsets + 3 * i + 3].copy())
-              for i, (m, first) in enumerate(model.extras.shifts)}
+    std, offsets, shifts = spreads_of(diagonal, model.free, model.extras, labels, len(rows), p.offsets, p.shifts)
     return Refinement(rows=rows_with(rows, model.free, p.values), base=p.base,
                       local={label: p.points[m].copy() for m, label in enumerate(labels)}, std=std,
                       rms=math.sqrt(cost / max(n_samples, 1)), initial_rms=math.sqrt(initial_cost / initial_samples),

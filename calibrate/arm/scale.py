@@ -234,18 +234,14 @@ def with_scale_covariance(refinement, reading: "ScaleReading | None", links: dic
     if direction.size != refinement.covariance.shape[0]:
         raise ValueError(f"the refinement's covariance has {refinement.covariance.shape[0]} columns, its parameters "
                          f"{direction.size}")
+    from .model import spreads_of
+
     covariance = refinement.covariance + share ** 2 * np.outer(direction, direction)   # NaN (undetermined) stays NaN
-    spread = np.sqrt(np.maximum(np.diag(covariance), 0.0))
-    spread = np.where(np.isfinite(np.diag(covariance)), spread, np.nan)
-    k_rows = 6 + len(refinement.free)
-    std = [dict(row) for row in refinement.std]
-    for (j, key), value in zip(refinement.free, spread[6:k_rows]):
-        std[j][key] = float(value) if np.isfinite(value) else None
-    extras = spread[k_rows:k_rows + refinement.extras.size]
-    count = len(refinement.extras.offsets)
-    offsets = {key: (refinement.offsets[key][0], float(extras[i])) for i, key in enumerate(refinement.extras.offsets)}
-    shifts = {key: (refinement.shifts[key][0], extras[count + 3 * i:count + 3 * i + 3].copy())
-              for i, key in enumerate(_shift_keys(refinement))}
+    diagonal = np.diag(covariance)
+    diagonal = np.where(np.isfinite(diagonal), np.maximum(diagonal, 0.0), np.nan)
+    std, offsets, shifts = spreads_of(diagonal, refinement.free, refinement.extras, refinement.labels,
+                                      len(refinement.std), [refinement.offsets[key][0] for key in refinement.extras.offsets],
+                                      [refinement.shifts[key][0] for key in _shift_keys(refinement)])
     return replace(refinement, covariance=covariance, std=std, offsets=offsets, shifts=shifts)
 
 
