@@ -111,8 +111,6 @@ def check_calibration_document(document, name: str, *, error=CalibrationError) -
 
 #: a reading beyond a thousand radians (or metres) is damage: the session reader refuses beyond 100 turns
 READING = 1e3
-#: how far a pose's rotation may be from orthonormal (the writer's are to ~1e-15)
-RIGID = 1e-6
 VERDICTS = ("ok", "suspect", "failed")
 
 
@@ -120,6 +118,8 @@ def _check_meaning(document: dict, name: str, n: int, error) -> None:
     """What the shape cannot say: values of the right type that no calibration writes (a home of 1e6 rad, a
     pose that is not rigid, a marker on a link the robot lacks, a singular coupling, an unknown verdict)."""
     import numpy as np
+
+    from ..kinematics.geometry import is_rigid
 
     names = [joint["name"] for joint in document["joints"]]
     if len(set(names)) != len(names):
@@ -134,10 +134,7 @@ def _check_meaning(document: dict, name: str, n: int, error) -> None:
         if worst > READING:
             raise error(f"{name}: {key} holds {worst:g}; expected readings within +-{READING:g} (rad or m, SI)")
     for key in ("base", "tool"):
-        pose = np.array(document[key], dtype=float)
-        rotation = pose[:3, :3]
-        if not (np.abs(rotation.T @ rotation - np.eye(3)).max() <= RIGID and np.linalg.det(rotation) > 0
-                and np.array_equal(pose[3], [0.0, 0.0, 0.0, 1.0])):
+        if not is_rigid(document[key]):
             raise error(f"{name}: {key} is not a rigid transform (an orthonormal rotation, last row 0 0 0 1)")
     for label, marker in document["markers"].items():
         if not 0 <= marker["link"] <= n:

@@ -106,10 +106,14 @@ def _polynomial_end(times: np.ndarray, values: np.ndarray, sigma: float, order: 
     return float(weights @ values), weights, chi2, chi2 - float(((values - richer) ** 2).sum()) / sigma ** 2
 
 
+def _lags(size: int) -> np.ndarray:
+    """|i - j| for frames i, j of a window of ``size`` frames: an AR(1) correlation matrix is ``rho ** _lags(size)``."""
+    return np.abs(np.subtract.outer(np.arange(size), np.arange(size)))
+
+
 def _ar1(rho: float, size: int) -> np.ndarray:
     """The correlation matrix of a stationary AR(1) series of lag-1 coefficient ``rho``, (size, size)."""
-    lags = np.abs(np.subtract.outer(np.arange(size), np.arange(size)))
-    return rho ** lags
+    return rho ** _lags(size)
 
 
 def serial_correlation(residuals: np.ndarray, design: np.ndarray) -> float:
@@ -128,7 +132,7 @@ def serial_correlation(residuals: np.ndarray, design: np.ndarray) -> float:
     projection = np.eye(size) - design @ np.linalg.pinv(design)
     pairs = np.eye(size, k=1)
     paired = projection @ ((pairs + pairs.T) / 2.0) @ projection        # tr(M S M R) = sum(M S M * R): R symmetric
-    lags = np.abs(np.subtract.outer(np.arange(size), np.arange(size)))
+    lags = _lags(size)                                     # once: ``expected`` is evaluated 30 times
 
     def expected(rho: float) -> float:
         correlation = rho ** lags

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..io.files import sha256_of
+from ..kinematics.geometry import is_rigid
 from .model import RANGES, Finger
 from .outputs import read_hand_document
 from .sensors import curve_angle, curve_slope
@@ -146,9 +147,7 @@ def _check_finger(document: dict, name: str, path: Path, base, lengths, markers)
                          f"in ({low:g}, {high:g}] mm")
     if np.abs(markers).max() > RANGES["m_mm"][1] * 1e-3:
         raise ModelError(f"{path}: '{name}.markers.values' lie beyond {RANGES['m_mm'][1]:g} mm of their phalanx")
-    rotation = base[:3, :3]
-    if not (np.abs(rotation.T @ rotation - np.eye(3)).max() < 1e-6 and np.linalg.det(rotation) > 0
-            and np.array_equal(base[3], [0.0, 0.0, 0.0, 1.0]) and np.abs(base[:3, 3]).max() <= 0.5):
+    if not (is_rigid(base) and np.abs(base[:3, 3]).max() <= 0.5):
         raise ModelError(f"{path}: '{name}.base.values' is not a rigid transform within 500 mm of the dorsum")
     spread = document[name]["dh"].get("std")
     if spread is not None and any(v is not None and not (isinstance(v, (int, float)) and v >= 0) for v in spread):

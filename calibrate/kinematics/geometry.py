@@ -104,6 +104,19 @@ def rotation_angle(rotation) -> float:
     return float(np.arctan2(0.5 * np.linalg.norm(skew), 0.5 * (np.trace(r) - 1.0)))
 
 
+#: how far a rigid pose's rotation may be from orthonormal (computed ones are to ~1e-15; a hand edit is not)
+RIGID_TOLERANCE = 1e-6
+
+
+def is_rigid(pose, tolerance: float = RIGID_TOLERANCE) -> bool:
+    """Whether the (4, 4) ``pose`` is a rigid transform: a proper orthonormal rotation (within ``tolerance``) and
+    the last row 0 0 0 1."""
+    pose = np.asarray(pose, dtype=float)
+    rotation = pose[:3, :3]
+    return bool(np.abs(rotation.T @ rotation - np.eye(3)).max() < tolerance and np.linalg.det(rotation) > 0
+                and np.array_equal(pose[3], [0.0, 0.0, 0.0, 1.0]))
+
+
 def orthonormal_basis(direction) -> np.ndarray:
     """Two unit vectors (2, 3) that complete the unit ``direction`` to a right-handed basis."""
     z = np.asarray(direction, dtype=float)
