@@ -262,7 +262,7 @@ def _sweep_table_session(folder: Path) -> None:
     """samples/rv2a's sweeps as one CSV (a sweep column), declared as a table."""
     from calibrate.io.reader import read_capture
     from calibrate.io.session import load_arm_session
-    from calibrate.io.table import table_text
+    from calibrate.io.table_writer import table_text
 
     session = load_arm_session(REPO / "samples" / "rv2a")
     captures = {k + 1: read_capture(sweep.source) for k, sweep in enumerate(session.sweeps)}

@@ -33,7 +33,8 @@ from .session import (
     load_hand_session,
 )
 from .shape import check_shape
-from .table import TableLayout, TableSource, read_table, table_text
+from .table import TableLayout, TableSource, read_table
+from .table_writer import table_text
 
 __all__ = ["AnalogChannel", "ArmSession", "Capture", "Event", "FingerSpec", "HandSession", "PoseSet", "SCHEMAS", "Sweep",
            "TableLayout", "TableSource", "Validation", "atomic_directory", "atomic_path", "c3d_layout", "channel_readings",

@@ -143,7 +143,7 @@ def test_table_text_writes_what_read_table_reads_back(tmp_path, length_unit, ang
     """In SI exactly (repr round-trips floats); in mm and deg to rounding (a reading left in rad under a 'deg'
     declaration would come back 57 times too small)."""
     from calibrate.io.capture import AnalogChannel, Capture
-    from calibrate.io.table import table_text
+    from calibrate.io.table_writer import table_text
 
     rng = np.random.default_rng(3)
     captures = {}
