@@ -397,7 +397,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
     labels, moved = movement(session, captures_by_joint, options.motion_factor,
                              {joint: note.levels for joint, note in notes.items()})
     links = assign_links(session, labels, moved)
-    warnings: list[str] = []
+    warnings: list[str] = list(session.warnings)      # what loading the session noticed (poses beyond limits ...)
     for capture in raw.values():
         warnings += list(capture.warnings)
     warnings += scale_warnings

@@ -526,7 +526,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress, captur
     dh = DHResult(rows=rows, base=base, frames=base @ chain.link_poses(home)[0],
                   parallelism=np.array([parallelism(directions[j], directions[j + 1]) for j in range(len(rows) - 1)]),
                   kinds=tuple("Hayati" if row.convention == "Hayati" else "DH" for row in rows))
-    warnings = list(data.warnings) + notes
+    warnings = list(session.warnings) + list(data.warnings) + notes   # loading's notes first (poses beyond limits)
     if undetermined:
         warnings.append("left at the nominal's value, not determined by the poses: " +
                         ", ".join(f"{key}{j + 1}" for j, key in sorted(undetermined)))

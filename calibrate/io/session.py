@@ -34,6 +34,7 @@ from .hand_session import (
     hand_session_toml_text,
     load_hand_session,
 )
+from .limits import limit_warnings
 from .reader import read_capture
 from .session_text import session_toml_text
 from .table import ANGLE_UNITS, LENGTH_UNITS, TABLE_SUFFIXES, TableLayout, TableSource, layout_from_toml
@@ -159,16 +160,20 @@ def reading_scale(model: SerialChain, joint: int, joint_units: str, length_unit:
 MAX_ANGLE, MAX_TRAVEL = 200.0 * math.pi, 1000.0
 
 
-def bounded(path, key: str, values, model: SerialChain, joints) -> None:
+def bounded(path, key: str, values, model: SerialChain, joints, units: tuple[str, str] = ("deg", "m")) -> None:
     """Refuse SI readings ``values`` of ``joints`` (0-based, one per value) beyond any robot's reach: a unit
-    or a typing error (1e300 would otherwise overflow every product downstream)."""
+    or a typing error (1e300 would otherwise overflow every product downstream). ``units``: the session's
+    (joint_units, length_unit), in which the message shows the reading and the bound."""
     for value, joint in zip(np.ravel(values), joints):
         revolute = model.joints[joint].kind == REVOLUTE
         if not abs(value) <= (MAX_ANGLE if revolute else MAX_TRAVEL):   # NaN is refused too
-            shown_value = f"{math.degrees(value):.6g} deg" if revolute else f"{value:.6g} m"
-            limit = f"{math.degrees(MAX_ANGLE):.0f} deg (100 turns)" if revolute else f"{MAX_TRAVEL:g} m"
-            raise fail(path, key, f"joint {joint + 1}'s reading is {shown_value}, beyond {limit}; expected a reading "
-                                  "in the session's units")
+            unit = units[0] if revolute else units[1]
+            scale = reading_scale(model, joint, *units)
+            turns = " (100 turns)" if revolute else ""
+            raise fail(path, key, f"joint {joint + 1}'s reading is {value / scale:.6g} {unit}, beyond "
+                                  f"{(MAX_ANGLE if revolute else MAX_TRAVEL) / scale:.6g} {unit}{turns}; expected a "
+                                  f"reading in the session's units ({'joint_units' if revolute else 'length_unit'} = "
+                                  f"\"{unit}\")")
 
 
 def _readings(path: Path, key: str, value, model: SerialChain, units: tuple[str, str]) -> np.ndarray:
@@ -180,7 +185,7 @@ def _readings(path: Path, key: str, value, model: SerialChain, units: tuple[str,
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise fail(path, key, f"reading {i + 1} must be a finite number, found {shown(v)}")
         out[i] = v * reading_scale(model, i, *units)
-    bounded(path, key, out, model, range(model.n_joints))
+    bounded(path, key, out, model, range(model.n_joints), units)
     return out
 
 
@@ -273,7 +278,8 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, t
     if readings is not None:
         finite = readings[np.isfinite(readings)]
         if finite.size:
-            bounded(path, f"{key}: capture '{capture.name}'", [finite[np.argmax(np.abs(finite))]], model, [joint])
+            bounded(path, f"{key}: capture '{capture.name}'", [finite[np.argmax(np.abs(finite))]], model, [joint],
+                    units)
         ends = {"start": float(readings[0]), "end": float(readings[-1])}
         for name, value in declared.items():
             if abs(value * scale - ends[name]) > 1e-9 * max(1.0, abs(ends[name])):
@@ -287,7 +293,7 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, t
         start = declared["start"] * scale if "start" in declared else float(home[joint])
         end = declared["end"] * scale
         for name in declared:
-            bounded(path, f"{key}: {name}", [start if name == "start" else end], model, [joint])
+            bounded(path, f"{key}: {name}", [start if name == "start" else end], model, [joint], units)
     return Sweep(joint=joint, capture=capture, start=start, end=end, table=source)
 
 
@@ -321,7 +327,7 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
                                   f"every joint's (or readings = [[...], ...] in the session)")
         poses = np.column_stack(columns)
         worst = np.nanmax(np.where(np.isfinite(poses), np.abs(poses), 0.0), axis=0)
-        bounded(path, f"{key}: capture '{capture.name}'", worst, model, range(model.n_joints))
+        bounded(path, f"{key}: capture '{capture.name}'", worst, model, range(model.n_joints), units)
     markers = marker_links(path, f"{key}: markers", entry["markers"], model.n_joints) if "markers" in entry else {}
     tcp = text(path, f"{key}: tcp_marker", entry["tcp_marker"], "a marker label") if "tcp_marker" in entry else tcp_default
     _check_tcp(path, f"{key}: markers", markers, tcp, model.n_joints)
@@ -447,6 +453,9 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
     scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
+    for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
+        if pose_set is not None:
+            warnings += limit_warnings(key, pose_set.poses, model, coupling=coupling, continuous=continuous, units=units)
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,

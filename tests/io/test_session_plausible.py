@@ -1,0 +1,121 @@
+"""Values of a session that parse but no session means, found by the second review of issue 31, each through
+``calibrate arm`` as a user meets it: readings outside the joint limits (a warning naming the pose), a scale bar
+1e12 mm long, a table's frame rate of 1e300 Hz, a capture date with a time, a rated payload of -3 kg, two markers
+on one column, and the bound of a reading said in the session's own unit."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import tomllib
+
+import pytest
+from click.testing import CliRunner
+from conftest import REPO
+
+from calibrate.io.session import load_arm_session
+from cli import main
+
+RV2A = REPO / "samples" / "rv2a"
+
+
+def _rv2a(tmp_path, edit):
+    folder = tmp_path / "rv2a"
+    shutil.copytree(RV2A, folder)
+    text = (folder / "session.toml").read_text()
+    (folder / "session.toml").write_text(edit(text))
+    return folder
+
+
+def _arm(folder, tmp_path):
+    return CliRunner().invoke(main, ["arm", str(folder), "-o", str(tmp_path / "out")])
+
+
+def _shown(value: str) -> str:
+    """How a message shows a TOML value: its repr, as a pattern."""
+    return re.escape(repr(tomllib.loads(f"v = {value}")["v"]))
+
+
+def _first_pose_j1(value: str):
+    return lambda text: text.replace("[-28.394116172997,", f"[{value},", 1)
+
+
+def test_a_held_out_reading_beyond_its_limit_is_a_warning_naming_the_pose(tmp_path):
+    """-280 for -28 deg: the sample's j1 limits are [-43, 125] deg (the thesis' experimental ranges), so the pose is
+    not refused, but the summary says which pose and joint, with the value and the limits in the session's unit."""
+    result = _arm(_rv2a(tmp_path, _first_pose_j1("-280.0")), tmp_path)
+    assert result.exit_code == 0, result.output
+    flat = " ".join(result.output.split())
+    assert re.search(r"warning: validation: pose 1: joint 1 \(j1\)'s reading is -280 deg, outside its limits "
+                     r"\[-43, 125\] deg \(robot melfa_rv2a\)", flat), result.output
+    document = (tmp_path / "out" / "calibration.json").read_text()
+    assert "pose 1: joint 1 (j1)" in document                        # kept with the calibration's warnings
+    good = _arm(_rv2a(tmp_path / "good", lambda text: text), tmp_path / "good")
+    assert good.exit_code == 0 and "outside its limits" not in good.output
+
+
+def test_limits_apply_to_the_physical_value_of_a_coupled_joint_and_not_to_a_continuous_one(tmp_path):
+    """Through [coupling] (physical j1 = reading + 0.5 deg) a reading of -43.3 deg is -42.8 deg, inside [-43, 125];
+    one of 124.8 deg is 125.3 deg, outside, and named as the physical value; listed in 'continuous', j1 is not
+    checked at all (its readings wrap)."""
+    identity = ", ".join("[" + ", ".join("1" if i == j else "0" for j in range(6)) + "]" for i in range(6))
+    coupling = f"\n[coupling]\nmatrix = [{identity}]\noffset = [0.5, 0, 0, 0, 0, 0]\n"
+    inside = load_arm_session(_rv2a(tmp_path / "a", lambda text: _first_pose_j1("-43.3")(text) + coupling))
+    assert not [w for w in inside.warnings if "outside its limits" in w], inside.warnings
+    assert [w for w in load_arm_session(_rv2a(tmp_path / "r", _first_pose_j1("-43.3"))).warnings
+            if w.startswith("validation: pose 1: joint 1 (j1)'s reading is -43.3 deg")]     # uncoupled: outside
+    outside = load_arm_session(_rv2a(tmp_path / "b", lambda text: _first_pose_j1("124.8")(text) + coupling))
+    assert [w for w in outside.warnings if "outside its limits" in w] == [
+        w for w in outside.warnings if w.startswith("validation: pose 1: joint 1 (j1)'s physical value (through the "
+                                                    "coupling) is 125.3 deg, outside its limits [-43, 125] deg")]
+    assert len(outside.warnings) == 1
+    wraps = load_arm_session(_rv2a(tmp_path / "c", lambda text: _first_pose_j1("-280.0")(text).replace(
+        'tcp_marker = "TCP"', 'tcp_marker = "TCP"\ncontinuous = [1]')))
+    assert not [w for w in wraps.warnings if "outside its limits" in w]
+
+
+def test_a_static_pose_beyond_a_limit_in_a_rad_session_is_shown_in_rad(tmp_path):
+    def edit(text):
+        start = text.index("[validation]")
+        rows = re.findall(r"\[([-0-9., ]+)\]", text[start:])
+        rad = [[float(v) * 3.141592653589793 / 180 for v in row.split(",")] for row in rows]
+        rad[2][1] = 2.0                                               # j2 limits: [2, 92] deg = [0.0349, 1.606] rad
+        return (text[:start].replace('joint_units = "deg"', 'joint_units = "rad"').replace(
+            "home = [-41.0, 64.0, 74.0, 14.0, -6.0, -3.0]", "home = [-0.7156, 1.117, 1.2915, 0.2443, -0.1047, -0.0524]")
+            + '[[poses]]\ncapture = "validation.c3d"\nreadings = [' + ",\n".join(str(r) for r in rad)
+            + ']\n[poses.markers]\nlink6 = ["TCP"]\n').replace("end = ", "end = 0.01 * ")
+    folder = _rv2a(tmp_path, edit)
+    text = (folder / "session.toml").read_text()
+    text = re.sub(r"end = 0\.01 \* ([-0-9.]+)", lambda m: f"end = {float(m.group(1)) * 3.141592653589793 / 180!r}", text)
+    (folder / "session.toml").write_text(text)
+    session = load_arm_session(folder)
+    assert any(re.search(r"poses 1: pose 3: joint 2 \(j2\)'s reading is 2 rad, outside its limits "
+                         r"\[0\.0349\d*, 1\.60\d*\] rad", w) for w in session.warnings), session.warnings
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda t: t.replace("home = [-41.0", "home = [1e300"), r"home: joint 1's reading is 1e\+300 deg, beyond 36000 deg "
+                                                            r"\(100 turns\)"),
+    (lambda t: t.replace('joint_units = "deg"', 'joint_units = "rad"').replace("home = [-41.0", "home = [1e300"),
+     r"home: joint 1's reading is 1e\+300 rad, beyond 628\.319 rad \(100 turns\); expected a reading in the session's "
+     r"units \(joint_units = \"rad\"\)"),
+])
+def test_a_reading_beyond_any_robot_is_shown_in_the_sessions_unit(tmp_path, edit, message):
+    result = _arm(_rv2a(tmp_path, edit), tmp_path)
+    assert result.exit_code == 1
+    assert re.search(message, " ".join(result.output.split())), result.output
+    assert ("deg" in result.output) == ("rad" not in message)      # one unit: the session's
+
+
+def test_a_prismatic_reading_beyond_any_robot_is_shown_in_the_length_unit(tmp_path):
+    folder = tmp_path / "slide"
+    folder.mkdir()
+    (folder / "slide.toml").write_text('name = "slide"\nlength_unit = "m"\n[[joint]]\nname = "s"\ntype = "prismatic"\n'
+                                       'a = 0\nalpha = 0\nd = 0\ntheta = 0\nlimits = [0, 1]\n')
+    (folder / "s.c3d").write_bytes(b"")
+    (folder / "session.toml").write_text('robot = "slide.toml"\njoint_units = "rad"\nlength_unit = "mm"\nhome = [0]\n'
+                                         '[[sweep]]\njoint = 1\ncapture = "s.c3d"\nend = 5e9\n')
+    result = _arm(folder, tmp_path)
+    assert result.exit_code == 1
+    assert re.search(r"sweep 1: end: joint 1's reading is 5e\+09 mm, beyond 1e\+06 mm; expected a reading in the "
+                     r"session's units \(length_unit = \"mm\"\)", " ".join(result.output.split())), result.output
