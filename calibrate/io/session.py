@@ -483,6 +483,9 @@ class ScaleBar:
 
 #: a scale bar shorter than this, or a declared std beyond this share of its length, is refused (a unit mistake)
 SCALE_BAR_SHORTEST, SCALE_BAR_WORST = 0.05, 0.01
+#: ... and one longer than this, m: scale bars and wands are 0.1-2 m, both markers lie in the capture volume
+#: (a room, or a laser tracker's few metres about an arm); 1e12 mm scaled every capture out of any workspace
+SCALE_BAR_LONGEST = 10.0
 
 
 def _scale_bar(path: Path, value, allow_outside: bool, taken=()) -> ScaleBar:
@@ -496,9 +499,10 @@ def _scale_bar(path: Path, value, allow_outside: bool, taken=()) -> ScaleBar:
         raise fail(path, "scale_bar: markers", f"expected the labels of two different markers, found {shown(labels)}")
     length = number(path, "scale_bar: length_mm", entry["length_mm"], "the bar's length in mm") * 1e-3
     std = number(path, "scale_bar: std_mm", entry["std_mm"], "the standard deviation of its length in mm") * 1e-3
-    if length < SCALE_BAR_SHORTEST:
-        raise fail(path, "scale_bar: length_mm", f"expected the distance of the two markers in mm (at least "
-                   f"{SCALE_BAR_SHORTEST * 1e3:g} mm for a useful scale), found {entry['length_mm']!r}")
+    if not SCALE_BAR_SHORTEST <= length <= SCALE_BAR_LONGEST:
+        raise fail(path, "scale_bar: length_mm", f"expected the distance of the two markers in mm, "
+                   f"{SCALE_BAR_SHORTEST * 1e3:g} to {SCALE_BAR_LONGEST * 1e3:g} mm (shorter gives no useful scale; "
+                   f"no bar or wand is longer, both markers lie in the capture volume), found {shown(entry['length_mm'])}")
     if not 0.0 < std <= SCALE_BAR_WORST * length:
         raise fail(path, "scale_bar: std_mm", f"expected a positive standard deviation in mm, at most "
                    f"{100 * SCALE_BAR_WORST:g} % of the length, found {entry['std_mm']!r}")

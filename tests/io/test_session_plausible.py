@@ -119,3 +119,20 @@ def test_a_prismatic_reading_beyond_any_robot_is_shown_in_the_length_unit(tmp_pa
     assert result.exit_code == 1
     assert re.search(r"sweep 1: end: joint 1's reading is 5e\+09 mm, beyond 1e\+06 mm; expected a reading in the "
                      r"session's units \(length_unit = \"mm\"\)", " ".join(result.output.split())), result.output
+
+
+@pytest.mark.parametrize("length, accepted", [("1e12", False), ("20000", False), ("10", False), ("1000.0", True)])
+def test_a_scale_bar_length_outside_50_mm_to_10_m_is_refused_at_the_session(tmp_path, length, accepted):
+    """1e12 mm wrote a calibration.json that report refused (every length scaled out of any workspace)."""
+    bar = f'\n[scale_bar]\nmarkers = ["L1_A", "L1_B"]\nlength_mm = {length}\nstd_mm = 0.01\n'
+    folder = _rv2a(tmp_path, lambda text: text.replace("[[sweep]]", bar + "\n[[sweep]]", 1))
+    if accepted:
+        load_arm_session(folder)
+        return
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "keep.txt").write_text("earlier output")
+    result = _arm(folder, tmp_path)
+    assert result.exit_code == 1
+    assert re.search(r"scale_bar: length_mm: expected the distance of the two markers in mm, 50 to 10000 mm .*found "
+                     + _shown(length), " ".join(result.output.split())), result.output
+    assert (tmp_path / "out" / "keep.txt").read_text() == "earlier output"
