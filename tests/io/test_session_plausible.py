@@ -136,3 +136,20 @@ def test_a_scale_bar_length_outside_50_mm_to_10_m_is_refused_at_the_session(tmp_
     assert re.search(r"scale_bar: length_mm: expected the distance of the two markers in mm, 50 to 10000 mm .*found "
                      + _shown(length), " ".join(result.output.split())), result.output
     assert (tmp_path / "out" / "keep.txt").read_text() == "earlier output"
+
+
+@pytest.mark.parametrize("value, found", [("12:30:00", r"a time \(12:30:00\)"),
+                                          ("2024-05-06T12:30:00", r"a date and time \(2024-05-06T12:30:00\)"),
+                                          ('"6 May 2024"', "'6 May 2024'"), ('"2024-13-01"', "'2024-13-01'")])
+def test_capture_date_takes_a_date_only(tmp_path, value, found):
+    folder = _rv2a(tmp_path, lambda text: text + f"\n[meta]\ncapture_date = {value}\n")
+    result = _arm(folder, tmp_path)
+    assert result.exit_code == 1
+    assert re.search(r"meta: capture_date: expected the day of the capture, a date such as 2024-05-06 "
+                     r"\(YYYY-MM-DD, no time\), found " + found, " ".join(result.output.split())), result.output
+
+
+@pytest.mark.parametrize("value", ["2024-05-06", '"2024-05-06"'])
+def test_capture_date_as_a_toml_date_or_its_text(tmp_path, value):
+    assert load_arm_session(_rv2a(tmp_path, lambda text: text + f"\n[meta]\ncapture_date = {value}\n")
+                            ).meta["capture_date"] == "2024-05-06"
