@@ -36,6 +36,7 @@ from ..names import did_you_mean, key_hint, missing_file_hint
 from ..paths import MIB, file_problem, read_text
 from .coupling import Coupling, coupling_from_toml
 from .geometry import matrix_from_rpy, rotation_about, transform, transform_from_dh
+from .rating import rated_payload_value
 from .truth import read_truth
 from .urdf_chain import direct_chain
 
@@ -383,6 +384,8 @@ def dh_chain_from_text(text: str, path: str | os.PathLike = "<DH table>") -> Ser
     if "coupling" in doc:
         coupling = coupling_from_toml(doc["coupling"], scales, where=f"{path}: coupling", error=ModelError,
                                       source=str(path))
+    if "rated_payload" in doc:       # read again where a session declares a [payload]; checked as the file is read
+        rated_payload_value(doc["rated_payload"], f"{path}: rated_payload")
     name = doc.get("name", path.stem)
     return chain_from_dh(rows, name=name, tool_point=tool_point, home=home, source=str(path), base=base,
                          coupling=coupling)

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import ModelError
 from .chain import PRISMATIC, SerialChain
+from .rating import rated_payload_value
 
 #: standard gravity in the root frame of a robot standing on the floor (its z axis up), m/s^2
 STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
@@ -261,7 +262,7 @@ def rated_payload(chain: SerialChain) -> float | None:
         return None
     if "rated_payload" not in doc:
         return None
-    return _mass(doc["rated_payload"], f"{path}: rated_payload")
+    return rated_payload_value(doc["rated_payload"], f"{path}: rated_payload")
 
 
 def flange_payload(chain: SerialChain, masses: LinkMasses, mass: float, centre) -> LinkMasses:

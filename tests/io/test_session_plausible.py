@@ -153,3 +153,20 @@ def test_capture_date_takes_a_date_only(tmp_path, value, found):
 def test_capture_date_as_a_toml_date_or_its_text(tmp_path, value):
     assert load_arm_session(_rv2a(tmp_path, lambda text: text + f"\n[meta]\ncapture_date = {value}\n")
                             ).meta["capture_date"] == "2024-05-06"
+
+
+@pytest.mark.parametrize("value, accepted", [("-3", False), ("0", False), ("1e300", False), ("20000", False),
+                                             ("nan", False), ('"3"', False), ("3.0", True), ("2300", True)])
+def test_a_rated_payload_is_a_positive_mass_up_to_ten_tonnes(tmp_path, value, accepted):
+    """Read when the robot file is loaded, not only when a session declares a [payload]: -3 kg was accepted."""
+    folder = _rv2a(tmp_path, lambda text: text.replace('robot = "melfa_rv2a"', 'robot = "robot.toml"'))
+    robot = (REPO / "robots" / "melfa_rv2a.toml").read_text()
+    (folder / "robot.toml").write_text(robot.replace("[[joint]]", f"rated_payload = {value}\n\n[[joint]]", 1))
+    if accepted:
+        load_arm_session(folder)
+        return
+    result = _arm(folder, tmp_path)
+    assert result.exit_code == 1
+    assert re.search(r"robot\.toml: rated_payload: expected the arm's rated payload in kg, a number in \(0, 10000\] "
+                     r"\(the heaviest arms carry 2\.3 t\), found " + _shown(value),
+                     " ".join(result.output.split())), result.output
