@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import CaptureFormatError
 from ..names import key_hint
 from ..paths import MIB, read_text
+from .c3d_layout import RATE_RANGE
 from .capture import UNIT_SCALE, AnalogChannel, Capture
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".tab", ".txt", ".dat")
@@ -517,9 +518,10 @@ def layout_from_toml(name: str, table, *, where: str, kinds, joint_names, length
     if rows == "stops" and rate is not None:
         raise error(f"{where}: rate: rows are stops, which have no frame rate; remove 'rate' or set rows = 'frames'")
     if rows == "frames":
-        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (math.isfinite(rate) and rate > 0):
-            raise error(f"{where}: rate: rows are frames, so the frame rate in Hz is required (a positive number), "
-                        f"found {_shown(rate)}")
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+            raise error(f"{where}: rate: rows are frames, so the frame rate in Hz is required, {RATE_RANGE[0]:g} to "
+                        f"{RATE_RANGE[1]:g} Hz as for a C3D file (a frame every 17 minutes to beyond any capture "
+                        f"system; outside it the times overflow or vanish), found {_shown(rate)}")
     markers_doc = table.get("markers")
     if not isinstance(markers_doc, dict) or not markers_doc:
         raise error(f"{where}: markers: expected a table of marker labels, each with its [x, y, z] columns, found "

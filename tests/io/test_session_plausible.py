@@ -170,3 +170,22 @@ def test_a_rated_payload_is_a_positive_mass_up_to_ten_tonnes(tmp_path, value, ac
     assert re.search(r"robot\.toml: rated_payload: expected the arm's rated payload in kg, a number in \(0, 10000\] "
                      r"\(the heaviest arms carry 2\.3 t\), found " + _shown(value),
                      " ".join(result.output.split())), result.output
+
+
+@pytest.mark.parametrize("rate, accepted", [("1e300", False), ("1e-300", False), ("2e6", False), ("0.0005", False),
+                                            ("100.0", True), ("0.001", True), ("1e6", True)])
+def test_a_tables_frame_rate_is_bounded_as_a_c3d_files(tmp_path, rate, accepted):
+    folder = tmp_path / "s"
+    folder.mkdir()
+    (folder / "p.csv").write_text("x,y,z,q1,q2,q3,q4,q5,q6\n0.1,0.2,0.3,0,0,0,0,0,0\n")
+    (folder / "session.toml").write_text(
+        'robot = "melfa_rv2a"\n[tables.log]\nrate = ' + rate + '\nreadings = "joint names"\n'
+        '[tables.log.markers]\nTCP = ["x", "y", "z"]\n[[poses]]\ncapture = "p.csv"\ntable = "log"\ntcp_marker = "TCP"\n')
+    (folder / "p.csv").write_text("x,y,z,j1,j2,j3,j4,j5,j6\n0.1,0.2,0.3,0,10,60,0,0,0\n")
+    if accepted:
+        load_arm_session(folder)
+        return
+    result = _arm(folder, tmp_path)
+    assert result.exit_code == 1
+    assert re.search(r"tables\.log: rate: rows are frames, so the frame rate in Hz is required, 0\.001 to 1e\+06 Hz "
+                     r"as for a C3D file .*found " + _shown(rate), " ".join(result.output.split())), result.output
