@@ -222,6 +222,7 @@ def read_table(source: TableSource) -> Capture:
     pending = [] if layout.header else [first]
     markers = [(label, tuple(_resolve(source, c, names, width, f"marker '{label}'") for c in columns))
                for label, columns in layout.markers]
+    _distinct_columns(source, markers, names)
     readings = [(joint, _resolve(source, c, names, width, f"reading of joint {joint + 1} ({layout.joint_names[joint]})"))
                 for joint, c in layout.readings]
     if layout.by_name:
@@ -271,6 +272,18 @@ def read_table(source: TableSource) -> Capture:
                     for (joint, _), out in zip(readings, values))
     return Capture(labels=tuple(label for label, _ in markers), positions=positions, rate=rate, analogs=analogs,
                    source=str(path), warnings=tuple(warnings), units_read=layout.length_unit, stops=layout.stops)
+
+
+def _distinct_columns(source: TableSource, markers, names) -> None:
+    """Refuse two coordinates declared on one column (two markers, or one marker's x and y): the markers would
+    coincide and every fit that holds them apart would be fed one point twice."""
+    owner: dict[int, str] = {}
+    for label, columns in markers:
+        for axis, column in zip("xyz", columns):
+            if column in owner:
+                raise _fail(source, f"{_describe(column, names)} is declared twice: {owner[column]} and marker '{label}' "
+                                    f"{axis}; expected each coordinate in a column of its own")
+            owner[column] = f"marker '{label}' {axis}"
 
 
 def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, delimiter: str, markers, readings,

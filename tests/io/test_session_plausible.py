@@ -189,3 +189,22 @@ def test_a_tables_frame_rate_is_bounded_as_a_c3d_files(tmp_path, rate, accepted)
     assert result.exit_code == 1
     assert re.search(r"tables\.log: rate: rows are frames, so the frame rate in Hz is required, 0\.001 to 1e\+06 Hz "
                      r"as for a C3D file .*found " + _shown(rate), " ".join(result.output.split())), result.output
+
+
+@pytest.mark.parametrize("columns, message", [
+    ('A = ["x", "y", "z"]\nB = ["x", "y2", "z2"]', r"column 1 \('x'\) is declared twice: marker 'A' x and marker 'B' x"),
+    ('A = [1, 2, 3]\nB = ["z", "y2", "z2"]', r"column 3 \('z'\) is declared twice: marker 'A' z and marker 'B' x"),
+    ('A = ["x", "y", "x"]', r"column 1 \('x'\) is declared twice: marker 'A' x and marker 'A' z"),
+])
+def test_two_coordinates_on_one_table_column_are_refused_naming_both(tmp_path, columns, message):
+    folder = tmp_path / "s"
+    folder.mkdir()
+    (folder / "p.csv").write_text("x,y,z,y2,z2,j1,j2,j3,j4,j5,j6\n0.1,0.2,0.3,0.4,0.5,0,10,60,0,0,0\n")
+    (folder / "session.toml").write_text(
+        'robot = "melfa_rv2a"\n[tables.log]\nrows = "stops"\nreadings = "joint names"\n'
+        f'[tables.log.markers]\n{columns}\n[[poses]]\ncapture = "p.csv"\ntable = "log"\ntcp_marker = "A"\n'
+        '[poses.markers]\nlink6 = ["A"]\n')
+    result = _arm(folder, tmp_path)
+    assert result.exit_code == 1
+    assert re.search(r"p\.csv: " + message + r"; expected each coordinate in a column of its own",
+                     " ".join(result.output.split())), result.output
