@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CalibrationError
+from ..io.numbers import is_number_like, number_from_text
 from ..kinematics.geometry import rpy_from_matrix
 from ..paths import read_text
 
@@ -52,9 +53,10 @@ class Table:
         for r, cells in enumerate(self.cells):
             text = cells[k].strip()
             try:
-                out[r] = float(text)
+                out[r] = number_from_text(text)
             except ValueError:
-                raise CompensationError(f"{self.where(r)}, column {column}: {text!r} is not a number") from None
+                plain = " (expected a plain decimal number: ASCII digits, no digit separators)" if is_number_like(text) else ""
+                raise CompensationError(f"{self.where(r)}, column {column}: {text!r} is not a number{plain}") from None
             if not math.isfinite(out[r]):
                 raise CompensationError(f"{self.where(r)}, column {column}: {text!r}; expected a finite number")
         return out

@@ -36,6 +36,7 @@ from ..names import key_hint
 from ..paths import MIB, read_text
 from .c3d_layout import RATE_RANGE
 from .capture import UNIT_SCALE, AnalogChannel, Capture
+from .numbers import is_number_like, number_from_text
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".tab", ".txt", ".dat")
 TABLE_LIMIT = 256 * MIB  #: largest table read
@@ -187,22 +188,38 @@ def _resolve(source: TableSource, column: Column, names: list[str] | None, width
     return hits[0]
 
 
-def _whole(cell: str) -> bool:
-    """Whether a sweep column's cell names a sweep: a whole number (a joint number)."""
+def _joint_number(cell: str, n: int) -> bool:
+    """Whether a sweep column's cell is a joint number 1..n (the sweep that takes its row by default)."""
     try:
-        value = float(cell)
+        value = number_from_text(cell)
     except ValueError:
         return False
-    return math.isfinite(value) and value == int(value)
+    return 1 <= value <= n and value == int(value)
 
 
 def _same(cell: str, select: str) -> bool:
     if cell == select:
         return True
     try:
-        return float(cell) == float(select)
+        return number_from_text(cell) == number_from_text(select)
     except ValueError:
         return False
+
+
+def _sweep_cell(source: TableSource, number: int, column: int, names, cell: str) -> None:
+    """Refuse a sweep column's cell that puts its row in no sweep by damage: empty, nan, infinite, or a number
+    in a form no table writes (a text label is a value ``select`` may name; see :func:`read_table`)."""
+    try:
+        value = number_from_text(cell) if cell else math.nan
+    except ValueError:
+        if not is_number_like(cell):
+            return
+        value = None
+    if value is not None and math.isfinite(value):
+        return
+    found = "empty" if not cell else "not a plain number" if value is None else "not a finite number"
+    raise _fail(source, f"line {number}, {_describe(column, names)}: the sweep column is {found}; expected the "
+                        "row's sweep: a joint number (or the value a sweep's select names)")
 
 
 def read_table(source: TableSource) -> Capture:
@@ -260,8 +277,8 @@ def read_table(source: TableSource) -> Capture:
     warnings = []
     if stray:
         warnings.append(f"{path.name}: {len(stray)} row(s) (line {stray[0]}{' and others' if len(stray) > 1 else ''}) have a "
-                        f"sweep column value that is not a joint number ({_describe(sweep_column, names)}): no sweep "
-                        "takes them")
+                        f"sweep column value that is not a joint number 1..{len(layout.kinds)} "
+                        f"({_describe(sweep_column, names)}): no sweep takes them but one whose select names it")
     if partial.any():
         warnings.append(f"{path.name}: {int(partial.sum())} samples had some but not all of x, y, z: read as missing")
     positions[np.isnan(positions).any(axis=2)] = np.nan
@@ -301,8 +318,9 @@ def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, del
                                 f"has {width}")
         if sweep_column is not None:
             cell = cells[sweep_column].strip()
+            _sweep_cell(source, number, sweep_column, names, cell)
             seen_values.add(cell)
-            if not _whole(cell):
+            if not _joint_number(cell, len(layout.kinds)) and not (source.select is not None and _same(cell, source.select)):
                 stray.append(number)
             if source.select is not None and not _same(cell, source.select):
                 continue
@@ -315,9 +333,11 @@ def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, del
                     value = math.nan
                 else:
                     try:
-                        value = float(cell)
+                        value = number_from_text(cell)
                     except ValueError:
-                        hint = " (is the first line a header? set header = true)" if number == first[0] else ""
+                        hint = " (is the first line a header? set header = true)" if number == first[0] else \
+                            " (written as a plain decimal number: no digit separators, ASCII digits)" \
+                            if is_number_like(cell) else ""
                         raise _fail(source, f"line {number}, {_describe(column, names)}: a coordinate of marker "
                                             f"'{label}' is not a number{hint}") from None
                     if not math.isfinite(value):
@@ -328,13 +348,14 @@ def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, del
         for (joint, column), out in zip(readings, values):
             cell = cells[column].strip()
             try:
-                value = float(cell)
+                value = number_from_text(cell)
             except ValueError:
                 value = None
             if value is None or not math.isfinite(value):
                 hint = " (is the first line a header? set header = true)" if number == first[0] else ""
                 raise _fail(source, f"line {number}, {_describe(column, names)}: the reading of joint {joint + 1} "
                                     f"({layout.joint_names[joint]}) is {'missing' if not cell else 'not a finite number'}"
+                                    f"{' (written as a plain decimal number: ASCII digits, no digit separators)' if is_number_like(cell) else ''}"
                                     f"; expected a number on every row{hint}")
             out.append(value)
     n = len(used_lines)
@@ -449,16 +470,19 @@ def _selected(source: TableSource, cells: np.ndarray, number: int, markers, read
     seen_values, stray = set(), []
     if sweep_column is not None:
         column = cells[:, sweep_column]
-        whole = np.isfinite(column) & (column == np.round(column))
-        stray = [int(k) for k in lines[~whole]]
+        if not np.isfinite(column).all():
+            return None                           # the row-by-row reader names the line of the corrupt sweep cell
+        joint = (column == np.round(column)) & (column >= 1) & (column <= len(source.layout.kinds))
         seen_values = set(column.tolist())
         if source.select is not None:
             try:
-                chosen = float(source.select)
+                chosen = number_from_text(source.select)
             except ValueError:
                 return None
             keep = column == chosen
+            joint |= keep
             cells, lines = cells[keep], lines[keep]
+        stray = [int(k) for k in np.arange(number, number + len(column))[~joint]]
     positions = cells[:, [c for _, columns in markers for c in columns]].reshape(len(cells), len(markers), 3)
     values = [cells[:, column].copy() for _, column in readings]
     if np.isinf(positions).any() or not all(np.isfinite(v).all() for v in values):

@@ -168,8 +168,9 @@ def test_table_text_writes_what_read_table_reads_back(tmp_path, length_unit, ang
 
 
 def test_rows_whose_sweep_column_names_no_sweep_are_said(tmp_path):
-    """issue 31: a sweep-column cell 'nan' or 1.5 dropped its row without a word."""
-    path = _write(tmp_path, "stops.csv", "1,2,3,1\n1,2,4,1\n1,2,5,nan\n1,2,6,1.5\n1,2,7,1\n")
+    """issue 31: a sweep-column cell 1.5 or -1 dropped its row without a word (a 'nan' is refused now:
+    tests/io/test_table_numbers.py)."""
+    path = _write(tmp_path, "stops.csv", "1,2,3,1\n1,2,4,1\n1,2,5,-1\n1,2,6,1.5\n1,2,7,1\n")
     capture = read_table(TableSource(path, _layout(rate=100.0, sweep_column=4), select="1", joint=0))
     assert capture.n_frames == 3
     (warning,) = [w for w in capture.warnings if "not a joint number" in w]
