@@ -42,6 +42,10 @@ NOISE_SUSPECT, NOISE_FAILED = 3.0, 8.0
 #: a wrong session (a tracker CPA with home mistyped by 1 deg: 5 mm); below it, a structure the model lacks (joint
 #: compliance, backlash, a coupling ratio: a heavy arm's rigid fit leaves 0.85 mm)
 GROSS_MODEL_RMS = 2e-3
+#: a sweep whose own fit leaves more than this RMS (m) with no consecutive samples to measure the noise by (a
+#: tracker's stops) is failed naming it: no marker noise or structure of an arm reaches it (real stops: 0.02-0.08
+#: mm), while one reading a digit off (5000 mm for 200) does, and the model then blames the other sweeps
+GROSS_FIT_RMS = 10e-3
 #: a marker whose model RMS exceeds this many times the sweep's model RMS is named
 WORST_MARKER = 2.0
 #: share of a sweep's samples rejected as outliers above which it is suspect
@@ -196,6 +200,11 @@ def judge(residuals, *, rows, nominal_rows, status, extras_notes=(), sense_notes
         consecutive samples', not the sweep's rigid-rotation fit's.
     """
     failed, suspect = list(failed_notes), []
+    failed += [f"sweep of joint {r.joint} ({r.file}): its own fit leaves {r.sweep_fit_rms * 1e3:.3f} mm RMS over "
+               f"{r.samples} samples, beyond any marker noise ({GROSS_FIT_RMS * 1e3:g} mm): a reading or a marker "
+               "position of this sweep is implausible (a reading off by digits?), and the other sweeps' residuals "
+               "follow from it" for r in residuals
+               if r.noise_ratio is None and math.isfinite(r.sweep_fit_rms) and r.sweep_fit_rms > GROSS_FIT_RMS]
     structured = any(r.consistency is not None and r.model_sigma > FLOOR and r.consistency > CONSISTENCY_SUSPECT
                      for r in residuals) or (not deflecting and beyond_model(residuals) is not None)
     for name, label, left_out, seen in marker_rejections:

@@ -9,6 +9,7 @@ against the session-level Cramér-Rao bound.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -69,6 +70,34 @@ def test_sscanss_table_calibrates_within_the_authors_model_error(realdata, tmp_p
 
 SAWYER_NOMINAL = {"a": [0.081, 0, 0, 0, 0, 0, 0], "alpha": [-90, 90, -90, 90, -90, 90, 0],
                   "d": [0.317, 0.1925, 0.4, -0.1685, 0.4, 0.1363, 0.13375]}  # SOURCES.md, their smp_sawyer.m
+
+
+@pytest.mark.parametrize("line, joint", [(5, 1), (40, 4)])
+def test_a_stop_reading_off_by_digits_fails_naming_its_own_sweep(realdata, tmp_path, line, joint):
+    """One SScanSS stop's reading written 5000 mm (for 200 or -0.001 mm): the calibration is failed, and its first
+    reason names that stop's sweep, whose own fit the reading breaks (1.4 m RMS), where before every reason named
+    the other sweeps, which the model then missed by 0.1 m."""
+    from click.testing import CliRunner
+
+    from cli import main
+
+    folder = tmp_path / "s"
+    folder.mkdir()
+    lines = (realdata / "sscanss_table" / "table.txt").read_text().split("\n")
+    cells = lines[line - 1].split("\t")
+    assert cells[0] == str(joint) and cells[5] == "prismatic"
+    cells[4] = "5000"
+    lines[line - 1] = "\t".join(cells)
+    (folder / "table.txt").write_text("\n".join(lines))
+    (folder / "session.toml").write_text(readme_block("# session.toml of sscanss_table"))
+    (folder / "sscanss_table.toml").write_text(readme_block("# sscanss_table.toml"))
+    result = CliRunner().invoke(main, ["arm", str(folder), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 3, result.output
+    reasons = json.loads((tmp_path / "out" / "calibration.json").read_text())["verdict"]["reasons"]
+    assert re.match(rf"sweep of joint {joint} \(table\.txt\): its own fit leaves [0-9.]+ mm RMS over 11 samples, "
+                    r"beyond any marker noise \(10 mm\): a reading or a marker position of this sweep is implausible",
+                    reasons[0]), reasons
+    assert not any("its own fit leaves" in r for r in reasons[1:])
 
 
 def test_sawyer_sweeps_calibrate_without_readings_or_home_frame(realdata, tmp_path):
