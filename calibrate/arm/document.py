@@ -10,6 +10,7 @@ and what was found, the same line for all three.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from ..errors import CalibrationError
@@ -117,8 +118,6 @@ VERDICTS = ("ok", "suspect", "failed")
 def _check_meaning(document: dict, name: str, n: int, error) -> None:
     """What the shape cannot say: values of the right type that no calibration writes (a home of 1e6 rad, a
     pose that is not rigid, a marker on a link the robot lacks, a singular coupling, an unknown verdict)."""
-    import numpy as np
-
     from ..kinematics.geometry import is_rigid
 
     names = [joint["name"] for joint in document["joints"]]
@@ -146,11 +145,17 @@ def _check_meaning(document: dict, name: str, n: int, error) -> None:
                         f"+-{READING:g} m")
     coupling = document.get("coupling")
     if coupling is not None:
-        matrix = np.array(coupling["matrix"], dtype=float)
-        worst = max(np.abs(matrix).max(), max((abs(v) for v in coupling["offset"]), default=0.0))
-        if worst > READING or not np.linalg.cond(matrix) < 1e12:
-            raise error(f"{name}: coupling is singular or beyond +-{READING:g}; expected the invertible matrix "
-                        "that turns readings into joint values")
+        _check_coupling(coupling, "coupling", name, n, error)
+        if coupling.get("declared") is not None:     # the controller's, which compensate maps programs through
+            _check_coupling(coupling["declared"], "coupling.declared", name, n, error)
+    for k, axis in enumerate(document["axes"]):
+        direction = axis.get("direction")
+        if direction is None:
+            continue
+        if not (isinstance(direction, list) and len(direction) == 3 and all(_is_number(v) for v in direction)
+                and abs(math.fsum(v * v for v in direction) - 1.0) <= UNIT_SLACK):
+            raise error(f"{name}: axes[{k}].direction is {str(direction)[:60]}; expected a unit vector [x, y, z] "
+                        "(the fitted axis' direction, length 1)")
     status = (document.get("verdict") or {}).get("status")
     if status is not None and status not in VERDICTS:
         raise error(f"{name}: verdict.status is {status!r}; expected one of {', '.join(VERDICTS)}")
@@ -161,6 +166,34 @@ def _check_meaning(document: dict, name: str, n: int, error) -> None:
     for key in ("errors_calibrated_m", "errors_nominal_m"):
         if any(v is not None and not v >= 0 for v in validation.get(key, [])):
             raise error(f"{name}: validation.{key} holds a negative distance; expected distances (>= 0) or null")
+
+
+#: an axis direction whose squared length is off 1 by more than this is not a direction the writer made
+UNIT_SLACK = 1e-6
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_coupling(entry, key: str, name: str, n: int, error) -> None:
+    """A coupling of calibration.json (``coupling`` or ``coupling.declared``): an invertible n x n matrix and n
+    offsets, every value within +-:data:`READING` (readings beyond it are refused by the session reader)."""
+    import numpy as np
+
+    matrix, offset = (entry.get(k) if isinstance(entry, dict) else None for k in ("matrix", "offset"))
+    if not (isinstance(matrix, list) and len(matrix) == n and all(isinstance(r, list) and len(r) == n for r in matrix)
+            and all(_is_number(v) for r in matrix for v in r)):
+        raise error(f"{name}: {key}.matrix is {str(matrix)[:60]}; expected {n} rows of {n} finite numbers")
+    if not (isinstance(offset, list) and len(offset) == n and all(_is_number(v) for v in offset)):
+        raise error(f"{name}: {key}.offset is {str(offset)[:60]}; expected {n} finite numbers (rad or m)")
+    worst = max(abs(v) for v in offset)
+    if worst > READING:
+        raise error(f"{name}: {key}.offset holds {worst:g}; expected joint values within +-{READING:g} (rad or m, SI)")
+    array = np.array(matrix, dtype=float)
+    if np.abs(array).max() > READING or not np.linalg.cond(array) < 1e12:
+        raise error(f"{name}: {key}.matrix is singular or beyond +-{READING:g}; expected the invertible matrix "
+                    "that turns readings into joint values")
 
 
 def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:

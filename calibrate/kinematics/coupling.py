@@ -21,6 +21,9 @@ import numpy as np
 from ..names import key_hint
 
 _KEYS = {"matrix", "offset", "identify"}
+#: the largest coupling offset (rad or m) and matrix entry (SI) taken: a kilometre, a thousand radians (the robot
+#: file's bound on any length and angle; calibration.json's reader refuses beyond it too)
+OFFSET_BOUND = 1e3
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,6 +113,10 @@ def coupling_from_toml(table, scales, *, where: str, error: type[Exception], sou
     if not (isinstance(offset_value, list) and len(offset_value) == n and all(_finite(v) for v in offset_value)):
         raise error(f"{where}: offset: expected {n} finite numbers (one per joint), found {_shown(offset_value)}")
     offset = np.array(offset_value, dtype=float) * scales
+    if np.abs(offset).max(initial=0.0) > OFFSET_BOUND or np.abs(matrix).max() > OFFSET_BOUND:
+        raise error(f"{where}: {'offset' if np.abs(offset).max(initial=0.0) > OFFSET_BOUND else 'matrix'}: beyond "
+                    f"+-{OFFSET_BOUND:g} (rad or m, SI, once in the file's units); expected a joint value's offset and "
+                    "ratios of a real coupling (a typing or unit error overflows every joint value)")
     identify_value = table.get("identify", False)
     if isinstance(identify_value, bool):
         identify = tuple((i, j) for i in range(n) for j in range(n) if i != j and given[i, j] != 0.0) if identify_value else ()

@@ -137,6 +137,26 @@ def _edit_residual(d):
     d["residuals"][0]["model_rms_m"] = -1e-3
 
 
+def _edit_direction(d):
+    d["axes"][0]["direction"] = [100, 0, 0]
+
+
+def _edit_declared_offset(d):
+    n = len(d["joints"])
+    identity = [[1.0 if c == r else 0.0 for c in range(n)] for r in range(n)]
+    d["coupling"] = {"matrix": identity, "offset": [0.0] * n, "declared": {"matrix": identity, "offset": [1e300] + [0.0] * (n - 1)}}
+
+
+def _edit_offset(d):
+    _edit_declared_offset(d)
+    d["coupling"]["offset"] = [0.0, 1e300] + [0.0] * (len(d["joints"]) - 2)
+
+
+def _edit_declared_short(d):
+    _edit_declared_offset(d)
+    d["coupling"]["declared"]["matrix"] = [[1.0, 0.0], [0.0, 1.0]]
+
+
 @pytest.mark.parametrize("edit, message", [
     (_edit_home, r"home holds 1e\+06; expected readings within"),
     (_edit_base, "base is not a rigid transform"),
@@ -147,8 +167,12 @@ def _edit_residual(d):
     (_edit_robot, "robot.joints is 7; the document holds 6 joints"),
     (_edit_names, "twice; expected one name per joint"),
     (_edit_limits, r"joints\[0\]\.limits holds 1e\+300"),
-    (_edit_coupling, "coupling is singular"),
+    (_edit_coupling, r"coupling\.matrix is singular"),
     (_edit_residual, r"residuals\[0\]\.model_rms_m is -0\.001"),
+    (_edit_direction, r"axes\[0\]\.direction is \[100, 0, 0\]; expected a unit vector"),        # the second review
+    (_edit_declared_offset, r"coupling\.declared\.offset holds 1e\+300; expected joint values within \+-1000"),
+    (_edit_offset, r"coupling\.offset holds 1e\+300; expected joint values within \+-1000"),
+    (_edit_declared_short, r"coupling\.declared\.matrix is \[\[1\.0, 0\.0\], \[0\.0, 1\.0\]\]; expected 6 rows of 6"),
 ])
 @pytest.mark.parametrize("command", [["report", "{o}"], ["validate", "{o}", "--poses", str(REPO / "samples" / "rv2a")],
                                      ["compensate", "{o}", "--targets", "{t}", "--position-only", "-o", "{o}/../c.csv"]])

@@ -208,3 +208,16 @@ def test_two_coordinates_on_one_table_column_are_refused_naming_both(tmp_path, c
     assert result.exit_code == 1
     assert re.search(r"p\.csv: " + message + r"; expected each coordinate in a column of its own",
                      " ".join(result.output.split())), result.output
+
+
+@pytest.mark.parametrize("offset, matrix_entry, key", [("1e300", "0", "offset"), ("0", "2000", "matrix")])
+def test_a_session_coupling_beyond_a_thousand_is_refused(tmp_path, offset, matrix_entry, key):
+    """An offset of 1e300 (rad) overflowed every physical joint value, and a ratio of 2000 is no coupling (a 1e300
+    one is refused as singular); calibration.json's reader refuses both too."""
+    rows = [[("1" if i == j else matrix_entry if (i, j) == (2, 1) else "0") for j in range(6)] for i in range(6)]
+    matrix = "[" + ", ".join("[" + ", ".join(row) + "]" for row in rows) + "]"
+    coupling = f"\n[coupling]\nmatrix = {matrix}\noffset = [{offset}, 0, 0, 0, 0, 0]\n"
+    result = _arm(_rv2a(tmp_path, lambda text: text + coupling), tmp_path)
+    assert result.exit_code == 1
+    assert re.search(rf"coupling: {key}: beyond \+-1000 \(rad or m, SI, once in the file's units\)",
+                     " ".join(result.output.split())), result.output
