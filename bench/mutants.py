@@ -193,7 +193,7 @@ MUTANTS = (
     Mutant("c3d-unit-guess", "calibrate/io/c3d.py",
            "            scales[i] = 1e-3 if magnitude > 10.0 else 1.0", "            scales[i] = 1e-3 if magnitude > 1e4 else 1.0",
            ("tests/io/test_c3d_units.py",), "C3D without POINT:UNITS: millimetres guessed as metres"),
-    Mutant("table-writer-units", "calibrate/io/table.py",
+    Mutant("table-writer-units", "calibrate/io/table_writer.py",
            "    to_length, to_angle = 1.0 / LENGTH_UNITS[length_unit], 1.0 / ANGLE_UNITS[angle_unit]",
            "    to_length, to_angle = 1.0 / LENGTH_UNITS[length_unit], 1.0",
            ("tests/io/test_table.py",), "the CSV writer leaves revolute readings in rad under a 'deg' declaration"),
