@@ -21,7 +21,8 @@ Surfaces (the file mutated, the command that reads it; each run in a forked proc
     targets     a targets CSV                                calibrate compensate OUT --targets P -o F
 
 Mutations: a number swapped for NaN, Inf, 1e300, -1e308, a 5,000-digit integer, a string, a list, a
-boolean; a list cut short or lengthened; text cut; a line deleted or doubled; stray brackets; deep
+boolean; values of the right type that nothing means (``PLAUSIBILITY``: a scale bar 1e12 mm long, a capture
+date with a time, a rated payload of -3 kg, ``9_39.67`` or fullwidth digits in a cell, a non-unit axis); a list cut short or lengthened; text cut; a line deleted or doubled; stray brackets; deep
 nesting; an empty file; binary junk; a BOM; CRLF line ends; the file replaced by a FIFO or a folder.
 Each case is one of: refused (exit 1 or 2 with one line), accepted (0, 3 or 4), a traceback, an internal
 error (exit 1 with the InternalError's "a defect of calibrate": the input reached a stage it should not), a
@@ -70,6 +71,57 @@ CELLS = [("nan", False, True), ("", False, True), ("inf", True, True), ("-inf", 
 #: carried through or select sweeps (a stray value there is a warning, not an error)
 TABLE_COLUMNS = {"sweeps": (range(1, 100), ()), "stops": (range(1, 4), (4,)), "postures": (range(12), range(12, 20)),
                  "program": ((), range(1, 7)), "targets": ((), range(3))}
+#: values that parse and have the right type but no session, robot file or calibration means (the second review of
+#: issue 31), each refused where it is read: (surface, mutation, what it does to the good text or document)
+_IDENTITY = "[" + ", ".join("[" + ", ".join("1" if i == j else "0" for j in range(6)) + "]" for i in range(6)) + "]"
+PLAUSIBILITY = {
+    "session": [("scale_bar 1e12 mm", lambda t: t + '\n[scale_bar]\nmarkers = ["L1_A", "L1_B"]\nlength_mm = 1e12\n'
+                                                 'std_mm = 1\n'),
+                ("scale_bar 20 m", lambda t: t + '\n[scale_bar]\nmarkers = ["L1_A", "L1_B"]\nlength_mm = 20000\n'
+                                              'std_mm = 1\n'),
+                ("capture_date time", lambda t: t + "\n[meta]\ncapture_date = 12:30:00\n"),
+                ("capture_date datetime", lambda t: t + "\n[meta]\ncapture_date = 2024-05-06T12:30:00\n"),
+                ("coupling offset 1e300", lambda t: t + f"\n[coupling]\nmatrix = {_IDENTITY}\n"
+                                                     "offset = [1e300, 0, 0, 0, 0, 0]\n")],
+    "robot": [("rated_payload -3", lambda t: "rated_payload = -3\n" + t),
+              ("rated_payload 0", lambda t: "rated_payload = 0\n" + t),
+              ("rated_payload 1e300", lambda t: "rated_payload = 1e300\n" + t)],
+    "sweeps": [("cell 1 9_39", lambda t: _cell_at(t, 300, 1, "9_39.67")),
+               ("cell 1 fullwidth", lambda t: _cell_at(t, 300, 1, "１０８９.８")),
+               ("cell 0 nan", lambda t: _cell_at(t, 300, 0, "nan")),
+               ("cell 0 1_0", lambda t: _cell_at(t, 300, 0, "1_0"))],
+    "program": [("cell 2 9_39", lambda t: _cell_at(t, 3, 2, "9_39.67")),
+                ("cell 2 fullwidth", lambda t: _cell_at(t, 3, 2, "６５"))],
+    **{surface: [("axis direction x100", lambda t: _json_edit(t, lambda d: d["axes"][0].update(direction=[100, 0, 0]))),
+                 ("declared coupling offset 1e300", lambda t: _json_edit(t, _declared_offset))]
+       for surface in ("report", "validate", "compensate")},
+}
+#: the share of a surface's cases that are one of its PLAUSIBILITY mutations
+PLAUSIBILITY_SHARE = 0.15
+
+
+def _cell_at(text: str, line: int, column: int, value: str) -> str:
+    """``text`` (a CSV) with the 0-based ``column`` of 0-based ``line`` replaced by ``value``."""
+    lines = text.split("\n")
+    cells = lines[line].split(",")
+    cells[column] = value
+    lines[line] = ",".join(cells)
+    return "\n".join(lines)
+
+
+def _json_edit(text: str, edit) -> str:
+    document = json.loads(text)
+    edit(document)
+    return json.dumps(document)
+
+
+def _declared_offset(document: dict) -> None:
+    n = len(document["joints"])
+    identity = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    document["coupling"] = {"matrix": identity, "offset": [0.0] * n,
+                            "declared": {"matrix": identity, "offset": [1e300] + [0.0] * (n - 1)}}
+
+
 #: replacements of one TOML string (none is a value a session could mean)
 STRINGS = ['""', '"no such thing"', "1", "[]", '"' + "a" * 10000 + '"', '"\\u0000"', "true"]
 NUMBER = re.compile(r"(?<![\w.\"])-?\d+(\.\d+)?([eE][-+]?\d+)?(?![\w.\"])")
@@ -414,6 +466,10 @@ PATHS = [('"../outside.c3d"', True), ('"/dev/zero"', True), ('"/etc/hostname"', 
 def realise(case: Case, good: str, fmt: str) -> Case:
     """The case's mutation of the good text ``good`` (deterministic in seed, surface and index)."""
     rng = random.Random(f"{SEED}/{case.surface}/{case.index}")
+    plausibility = random.Random(f"{SEED}/{case.surface}/{case.index}/plausibility")   # the other cases unchanged
+    if case.surface in PLAUSIBILITY and plausibility.random() < PLAUSIBILITY_SHARE:
+        mutation, edit = plausibility.choice(PLAUSIBILITY[case.surface])
+        return Case(case.surface, case.index, mutation, True, edit(good).encode())
     if case.surface == "paths":
         value, wrong = PATHS[case.index % len(PATHS)] if case.index < len(PATHS) else rng.choice(PATHS)
         key = rng.choice(["capture"] * 3 + ["robot"])
