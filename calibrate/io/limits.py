@@ -8,7 +8,8 @@ thesis' experiment, Table 5.4): the session loads with a warning that the summar
 
 The limits are those of the joint's value (docs/robots.md): with a coupling the physical value
 ``matrix @ readings + offset`` is checked, not the controller's reading. A joint declared
-``continuous`` in the session is not checked (its readings wrap by whole turns). Values and limits
+``continuous`` in the session is not checked (its readings wrap by whole turns), and a value within 1 % of
+the joint's range beyond a limit is taken as on it (:data:`LIMIT_SLACK`). Values and limits
 are shown in the session's units (``joint_units`` for revolute joints, ``length_unit`` for prismatic).
 """
 
@@ -20,8 +21,9 @@ from ..kinematics.chain import REVOLUTE, SerialChain
 from ..kinematics.coupling import Coupling
 from .table import ANGLE_UNITS, LENGTH_UNITS
 
-#: a value this far (SI) beyond a limit is still taken as on it (the rounding of a reading written in degrees)
-LIMIT_SLACK = 1e-9
+#: a value beyond a limit by at most this share of the joint's range is taken as on it: controllers read a little
+#: past their limits (the real TIAGo postures: torso 0.35014 and 0.350181 m against a limit of 0.35 m, 0.05 %)
+LIMIT_SLACK = 0.01
 
 
 def limit_warnings(key: str, poses: np.ndarray, model: SerialChain, *, coupling: Coupling | None = None,
@@ -53,7 +55,8 @@ def limit_warnings(key: str, poses: np.ndarray, model: SerialChain, *, coupling:
         if joint in continuous:
             continue
         column = values[:, joint]
-        outside = np.flatnonzero((column < lower[joint] - LIMIT_SLACK) | (column > upper[joint] + LIMIT_SLACK))
+        slack = LIMIT_SLACK * (upper[joint] - lower[joint])
+        outside = np.flatnonzero((column < lower[joint] - slack) | (column > upper[joint] + slack))
         if not outside.size:
             continue
         revolute = model.joints[joint].kind == REVOLUTE

@@ -55,23 +55,39 @@ def test_a_held_out_reading_beyond_its_limit_is_a_warning_naming_the_pose(tmp_pa
 
 
 def test_limits_apply_to_the_physical_value_of_a_coupled_joint_and_not_to_a_continuous_one(tmp_path):
-    """Through [coupling] (physical j1 = reading + 0.5 deg) a reading of -43.3 deg is -42.8 deg, inside [-43, 125];
-    one of 124.8 deg is 125.3 deg, outside, and named as the physical value; listed in 'continuous', j1 is not
-    checked at all (its readings wrap)."""
+    """Through [coupling] (physical j1 = reading - 5 deg) a reading of 129 deg is 124 deg, inside [-43, 125]; one
+    of -41 deg is -46 deg, outside beyond the 1.68 deg slack (1 % of the range), and named as the physical value;
+    listed in 'continuous', j1 is not checked at all (its readings wrap)."""
     identity = ", ".join("[" + ", ".join("1" if i == j else "0" for j in range(6)) + "]" for i in range(6))
-    coupling = f"\n[coupling]\nmatrix = [{identity}]\noffset = [0.5, 0, 0, 0, 0, 0]\n"
-    inside = load_arm_session(_rv2a(tmp_path / "a", lambda text: _first_pose_j1("-43.3")(text) + coupling))
+    coupling = f"\n[coupling]\nmatrix = [{identity}]\noffset = [-5, 0, 0, 0, 0, 0]\n"
+    inside = load_arm_session(_rv2a(tmp_path / "a", lambda text: _first_pose_j1("129.0")(text) + coupling))
     assert not [w for w in inside.warnings if "outside its limits" in w], inside.warnings
-    assert [w for w in load_arm_session(_rv2a(tmp_path / "r", _first_pose_j1("-43.3"))).warnings
-            if w.startswith("validation: pose 1: joint 1 (j1)'s reading is -43.3 deg")]     # uncoupled: outside
-    outside = load_arm_session(_rv2a(tmp_path / "b", lambda text: _first_pose_j1("124.8")(text) + coupling))
+    assert [w for w in load_arm_session(_rv2a(tmp_path / "r", _first_pose_j1("129.0"))).warnings
+            if w.startswith("validation: pose 1: joint 1 (j1)'s reading is 129 deg")]       # uncoupled: outside
+    outside = load_arm_session(_rv2a(tmp_path / "b", lambda text: _first_pose_j1("-41.0")(text) + coupling))
     assert [w for w in outside.warnings if "outside its limits" in w] == [
         w for w in outside.warnings if w.startswith("validation: pose 1: joint 1 (j1)'s physical value (through the "
-                                                    "coupling) is 125.3 deg, outside its limits [-43, 125] deg")]
+                                                    "coupling) is -46 deg, outside its limits [-43, 125] deg")]
     assert len(outside.warnings) == 1
     wraps = load_arm_session(_rv2a(tmp_path / "c", lambda text: _first_pose_j1("-280.0")(text).replace(
         'tcp_marker = "TCP"', 'tcp_marker = "TCP"\ncontinuous = [1]')))
     assert not [w for w in wraps.warnings if "outside its limits" in w]
+
+
+def test_a_reading_just_past_a_limit_is_taken_as_on_it(tmp_path, realdata):
+    """Controllers read a little past their limits: the real TIAGo postures hold torso readings of 0.35014 and
+    0.350181 m against a limit of 0.35 m (within 1 % of the range, no warning); -44.6 deg against j1's -43 is
+    within 1.68 deg, -44.8 beyond it."""
+    from support import readme_block
+
+    for path in sorted((realdata / "tiago_qualisys").glob("*.csv")):
+        (tmp_path / path.name).symlink_to(path)
+    (tmp_path / "session.toml").write_text(readme_block("# session.toml of tiago_qualisys"))
+    assert not [w for w in load_arm_session(tmp_path, allow_outside=True).warnings if "outside its limits" in w]
+    assert not [w for w in load_arm_session(_rv2a(tmp_path / "a", _first_pose_j1("-44.6"))).warnings
+                if "outside its limits" in w]
+    assert [w for w in load_arm_session(_rv2a(tmp_path / "b", _first_pose_j1("-44.8"))).warnings
+            if "pose 1: joint 1 (j1)'s reading is -44.8 deg, outside" in w]
 
 
 def test_a_static_pose_beyond_a_limit_in_a_rad_session_is_shown_in_rad(tmp_path):
