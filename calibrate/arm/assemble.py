@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics.chain import chain_from_dh
-from ..kinematics.dh import fixed_parameters
+from ..kinematics.dh import fixed_parameters, placement_parameters
 from .model import FrameSet
+from .placement import determined_placement
 from .posed import with_poses
 from .sweeps import follow_ratios, frame_configurations, frame_readings, where
 
@@ -78,6 +79,12 @@ def refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point,
     if pose_data is not None:
         frames, rejected, labels, local = with_poses(pose_data, frames, rejected, labels, links, local, dh.rows, dh.base)
     fixed = fixed_parameters(dh.rows, directions, options.thresholds)
+    placement = placement_parameters(dh.rows, directions, options.thresholds)
+    if placement:          # a prismatic joint: free the placement parameters this session determines
+        theta = np.where(frames.moving >= 0, frames.configurations[np.arange(frames.n_frames),
+                                                                   np.maximum(frames.moving, 0)], 0.0)
+        fixed = determined_placement(dh.rows, dh.base, fixed, frames, [links[label] for label in labels],
+                                     np.array([local[label] for label in labels]), theta, placement)
     return {"rows": dh.rows, "base": dh.base, "fixed": fixed, "frames": frames,
             "marker_links": [links[label] for label in labels], "local": local, "rejected": rejected}
 

@@ -28,7 +28,7 @@ negative). Without a reference, frames 0 and n follow given root and tool poses 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -405,14 +405,34 @@ def parameter_status(rows, directions, thresholds: ParallelThresholds) -> list[d
             status[j]["d"] = "convention" if j > 0 else "gauge"
         if rows[j].convention != "Hayati" and par >= thresholds.parallel:
             status[j]["beta"] = "convention"
+    for k, key in _placement(rows, status):
+        status[k][key] = "convention"
+    return status
+
+
+def _placement(rows, status) -> list[tuple[int, str]]:
+    """The still identified parameters that the placement of a prismatic axis touches, most natural convention first."""
+    n, found = len(rows), []
     for j, row in enumerate(rows):
         if row.kind != PRISMATIC:
             continue
-        placed = [(j - 1, "a"), (j - 1, "d"), (j + 1, "d"), (j + 1, "theta")] + [(j, key) for key in status[j]]
-        for k, key in placed:
-            if 0 <= k < n and status[k][key] == "identified":
-                status[k][key] = "convention"
-    return status
+        placed = [(j, "d"), (j, "a"), (j - 1, "a"), (j - 1, "d"), (j + 1, "d"), (j + 1, "theta"), (j, "theta"),
+                  (j, "alpha"), (j, "beta")]
+        found += [(k, key) for k, key in placed if 0 <= k < n and status[k][key] == "identified"
+                  and (k, key) not in found]
+    return found
+
+
+def placement_parameters(rows, directions, thresholds: ParallelThresholds) -> list[tuple[int, str]]:
+    """The parameters :func:`parameter_status` calls convention only because a prismatic axis has no line of its
+    own, in the order they are best kept as the convention (the prismatic row's ``d`` at home first).
+
+    Three of them per prismatic joint are undetermined (the line's two placement coordinates and the point on it
+    that ``d`` counts from); which others the data determine depends on the chain (Stanford arm: five of
+    eight). :func:`calibrate.arm.placement.determined_placement` frees those the session's information fixes.
+    """
+    before = parameter_status([replace(row, kind=REVOLUTE) for row in rows], directions, thresholds)
+    return _placement(rows, before)
 
 
 def fixed_parameters(rows, directions, thresholds: ParallelThresholds) -> set[tuple[int, str]]:

@@ -145,7 +145,9 @@ def session_model_bound(sim, sigma: float, configurations: np.ndarray, captures:
                       group_names=tuple(sim.sweep_file(j) for j in range(chain.n_joints)))
     local = np.array([sim.marker_points[label] for label in labels])
     theta = frames.configurations[np.arange(frames.n_frames), frames.moving]
-    info = information(rows, sim.base, fixed, frames, [sim.marker_links[label] for label in labels], local, theta)
+    links = [sim.marker_links[label] for label in labels]
+    fixed = _determined(rows, directions, sim.base, fixed, frames, links, local, theta)
+    info = information(rows, sim.base, fixed, frames, links, local, theta)
     covariance = sigma ** 2 * np.linalg.inv(info)
     free = free_parameters(rows, fixed)
     k = 6 + len(free)
@@ -224,6 +226,8 @@ def deflected_session_bound(sim, sigma: float, configurations: np.ndarray, captu
     if terms and sim.masses is None:
         raise ValueError("deflection terms need a simulation with masses (compliance or backlash)")
     present = {key: value for key, value in truth.items() if value}
+    model, p0 = model_at(present)
+    fixed = _determined(rows, directions, sim.base, fixed, model.frames, links, local, p0.theta)
     model, _ = model_at(present)
     size = model.G + len(terms)
     steps = np.r_[np.full(model.G, 1e-6), [1e-5 / max(float(np.abs(gravity_torques(sim.nominal, sim.masses, physical)
@@ -240,3 +244,15 @@ def deflected_session_bound(sim, sigma: float, configurations: np.ndarray, captu
     covariance = sigma ** 2 * np.linalg.pinv(jacobian.T @ jacobian)
     per_point = np.einsum("ij,jk,ik->i", tool, covariance, tool).reshape(-1, 3).sum(axis=1)
     return float(np.sqrt(per_point.mean()))
+
+
+def _determined(rows, directions, base, fixed, frames, links, local, theta):
+    """``fixed`` less the prismatic placement parameters the frames determine, as the refinement frees them
+    (:func:`calibrate.arm.placement.determined_placement`): the bound is of the model it fits."""
+    from ..arm.placement import determined_placement
+    from ..kinematics.dh import ParallelThresholds, placement_parameters
+
+    placement = placement_parameters(rows, directions, ParallelThresholds())
+    if not placement:
+        return fixed
+    return determined_placement(rows, base, fixed, frames, links, local, theta, placement)
