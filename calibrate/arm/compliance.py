@@ -384,24 +384,42 @@ def refine_with_compliance(inputs, nominal, masses, options, geometric, payload=
 
 
 def _with_compliance(inputs, nominal, masses, options, geometric):
+    from .model import Extras
     from .refine import refine_arm
 
-    def refit(frames, start, held):
-        """The least squares with the samples ``held`` left out, no outlier judgement, no assumption tests."""
-        rows, base, local = inputs["rows"], inputs["base"], inputs["local"]
-        if start is not None:
-            rows, base, local = start.rows, start.base, dict(start.local)
-        return refine_arm(rows, base, inputs["fixed"], frames, inputs["marker_links"], local, rejected=held,
-                          robust=False, assumptions=False)
+    def refit_with(extras):
+        def refit(frames, start, held):
+            """The least squares with the samples ``held`` left out and ``extras`` freed, no outlier judgement, no
+            assumption tests."""
+            rows, base, local = inputs["rows"], inputs["base"], inputs["local"]
+            if start is not None:
+                rows, base, local = start.rows, start.base, dict(start.local)
+            return refine_arm(rows, base, inputs["fixed"], frames, inputs["marker_links"], local, rejected=held,
+                              robust=False, assumptions=False, extras=extras)
+        return refit
 
-    compliance, fitted = identify_compliance(refit, inputs["frames"], nominal, masses, start=geometric)
+    def judged(compliance, rejected):
+        deflected = replace(inputs["frames"], configurations=compliance.deflected(inputs["frames"].configurations))
+        return refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], deflected, inputs["marker_links"],
+                          inputs["local"], rejected=rejected, robust=options.robust,
+                          assumptions=options.assumptions)      # judged again, over the whole session
+
+    compliance, fitted = identify_compliance(refit_with(Extras()), inputs["frames"], nominal, masses, start=geometric)
     if compliance is None:
         return None, geometric
-    frames = inputs["frames"]
-    deflected = replace(frames, configurations=compliance.deflected(frames.configurations))
-    refinement = refine_arm(inputs["rows"], inputs["base"], inputs["fixed"], deflected, inputs["marker_links"],
-                            inputs["local"], rejected=fitted.rejected, robust=options.robust,
-                            assumptions=options.assumptions)      # judged again, over the whole session
+    refinement = judged(compliance, fitted.rejected)
+    if refinement.extras.size:
+        # the offsets and shifts the judged model freed (a joint off its home during one sweep, a knocked marker)
+        # were not in the selection, where a compliance could take up part of them: a joint 0.2 deg off home
+        # during one sweep kept a compliance of 1.3e-5 rad/(N m) on that joint (Panda, 0.02 % of the RMS) that
+        # mispredicted the tool by 0.37 mm. The selection again, with those extras freed, on the judged frames; its
+        # values (fitted beside the extras) replace the first ones.
+        frames = inputs["frames"] if refinement.frames is None else replace(
+            inputs["frames"], groups=refinement.frames.groups, group_names=refinement.frames.group_names)
+        again, fitted = identify_compliance(refit_with(refinement.extras), frames, nominal, masses, start=refinement)
+        if again is None:
+            return None, geometric
+        compliance, refinement = again, judged(again, fitted.rejected)
     return compliance, refinement
 
 

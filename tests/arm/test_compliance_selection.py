@@ -31,3 +31,20 @@ def test_backlash_is_tried_only_where_the_load_changes_side_and_compliance_where
     free = ~pinned
     assert candidates(chain, torques, free, np.full(200, 1)) == [2]
     assert backlash_candidates(chain, torques, free, np.full(200, 1)) == []
+
+
+def test_a_joint_off_home_during_one_sweep_is_not_taken_for_a_compliance(tmp_path):
+    """Panda (URDF inertials, no true compliance), joint 2 0.2 deg off home during the sweep of joint 4. The
+    selection ran without the offsets the assumption tests free, so a compliance of joint 2 took up part of the
+    offset (1.3e-5 rad/(N m), 0.02 % of the RMS) and was kept beside it: 0.374 mm at the tool against 0.055 mm
+    clean. Selected again with the offsets freed it is dropped, and the offset alone is found."""
+    from support import simulated, tcp_rms
+
+    from calibrate.arm.pipeline import calibrate_arm
+
+    sim, session = simulated(tmp_path, "panda", seed=2, frames=300, off_home=((3, 1, np.radians(0.2)),))
+    calibration = calibrate_arm(session, captures=sim.captures)
+    assert calibration.compliance is None or 1 not in calibration.compliance.kept, calibration.compliance.kept
+    value, std = calibration.refinement.offsets[(3, 1)]
+    assert abs(value - np.radians(0.2)) < 4 * std + 2e-5, (np.degrees(value), np.degrees(std))
+    assert tcp_rms(sim, calibration) < 0.1e-3, tcp_rms(sim, calibration)     # clean: 0.055 mm
