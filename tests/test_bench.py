@@ -162,3 +162,16 @@ def test_mutants_judge_a_kill_against_the_unmutated_run_and_a_second_failure(tmp
     assert outcome("X = 1", "test_value.py") == "error"
     assert outcome("X = (", "test_value.py") == "error"          # no Python: the entry is wrong, nothing is killed
     assert (tmp_path / "m.py").read_text() == "X = 1\n"
+
+
+def test_hand_bound_prints_the_worst_error_against_the_precision_at_the_truth(capsys):
+    """One short session: the errors are of the size the linearised precision at the truth says (a wrong
+    scaling of the bound, e.g. not dividing by the noise factor, puts the ratio a thousandfold off)."""
+    hand_bound = load_bench("hand_bound")
+    rows = hand_bound.run([0], "together", 600, 0.3e-3)
+    assert len(rows) == 1
+    row = rows[0]
+    assert 0.3 < row["z_rms"] < 2.5, row
+    assert 0.5 < row["stated_over_bound"] < 1.5, row
+    assert row["bound_worst_median_mm"] < row["bound_worst_p90_mm"]
+    assert row["bound_worst_median_mm"] > 2 * row["bound_mm"]        # the worst of 15 is beyond two stds
