@@ -523,7 +523,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
         if not session.tcp_marker:
             warnings.append("the session has validation poses but no tcp_marker: they cannot be checked")
         else:
-            vcapture = (captures or {}).get(session.validation.capture.name) or read_capture(session.validation.capture)
+            vcapture = (captures or {}).get(session.validation.capture.name) or read_capture(session.validation.source)
             nominal_chain = chain_from_dh(nominal_rows, tool_point=nominal_tool)
             held = session
             if session.coupling is not None and session.validation.poses is not None:  # the controller's readings too

@@ -83,6 +83,9 @@ class Capture:
     stops : bool
         Frames are stops of a stepwise sweep or static poses (the robot still at each), not a
         time series; ``rate`` is then nominal.
+    spread : ndarray, shape (n_frames, n_markers, 3), or None
+        Stops reduced from a time series (a ROS bag's still windows): the robust standard deviation
+        per coordinate of the samples each stop's median was taken over, m (NaN where unseen).
     """
 
     labels: tuple[str, ...]
@@ -96,6 +99,7 @@ class Capture:
     original_labels: tuple[str, ...] = field(default=())
     units_read: str = "m"
     stops: bool = False
+    spread: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         positions = np.asarray(self.positions, dtype=float)

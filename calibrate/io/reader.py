@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 from ..errors import CaptureFormatError
+from .bag_layout import BAG_SUFFIXES, BagSource
 from .c3d import read_c3d, read_c3ds
 from .capture import Capture
 from .table import TABLE_SUFFIXES, WORKSPACE, TableSource, read_table
@@ -25,15 +26,16 @@ def _within_workspace(capture: Capture, path) -> Capture:
     return capture
 
 
-def read_capture(source: str | os.PathLike | TableSource, *, allow_truncated: bool = False) -> Capture:
+def read_capture(source: str | os.PathLike | TableSource | BagSource, *, allow_truncated: bool = False) -> Capture:
     """Read a motion-capture recording into a :class:`Capture` (metres, NaN for missing samples).
 
     Parameters
     ----------
-    source : path-like or TableSource
-        A C3D file (:func:`read_c3d`, isolated reader), or the rows of a tabular capture with
-        their declaration (:class:`~calibrate.io.table.TableSource`, as a session gives it:
-        ``Sweep.source``, ``PoseSet.source``).
+    source : path-like, TableSource or BagSource
+        A C3D file (:func:`read_c3d`, isolated reader), the rows of a tabular capture with
+        their declaration (:class:`~calibrate.io.table.TableSource`), or a ROS bag with its
+        declaration (:class:`~calibrate.io.bag_layout.BagSource`), as a session gives them:
+        ``Sweep.source``, ``PoseSet.source``.
     allow_truncated : bool
         C3D only: read the whole frames of a truncated file with a warning instead of refusing it.
 
@@ -41,11 +43,18 @@ def read_capture(source: str | os.PathLike | TableSource, *, allow_truncated: bo
     ------
     CaptureFormatError
         The file cannot be read as declared; a table given by its path alone (its columns and
-        units are declared in ``session.toml``, ``[tables.<name>]``).
+        units are declared in ``session.toml``, ``[tables.<name>]``); a bag likewise.
     """
     if isinstance(source, TableSource):
         return read_table(source)
+    if isinstance(source, BagSource):
+        from .bag import read_bag      # the bag reader imports rosbags when a bag is read, not before
+
+        return _within_workspace(read_bag(source), source.path)
     path = Path(source)
+    if path.suffix.lower() in BAG_SUFFIXES:
+        raise CaptureFormatError(f"{path}: a ROS bag is read through its declaration ([bags.<name>] in session.toml "
+                                 "says its topics); expected a C3D file here, or a session's sweep or poses")
     if path.suffix.lower() in TABLE_SUFFIXES:
         raise CaptureFormatError(f"{path}: a table is read through its declaration ([tables.<name>] in session.toml "
                                  "says its columns and units); expected a C3D file here, or a session's sweep or poses")
@@ -62,7 +71,7 @@ def read_captures(sources, *, allow_truncated: bool = False) -> list[Capture]:
     out: list[Capture | None] = [None] * len(sources)
     c3d = []
     for k, source in enumerate(sources):
-        if isinstance(source, TableSource) or Path(source).suffix.lower() in TABLE_SUFFIXES:
+        if isinstance(source, (TableSource, BagSource)) or Path(source).suffix.lower() in TABLE_SUFFIXES + BAG_SUFFIXES:
             out[k] = read_capture(source, allow_truncated=allow_truncated)
         else:
             c3d.append(k)

@@ -24,6 +24,7 @@ from ..errors import CalibrationError, ModelError, SessionError
 from ..kinematics.chain import REVOLUTE, SerialChain, load_model, robot_path
 from ..kinematics.coupling import Coupling, coupling_from_toml
 from ..names import key_hint
+from .bag_layout import BAG_SUFFIXES, BagLayout, BagSource, bag_layout_from_toml
 from .capture import Capture
 from .declaration import capture_file, check_keys, fail, marker_links, number, read_toml, shown, table, text
 from .hand_session import (
@@ -45,9 +46,10 @@ __all__ = ["ArmSession", "FingerSpec", "HAND_FILE", "HandSession", "PoseSet", "R
 
 SESSION_FILE = "session.toml"
 _TOP_KEYS = {"robot", "root", "tip", "joint_units", "length_unit", "home", "tcp_marker", "sweep", "validation",
-             "markers", "poses", "coupling", "continuous", "tables", "meta", "payload", "scale_bar"}
-_SWEEP_KEYS = {"joint", "capture", "start", "end", "table", "select"}
-_POSE_KEYS = {"capture", "table", "select", "readings", "markers", "tcp_marker"}
+             "markers", "poses", "coupling", "continuous", "tables", "meta", "payload", "scale_bar",
+             "bags"}
+_SWEEP_KEYS = {"joint", "capture", "start", "end", "table", "select", "bag"}
+_POSE_KEYS = {"capture", "table", "select", "readings", "markers", "tcp_marker", "bag"}
 #: the QA record of a session ([meta]): who calibrated which robot where and when, all text
 META_KEYS = ("serial", "robot_id", "operator", "cell", "customer", "capture_date")
 
@@ -67,6 +69,8 @@ class Sweep:
         or the table's readings; ``start`` defaults to the home reading.
     table : TableSource or None
         For a tabular capture: its declaration and rows (read it with ``read_capture(sweep.source)``).
+    bag : BagSource or None
+        For a ROS bag: its declaration (``[bags.<name>]``).
     """
 
     joint: int
@@ -74,11 +78,12 @@ class Sweep:
     start: float
     end: float
     table: TableSource | None = None
+    bag: BagSource | None = None
 
     @property
-    def source(self) -> Path | TableSource:
+    def source(self) -> Path | TableSource | BagSource:
         """What :func:`calibrate.io.read_capture` reads for this sweep."""
-        return self.table if self.table is not None else self.capture
+        return self.table or self.bag or self.capture
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +98,8 @@ class PoseSet:
         the C3D's analog channels ``q1..qn`` (read when the session is loaded).
     table : TableSource or None
         For a tabular capture: its declaration and rows.
+    bag : BagSource or None
+        For a ROS bag: its declaration; its frames are the stops found in it.
     markers : dict
         Link index (0: base, 1..n) -> labels of the markers fixed on it.
     tcp_marker : str or None
@@ -104,10 +111,11 @@ class PoseSet:
     table: TableSource | None = None
     markers: dict[int, tuple[str, ...]] = field(default_factory=dict)
     tcp_marker: str | None = None
+    bag: BagSource | None = None
 
     @property
-    def source(self) -> Path | TableSource:
-        return self.table if self.table is not None else self.capture
+    def source(self) -> Path | TableSource | BagSource:
+        return self.table or self.bag or self.capture
 
 
 Validation = PoseSet  #: held-out static poses (``[validation]``) are a pose set
@@ -133,6 +141,7 @@ class ArmSession:
     coupling: Coupling | None = None                #: readings -> physical joint values (session's, else the robot's)
     continuous: frozenset[int] = frozenset()        #: 0-based revolute joints whose readings may wrap
     tables: dict[str, TableLayout] = field(default_factory=dict)
+    bags: dict[str, BagLayout] = field(default_factory=dict)   #: [bags.<name>] declarations
     home_declared: bool = True                      #: False: ``home`` was omitted (no sweeps) and is the model's or 0
     warnings: tuple[str, ...] = ()                  #: what loading had to decide (e.g. which robot file)
     allow_outside: bool = False                     #: captures outside the session folder were allowed
@@ -253,7 +262,24 @@ def _table_source(path, key, entry, layouts, capture: Path, joint: int | None) -
     return TableSource(path=capture, layout=layout, select=None if select is None else str(select), joint=joint)
 
 
-def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=()) -> Sweep:
+def _bag_source(path, key, entry, bags, capture: Path, *, stops: bool) -> BagSource | None:
+    """The declared bag of a sweep or pose set, or None for another capture."""
+    if "bag" not in entry:
+        if capture.suffix.lower() in BAG_SUFFIXES:
+            raise fail(path, f"{key}: capture", f"'{capture.name}' is a ROS bag; expected bag = \"<name>\" naming its "
+                                                f"[bags.<name>] declaration ({', '.join(bags) or 'none declared'})")
+        return None
+    name = entry["bag"]
+    if not isinstance(name, str) or name not in bags:
+        declared = ", ".join(bags) or "none declared"
+        raise fail(path, f"{key}: bag", f"expected the name of a [bags.<name>] declaration ({declared}), found "
+                                        f"{shown(name)}")
+    if "table" in entry or "select" in entry:
+        raise fail(path, f"{key}: bag", "a bag is not a table; remove 'table' and 'select'")
+    return BagSource(path=capture, layout=bags[name], stops=stops)
+
+
+def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=(), bags=None) -> Sweep:
     key = f"sweep {k}"
     entry = table(path, key, entry, "a [[sweep]] table")
     check_keys(path, key, entry, _SWEEP_KEYS, required={"joint", "capture"})
@@ -262,13 +288,14 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, t
         raise fail(path, f"{key}: joint", f"joint {joint + 1} ({model.joint_names[joint]}) is swept twice; expected one "
                                           "sweep per joint")
     capture = capture_file(path, f"{key}: capture", entry["capture"], allow_outside=allow_outside, taken=taken)
-    source = _table_source(path, key, entry, layouts, capture, joint)
+    bag = _bag_source(path, key, entry, bags or {}, capture, stops=False)
+    source = _table_source(path, key, entry, layouts, capture, joint) if bag is None else None
     scale = reading_scale(model, joint, *units)
     declared = {name: number(path, f"{key}: {name}", entry[name], f"the reading at the {where} frame")
                 for name, where in (("start", "first"), ("end", "last")) if name in entry}
     readings = None
-    if source is not None and capture.exists():         # (a capture not recorded yet: declaration.before_capturing)
-        captured = _read(path, f"{key}: capture", source)
+    if (source or bag) is not None and capture.exists():  # (a capture not recorded yet: declaration.before_capturing)
+        captured = _read(path, f"{key}: capture", source or bag)
         readings = channel_readings(captured, joint, model.joints[joint].kind)
     if readings is not None:
         finite = readings[np.isfinite(readings)]
@@ -288,11 +315,11 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, t
         end = declared["end"] * scale
         for name in declared:
             bounded(path, f"{key}: {name}", [start if name == "start" else end], model, [joint])
-    return Sweep(joint=joint, capture=capture, start=start, end=end, table=source)
+    return Sweep(joint=joint, capture=capture, start=start, end=end, table=source, bag=bag)
 
 
 def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_default, *, legacy: bool,
-              taken=()) -> PoseSet:
+              taken=(), bags=None) -> PoseSet:
     allowed = _POSE_KEYS | ({"poses"} if legacy else set())
     entry = table(path, key, entry, f"a [{key}] table")
     check_keys(path, key, entry, allowed, required={"capture"})
@@ -300,9 +327,11 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
         raise fail(path, key, "give the readings once: 'readings' (or its older name 'poses'), not both")
     inline_key = "poses" if legacy and "poses" in entry else "readings"
     capture = capture_file(path, f"{key}: capture", entry["capture"], allow_outside=allow_outside, taken=taken)
-    source = _table_source(path, key, entry, layouts, capture, None)
-    if source is not None and inline_key in entry:
-        raise fail(path, f"{key}: {inline_key}", "the table's columns give the readings; give them once")
+    bag = _bag_source(path, key, entry, bags or {}, capture, stops=True)
+    source = _table_source(path, key, entry, layouts, capture, None) if bag is None else None
+    if (source or bag) is not None and inline_key in entry:
+        raise fail(path, f"{key}: {inline_key}", f"the {'table' if bag is None else 'bag'} gives the readings; give "
+                                                 "them once")
     if inline_key in entry:
         value = entry[inline_key]
         if not isinstance(value, list) or not value:
@@ -311,7 +340,7 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
     elif not capture.exists():  # not recorded yet (declaration.before_capturing): its readings are unknown
         poses = np.empty((0, model.n_joints))
     else:  # the readings travel in the capture: a table's columns or a C3D's channels q1..qn
-        captured = _read(path, f"{key}: capture", capture if source is None else source)
+        captured = _read(path, f"{key}: capture", source or bag or capture)
         columns = [channel_readings(captured, k, joint.kind, *units) for k, joint in enumerate(model.joints)]
         missing = [k + 1 for k, c in enumerate(columns) if c is None]
         if missing:
@@ -328,7 +357,7 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
     if not legacy and not markers and not tcp:
         raise fail(path, key, "expected [poses.markers] (which link each marker is on) or a tcp_marker; static poses "
                               "cannot tell a marker's link from motion")
-    return PoseSet(capture=capture, poses=poses, table=source, markers=markers, tcp_marker=tcp)
+    return PoseSet(capture=capture, poses=poses, table=source, markers=markers, tcp_marker=tcp, bag=bag)
 
 
 def _check_tcp(path, key, markers, tcp, n):
@@ -415,11 +444,14 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
         layouts[name] = layout_from_toml(name, entry, where=f"{path}: tables.{name}", kinds=[j.kind for j in model.joints],
                                          joint_names=model.joint_names, length_unit=length_unit, angle_unit=joint_units,
                                          error=SessionError)
+    bags = {name: bag_layout_from_toml(name, entry, where=f"{path}: bags.{name}", kinds=[j.kind for j in model.joints],
+                                       joint_names=model.joint_names, joint_units=joint_units, error=SessionError)
+            for name, entry in table(path, "bags", doc.get("bags", {}), "[bags.<name>] declarations").items()}
     named = _named_captures(doc)
     sweeps: list[Sweep] = []
     rows_of: dict = {}
     for k, entry in enumerate(entries, start=1):
-        sweeps.append(_sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=named))
+        sweeps.append(_sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=named, bags=bags))
         rows = (sweeps[-1].capture.resolve(), sweeps[-1].table.select) if sweeps[-1].table else None
         if rows in rows_of:
             raise fail(path, f"sweep {k}: capture", f"sweeps {rows_of[rows]} and {k} read the same rows of "
@@ -431,12 +463,12 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     if not isinstance(poses_doc, list) or ("poses" in doc and not poses_doc):
         raise fail(path, "poses", f"expected [[poses]] tables of static poses, found {shown(poses_doc)}")
     poses = tuple(_pose_set(path, f"poses {k}", entry, model, units, layouts, allow_outside, tcp_marker, legacy=False,
-                            taken=named)
+                            taken=named, bags=bags)
                   for k, entry in enumerate(poses_doc, start=1))
     validation = None
     if "validation" in doc:
         validation = _pose_set(path, "validation", doc["validation"], model, units, layouts, allow_outside, tcp_marker,
-                               legacy=True, taken=named)
+                               legacy=True, taken=named, bags=bags)
     markers = marker_links(path, "markers", doc["markers"], model.n_joints) if "markers" in doc else {}
     _check_tcp(path, "markers", markers, tcp_marker, model.n_joints)
     coupling = model.coupling
@@ -449,7 +481,7 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
-                      length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
+                      length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts, bags=bags,
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
                       meta=_meta(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
 

@@ -47,7 +47,7 @@ def session_toml_text(*, robot: str, home, sweeps, joint_units: str = "deg", tcp
                       validation=None, root: str | None = None, tip: str | None = None,
                       markers: dict[int, list[str]] | None = None, comment: str = "", length_unit: str | None = None,
                       continuous=None, coupling: dict | None = None, tables: dict | None = None,
-                      poses=None, meta: dict[str, str] | None = None) -> str:
+                      poses=None, meta: dict[str, str] | None = None, bags: dict | None = None) -> str:
     """Render a ``session.toml`` (readings in ``joint_units``; prismatic ones in ``length_unit``, default m).
 
     Parameters
@@ -67,6 +67,8 @@ def session_toml_text(*, robot: str, home, sweeps, joint_units: str = "deg", tcp
         One dict per ``[[poses]]`` table (``markers`` as a dict link<k> -> labels).
     meta : dict, optional
         The ``[meta]`` QA record (text values).
+    bags : dict, optional
+        Bag name -> the keys of ``[bags.<name>]`` (``markers`` as a dict).
 
     The text of a session without the optional arguments is unchanged from earlier versions.
     """
@@ -104,6 +106,8 @@ def session_toml_text(*, robot: str, home, sweeps, joint_units: str = "deg", tcp
         lines += _table_lines("coupling", coupling)
     for name, layout in (tables or {}).items():
         lines += _table_lines(f"tables.{_key(name)}", layout)
+    for name, layout in (bags or {}).items():
+        lines += _table_lines(f"bags.{_key(name)}", layout)
     for entry in poses or ():
         lines += _table_lines("poses", entry, array=True)
     if meta:

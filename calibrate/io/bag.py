@@ -1,0 +1,329 @@
+"""Reading a ROS bag (ROS 1 ``.bag``, ROS 2 ``.mcap`` / ``.db3``) as a :class:`~calibrate.io.capture.Capture`.
+
+The bag is read with ``rosbags`` (pure Python, no ROS installation), an optional extra imported only
+here and only when a bag is read: without it one error names the extra. Every time is a message's
+header stamp (a topic whose stamps are all zero falls back to the time it was logged, with a warning).
+A sweep's capture has one frame per marker frame (the union of the marker topics' stamps, snapped to
+their median frame interval; a marker missing in a frame is NaN), its readings interpolated at each
+frame's stamp minus the latency (:mod:`.bag_time`), the frames beyond the joint states trimmed. A capture
+of static poses has one frame per stop: each window where every joint is still for at least
+``still_s``, the median of the readings over it and of each marker over the frames it shows, the
+markers' robust spread per coordinate kept in ``Capture.spread``.
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CaptureFormatError
+from .bag_layout import BAG_SUFFIXES, BagSource
+from .bag_time import estimate_latency, readings_at, robust_spread, still_windows
+from .capture import AnalogChannel, Capture
+
+EXTRA = "pip install 'mocap-calibrate[ros]'"  #: how the optional extra that reads bags is installed
+JOINT_STATE = "sensor_msgs/msg/JointState"
+POINT, POSE, TRANSFORM, ARRAY = ("geometry_msgs/msg/PointStamped", "geometry_msgs/msg/PoseStamped",
+                                 "geometry_msgs/msg/TransformStamped", "visualization_msgs/msg/MarkerArray")
+MARKER_TYPES = (POINT, POSE, TRANSFORM, ARRAY)
+STOP_RATE = 1.0        #: the nominal rate of a capture of stops, Hz
+MIN_STOP_FRAMES = 3    #: a marker seen in fewer frames of a still window is missing at that stop
+
+
+def rosbags():
+    """The ``rosbags`` modules this reader uses: ``(AnyReader, typestore of ROS 1, typestore of ROS 2)``.
+
+    Raises
+    ------
+    CaptureFormatError
+        ``rosbags`` is not installed: the message names the extra that installs it.
+    """
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise CaptureFormatError(f"reading a ROS bag needs the optional extra 'ros' (the rosbags library): {EXTRA}") from None
+    return AnyReader, get_typestore(Stores.ROS1_NOETIC), get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _cut(text: str, size: int = 80) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= size else text[:size - 3] + "..."
+
+
+def open_bag(path: Path):
+    """An opened ``AnyReader`` of the bag at ``path`` (close it: it is a context manager)."""
+    AnyReader, ros1, ros2 = rosbags()
+    if path.suffix.lower() not in BAG_SUFFIXES:
+        raise CaptureFormatError(f"{path}: expected a ROS bag ({', '.join(BAG_SUFFIXES)}), found '{path.suffix}'")
+    try:
+        reader = AnyReader([path], default_typestore=ros1 if path.suffix.lower() == ".bag" else ros2)
+        reader.open()
+    except Exception as exc:        # rosbags raises its own, struct's, sqlite's, yaml's...: one line, no traceback
+        raise CaptureFormatError(f"{path}: cannot be read as a ROS bag ({type(exc).__name__}: {_cut(exc)}); "
+                                 "a corrupt or truncated file?") from None
+    return reader
+
+
+def _stamp(message) -> int:
+    """A message's header stamp, ns (a MarkerArray's: its first marker's; 0 without a header)."""
+    header = getattr(message, "header", None)
+    if header is None and getattr(message, "markers", None):
+        header = message.markers[0].header
+    return 0 if header is None else int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _messages(reader, path: Path, topic: str):
+    """(header stamp ns, logged ns, message) of every message on ``topic``, in log order."""
+    connections = [c for c in reader.connections if c.topic == topic]
+    if not connections:
+        have = sorted({c.topic for c in reader.connections})
+        raise CaptureFormatError(f"{path}: topic {topic}: not in the bag (its topics: {', '.join(have) or 'none'})")
+    out = []
+    try:
+        for connection, logged, raw in reader.messages(connections=connections):
+            message = reader.deserialize(raw, connection.msgtype)
+            out.append((_stamp(message), int(logged), message))
+    except Exception as exc:
+        raise CaptureFormatError(f"{path}: topic {topic}: a message cannot be read ({type(exc).__name__}: "
+                                 f"{_cut(exc)}); a corrupt or truncated bag?") from None
+    if not out:
+        raise CaptureFormatError(f"{path}: topic {topic}: no messages")
+    return connections[0].msgtype, out
+
+
+def _times(messages, notes: list, path: Path, topic: str) -> list[int]:
+    stamps = [s for s, _, _ in messages]
+    if not any(stamps):
+        notes.append(f"{path.name}: topic {topic}: header stamps are all zero; the times the messages were logged are used")
+        return [logged for _, logged, _ in messages]
+    return stamps
+
+
+def _joint_states(reader, source: BagSource, notes: list):
+    layout, path = source.layout, source.path
+    kind, messages = _messages(reader, path, layout.joint_states)
+    if kind != JOINT_STATE:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: expected {JOINT_STATE}, found {kind}")
+    stamps = _times(messages, notes, path, layout.joint_states)
+    rows = []
+    for _, _, message in messages:
+        names = list(message.name)
+        index = {name: k for k, name in enumerate(names)}
+        missing = [name for name in layout.joints if name not in index]
+        if missing:
+            raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no joint '{missing[0]}' in its messages "
+                                     f"(they name {_cut(', '.join(names), 120) or 'none'}); expected the robot's joint "
+                                     "names, or joints = [...] in the bag's declaration naming them in the robot's order")
+        position = np.asarray(message.position, dtype=float)
+        if position.size != len(names):
+            raise CaptureFormatError(f"{path}: topic {layout.joint_states}: a message has {position.size} positions for "
+                                     f"{len(names)} names")
+        rows.append(position[[index[name] for name in layout.joints]])
+    order = np.argsort(stamps, kind="stable")
+    stamps, readings = np.asarray(stamps, dtype=np.int64)[order], np.asarray(rows)[order]
+    keep = np.concatenate([[True], np.diff(stamps) > 0])            # one reading per stamp
+    if not np.isfinite(readings).all():
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: a position is not a finite number")
+    if keep.sum() < 2:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: fewer than two joint states")
+    return stamps[keep], readings[keep]
+
+
+def _quaternion_matrix(x, y, z, w) -> np.ndarray:
+    n = np.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _samples(topic: str, kind: str, messages, stamps, markers, path: Path) -> dict[str, list]:
+    """label -> [(stamp ns, (3,) m)] of the markers declared on one topic."""
+    out = {marker.label: [] for marker in markers}
+    for stamp, (_, _, message) in zip(stamps, messages):
+        if kind == ARRAY:
+            for marker in markers:
+                hit = next((m for m in message.markers if (marker.id is None or m.id == marker.id)
+                            and (marker.ns is None or m.ns == marker.ns)), None)
+                if hit is not None:
+                    p = hit.pose.position
+                    out[marker.label].append((stamp, np.array([p.x, p.y, p.z])))
+            continue
+        if kind == POINT:
+            p = message.point
+            origin, rotation = np.array([p.x, p.y, p.z]), None
+        else:
+            pose = message.pose if kind == POSE else message.transform
+            p = pose.position if kind == POSE else pose.translation
+            q = pose.orientation if kind == POSE else pose.rotation
+            origin, rotation = np.array([p.x, p.y, p.z]), (q.x, q.y, q.z, q.w)
+        for marker in markers:
+            if marker.point is None:
+                out[marker.label].append((stamp, origin))
+            elif rotation is None:
+                raise CaptureFormatError(f"{path}: topic {topic}: marker '{marker.label}' declares a body-frame point, "
+                                         f"but the topic is {POINT} (no orientation); expected {POSE} or {TRANSFORM}")
+            elif np.isfinite(rotation).all() and any(rotation):
+                out[marker.label].append((stamp, _quaternion_matrix(*rotation) @ np.asarray(marker.point) + origin))
+    for marker in markers:
+        if marker.id is not None or marker.ns is not None:
+            if kind != ARRAY:
+                raise CaptureFormatError(f"{path}: topic {topic}: marker '{marker.label}' declares an id/ns, but the topic "
+                                         f"is {kind}; expected {ARRAY}")
+            if not out[marker.label]:
+                raise CaptureFormatError(f"{path}: topic {topic}: no marker with id {marker.id} / ns {marker.ns!r} in "
+                                         f"any message (marker '{marker.label}')")
+    return out
+
+
+def _marker_frames(reader, source: BagSource, notes: list):
+    """(frame stamps ns (n,), positions (n, m, 3), labels) of the declared markers."""
+    path, layout = source.path, source.layout
+    by_topic: dict[str, list] = {}
+    for marker in layout.markers:
+        by_topic.setdefault(marker.topic, []).append(marker)
+    samples = {}
+    for topic, markers in by_topic.items():
+        kind, messages = _messages(reader, path, topic)
+        if kind not in MARKER_TYPES:
+            raise CaptureFormatError(f"{path}: topic {topic}: expected one of {', '.join(MARKER_TYPES)}, found {kind}")
+        samples.update(_samples(topic, kind, messages, _times(messages, notes, path, topic), markers, path))
+    stamps = np.unique(np.concatenate([[s for s, _ in samples[m.label]] for m in layout.markers]).astype(np.int64))
+    if stamps.size < 2:
+        raise CaptureFormatError(f"{path}: topic {layout.markers[0].topic}: fewer than two marker frames")
+    interval = float(np.median(np.diff(stamps)))
+    index = np.rint((stamps - stamps[0]) / interval).astype(np.int64)
+    frames = int(index[-1]) + 1
+    times = stamps[0] + np.rint(np.arange(frames) * interval).astype(np.int64)    # the grid where no stamp lands
+    first = np.concatenate([[True], np.diff(index) > 0])
+    times[index[first]] = stamps[first]
+    lookup = dict(zip(stamps.tolist(), index.tolist()))
+    positions = np.full((frames, len(layout.markers), 3), np.nan)
+    for m, marker in enumerate(layout.markers):
+        for stamp, value in samples[marker.label]:
+            positions[lookup[stamp], m] = value
+    return times, positions, 1e9 / interval
+
+
+def _analogs(readings: np.ndarray, kinds, rate: float) -> tuple[AnalogChannel, ...]:
+    return tuple(AnalogChannel(name=f"q{k + 1}", unit="rad" if kind == "revolute" else "m", rate=rate,
+                               samples=readings[:, k].copy(), label=f"q{k + 1}") for k, kind in enumerate(kinds))
+
+
+def _latency(source: BagSource, times, positions, stamps, readings, notes: list) -> float | None:
+    layout, path = source.layout, source.path
+    if layout.latency is not None:
+        notes.append(f"{path.name}: markers {layout.latency * 1e3:g} ms behind the joint states (declared)")
+        return layout.latency
+    fit = estimate_latency(times, positions, stamps, readings, bracket=layout.bracket, still_speed=layout.still_speed,
+                           revolute=[kind == "revolute" for kind in layout.kinds])
+    if fit is None:
+        return None
+    if fit.at_edge:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: the latency estimate lies at the edge of "
+                                 f"latency_bracket_ms [{layout.bracket[0] * 1e3:g}, {layout.bracket[1] * 1e3:g}]; "
+                                 "expected it inside: widen the bracket or declare latency_ms")
+    notes.append(f"{path.name}: markers {fit.latency * 1e3:.2f} ms behind the joint states (estimated from "
+                 f"{fit.frames} frames of joint(s) {', '.join(str(j + 1) for j in fit.joints)} moving alone)")
+    return fit.latency
+
+
+def _sweep_capture(source: BagSource, times_ns, positions, rate, stamps_ns, readings, notes) -> Capture:
+    path, layout = source.path, source.layout
+    origin = stamps_ns[0]
+    times, stamps = (times_ns - origin) * 1e-9, (stamps_ns - origin) * 1e-9
+    latency = _latency(source, times, positions, stamps, readings, notes)
+    if latency is None:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no stretch of one joint moving alone to estimate "
+                                 "the latency from; expected a sweep, or latency_ms declared")
+    q = readings_at(times - latency, stamps, readings)
+    inside = np.nonzero(np.isfinite(q).all(axis=1))[0]
+    if inside.size < 2:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: the joint states do not span the marker frames")
+    keep = slice(inside[0], inside[-1] + 1)
+    return Capture(labels=tuple(m.label for m in layout.markers), positions=positions[keep], rate=rate,
+                   analogs=_analogs(q[keep], layout.kinds, rate), source=str(path), warnings=tuple(notes))
+
+
+def _stops_capture(source: BagSource, times_ns, positions, stamps_ns, readings, notes) -> Capture:
+    path, layout = source.path, source.layout
+    origin = stamps_ns[0]
+    times, stamps = (times_ns - origin) * 1e-9, (stamps_ns - origin) * 1e-9
+    latency = _latency(source, times, positions, stamps, readings, notes)
+    trim = 0.0
+    if latency is None:         # no joint moves alone: the windows are trimmed by the bracket instead
+        latency, trim = 0.0, max(abs(layout.bracket[0]), abs(layout.bracket[1]))
+        notes.append(f"{path.name}: no joint moves alone to estimate the latency from; each still window is trimmed by "
+                     f"{trim * 1e3:g} ms at both ends instead")
+    windows = still_windows(stamps, readings, still_speed=layout.still_speed, duration=layout.still_s)
+    rows, spreads, poses = [], [], []
+    for first, last in windows:
+        shown = (times - latency >= stamps[first] + trim) & (times - latency <= stamps[last] - trim)
+        window = positions[shown]
+        seen = np.isfinite(window).all(axis=2).sum(axis=0) >= MIN_STOP_FRAMES
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)         # a marker unseen in the window: NaN, as intended
+            median = np.nanmedian(window, axis=0) if window.size else np.full(positions.shape[1:], np.nan)
+            spread = robust_spread(window) if window.size else np.full(positions.shape[1:], np.nan)
+        median[~seen], spread[~seen] = np.nan, np.nan
+        rows.append(median)
+        spreads.append(spread)
+        poses.append(np.median(readings[first:last + 1], axis=0))
+    if not rows:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no still window (every joint slower than its "
+                                 f"still_speed for at least {layout.still_s:g} s); expected one per static pose")
+    spread = np.asarray(spreads)
+    if np.isfinite(spread).any():
+        notes.append(f"{path.name}: {len(rows)} stops; marker spread over a stop's window {np.nanmedian(spread) * 1e3:.3f} "
+                     f"mm per coordinate (median)")
+    return Capture(labels=tuple(m.label for m in layout.markers), positions=np.asarray(rows), rate=STOP_RATE,
+                   analogs=_analogs(np.asarray(poses), layout.kinds, STOP_RATE), source=str(path), warnings=tuple(notes),
+                   stops=True, spread=spread)
+
+
+_CACHE: OrderedDict = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+CACHE_SIZE = 32   #: captures of bags kept (a session reads each when it is loaded and again when it is calibrated)
+
+
+def read_bag(source: BagSource) -> Capture:
+    """The capture a bag holds as its declaration says (see module): a sweep's frames, or its stops.
+
+    Raises
+    ------
+    CaptureFormatError
+        ``rosbags`` missing (naming the extra), a file that is not a readable bag, a declared topic
+        missing or of another type, a joint name not in the joint states, no still window for static
+        poses; each names the bag and the topic.
+    """
+    path = Path(source.path)
+    try:
+        status = path.stat()
+        key = (str(path.resolve()), status.st_mtime_ns, status.st_size, source)
+    except OSError as exc:
+        raise CaptureFormatError(f"{path}: cannot be read ({exc.strerror})") from None
+    with _CACHE_LOCK:
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
+    notes: list[str] = []
+    reader = open_bag(path)
+    try:
+        stamps, readings = _joint_states(reader, source, notes)
+        times, positions, rate = _marker_frames(reader, source, notes)
+    finally:
+        reader.close()
+    if source.stops:
+        capture = _stops_capture(source, times, positions, stamps, readings, notes)
+    else:
+        capture = _sweep_capture(source, times, positions, rate, stamps, readings, notes)
+    with _CACHE_LOCK:
+        _CACHE[key] = capture
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return capture
