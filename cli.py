@@ -232,8 +232,10 @@ def _print_table(rows: list[list[str]], header: list[str], **layout) -> None:
 @click.option("--allow-truncated", is_flag=True, help="Read the whole frames of truncated files instead of refusing them.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors (the exit status says whether every file reads).")
 def inspect(files, as_json, allow_truncated, quiet):
-    """Summarise C3D files: markers, frames, rate, units, missing samples, analogs, events."""
+    """Summarise C3D files (markers, frames, rate, units, missing samples, analogs, events) and ROS bags (topics,
+    types, counts, rates, duration, and a draft of their [bags.<name>] declaration)."""
     from calibrate.errors import CaptureFormatError
+    from calibrate.io.bag_layout import BAG_SUFFIXES
     from calibrate.io.c3d import read_c3d
     from calibrate.io.capture import describe
     from calibrate.io.text import one_line
@@ -241,6 +243,11 @@ def inspect(files, as_json, allow_truncated, quiet):
     summaries, failed = [], 0
     for path in files:
         try:
+            if path.lower().endswith(BAG_SUFFIXES):
+                from calibrate.io.bag_inspect import bag_summary
+
+                summaries.append(bag_summary(path))
+                continue
             summaries.append(describe(read_c3d(path, allow_truncated=allow_truncated)))
         except CaptureFormatError as exc:
             failed += 1
@@ -255,7 +262,7 @@ def inspect(files, as_json, allow_truncated, quiet):
         _echo(json.dumps(tagged("inspect", {"files": summaries}), indent=1))
     else:
         for summary in summaries:
-            _print_capture_summary(summary)
+            (_print_bag_summary if "topics" in summary else _print_capture_summary)(summary)
     sys.exit(EXIT_REFUSED if failed else EXIT_DONE)
 
 
@@ -270,6 +277,20 @@ def _visible(value):
     if isinstance(value, list):
         return [_visible(item) for item in value]
     return value
+
+
+def _print_bag_summary(s: dict) -> None:
+    s = _visible(s)
+    _echo(f"{s['file']}")
+    _echo(f"  ROS {s['ros']} bag, {len(s['topics'])} topics, {s['duration_s']:.2f} s")
+    rows = [[t["topic"], t["type"], str(t["count"]), f"{t['rate_hz']:.1f}"] for t in s["topics"]]
+    if rows:
+        _print_table(rows, ["topic", "type", "messages", "rate Hz"], indent="  ", right=(2, 3))
+    for warning in s["warnings"]:
+        _echo(f"  warning: {warning}")
+    _echo("  a declaration for session.toml (put the joint names in the robot's order):")
+    for line in s["declaration"].splitlines():
+        _echo(f"    {line}".rstrip())
 
 
 def _print_capture_summary(s: dict) -> None:
@@ -812,10 +833,17 @@ def _floats(text: str | None, what: str) -> list[float] | None:
                    "gravity torque pushes (needs the robot file's masses, as --compliance).")
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
+@click.option("--bag", type=click.Choice(["ros1", "ros2"]), default=None,
+              help="Write the captures as ROS bags (joint states and one PointStamped topic per marker at --rate) "
+                   "instead of C3D files; needs the extra 'ros'.")
+@click.option("--latency-ms", type=click.FloatRange(-100.0, 100.0), default=15.0, show_default=True,
+              help="With --bag: how much later the markers are stamped than the joint states.")
+@click.option("--joint-rate", type=click.FloatRange(min=1.0), default=100.0, show_default=True,
+              help="With --bag: rate of the joint states, Hz.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
                          placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
-                         readings, home, compliance, backlash_deg, root, tip, quiet):
+                         readings, home, compliance, backlash_deg, root, tip, bag, latency_ms, joint_rate, quiet):
     """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
     import math
 
@@ -849,7 +877,14 @@ def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per
     except OptionError as exc:       # a count that is not the robot's, a robot without masses (the file's own: ModelError)
         raise click.BadParameter(str(exc), param_hint=flags[exc.option]) from None
     command = " ".join(["calibrate"] + sys.argv[1:]) if sys.argv and sys.argv[0].endswith("calibrate") else ""
-    path = write_arm_session(sim, output, comment=f"Simulated by calibrate (seed {seed}). {command}".strip())
+    comment = f"Simulated by calibrate (seed {seed}). {command}".strip()
+    if bag is None:
+        path = write_arm_session(sim, output, comment=comment)
+    else:
+        from calibrate.simulate.bag import write_bag_session
+
+        path = write_bag_session(sim, output, np.random.default_rng([seed, 1]), ros=int(bag[-1]), latency=latency_ms * 1e-3,
+                                 joint_rate=joint_rate, comment=comment)
     if not quiet:
         _echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers "
                f"({frames} frames per sweep, noise {noise_mm:g} mm)")

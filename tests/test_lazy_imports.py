@@ -1,5 +1,6 @@
 """The packages' names load on first use: the arm command's modules do not import the hand, the
-inverse kinematics, the batch's process pools or scipy; every exported name still resolves."""
+inverse kinematics, the batch's process pools, scipy or the ROS bag reader (rosbags); every exported name
+still resolves."""
 
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ def test_the_arm_commands_modules_leave_the_hand_ik_batch_and_scipy_unloaded():
     loaded = set(json.loads(done.stdout))
     assert "calibrate.arm.pipeline" in loaded
     for module in ("calibrate.hand", "calibrate.ik", "calibrate.simulate", "calibrate.arm.batch", "calibrate.arm.compensate",
-                   "scipy", "matplotlib", "concurrent.futures.process"):
+                   "scipy", "matplotlib", "concurrent.futures.process", "rosbags", "calibrate.io.bag"):
         assert module not in loaded, module
 
 

@@ -57,7 +57,10 @@ def _cut(text: str, size: int = 80) -> str:
 
 def open_bag(path: Path):
     """An opened ``AnyReader`` of the bag at ``path`` (close it: it is a context manager)."""
-    AnyReader, ros1, ros2 = rosbags()
+    try:
+        AnyReader, ros1, ros2 = rosbags()
+    except CaptureFormatError as exc:
+        raise CaptureFormatError(f"{path}: {exc}") from None
     if path.suffix.lower() not in BAG_SUFFIXES:
         raise CaptureFormatError(f"{path}: expected a ROS bag ({', '.join(BAG_SUFFIXES)}), found '{path.suffix}'")
     try:
@@ -77,23 +80,27 @@ def _stamp(message) -> int:
     return 0 if header is None else int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def _messages(reader, path: Path, topic: str):
-    """(header stamp ns, logged ns, message) of every message on ``topic``, in log order."""
-    connections = [c for c in reader.connections if c.topic == topic]
-    if not connections:
+def _read_topics(reader, path: Path, topics) -> dict[str, tuple[str, list]]:
+    """Topic -> (message type, [(header stamp ns, logged ns, message)] in log order), every topic in one pass."""
+    connections = [c for c in reader.connections if c.topic in set(topics)]
+    missing = [t for t in topics if not any(c.topic == t for c in connections)]
+    if missing:
         have = sorted({c.topic for c in reader.connections})
-        raise CaptureFormatError(f"{path}: topic {topic}: not in the bag (its topics: {', '.join(have) or 'none'})")
-    out = []
+        raise CaptureFormatError(f"{path}: topic {missing[0]}: not in the bag (its topics: {', '.join(have) or 'none'})")
+    out = {c.topic: (c.msgtype, []) for c in connections}
+    topic = topics[0]
     try:
         for connection, logged, raw in reader.messages(connections=connections):
+            topic = connection.topic
             message = reader.deserialize(raw, connection.msgtype)
-            out.append((_stamp(message), int(logged), message))
+            out[topic][1].append((_stamp(message), int(logged), message))
     except Exception as exc:
         raise CaptureFormatError(f"{path}: topic {topic}: a message cannot be read ({type(exc).__name__}: "
                                  f"{_cut(exc)}); a corrupt or truncated bag?") from None
-    if not out:
-        raise CaptureFormatError(f"{path}: topic {topic}: no messages")
-    return connections[0].msgtype, out
+    for topic, (_, messages) in out.items():
+        if not messages:
+            raise CaptureFormatError(f"{path}: topic {topic}: no messages")
+    return out
 
 
 def _times(messages, notes: list, path: Path, topic: str) -> list[int]:
@@ -104,9 +111,9 @@ def _times(messages, notes: list, path: Path, topic: str) -> list[int]:
     return stamps
 
 
-def _joint_states(reader, source: BagSource, notes: list):
+def _joint_states(topics: dict, source: BagSource, notes: list):
     layout, path = source.layout, source.path
-    kind, messages = _messages(reader, path, layout.joint_states)
+    kind, messages = topics[layout.joint_states]
     if kind != JOINT_STATE:
         raise CaptureFormatError(f"{path}: topic {layout.joint_states}: expected {JOINT_STATE}, found {kind}")
     stamps = _times(messages, notes, path, layout.joint_states)
@@ -134,66 +141,72 @@ def _joint_states(reader, source: BagSource, notes: list):
     return stamps[keep], readings[keep]
 
 
-def _quaternion_matrix(x, y, z, w) -> np.ndarray:
-    n = np.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+def _rotations(quaternions: np.ndarray) -> np.ndarray:
+    """Rotation matrices (k, 3, 3) of quaternions (k, 4) as x, y, z, w (normalised here)."""
+    x, y, z, w = (quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True)).T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+                     np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+                     np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1)], axis=1)
 
 
-def _samples(topic: str, kind: str, messages, stamps, markers, path: Path) -> dict[str, list]:
-    """label -> [(stamp ns, (3,) m)] of the markers declared on one topic."""
-    out = {marker.label: [] for marker in markers}
-    for stamp, (_, _, message) in zip(stamps, messages):
-        if kind == ARRAY:
-            for marker in markers:
-                hit = next((m for m in message.markers if (marker.id is None or m.id == marker.id)
-                            and (marker.ns is None or m.ns == marker.ns)), None)
-                if hit is not None:
-                    p = hit.pose.position
-                    out[marker.label].append((stamp, np.array([p.x, p.y, p.z])))
-            continue
-        if kind == POINT:
-            p = message.point
-            origin, rotation = np.array([p.x, p.y, p.z]), None
-        else:
-            pose = message.pose if kind == POSE else message.transform
-            p = pose.position if kind == POSE else pose.translation
-            q = pose.orientation if kind == POSE else pose.rotation
-            origin, rotation = np.array([p.x, p.y, p.z]), (q.x, q.y, q.z, q.w)
+def _xyz(v) -> tuple[float, float, float]:
+    return v.x, v.y, v.z
+
+
+def _samples(topic: str, kind: str, messages, stamps, markers, path: Path) -> dict[str, tuple]:
+    """label -> (stamps ns (k,), positions (k, 3) m) of the markers declared on one topic."""
+    stamps = np.asarray(stamps, dtype=np.int64)
+    out = {}
+    if kind == ARRAY:
         for marker in markers:
-            if marker.point is None:
-                out[marker.label].append((stamp, origin))
-            elif rotation is None:
+            if marker.point is not None:
                 raise CaptureFormatError(f"{path}: topic {topic}: marker '{marker.label}' declares a body-frame point, "
-                                         f"but the topic is {POINT} (no orientation); expected {POSE} or {TRANSFORM}")
-            elif np.isfinite(rotation).all() and any(rotation):
-                out[marker.label].append((stamp, _quaternion_matrix(*rotation) @ np.asarray(marker.point) + origin))
-    for marker in markers:
-        if marker.id is not None or marker.ns is not None:
-            if kind != ARRAY:
-                raise CaptureFormatError(f"{path}: topic {topic}: marker '{marker.label}' declares an id/ns, but the topic "
-                                         f"is {kind}; expected {ARRAY}")
-            if not out[marker.label]:
+                                         f"but the topic is {ARRAY}; expected an id (and ns) of one of its markers")
+            found = [(stamp, _xyz(hit.pose.position)) for stamp, (_, _, message) in zip(stamps, messages)
+                     for hit in [next((m for m in message.markers if (marker.id is None or m.id == marker.id)
+                                       and (marker.ns is None or m.ns == marker.ns)), None)] if hit is not None]
+            if not found:
                 raise CaptureFormatError(f"{path}: topic {topic}: no marker with id {marker.id} / ns {marker.ns!r} in "
                                          f"any message (marker '{marker.label}')")
+            out[marker.label] = (np.array([f[0] for f in found], dtype=np.int64), np.array([f[1] for f in found]))
+        return out
+    for marker in markers:
+        if marker.id is not None or marker.ns is not None:
+            raise CaptureFormatError(f"{path}: topic {topic}: marker '{marker.label}' declares an id/ns, but the topic "
+                                     f"is {kind}; expected {ARRAY}")
+    if kind == POINT:
+        origins, rotations = np.array([_xyz(m.point) for _, _, m in messages]), None
+    else:
+        poses = [m.pose if kind == POSE else m.transform for _, _, m in messages]
+        origins = np.array([_xyz(p.position if kind == POSE else p.translation) for p in poses])
+        quaternions = np.array([(*_xyz(q), q.w) for q in (p.orientation if kind == POSE else p.rotation for p in poses)])
+        valid = np.isfinite(quaternions).all(axis=1) & (np.abs(quaternions).sum(axis=1) > 0)
+        rotations = np.full((len(poses), 3, 3), np.nan)
+        rotations[valid] = _rotations(quaternions[valid])
+    for marker in markers:
+        if marker.point is None:
+            out[marker.label] = (stamps, origins)
+        elif rotations is None:
+            raise CaptureFormatError(f"{path}: topic {topic}: marker '{marker.label}' declares a body-frame point, "
+                                     f"but the topic is {POINT} (no orientation); expected {POSE} or {TRANSFORM}")
+        else:
+            out[marker.label] = (stamps, rotations @ np.asarray(marker.point) + origins)
     return out
 
 
-def _marker_frames(reader, source: BagSource, notes: list):
-    """(frame stamps ns (n,), positions (n, m, 3), labels) of the declared markers."""
+def _marker_frames(topics: dict, source: BagSource, notes: list):
+    """(frame stamps ns (n,), positions (n, m, 3), rate Hz) of the declared markers."""
     path, layout = source.path, source.layout
     by_topic: dict[str, list] = {}
     for marker in layout.markers:
         by_topic.setdefault(marker.topic, []).append(marker)
     samples = {}
     for topic, markers in by_topic.items():
-        kind, messages = _messages(reader, path, topic)
+        kind, messages = topics[topic]
         if kind not in MARKER_TYPES:
             raise CaptureFormatError(f"{path}: topic {topic}: expected one of {', '.join(MARKER_TYPES)}, found {kind}")
         samples.update(_samples(topic, kind, messages, _times(messages, notes, path, topic), markers, path))
-    stamps = np.unique(np.concatenate([[s for s, _ in samples[m.label]] for m in layout.markers]).astype(np.int64))
+    stamps = np.unique(np.concatenate([samples[m.label][0] for m in layout.markers]))
     if stamps.size < 2:
         raise CaptureFormatError(f"{path}: topic {layout.markers[0].topic}: fewer than two marker frames")
     interval = float(np.median(np.diff(stamps)))
@@ -202,11 +215,10 @@ def _marker_frames(reader, source: BagSource, notes: list):
     times = stamps[0] + np.rint(np.arange(frames) * interval).astype(np.int64)    # the grid where no stamp lands
     first = np.concatenate([[True], np.diff(index) > 0])
     times[index[first]] = stamps[first]
-    lookup = dict(zip(stamps.tolist(), index.tolist()))
     positions = np.full((frames, len(layout.markers), 3), np.nan)
     for m, marker in enumerate(layout.markers):
-        for stamp, value in samples[marker.label]:
-            positions[lookup[stamp], m] = value
+        at, values = samples[marker.label]
+        positions[index[np.searchsorted(stamps, at)], m] = values
     return times, positions, 1e9 / interval
 
 
@@ -218,7 +230,6 @@ def _analogs(readings: np.ndarray, kinds, rate: float) -> tuple[AnalogChannel, .
 def _latency(source: BagSource, times, positions, stamps, readings, notes: list) -> float | None:
     layout, path = source.layout, source.path
     if layout.latency is not None:
-        notes.append(f"{path.name}: markers {layout.latency * 1e3:g} ms behind the joint states (declared)")
         return layout.latency
     fit = estimate_latency(times, positions, stamps, readings, bracket=layout.bracket, still_speed=layout.still_speed,
                            revolute=[kind == "revolute" for kind in layout.kinds])
@@ -314,10 +325,12 @@ def read_bag(source: BagSource) -> Capture:
     notes: list[str] = []
     reader = open_bag(path)
     try:
-        stamps, readings = _joint_states(reader, source, notes)
-        times, positions, rate = _marker_frames(reader, source, notes)
+        topics = _read_topics(reader, path, list(dict.fromkeys([source.layout.joint_states] +
+                                                               [m.topic for m in source.layout.markers])))
     finally:
         reader.close()
+    stamps, readings = _joint_states(topics, source, notes)
+    times, positions, rate = _marker_frames(topics, source, notes)
     if source.stops:
         capture = _stops_capture(source, times, positions, stamps, readings, notes)
     else:

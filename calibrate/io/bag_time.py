@@ -89,11 +89,18 @@ def _features(q: np.ndarray, revolute: bool) -> np.ndarray:
 
 
 def _cost(lag, frame_times, positions, stamps, readings, groups, revolute) -> float:
+    """The residual sum of squares of every marker's curve fit at ``lag`` (m^2): the markers seen in every frame of
+    a group in one least-squares solve, the others one by one over the frames that show them."""
     total = 0.0
-    for joint, rows in groups.items():
+    for joint, (rows, whole, partial) in groups.items():
         q = readings_at(frame_times[rows] - lag, stamps, readings[:, [joint]])[:, 0]
         design = _features(q, revolute[joint])
-        for m in range(positions.shape[1]):
+        if whole.size:
+            y = positions[rows][:, whole, :].reshape(rows.size, -1)
+            y = y - y.mean(axis=0)              # the constant term takes the mean: smaller sums, the same residual
+            basis, _ = np.linalg.qr(design)
+            total += float(np.sum(y * y) - np.sum((basis.T @ y) ** 2))
+        for m in partial:
             y = positions[rows, m, :]
             seen = np.isfinite(y).all(axis=1)
             if seen.sum() <= design.shape[1]:
@@ -138,6 +145,9 @@ def estimate_latency(frame_times, positions, stamps, readings, *, bracket, still
     groups = {j: rows for j, rows in groups.items() if rows.size >= MIN_FRAMES}
     if not groups:
         return None
+    for joint, rows in groups.items():         # markers seen in every frame of the group, and the others
+        seen = np.isfinite(positions[rows]).all(axis=(0, 2))
+        groups[joint] = (rows, np.nonzero(seen)[0], np.nonzero(~seen)[0])
     args = (frame_times, positions, stamps, readings, groups, revolute)
     lags = np.arange(low, high + COARSE_STEP / 2, COARSE_STEP)
     costs = np.array([_cost(lag, *args) for lag in lags])
@@ -151,7 +161,7 @@ def estimate_latency(frame_times, positions, stamps, readings, *, bracket, still
         curvature = c0 - 2 * c1 + c2
         if curvature > 0:
             latency += float(0.5 * FINE_STEP * (c0 - c2) / curvature)
-    return LatencyFit(latency=latency, lags=lags, costs=costs, frames=int(sum(r.size for r in groups.values())),
+    return LatencyFit(latency=latency, lags=lags, costs=costs, frames=int(sum(g[0].size for g in groups.values())),
                       joints=tuple(sorted(groups)), at_edge=best in (0, lags.size - 1))
 
 

@@ -93,13 +93,13 @@ class _Writer:
         self.writer.close()
 
 
-def _write_bag(path: Path, ros: int, names, joint_times, readings, frame_times, labels, positions) -> None:
-    """Joint states at ``joint_times`` (s, absolute) and the markers' frames at ``frame_times``; NaN samples are
-    not written (a marker unseen in a frame has no message)."""
+def _write_bag(path: Path, ros: int, start: int, names, joint_times, readings, frame_times, labels, positions) -> None:
+    """Joint states at ``joint_times`` and the markers' frames at ``frame_times`` (s from ``start``, s since the
+    epoch); NaN samples are not written (a marker unseen in a frame has no message)."""
     writer = _Writer(path, ros)
     try:
-        events = [(int(round(t * 1e9)), 0, k) for k, t in enumerate(joint_times)]
-        events += [(int(round(t * 1e9)), 1, k) for k, t in enumerate(frame_times)]
+        events = [(start * 10**9 + int(round(t * 1e9)), 0, k) for k, t in enumerate(joint_times)]
+        events += [(start * 10**9 + int(round(t * 1e9)), 1, k) for k, t in enumerate(frame_times)]
         for ns, what, k in sorted(events):
             if what == 0:
                 writer.joint_state(ns, names, readings[k])
@@ -147,14 +147,14 @@ def write_bag_session(sim: SimulatedArm, directory, rng: np.random.Generator, *,
     with atomic_directory(directory) as staging:
         for i in range(chain.n_joints):
             written, named = _capture_name(f"joint{i + 1}", ros)
-            start = EPOCH + 1000.0 * i
+            start = EPOCH + 1000 * i
             duration = (options.frames - 1) / options.rate
             joint_times = np.arange(0.0, duration + 0.5 / joint_rate, 1.0 / joint_rate)
             q = np.tile(sim.home, (joint_times.size, 1))
             q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * sweep_progress(options, joint_times * options.rate)
             positions = sim.captures[sim.sweep_file(i)].positions
-            frame_times = start + np.arange(options.frames) / options.rate + latency
-            _write_bag(staging / written, ros, names, start + joint_times, q, frame_times, labels, positions)
+            frame_times = np.arange(options.frames) / options.rate + latency
+            _write_bag(staging / written, ros, start, names, joint_times, q, frame_times, labels, positions)
             sweeps.append({"joint": i + 1, "capture": named, "bag": BAG_NAME})
         validation = None
         if sim.validation_poses is not None:
@@ -166,9 +166,8 @@ def write_bag_session(sim: SimulatedArm, directory, rng: np.random.Generator, *,
             true = sim.true_marker_positions(_pose_path(poses, dwell, move, frames))
             seen = np.stack([true[label] for label in labels], axis=1)
             seen = seen + rng.normal(0.0, options.noise, seen.shape)
-            start = EPOCH + 1000.0 * chain.n_joints
-            _write_bag(staging / written, ros, names, start + joint_times, _pose_path(poses, dwell, move, joint_times),
-                       start + frames + latency, labels, seen)
+            _write_bag(staging / written, ros, EPOCH + 1000 * chain.n_joints, names, joint_times,
+                       _pose_path(poses, dwell, move, joint_times), frames + latency, labels, seen)
             validation = {"capture": named, "bag": BAG_NAME}
         declaration = {"joint_states": "/joint_states", "latency_ms": latency_ms,
                        "markers": {label: f"/mocap/{label}" for label in labels}}

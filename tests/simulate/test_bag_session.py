@@ -1,0 +1,133 @@
+"""A simulated session written as ROS 1 and ROS 2 bags reads back as the same session as its C3D files, and
+calibrates to the same robot; the latency is found; bad bags are one line naming the bag and the topic."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from calibrate.arm.pipeline import calibrate_arm
+from calibrate.io.reader import read_capture
+from calibrate.io.session import load_arm_session
+from calibrate.kinematics.chain import load_model
+from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm, sweep_profile, write_arm_session
+from support import tcp_rms
+
+pytest.importorskip("rosbags", reason="the optional extra 'ros' (rosbags) is not installed")
+
+from calibrate.simulate.bag import sweep_progress, write_bag_session  # noqa: E402
+
+LATENCY = 0.015
+OPTIONS = ArmSimulationOptions(frames=240, rate=120.0, dwell=0.4, readings=True, validation_poses=4)
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory):
+    """(sim, {"c3d": folder, "ros1": folder, "ros2": folder}) of one simulated UR5 session."""
+    sim = simulate_arm(load_model("ur5"), np.random.default_rng(3), robot="ur5", options=OPTIONS, seed=3)
+    root = tmp_path_factory.mktemp("bags")
+    write_arm_session(sim, root / "c3d")
+    for ros in (1, 2):
+        write_bag_session(sim, root / f"ros{ros}", np.random.default_rng(30), ros=ros, latency=LATENCY, dwell=0.7, move=0.8)
+    return sim, {name: root / name for name in ("c3d", "ros1", "ros2")}
+
+
+def test_sweep_progress_is_the_simulators_profile_at_the_frames():
+    for options in (OPTIONS, ArmSimulationOptions(frames=50, dwell=0.0)):
+        frames = np.arange(options.frames)
+        assert np.allclose(sweep_progress(options, frames), sweep_profile(options), atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("ros", [1, 2])
+def test_bag_session_reads_back_the_markers_readings_latency_and_poses(sessions, ros):
+    sim, folders = sessions
+    session = load_arm_session(folders[f"ros{ros}"])
+    for sweep in session.sweeps:
+        capture = read_capture(sweep.source)
+        latency = float(next(w for w in capture.warnings if "estimated" in w).split("markers ")[1].split(" ms")[0]) * 1e-3
+        assert abs(latency - LATENCY) < 2e-3, (sweep.joint, latency)
+        original = sim.captures[sim.sweep_file(sweep.joint)].positions
+        first = next(k for k in range(3) if np.allclose(original[k], capture.positions[0], atol=1e-12))
+        assert np.allclose(original[first:first + capture.n_frames], capture.positions, atol=1e-12)  # the same samples
+        t = (first + np.arange(capture.n_frames)) / OPTIONS.rate
+        true = sim.home[sweep.joint] + (sim.sweep_ends[sweep.joint] - sim.home[sweep.joint]) * sweep_progress(
+            OPTIONS, t * OPTIONS.rate)
+        assert np.max(np.abs(capture.analog(f"q{sweep.joint + 1}").samples - true)) < math.radians(0.1)
+        assert sweep.end == pytest.approx(sim.sweep_ends[sweep.joint], abs=1e-9)       # read at the final rest
+    assert np.allclose(session.validation.poses, sim.validation_poses, atol=1e-9)     # the stops' medians
+
+
+def test_bag_sessions_calibrate_to_the_c3d_sessions_result(sessions):
+    sim, folders = sessions
+    errors = {name: tcp_rms(sim, calibrate_arm(load_arm_session(folder))) for name, folder in folders.items()}
+    for ros in ("ros1", "ros2"):
+        assert errors[ros] <= 1.1 * errors["c3d"], errors
+    assert errors["c3d"] < 0.5e-3, errors
+
+
+def _one_line_refusal(result, *pieces):
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, lines
+    for piece in pieces:
+        assert piece in lines[0], (piece, lines[0])
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """A short session of ROS 1 bags written by ``calibrate simulate arm --bag ros1``."""
+    from cli import main
+
+    folder = tmp_path_factory.mktemp("small") / "s"
+    done = CliRunner().invoke(main, ["simulate", "arm", "melfa_rv2a", "--bag", "ros1", "--frames", "60", "--rate", "120",
+                                     "--validation-poses", "2", "--latency-ms", "20", "-o", str(folder)])
+    assert done.exit_code == 0, done.output
+    return folder
+
+
+def _edited(small, tmp_path, old="", new=""):
+    folder = tmp_path / "session"
+    shutil.copytree(small, folder)
+    text = (folder / "session.toml").read_text()
+    assert old in text
+    (folder / "session.toml").write_text(text.replace(old, new, 1))
+    return folder
+
+
+def test_bad_bag_sessions_exit_1_with_one_line_naming_the_bag_and_topic(small, tmp_path, monkeypatch):
+    from cli import main
+
+    def refused(folder, *pieces):
+        _one_line_refusal(CliRunner().invoke(main, ["arm", str(folder), "-o", str(tmp_path / "out")]), *pieces)
+
+    refused(_edited(small, tmp_path / "a", 'joint_states = "/joint_states"', 'joint_states = "/robot/joint_states"'),
+            "joint1.bag", "topic /robot/joint_states: not in the bag")
+    refused(_edited(small, tmp_path / "b", 'joint_states = "/joint_states"',
+                    'joint_states = "/joint_states"\njoints = ["j1", "j2", "elbow", "j4", "j5", "j6"]'),
+            "joint1.bag", "topic /joint_states: no joint 'elbow'")
+    refused(_edited(small, tmp_path / "c", 'latency_ms = "estimate"', 'latency_ms = 20.0\nstill_s = 5.0'),
+            "validation.bag", "topic /joint_states: no still window")
+    folder = _edited(small, tmp_path / "d")
+    data = (folder / "joint1.bag").read_bytes()
+    (folder / "joint1.bag").write_bytes(data[:len(data) // 3])
+    refused(folder, "joint1.bag", "a corrupt or truncated")
+    assert not (tmp_path / "out").exists()
+    folder = _edited(small, tmp_path / "e")
+    monkeypatch.setitem(sys.modules, "rosbags.highlevel", None)       # as without the extra
+    refused(folder, "joint1.bag", "pip install 'mocap-calibrate[ros]'")
+
+
+def test_simulate_arm_bags_load_and_inspect(small):
+    from cli import main
+
+    session = load_arm_session(small)
+    assert [s.capture.name for s in session.sweeps] == [f"joint{k}.bag" for k in range(1, 7)]
+    assert session.validation.poses.shape == (2, 6)
+    shown = CliRunner().invoke(main, ["inspect", str(small / "joint1.bag")])
+    assert shown.exit_code == 0 and "ROS 1 bag, 14 topics" in shown.output and "[bags.joint1]" in shown.output
