@@ -227,28 +227,78 @@ def _analogs(readings: np.ndarray, kinds, rate: float) -> tuple[AnalogChannel, .
                                samples=readings[:, k].copy(), label=f"q{k + 1}") for k, kind in enumerate(kinds))
 
 
-def _latency(source: BagSource, times, positions, stamps, readings, notes: list) -> float | None:
+_CACHE: OrderedDict = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+CACHE_SIZE = 64   #: recordings and captures of bags kept (a session reads each when loaded and again when calibrated)
+
+
+def _cached(key, make):
+    with _CACHE_LOCK:
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
+    value = make()
+    with _CACHE_LOCK:
+        _CACHE[key] = value
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return value
+
+
+def _file_key(path: Path):
+    try:
+        status = path.stat()
+    except OSError as exc:
+        raise CaptureFormatError(f"{path}: cannot be read ({exc.strerror})") from None
+    return str(path.resolve()), status.st_mtime_ns, status.st_size
+
+
+def _recording(path: Path, layout) -> tuple:
+    """(notes, joint stamps s, readings, frame stamps s, positions, rate) of one bag, times from its first joint state."""
+    def read():
+        notes: list[str] = []
+        source = BagSource(path=path, layout=layout)
+        reader = open_bag(path)
+        try:
+            topics = _read_topics(reader, path, list(dict.fromkeys([layout.joint_states] + [m.topic for m in layout.markers])))
+        finally:
+            reader.close()
+        stamps, readings = _joint_states(topics, source, notes)
+        times, positions, rate = _marker_frames(topics, source, notes)
+        return tuple(notes), (stamps - stamps[0]) * 1e-9, readings, (times - stamps[0]) * 1e-9, positions, rate
+
+    return _cached(("recording", _file_key(path), layout), read)
+
+
+def _latency(source: BagSource, notes: list) -> float | None:
+    """The declared latency, or the one estimated from this bag and its peers pooled (None: nothing to use)."""
     layout, path = source.layout, source.path
     if layout.latency is not None:
         return layout.latency
-    fit = estimate_latency(times, positions, stamps, readings, bracket=layout.bracket, still_speed=layout.still_speed,
-                           revolute=[kind == "revolute" for kind in layout.kinds])
+    paths = tuple(dict.fromkeys([path, *source.peers]))
+
+    def estimate():
+        segments = [_recording(p, layout)[1:5] for p in paths]
+        segments = [(times, positions, stamps, readings) for stamps, readings, times, positions in segments]
+        return estimate_latency(segments, bracket=layout.bracket, still_speed=layout.still_speed,
+                                revolute=[kind == "revolute" for kind in layout.kinds])
+
+    fit = _cached(("latency", layout, tuple(_file_key(p) for p in paths)), estimate)
     if fit is None:
         return None
     if fit.at_edge:
         raise CaptureFormatError(f"{path}: topic {layout.joint_states}: the latency estimate lies at the edge of "
                                  f"latency_bracket_ms [{layout.bracket[0] * 1e3:g}, {layout.bracket[1] * 1e3:g}]; "
                                  "expected it inside: widen the bracket or declare latency_ms")
-    notes.append(f"{path.name}: markers {fit.latency * 1e3:.2f} ms behind the joint states (estimated from "
-                 f"{fit.frames} frames of joint(s) {', '.join(str(j + 1) for j in fit.joints)} moving alone)")
+    notes.append(f"{path.name}: markers {fit.latency * 1e3:.2f} ms behind the joint states (estimated for "
+                 f"[bags.{layout.name}] from {fit.frames} frames of joint(s) {', '.join(str(j + 1) for j in fit.joints)} "
+                 f"moving alone in {fit.recordings} bag(s))")
     return fit.latency
 
 
-def _sweep_capture(source: BagSource, times_ns, positions, rate, stamps_ns, readings, notes) -> Capture:
+def _sweep_capture(source: BagSource, times, positions, rate, stamps, readings, notes) -> Capture:
     path, layout = source.path, source.layout
-    origin = stamps_ns[0]
-    times, stamps = (times_ns - origin) * 1e-9, (stamps_ns - origin) * 1e-9
-    latency = _latency(source, times, positions, stamps, readings, notes)
+    latency = _latency(source, notes)
     if latency is None:
         raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no stretch of one joint moving alone to estimate "
                                  "the latency from; expected a sweep, or latency_ms declared")
@@ -261,11 +311,9 @@ def _sweep_capture(source: BagSource, times_ns, positions, rate, stamps_ns, read
                    analogs=_analogs(q[keep], layout.kinds, rate), source=str(path), warnings=tuple(notes))
 
 
-def _stops_capture(source: BagSource, times_ns, positions, stamps_ns, readings, notes) -> Capture:
+def _stops_capture(source: BagSource, times, positions, stamps, readings, notes) -> Capture:
     path, layout = source.path, source.layout
-    origin = stamps_ns[0]
-    times, stamps = (times_ns - origin) * 1e-9, (stamps_ns - origin) * 1e-9
-    latency = _latency(source, times, positions, stamps, readings, notes)
+    latency = _latency(source, notes)
     trim = 0.0
     if latency is None:         # no joint moves alone: the windows are trimmed by the bracket instead
         latency, trim = 0.0, max(abs(layout.bracket[0]), abs(layout.bracket[1]))
@@ -297,11 +345,6 @@ def _stops_capture(source: BagSource, times_ns, positions, stamps_ns, readings, 
                    stops=True, spread=spread)
 
 
-_CACHE: OrderedDict = OrderedDict()
-_CACHE_LOCK = threading.Lock()
-CACHE_SIZE = 32   #: captures of bags kept (a session reads each when it is loaded and again when it is calibrated)
-
-
 def read_bag(source: BagSource) -> Capture:
     """The capture a bag holds as its declaration says (see module): a sweep's frames, or its stops.
 
@@ -313,30 +356,12 @@ def read_bag(source: BagSource) -> Capture:
         poses; each names the bag and the topic.
     """
     path = Path(source.path)
-    try:
-        status = path.stat()
-        key = (str(path.resolve()), status.st_mtime_ns, status.st_size, source)
-    except OSError as exc:
-        raise CaptureFormatError(f"{path}: cannot be read ({exc.strerror})") from None
-    with _CACHE_LOCK:
-        if key in _CACHE:
-            _CACHE.move_to_end(key)
-            return _CACHE[key]
-    notes: list[str] = []
-    reader = open_bag(path)
-    try:
-        topics = _read_topics(reader, path, list(dict.fromkeys([source.layout.joint_states] +
-                                                               [m.topic for m in source.layout.markers])))
-    finally:
-        reader.close()
-    stamps, readings = _joint_states(topics, source, notes)
-    times, positions, rate = _marker_frames(topics, source, notes)
-    if source.stops:
-        capture = _stops_capture(source, times, positions, stamps, readings, notes)
-    else:
-        capture = _sweep_capture(source, times, positions, rate, stamps, readings, notes)
-    with _CACHE_LOCK:
-        _CACHE[key] = capture
-        while len(_CACHE) > CACHE_SIZE:
-            _CACHE.popitem(last=False)
-    return capture
+
+    def make():
+        notes, stamps, readings, times, positions, rate = _recording(path, source.layout)
+        notes = list(notes)
+        if source.stops:
+            return _stops_capture(source, times, positions, stamps, readings, notes)
+        return _sweep_capture(source, times, positions, rate, stamps, readings, notes)
+
+    return _cached(("capture", _file_key(path), source, tuple(_file_key(p) for p in source.peers)), make)

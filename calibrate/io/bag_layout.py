@@ -86,11 +86,16 @@ class BagLayout:
 
 @dataclass(frozen=True)
 class BagSource:
-    """One bag read as one capture: frames (a sweep) or its stops (static poses)."""
+    """One bag read as one capture: frames (a sweep) or its stops (static poses).
+
+    ``peers``: the other bags of the session that its declaration describes (its sweeps): an estimated
+    latency is one for all of them, from their motions pooled.
+    """
 
     path: Path
     layout: BagLayout
     stops: bool = False
+    peers: tuple[Path, ...] = ()
 
     @property
     def name(self) -> str:

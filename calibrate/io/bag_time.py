@@ -8,12 +8,19 @@ much later the markers are stamped than the joint readings of the same instant: 
 makes ``L > 0``).
 
 The latency is estimated by the consistency of the joint motion with the marker motion: while one
-joint moves alone, every marker on the links it moves lies on ``c + a cos q + b sin q`` (a circle,
-revolute) or ``c + a q`` (a line, prismatic) of that joint's reading ``q``, whatever the robot. For
-each candidate lag the readings are interpolated at ``t - lag`` and those curves are fitted by linear
-least squares per marker; the lag whose fits leave the least squared residual is the estimate (a
-grid over the bracket, refined on a finer grid about its minimum and by the parabola through the
-three best points). Nothing here knows the robot's geometry.
+joint moves alone, every marker on the links it moves turns about one axis by the joint's angle (a
+revolute joint) or slides along one line by its travel (prismatic), whatever the robot. Each such
+marker's path is fitted once (a plane and a circle, or a line: no lag involved), which gives its angle
+about the circle's centre (or its position along the line) per frame; for each candidate lag the
+readings are interpolated at ``t - lag``, and the cost is the squared difference of the marker's angle
+and the reading (less its mean: the two zeros differ), weighted by the radius squared (metres on the
+circle). The lag of least cost is the estimate: a grid over the bracket, a finer grid about its
+minimum and the parabola through the three best points. The angle's slope is fixed at one radian per
+radian, so only the changes of the joint's speed inform the lag (a constant shift of the angle is the
+zeros' difference); a free curve per marker (``c + a cos q + b sin q``, tried first) absorbs much of that
+over a long arc (on a simulated UR5's six 170 deg sweeps, 0.5 mm noise, per sweep 0.02-1.3 ms off where
+the angles are 0.0-0.9 ms off). Several recordings of one system (the sweeps of a session) are pooled:
+their costs add (0.01 ms off on the same six). Nothing here knows the robot's geometry.
 """
 
 from __future__ import annotations
@@ -74,6 +81,8 @@ class LatencyFit:
         The 0-based joints whose motion was used.
     at_edge : bool
         The minimum lies at an end of the bracket (the true latency may lie beyond it).
+    recordings : int
+        How many of the pooled recordings had a stretch to use.
     """
 
     latency: float
@@ -82,31 +91,55 @@ class LatencyFit:
     frames: int
     joints: tuple[int, ...]
     at_edge: bool
+    recordings: int = 1
 
 
-def _features(q: np.ndarray, revolute: bool) -> np.ndarray:
-    return np.column_stack([np.ones_like(q), np.cos(q), np.sin(q)] if revolute else [np.ones_like(q), q])
+#: a marker that moves less than this (m, the extent of its path) in a stretch is not used there; nor a circle smaller
+#: than MIN_RADIUS or an arc under MIN_ARC (rad)
+MIN_EXTENT, MIN_RADIUS, MIN_ARC = 0.01, 0.005, 0.17
 
 
-def _cost(lag, frame_times, positions, stamps, readings, groups, revolute) -> float:
-    """The residual sum of squares of every marker's curve fit at ``lag`` (m^2): the markers seen in every frame of
-    a group in one least-squares solve, the others one by one over the frames that show them."""
-    total = 0.0
-    for joint, (rows, whole, partial) in groups.items():
-        q = readings_at(frame_times[rows] - lag, stamps, readings[:, [joint]])[:, 0]
-        design = _features(q, revolute[joint])
-        if whole.size:
-            y = positions[rows][:, whole, :].reshape(rows.size, -1)
-            y = y - y.mean(axis=0)              # the constant term takes the mean: smaller sums, the same residual
-            basis, _ = np.linalg.qr(design)
-            total += float(np.sum(y * y) - np.sum((basis.T @ y) ** 2))
-        for m in partial:
-            y = positions[rows, m, :]
-            seen = np.isfinite(y).all(axis=1)
-            if seen.sum() <= design.shape[1]:
+def _circle_angle(samples: np.ndarray):
+    """(angle per sample (k,), radius) of samples (k, 3) on a circle: a plane by SVD, a linear (Kasa) circle in it."""
+    centred = samples - samples.mean(axis=0)
+    _, _, axes = np.linalg.svd(centred, full_matrices=False)
+    u, v = centred @ axes[0], centred @ axes[1]
+    design = np.column_stack([2 * u, 2 * v, np.ones_like(u)])
+    (a, b, c), *_ = np.linalg.lstsq(design, u * u + v * v, rcond=None)
+    return np.unwrap(np.arctan2(v - b, u - a)), float(np.sqrt(max(c + a * a + b * b, 0.0)))
+
+
+def _marker_tracks(positions, rows, q0, revolute: bool) -> list[tuple]:
+    """(frames used (indices into rows), signed angle or travel, weight) of each marker moving in a stretch."""
+    tracks = []
+    for m in range(positions.shape[1]):
+        samples = positions[rows, m, :]
+        seen = np.nonzero(np.isfinite(samples).all(axis=1))[0]
+        if seen.size < MIN_FRAMES or np.ptp(samples[seen], axis=0).max() < MIN_EXTENT:
+            continue
+        if revolute:
+            value, radius = _circle_angle(samples[seen])
+            if radius < MIN_RADIUS or np.ptp(value) < MIN_ARC:
                 continue
-            coef, *_ = np.linalg.lstsq(design[seen], y[seen], rcond=None)
-            total += float(np.sum((y[seen] - design[seen] @ coef) ** 2))
+            weight = radius * radius
+        else:
+            centred = samples[seen] - samples[seen].mean(axis=0)
+            value, weight = centred @ np.linalg.svd(centred, full_matrices=False)[2][0], 1.0
+        if np.std(q0[seen]) == 0:
+            continue
+        sign = 1.0 if np.corrcoef(value, q0[seen])[0, 1] >= 0 else -1.0
+        tracks.append((seen, sign * value, weight))
+    return tracks
+
+
+def _cost(lag, pieces) -> float:
+    """The weighted squared difference of the markers' angles (travel) and the readings at ``lag``, m^2."""
+    total = 0.0
+    for frame_times, stamps, readings, joint, tracks in pieces:
+        q = readings_at(frame_times - lag, stamps, readings[:, [joint]])[:, 0]
+        for seen, value, weight in tracks:
+            d = value - q[seen]
+            total += weight * float(np.sum((d - d.mean()) ** 2))
     return total
 
 
@@ -119,41 +152,44 @@ def moving_alone(frame_times, stamps, readings, still_speed) -> np.ndarray:
     return out
 
 
-def estimate_latency(frame_times, positions, stamps, readings, *, bracket, still_speed, revolute) -> LatencyFit | None:
+def estimate_latency(segments, *, bracket, still_speed, revolute) -> LatencyFit | None:
     """The latency of marker frames behind the readings (see module), or None without a stretch to use.
 
     Parameters
     ----------
-    frame_times : array-like, shape (n_frames,)
-        Marker frame stamps, s.
-    positions : array-like, shape (n_frames, n_markers, 3)
-        Marker positions, m, NaN where missing.
-    stamps, readings : array-like, shapes (k,), (k, n)
-        The joint readings' stamps (s) and SI values.
+    segments : sequence of (frame_times, positions, stamps, readings)
+        Recordings of one system, pooled: marker frame stamps (n,) s; positions (n, m, 3) m, NaN where
+        missing; the joint readings' stamps (k,) s and SI values (k, n_joints).
     bracket : (float, float)
         The lags searched, s.
-    still_speed : float or array-like, shape (n,)
+    still_speed : float or array-like, shape (n_joints,)
         Per joint, the speed below which it counts as still (SI/s).
-    revolute : sequence of bool, length n
+    revolute : sequence of bool, length n_joints
     """
-    frame_times, positions = np.asarray(frame_times, float), np.asarray(positions, float)
-    stamps, readings = np.asarray(stamps, float), np.asarray(readings, float)
     low, high = float(bracket[0]), float(bracket[1])
-    inside = (frame_times - high >= stamps[0]) & (frame_times - low <= stamps[-1])
-    alone = moving_alone(frame_times, stamps, readings, still_speed)
-    groups = {int(j): np.nonzero(inside & (alone == j))[0] for j in np.unique(alone[alone >= 0])}
-    groups = {j: rows for j, rows in groups.items() if rows.size >= MIN_FRAMES}
-    if not groups:
+    pieces, joints, frames = [], set(), 0
+    for frame_times, positions, stamps, readings in segments:
+        frame_times, positions = np.asarray(frame_times, float), np.asarray(positions, float)
+        stamps, readings = np.asarray(stamps, float), np.asarray(readings, float)
+        inside = (frame_times - high >= stamps[0]) & (frame_times - low <= stamps[-1])
+        alone = moving_alone(frame_times, stamps, readings, still_speed)
+        for joint in np.unique(alone[alone >= 0]):
+            rows = np.nonzero(inside & (alone == joint))[0]
+            if rows.size < MIN_FRAMES:
+                continue
+            q0 = readings_at(frame_times[rows], stamps, readings[:, [joint]])[:, 0]
+            tracks = _marker_tracks(positions, rows, q0, revolute[joint])
+            if tracks:
+                pieces.append((frame_times[rows], stamps, readings, int(joint), tracks))
+                joints.add(int(joint))
+                frames += rows.size
+    if not pieces:
         return None
-    for joint, rows in groups.items():         # markers seen in every frame of the group, and the others
-        seen = np.isfinite(positions[rows]).all(axis=(0, 2))
-        groups[joint] = (rows, np.nonzero(seen)[0], np.nonzero(~seen)[0])
-    args = (frame_times, positions, stamps, readings, groups, revolute)
     lags = np.arange(low, high + COARSE_STEP / 2, COARSE_STEP)
-    costs = np.array([_cost(lag, *args) for lag in lags])
+    costs = np.array([_cost(lag, pieces) for lag in lags])
     best = int(np.argmin(costs))
     fine = np.arange(max(low, lags[best] - COARSE_STEP), min(high, lags[best] + COARSE_STEP) + FINE_STEP / 2, FINE_STEP)
-    fine_costs = np.array([_cost(lag, *args) for lag in fine])
+    fine_costs = np.array([_cost(lag, pieces) for lag in fine])
     k = int(np.argmin(fine_costs))
     latency = float(fine[k])
     if 0 < k < fine.size - 1:       # the parabola through the three best points
@@ -161,8 +197,8 @@ def estimate_latency(frame_times, positions, stamps, readings, *, bracket, still
         curvature = c0 - 2 * c1 + c2
         if curvature > 0:
             latency += float(0.5 * FINE_STEP * (c0 - c2) / curvature)
-    return LatencyFit(latency=latency, lags=lags, costs=costs, frames=int(sum(g[0].size for g in groups.values())),
-                      joints=tuple(sorted(groups)), at_edge=best in (0, lags.size - 1))
+    return LatencyFit(latency=latency, lags=lags, costs=costs, frames=frames, joints=tuple(sorted(joints)),
+                      at_edge=best in (0, lags.size - 1), recordings=len({id(p[1]) for p in pieces}))
 
 
 def still_windows(stamps, readings, *, still_speed, duration) -> list[tuple[int, int]]:

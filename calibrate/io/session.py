@@ -263,7 +263,8 @@ def _table_source(path, key, entry, layouts, capture: Path, joint: int | None) -
 
 
 def _bag_source(path, key, entry, bags, capture: Path, *, stops: bool) -> BagSource | None:
-    """The declared bag of a sweep or pose set, or None for another capture."""
+    """The declared bag of a sweep or pose set, or None for another capture (``bags``: name -> (layout, the sweeps'
+    bags it describes))."""
     if "bag" not in entry:
         if capture.suffix.lower() in BAG_SUFFIXES:
             raise fail(path, f"{key}: capture", f"'{capture.name}' is a ROS bag; expected bag = \"<name>\" naming its "
@@ -276,7 +277,8 @@ def _bag_source(path, key, entry, bags, capture: Path, *, stops: bool) -> BagSou
                                         f"{shown(name)}")
     if "table" in entry or "select" in entry:
         raise fail(path, f"{key}: bag", "a bag is not a table; remove 'table' and 'select'")
-    return BagSource(path=capture, layout=bags[name], stops=stops)
+    layout, peers = bags[name]
+    return BagSource(path=capture, layout=layout, stops=stops, peers=peers)
 
 
 def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, taken=(), bags=None) -> Sweep:
@@ -448,6 +450,11 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                                        joint_names=model.joint_names, joint_units=joint_units, error=SessionError)
             for name, entry in table(path, "bags", doc.get("bags", {}), "[bags.<name>] declarations").items()}
     named = _named_captures(doc)
+    bags = {name: (layout, tuple(capture_file(path, f"sweep {k}: capture", e["capture"], allow_outside=allow_outside,
+                                              taken=named)
+                                 for k, e in enumerate(entries, start=1)
+                                 if isinstance(e, dict) and e.get("bag") == name and "capture" in e))
+            for name, layout in bags.items()}        # the sweeps of one declaration share its estimated latency
     sweeps: list[Sweep] = []
     rows_of: dict = {}
     for k, entry in enumerate(entries, start=1):
@@ -481,7 +488,8 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
-                      length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts, bags=bags,
+                      length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
+                      bags={name: layout for name, (layout, _) in bags.items()},
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
                       meta=_meta(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
 

@@ -10,7 +10,9 @@ simulator's sweep profile as a function of time (:func:`sweep_progress`, equal t
 :func:`~calibrate.simulate.arm.sweep_profile` at the frames). The held-out poses, when the session has
 them, become one bag of static poses: the arm dwells ``dwell`` s at each pose and moves between
 them in ``move`` s (every joint at once, a cosine profile), the markers sampled with fresh noise.
-Bags are ROS 1 (``.bag``) or ROS 2 (an MCAP bag folder, the capture its ``.mcap`` file).
+Bags are ROS 1 (``.bag``) or ROS 2 (an MCAP bag folder, the capture its ``<name>_0.mcap`` file, as
+``ros2 bag record`` names it). :func:`write_body_bags` writes a mocap rigid body on the last link instead
+of the markers (a ``geometry_msgs/PoseStamped`` per frame), for a declaration of body-frame points.
 """
 
 from __future__ import annotations
@@ -81,7 +83,7 @@ class _Writer:
 
     def joint_state(self, ns: int, names, q) -> None:
         message = self.types["sensor_msgs/msg/JointState"](header=self.header(ns), name=list(names),
-                                                            position=np.asarray(q, dtype=float),
+                                                            position=np.array(q, dtype=float),
                                                             velocity=np.zeros(0), effort=np.zeros(0))
         self.write("/joint_states", message, ns)
 
@@ -109,11 +111,25 @@ def _write_bag(path: Path, ros: int, start: int, names, joint_times, readings, f
                     writer.point(f"/mocap/{label}", ns, positions[k, m])
     finally:
         writer.close()
+    _as_recorded(path, ros)
 
 
 def _capture_name(stem: str, ros: int) -> tuple[str, str]:
-    """(what is written, the capture session.toml names): ``stem.bag``, or a ROS 2 folder and its MCAP file."""
-    return (f"{stem}.bag", f"{stem}.bag") if ros == 1 else (stem, f"{stem}/{stem}.mcap")
+    """(what is written, the capture session.toml names): ``stem.bag``, or a ROS 2 folder and its MCAP file (named
+    as ``ros2 bag record`` names it)."""
+    return (f"{stem}.bag", f"{stem}.bag") if ros == 1 else (stem, f"{stem}/{stem}_0.mcap")
+
+
+def _as_recorded(target: Path, ros: int) -> Path:
+    """The file of a bag just written at ``target``: a ROS 2 bag's MCAP file renamed ``<stem>_0.mcap`` (and its
+    metadata.yaml told), as ``ros2 bag record`` writes it."""
+    if ros == 1:
+        return target
+    stem = target.name
+    (target / f"{stem}.mcap").rename(target / f"{stem}_0.mcap")
+    metadata = target / "metadata.yaml"
+    metadata.write_text(metadata.read_text(encoding="utf-8").replace(f"{stem}.mcap", f"{stem}_0.mcap"), encoding="utf-8")
+    return target / f"{stem}_0.mcap"
 
 
 def write_bag_session(sim: SimulatedArm, directory, rng: np.random.Generator, *, ros: int = 2, latency: float = 0.015,
@@ -181,3 +197,101 @@ def write_bag_session(sim: SimulatedArm, directory, rng: np.random.Generator, *,
         (staging / "truth.json").write_text(json.dumps(truth, indent=1) + "\n", encoding="utf-8")
     return directory / "session.toml"
 
+
+
+def _small_rotation(rng: np.random.Generator, sigma: float) -> np.ndarray:
+    """A rotation by a rotation vector drawn N(0, sigma^2) per component (rad)."""
+    from ..kinematics.geometry import rotation_about
+
+    vector = rng.normal(0.0, sigma, 3)
+    angle = float(np.linalg.norm(vector))
+    return np.eye(3) if angle == 0.0 else rotation_about(vector / angle, angle)
+
+
+def _quaternion(rotation: np.ndarray) -> tuple[float, float, float, float]:
+    """x, y, z, w of a rotation matrix (w >= 0)."""
+    w = math.sqrt(max(0.0, 1.0 + np.trace(rotation))) / 2.0
+    x = math.copysign(math.sqrt(max(0.0, 1.0 + rotation[0, 0] - rotation[1, 1] - rotation[2, 2])) / 2.0,
+                      rotation[2, 1] - rotation[1, 2])
+    y = math.copysign(math.sqrt(max(0.0, 1.0 - rotation[0, 0] + rotation[1, 1] - rotation[2, 2])) / 2.0,
+                      rotation[0, 2] - rotation[2, 0])
+    z = math.copysign(math.sqrt(max(0.0, 1.0 - rotation[0, 0] - rotation[1, 1] + rotation[2, 2])) / 2.0,
+                      rotation[1, 0] - rotation[0, 1])
+    return x, y, z, w
+
+
+def _write_body_bag(path: Path, ros: int, start: int, joint_states: str, names, joint_times, readings, topic: str,
+                    frame_times, poses) -> None:
+    writer = _Writer(path, ros)
+    types = writer.types
+    try:
+        events = sorted([(start * 10**9 + int(round(t * 1e9)), 0, k) for k, t in enumerate(joint_times)]
+                        + [(start * 10**9 + int(round(t * 1e9)), 1, k) for k, t in enumerate(frame_times)])
+        for ns, what, k in events:
+            if what == 0:
+                message = types["sensor_msgs/msg/JointState"](header=writer.header(ns), name=list(names),
+                                                              position=np.array(readings[k], dtype=float),
+                                                              velocity=np.zeros(0), effort=np.zeros(0))
+                writer.write(joint_states, message, ns)
+                continue
+            x, y, z, w = _quaternion(poses[k, :3, :3])
+            pose = types["geometry_msgs/msg/Pose"](
+                position=types["geometry_msgs/msg/Point"](x=float(poses[k, 0, 3]), y=float(poses[k, 1, 3]),
+                                                         z=float(poses[k, 2, 3])),
+                orientation=types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w))
+            writer.write(topic, types["geometry_msgs/msg/PoseStamped"](header=writer.header(ns), pose=pose), ns)
+    finally:
+        writer.close()
+
+
+def write_body_bags(sim: SimulatedArm, directory, rng: np.random.Generator, *, topic: str, tool_point, ros: int = 2,
+                    latency: float = 0.015, joint_rate: float = 100.0, dwell: float = 1.0, move: float = 1.5,
+                    joint_states: str = "/joint_states", joint_order=None, body_noise: float = 0.05) -> dict[str, Path]:
+    """Bags of a mocap rigid body on the last link (a ``geometry_msgs/PoseStamped`` on ``topic`` per frame) beside the
+    joint states, one per sweep and one of the held-out poses, into the existing ``directory``.
+
+    The body's frame is the last link's moved so that ``tool_point`` (body frame, m) is the true tool point: a
+    declaration naming that point as its tool marker describes the simulated robot. The pose's position gets
+    Gaussian noise of the simulation's marker noise per coordinate, its orientation a rotation of that noise over
+    ``body_noise`` (m, the body's size) per axis. Joint states name ``joint_order`` (default the robot's, in its
+    order). Files as ``ros2 bag record`` names them: ``joint<k>/joint<k>_0.mcap``, ``validation/validation_0.mcap``
+    (ROS 1: ``joint<k>.bag``). Returns name -> the file written.
+    """
+    directory, chain, options = Path(directory), sim.nominal, sim.options
+    order = list(joint_order or chain.joint_names)
+    columns = [chain.joint_names.index(name) for name in order]
+    link2body = np.eye(4)
+    link2body[:3, 3] = sim.true_chain.tool[:3, 3] - np.asarray(tool_point, dtype=float)
+    sigma_rotation = options.noise / body_noise
+
+    def body_poses(q):
+        poses = sim.base @ sim.true_chain.link_poses(q)[:, -1] @ link2body
+        for pose in poses:
+            pose[:3, :3] = pose[:3, :3] @ _small_rotation(rng, sigma_rotation)
+            pose[:3, 3] += rng.normal(0.0, options.noise, 3)
+        return poses
+
+    written = {}
+    plans = []
+    for i in range(chain.n_joints):
+        duration = (options.frames - 1) / options.rate
+        joint_times = np.arange(0.0, duration + 0.5 / joint_rate, 1.0 / joint_rate)
+        frames = np.arange(options.frames) / options.rate
+
+        def path_of(t, i=i):
+            q = np.tile(sim.home, (np.size(t), 1))
+            q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * sweep_progress(options, np.asarray(t) * options.rate)
+            return q
+
+        plans.append((f"joint{i + 1}", joint_times, frames, path_of))
+    if sim.validation_poses is not None:
+        poses = np.asarray(sim.validation_poses)
+        total = len(poses) * (dwell + move) - move
+        plans.append(("validation", np.arange(0.0, total + 0.5 / joint_rate, 1.0 / joint_rate),
+                      np.arange(0.0, total, 1.0 / options.rate), lambda t: _pose_path(poses, dwell, move, t)))
+    for k, (stem, joint_times, frames, path_of) in enumerate(plans):
+        target = directory / (f"{stem}.bag" if ros == 1 else stem)
+        _write_body_bag(target, ros, EPOCH + 1000 * k, joint_states, order, joint_times, path_of(joint_times)[:, columns],
+                        topic, frames + latency, body_poses(path_of(frames)))
+        written[stem] = _as_recorded(target, ros)
+    return written

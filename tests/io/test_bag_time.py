@@ -50,7 +50,7 @@ def test_readings_at_interpolates_inside_and_is_nan_outside():
 def test_estimate_latency_noise_free_finds_the_lag():
     for lag in (0.015, -0.032, 0.0):
         frames, positions, stamps, readings = _session(lag, 0.0, np.random.default_rng(0))
-        fit = estimate_latency(frames, positions, stamps, readings, bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
+        fit = estimate_latency([(frames, positions, stamps, readings)], bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
                                revolute=[True, True])
         assert abs(fit.latency - lag) < 2e-5, (lag, fit.latency)
         assert fit.joints == (0,) and not fit.at_edge and fit.frames > 100
@@ -60,7 +60,7 @@ def test_estimate_latency_with_1mm_noise_within_half_a_millisecond_over_seeds():
     errors = []
     for seed in range(5):
         frames, positions, stamps, readings = _session(0.015, 1e-3, np.random.default_rng(seed))
-        fit = estimate_latency(frames, positions, stamps, readings, bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
+        fit = estimate_latency([(frames, positions, stamps, readings)], bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
                                revolute=[True, True])
         errors.append(fit.latency - 0.015)
     assert np.max(np.abs(errors)) < 5e-4, errors
@@ -75,7 +75,7 @@ def test_estimate_latency_with_a_missing_marker_sample_and_a_prismatic_joint():
     positions = (np.array([0.1, 0.2, 0.3]) + _profile(frames - 0.02, amplitude=0.4)[:, None] * direction)[:, None, :]
     positions = positions + rng.normal(0.0, 2e-4, positions.shape)
     positions[100:110] = np.nan
-    fit = estimate_latency(frames, positions, stamps, readings, bracket=(-0.05, 0.05), still_speed=[1e-3],
+    fit = estimate_latency([(frames, positions, stamps, readings)], bracket=(-0.05, 0.05), still_speed=[1e-3],
                            revolute=[False])
     assert abs(fit.latency - 0.02) < 5e-4
 
@@ -85,13 +85,13 @@ def test_estimate_latency_none_without_one_joint_moving_alone_and_edge_flagged()
     still = np.zeros((stamps.size, 2))
     frames = np.arange(0.0, 3.0, 1 / 120)
     positions = np.zeros((frames.size, 1, 3))
-    assert estimate_latency(frames, positions, stamps, still, bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
+    assert estimate_latency([(frames, positions, stamps, still)], bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
                             revolute=[True, True]) is None
     both = np.column_stack([_profile(stamps), _profile(stamps)])               # two joints at once: not used
-    assert estimate_latency(frames, positions, stamps, both, bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
+    assert estimate_latency([(frames, positions, stamps, both)], bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
                             revolute=[True, True]) is None
     frames, positions, stamps, readings = _session(0.08, 0.0, np.random.default_rng(0))
-    fit = estimate_latency(frames, positions, stamps, readings, bracket=(-0.05, 0.05), still_speed=[0.01, 0.01],
+    fit = estimate_latency([(frames, positions, stamps, readings)], bracket=(-0.05, 0.05), still_speed=[0.01, 0.01],
                            revolute=[True, True])
     assert fit.at_edge
 

@@ -131,3 +131,32 @@ def test_simulate_arm_bags_load_and_inspect(small):
     assert session.validation.poses.shape == (2, 6)
     shown = CliRunner().invoke(main, ["inspect", str(small / "joint1.bag")])
     assert shown.exit_code == 0 and "ROS 1 bag, 14 topics" in shown.output and "[bags.joint1]" in shown.output
+
+
+def test_the_documented_ros2_rigid_body_declaration_calibrates(tmp_path):
+    """docs/bags.md's UR5 under ROS 2: bags of a rigid body on the flange as vrpn_mocap publishes it (its pose at
+    120 Hz, 15 ms late), joint states at 100 Hz in ur_robot_driver's order, read by the documented declaration."""
+    import tomllib
+
+    from calibrate.simulate.bag import write_body_bags
+    from support import readme_block
+
+    block = readme_block("# session.toml of a UR5 under ROS 2 with a mocap rigid body")
+    doc = tomllib.loads(block)
+    tip = np.array(doc["bags"]["cell"]["markers"]["TIP"]["point"]) * 1e-3
+    options = ArmSimulationOptions(frames=240, rate=120.0, dwell=0.4, validation_poses=4, noise=0.2e-3)
+    sim = simulate_arm(load_model("ur5"), np.random.default_rng(5), robot="ur5", options=options,
+                       home=np.radians(doc["home"]), seed=5)
+    driver = ["shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint", "shoulder_pan_joint"]
+    write_body_bags(sim, tmp_path, np.random.default_rng(6), topic="/vrpn_mocap/tool/pose", tool_point=tip, ros=2,
+                    latency=LATENCY, joint_order=driver, dwell=0.7, move=0.8, body_noise=0.15)   # 1.3 mrad
+    (tmp_path / "session.toml").write_text(block)
+    session = load_arm_session(tmp_path)
+    note = next(w for w in read_capture(session.sweeps[0].source).warnings if "estimated" in w)
+    assert abs(float(note.split("markers ")[1].split(" ms")[0]) * 1e-3 - LATENCY) < 2e-3, note
+    calibration = calibrate_arm(session)
+    # the points share the body's orientation noise, which the marker noise model does not know: over seeds 5-7
+    # the verdict was ok twice and suspect once (joint 1 "0.010 deg off home" during joint 2's sweep)
+    assert calibration.verdict.status != "failed", calibration.verdict
+    assert tcp_rms(sim, calibration) < 0.3e-3
+    assert np.allclose(session.validation.poses, sim.validation_poses, atol=1e-9)
