@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import CaptureFormatError
 from .bag import ARRAY, JOINT_STATE, MARKER_TYPES, _cut, open_bag
-from .session_text import _table_lines
+from .session_text import _table_lines, toml_value
 
 _GENERIC = {"pose", "point", "transform", "position", "markers", "marker", "data"}
 
@@ -76,7 +76,11 @@ def bag_summary(path) -> dict:
     declaration["latency_ms"] = "estimate"
     declaration["markers"] = markers
     stem = "".join(c if c.isalnum() or c in "_-" else "_" for c in path.stem) or "bag"
-    text = "\n".join(_table_lines(f"bags.{stem}", declaration)[1:]) + "\n"
+    lines = _table_lines(f"bags.{stem}", declaration)[1:]
+    if joints and len(joints[1]) > 3:                # one joint name a line: the draft stays readable in a terminal
+        at = next(k for k, line in enumerate(lines) if line.startswith("joints = "))
+        lines[at:at + 1] = ["joints = ["] + [f"  {toml_value(name)}," for name in joints[1]] + ["]"]
+    text = "\n".join(lines) + "\n"
     notes = [] if joints else [f"no {JOINT_STATE} topic: a capture needs the joint readings"]
     notes += [] if markers else [f"no marker topic ({', '.join(MARKER_TYPES)})"]
     return {"file": str(path), "ros": 1 if path.suffix.lower() == ".bag" else 2, "duration_s": duration,
