@@ -91,7 +91,7 @@ def test_a_folder_of_both_kinds_is_read_as_asked(arm_session):
 def test_an_unknown_session_key_suggests_the_nearest(arm_session):
     _replace(arm_session / "session.toml", "tcp_marker =", "tcp_markers =")
     with pytest.raises(SessionError, match=r"session.toml: tcp_markers: unknown key \(did you mean 'tcp_marker'\?\); "
-                                           "expected continuous"):
+                                           "expected bags, continuous"):
         load_arm_session(arm_session)
 
 
