@@ -32,6 +32,8 @@ POINT, POSE, TRANSFORM, ARRAY = ("geometry_msgs/msg/PointStamped", "geometry_msg
 MARKER_TYPES = (POINT, POSE, TRANSFORM, ARRAY)
 STOP_RATE = 1.0        #: the nominal rate of a capture of stops, Hz
 MIN_STOP_FRAMES = 3    #: a marker seen in fewer frames of a still window is missing at that stop
+#: most messages read from one bag's declared topics (a sweep of 20 marker topics at 120 Hz for 2.3 hours)
+MESSAGE_LIMIT = 20_000_000
 
 
 def rosbags():
@@ -88,15 +90,19 @@ def _read_topics(reader, path: Path, topics) -> dict[str, tuple[str, list]]:
         have = sorted({c.topic for c in reader.connections})
         raise CaptureFormatError(f"{path}: topic {missing[0]}: not in the bag (its topics: {', '.join(have) or 'none'})")
     out = {c.topic: (c.msgtype, []) for c in connections}
+    count = sum(c.msgcount for c in connections)
+    if count > MESSAGE_LIMIT:
+        raise CaptureFormatError(f"{path}: its declared topics hold {count:,} messages, beyond {MESSAGE_LIMIT:,}; "
+                                 "expected one bag per sweep (split the recording)")
     topic = topics[0]
     try:
         for connection, logged, raw in reader.messages(connections=connections):
             topic = connection.topic
             message = reader.deserialize(raw, connection.msgtype)
             out[topic][1].append((_stamp(message), int(logged), message))
-    except Exception as exc:
-        raise CaptureFormatError(f"{path}: topic {topic}: a message cannot be read ({type(exc).__name__}: "
-                                 f"{_cut(exc)}); a corrupt or truncated bag?") from None
+    except Exception as exc:        # the error's text may quote the message's bytes: its kind only
+        raise CaptureFormatError(f"{path}: topic {topic}: a message cannot be read ({type(exc).__name__}); a corrupt or "
+                                 "truncated bag?") from None
     for topic, (_, messages) in out.items():
         if not messages:
             raise CaptureFormatError(f"{path}: topic {topic}: no messages")

@@ -6,6 +6,7 @@ from ..lazy import namespace
 
 __getattr__, __dir__, __all__ = namespace(__name__, {
     ".arm": ["ArmSimulationOptions", "SimulatedArm", "simulate_arm", "write_arm_session"],
+    ".bag": ["write_bag_session", "write_body_bags"],
     ".hand": ["HandSimulationOptions", "SimulatedHand", "simulate_hand", "write_hand_session"],
     ".tracker": ["TrackerSession", "write_tracker_session"],
     ".trial": [
