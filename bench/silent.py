@@ -472,6 +472,32 @@ def print_end_precision(rows: list[dict], dwells) -> None:
                   f"max {z.max():.2f}")
 
 
+#: the families whose fault the model can hold (an offset of one sweep, a marker's shift): their result must be
+#: corrected, not only named (issue 27: within 1.5x clean)
+CORRECTABLE = ("tcp knock", "link knock", "off home")
+
+
+def print_corrected(faulty: list[dict], robots, dwells) -> None:
+    """Per correctable family and robot: the cases within SILENT_RATIO x clean (or under SILENT_FLOOR_MM)."""
+    mine = [r for r in faulty if r["family"] in CORRECTABLE and r["method"] == "fused" and r.get("ratio") is not None]
+    if not mine:
+        return
+    print(f"\ncorrected (fused): cases within {SILENT_RATIO:g}x clean or under {SILENT_FLOOR_MM:g} mm / cases; "
+          "worst ratio")
+    print("| family | dwell s | " + " | ".join(robots) + " | all |")
+    print("|" + "---|" * (len(robots) + 3))
+    for family in CORRECTABLE:
+        for dwell in dwells:
+            cells = []
+            for robot in (*robots, None):
+                sub = [r for r in mine if r["family"] == family and r.get("dwell", 0.0) == dwell
+                       and (robot is None or r["robot"] == robot)]
+                good = sum(r["ratio"] <= SILENT_RATIO or r["tcp_mm"] <= SILENT_FLOOR_MM for r in sub)
+                cells.append(f"{good}/{len(sub)}; {max(r['ratio'] for r in sub):.2f}" if sub else "-")
+            if any(c != "-" for c in cells):
+                print(f"| {family} | {dwell:g} | " + " | ".join(cells) + " |")
+
+
 def print_summary(rows: list[dict], robots) -> None:
     faulty = [r for r in rows if not r["clean"] and r["status"] != "n/a"]
     print(f"\n### summary\n\n{len(faulty)} faulty cases (scenario x seed x method), "
@@ -493,6 +519,7 @@ def print_summary(rows: list[dict], robots) -> None:
                     sub = [r for r in mine if robot is None or r["robot"] == robot]
                     cells.append(f"{sum(r['silent'] for r in sub)}/{len(sub)}" if sub else "-")
                 print(f"| {family} | {method} | {dwell:g} | " + " | ".join(cells) + " |")
+    print_corrected(faulty, robots, dwells)
     print("\nfalse alarms (clean sessions not ok; refused counted apart):")
     for setup, method, dwell in [(setup, method, dwell) for setup in (*SETUPS, "bar") for method in METHODS
                                  for dwell in dwells]:
