@@ -36,6 +36,7 @@ from .hand_session import (
     load_hand_session,
 )
 from .limits import limit_warnings
+from .meta import meta_from_toml
 from .reader import read_capture
 from .session_text import session_toml_text
 from .table import ANGLE_UNITS, LENGTH_UNITS, TABLE_SUFFIXES, TableLayout, TableSource, layout_from_toml
@@ -51,8 +52,6 @@ _TOP_KEYS = {"robot", "root", "tip", "joint_units", "length_unit", "home", "tcp_
              "bags"}
 _SWEEP_KEYS = {"joint", "capture", "start", "end", "table", "select", "bag"}
 _POSE_KEYS = {"capture", "table", "select", "readings", "markers", "tcp_marker", "bag"}
-#: the QA record of a session ([meta]): who calibrated which robot where and when, all text
-META_KEYS = ("serial", "robot_id", "operator", "cell", "customer", "capture_date")
 
 
 @dataclass(frozen=True)
@@ -146,7 +145,7 @@ class ArmSession:
     home_declared: bool = True                      #: False: ``home`` was omitted (no sweeps) and is the model's or 0
     warnings: tuple[str, ...] = ()                  #: what loading had to decide (e.g. which robot file)
     allow_outside: bool = False                     #: captures outside the session folder were allowed
-    meta: dict[str, str] = field(default_factory=dict)  #: [meta]: serial, robot_id, operator, cell, customer, capture_date
+    meta: dict[str, str] = field(default_factory=dict)  #: [meta]: io.meta.META_KEYS, text
     payload: tuple | None = None                    #: [payload]: (kg, centre (3,) in the tool frame, m)
     scale_bar: "ScaleBar | None" = None             #: [scale_bar]: a known length in the captures
 
@@ -500,7 +499,7 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
                       bags={name: layout for name, (layout, _) in bags.items()},
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
-                      meta=_meta(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
+                      meta=meta_from_toml(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
 
 
 def _named_captures(doc: dict) -> frozenset[str]:
@@ -585,46 +584,3 @@ def _payload(path: Path, table, model: SerialChain) -> tuple:
         raise SessionError(f"{path}: [payload]: centre {np.round(centre, 3).tolist()} m is more than {PAYLOAD_REACH:g} m "
                            "along an axis of the tool frame: a unit mistake? (m, in the tool frame)")
     return mass, centre
-
-
-def _meta(path: Path, table) -> dict[str, str]:
-    """The ``[meta]`` table: text values of :data:`META_KEYS` (``capture_date``: :func:`_capture_date`)."""
-    if not isinstance(table, dict):
-        raise fail(path, "meta", "expected a [meta] table")
-    unknown = set(table) - set(META_KEYS)
-    if unknown:
-        raise fail(path, f"meta: {', '.join(sorted(unknown))}",
-                   f"unknown key{key_hint(unknown, META_KEYS)}; expected {', '.join(META_KEYS)}")
-    meta = {}
-    for key in META_KEYS:
-        if key not in table:
-            continue
-        value = table[key]
-        if key == "capture_date":
-            value = _capture_date(path, value)
-        if not isinstance(value, str):
-            raise fail(path, f"meta: {key}", f"expected text, found {shown(value)}")
-        meta[key] = value
-    return meta
-
-
-
-def _capture_date(path: Path, value) -> str:
-    """``capture_date``: the day of the capture, a TOML date (``2024-05-06``) or its ISO text, kept as that text.
-    A time or a date with a time is refused: the QA record names the day, and a time alone names none."""
-    import datetime
-
-    if isinstance(value, str):
-        try:
-            parsed = datetime.date.fromisoformat(value) if len(value) == 10 else None
-        except ValueError:
-            parsed = None
-        if parsed is not None and parsed.isoformat() == value:
-            return value
-    elif isinstance(value, datetime.date) and not isinstance(value, datetime.datetime):
-        return value.isoformat()
-    kind = (f"a date and time ({value.isoformat()})" if isinstance(value, datetime.datetime)
-            else f"a time ({value.isoformat()})" if isinstance(value, datetime.time)
-            else shown(value))
-    raise fail(path, "meta: capture_date", f"expected the day of the capture, a date such as 2024-05-06 (YYYY-MM-DD, "
-                                           f"no time), found {kind}")
