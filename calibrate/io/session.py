@@ -35,6 +35,8 @@ from .hand_session import (
     hand_session_toml_text,
     load_hand_session,
 )
+from .limits import limit_warnings
+from .meta import meta_from_toml
 from .reader import read_capture
 from .session_text import session_toml_text
 from .table import ANGLE_UNITS, LENGTH_UNITS, TABLE_SUFFIXES, TableLayout, TableSource, layout_from_toml
@@ -50,8 +52,6 @@ _TOP_KEYS = {"robot", "root", "tip", "joint_units", "length_unit", "home", "tcp_
              "bags"}
 _SWEEP_KEYS = {"joint", "capture", "start", "end", "table", "select", "bag"}
 _POSE_KEYS = {"capture", "table", "select", "readings", "markers", "tcp_marker", "bag"}
-#: the QA record of a session ([meta]): who calibrated which robot where and when, all text
-META_KEYS = ("serial", "robot_id", "operator", "cell", "customer", "capture_date")
 
 
 @dataclass(frozen=True)
@@ -145,7 +145,7 @@ class ArmSession:
     home_declared: bool = True                      #: False: ``home`` was omitted (no sweeps) and is the model's or 0
     warnings: tuple[str, ...] = ()                  #: what loading had to decide (e.g. which robot file)
     allow_outside: bool = False                     #: captures outside the session folder were allowed
-    meta: dict[str, str] = field(default_factory=dict)  #: [meta]: serial, robot_id, operator, cell, customer, capture_date
+    meta: dict[str, str] = field(default_factory=dict)  #: [meta]: io.meta.META_KEYS, text
     payload: tuple | None = None                    #: [payload]: (kg, centre (3,) in the tool frame, m)
     scale_bar: "ScaleBar | None" = None             #: [scale_bar]: a known length in the captures
 
@@ -168,16 +168,20 @@ def reading_scale(model: SerialChain, joint: int, joint_units: str, length_unit:
 MAX_ANGLE, MAX_TRAVEL = 200.0 * math.pi, 1000.0
 
 
-def bounded(path, key: str, values, model: SerialChain, joints) -> None:
+def bounded(path, key: str, values, model: SerialChain, joints, units: tuple[str, str] = ("deg", "m")) -> None:
     """Refuse SI readings ``values`` of ``joints`` (0-based, one per value) beyond any robot's reach: a unit
-    or a typing error (1e300 would otherwise overflow every product downstream)."""
+    or a typing error (1e300 would otherwise overflow every product downstream). ``units``: the session's
+    (joint_units, length_unit), in which the message shows the reading and the bound."""
     for value, joint in zip(np.ravel(values), joints):
         revolute = model.joints[joint].kind == REVOLUTE
         if not abs(value) <= (MAX_ANGLE if revolute else MAX_TRAVEL):   # NaN is refused too
-            shown_value = f"{math.degrees(value):.6g} deg" if revolute else f"{value:.6g} m"
-            limit = f"{math.degrees(MAX_ANGLE):.0f} deg (100 turns)" if revolute else f"{MAX_TRAVEL:g} m"
-            raise fail(path, key, f"joint {joint + 1}'s reading is {shown_value}, beyond {limit}; expected a reading "
-                                  "in the session's units")
+            unit = units[0] if revolute else units[1]
+            scale = reading_scale(model, joint, *units)
+            turns = " (100 turns)" if revolute else ""
+            raise fail(path, key, f"joint {joint + 1}'s reading is {value / scale:.6g} {unit}, beyond "
+                                  f"{(MAX_ANGLE if revolute else MAX_TRAVEL) / scale:.6g} {unit}{turns}; expected a "
+                                  f"reading in the session's units ({'joint_units' if revolute else 'length_unit'} = "
+                                  f"\"{unit}\")")
 
 
 def _readings(path: Path, key: str, value, model: SerialChain, units: tuple[str, str]) -> np.ndarray:
@@ -189,7 +193,7 @@ def _readings(path: Path, key: str, value, model: SerialChain, units: tuple[str,
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise fail(path, key, f"reading {i + 1} must be a finite number, found {shown(v)}")
         out[i] = v * reading_scale(model, i, *units)
-    bounded(path, key, out, model, range(model.n_joints))
+    bounded(path, key, out, model, range(model.n_joints), units)
     return out
 
 
@@ -302,7 +306,8 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, t
     if readings is not None:
         finite = readings[np.isfinite(readings)]
         if finite.size:
-            bounded(path, f"{key}: capture '{capture.name}'", [finite[np.argmax(np.abs(finite))]], model, [joint])
+            bounded(path, f"{key}: capture '{capture.name}'", [finite[np.argmax(np.abs(finite))]], model, [joint],
+                    units)
         ends = {"start": float(readings[0]), "end": float(readings[-1])}
         for name, value in declared.items():
             if abs(value * scale - ends[name]) > 1e-9 * max(1.0, abs(ends[name])):
@@ -316,7 +321,7 @@ def _sweep(path, k, entry, model, home, units, layouts, allow_outside, sweeps, t
         start = declared["start"] * scale if "start" in declared else float(home[joint])
         end = declared["end"] * scale
         for name in declared:
-            bounded(path, f"{key}: {name}", [start if name == "start" else end], model, [joint])
+            bounded(path, f"{key}: {name}", [start if name == "start" else end], model, [joint], units)
     return Sweep(joint=joint, capture=capture, start=start, end=end, table=source, bag=bag)
 
 
@@ -352,7 +357,7 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
                                   f"every joint's (or readings = [[...], ...] in the session)")
         poses = np.column_stack(columns)
         worst = np.nanmax(np.where(np.isfinite(poses), np.abs(poses), 0.0), axis=0)
-        bounded(path, f"{key}: capture '{capture.name}'", worst, model, range(model.n_joints))
+        bounded(path, f"{key}: capture '{capture.name}'", worst, model, range(model.n_joints), units)
     markers = marker_links(path, f"{key}: markers", entry["markers"], model.n_joints) if "markers" in entry else {}
     tcp = text(path, f"{key}: tcp_marker", entry["tcp_marker"], "a marker label") if "tcp_marker" in entry else tcp_default
     _check_tcp(path, f"{key}: markers", markers, tcp, model.n_joints)
@@ -486,12 +491,15 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
     scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
+    for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
+        if pose_set is not None:
+            warnings += limit_warnings(key, pose_set.poses, model, coupling=coupling, continuous=continuous, units=units)
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
                       bags={name: layout for name, (layout, _) in bags.items()},
                       home_declared=home_declared, warnings=tuple(warnings), allow_outside=allow_outside,
-                      meta=_meta(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
+                      meta=meta_from_toml(path, doc.get("meta", {})), payload=payload, scale_bar=scale_bar)
 
 
 def _named_captures(doc: dict) -> frozenset[str]:
@@ -514,6 +522,9 @@ class ScaleBar:
 
 #: a scale bar shorter than this, or a declared std beyond this share of its length, is refused (a unit mistake)
 SCALE_BAR_SHORTEST, SCALE_BAR_WORST = 0.05, 0.01
+#: ... and one longer than this, m: scale bars and wands are 0.1-2 m, both markers lie in the capture volume
+#: (a room, or a laser tracker's few metres about an arm); 1e12 mm scaled every capture out of any workspace
+SCALE_BAR_LONGEST = 10.0
 
 
 def _scale_bar(path: Path, value, allow_outside: bool, taken=()) -> ScaleBar:
@@ -527,9 +538,10 @@ def _scale_bar(path: Path, value, allow_outside: bool, taken=()) -> ScaleBar:
         raise fail(path, "scale_bar: markers", f"expected the labels of two different markers, found {shown(labels)}")
     length = number(path, "scale_bar: length_mm", entry["length_mm"], "the bar's length in mm") * 1e-3
     std = number(path, "scale_bar: std_mm", entry["std_mm"], "the standard deviation of its length in mm") * 1e-3
-    if length < SCALE_BAR_SHORTEST:
-        raise fail(path, "scale_bar: length_mm", f"expected the distance of the two markers in mm (at least "
-                   f"{SCALE_BAR_SHORTEST * 1e3:g} mm for a useful scale), found {entry['length_mm']!r}")
+    if not SCALE_BAR_SHORTEST <= length <= SCALE_BAR_LONGEST:
+        raise fail(path, "scale_bar: length_mm", f"expected the distance of the two markers in mm, "
+                   f"{SCALE_BAR_SHORTEST * 1e3:g} to {SCALE_BAR_LONGEST * 1e3:g} mm (shorter gives no useful scale; "
+                   f"no bar or wand is longer, both markers lie in the capture volume), found {shown(entry['length_mm'])}")
     if not 0.0 < std <= SCALE_BAR_WORST * length:
         raise fail(path, "scale_bar: std_mm", f"expected a positive standard deviation in mm, at most "
                    f"{100 * SCALE_BAR_WORST:g} % of the length, found {entry['std_mm']!r}")
@@ -572,27 +584,3 @@ def _payload(path: Path, table, model: SerialChain) -> tuple:
         raise SessionError(f"{path}: [payload]: centre {np.round(centre, 3).tolist()} m is more than {PAYLOAD_REACH:g} m "
                            "along an axis of the tool frame: a unit mistake? (m, in the tool frame)")
     return mass, centre
-
-
-def _meta(path: Path, table) -> dict[str, str]:
-    """The ``[meta]`` table: text values of :data:`META_KEYS` (a TOML date is kept as its ISO text)."""
-    import datetime
-
-    if not isinstance(table, dict):
-        raise fail(path, "meta", "expected a [meta] table")
-    unknown = set(table) - set(META_KEYS)
-    if unknown:
-        raise fail(path, f"meta: {', '.join(sorted(unknown))}",
-                   f"unknown key{key_hint(unknown, META_KEYS)}; expected {', '.join(META_KEYS)}")
-    meta = {}
-    for key in META_KEYS:
-        if key not in table:
-            continue
-        value = table[key]
-        if isinstance(value, (datetime.date, datetime.time)):  # datetime is a date
-            value = value.isoformat()
-        if not isinstance(value, str):
-            raise fail(path, f"meta: {key}", f"expected text, found {shown(value)}")
-        meta[key] = value
-    return meta
-

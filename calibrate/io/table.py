@@ -34,7 +34,9 @@ import numpy as np
 from ..errors import CaptureFormatError
 from ..names import key_hint
 from ..paths import MIB, read_text
+from .c3d_layout import RATE_RANGE
 from .capture import UNIT_SCALE, AnalogChannel, Capture
+from .numbers import is_number_like, number_from_text
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".tab", ".txt", ".dat")
 TABLE_LIMIT = 256 * MIB  #: largest table read
@@ -186,22 +188,38 @@ def _resolve(source: TableSource, column: Column, names: list[str] | None, width
     return hits[0]
 
 
-def _whole(cell: str) -> bool:
-    """Whether a sweep column's cell names a sweep: a whole number (a joint number)."""
+def _joint_number(cell: str, n: int) -> bool:
+    """Whether a sweep column's cell is a joint number 1..n (the sweep that takes its row by default)."""
     try:
-        value = float(cell)
+        value = number_from_text(cell)
     except ValueError:
         return False
-    return math.isfinite(value) and value == int(value)
+    return 1 <= value <= n and value == int(value)
 
 
 def _same(cell: str, select: str) -> bool:
     if cell == select:
         return True
     try:
-        return float(cell) == float(select)
+        return number_from_text(cell) == number_from_text(select)
     except ValueError:
         return False
+
+
+def _sweep_cell(source: TableSource, number: int, column: int, names, cell: str) -> None:
+    """Refuse a sweep column's cell that puts its row in no sweep by damage: empty, nan, infinite, or a number
+    in a form no table writes (a text label is a value ``select`` may name; see :func:`read_table`)."""
+    try:
+        value = number_from_text(cell) if cell else math.nan
+    except ValueError:
+        if not is_number_like(cell):
+            return
+        value = None
+    if value is not None and math.isfinite(value):
+        return
+    found = "empty" if not cell else "not a plain number" if value is None else "not a finite number"
+    raise _fail(source, f"line {number}, {_describe(column, names)}: the sweep column is {found}; expected the "
+                        "row's sweep: a joint number (or the value a sweep's select names)")
 
 
 def read_table(source: TableSource) -> Capture:
@@ -221,6 +239,7 @@ def read_table(source: TableSource) -> Capture:
     pending = [] if layout.header else [first]
     markers = [(label, tuple(_resolve(source, c, names, width, f"marker '{label}'") for c in columns))
                for label, columns in layout.markers]
+    _distinct_columns(source, markers, names)
     readings = [(joint, _resolve(source, c, names, width, f"reading of joint {joint + 1} ({layout.joint_names[joint]})"))
                 for joint, c in layout.readings]
     if layout.by_name:
@@ -258,8 +277,8 @@ def read_table(source: TableSource) -> Capture:
     warnings = []
     if stray:
         warnings.append(f"{path.name}: {len(stray)} row(s) (line {stray[0]}{' and others' if len(stray) > 1 else ''}) have a "
-                        f"sweep column value that is not a joint number ({_describe(sweep_column, names)}): no sweep "
-                        "takes them")
+                        f"sweep column value that is not a joint number 1..{len(layout.kinds)} "
+                        f"({_describe(sweep_column, names)}): no sweep takes them but one whose select names it")
     if partial.any():
         warnings.append(f"{path.name}: {int(partial.sum())} samples had some but not all of x, y, z: read as missing")
     positions[np.isnan(positions).any(axis=2)] = np.nan
@@ -270,6 +289,18 @@ def read_table(source: TableSource) -> Capture:
                     for (joint, _), out in zip(readings, values))
     return Capture(labels=tuple(label for label, _ in markers), positions=positions, rate=rate, analogs=analogs,
                    source=str(path), warnings=tuple(warnings), units_read=layout.length_unit, stops=layout.stops)
+
+
+def _distinct_columns(source: TableSource, markers, names) -> None:
+    """Refuse two coordinates declared on one column (two markers, or one marker's x and y): the markers would
+    coincide and every fit that holds them apart would be fed one point twice."""
+    owner: dict[int, str] = {}
+    for label, columns in markers:
+        for axis, column in zip("xyz", columns):
+            if column in owner:
+                raise _fail(source, f"{_describe(column, names)} is declared twice: {owner[column]} and marker '{label}' "
+                                    f"{axis}; expected each coordinate in a column of its own")
+            owner[column] = f"marker '{label}' {axis}"
 
 
 def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, delimiter: str, markers, readings,
@@ -287,8 +318,9 @@ def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, del
                                 f"has {width}")
         if sweep_column is not None:
             cell = cells[sweep_column].strip()
+            _sweep_cell(source, number, sweep_column, names, cell)
             seen_values.add(cell)
-            if not _whole(cell):
+            if not _joint_number(cell, len(layout.kinds)) and not (source.select is not None and _same(cell, source.select)):
                 stray.append(number)
             if source.select is not None and not _same(cell, source.select):
                 continue
@@ -301,9 +333,11 @@ def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, del
                     value = math.nan
                 else:
                     try:
-                        value = float(cell)
+                        value = number_from_text(cell)
                     except ValueError:
-                        hint = " (is the first line a header? set header = true)" if number == first[0] else ""
+                        hint = " (is the first line a header? set header = true)" if number == first[0] else \
+                            " (written as a plain decimal number: no digit separators, ASCII digits)" \
+                            if is_number_like(cell) else ""
                         raise _fail(source, f"line {number}, {_describe(column, names)}: a coordinate of marker "
                                             f"'{label}' is not a number{hint}") from None
                     if not math.isfinite(value):
@@ -314,13 +348,14 @@ def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, del
         for (joint, column), out in zip(readings, values):
             cell = cells[column].strip()
             try:
-                value = float(cell)
+                value = number_from_text(cell)
             except ValueError:
                 value = None
             if value is None or not math.isfinite(value):
                 hint = " (is the first line a header? set header = true)" if number == first[0] else ""
                 raise _fail(source, f"line {number}, {_describe(column, names)}: the reading of joint {joint + 1} "
                                     f"({layout.joint_names[joint]}) is {'missing' if not cell else 'not a finite number'}"
+                                    f"{' (written as a plain decimal number: ASCII digits, no digit separators)' if is_number_like(cell) else ''}"
                                     f"; expected a number on every row{hint}")
             out.append(value)
     n = len(used_lines)
@@ -435,16 +470,19 @@ def _selected(source: TableSource, cells: np.ndarray, number: int, markers, read
     seen_values, stray = set(), []
     if sweep_column is not None:
         column = cells[:, sweep_column]
-        whole = np.isfinite(column) & (column == np.round(column))
-        stray = [int(k) for k in lines[~whole]]
+        if not np.isfinite(column).all():
+            return None                           # the row-by-row reader names the line of the corrupt sweep cell
+        joint = (column == np.round(column)) & (column >= 1) & (column <= len(source.layout.kinds))
         seen_values = set(column.tolist())
         if source.select is not None:
             try:
-                chosen = float(source.select)
+                chosen = number_from_text(source.select)
             except ValueError:
                 return None
             keep = column == chosen
+            joint |= keep
             cells, lines = cells[keep], lines[keep]
+        stray = [int(k) for k in np.arange(number, number + len(column))[~joint]]
     positions = cells[:, [c for _, columns in markers for c in columns]].reshape(len(cells), len(markers), 3)
     values = [cells[:, column].copy() for _, column in readings]
     if np.isinf(positions).any() or not all(np.isfinite(v).all() for v in values):
@@ -517,9 +555,10 @@ def layout_from_toml(name: str, table, *, where: str, kinds, joint_names, length
     if rows == "stops" and rate is not None:
         raise error(f"{where}: rate: rows are stops, which have no frame rate; remove 'rate' or set rows = 'frames'")
     if rows == "frames":
-        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (math.isfinite(rate) and rate > 0):
-            raise error(f"{where}: rate: rows are frames, so the frame rate in Hz is required (a positive number), "
-                        f"found {_shown(rate)}")
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+            raise error(f"{where}: rate: rows are frames, so the frame rate in Hz is required, {RATE_RANGE[0]:g} to "
+                        f"{RATE_RANGE[1]:g} Hz as for a C3D file (a frame every 17 minutes to beyond any capture "
+                        f"system; outside it the times overflow or vanish), found {_shown(rate)}")
     markers_doc = table.get("markers")
     if not isinstance(markers_doc, dict) or not markers_doc:
         raise error(f"{where}: markers: expected a table of marker labels, each with its [x, y, z] columns, found "
@@ -561,58 +600,3 @@ def layout_from_toml(name: str, table, *, where: str, kinds, joint_names, length
                        angle_unit=units["angle_unit"], stops=rows == "stops",
                        rate=STOP_RATE if rows == "stops" else float(rate), kinds=kinds, joint_names=joint_names,
                        by_name=by_name)
-
-
-# ---------------------------------------------------------------------------------------------
-# writing (the simulator's tracker sessions, tests)
-
-def _cell(value: float) -> str:
-    return "" if not math.isfinite(value) else repr(float(value))
-
-
-def table_text(captures: dict, *, kinds, length_unit: str = "m", angle_unit: str = "deg") -> tuple[str, dict]:
-    """A CSV with a header holding one or more captures, and the declaration that reads it back.
-
-    Parameters
-    ----------
-    captures : dict
-        Sweep column value (e.g. the 1-based joint) -> :class:`Capture`; every capture has the
-        same marker labels. With one entry and key None, no sweep column is written.
-    kinds : sequence of str
-        Per joint of the robot, "revolute" or "prismatic": the unit of channel ``q<joint>``.
-    length_unit, angle_unit : str
-        Units written (coordinates and prismatic readings; revolute readings).
-
-    Returns
-    -------
-    text : str
-        The CSV: columns ``sweep`` (when keyed), ``<label>_x``, ``<label>_y``, ``<label>_z`` per
-        marker, then ``q<joint>`` for every channel ``q1..qn`` the captures carry (all of them the same).
-    declaration : dict
-        The keys of its ``[tables.<name>]`` table (for :func:`calibrate.io.session_text.session_toml_text`).
-    """
-    items = list(captures.items())
-    first = items[0][1]
-    labels = first.labels
-    channels = [k for k in range(len(kinds)) if any(c.name == f"q{k + 1}" for c in first.analogs)]
-    keyed = not (len(items) == 1 and items[0][0] is None)
-    header = (["sweep"] if keyed else []) + [f"{label}_{axis}" for label in labels for axis in "xyz"]
-    header += [f"q{k + 1}" for k in channels]
-    lines = [",".join(header)]
-    to_length, to_angle = 1.0 / LENGTH_UNITS[length_unit], 1.0 / ANGLE_UNITS[angle_unit]
-    for key, capture in items:
-        if capture.labels != labels:
-            raise ValueError(f"every capture of one table needs the markers {labels}, found {capture.labels}")
-        readings = [capture.analog_at_frames(f"q{k + 1}") * (to_angle if kinds[k] == "revolute" else to_length)
-                    for k in channels]
-        positions = capture.positions * to_length
-        for frame in range(capture.n_frames):
-            cells = [str(key)] if keyed else []
-            cells += [_cell(v) for v in positions[frame].ravel()]
-            cells += [_cell(values[frame]) for values in readings]
-            lines.append(",".join(cells))
-    declaration = {"rows": "stops" if first.stops else "frames", "rate": None if first.stops else float(first.rate),
-                   "length_unit": length_unit, "angle_unit": angle_unit, "sweep_column": "sweep" if keyed else None,
-                   "markers": {label: [f"{label}_{axis}" for axis in "xyz"] for label in labels},
-                   "readings": {str(k + 1): f"q{k + 1}" for k in channels} or None}
-    return "\n".join(lines) + "\n", {k: v for k, v in declaration.items() if v is not None}
