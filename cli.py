@@ -622,8 +622,8 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
     labels and glove channels. Writes angles.csv, track.json and report.html into OUTPUT; nothing
     is written when tracking fails.
     """
-    from calibrate.hand.track import TrackOptions, track_hand
-    from calibrate.hand.track_outputs import (check_track_output, status_lines, summary_lines, track_dict, track_status,
+    from calibrate.observe.track import TrackOptions, track_hand
+    from calibrate.observe.track_outputs import (check_track_output, status_lines, summary_lines, track_dict, track_status,
                                               write_track_outputs)
     from calibrate.io.text import wrapped
 

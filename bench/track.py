@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from calibrate.hand.model import load_hand
-from calibrate.hand.track import TrackOptions, track_trial
+from calibrate.observe.track import TrackOptions, track_trial
 from calibrate.simulate.hand import HandSimulationOptions, session_of, simulate_hand
 from calibrate.simulate.trial import TrialOptions, hand_truth_of, occlusion_mask, simulate_trial, true_track_model
 
@@ -54,7 +54,7 @@ def calibrated_model(sim):
     """The tracker's model from ``calibrate hand``'s default method on a simulated session, through its hand.json document."""
     from calibrate.hand.outputs import hand_dict
     from calibrate.hand.pipeline import HandOptions, calibrate_hand
-    from calibrate.hand.track_model import track_model_from_document
+    from calibrate.observe.track_model import track_model_from_document
 
     calibration = calibrate_hand(session_of(sim), HandOptions(), capture=sim.capture)
     document = json.loads(json.dumps(hand_dict(calibration)))

@@ -20,7 +20,8 @@ line and in reports.
 
 The folders are the stages of the data flow (see docs/architecture.md): ``io``
 (files in and out), ``kinematics`` (chains, DH), ``estimation`` (fits that know nothing of arms
-or hands), ``arm`` and ``hand`` (the pipelines and their writers), ``simulate``.
+or hands), ``arm`` and ``hand`` (the pipelines and their writers), ``observe`` (tracking a calibrated
+hand through a trial), ``simulate``.
 """
 
 from __future__ import annotations
@@ -33,15 +34,13 @@ __getattr__, __dir__, __all__ = namespace(__name__, {
         "compensate", "load_spec", "validate", "write_arm_outputs",
     ],
     ".errors": ["CalibrationError", "CaptureFormatError", "FitError", "ModelError", "SessionError"],
-    ".hand": [
-        "HandCalibration", "HandOptions", "Track", "TrackOptions", "calibrate_hand", "track_hand",
-        "write_hand_outputs", "write_track_outputs",
-    ],
+    ".hand": ["HandCalibration", "HandOptions", "calibrate_hand", "write_hand_outputs"],
     ".ik": ["CLIKOptions", "GainBounds", "IKResult", "Task", "gain_bounds", "geometric_jacobian", "solve_ik"],
     ".io": [
         "ArmSession", "Capture", "HandSession", "load_arm_session", "load_hand_session", "read_c3d", "read_capture",
         "write_c3d",
     ],
     ".kinematics": ["SerialChain", "load_model"],
+    ".observe": ["Track", "TrackOptions", "track_hand", "write_track_outputs"],
     ".version": ["__version__"],
-}, subpackages=('arm', 'estimation', 'hand', 'ik', 'io', 'kinematics', 'simulate'))
+}, subpackages=('arm', 'estimation', 'hand', 'ik', 'io', 'kinematics', 'observe', 'simulate'))

@@ -48,14 +48,15 @@ def test_no_module_of_calibrate_imports_matplotlib_and_the_reports_leave_it_unlo
     assert importers == []
     code = """
 import json, sys
-import calibrate.arm.report, calibrate.arm.batch, calibrate.hand.report, calibrate.hand.track_outputs
+import calibrate.arm.report, calibrate.arm.batch, calibrate.hand.report, calibrate.observe.track_outputs
 print(json.dumps(sorted(sys.modules)))
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "matplotlib" not in json.loads(done.stdout)
 
 
-@pytest.mark.parametrize("name", ["calibrate", "calibrate.arm", "calibrate.hand", "calibrate.ik", "calibrate.simulate"])
+@pytest.mark.parametrize("name", ["calibrate", "calibrate.arm", "calibrate.hand", "calibrate.ik", "calibrate.observe",
+                                  "calibrate.simulate"])
 def test_every_exported_name_resolves_and_is_listed(name):
     import importlib
 
@@ -96,9 +97,9 @@ def test_submodules_are_attributes_of_their_packages():
     code = """
 import calibrate
 print(calibrate.errors.__name__, calibrate.version.__name__, calibrate.arm.pipeline.__name__, calibrate.io.svg.__name__,
-      calibrate.kinematics.urdf_chain.__name__, calibrate.estimation.median.__name__, calibrate.hand.track.__name__)
+      calibrate.kinematics.urdf_chain.__name__, calibrate.estimation.median.__name__, calibrate.observe.track.__name__)
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.split() == ["calibrate.errors", "calibrate.version", "calibrate.arm.pipeline", "calibrate.io.svg",
                                    "calibrate.kinematics.urdf_chain", "calibrate.estimation.median",
-                                   "calibrate.hand.track"]
+                                   "calibrate.observe.track"]

@@ -30,7 +30,7 @@ from support import CHROMIUM_FLAGS, simulated
 
 from calibrate.arm.outputs import write_arm_outputs
 from calibrate.arm.pipeline import calibrate_arm
-from calibrate.hand.track_outputs import track_status
+from calibrate.observe.track_outputs import track_status
 from cli import main
 
 CASES = ("arm ok", "arm suspect", "arm failed", "arm failed verdict, spec PASS", "hand ok", "hand suspect",

@@ -26,7 +26,7 @@ from calibrate.arm.report import REPORT_SCHEMA
 from calibrate.arm.validate import VALIDATION_SCHEMA
 from calibrate.hand.outputs import SCHEMA as HAND_SCHEMA
 from calibrate.hand.outputs import SUMMARY_SCHEMA as HAND_SUMMARY_SCHEMA
-from calibrate.hand.track_outputs import SCHEMA as TRACK_SCHEMA
+from calibrate.observe.track_outputs import SCHEMA as TRACK_SCHEMA
 from calibrate.io.schemas import SCHEMAS, json_schema, schema_id
 from calibrate.kinematics.truth import _OTHER_TRUTHS as OTHER_TRUTHS
 from calibrate.kinematics.truth import ARM_TRUTH_SCHEMA as LOADED_TRUTH_SCHEMA
@@ -109,8 +109,8 @@ def hand_run(tmp_path_factory):
     from calibrate.hand.model import load_hand
     from calibrate.hand.outputs import hand_dict
     from calibrate.hand.pipeline import HandOptions, calibrate_hand
-    from calibrate.hand.track import TrackOptions, track_hand
-    from calibrate.hand.track_outputs import track_dict
+    from calibrate.observe.track import TrackOptions, track_hand
+    from calibrate.observe.track_outputs import track_dict
     from calibrate.simulate.hand import HandSimulationOptions, session_of, simulate_hand, write_hand_session
 
     root = tmp_path_factory.mktemp("hand_documents")

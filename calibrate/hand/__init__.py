@@ -1,5 +1,5 @@
-"""The hand: the model of the seed's Table 3.1, the dorsum frame, finger and whole-hand fits, glove sensors, writers;
-tracking a calibrated hand through a trial (the seed's section 3.2)."""
+"""The hand: the model of the seed's Table 3.1, the dorsum frame, finger and whole-hand fits, glove sensors, writers
+(tracking a calibrated hand through a trial is the observation stage, :mod:`calibrate.observe`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,4 @@ __getattr__, __dir__, __all__ = namespace(__name__, {
     ".model": ["Finger", "HandModel", "load_hand"],
     ".outputs": ["run_hand", "write_hand_outputs", "write_hand_report"],
     ".pipeline": ["HandCalibration", "HandOptions", "calibrate_hand"],
-    ".track": ["FingerTrack", "Track", "TrackOptions", "track_hand", "track_trial"],
-    ".track_model": ["TrackModel", "read_track_model"],
-    ".track_outputs": ["write_track_outputs"],
 })

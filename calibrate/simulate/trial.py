@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import SessionError
 from ..hand.model import Finger, HandModel
-from ..hand.track_model import GloveCurve, TrackFinger, TrackModel
+from ..observe.track_model import GloveCurve, TrackFinger, TrackModel
 from ..io.c3d import write_c3d
 from ..io.capture import AnalogChannel, Capture
 from ..io.files import atomic_directory

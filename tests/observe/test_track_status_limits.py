@@ -6,7 +6,7 @@ from the tracker: a predicted range [a, b] is b - a + 1 frames; a NIS far below 
 
 from __future__ import annotations
 
-from calibrate.hand.track_outputs import track_status
+from calibrate.observe.track_outputs import track_status
 
 FRAMES = 100
 

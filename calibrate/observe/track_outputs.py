@@ -33,7 +33,7 @@ from ..io.svg import COLOURS, Panel, figure_svg, svg_base64
 from ..io.text import html_text, plain_label
 from ..paths import output_clash
 from ..version import __version__
-from .outputs import RPY_CONVENTION, dorsum_orientations_deg
+from ..hand.outputs import RPY_CONVENTION, dorsum_orientations_deg
 from .track import Track
 
 FORMAT = 1

@@ -13,8 +13,8 @@ from calibrate.errors import ModelError
 from calibrate.hand.model import load_hand
 from calibrate.hand.outputs import hand_dict
 from calibrate.hand.pipeline import HandOptions, calibrate_hand
-from calibrate.hand.track import track_trial
-from calibrate.hand.track_model import read_track_model, track_model_from_document
+from calibrate.observe.track import track_trial
+from calibrate.observe.track_model import read_track_model, track_model_from_document
 from calibrate.io.c3d import read_c3d, write_c3d
 from calibrate.io.capture import Capture
 from calibrate.simulate.hand import HandSimulationOptions, session_of, simulate_hand, write_hand_session
@@ -95,7 +95,7 @@ def test_track_writes_the_contract_files(folders, tracked):
 def test_the_track_status_follows_what_track_json_holds(tracked):
     """ok, suspect, failed from the frames tracked, the dorsum predicted, the NIS and the calibration's verdict;
     the report's banner and calibrate track's last lines say the same."""
-    from calibrate.hand import track_outputs as to
+    from calibrate.observe import track_outputs as to
 
     document = json.loads((tracked / "track.json").read_text())
     status, reasons = to.track_status(document)

@@ -46,11 +46,12 @@ import numpy as np
 
 from ..errors import SessionError
 from ..estimation.threads import one_blas_thread
+from ..hand.dorsum import dorsum_frames_thesis
+from ..hand.sensors import motion_direction
+from ..hand.urdf import HAND_LIMITS
 from ..io.capture import Capture
 from ..io.files import sha256_of
 from ..io.reader import read_capture
-from .dorsum import dorsum_frames_thesis
-from .sensors import motion_direction
 from .track_dorsum import DorsumTrack, track_dorsum
 from .track_filter import (
     LINEARITY,
@@ -68,7 +69,6 @@ from .track_filter import (
     thesis_filter,
 )
 from .track_model import TrackModel, read_track_model
-from .urdf import HAND_LIMITS
 
 METHODS = ("default", "thesis")
 #: process intensities (rad^2/s^3) the likelihood chooses from, per finger, over the first

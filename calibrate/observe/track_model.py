@@ -19,9 +19,9 @@ import numpy as np
 from ..errors import ModelError
 from ..io.files import sha256_of
 from ..kinematics.geometry import is_rigid
-from .model import RANGES, Finger
-from .outputs import read_hand_document
-from .sensors import curve_angle, curve_slope
+from ..hand.model import RANGES, Finger
+from ..hand.outputs import read_hand_document
+from ..hand.sensors import curve_angle, curve_slope
 
 
 @dataclass(frozen=True, eq=False)

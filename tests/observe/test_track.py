@@ -11,9 +11,9 @@ import pytest
 from calibrate.errors import SessionError
 from calibrate.hand.finger import marker_model
 from calibrate.hand.model import load_hand
-from calibrate.hand.track import TrackOptions, track_trial
-from calibrate.hand.track_dorsum import rigid_fit
-from calibrate.hand.track_filter import (
+from calibrate.observe.track import TrackOptions, track_trial
+from calibrate.observe.track_dorsum import rigid_fit
+from calibrate.observe.track_filter import (
     FingerKinematics,
     _project_limits,
     iou_transition,

@@ -2,7 +2,7 @@
 
 Each dorsum marker l, r, u is tracked in the capture frame by a linear Kalman filter per
 coordinate: position and velocity, the velocity an Ornstein-Uhlenbeck process (time constant
-``tau``; see :func:`~calibrate.hand.track_filter.iou_transition`), the marker noise as measured.
+``tau``; see :func:`~calibrate.observe.track_filter.iou_transition`), the marker noise as measured.
 A missing marker is predicted. The pose T^b_w of each frame is then the weighted rigid fit of the
 calibrated dorsum shape (``hand.json``) to the three filtered positions (weights: their inverse
 variances), with its covariance from the fit. Everything but the filter's recursion (three
