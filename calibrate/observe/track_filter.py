@@ -5,7 +5,7 @@ batch (one element per finger, or per finger and process-noise candidate). Obser
 each finger's DH frame 0 (the caller moves the capture there frame by frame); a missing
 measurement is NaN in the observation and zero information in the weight.
 
-Two filters (see :mod:`calibrate.hand.track` for the why):
+Two filters (see :mod:`calibrate.observe.track` for the why):
 
 - :func:`thesis_filter`: the seed's switching EKF of section 3.2 as written: state
   (theta1..4, rates, l1, l2, h1, h2) (eq. 3.34), the constant-velocity model of eqs. 3.39-3.41,
@@ -205,7 +205,9 @@ def information(marker_cov: np.ndarray, angle_var: np.ndarray, seen: np.ndarray)
 
 def _project_limits(z: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     """Project estimates beyond a joint limit onto it (one active limit at a time), conditioning the
-    other states on it; the covariance is left as it was (conservative).
+    other states on it; the covariance is left as it was (conservative). A state whose variance is
+    not positive (a covariance that collapsed, or was given as zero) carries no correlation to
+    condition on: it alone is moved onto the limit.
 
     ``z`` is ``[P | x]`` (B, 8, 9); returns the new ``z`` and the mask (B, 4) of active limits.
     """
@@ -214,7 +216,8 @@ def _project_limits(z: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     z = z.copy()
     for b, j in zip(*np.nonzero(off)):
         target = min(max(z[b, j, 8], lower[j]), upper[j])
-        z[b, :, 8] -= z[b, :, j] / z[b, j, j] * (z[b, j, 8] - target)
+        if z[b, j, j] > 0.0:
+            z[b, :, 8] -= z[b, :, j] / z[b, j, j] * (z[b, j, 8] - target)
         z[b, j, 8] = target
     return z, off
 

@@ -107,6 +107,16 @@ def test_project_limits_conditions_the_other_states():
     assert np.array_equal(out[0, :, :8], p) and out[0, 1:4, 8].tolist() == [0.1, 0.2, 0.3]
 
 
+def test_project_limits_with_a_zero_variance_moves_that_state_alone():
+    """A collapsed (zero) variance has no correlation to condition on: no division by it, the angle alone moves."""
+    p = np.diag([0.0, 1.0, 1.0, 1.0, 4.0, 1.0, 1.0, 1.0])
+    z = np.concatenate([p, np.array([0.9, 0.1, 0.2, 0.3, 0.5, 0.0, 0.0, 0.0])[:, None]], axis=1)[None]
+    with np.errstate(all="raise"):
+        out, active = _project_limits(z, np.array([-0.6, -0.5, -0.5, -0.5]), np.array([0.6, 2.1, 2.1, 2.1]))
+    assert active[0].tolist() == [True, False, False, False]
+    assert out[0, :, 8].tolist() == [0.6, 0.1, 0.2, 0.3, 0.5, 0.0, 0.0, 0.0]
+
+
 def test_rigid_fit_recovers_a_pose_exactly():
     shape = load_hand().dorsum
     pose = transform(rotation_about([1.0, 2.0, 0.5], 2.0), [0.3, -0.2, 1.1])
