@@ -1,0 +1,126 @@
+"""calibrate correct's maths (the seed's Algorithms 1-3) on simulated grasps of a cup, a plate and a bottle."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from calibrate.hand.model import load_hand
+from calibrate.hand.urdf import HAND_LIMITS
+from calibrate.observe.contact import Pad, check_contact, convex_shape, default_pad, pad_shape
+from calibrate.observe.correct import CorrectOptions, GraspScene, ObservedHand, SceneObject, correct_grasp, pad_centres
+from calibrate.simulate.grasp import OBJECTS, GraspOptions, simulate_grasp
+from calibrate.simulate.hand import HandSimulationOptions, simulate_hand
+from calibrate.simulate.trial import TrialOptions, hand_truth_of, simulate_trial
+
+
+def _observed(grasp) -> ObservedHand:
+    hand = grasp.trial.truth.hand
+    n_frames = len(grasp.trial.capture.times)
+    position, rotation = grasp.options.pose_error
+    return ObservedHand(names=tuple(f.name for f in hand.fingers), times=grasp.trial.capture.times,
+                        poses=grasp.measured_poses, pose_std=np.tile([rotation] * 3 + [position] * 3, (n_frames, 1)),
+                        angles=grasp.measured_angles, angle_std=np.full(grasp.measured_angles.shape, grasp.options.angle_noise),
+                        bases=np.stack([f.base for f in hand.fingers]), lengths=np.stack([f.lengths for f in hand.fingers]))
+
+
+def _scene(grasp) -> GraspScene:
+    objects = (SceneObject(grasp.options.object, grasp.vertices, grasp.measured_object_poses),)
+    return GraspScene(objects=objects, forces=grasp.forces, pads=(default_pad(),) * 5)
+
+
+@pytest.fixture(scope="module")
+def grasps():
+    sim = simulate_hand(load_hand(), np.random.default_rng(1), HandSimulationOptions(frames=200, cycles=1), seed=1)
+    truth = hand_truth_of(sim)
+    out = {}
+    for name in OBJECTS:
+        trial = simulate_trial(truth, np.random.default_rng(3), TrialOptions(duration=4.0))
+        grasp = simulate_grasp(trial, np.random.default_rng(4), GraspOptions(object=name))
+        observed, scene = _observed(grasp), _scene(grasp)
+        out[name] = (grasp, observed, scene, correct_grasp(observed, scene),
+                     correct_grasp(observed, scene, CorrectOptions(orient=0)))
+    return out
+
+
+def test_check_contact_gives_the_seeds_distance_points_and_normal_exactly():
+    """A pad facing a cube's face: the signed distance, p0 on the pad, p = p0 + d n on the face, outside and inside."""
+    import trimesh
+
+    cube = convex_shape(trimesh.creation.box(extents=(0.1, 0.1, 0.1)).vertices)
+    pad = Pad(size=np.array([0.014, 0.002, 0.012]), centre=np.zeros(3))
+    for gap in (0.004, -0.0007):
+        pose = np.eye(4)
+        pose[:3, 3] = [0.0, 0.05 + 0.001 + gap, 0.0]       # the pad's lower face 'gap' above the cube's top face
+        check = check_contact(pad_shape(pad), pose, cube, np.eye(4))
+        assert check.distance == pytest.approx(gap, abs=1e-9)
+        assert np.allclose(check.normal, [0.0, -1.0, 0.0], atol=1e-9)
+        assert check.object_point[1] == pytest.approx(0.05, abs=1e-9) and check.colliding == (gap < 0)
+
+
+def test_a_consistent_frame_is_returned_exactly_as_measured(grasps):
+    for name, (grasp, observed, _, result, _) in grasps.items():
+        same = np.array([s == "consistent" for s in result.status])
+        assert same.sum() > 50, name
+        assert np.array_equal(result.angles[same], observed.angles[same])
+        assert np.array_equal(result.poses[same], observed.poses[same])
+        assert np.all(result.sigmas[same] == 0.0)
+
+
+def test_touching_fingers_are_consistent_after_the_correction(grasps):
+    """Frames where the true pad touches the object and the force says so: modelled in contact (pad-object
+    distance within the pad's thickness) after the correction, in at least 95 % of them (the rest are frames
+    the solver left as measured, counted as 'not solved'); the share of consistent frames rises."""
+    for name, (grasp, _, _, result, _) in grasps.items():
+        touching = (grasp.distances < 0) & result.measured
+        assert touching.sum() > 100, name
+        after = result.distance_after[touching] <= default_pad().thickness
+        assert after.mean() >= 0.95, (name, after.mean())
+        corrected = np.array([s == "corrected" for s in result.status])
+        assert np.all(result.consistent_after[corrected])
+        assert result.consistent_after.mean() > result.consistent_before.mean() + 0.1, name
+
+
+def test_corrected_fingertips_are_closer_to_the_truth(grasps):
+    """RMS of the pad centres against the truth over the frames where the true pad touches and the force says so.
+    Positions only (orient=0): the simulator puts its objects through the pads, not the pads flat on the objects,
+    so aligning a pad's normal with the surface (the seed's default for two fingers) is not what its truth holds."""
+    pads = (default_pad(),) * 5
+    for name, (grasp, observed, _, _, result) in grasps.items():
+        true = pad_centres(observed.bases, observed.lengths, pads, grasp.trial.dorsum_poses, grasp.true_angles)
+        tracked = pad_centres(observed.bases, observed.lengths, pads, observed.poses, observed.angles)
+        corrected = pad_centres(observed.bases, observed.lengths, pads, result.poses, result.angles)
+        touching = (grasp.distances < 0) & result.measured
+        rms = [math.sqrt(np.mean(np.sum((p[touching] - true[touching]) ** 2, axis=1))) for p in (tracked, corrected)]
+        assert rms[1] < rms[0], (name, rms)
+        changed = (result.measured != result.modelled_before) & np.array([s == "corrected" for s in result.status])[:, None]
+        fixed = changed & result.measured & (grasp.distances < 0)
+        before = np.linalg.norm(tracked[fixed] - true[fixed], axis=1)
+        after = np.linalg.norm(corrected[fixed] - true[fixed], axis=1)
+        assert np.sqrt(np.mean(after ** 2)) < 0.85 * np.sqrt(np.mean(before ** 2)), name
+
+
+def test_joint_limits_hold_and_corrections_stay_plausible(grasps):
+    abduction, flexion = HAND_LIMITS["abduction"], HAND_LIMITS["flexion"]
+    for name, (grasp, observed, _, result, _) in grasps.items():
+        corrected = np.array([s == "corrected" for s in result.status])
+        assert corrected.sum() > 10, name
+        angles = result.angles[corrected]
+        assert np.all(angles[..., 0] >= abduction[0] - 1e-12) and np.all(angles[..., 0] <= abduction[1] + 1e-12)
+        assert np.all(angles[..., 1:] >= flexion[0] - 1e-12) and np.all(angles[..., 1:] <= flexion[1] + 1e-12)
+        assert np.all(result.sigmas[corrected] <= 6.0) and np.all(result.pose_shift[corrected, 0] < 0.01)
+
+
+def test_frames_without_an_object_pose_pass_through_and_are_counted(grasps):
+    grasp, observed, scene, _, _ = grasps["cup"]
+    poses = scene.objects[0].poses.copy()
+    poses[10:25] = np.nan
+    cut = ObservedHand(observed.names, observed.times[:40], observed.poses[:40], observed.pose_std[:40],
+                       observed.angles[:40], observed.angle_std[:40], observed.bases, observed.lengths)
+    gappy = GraspScene(objects=(SceneObject("cup", scene.objects[0].vertices, poses[:40]),), forces=scene.forces[:40],
+                       pads=scene.pads)
+    result = correct_grasp(cut, gappy)
+    assert result.count("no object pose") == 15 and result.status[10:25] == ("no object pose",) * 15
+    assert np.array_equal(result.angles[10:25], cut.angles[10:25]) and not result.judged[10:25].any()
