@@ -652,6 +652,37 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
         sys.exit(EXIT_NOT_ACCEPTABLE)
 
 
+@main.command("correct")
+@click.argument("track_out", type=click.Path(exists=True))
+@click.argument("scene", type=click.Path(exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Folder for the results.")
+@click.option("--orient", type=click.IntRange(min=0, max=5), default=2, show_default=True,
+              help="How many inconsistent touching fingers also get their pad normal aligned with the object's "
+                   "(the seed's 2: its solver was faster and steadier with the orientation of one or two fingers).")
+@click.option("--max-sigma", type=click.FloatRange(min=0.0, min_open=True), default=6.0, show_default=True,
+              help="A correction farther from the measurement (in its own standard deviations) is refused: the frame "
+                   "stays as measured.")
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
+def correct_command(track_out, scene, output, orient, max_sigma, quiet):
+    """Make the hand of TRACK_OUT (a calibrate track folder) consistent with the fingertip forces of SCENE.
+
+    SCENE is a scene.toml (docs/correct.md): the objects' meshes and poses, the forces, the pads. Per frame and
+    finger the measured contact (force above the threshold) is compared with the modelled one (the pad within its
+    thickness of an object); where they disagree the hand pose and finger joints are corrected (the seed's
+    Algorithm 1). Writes angles.csv, hand_pose.csv and correct.json into OUTPUT.
+    """
+    from calibrate.observe.correct import CorrectOptions
+    from calibrate.observe.correct_outputs import check_correct_output, run_correct, summary_lines, write_correct_outputs
+
+    check_correct_output(track_out, scene, output)
+    result = run_correct(track_out, scene, CorrectOptions(orient=orient, max_sigma=max_sigma), progress=_progress(quiet))
+    out = write_correct_outputs(result, output)
+    if not quiet:
+        _echo(f"wrote {out}/angles.csv, hand_pose.csv, correct.json")
+        for line in summary_lines(result):
+            _echo(line)
+
+
 @main.command("validate")
 @click.argument("out", type=click.Path(exists=True))
 @click.option("--against", default=None, help="Nominal model: a robots/ name, an example-robot-data name, a URDF or DH file.")
@@ -924,11 +955,15 @@ def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, motion,
               help="Marker noise per coordinate (default: the session's).")
 @click.option("--sensor-noise", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
               help="Multiplies the sensor noise standard deviations of the seed's eq. 3.48.")
+@click.option("--object", "grasped", type=click.Choice(["cup", "plate", "bottle"]), default=None,
+              help="Grasp this object: also write its mesh, scene.toml (object poses and fingertip forces as measured) "
+                   "and tracked/ (the hand with the seed's measurement errors) for calibrate correct.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def simulate_trial_command(hand_truth, output, occlusion, seed, duration, rate, noise_mm, sensor_noise, quiet):
+def simulate_trial_command(hand_truth, output, occlusion, seed, duration, rate, noise_mm, sensor_noise, grasped, quiet):
     """Simulate a manipulation trial of the person of HAND_TRUTH (a folder of calibrate simulate hand).
 
-    Writes trial.c3d, truth.json and truth_angles.csv (the true angles, in the layout of angles.csv).
+    Writes trial.c3d, truth.json and truth_angles.csv (the true angles, in the layout of angles.csv);
+    with --object also <object>.stl, object_poses.csv, forces.csv, scene.toml, tracked/ and truth_grasp.json.
     """
     import numpy as np
 
@@ -937,11 +972,20 @@ def simulate_trial_command(hand_truth, output, occlusion, seed, duration, rate, 
     person = load_hand_truth(hand_truth)
     options = TrialOptions(duration=duration, rate=rate, occlusion=occlusion,
                            noise=None if noise_mm is None else noise_mm * 1e-3, sensor_noise=sensor_noise)
-    sim = simulate_trial(person, np.random.default_rng(seed), options, seed=seed)
-    path = write_trial(sim, output)
+    rng = np.random.default_rng(seed)
+    sim = simulate_trial(person, rng, options, seed=seed)
+    extra = "truth.json and truth_angles.csv"
+    if grasped is None:
+        path = write_trial(sim, output)
+    else:
+        from calibrate.simulate.grasp import GraspOptions, simulate_grasp
+        from calibrate.simulate.grasp_files import write_grasp
+
+        path = write_grasp(simulate_grasp(sim, rng, GraspOptions(object=grasped)), output)
+        extra = f"{grasped}.stl, scene.toml, tracked/ and the truth"
     if not quiet:
         _echo(f"wrote {path} ({sim.capture.n_frames} frames at {rate:g} Hz, {len(sim.grasps)} grasps, occlusion "
-               f"'{occlusion}') with truth.json and truth_angles.csv")
+               f"'{occlusion}') with {extra}")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from calibrate.arm.report import REPORT_SCHEMA
 from calibrate.arm.validate import VALIDATION_SCHEMA
 from calibrate.hand.outputs import SCHEMA as HAND_SCHEMA
 from calibrate.hand.outputs import SUMMARY_SCHEMA as HAND_SUMMARY_SCHEMA
+from calibrate.observe.correct_outputs import SCHEMA as CORRECT_SCHEMA
 from calibrate.observe.track_outputs import SCHEMA as TRACK_SCHEMA
 from calibrate.io.schemas import SCHEMAS, json_schema, schema_id
 from calibrate.kinematics.truth import _OTHER_TRUTHS as OTHER_TRUTHS
@@ -64,7 +65,7 @@ def test_every_schema_is_a_valid_2020_12_schema_with_a_versioned_id():
 def test_the_documents_name_the_schemas_that_ship():
     printed = {schema_id(name) for name in ("inspect", "robots", "batch")}   # the CLI's documents, by name
     assert {CALIBRATION_SCHEMA, REPORT_SCHEMA, VALIDATION_SCHEMA, HAND_SCHEMA, HAND_SUMMARY_SCHEMA, TRACK_SCHEMA,
-            ARM_TRUTH_SCHEMA, HAND_TRUTH_SCHEMA, TRIAL_TRUTH_SCHEMA} | printed == \
+            ARM_TRUTH_SCHEMA, HAND_TRUTH_SCHEMA, TRIAL_TRUTH_SCHEMA, CORRECT_SCHEMA} | printed == \
         {json_schema(name)["$id"] for name in SCHEMAS}
     assert ARM_TRUTH_SCHEMA == LOADED_TRUTH_SCHEMA and {HAND_TRUTH_SCHEMA, TRIAL_TRUTH_SCHEMA} <= set(OTHER_TRUTHS)
 

@@ -3,7 +3,7 @@
 Every JSON document calibrate writes or prints names its schema in ``"schema"`` (the schema's
 ``$id``, a URN ending in the format number): ``calibration.json``, ``report.json`` (also
 ``calibrate arm --json``), ``hand.json``, ``calibrate hand --json``, ``calibrate validate --json``,
-``track.json``, ``calibrate inspect --json``, ``calibrate robots --json``, each line of a batch's
+``track.json``, ``correct.json``, ``calibrate inspect --json``, ``calibrate robots --json``, each line of a batch's
 ``calibrate arm S1 S2 ... --json`` (JSON Lines) and the simulators' ``truth.json`` (arm, hand,
 trial). Validate one with any JSON Schema (2020-12) validator, e.g.
 ``jsonschema.validate(document, json_schema("calibration"))``.
@@ -17,7 +17,7 @@ from importlib import resources
 #: schema name -> the file in calibrate/schemas/
 SCHEMAS = {name: f"{name}.schema.json" for name in (
     "calibration", "report", "hand", "hand-summary", "validation", "track", "inspect", "robots", "batch", "arm-truth",
-    "hand-truth", "trial-truth")}
+    "hand-truth", "trial-truth", "correct")}
 
 
 def schema_id(name: str, format: int = 1) -> str:

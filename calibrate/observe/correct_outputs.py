@@ -1,0 +1,188 @@
+"""The output folder of ``calibrate correct`` (a contract: docs/correct.md).
+
+- ``angles.csv``: track's layout (``time``, per finger ``<finger>_theta1``, ``_std``, ... in degrees); a frame
+  the correction left alone is TRACK_OUT's own row, byte for byte; a corrected frame has the corrected
+  angles and the track's standard deviations.
+- ``hand_pose.csv``: ``time``, ``x_mm``, ``y_mm``, ``z_mm`` (the dorsum frame's origin in the capture frame)
+  and ``roll_deg``, ``pitch_deg``, ``yaw_deg`` (track.json's RPY convention), corrected where corrected.
+- ``correct.json``: per frame its status and, per finger, the force, the measured and modelled contacts,
+  the pad-object distance before and after, the pad's and the joints' change, the CLIK iterations;
+  the counts and the consistency share before and after. ``"format": 1, "kind": "correct"``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time as clock
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CalibrationError, SessionError
+from ..io.files import atomic_directory, json_text, sha256_of
+from ..kinematics.geometry import xyz_from_matrix
+from ..paths import output_clash, read_text
+from ..version import __version__
+from .correct import CorrectOptions, Correction, correct_grasp
+from .observed import TrackInput, read_track_input
+from .scene import Scene, read_scene
+
+FORMAT, KIND = 1, "correct"
+SCHEMA = "urn:calibrate:schema:correct:1"  #: the "schema" of correct.json (calibrate/schemas/correct.schema.json)
+
+
+@dataclass(frozen=True, eq=False)
+class CorrectRun:
+    """A correction with its inputs and its speed."""
+
+    track: TrackInput
+    scene: Scene
+    correction: Correction
+    seconds: float
+
+    @property
+    def frames_per_second(self) -> float:
+        return len(self.track.hand.times) / self.seconds if self.seconds > 0 else math.inf
+
+
+def run_correct(track_out, scene_path, options: CorrectOptions = CorrectOptions(), *, progress=None) -> CorrectRun:
+    """Read TRACK_OUT and SCENE, correct every frame (:func:`~calibrate.observe.correct.correct_grasp`)."""
+    track = read_track_input(track_out)
+    scene = read_scene(scene_path, track.hand.times, track.hand.names, trial_sha256=track.trial_sha256)
+    start = clock.perf_counter()
+    correction = correct_grasp(track.hand, scene.grasp, options, progress=progress)
+    return CorrectRun(track=track, scene=scene, correction=correction, seconds=clock.perf_counter() - start)
+
+
+def check_correct_output(track_out, scene, out) -> None:
+    """Refuse an output folder that is TRACK_OUT's (its angles.csv would be replaced) or holds the scene."""
+    clash = output_clash(out, [Path(scene)], [Path(track_out)])
+    if clash:
+        raise CalibrationError(f"{out}: {clash}; expected a folder of its own for the corrected outputs")
+
+
+def _angles_csv(run: CorrectRun) -> str:
+    folder = run.track.path.parent
+    source = folder / "angles.csv"
+    try:
+        lines = read_text(source, error=SessionError, what="a track's angles.csv", limit=500_000_000).splitlines()
+    except SessionError:
+        lines = []
+    hand, result = run.track.hand, run.correction
+    changed = np.array([s == "corrected" for s in result.status])
+    if len(lines) != len(hand.times) + 1:
+        raise SessionError(f"{source}: expected a header and {len(hand.times)} rows (track.json's frames), found "
+                           f"{max(len(lines) - 1, 0)} rows")
+    header = next(csv.reader([lines[0]]))
+    out = [lines[0]]
+    for k, line in enumerate(lines[1:]):
+        if not changed[k]:
+            out.append(line)
+            continue
+        cells = next(csv.reader([line]))
+        for f, name in enumerate(hand.names):
+            for j in range(4):
+                cells[header.index(f"{name}_theta{j + 1}")] = f"{math.degrees(result.angles[k, f, j]):.6f}"
+        buffer = io.StringIO()
+        csv.writer(buffer, lineterminator="").writerow(cells)
+        out.append(buffer.getvalue())
+    return "\n".join(out) + "\n"
+
+
+def _hand_pose_csv(run: CorrectRun) -> str:
+    hand, result = run.track.hand, run.correction
+    document = run.track.document
+    changed = np.array([s == "corrected" for s in result.status])
+    position, orientation = document["hand_position"]["values"], document["hand_orientation"]["values"]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["time", "x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"])
+    for k, t in enumerate(hand.times):
+        if changed[k]:
+            values = list(result.poses[k, :3, 3] * 1e3) + list(np.degrees(xyz_from_matrix(result.poses[k, :3, :3])))
+        else:
+            values = [np.nan if v is None else v for v in list(position[k]) + list(orientation[k])]
+        writer.writerow([f"{t:.6f}"] + [f"{v:.4f}" if math.isfinite(v) else "" for v in values])
+    return buffer.getvalue()
+
+
+def _mm(value) -> float | None:
+    return round(float(value) * 1e3, 4) if math.isfinite(value) else None
+
+
+def summary(result: Correction) -> dict:
+    judged = int(result.judged.sum())
+    return {"frames": len(result.status), "judged": judged,
+            "consistent_before": int(result.consistent_before.sum()), "consistent_after": int(result.consistent_after.sum()),
+            "share_before": round(float(result.consistent_before.sum()) / judged, 4) if judged else None,
+            "share_after": round(float(result.consistent_after.sum()) / judged, 4) if judged else None,
+            **{status.replace(" ", "_"): result.count(status) for status in
+               ("consistent", "corrected", "not solved", "no object pose", "no hand pose", "no force")}}
+
+
+def correct_dict(run: CorrectRun) -> dict:
+    result, hand, scene = run.correction, run.track.hand, run.scene
+    names = [o.name for o in scene.grasp.objects]
+    frames = []
+    for k, status in enumerate(result.status):
+        entry = {"frame": k, "time_s": round(float(hand.times[k]), 6), "status": status,
+                 "iterations": int(result.iterations[k]), "sigma": round(float(result.sigmas[k]), 4)}
+        if result.judged[k]:
+            entry["hand_shift_mm"] = _mm(result.pose_shift[k, 0])
+            entry["hand_turn_deg"] = round(math.degrees(result.pose_shift[k, 1]), 5)
+            entry["fingers"] = {name: {
+                "force_n": round(float(scene.grasp.forces[k, f]), 4), "measured_contact": bool(result.measured[k, f]),
+                "modelled_before": bool(result.modelled_before[k, f]), "modelled_after": bool(result.modelled_after[k, f]),
+                "distance_before_mm": _mm(result.distance_before[k, f]),
+                "distance_after_mm": _mm(result.distance_after[k, f]),
+                "object": names[result.nearest[k, f]] if result.nearest[k, f] >= 0 else None,
+                "pad_shift_mm": _mm(result.pad_shift[k, f]),
+                "joint_change_deg": round(math.degrees(result.joint_shift[k, f]), 5)} for f, name in enumerate(hand.names)}
+        frames.append(entry)
+    options = result.options
+    return {
+        "format": FORMAT, "schema": SCHEMA, "kind": KIND, "software": {"name": "calibrate", "version": __version__},
+        "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "track": {"file": str(run.track.path), "sha256": sha256_of(run.track.path)},
+        "scene": {"file": str(scene.path), "sha256": scene.sha256, "objects": names,
+                  "pose_gaps": scene.pose_gaps, "force_gaps": scene.force_gaps},
+        "threshold_n": scene.grasp.threshold,
+        "pads": {name: {"size_mm": [round(v * 1e3, 4) for v in p.size], "centre_mm": [round(v * 1e3, 4) for v in p.centre]}
+                 for name, p in zip(hand.names, scene.grasp.pads)},
+        "options": {"contact_distance_mm": [round(v * 1e3, 4) for v in result.contact_distance],
+                    "release_distance_mm": None if options.release_distance is None else options.release_distance * 1e3,
+                    "orient": options.orient, "max_sigma": options.max_sigma},
+        "summary": summary(result), "frames_per_second": round(run.frames_per_second, 2),
+        "frames": frames,
+    }
+
+
+def write_correct_outputs(run: CorrectRun, out) -> Path:
+    """Write ``angles.csv``, ``hand_pose.csv`` and ``correct.json`` into ``out`` atomically."""
+    out = Path(out)
+    texts = {"angles.csv": _angles_csv(run), "hand_pose.csv": _hand_pose_csv(run),
+             "correct.json": json_text(correct_dict(run), "correct.json")}
+    with atomic_directory(out) as staging:
+        for name, text in texts.items():
+            (staging / name).write_text(text, encoding="utf-8")
+    return out
+
+
+def summary_lines(run: CorrectRun) -> list[str]:
+    s = summary(run.correction)
+    lines = []
+    gaps = s["no_object_pose"] + s["no_hand_pose"] + s["no_force"]
+    if gaps:
+        lines.append(f"{gaps} of {s['frames']} frames passed through unchanged: {s['no_object_pose']} without an "
+                     f"object pose, {s['no_hand_pose']} without a hand pose, {s['no_force']} without every force")
+    if s["not_solved"]:
+        lines.append(f"{s['not_solved']} inconsistent frames left as measured (no correction within "
+                     f"{run.correction.options.max_sigma:g} sigma of the measurement)")
+    share = (lambda v: "n/a" if v is None else f"{100 * v:.1f} %")
+    lines.append(f"corrected {s['corrected']} of {s['judged']} judged frames; consistent {share(s['share_before'])} "
+                 f"before, {share(s['share_after'])} after ({run.frames_per_second:.0f} frames/s)")
+    return lines
