@@ -659,7 +659,7 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
 @click.option("--orient", type=click.IntRange(min=0, max=5), default=2, show_default=True,
               help="How many inconsistent touching fingers also get their pad normal aligned with the object's "
                    "(the seed's 2: its solver was faster and steadier with the orientation of one or two fingers).")
-@click.option("--max-sigma", type=click.FloatRange(min=0.0, min_open=True), default=6.0, show_default=True,
+@click.option("--max-sigma", type=click.FloatRange(min=0.0, min_open=True), default=10.0, show_default=True,
               help="A correction farther from the measurement (in its own standard deviations) is refused: the frame "
                    "stays as measured.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")

@@ -19,8 +19,10 @@ the less reliable a variable, the more it moves, which is what the seed says eq.
 Theorem 1's bound ``2/T``, section 4.6) and the joint ranges of ``hand.urdf``: a joint that ends
 beyond its range is held at the limit and the rest solved again. The check is repeated on the
 corrected hand (a finger the correction made inconsistent joins the next round, at most
-:data:`ROUNDS`). A consistent frame is returned exactly as measured, and so is a frame the
-solver could not make consistent (status ``not solved``, counted).
+:data:`ROUNDS`). Where the aligned normals leave the frame unsolved (no convergence, a
+correction beyond ``max_sigma``, a finger still inconsistent), positions alone are asked: the
+alignment is a preference. A consistent frame is returned exactly as measured, and so is a frame
+the solver could not make consistent (status ``not solved``, counted).
 
 A frame without an object pose, a hand pose or a force is passed through unchanged and counted.
 Units: SI (m, rad, N), time first.
@@ -93,12 +95,14 @@ class CorrectOptions:
     ``release_distance`` (m; None: twice the pad's thickness): where a pad that must not touch is sent;
     ``orient``: how many inconsistent fingers get their pad normal aligned too (the seed's 2); ``max_sigma``: a
 correction farther than this from the measurement, in the measurement's own metric (``sqrt(dq' W dq)``, W = Sigma^-2
-over the hand pose and every joint), is not a measurement error: the frame is left as measured (``not solved``)."""
+over the hand pose and every joint), is not a measurement error: the frame is left as measured (``not solved``).
+10: the measurement's own error over the 26 variables is about 5 in this metric (the root of a chi-square of 26
+degrees of freedom, whose 1e-9 tail starts at 9.7)."""
 
     contact_distance: float | None = None
     release_distance: float | None = None
     orient: int = 2
-    max_sigma: float = 6.0
+    max_sigma: float = 10.0
     tolerance: float = 1e-6
     max_iterations: int = 60
 
@@ -209,6 +213,54 @@ def _solve(task: GraspTask, start: np.ndarray, weights: np.ndarray, options: Cor
     return np.clip(result.q[0], limits[:, 0], limits[:, 1]), iterations, False
 
 
+@dataclass(frozen=True, eq=False)
+class _Attempt:
+    pose: np.ndarray
+    angles: np.ndarray
+    checks: list
+    nearest: list
+    iterations: int
+    converged: bool
+    sigma: float
+
+    def acceptable(self, max_sigma: float, near: np.ndarray, measured: np.ndarray) -> bool:
+        touching = [c[0].distance <= near[f] for f, c in enumerate(self.checks)]
+        return self.converged and self.sigma <= max_sigma and np.array_equal(touching, measured)
+
+
+def _rounds(hand, scene, shapes, k, checks, measured, near, away, weights, orient, options) -> _Attempt:
+    """Algorithm 1's rounds on frame ``k`` (aligning the normals of ``orient`` fingers)."""
+    n = len(hand.names)
+    converged_all, total = True, 0
+    pose, angles, current, where = hand.poses[k], hand.angles[k], checks, [c[1] for c in checks]
+    inconsistent = set()
+    for _ in range(ROUNDS):
+        distances = np.array([c[0].distance for c in current])
+        wrong = [f for f in range(n) if (distances[f] <= near[f]) != measured[f]]
+        if not wrong:
+            break
+        inconsistent.update(wrong)
+        targets = {}
+        touching = [f for f in sorted(inconsistent) if measured[f]]
+        for f in sorted(inconsistent):
+            targets[f] = (0.0, touching.index(f) < orient) if measured[f] else (away[f], False)
+        for f in range(n):
+            if f not in targets and measured[f]:
+                targets[f] = (distances[f], False)        # its pad point held where it is
+        task = _task(hand, pose, current, targets, orient)
+        found, used, converged = _solve(task, np.concatenate([np.zeros(6), angles.reshape(-1)]), weights, options)
+        total += used
+        converged_all = converged_all and converged
+        pose = task.hand_poses(found[None])[0]
+        angles = found[6:].reshape(n, 4)
+        current, where = _check_fingers(hand, scene.pads, scene.objects, shapes, pose, angles, k)
+    change = np.concatenate([pose[:3, 3] - hand.poses[k][:3, 3],
+                             rotation_vectors((pose[:3, :3] @ hand.poses[k][:3, :3].T)[None])[0],
+                             (angles - hand.angles[k]).reshape(-1)])
+    return _Attempt(pose=pose, angles=angles, checks=current, nearest=where, iterations=total,
+                    converged=converged_all, sigma=math.sqrt(float(change @ (weights * change))))
+
+
 def _shapes(scene: GraspScene):
     return [pad_shape(p) for p in scene.pads], [convex_shape(o.vertices) for o in scene.objects]
 
@@ -258,36 +310,14 @@ def correct_grasp(hand: ObservedHand, scene: GraspScene, options: CorrectOptions
             after[k], d_after[k] = before[k], d_before[k]
             continue
         weights = _weights(hand, k)
-        solved, total = True, 0
-        current_pose, current_angles, current = hand.poses[k], hand.angles[k], checks
-        inconsistent = set()
-        for _ in range(ROUNDS):
-            distances = np.array([c[0].distance for c in current])
-            wrong = [f for f in range(n) if (distances[f] <= near[f]) != measured[k, f]]
-            if not wrong:
+        attempt = None
+        for orient in dict.fromkeys((options.orient, 0)):      # the alignment is a preference: then positions alone
+            attempt = _rounds(hand, scene, shapes, k, checks, measured[k], near, away, weights, orient, options)
+            if attempt.acceptable(options.max_sigma, near, measured[k]):
                 break
-            inconsistent.update(wrong)
-            targets = {}
-            touching = [f for f in sorted(inconsistent) if measured[k, f]]
-            for f in sorted(inconsistent):
-                targets[f] = (0.0, touching.index(f) < options.orient) if measured[k, f] else (away[f], False)
-            for f in range(n):
-                if f not in targets and measured[k, f]:
-                    targets[f] = (distances[f], False)        # its pad point held where it is
-            task = _task(hand, current_pose, current, targets, options.orient)
-            start = np.concatenate([np.zeros(6), current_angles.reshape(-1)])
-            found, used, converged = _solve(task, start, weights, options)
-            total += used
-            solved = solved and converged
-            current_pose = task.hand_poses(found[None])[0]
-            current_angles = found[6:].reshape(n, 4)
-            current, where = _check_fingers(hand, scene.pads, scene.objects, shapes, current_pose, current_angles, k)
-        iterations[k] = total
-        change = np.concatenate([np.zeros(6), (current_angles - hand.angles[k]).reshape(-1)])
-        change[:3] = current_pose[:3, 3] - hand.poses[k][:3, 3]
-        change[3:6] = rotation_vectors((current_pose[:3, :3] @ hand.poses[k][:3, :3].T)[None])[0]
-        sigmas[k] = math.sqrt(float(change @ (weights * change)))
-        if not (sigmas[k] <= options.max_sigma and solved and np.array_equal([c[0].distance <= near[f] for f, c in enumerate(current)], measured[k])):
+        current_pose, current_angles, current, where = attempt.pose, attempt.angles, attempt.checks, attempt.nearest
+        iterations[k], sigmas[k] = attempt.iterations, attempt.sigma
+        if not attempt.acceptable(options.max_sigma, near, measured[k]):
             status.append("not solved")               # passed through as measured: a failed correction is no better
             after[k], d_after[k] = before[k], d_before[k]
             continue

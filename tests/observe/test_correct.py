@@ -9,6 +9,7 @@ import pytest
 
 from calibrate.hand.model import load_hand
 from calibrate.hand.urdf import HAND_LIMITS
+from calibrate.kinematics.geometry import rotation_about
 from calibrate.observe.contact import Pad, check_contact, convex_shape, default_pad, pad_shape
 from calibrate.observe.correct import CorrectOptions, GraspScene, ObservedHand, SceneObject, correct_grasp, pad_centres
 from calibrate.simulate.grasp import OBJECTS, GraspOptions, simulate_grasp
@@ -70,25 +71,25 @@ def test_a_consistent_frame_is_returned_exactly_as_measured(grasps):
 
 
 def test_touching_fingers_are_consistent_after_the_correction(grasps):
-    """Frames where the true pad touches the object and the force says so: modelled in contact (pad-object
-    distance within the pad's thickness) after the correction, in at least 95 % of them (the rest are frames
-    the solver left as measured, counted as 'not solved'); the share of consistent frames rises."""
+    """Every pad-frame where the true pad touches the object and the force says so is modelled in contact (pad-object
+    distance within the pad's thickness) after the correction; the share of consistent frames rises."""
     for name, (grasp, _, _, result, _) in grasps.items():
         touching = (grasp.distances < 0) & result.measured
         assert touching.sum() > 100, name
         after = result.distance_after[touching] <= default_pad().thickness
-        assert after.mean() >= 0.95, (name, after.mean())
+        assert after.all(), (name, after.mean(), result.count("not solved"))
         corrected = np.array([s == "corrected" for s in result.status])
         assert np.all(result.consistent_after[corrected])
         assert result.consistent_after.mean() > result.consistent_before.mean() + 0.1, name
 
 
-def test_corrected_fingertips_are_closer_to_the_truth(grasps):
-    """RMS of the pad centres against the truth over the frames where the true pad touches and the force says so.
-    Positions only (orient=0): the simulator puts its objects through the pads, not the pads flat on the objects,
-    so aligning a pad's normal with the surface (the seed's default for two fingers) is not what its truth holds."""
+@pytest.mark.parametrize("variant", [3, 4], ids=["seed's two aligned fingers", "positions only"])
+def test_corrected_fingertips_are_closer_to_the_truth(grasps, variant):
+    """RMS of the pad centres against the truth over the pad-frames where the true pad touches and the force says
+    so, and over the fingers the correction sent onto the object (at least 15 % closer)."""
     pads = (default_pad(),) * 5
-    for name, (grasp, observed, _, _, result) in grasps.items():
+    for name, entry in grasps.items():
+        grasp, observed, result = entry[0], entry[1], entry[variant]
         true = pad_centres(observed.bases, observed.lengths, pads, grasp.trial.dorsum_poses, grasp.true_angles)
         tracked = pad_centres(observed.bases, observed.lengths, pads, observed.poses, observed.angles)
         corrected = pad_centres(observed.bases, observed.lengths, pads, result.poses, result.angles)
@@ -110,7 +111,7 @@ def test_joint_limits_hold_and_corrections_stay_plausible(grasps):
         angles = result.angles[corrected]
         assert np.all(angles[..., 0] >= abduction[0] - 1e-12) and np.all(angles[..., 0] <= abduction[1] + 1e-12)
         assert np.all(angles[..., 1:] >= flexion[0] - 1e-12) and np.all(angles[..., 1:] <= flexion[1] + 1e-12)
-        assert np.all(result.sigmas[corrected] <= 6.0) and np.all(result.pose_shift[corrected, 0] < 0.01)
+        assert np.all(result.sigmas[corrected] <= result.options.max_sigma) and np.all(result.pose_shift[corrected, 0] < 0.01)
 
 
 def test_frames_without_an_object_pose_pass_through_and_are_counted(grasps):
@@ -124,3 +125,35 @@ def test_frames_without_an_object_pose_pass_through_and_are_counted(grasps):
     result = correct_grasp(cut, gappy)
     assert result.count("no object pose") == 15 and result.status[10:25] == ("no object pose",) * 15
     assert np.array_equal(result.angles[10:25], cut.angles[10:25]) and not result.judged[10:25].any()
+
+
+def test_one_finger_is_sent_onto_the_surface_with_its_pad_normal_aligned():
+    """A single frame: the index's pad 3 mm off a small box's face and tilted 5 deg from it, its force 2 N. The
+    correction puts the pad's nearest point on the face (the seed's p = p0 + d n) and its normal along the face's."""
+    import trimesh
+
+    from calibrate.hand.model import finger_frames
+    from calibrate.kinematics.geometry import orthonormal_basis
+
+    hand = load_hand()
+    bases, lengths = np.stack([f.base for f in hand.fingers]), np.stack([f.lengths for f in hand.fingers])
+    angles = np.tile([0.0, 0.5, 0.6, 0.4], (1, 5, 1))
+    pad = default_pad()
+    tip = finger_frames(bases[1], lengths[1], angles[0, 1][None])[0, 4] @ pad.pose_in_phalanx()
+    x, y = orthonormal_basis(tip[:3, 1])
+    face = rotation_about(x, np.radians(5.0)) @ tip[:3, 1]                 # the face's outward normal is -face
+    box = trimesh.creation.box(extents=(0.04, 0.04, 0.012))             # wider than the pad: face to face
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, np.cross(face, x), face])
+    pose[:3, 3] = tip[:3, 3] + tip[:3, 1] * (pad.thickness / 2 + 0.003 + 0.006)
+    observed = ObservedHand(tuple(f.name for f in hand.fingers), np.zeros(1), np.eye(4)[None],
+                            np.array([[0.01] * 3 + [0.001] * 3]), angles, np.full((1, 5, 4), 0.05), bases, lengths)
+    forces = np.array([[0.0, 2.0, 0.0, 0.0, 0.0]])
+    scene = GraspScene((SceneObject("box", np.asarray(box.vertices), pose[None]),), forces, (pad,) * 5)
+    result = correct_grasp(observed, scene, CorrectOptions(tolerance=1e-9))
+    assert result.distance_before[0, 1] > pad.thickness and np.all(np.delete(result.distance_before[0], 1) > 2 * pad.thickness)
+    assert result.status == ("corrected",) and abs(result.distance_after[0, 1]) < 1e-6
+    after = finger_frames(bases[1], lengths[1], result.angles[0, 1][None])[0, 4]
+    normal = result.poses[0, :3, :3] @ after[:3, 1]
+    assert normal @ face == pytest.approx(1.0, abs=1e-9)
+    assert np.array_equal(result.angles[0, [0, 2, 3, 4]], angles[0, [0, 2, 3, 4]])   # no other finger's joint moved
