@@ -669,7 +669,7 @@ def correct_command(track_out, scene, output, orient, max_sigma, quiet):
     SCENE is a scene.toml (docs/correct.md): the objects' meshes and poses, the forces, the pads. Per frame and
     finger the measured contact (force above the threshold) is compared with the modelled one (the pad within its
     thickness of an object); where they disagree the hand pose and finger joints are corrected (the seed's
-    Algorithm 1). Writes angles.csv, hand_pose.csv and correct.json into OUTPUT.
+    Algorithm 1). Writes angles.csv, hand_pose.csv, correct.json and report.html into OUTPUT.
     """
     from calibrate.observe.correct import CorrectOptions
     from calibrate.observe.correct_outputs import check_correct_output, run_correct, summary_lines, write_correct_outputs
@@ -678,7 +678,7 @@ def correct_command(track_out, scene, output, orient, max_sigma, quiet):
     result = run_correct(track_out, scene, CorrectOptions(orient=orient, max_sigma=max_sigma), progress=_progress(quiet))
     out = write_correct_outputs(result, output)
     if not quiet:
-        _echo(f"wrote {out}/angles.csv, hand_pose.csv, correct.json")
+        _echo(f"wrote {out}/angles.csv, hand_pose.csv, correct.json, report.html")
         for line in summary_lines(result):
             _echo(line)
 

@@ -8,6 +8,8 @@
 - ``correct.json``: per frame its status and, per finger, the force, the measured and modelled contacts,
   the pad-object distance before and after, the pad's and the joints' change, the CLIK iterations;
   the counts and the consistency share before and after. ``"format": 1, "kind": "correct"``.
+- ``report.html``: the status (ok, suspect) with the consistency before and after, the counts, and the frames
+  corrected most drawn from two views (:mod:`.correct_report`).
 """
 
 from __future__ import annotations
@@ -162,10 +164,13 @@ def correct_dict(run: CorrectRun) -> dict:
 
 
 def write_correct_outputs(run: CorrectRun, out) -> Path:
-    """Write ``angles.csv``, ``hand_pose.csv`` and ``correct.json`` into ``out`` atomically."""
+    """Write ``angles.csv``, ``hand_pose.csv``, ``correct.json`` and ``report.html`` into ``out`` atomically."""
     out = Path(out)
+    from .correct_report import correct_report_html
+
+    document = correct_dict(run)
     texts = {"angles.csv": _angles_csv(run), "hand_pose.csv": _hand_pose_csv(run),
-             "correct.json": json_text(correct_dict(run), "correct.json")}
+             "correct.json": json_text(document, "correct.json"), "report.html": correct_report_html(run, document)}
     with atomic_directory(out) as staging:
         for name, text in texts.items():
             (staging / name).write_text(text, encoding="utf-8")
@@ -183,6 +188,9 @@ def summary_lines(run: CorrectRun) -> list[str]:
         lines.append(f"{s['not_solved']} inconsistent frames left as measured (no correction within "
                      f"{run.correction.options.max_sigma:g} sigma of the measurement)")
     share = (lambda v: "n/a" if v is None else f"{100 * v:.1f} %")
+    from .correct_report import correct_status
+
     lines.append(f"corrected {s['corrected']} of {s['judged']} judged frames; consistent {share(s['share_before'])} "
-                 f"before, {share(s['share_after'])} after ({run.frames_per_second:.0f} frames/s)")
+                 f"before, {share(s['share_after'])} after ({run.frames_per_second:.0f} frames/s); status "
+                 f"{correct_status(s)[0]}")
     return lines

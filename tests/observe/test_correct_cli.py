@@ -44,7 +44,8 @@ def _copy(folders, tmp_path):
 
 def test_correct_writes_its_contract_and_leaves_consistent_frames_byte_for_byte(folders):
     root, output = folders
-    assert "corrected" in output.splitlines()[-1] and "consistent" in output and "frames/s" in output
+    last = output.splitlines()[-1]
+    assert last.startswith("corrected") and "frames/s" in last and last.endswith(("status ok", "status suspect"))
     document = json.loads((root / "out" / "correct.json").read_text())
     assert document["format"] == 1 and document["kind"] == "correct" and len(document["frames"]) == 180
     errors = list(jsonschema.Draft202012Validator(json_schema(document["schema"])).iter_errors(document))
@@ -60,6 +61,9 @@ def test_correct_writes_its_contract_and_leaves_consistent_frames_byte_for_byte(
     frame = next(f for f in document["frames"] if f["status"] == "corrected")
     finger = next(v for v in frame["fingers"].values() if v["measured_contact"] != v["modelled_before"])
     assert finger["measured_contact"] == finger["modelled_after"] and frame["iterations"] > 0
+    html = (root / "out" / "report.html").read_text()
+    assert html.index("id='status'") < html.index("<h1>") and "consistent" in html[:html.index("<h1>")]
+    assert html.count("data:image/svg+xml;base64,") == 3 and "The frames corrected most" in html
     rows = list(csv.reader((root / "out" / "hand_pose.csv").open()))
     assert rows[0] == ["time", "x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"] and len(rows) == 181
 
