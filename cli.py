@@ -662,8 +662,11 @@ def track_command(hand_out, trial, output, method, smooth, noise_mm, quiet):
 @click.option("--max-sigma", type=click.FloatRange(min=0.0, min_open=True), default=10.0, show_default=True,
               help="A correction farther from the measurement (in its own standard deviations) is refused: the frame "
                    "stays as measured.")
+@click.option("--collision-free", is_flag=True,
+              help="Also move the palm and the proximal and middle phalanges out of the objects, in the null space of "
+                   "the fingertips' task (the seed's eq. 4.7); every frame where one stays inside is reported.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def correct_command(track_out, scene, output, orient, max_sigma, quiet):
+def correct_command(track_out, scene, output, orient, max_sigma, collision_free, quiet):
     """Make the hand of TRACK_OUT (a calibrate track folder) consistent with the fingertip forces of SCENE.
 
     SCENE is a scene.toml (docs/correct.md): the objects' meshes and poses, the forces, the pads. Per frame and
@@ -675,7 +678,8 @@ def correct_command(track_out, scene, output, orient, max_sigma, quiet):
     from calibrate.observe.correct_outputs import check_correct_output, run_correct, summary_lines, write_correct_outputs
 
     check_correct_output(track_out, scene, output)
-    result = run_correct(track_out, scene, CorrectOptions(orient=orient, max_sigma=max_sigma), progress=_progress(quiet))
+    options = CorrectOptions(orient=orient, max_sigma=max_sigma, collision_free=collision_free)
+    result = run_correct(track_out, scene, options, progress=_progress(quiet))
     out = write_correct_outputs(result, output)
     if not quiet:
         _echo(f"wrote {out}/angles.csv, hand_pose.csv, correct.json, report.html")

@@ -165,6 +165,12 @@ def _pinv(jacobian: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
     return root[None, :, None] * np.linalg.pinv(jacobian * root[None, None, :], rcond=1e-12)
 
 
+def weighted_pseudo_inverse(jacobian, weights=None) -> np.ndarray:
+    """``W^-1 J^T (J W^-1 J^T)^-1`` of eq. 4.1 for a stack of Jacobians (a, k, n) and ``W = diag(weights)`` (n,)
+    (None: the plain pseudo-inverse), computed as ``W^-1/2 (J W^-1/2)^+``; shape (a, n, k)."""
+    return _pinv(np.asarray(jacobian, dtype=float), None if weights is None else np.asarray(weights, dtype=float))
+
+
 def into_limits(task: Task, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Turn revolute joints outside their range by whole turns into it (closest to ``reference``).
 

@@ -38,6 +38,7 @@ import numpy as np
 from ..ik.clik import CLIKOptions, LIMIT, solve_ik
 from ..ik.task import rotation_vectors
 from ..kinematics.geometry import orthonormal_basis
+from .collision_free import collisions, free_of_collisions, hand_bodies
 from .contact import check_contact, convex_shape, pad_shape
 from .grasp_task import GraspTask
 
@@ -97,12 +98,15 @@ class CorrectOptions:
 correction farther than this from the measurement, in the measurement's own metric (``sqrt(dq' W dq)``, W = Sigma^-2
 over the hand pose and every joint), is not a measurement error: the frame is left as measured (``not solved``).
 10: the measurement's own error over the 26 variables is about 5 in this metric (the root of a chi-square of 26
-degrees of freedom, whose 1e-9 tail starts at 9.7)."""
+degrees of freedom, whose 1e-9 tail starts at 9.7). ``collision_free``: the palm and the proximal and middle
+phalanges are then moved out of the objects in the null space of the fingertips' task (the seed's eq. 4.7,
+:mod:`.collision_free`), in every judged frame where one is inside."""
 
     contact_distance: float | None = None
     release_distance: float | None = None
     orient: int = 2
     max_sigma: float = 10.0
+    collision_free: bool = False
     tolerance: float = 1e-6
     max_iterations: int = 60
 
@@ -134,6 +138,9 @@ class Correction:
     joint_shift: np.ndarray
     contact_distance: np.ndarray     #: (n,) m, per finger
     options: CorrectOptions
+    collision_before: np.ndarray = None   #: (F,) with collision_free: the deepest palm/phalanx penetration, m (NaN: not checked)
+    collision_after: np.ndarray = None    #: (F,) the same after
+    colliding: tuple = ()                 #: (F,) the bodies still inside an object, per frame
 
     @property
     def judged(self) -> np.ndarray:
@@ -222,6 +229,8 @@ class _Attempt:
     iterations: int
     converged: bool
     sigma: float
+    task: object = None
+    q: np.ndarray | None = None
 
     def acceptable(self, max_sigma: float, near: np.ndarray, measured: np.ndarray) -> bool:
         touching = [c[0].distance <= near[f] for f, c in enumerate(self.checks)]
@@ -233,7 +242,7 @@ def _rounds(hand, scene, shapes, k, checks, measured, near, away, weights, orien
     n = len(hand.names)
     converged_all, total = True, 0
     pose, angles, current, where = hand.poses[k], hand.angles[k], checks, [c[1] for c in checks]
-    inconsistent = set()
+    inconsistent, task, found = set(), None, None
     for _ in range(ROUNDS):
         distances = np.array([c[0].distance for c in current])
         wrong = [f for f in range(n) if (distances[f] <= near[f]) != measured[f]]
@@ -258,7 +267,38 @@ def _rounds(hand, scene, shapes, k, checks, measured, near, away, weights, orien
                              rotation_vectors((pose[:3, :3] @ hand.poses[k][:3, :3].T)[None])[0],
                              (angles - hand.angles[k]).reshape(-1)])
     return _Attempt(pose=pose, angles=angles, checks=current, nearest=where, iterations=total,
-                    converged=converged_all, sigma=math.sqrt(float(change @ (weights * change))))
+                    converged=converged_all, sigma=math.sqrt(float(change @ (weights * change))), task=task, q=found)
+
+
+def _collision_free(hand, scene, shapes, bodies, k, checks, base, measured, near, weights, options):
+    """Eq. 4.7 on frame ``k`` from the basic correction ``base`` (None: the measured hand, its touching pads held):
+    (the accepted attempt or None, deepest penetration before and after, the bodies still inside)."""
+    n = len(hand.names)
+    if base is None:
+        held = {f: (checks[f][0].distance, False) for f in range(n) if measured[f]}
+        task = _task(hand, hand.poses[k], checks, held, 0) if held else GraspTask(
+            bases=hand.bases, lengths=hand.lengths, pose=hand.poses[k], fingers=(), points=np.zeros((0, 3)),
+            aligned=(), across=np.zeros((0, 2, 3)), goal=np.zeros(0))
+        q = np.concatenate([np.zeros(6), hand.angles[k].reshape(-1)])
+    else:
+        task, q = base.task, base.q
+    object_shapes = shapes[1]
+    inside = collisions(task, q, bodies, scene.objects, object_shapes, k)
+    depth = max((-c.distance for _, _, c in inside), default=0.0)
+    if not inside:
+        return None, 0.0, 0.0, ()
+    found, used, left = free_of_collisions(task, q, weights, bodies, scene.objects, k)
+    after = max((c.depth for c in left), default=0.0)
+    pose, angles = task.hand_poses(found[None])[0], found[6:].reshape(n, 4)
+    current, where = _check_fingers(hand, scene.pads, scene.objects, shapes, pose, angles, k)
+    change = np.concatenate([pose[:3, 3] - hand.poses[k][:3, 3],
+                             rotation_vectors((pose[:3, :3] @ hand.poses[k][:3, :3].T)[None])[0],
+                             (angles - hand.angles[k]).reshape(-1)])
+    attempt = _Attempt(pose=pose, angles=angles, checks=current, nearest=where, iterations=used, converged=True,
+                       sigma=math.sqrt(float(change @ (weights * change))), task=task, q=found)
+    if after < depth and attempt.acceptable(options.max_sigma, near, measured):
+        return attempt, depth, after, tuple(sorted({c.body for c in left}))
+    return None, depth, depth, tuple(sorted({bodies[i].name for i, _, _ in inside}))
 
 
 def _shapes(scene: GraspScene):
@@ -288,6 +328,9 @@ def correct_grasp(hand: ObservedHand, scene: GraspScene, options: CorrectOptions
     pad_shift, joint_shift = np.zeros(shape_fn), np.zeros(shape_fn)
     pose_shift = np.zeros((n_frames, 2))
     sigmas = np.zeros(n_frames)
+    depth_before, depth_after = np.full(n_frames, np.nan), np.full(n_frames, np.nan)
+    left = [()] * n_frames
+    bodies = hand_bodies(hand) if options.collision_free else ()
     for k in range(n_frames):
         if progress is not None and k % 200 == 0:
             progress(f"frame {k + 1} of {n_frames}")
@@ -305,22 +348,29 @@ def correct_grasp(hand: ObservedHand, scene: GraspScene, options: CorrectOptions
         nearest[k] = where
         d_before[k] = [c[0].distance for c in checks]
         before[k] = d_before[k] <= near
-        if np.array_equal(before[k], measured[k]):
+        weights = _weights(hand, k)
+        base = None                                    # consistent: nothing to correct
+        if not np.array_equal(before[k], measured[k]):
+            for orient in dict.fromkeys((options.orient, 0)):  # the alignment is a preference: then positions alone
+                base = _rounds(hand, scene, shapes, k, checks, measured[k], near, away, weights, orient, options)
+                if base.acceptable(options.max_sigma, near, measured[k]):
+                    break
+            iterations[k], sigmas[k] = base.iterations, base.sigma
+            if not base.acceptable(options.max_sigma, near, measured[k]):
+                status.append("not solved")           # passed through as measured: a failed correction is no better
+                after[k], d_after[k] = before[k], d_before[k]
+                continue
+        if options.collision_free:
+            freed, depth_before[k], depth_after[k], left[k] = _collision_free(hand, scene, shapes, bodies, k, checks,
+                                                                              base, measured[k], near, weights, options)
+            if freed is not None:
+                base = freed
+                iterations[k], sigmas[k] = iterations[k] + freed.iterations, freed.sigma
+        if base is None:
             status.append("consistent")
             after[k], d_after[k] = before[k], d_before[k]
             continue
-        weights = _weights(hand, k)
-        attempt = None
-        for orient in dict.fromkeys((options.orient, 0)):      # the alignment is a preference: then positions alone
-            attempt = _rounds(hand, scene, shapes, k, checks, measured[k], near, away, weights, orient, options)
-            if attempt.acceptable(options.max_sigma, near, measured[k]):
-                break
-        current_pose, current_angles, current, where = attempt.pose, attempt.angles, attempt.checks, attempt.nearest
-        iterations[k], sigmas[k] = attempt.iterations, attempt.sigma
-        if not attempt.acceptable(options.max_sigma, near, measured[k]):
-            status.append("not solved")               # passed through as measured: a failed correction is no better
-            after[k], d_after[k] = before[k], d_before[k]
-            continue
+        current_pose, current_angles, current, where = base.pose, base.angles, base.checks, base.nearest
         d_after[k] = [c[0].distance for c in current]
         nearest[k] = where
         after[k] = d_after[k] <= near
@@ -336,7 +386,8 @@ def correct_grasp(hand: ObservedHand, scene: GraspScene, options: CorrectOptions
     return Correction(angles=angles, poses=poses, measured=measured, modelled_before=before, modelled_after=after,
                       distance_before=d_before, distance_after=d_after, nearest=nearest, status=tuple(status),
                       iterations=iterations, sigmas=sigmas, pad_shift=pad_shift, pose_shift=pose_shift, joint_shift=joint_shift,
-                      contact_distance=near, options=options)
+                      contact_distance=near, options=options, collision_before=depth_before,
+                      collision_after=depth_after, colliding=tuple(left))
 
 
 def pad_centres(hand_bases, hand_lengths, pads, poses: np.ndarray, angles: np.ndarray) -> np.ndarray:

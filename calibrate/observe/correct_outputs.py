@@ -116,9 +116,18 @@ def _mm(value) -> float | None:
     return round(float(value) * 1e3, 4) if math.isfinite(value) else None
 
 
+def colliding_frames(result: Correction) -> list[int]:
+    """With ``collision_free``: the frames where a palm or phalanx is still inside an object."""
+    if not result.options.collision_free:
+        return []
+    return [k for k, bodies in enumerate(result.colliding) if bodies]
+
+
 def summary(result: Correction) -> dict:
     judged = int(result.judged.sum())
-    return {"frames": len(result.status), "judged": judged,
+    extra = {"colliding_before": int(np.nansum(result.collision_before > 0)),
+             "colliding_after": len(colliding_frames(result))} if result.options.collision_free else {}
+    return {**extra, "frames": len(result.status), "judged": judged,
             "consistent_before": int(result.consistent_before.sum()), "consistent_after": int(result.consistent_after.sum()),
             "share_before": round(float(result.consistent_before.sum()) / judged, 4) if judged else None,
             "share_after": round(float(result.consistent_after.sum()) / judged, 4) if judged else None,
@@ -133,6 +142,10 @@ def correct_dict(run: CorrectRun) -> dict:
     for k, status in enumerate(result.status):
         entry = {"frame": k, "time_s": round(float(hand.times[k]), 6), "status": status,
                  "iterations": int(result.iterations[k]), "sigma": round(float(result.sigmas[k]), 4)}
+        if result.options.collision_free and math.isfinite(result.collision_before[k]):
+            entry["collision_before_mm"] = _mm(result.collision_before[k])
+            entry["collision_after_mm"] = _mm(result.collision_after[k])
+            entry["colliding"] = list(result.colliding[k])
         if result.judged[k]:
             entry["hand_shift_mm"] = _mm(result.pose_shift[k, 0])
             entry["hand_turn_deg"] = round(math.degrees(result.pose_shift[k, 1]), 5)
@@ -157,7 +170,7 @@ def correct_dict(run: CorrectRun) -> dict:
                  for name, p in zip(hand.names, scene.grasp.pads)},
         "options": {"contact_distance_mm": [round(v * 1e3, 4) for v in result.contact_distance],
                     "release_distance_mm": None if options.release_distance is None else options.release_distance * 1e3,
-                    "orient": options.orient, "max_sigma": options.max_sigma},
+                    "orient": options.orient, "max_sigma": options.max_sigma, "collision_free": options.collision_free},
         "summary": summary(result), "frames_per_second": round(run.frames_per_second, 2),
         "frames": frames,
     }
@@ -187,6 +200,11 @@ def summary_lines(run: CorrectRun) -> list[str]:
     if s["not_solved"]:
         lines.append(f"{s['not_solved']} inconsistent frames left as measured (no correction within "
                      f"{run.correction.options.max_sigma:g} sigma of the measurement)")
+    stuck = colliding_frames(run.correction)
+    if run.correction.options.collision_free:
+        shown = ", ".join(map(str, stuck[:12])) + (", ..." if len(stuck) > 12 else "")
+        lines.append(f"collision-free: a palm or phalanx inside an object in {s['colliding_before']} frames before, "
+                     f"{len(stuck)} after" + (f" (frames {shown}; correct.json lists them)" if stuck else ""))
     share = (lambda v: "n/a" if v is None else f"{100 * v:.1f} %")
     from .correct_report import correct_status
 

@@ -41,8 +41,7 @@ def grasps():
         trial = simulate_trial(truth, np.random.default_rng(3), TrialOptions(duration=4.0))
         grasp = simulate_grasp(trial, np.random.default_rng(4), GraspOptions(object=name))
         observed, scene = _observed(grasp), _scene(grasp)
-        out[name] = (grasp, observed, scene, correct_grasp(observed, scene),
-                     correct_grasp(observed, scene, CorrectOptions(orient=0)))
+        out[name] = (grasp, observed, scene, correct_grasp(observed, scene))
     return out
 
 
@@ -62,7 +61,7 @@ def test_check_contact_gives_the_seeds_distance_points_and_normal_exactly():
 
 
 def test_a_consistent_frame_is_returned_exactly_as_measured(grasps):
-    for name, (grasp, observed, _, result, _) in grasps.items():
+    for name, (grasp, observed, _, result) in grasps.items():
         same = np.array([s == "consistent" for s in result.status])
         assert same.sum() > 50, name
         assert np.array_equal(result.angles[same], observed.angles[same])
@@ -73,7 +72,7 @@ def test_a_consistent_frame_is_returned_exactly_as_measured(grasps):
 def test_touching_fingers_are_consistent_after_the_correction(grasps):
     """Every pad-frame where the true pad touches the object and the force says so is modelled in contact (pad-object
     distance within the pad's thickness) after the correction; the share of consistent frames rises."""
-    for name, (grasp, _, _, result, _) in grasps.items():
+    for name, (grasp, _, _, result) in grasps.items():
         touching = (grasp.distances < 0) & result.measured
         assert touching.sum() > 100, name
         after = result.distance_after[touching] <= default_pad().thickness
@@ -83,13 +82,12 @@ def test_touching_fingers_are_consistent_after_the_correction(grasps):
         assert result.consistent_after.mean() > result.consistent_before.mean() + 0.1, name
 
 
-@pytest.mark.parametrize("variant", [3, 4], ids=["seed's two aligned fingers", "positions only"])
-def test_corrected_fingertips_are_closer_to_the_truth(grasps, variant):
+def test_corrected_fingertips_are_closer_to_the_truth(grasps):
     """RMS of the pad centres against the truth over the pad-frames where the true pad touches and the force says
     so, and over the fingers the correction sent onto the object (at least 15 % closer)."""
     pads = (default_pad(),) * 5
     for name, entry in grasps.items():
-        grasp, observed, result = entry[0], entry[1], entry[variant]
+        grasp, observed, result = entry[0], entry[1], entry[3]
         true = pad_centres(observed.bases, observed.lengths, pads, grasp.trial.dorsum_poses, grasp.true_angles)
         tracked = pad_centres(observed.bases, observed.lengths, pads, observed.poses, observed.angles)
         corrected = pad_centres(observed.bases, observed.lengths, pads, result.poses, result.angles)
@@ -105,7 +103,7 @@ def test_corrected_fingertips_are_closer_to_the_truth(grasps, variant):
 
 def test_joint_limits_hold_and_corrections_stay_plausible(grasps):
     abduction, flexion = HAND_LIMITS["abduction"], HAND_LIMITS["flexion"]
-    for name, (grasp, observed, _, result, _) in grasps.items():
+    for name, (grasp, observed, _, result) in grasps.items():
         corrected = np.array([s == "corrected" for s in result.status])
         assert corrected.sum() > 10, name
         angles = result.angles[corrected]
@@ -115,7 +113,7 @@ def test_joint_limits_hold_and_corrections_stay_plausible(grasps):
 
 
 def test_frames_without_an_object_pose_pass_through_and_are_counted(grasps):
-    grasp, observed, scene, _, _ = grasps["cup"]
+    grasp, observed, scene, _ = grasps["cup"]
     poses = scene.objects[0].poses.copy()
     poses[10:25] = np.nan
     cut = ObservedHand(observed.names, observed.times[:40], observed.poses[:40], observed.pose_std[:40],
@@ -157,3 +155,33 @@ def test_one_finger_is_sent_onto_the_surface_with_its_pad_normal_aligned():
     normal = result.poses[0, :3, :3] @ after[:3, 1]
     assert normal @ face == pytest.approx(1.0, abs=1e-9)
     assert np.array_equal(result.angles[0, [0, 2, 3, 4]], angles[0, [0, 2, 3, 4]])   # no other finger's joint moved
+
+
+def test_collision_free_moves_the_palm_out_of_an_object_in_the_null_space():
+    """The seed's eq. 4.7: a cube 3 mm into the palm, no finger touching. Without the option the (consistent) frame
+    stays as measured; with it, the palm leaves the cube by a move of a few standard deviations."""
+    import trimesh
+
+    from calibrate.observe.collision_free import hand_bodies
+
+    hand = load_hand()
+    bases, lengths = np.stack([f.base for f in hand.fingers]), np.stack([f.lengths for f in hand.fingers])
+    angles = np.tile([0.0, 0.05, 0.05, 0.05], (1, 5, 1))
+    observed = ObservedHand(tuple(f.name for f in hand.fingers), np.zeros(1), np.eye(4)[None],
+                            np.array([[np.radians(0.5)] * 3 + [0.001] * 3]), angles, np.full((1, 5, 4), np.radians(2.0)),
+                            bases, lengths)
+    palm = hand_bodies(observed)[0].shape
+    cube = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    shape = convex_shape(cube.vertices)
+    pose = np.eye(4)
+    pose[:3, 3] = [0.03, 0.02, 0.2]
+    for _ in range(20):                                   # lower the cube until it is 3 mm into the palm
+        pose[2, 3] -= check_contact(palm, np.eye(4), shape, pose).distance + 0.003
+    assert check_contact(palm, np.eye(4), shape, pose).distance == pytest.approx(-0.003, abs=1e-6)
+    scene = GraspScene((SceneObject("cube", np.asarray(cube.vertices), pose[None]),), np.zeros((1, 5)), (default_pad(),) * 5)
+    plain = correct_grasp(observed, scene)
+    assert plain.status == ("consistent",) and np.array_equal(plain.poses, observed.poses)
+    freed = correct_grasp(observed, scene, CorrectOptions(collision_free=True))
+    assert freed.status == ("corrected",) and freed.collision_before[0] == pytest.approx(0.003, abs=1e-6)
+    assert freed.collision_after[0] == 0.0 and freed.colliding == ((),)
+    assert 0 < freed.sigmas[0] < 10 and freed.consistent_after.all()

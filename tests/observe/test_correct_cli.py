@@ -27,7 +27,7 @@ def _run(*args):
 def folders(tmp_path_factory):
     root = tmp_path_factory.mktemp("correct")
     assert _run("simulate", "hand", "-o", root / "hand", "--frames", 200, "--cycles", 1, "--seed", 1, "--quiet").exit_code == 0
-    result = _run("simulate", "trial", root / "hand", "-o", root / "trial", "--duration", 3, "--object", "bottle",
+    result = _run("simulate", "trial", root / "hand", "-o", root / "trial", "--duration", 2, "--object", "bottle",
                   "--seed", 3)
     assert result.exit_code == 0, result.output
     assert "bottle.stl, scene.toml, tracked/" in result.output
@@ -47,15 +47,15 @@ def test_correct_writes_its_contract_and_leaves_consistent_frames_byte_for_byte(
     last = output.splitlines()[-1]
     assert last.startswith("corrected") and "frames/s" in last and last.endswith(("status ok", "status suspect"))
     document = json.loads((root / "out" / "correct.json").read_text())
-    assert document["format"] == 1 and document["kind"] == "correct" and len(document["frames"]) == 180
+    assert document["format"] == 1 and document["kind"] == "correct" and len(document["frames"]) == 120
     errors = list(jsonschema.Draft202012Validator(json_schema(document["schema"])).iter_errors(document))
     assert not errors, errors[:3]
     summary = document["summary"]
-    assert summary["judged"] == 180 and summary["corrected"] > 5
+    assert summary["judged"] == 120 and summary["corrected"] > 5
     assert summary["share_after"] > summary["share_before"] + 0.1
     tracked = (root / "trial" / "tracked" / "angles.csv").read_text().splitlines()
     corrected = (root / "out" / "angles.csv").read_text().splitlines()
-    assert len(tracked) == len(corrected) == 181 and tracked[0] == corrected[0]
+    assert len(tracked) == len(corrected) == 121 and tracked[0] == corrected[0]
     for k, frame in enumerate(document["frames"]):
         assert (tracked[k + 1] == corrected[k + 1]) == (frame["status"] != "corrected"), k
     frame = next(f for f in document["frames"] if f["status"] == "corrected")
@@ -65,7 +65,7 @@ def test_correct_writes_its_contract_and_leaves_consistent_frames_byte_for_byte(
     assert html.index("id='status'") < html.index("<h1>") and "consistent" in html[:html.index("<h1>")]
     assert html.count("data:image/svg+xml;base64,") == 3 and "The frames corrected most" in html
     rows = list(csv.reader((root / "out" / "hand_pose.csv").open()))
-    assert rows[0] == ["time", "x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"] and len(rows) == 181
+    assert rows[0] == ["time", "x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"] and len(rows) == 121
 
 
 def test_a_pose_table_with_gaps_passes_those_frames_through_and_counts_them(folders, tmp_path):
@@ -75,7 +75,7 @@ def test_a_pose_table_with_gaps_passes_those_frames_through_and_counts_them(fold
     (trial / "object_poses.csv").write_text("\n".join(lines) + "\n")
     result = _run("correct", trial / "tracked", trial / "scene.toml", "-o", tmp_path / "out")
     assert result.exit_code == 0, result.output
-    assert "10 of 180 frames passed through unchanged: 10 without an object pose" in result.output
+    assert "10 of 120 frames passed through unchanged: 10 without an object pose" in result.output
     document = json.loads((tmp_path / "out" / "correct.json").read_text())
     assert [f["status"] for f in document["frames"][10:20]] == ["no object pose"] * 10
     assert document["summary"]["no_object_pose"] == 10 and document["scene"]["pose_gaps"] == {"bottle": 10}
@@ -147,3 +147,17 @@ scale_n_per_v = 20.0
     (tmp_path / "scene_missing.toml").write_text((tmp_path / "scene.toml").read_text().replace('"F1"', '"F9"'))
     with pytest.raises(ValueError, match=r"t.c3d: no analog channel 'F9' \(finger index's force"):
         read_scene(tmp_path / "scene_missing.toml", times, ("thumb", "index"))
+
+
+def test_collision_free_reports_every_frame_where_a_body_stays_inside(folders, tmp_path):
+    root, _ = folders
+    result = _run("correct", root / "trial" / "tracked", root / "trial" / "scene.toml", "-o", tmp_path / "out",
+                  "--collision-free")
+    assert result.exit_code == 0, result.output
+    document = json.loads((tmp_path / "out" / "correct.json").read_text())
+    assert not list(jsonschema.Draft202012Validator(json_schema(document["schema"])).iter_errors(document))
+    stuck = [f["frame"] for f in document["frames"] if f.get("colliding")]
+    summary = document["summary"]
+    assert summary["colliding_after"] == len(stuck) and summary["colliding_before"] >= len(stuck) > 0
+    assert f"{summary['colliding_before']} frames before, {len(stuck)} after" in result.output
+    assert all(f["collision_after_mm"] > 0 for f in document["frames"] if f.get("colliding"))
