@@ -11,9 +11,9 @@ import pytest
 from calibrate.errors import SessionError
 from calibrate.hand.finger import marker_model
 from calibrate.hand.model import load_hand
-from calibrate.hand.track import TrackOptions, track_trial
-from calibrate.hand.track_dorsum import rigid_fit
-from calibrate.hand.track_filter import (
+from calibrate.observe.track import TrackOptions, track_trial
+from calibrate.observe.track_dorsum import rigid_fit
+from calibrate.observe.track_filter import (
     FingerKinematics,
     _project_limits,
     iou_transition,
@@ -105,6 +105,16 @@ def test_project_limits_conditions_the_other_states():
     assert active[0].tolist() == [True, False, False, False]
     assert out[0, 0, 8] == pytest.approx(0.6) and out[0, 4, 8] == pytest.approx(0.5 - 0.3)
     assert np.array_equal(out[0, :, :8], p) and out[0, 1:4, 8].tolist() == [0.1, 0.2, 0.3]
+
+
+def test_project_limits_with_a_zero_variance_moves_that_state_alone():
+    """A collapsed (zero) variance has no correlation to condition on: no division by it, the angle alone moves."""
+    p = np.diag([0.0, 1.0, 1.0, 1.0, 4.0, 1.0, 1.0, 1.0])
+    z = np.concatenate([p, np.array([0.9, 0.1, 0.2, 0.3, 0.5, 0.0, 0.0, 0.0])[:, None]], axis=1)[None]
+    with np.errstate(all="raise"):
+        out, active = _project_limits(z, np.array([-0.6, -0.5, -0.5, -0.5]), np.array([0.6, 2.1, 2.1, 2.1]))
+    assert active[0].tolist() == [True, False, False, False]
+    assert out[0, :, 8].tolist() == [0.6, 0.1, 0.2, 0.3, 0.5, 0.0, 0.0, 0.0]
 
 
 def test_rigid_fit_recovers_a_pose_exactly():
