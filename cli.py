@@ -763,6 +763,26 @@ def compensate(out, program, targets, output, position_only, null_space, quiet):
             _echo(line)
 
 
+@main.command("plan")
+@click.argument("robot")
+@click.option("--cell", "cell_file", required=True, type=click.Path(exists=True, dir_okay=False), help="The cell's cell.toml.")
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False), help="Plan directory to write.")
+@click.option("--quiet", is_flag=True, help="Print nothing but errors.")
+def plan_command(robot, cell_file, output, quiet):
+    """Plan a calibration of ROBOT in a cell: the sweeps, frames and markers minimising the predicted TCP error."""
+    from calibrate.kinematics.chain import load_model
+    from calibrate.plan.cell import read_cell
+    from calibrate.plan.outputs import summary_lines, write_plan
+    from calibrate.plan.pipeline import make_plan
+
+    nominal = load_model(robot)
+    result = make_plan(robot, nominal, read_cell(cell_file, nominal))
+    write_plan(result, output)
+    if not quiet:
+        for line in summary_lines(result, output):
+            _echo(line)
+
+
 @main.group()
 def simulate():
     """Make synthetic calibration sessions with known truth."""
@@ -812,10 +832,12 @@ def _floats(text: str | None, what: str) -> list[float] | None:
                    "gravity torque pushes (needs the robot file's masses, as --compliance).")
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
+@click.option("--plan", "plan_dir", default=None, type=click.Path(exists=True, file_okay=False),
+              help="A folder of calibrate plan: its sweeps, frames, markers, noise and field of view replace those options.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
 def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per_link, last_link_markers, tcp, noise_mm, placement_mm,
                          placement_deg, max_sweep_deg, dropout, occlusions, frame_offset_mm, validation_poses,
-                         readings, home, compliance, backlash_deg, root, tip, quiet):
+                         readings, home, compliance, backlash_deg, root, tip, plan_dir, quiet):
     """Simulate a one-joint-at-a-time session of a perturbed ROBOT and write it with its truth."""
     import math
 
@@ -843,6 +865,14 @@ def simulate_arm_command(robot, output, seed, frames, rate, dwell_s, markers_per
                                    compliance=tuple(_floats(compliance, "--compliance") or ()),
                                    backlash=tuple(math.radians(v) for v in _floats(backlash_deg, "--backlash-deg") or ()))
     flags = {"dwell": "--dwell-s", "compliance": "--compliance", "backlash": "--backlash-deg"}
+    if plan_dir is not None:
+        from calibrate.plan.outputs import read_plan, simulate_plan
+
+        sim = simulate_plan(read_plan(plan_dir), nominal, robot, seed, options)
+        path = write_arm_session(sim, output, comment=f"Simulated by calibrate from the plan {plan_dir} (seed {seed}).")
+        if not quiet:
+            _echo(f"wrote {path} with {len(sim.captures)} captures, {len(sim.marker_links)} markers (the plan's)")
+        return
     try:
         dwell_frames(options)        # dwells that leave a sweep no motion, before any work
         sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home_values, seed=seed)

@@ -12,8 +12,8 @@ PACKAGE = REPO / "calibrate"
 #: (paths.py: the checks of file kinds and places that kinematics (robot files) and io (sessions,
 #: captures) both need, so it ranks below both, beside errors.py; documents.py: the parsers of TOML and JSON
 #: documents every reader shares, beside it; names.py: the nearest-name hints both give)
-RANK = {"errors": 0, "version": 0, "paths": 0, "documents": 0, "names": 0, "lazy": 0, "parallel": 0, "kinematics": 1, "io": 2, "estimation": 2, "ik": 2, "arm": 3, "hand": 3, "simulate": 4,
-        "__init__": 5, "__main__": 5}
+RANK = {"errors": 0, "version": 0, "paths": 0, "documents": 0, "names": 0, "lazy": 0, "parallel": 0, "kinematics": 1, "io": 2, "estimation": 2, "ik": 2, "arm": 3, "hand": 3, "simulate": 4, "plan": 5,
+        "__init__": 6, "__main__": 6}
 MAX_LINES = 620  # "no module over ~600 lines"
 
 

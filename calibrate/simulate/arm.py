@@ -86,6 +86,10 @@ class ArmSimulationOptions:
     payload: tuple = ()
     #: per joint backlash b_j, rad: the joint sits b_j / 2 to the side its gravity torque pushes (needs masses)
     backlash: tuple = ()
+    #: (label, link, (x, y, z) m in the link's DH frame): markers placed as given instead of at random (a plan's)
+    markers: tuple = ()
+    #: frames of each joint's sweep, one per joint, instead of ``frames`` for all (a plan's)
+    sweep_frames: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,7 +131,10 @@ class SimulatedArm:
         """The readings (frames, n), SI, of the sweep of ``joint`` (0-based) as the simulator moved the arm: every
         joint at home but ``joint``, which follows :func:`sweep_profile` from home to its sweep end (an off-home
         fault of the options is not applied here)."""
-        profile = sweep_profile(self.options)
+        options = self.options
+        if options.sweep_frames:
+            options = replace(options, frames=int(options.sweep_frames[joint]))
+        profile = sweep_profile(options)
         q = np.tile(self.home, (profile.size, 1))
         q[:, joint] = self.home[joint] + (self.sweep_ends[joint] - self.home[joint]) * profile
         return q
@@ -211,6 +218,12 @@ def _place_markers(chain: SerialChain, home: np.ndarray, options: ArmSimulationO
     poses = chain.link_poses(home)[0]
     points, directions = chain.axis_lines(home)
     links, local = {}, {}
+    if options.markers:
+        links = {label: int(link) for label, link, _ in options.markers}
+        local = {label: np.asarray(point, dtype=float) for label, _, point in options.markers}
+        if options.tcp_marker:
+            links["TCP"], local["TCP"] = chain.n_joints, chain.tool[:3, 3].copy()
+        return links, local
 
     def far_from_axes(world: np.ndarray, up_to: int) -> bool:
         for k in range(up_to):
