@@ -162,3 +162,13 @@ def test_mutants_judge_a_kill_against_the_unmutated_run_and_a_second_failure(tmp
     assert outcome("X = 1", "test_value.py") == "error"
     assert outcome("X = (", "test_value.py") == "error"          # no Python: the entry is wrong, nothing is killed
     assert (tmp_path / "m.py").read_text() == "X = 1\n"
+
+
+def test_plan_bench_prints_predicted_against_achieved(capsys):
+    plan = load_bench("plan")
+    assert plan.main(["--seeds", "1", "--robots", "ur5"]) == 0
+    printed = capsys.readouterr().out
+    row = next(line for line in printed.splitlines() if line.startswith("ur5"))
+    seconds, evaluations, predicted, achieved, ratio, naive, factor = (float(v) for v in row.split()[1:])
+    assert evaluations > 0 and 0 < predicted <= naive and factor >= 1.0
+    assert 0.3 < ratio < 2.5                     # one seed: one TCP error, a wide band (bench/plan.py runs 10)

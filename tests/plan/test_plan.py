@@ -170,3 +170,34 @@ def test_sphere_candidates_are_on_the_sphere():
     points = sphere(12, 0.15)
     assert np.allclose(np.linalg.norm(points, axis=1), 0.15, atol=1e-12)
     assert np.linalg.norm(points.mean(axis=0)) < 0.02
+
+
+def test_a_field_of_view_hides_samples_in_the_simulation_as_in_the_prediction(tmp_path):
+    """A plan with a field of view: its simulation loses exactly the samples outside the box, and the session bound of
+    that simulated session (no placement error) is the plan's prediction."""
+    from calibrate.plan.outputs import plan_document
+    from calibrate.plan.pipeline import make_plan
+    from calibrate.plan.cell import read_cell
+
+    nominal = load_model("ur5")
+    cell = read_cell(_cell(tmp_path, BASE.format(frames=6 * REFERENCE_FRAMES)
+                           + "[field_of_view]\nmin = [-1200, -1200, -300]\nmax = [1200, 300, 1500]\n"), nominal)
+    result = make_plan("ur5", nominal, cell)
+    document = plan_document(result)
+    # the same plan with every sweep at the reference frames, so the bound's frames are the prediction's
+    document["sweeps"] = [dict(s, frames=REFERENCE_FRAMES) for s in document["sweeps"]]
+    sim = simulate_plan(document, nominal, "ur5", 5, ArmSimulationOptions(placement_translation=0.0, placement_rotation=0.0))
+    hidden = 0
+    for j in range(6):
+        capture = sim.captures[sim.sweep_file(j)]
+        true = sim.true_marker_positions(sim.sweep_readings(j))
+        low, high = np.array([-1.2, -1.2, -0.3]), np.array([1.2, 0.3, 1.5])
+        margin = np.stack([np.minimum(true[label] - low, high - true[label]).min(axis=1) for label in capture.labels], axis=1)
+        seen = np.isfinite(capture.positions).all(axis=2)
+        assert seen[margin > 5e-3].all() and not seen[margin < -5e-3].any()     # 10 sigma of the noise either side
+        hidden += int((~seen).sum())
+    assert hidden > 0
+    bound = session_model_bound(sim, cell.noise, cell.working)
+    plan = Plan(ends=result.plan.ends, frames=(REFERENCE_FRAMES,) * 6, markers=result.plan.markers)
+    prediction = predict(result.geo, plan, cell.noise, cell.working)
+    assert prediction.tcp_rms_std == pytest.approx(bound.tcp_rms_std, rel=1e-6)
