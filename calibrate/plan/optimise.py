@@ -4,11 +4,12 @@ The criterion is the predicted RMS over the working poses of the TCP's standard 
 (:func:`calibrate.plan.predict.combine`: sqrt of the mean of trace(cov) of the tool point), the
 accuracy that matters at the user's poses (the test-pose criterion of Klimchik and Pashkevich)
 rather than a determinant. The variables: which ``markers_per_link`` candidates each link carries, each
-sweep's range (a fraction of the way from home to the farther cell limit, :data:`FRACTIONS`), and how the
+sweep's range (a fraction of the way from home to the farther cell limit, or the whole range the cell allows:
+:data:`RANGES`), and how the
 budget's frames are split across the sweeps (chunks of an eighth of an equal share, every sweep at least
-:data:`MIN_FRAMES`). From the naive plan (every sweep to its farther limit, equal frames, markers spread
+:data:`MIN_FRAMES`). From the naive plan (every sweep over its whole range, equal frames, markers spread
 by farthest-point selection), passes of exchange: every chosen marker against every unchosen candidate of
-its link, every sweep's fraction, every move of a chunk of frames from one sweep to another; each change kept
+its link, every sweep's range, every move of a chunk of frames from one sweep to another; each change kept
 when it lowers the criterion, until a pass changes nothing or :data:`MAX_PASSES`.
 """
 
@@ -20,9 +21,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..estimation.threads import one_blas_thread
-from .predict import Plan, Prediction, combine, farther_ends, sweep_information, tool_weight
+from .predict import Plan, Prediction, combine, farther_ends, sweep_information, tool_weight, whole_ranges
 
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+#: a sweep's range options: from home a fraction of the way to the farther limit, or (the last) the whole range
+#: the cell allows within ``max_sweep`` (:func:`calibrate.plan.predict.whole_ranges`)
+RANGES = FRACTIONS + ("whole",)
+WHOLE = len(RANGES) - 1
 #: the fewest frames a sweep may have (the simulator's and a circle fit's floor)
 MIN_FRAMES = 20
 MAX_PASSES = 1
@@ -47,7 +52,7 @@ class Choice:
     """A point of the search: chosen candidate indices per link, a fraction index per joint, frames per joint."""
 
     markers: tuple                   #: per link, a tuple of candidate indices
-    fractions: tuple                 #: per joint, an index into FRACTIONS
+    fractions: tuple                 #: per joint, an index into RANGES
     frames: tuple
 
 
@@ -60,10 +65,13 @@ def search_for(geo, candidates, cell) -> Search:
 def plan_of(search: Search, choice: Choice) -> Plan:
     geo = search.geo
     home, far = geo.home, farther_ends(geo, search.max_sweep)
-    ends = tuple(float(home[j] + FRACTIONS[f] * (far[j] - home[j])) for j, f in enumerate(choice.fractions))
+    first, last = whole_ranges(geo, search.max_sweep)
+    starts = tuple(float(first[j] if f == WHOLE else home[j]) for j, f in enumerate(choice.fractions))
+    ends = tuple(float(last[j] if f == WHOLE else home[j] + FRACTIONS[f] * (far[j] - home[j]))
+                 for j, f in enumerate(choice.fractions))
     markers = tuple((f"L{k + 1}_{chr(ord('A') + s)}", k + 1, tuple(search.candidates[k][i].tolist()))
                     for k, chosen in enumerate(choice.markers) for s, i in enumerate(chosen))
-    return Plan(ends=ends, frames=tuple(int(f) for f in choice.frames), markers=markers)
+    return Plan(ends=ends, frames=tuple(int(f) for f in choice.frames), markers=markers, starts=starts)
 
 
 class Evaluator:
@@ -79,7 +87,8 @@ class Evaluator:
         for j, f in enumerate(choice.fractions):
             key = (j, f, choice.markers)
             if key not in self.cache:
-                self.cache[key] = sweep_information(self.search.geo, j, plan.ends[j], links, local, self.search.readings)
+                self.cache[key] = sweep_information(self.search.geo, j, plan.ends[j], links, local, self.search.readings,
+                                                    plan.starts[j])
             infos.append(self.cache[key])
         self.count += 1
         return combine(self.search.geo, infos, choice.frames, labels, self.search.sigma, self.search.weight)
@@ -104,7 +113,7 @@ def naive_choice(search: Search, per_link: int | None = None) -> Choice:
     """Full-range sweeps, equal frames, ``per_link`` markers per link spread by farthest-point selection."""
     n = search.geo.n
     count = search.per_link if per_link is None else per_link
-    return Choice(markers=tuple(spread(c, count) for c in search.candidates), fractions=(len(FRACTIONS) - 1,) * n,
+    return Choice(markers=tuple(spread(c, count) for c in search.candidates), fractions=(WHOLE,) * n,
                   frames=equal_frames(search.frames, n))
 
 
@@ -129,7 +138,7 @@ def _greedy(search: Search, start: Choice | None, move_frames: bool) -> tuple[Ch
                 for c in range(len(search.candidates[k])):
                     if c not in chosen:
                         neighbours.append(("marker", k, s, c))
-        neighbours += [("fraction", j, f) for j in range(n) for f in range(len(FRACTIONS))]
+        neighbours += [("fraction", j, f) for j in range(n) for f in range(len(RANGES))]
         neighbours += [("frames", a, b) for a in range(n) for b in range(n) if a != b and move_frames]
         for move in neighbours:
             candidate = _apply(best, move, chunk)
@@ -172,7 +181,7 @@ def _apply(choice: Choice, move, chunk: int) -> Choice | None:
 
 def exhaustive(search: Search, frames: tuple | None = None) -> tuple[Choice, Prediction, int]:
     """Every marker choice and every fraction at fixed frames (default equal): the optimum greedy is measured
-    against on small cases (the count of choices grows as C(k, m)^n 4^n)."""
+    against on small cases (the count of choices grows as C(k, m)^n 5^n)."""
     with one_blas_thread():
         return _exhaustive(search, frames)
 
@@ -184,7 +193,7 @@ def _exhaustive(search: Search, frames) -> tuple[Choice, Prediction, int]:
     per_link = [list(itertools.combinations(range(len(c)), min(search.per_link, len(c)))) for c in search.candidates]
     best, score = None, None
     for markers in itertools.product(*per_link):
-        for fractions in itertools.product(range(len(FRACTIONS)), repeat=n):
+        for fractions in itertools.product(range(len(RANGES)), repeat=n):
             choice = Choice(markers=tuple(markers), fractions=tuple(fractions), frames=frames)
             prediction = evaluate(choice)
             if score is None or prediction.tcp_rms_std < score.tcp_rms_std:

@@ -15,7 +15,7 @@ from ..io.files import atomic_directory
 from ..io.session import session_toml_text
 from ..kinematics.chain import REVOLUTE
 from ..paths import read_text
-from .optimise import FRACTIONS, MAX_PASSES
+from .optimise import MAX_PASSES, RANGES
 from .predict import KEYS
 
 PLAN_FORMAT = 1
@@ -41,7 +41,7 @@ def plan_document(result) -> dict:
     tcp, naive = result.prediction.tcp_rms_std, result.naive_prediction.tcp_rms_std
     document = {
         "format": PLAN_FORMAT, "robot": result.robot, "criterion": CRITERION,
-        "optimiser": f"greedy exchange (markers per link, sweep range fractions {list(FRACTIONS)}, frames split), "
+        "optimiser": f"greedy exchange (markers per link, sweep ranges {list(RANGES)}, frames split), "
                      f"at most {MAX_PASSES} passes from the naive plan",
         "units": {"length": "mm", "angle": "deg", "prismatic readings": "m"},
         "noise_mm": cell.noise * 1e3, "readings": cell.readings,
@@ -49,13 +49,13 @@ def plan_document(result) -> dict:
                    "seconds_used": sum(plan.frames) / cell.rate},
         "field_of_view_mm": None if cell.field_of_view is None else [(v * 1e3).tolist() for v in cell.field_of_view],
         "home": [_reading(chain, j, v) for j, v in enumerate(geo.home)],
-        "sweeps": [{"joint": j + 1, "start": _reading(chain, j, geo.home[j]), "end": _reading(chain, j, end), "frames": f}
-                   for j, (end, f) in enumerate(zip(plan.ends, plan.frames))],
+        "sweeps": [{"joint": j + 1, "start": _reading(chain, j, plan.start(geo, j)), "end": _reading(chain, j, end),
+                    "frames": f} for j, (end, f) in enumerate(zip(plan.ends, plan.frames))],
         "markers": [{"label": label, "link": link, "position_mm": (geo.from_link_dh(link, point) * 1e3).tolist(),
                      "dh_position_m": list(point)} for label, link, point in plan.markers],
         "working_poses": len(cell.working),
         "predicted": {"tcp_rms_std_mm": tcp * 1e3, "dh_std": _std_table(geo, result.prediction)},
-        "naive": {"description": "every sweep to its farther limit, equal frames, 3 markers per link by farthest-point "
+        "naive": {"description": "every sweep over its whole range, equal frames, 3 markers per link by farthest-point "
                                  "selection", "tcp_rms_std_mm": naive * 1e3, "factor": naive / tcp},
         "search": {"evaluations": result.evaluations, "cpu_seconds": result.seconds},
     }
@@ -115,7 +115,8 @@ def simulation_of(document: dict, nominal):
 
     options = ArmSimulationOptions(noise=document["noise_mm"] * 1e-3, readings=document["readings"],
                                    markers=tuple((m["label"], m["link"], tuple(m["dh_position_m"])) for m in document["markers"]),
-                                   sweep_frames=tuple(s["frames"] for s in document["sweeps"]))
+                                   sweep_frames=tuple(s["frames"] for s in document["sweeps"]),
+                                   sweep_starts=tuple(si(s["joint"] - 1, s["start"]) for s in document["sweeps"]))
     home = np.array([si(j, v) for j, v in enumerate(document["home"])])
     ends = np.array([si(s["joint"] - 1, s["end"]) for s in document["sweeps"]])
     base = np.eye(4) if document["field_of_view_mm"] is not None else None
@@ -165,7 +166,8 @@ def simulate_plan(document: dict, nominal, robot: str, seed: int, options=None):
 
     planned, home, ends, base = simulation_of(document, nominal)
     options = replace(options or ArmSimulationOptions(), noise=planned.noise, readings=planned.readings,
-                      markers=planned.markers, sweep_frames=planned.sweep_frames, tcp_marker=True)
+                      markers=planned.markers, sweep_frames=planned.sweep_frames, sweep_starts=planned.sweep_starts,
+                      tcp_marker=True)
     if len(document["sweeps"]) != nominal.n_joints:
         raise SessionError(f"plan.json: sweeps: expected {nominal.n_joints} (one per joint of {robot}), found "
                            f"{len(document['sweeps'])}")

@@ -86,7 +86,8 @@ def with_placement(geo: Geometry, plan: "Plan", readings: bool = False) -> Geome
     if not placement:
         return geo
     labels, links, local = plan.labelled(geo)
-    sets = [_frame_set(geo, sweep_configurations(geo, j, plan.ends[j], REFERENCE_FRAMES), j, links, local, readings)
+    sets = [_frame_set(geo, sweep_configurations(geo, j, plan.ends[j], REFERENCE_FRAMES, plan.start(geo, j)), j, links,
+                       local, readings)
             for j in range(geo.n) if plan.frames[j]]
     frames = FrameSet(observations=np.concatenate([s.observations for s in sets]),
                       configurations=np.concatenate([s.configurations for s in sets]),
@@ -100,12 +101,17 @@ def with_placement(geo: Geometry, plan: "Plan", readings: bool = False) -> Geome
 
 @dataclass(frozen=True)
 class Plan:
-    """Sweeps and markers. ``ends`` (n,) SI, the reading at each sweep's last frame (its first is home's);
-    ``frames`` (n,) per sweep (0: not swept); ``markers`` label -> (link 1..n, point in the DH link frame, m)."""
+    """Sweeps and markers. ``ends`` (n,) SI, the reading at each sweep's last frame, ``starts`` at its first
+    (empty: home's); ``frames`` (n,) per sweep (0: not swept); ``markers`` label -> (link 1..n, point in the DH
+    link frame, m)."""
 
     ends: tuple
     frames: tuple
     markers: tuple                   #: ((label, link, (x, y, z)), ...) without TCP
+    starts: tuple = ()
+
+    def start(self, geo: "Geometry", joint: int) -> float:
+        return float(self.starts[joint]) if self.starts else float(geo.home[joint])
 
     def labelled(self, geo: Geometry):
         labels = [m[0] for m in self.markers] + ["TCP"]
@@ -114,11 +120,13 @@ class Plan:
         return labels, links, local
 
 
-def sweep_configurations(geo: Geometry, joint: int, end: float, frames: int) -> np.ndarray:
-    """(frames, n) readings of a sweep from home to ``end`` with the simulator's cosine profile."""
+def sweep_configurations(geo: Geometry, joint: int, end: float, frames: int, start: float | None = None) -> np.ndarray:
+    """(frames, n) readings of a sweep from ``start`` (default home's) to ``end`` with the simulator's cosine
+    profile, the other joints at home."""
+    start = geo.home[joint] if start is None else start
     t = np.linspace(0.0, 1.0, frames)
     q = np.tile(geo.home, (frames, 1))
-    q[:, joint] = geo.home[joint] + (end - geo.home[joint]) * (0.5 - 0.5 * np.cos(math.pi * t))
+    q[:, joint] = start + (end - start) * (0.5 - 0.5 * np.cos(math.pi * t))
     return q
 
 
@@ -134,9 +142,10 @@ def _frame_set(geo: Geometry, q: np.ndarray, joint: int, links, local, readings:
                     groups=np.zeros(len(q), dtype=int), group_names=(f"sweep of joint {joint + 1}",))
 
 
-def sweep_information(geo: Geometry, joint: int, end: float, links, local, readings: bool = False) -> np.ndarray:
+def sweep_information(geo: Geometry, joint: int, end: float, links, local, readings: bool = False,
+                      start: float | None = None) -> np.ndarray:
     """The information (unit noise, G x G: base 6, free rows, 3 per marker) of a :data:`REFERENCE_FRAMES` sweep."""
-    q = sweep_configurations(geo, joint, end, REFERENCE_FRAMES)
+    q = sweep_configurations(geo, joint, end, REFERENCE_FRAMES, start)
     frames = _frame_set(geo, q, joint, links, local, readings)
     if not np.isfinite(frames.observations[1:]).all(axis=2).any():
         size = 6 + len(free_parameters(geo.chain.dh, geo.fixed)) + 3 * len(links)
@@ -196,8 +205,8 @@ def combine(geo: Geometry, infos, frames, labels, sigma: float, weight: np.ndarr
 def predict(geo: Geometry, plan: Plan, sigma: float, working: np.ndarray, readings: bool = False) -> Prediction:
     """The predicted standard deviations of ``plan`` with marker noise ``sigma`` (m per coordinate)."""
     labels, links, local = plan.labelled(geo)
-    infos = [sweep_information(geo, j, plan.ends[j], links, local, readings) if plan.frames[j] else 0.0
-             for j in range(geo.n)]
+    infos = [sweep_information(geo, j, plan.ends[j], links, local, readings, plan.start(geo, j)) if plan.frames[j]
+             else 0.0 for j in range(geo.n)]
     return combine(geo, infos, plan.frames, labels, sigma, tool_weight(geo, working))
 
 
@@ -211,3 +220,17 @@ def farther_ends(geo: Geometry, max_sweep: float) -> np.ndarray:
             target = geo.home[j] + float(np.clip(target - geo.home[j], -max_sweep, max_sweep))
         ends[j] = target
     return ends
+
+
+def whole_ranges(geo: Geometry, max_sweep: float) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, ends): each joint's sweep over as much of its cell range as ``max_sweep`` (rad, a revolute sweep's
+    span) allows, ending at the farther limit from home and starting on the other side of home."""
+    ends = farther_ends(geo, max_sweep)
+    starts = np.empty(geo.n)
+    for j, joint in enumerate(geo.chain.joints):
+        lower, upper = geo.limits[j]
+        sense = 1.0 if ends[j] >= geo.home[j] else -1.0
+        near = lower if sense > 0 else upper
+        span = max_sweep - abs(ends[j] - geo.home[j]) if joint.kind == REVOLUTE else abs(near - geo.home[j])
+        starts[j] = geo.home[j] - sense * min(max(span, 0.0), abs(near - geo.home[j]))
+    return starts, ends

@@ -90,6 +90,9 @@ class ArmSimulationOptions:
     markers: tuple = ()
     #: frames of each joint's sweep, one per joint, instead of ``frames`` for all (a plan's)
     sweep_frames: tuple = ()
+    #: the reading each joint's sweep starts from, one per joint, SI, instead of home's (a plan's; the other joints
+    #: stay at home)
+    sweep_starts: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,7 +139,8 @@ class SimulatedArm:
             options = replace(options, frames=int(options.sweep_frames[joint]))
         profile = sweep_profile(options)
         q = np.tile(self.home, (profile.size, 1))
-        q[:, joint] = self.home[joint] + (self.sweep_ends[joint] - self.home[joint]) * profile
+        start = float(options.sweep_starts[joint]) if options.sweep_starts else self.home[joint]
+        q[:, joint] = start + (self.sweep_ends[joint] - start) * profile
         return q
 
     def true_marker_positions(self, q, points: dict | None = None) -> dict[str, np.ndarray]:
@@ -487,6 +491,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
     rotation, origin = sim.base[:3, :3], sim.base[:3, 3]
     table = true_dh_table(sim)
     tool_point = sim.true_chain.dh_tool
+    starts = {"sweep_starts": [float(v) for v in sim.options.sweep_starts]} if sim.options.sweep_starts else {}
     return {
         "format": TRUTH_FORMAT,
         "schema": TRUTH_SCHEMA,
@@ -515,7 +520,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
         "backlash_rad": [float(b) for b in sim.options.backlash],
         "payload": None if not sim.options.payload else {"mass_kg": float(sim.options.payload[0]),
                                                          "centre_m": [float(v) for v in sim.options.payload[1]]},
-    }
+    } | starts
 
 
 def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Path:
@@ -523,6 +528,9 @@ def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Pat
     directory = Path(directory)
     chain = sim.nominal
     sweeps = [(i + 1, sim.sweep_file(i), _readings_in_units(chain, sim.sweep_ends)[i]) for i in range(chain.n_joints)]
+    if sim.options.sweep_starts:
+        starts = _readings_in_units(chain, sim.options.sweep_starts)
+        sweeps = [{"joint": j, "capture": name, "start": start, "end": end} for (j, name, end), start in zip(sweeps, starts)]
     validation = None
     if sim.validation_poses is not None:
         validation = ("validation.c3d", [_readings_in_units(chain, pose) for pose in sim.validation_poses])

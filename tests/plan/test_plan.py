@@ -175,17 +175,23 @@ def test_sphere_candidates_are_on_the_sphere():
 def test_a_field_of_view_hides_samples_in_the_simulation_as_in_the_prediction(tmp_path):
     """A plan with a field of view: its simulation loses exactly the samples outside the box, and the session bound of
     that simulated session (no placement error) is the plan's prediction."""
-    from calibrate.plan.outputs import plan_document
-    from calibrate.plan.pipeline import make_plan
     from calibrate.plan.cell import read_cell
+    from calibrate.plan.outputs import plan_document
+    from calibrate.plan.pipeline import PlanResult
 
     nominal = load_model("ur5")
     cell = read_cell(_cell(tmp_path, BASE.format(frames=6 * REFERENCE_FRAMES)
                            + "[field_of_view]\nmin = [-1200, -1200, -300]\nmax = [1200, 300, 1500]\n"), nominal)
-    result = make_plan("ur5", nominal, cell)
+    geo = geometry(nominal, cell.home, cell.ranges, cell.field_of_view)
+    search = optimise.search_for(geo, [np.array([geo.to_link_dh(k + 1, p) for p in c]) for k, c in enumerate(cell.candidates)],
+                                 cell)
+    choice = optimise.naive_choice(search)       # every sweep at the reference frames: the bound's are the prediction's
+    plan = optimise.plan_of(search, choice)
+    assert plan.frames == (REFERENCE_FRAMES,) * 6
+    prediction = optimise.Evaluator(search)(choice)
+    result = PlanResult(robot="ur5", cell=cell, geo=geo, plan=plan, prediction=prediction, naive=plan,
+                        naive_prediction=prediction, evaluations=1, seconds=0.0)
     document = plan_document(result)
-    # the same plan with every sweep at the reference frames, so the bound's frames are the prediction's
-    document["sweeps"] = [dict(s, frames=REFERENCE_FRAMES) for s in document["sweeps"]]
     sim = simulate_plan(document, nominal, "ur5", 5, ArmSimulationOptions(placement_translation=0.0, placement_rotation=0.0))
     hidden = 0
     for j in range(6):
@@ -198,6 +204,27 @@ def test_a_field_of_view_hides_samples_in_the_simulation_as_in_the_prediction(tm
         hidden += int((~seen).sum())
     assert hidden > 0
     bound = session_model_bound(sim, cell.noise, cell.working)
-    plan = Plan(ends=result.plan.ends, frames=(REFERENCE_FRAMES,) * 6, markers=result.plan.markers)
-    prediction = predict(result.geo, plan, cell.noise, cell.working)
     assert prediction.tcp_rms_std == pytest.approx(bound.tcp_rms_std, rel=1e-6)
+
+
+def test_a_sweep_from_its_own_start_is_simulated_written_and_read_back(tmp_path):
+    """ArmSimulationOptions.sweep_starts (a plan's whole-range sweeps): the first frame at the start, the last at
+    the end, the other joints at home; session.toml declares the start; truth.json records it."""
+    from calibrate.io.session import load_arm_session
+    from calibrate.simulate.arm import write_arm_session
+
+    nominal = load_model("panda")
+    home = nominal.home if nominal.home is not None else nominal.limits.mean(axis=1)
+    starts = tuple(home - 0.3)
+    ends = home + 0.5
+    sim = simulate_arm(nominal, np.random.default_rng(1), robot="panda", home=home, sweep_ends=ends,
+                       options=ArmSimulationOptions(frames=30, sweep_starts=starts, sweep_frames=(30, 25, 20, 30, 30, 30, 40)))
+    for j in range(7):
+        q = sim.sweep_readings(j)
+        assert len(q) == (30, 25, 20, 30, 30, 30, 40)[j]
+        assert q[0, j] == pytest.approx(starts[j], abs=1e-12) and q[-1, j] == pytest.approx(ends[j], abs=1e-12)
+        assert np.allclose(np.delete(q, j, axis=1), np.delete(home, j), atol=0)
+    write_arm_session(sim, tmp_path / "s")
+    session = load_arm_session(tmp_path / "s")
+    assert [s.start for s in session.sweeps] == pytest.approx(list(starts), abs=1e-9)
+    assert json.loads((tmp_path / "s" / "truth.json").read_text())["sweep_starts"] == pytest.approx(list(starts))
