@@ -49,7 +49,9 @@ def make_plan(robot: str, nominal, cell) -> PlanResult:
     if naive_prediction.undetermined:
         why = (f"the budget of {cell.frames} frames sweeps {sum(1 for f in naive_choice.frames if f)} of {n} joints "
                f"(at least {optimise.MIN_FRAMES} frames each)" if frames is not None else "these sweeps and markers")
-        raise FitError(f"{robot}: {why} leave(s) undetermined: {', '.join(naive_prediction.undetermined)}")
+        names = list(dict.fromkeys(name.rsplit(" ", 1)[0] if name.startswith(("marker ", "base ")) else name
+                                   for name in naive_prediction.undetermined))      # a marker's x, y, z: once
+        raise FitError(f"{robot}: {why} leave undetermined: {', '.join(names)}")
     choice, prediction, count = optimise.greedy(search, optimise.naive_choice(search))
     return PlanResult(robot=robot, cell=cell, geo=geo, plan=optimise.plan_of(search, choice), prediction=prediction,
                       naive=optimise.plan_of(search, naive_choice), naive_prediction=naive_prediction,
