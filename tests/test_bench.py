@@ -175,3 +175,13 @@ def test_hand_bound_prints_the_worst_error_against_the_precision_at_the_truth(ca
     assert 0.5 < row["stated_over_bound"] < 1.5, row
     assert row["bound_worst_median_mm"] < row["bound_worst_p90_mm"]
     assert row["bound_worst_median_mm"] > 2 * row["bound_mm"]        # the worst of 15 is beyond two stds
+
+
+def test_plan_bench_prints_predicted_against_achieved(capsys):
+    plan = load_bench("plan")
+    assert plan.main(["--seeds", "1", "--robots", "ur5"]) == 0
+    printed = capsys.readouterr().out
+    row = next(line for line in printed.splitlines() if line.startswith("ur5"))
+    seconds, evaluations, predicted, achieved, ratio, naive, factor = (float(v) for v in row.split()[1:])
+    assert evaluations > 0 and 0 < predicted <= naive and factor >= 1.0
+    assert 0.3 < ratio < 2.5                     # one seed: one TCP error, a wide band (bench/plan.py runs 10)

@@ -86,6 +86,13 @@ class ArmSimulationOptions:
     payload: tuple = ()
     #: per joint backlash b_j, rad: the joint sits b_j / 2 to the side its gravity torque pushes (needs masses)
     backlash: tuple = ()
+    #: (label, link, (x, y, z) m in the link's DH frame): markers placed as given instead of at random (a plan's)
+    markers: tuple = ()
+    #: frames of each joint's sweep, one per joint, instead of ``frames`` for all (a plan's)
+    sweep_frames: tuple = ()
+    #: the reading each joint's sweep starts from, one per joint, SI, instead of home's (a plan's; the other joints
+    #: stay at home)
+    sweep_starts: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,9 +134,13 @@ class SimulatedArm:
         """The readings (frames, n), SI, of the sweep of ``joint`` (0-based) as the simulator moved the arm: every
         joint at home but ``joint``, which follows :func:`sweep_profile` from home to its sweep end (an off-home
         fault of the options is not applied here)."""
-        profile = sweep_profile(self.options)
+        options = self.options
+        if options.sweep_frames:
+            options = replace(options, frames=int(options.sweep_frames[joint]))
+        profile = sweep_profile(options)
         q = np.tile(self.home, (profile.size, 1))
-        q[:, joint] = self.home[joint] + (self.sweep_ends[joint] - self.home[joint]) * profile
+        start = float(options.sweep_starts[joint]) if options.sweep_starts else self.home[joint]
+        q[:, joint] = start + (self.sweep_ends[joint] - start) * profile
         return q
 
     def true_marker_positions(self, q, points: dict | None = None) -> dict[str, np.ndarray]:
@@ -211,6 +222,12 @@ def _place_markers(chain: SerialChain, home: np.ndarray, options: ArmSimulationO
     poses = chain.link_poses(home)[0]
     points, directions = chain.axis_lines(home)
     links, local = {}, {}
+    if options.markers:
+        links = {label: int(link) for label, link, _ in options.markers}
+        local = {label: np.asarray(point, dtype=float) for label, _, point in options.markers}
+        if options.tcp_marker:
+            links["TCP"], local["TCP"] = chain.n_joints, chain.tool[:3, 3].copy()
+        return links, local
 
     def far_from_axes(world: np.ndarray, up_to: int) -> bool:
         for k in range(up_to):
@@ -474,6 +491,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
     rotation, origin = sim.base[:3, :3], sim.base[:3, 3]
     table = true_dh_table(sim)
     tool_point = sim.true_chain.dh_tool
+    starts = {"sweep_starts": [float(v) for v in sim.options.sweep_starts]} if sim.options.sweep_starts else {}
     return {
         "format": TRUTH_FORMAT,
         "schema": TRUTH_SCHEMA,
@@ -502,7 +520,7 @@ def truth_dict(sim: SimulatedArm) -> dict:
         "backlash_rad": [float(b) for b in sim.options.backlash],
         "payload": None if not sim.options.payload else {"mass_kg": float(sim.options.payload[0]),
                                                          "centre_m": [float(v) for v in sim.options.payload[1]]},
-    }
+    } | starts
 
 
 def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Path:
@@ -510,6 +528,9 @@ def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Pat
     directory = Path(directory)
     chain = sim.nominal
     sweeps = [(i + 1, sim.sweep_file(i), _readings_in_units(chain, sim.sweep_ends)[i]) for i in range(chain.n_joints)]
+    if sim.options.sweep_starts:
+        starts = _readings_in_units(chain, sim.options.sweep_starts)
+        sweeps = [{"joint": j, "capture": name, "start": start, "end": end} for (j, name, end), start in zip(sweeps, starts)]
     validation = None
     if sim.validation_poses is not None:
         validation = ("validation.c3d", [_readings_in_units(chain, pose) for pose in sim.validation_poses])
