@@ -17,6 +17,8 @@ of the markers (a ``geometry_msgs/PoseStamped`` per frame), for a declaration of
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import json
 import math
 from pathlib import Path
@@ -164,12 +166,15 @@ def write_bag_session(sim: SimulatedArm, directory, rng: np.random.Generator, *,
         for i in range(chain.n_joints):
             written, named = _capture_name(f"joint{i + 1}", ros)
             start = EPOCH + 1000 * i
-            duration = (options.frames - 1) / options.rate
+            # as sim.sweep_readings moves the arm: a plan's own frames and start per sweep
+            own = replace(options, frames=int(options.sweep_frames[i])) if options.sweep_frames else options
+            first = float(options.sweep_starts[i]) if options.sweep_starts else sim.home[i]
+            duration = (own.frames - 1) / own.rate
             joint_times = np.arange(0.0, duration + 0.5 / joint_rate, 1.0 / joint_rate)
             q = np.tile(sim.home, (joint_times.size, 1))
-            q[:, i] = sim.home[i] + (sim.sweep_ends[i] - sim.home[i]) * sweep_progress(options, joint_times * options.rate)
+            q[:, i] = first + (sim.sweep_ends[i] - first) * sweep_progress(own, joint_times * own.rate)
             positions = sim.captures[sim.sweep_file(i)].positions
-            frame_times = np.arange(options.frames) / options.rate + latency
+            frame_times = np.arange(own.frames) / own.rate + latency
             _write_bag(staging / written, ros, start, names, joint_times, q, frame_times, labels, positions)
             sweeps.append({"joint": i + 1, "capture": named, "bag": BAG_NAME})
         validation = None

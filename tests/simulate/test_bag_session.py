@@ -160,3 +160,22 @@ def test_the_documented_ros2_rigid_body_declaration_calibrates(tmp_path):
     assert calibration.verdict.status != "failed", calibration.verdict
     assert tcp_rms(sim, calibration) < 0.3e-3
     assert np.allclose(session.validation.poses, sim.validation_poses, atol=1e-9)
+
+
+def test_a_plans_own_frames_and_starts_per_sweep_are_written_as_the_simulator_moved(tmp_path):
+    """A plan's sweeps (ArmSimulationOptions.sweep_frames and sweep_starts) as a ROS 2 bag: each sweep's readings
+    are the simulator's at its own frames from its own start (the writer took every sweep as options.frames long,
+    from home, and ran past the shorter captures: IndexError)."""
+    nominal = load_model("ur5")
+    home = np.zeros(6) if nominal.home is None else nominal.home
+    frames = (120, 90, 150, 120, 100, 120)
+    options = ArmSimulationOptions(frames=120, rate=120.0, sweep_frames=frames, sweep_starts=tuple(home - 0.2))
+    sim = simulate_arm(nominal, np.random.default_rng(4), robot="ur5", home=home, options=options, seed=4)
+    write_bag_session(sim, tmp_path / "b", np.random.default_rng(40), ros=2, latency=0.0, joint_rate=120.0,
+                      latency_ms=0.0)
+    session = load_arm_session(tmp_path / "b")
+    for sweep in session.sweeps:
+        capture = read_capture(sweep.source)
+        expected = sim.sweep_readings(sweep.joint)
+        assert capture.n_frames == frames[sweep.joint] == len(expected)
+        assert np.max(np.abs(capture.analog(f"q{sweep.joint + 1}").samples - expected[:, sweep.joint])) < 1e-9
