@@ -10,10 +10,11 @@ timeout (counted as killed: a user would see a hang). The working tree is never 
 A mutant whose old text no longer occurs exactly once in its file is reported ``stale`` (the code moved: update
 the entry), one whose mutated file does not compile ``error`` (a syntax error is no kill); a survivor argued
 equivalent carries its argument in ``equivalent`` and is listed apart. ``--set r3`` runs the third review's list
-only, ``--set base`` the first two rounds'.
+only, ``--set r4`` the fourth's, ``--set base`` the first two rounds'.
 
     python bench/mutants.py                 # every list (the r3 list alone took 75 minutes on a shared machine)
     python bench/mutants.py --set r3        # the third review's list only
+    python bench/mutants.py --set r4        # the fourth review's list only
     python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
     python bench/mutants.py --list
 """
@@ -575,8 +576,201 @@ MUTANTS_R3 = (
            ("tests/hand/test_hand.py", "tests/hand/test_sensor_curves.py", "tests/hand/test_hand_cli.py"),
            "hand.json's glove curve coefficients in the raw voltage shifted the wrong way"),
 )
-ALL_MUTANTS = MUTANTS + MUTANTS_R3
-SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3}
+#: review 4 (issue 26, a fourth reviewer who read the library code, not the tests, to write them): 40 new semantic
+#: mutants, none a variant of the entries above; run with ``--set r4``. calibrate/hand/track*.py is left out (it was
+#: being moved when the set was written).
+_ENDS = ("tests/arm/test_ends.py", "tests/arm/test_verdict_reasons.py", "tests/arm/test_faults.py")
+_COMPLIANCE = ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py",
+               "tests/arm/test_compliance_variance.py", "tests/kinematics/test_gravity_cases.py")
+MUTANTS_R4 = (
+    # --- verdicts (7) ---------------------------------------------------------------------------------------------
+    Mutant("r4-ends-hint-sign", "calibrate/arm/ends.py",
+           "        corrected = offset + error", "        corrected = offset - error", _ENDS,
+           "the end check's home-corrected theta taken the wrong way: 'the evidence points to' the wrong reading"),
+    Mutant("r4-ends-structured-and", "calibrate/arm/ends.py",
+           "    if structured or std is None:", "    if structured and std is None:", _ENDS,
+           "an end reading of unknown precision (or in a structured session) failed at 1 deg instead of 5 deg"),
+    Mutant("r4-drift-sigma-3d", "calibrate/arm/drift.py",
+           "        sigma = math.sqrt(float((residual[used] ** 2).sum()) / (3 * samples))",
+           "        sigma = math.sqrt(float((residual[used] ** 2).sum()) / samples)",
+           ("tests/arm/test_drift.py", "tests/arm/test_threshold_gaps.py", "tests/arm/test_faults.py"),
+           "the drift test's noise per sample in 3D, not per coordinate (chi-square 3x small: drifts not named)"),
+    Mutant("r4-knock-split-after-sign", "calibrate/arm/knocks.py",
+           "rotations, shift, -following, mask[rows, m])", "rotations, shift, following, mask[rows, m])",
+           ("tests/arm/test_rounds.py", "tests/arm/test_threshold_gaps.py", "tests/arm/test_faults.py",
+            "tests/arm/test_prismatic_refine.py"),
+           "a knock inside a sweep: the position after it taken with the next shift's sign wrong"),
+    Mutant("r4-hand-ratio-sqrt", "calibrate/hand/verdict.py",
+           "    return rms * math.sqrt(samples / dof) / noise", "    return rms * samples / dof / noise",
+           ("tests/hand/test_hand_verdict.py", "tests/hand/test_hand_faults.py", "tests/hand/test_hand.py"),
+           "the finger's noise ratio with its dof correction not square-rooted (ratios about 20 % small)"),
+    Mutant("r4-verdict-tolerated-args", "calibrate/arm/verdict.py",
+           "            tolerated = beyond(r.model_rms, r.sweep_fit_rms) <= tolerance",
+           "            tolerated = beyond(r.sweep_fit_rms, r.model_rms) <= tolerance",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_threshold_gaps.py", "tests/arm/test_faults.py"),
+           "the structure a sweep's fit leaves measured the wrong way round (0: every consistency suspect tolerated)"),
+    Mutant("r4-verdict-deflecting-rms", "calibrate/arm/verdict.py",
+           "            ratio = r.model_sigma / r.noise if r.noise",
+           "            ratio = r.model_rms / r.noise if r.noise",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_variance.py", "tests/arm/test_verdict_reasons.py"),
+           "a deflecting model's noise ratio from its 3D RMS over the per-coordinate noise (sqrt(3) large)"),
+    # --- sigmas (7) -----------------------------------------------------------------------------------------------
+    Mutant("r4-posed-rigid-difference", "calibrate/arm/posed.py",
+           "np.sqrt(np.median(np.square(spreads)) / 2.0)", "np.sqrt(np.median(np.square(spreads)))",
+           ("tests/arm/test_poses_session.py", "tests/arm/test_verdict_reasons.py", "tests/arm/test_threshold_gaps.py",
+            "tests/arm/test_poses_realdata.py"),
+           "the poses' marker noise from a distance's spread without the 2 of a difference (ratios 1.4x small)"),
+    Mutant("r4-end-sigma-radii", "calibrate/arm/ends.py",
+           "    return float(fit.sigma / math.sqrt(sum(r * r for r in radii)))",
+           "    return float(fit.sigma / sum(radii))", _ENDS,
+           "one frame's angle std over the sum of the radii, not the root sum of their squares"),
+    Mutant("r4-end-start-rest-std", "calibrate/arm/ends.py",
+           "math.hypot(best.std, rest_std)", "best.std", _ENDS,
+           "the end estimate's std without the std of the start rest it was corrected by"),
+    Mutant("r4-scale-bar-mean-std", "calibrate/arm/scale.py",
+           "    return float(kept.mean()), std / math.sqrt(kept.size), int(kept.size), std",
+           "    return float(kept.mean()), std, int(kept.size), std",
+           ("tests/arm/test_scale_bar.py",), "a scale bar's mean length given the std of one frame (the factor's std sqrt(N) large)"),
+    Mutant("r4-scale-std-absolute", "calibrate/arm/scale.py",
+           "entry[key] = math.hypot(entry[key], share * getattr(row, key))", "entry[key] = math.hypot(entry[key], share)",
+           ("tests/arm/test_scale_bar.py", "tests/arm/test_uncertainty.py"),
+           "--no-refine a/d stds with the bar's relative std added as metres"),
+    Mutant("r4-hand-rpy-std-frame", "calibrate/hand/outputs.py",
+           "        turned = rotation_about(e, 1e-7) @ rotation", "        turned = rotation @ rotation_about(e, 1e-7)",
+           ("tests/hand/test_hand.py", "tests/hand/test_hand_cli.py", "tests/hand/test_hand_variance.py"),
+           "hand.json's finger-base rpy stds propagated for rotations about the base's own axes, not w's"),
+    Mutant("r4-common-scale-dof", "calibrate/arm/scale.py",
+           "    scatter = float(((measured - scale * nominal) ** 2).sum()) / (len(pairs) - 1)",
+           "    scatter = float(((measured - scale * nominal) ** 2).sum()) / len(pairs)",
+           ("tests/arm/test_scale_bar.py", "tests/arm/test_outputs.py"),
+           "the lengths' common scale std without the dof its fit takes (13 % small over 4 lengths)"),
+    # --- derivatives (6) ------------------------------------------------------------------------------------------
+    Mutant("r4-shift-columns-first-group", "calibrate/arm/model.py",
+           "            inside = groups >= first", "            inside = groups > first",
+           ("tests/arm/test_session_model.py", "tests/arm/test_rounds.py", "tests/arm/test_faults.py",
+            "tests/arm/test_moments.py"),
+           "a knocked marker's shift columns zero in the first sweep it applies to"),
+    Mutant("r4-tool-jacobian-x", "calibrate/arm/model.py",
+           "    x = rotation @ np.array([c, s_, 0.0])\n    if key == \"a\":",
+           "    x = rotation @ np.array([c, -s_, 0.0])\n    if key == \"a\":",
+           ("tests/arm/test_tool_jacobian.py", "tests/arm/test_uncertainty.py", "tests/arm/test_outputs.py",
+            "tests/arm/test_scale_bar.py"),
+           "the tool Jacobian's a and alpha columns about x turned by -theta (the TCP std)"),
+    Mutant("r4-ik-rodrigues-sense", "calibrate/ik/jacobian.py",
+           "np.eye(3) + s * k + (1.0 - c) * (k @ k)", "np.eye(3) - s * k + (1.0 - c) * (k @ k)",
+           ("tests/ik/test_jacobian.py", "tests/ik/test_clik.py", "tests/arm/test_compensate.py"),
+           "the IK's joint rotations turned the wrong way (the Jacobian's later axes wrong)"),
+    Mutant("r4-clik-gradient-range", "calibrate/ik/clik.py",
+           "            qdot0 = -k0 * (q[idx] - centre[idx]) / span ** 2",
+           "            qdot0 = -k0 * (q[idx] - centre[idx]) / span",
+           ("tests/ik/test_clik.py", "tests/ik/test_section_4_6_3.py", "tests/arm/test_compensate.py"),
+           "the secondary task's gradient of w over the joint range, not its square"),
+    Mutant("r4-hand-length-columns", "calibrate/hand/finger.py",
+           "            if marker_link >= link:", "            if marker_link > link:",
+           ("tests/hand/test_hand.py", "tests/hand/test_hand_model.py", "tests/hand/test_hand_variance.py",
+            "tests/hand/test_hand_bias.py"),
+           "d marker / d a_link leaves out the markers on link `link` itself"),
+    Mutant("r4-curvature-cross-terms", "calibrate/hand/curvature.py",
+           "weight = c_tt[:, i, j] * (1.0 if i == j else 2.0)", "weight = c_tt[:, i, j]",
+           ("tests/hand/test_hand_bias.py", "tests/hand/test_hand.py"),
+           "the bias correction's angle-angle curvature with each cross term counted once"),
+    # --- fits (5) -------------------------------------------------------------------------------------------------
+    Mutant("r4-thesis-largest-mse", "calibrate/estimation/axis.py",
+           "    best = min(whole or usable, key=lambda m: circles[labels[m]].mse)",
+           "    best = max(whole or usable, key=lambda m: circles[labels[m]].mse)",
+           ("tests/estimation/test_thesis_readings.py", "tests/arm/test_arm.py", "tests/arm/test_outputs.py"),
+           "the thesis method's axis point from the marker of the largest circle residual (eq. 5.13: lowest)"),
+    Mutant("r4-robust-chi2-mean", "calibrate/estimation/robust.py",
+           "CHI2_3_MEDIAN = 2.365973884375338", "CHI2_3_MEDIAN = 3.0",
+           ("tests/estimation/test_swaps.py", "tests/arm/test_faults.py", "tests/arm/test_verdict_reasons.py"),
+           "the robust sigma scaled by the chi-square(3) mean, not its median (11 % small: more outliers)"),
+    Mutant("r4-prismatic-offsets-dropped", "calibrate/estimation/axis.py",
+           " / counts[:, None] + offset[:, None] * direction", " / counts[:, None]",
+           ("tests/arm/test_prismatic_refine.py", "tests/arm/test_ends.py", "tests/arm/test_home_positions.py",
+            "tests/arm/test_arm.py"),
+           "a prismatic sweep's marker centres without their offsets along the direction"),
+    Mutant("r4-sensed-sign", "calibrate/estimation/axis.py",
+           "    return relative if resultant[0] >= resultant[1] else -relative",
+           "    return -relative if resultant[0] >= resultant[1] else relative",
+           ("tests/estimation/test_thesis_readings.py", "tests/arm/test_realsweeps.py", "tests/arm/test_arm.py",
+            "tests/arm/test_ends.py"),
+           "the readings a sweep's angles are unwrapped onto taken with the wrong sense"),
+    Mutant("r4-algebraic-zero-eta", "calibrate/estimation/circle.py",
+           "    candidates = np.flatnonzero(finite & (values > -tolerance))",
+           "    candidates = np.flatnonzero(finite & (values > tolerance))",
+           ("tests/estimation/test_circle.py", "tests/estimation/test_bounds.py", "tests/arm/test_arm.py"),
+           "the algebraic circle fits refuse the eigenvalue 0 of noise-free points (another solution taken)"),
+    # --- non-geometric terms (5) ----------------------------------------------------------------------------------
+    Mutant("r4-gravity-own-link", "calibrate/kinematics/gravity.py",
+           "        arms = centres[:, j:] - frame[:, None, :3, 3]                        # (m, n - j, 3)\n"
+           "        moment = np.cross(arms, forces[None, j:]).sum(axis=1)",
+           "        arms = centres[:, j + 1:] - frame[:, None, :3, 3]                        # (m, n - j, 3)\n"
+           "        moment = np.cross(arms, forces[None, j + 1:]).sum(axis=1)",
+           _COMPLIANCE, "a revolute joint's gravity torque without its own link's weight"),
+    Mutant("r4-compliance-wald-unsquared", "calibrate/arm/compliance.py",
+           "(c[active] / std[active]) ** 2, 0.0)", "c[active] / std[active], 0.0)", _COMPLIANCE,
+           "the compliance Wald statistic taken as c/sigma, not its square (kept only beyond 24 sigma)"),
+    Mutant("r4-compliance-min-deflection", "calibrate/arm/compliance.py",
+           "MIN_DEFLECTION = 2e-5", "MIN_DEFLECTION = 2e-4", _COMPLIANCE,
+           "a compliance deflecting its joint by up to 0.01 deg dropped as too small"),
+    Mutant("r4-dh-mass-centre-frame", "calibrate/kinematics/gravity.py",
+           "    return pose[:3, :3] @ point + pose[:3, 3]", "    return pose[:3, :3].T @ (point - pose[:3, 3])",
+           _COMPLIANCE + ("tests/arm/test_compliance_document.py",),
+           "a DH table's centre of mass mapped from the row's end frame with the inverse transform"),
+    Mutant("r4-coupling-readings-transposed", "calibrate/kinematics/coupling.py",
+           "        return np.linalg.solve(self.matrix, (physical - self.offset).T).T",
+           "        return np.linalg.solve(self.matrix.T, (physical - self.offset).T).T",
+           ("tests/kinematics/test_robots.py", "tests/arm/test_compensate.py", "tests/arm/test_coupling_check.py"),
+           "controller readings from physical values through the transposed coupling (compensate's output)"),
+    # --- readers (5) ----------------------------------------------------------------------------------------------
+    Mutant("r4-dh-tool-point-unit", "calibrate/kinematics/chain.py",
+           "_bounded(v, to_m, False, f\"{path}: [tool] point\"", "_bounded(v, 1.0, False, f\"{path}: [tool] point\"",
+           ("tests/kinematics/test_chain.py", "tests/kinematics/test_dh.py", "tests/kinematics/test_robots.py",
+            "tests/arm/test_outputs_qa.py"),
+           "a DH table's [tool] point left in the file's length unit (mm read as m)"),
+    Mutant("r4-dh-base-rpy-order", "calibrate/kinematics/chain.py",
+           "        base = transform(matrix_from_rpy(rpy), xyz)", "        base = transform(matrix_from_rpy(rpy[::-1]), xyz)",
+           ("tests/kinematics/test_chain.py", "tests/kinematics/test_robots.py", "tests/kinematics/test_dh.py"),
+           "a DH table's [base] rpy read as yaw, pitch, roll"),
+    Mutant("r4-sweep-start-unit", "calibrate/io/session.py",
+           "        start = declared[\"start\"] * scale if", "        start = declared[\"start\"] if",
+           ("tests/io/test_session.py", "tests/io/test_session_declarations.py", "tests/arm/test_ends.py",
+            "tests/arm/test_home_positions.py"),
+           "a sweep's declared 'start' left in the session's unit (deg read as rad)"),
+    Mutant("r4-c3d-event-minutes", "calibrate/io/c3d.py",
+           "        time = 60.0 * times[0, i] + times[1, i]", "        time = times[0, i] + times[1, i]",
+           ("tests/io/test_capture.py", "tests/io/test_c3d_units.py", "tests/io/test_c3d_damage.py"),
+           "a C3D event's EVENT:TIMES minutes read as seconds"),
+    Mutant("r4-coupling-offset-unit", "calibrate/kinematics/coupling.py",
+           "    offset = np.array(offset_value, dtype=float) * scales", "    offset = np.array(offset_value, dtype=float)",
+           ("tests/kinematics/test_robots.py", "tests/io/test_session_declarations.py", "tests/arm/test_coupling_check.py",
+            "tests/arm/test_compensate.py"),
+           "a [coupling] offset left in the file's unit (deg read as rad)"),
+    # --- writers (5) ----------------------------------------------------------------------------------------------
+    Mutant("r4-json-swap-first-frame", "calibrate/arm/outputs.py",
+           "\"frames\": [first + 1, last + 1]", "\"frames\": [first, last + 1]",
+           ("tests/arm/test_faults.py", "tests/arm/test_outputs.py", "tests/estimation/test_swaps.py", "tests/io/test_files.py"),
+           "calibration.json's exchanged-label frames: the first one 0-based, the last 1-based"),
+    Mutant("r4-json-arc-deg", "calibrate/arm/outputs.py",
+           "            entry[\"arc_deg\"] = math.degrees(fit.arc)", "            entry[\"arc_deg\"] = fit.arc",
+           ("tests/arm/test_outputs.py", "tests/arm/test_report.py", "tests/test_report_screens.py"),
+           "calibration.json's arc_deg (and the report's arc) in rad"),
+    Mutant("r4-program-dq-sign", "calibrate/arm/program_tables.py",
+           "(result.q[:, i] - result.q_input[:, i]) / scale[i]", "(result.q_input[:, i] - result.q[:, i]) / scale[i]",
+           ("tests/arm/test_compensate.py", "tests/arm/test_compliance.py"),
+           "program_compensated.csv's dq columns the wrong sign (input minus corrected)"),
+    Mutant("r4-report-half-play", "calibrate/arm/report.py",
+           "math.degrees(j['b_rad']) * 1e3 / 2:.1f}", "math.degrees(j['b_rad']) * 1e3:.1f}",
+           ("tests/arm/test_report.py", "tests/arm/test_compliance.py", "tests/test_report_screens.py"),
+           "the report's backlash half-play column shows the whole play"),
+    Mutant("r4-compensate-rms-mean", "calibrate/arm/compensate.py",
+           "            return {\"rms\": float(np.sqrt((v ** 2).mean())) if v.size",
+           "            return {\"rms\": float(v.mean()) if v.size",
+           ("tests/arm/test_compensate.py", "tests/arm/test_compliance.py", "tests/test_exit_codes.py"),
+           "compensate's summary 'rms' of the errors before and after as their mean"),
+)
+ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4
+SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3, "r4": MUTANTS_R4}
 
 
 def _files() -> list[str]:
@@ -679,7 +873,7 @@ def main(argv=None) -> int:
     parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this mutant (repeatable)")
     parser.add_argument("--list", action="store_true", help="list the mutants and exit")
     parser.add_argument("--set", choices=sorted(SETS), default="all",
-                        help="which list: base (rounds 1-2), r3 (review 3) or all (default)")
+                        help="which list: base (rounds 1-2), r3 (review 3), r4 (review 4) or all (default)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
     args = parser.parse_args(argv)
     names = {m.name for m in ALL_MUTANTS}
