@@ -224,3 +224,23 @@ def test_a_home_the_readings_contradict_is_a_reason_for_the_thesis_method(tmp_pa
     assert typo.verdict.status == "suspect"
     assert any(r.startswith("joint 3: its readings at the start") and "this method builds the table on the declared "
                "home" in r for r in typo.verdict.reasons)
+
+
+def test_one_frames_angle_std_is_the_spread_of_the_fused_fits_angles():
+    """end_sigma, the std of one frame's angle the end check starts from, is sigma / sqrt(sum r^2) over the
+    markers' radii: against the scatter of the fused fit's per-frame angles about the simulated truth (three
+    markers 0.1 to 0.3 m from the axis, 2000 frames, within 6 %)."""
+    from calibrate.arm.ends import end_sigma
+    from calibrate.estimation.axis import REVOLUTE, fit_axis_fused
+    from calibrate.kinematics.geometry import rotation_about
+
+    rng = np.random.default_rng(5)
+    axis = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    truth = np.linspace(0.0, 2.0, 2000)
+    markers = np.array([[0.1, 0.0, 0.05], [0.0, 0.2, 0.1], [-0.3, 0.0, 0.0]])
+    sigma = 3e-4
+    paths = np.einsum("tij,mj->tmi", rotation_about(axis, truth), markers) + rng.normal(0.0, sigma, (2000, 3, 3))
+    fit = fit_axis_fused(0, REVOLUTE, paths, ("a", "b", "c"), 0.0, 2.0)
+    error = fit.angles - truth
+    spread = float(np.std(error - error.mean()))
+    assert end_sigma(fit) == pytest.approx(spread, rel=0.06)

@@ -249,3 +249,20 @@ def test_single_frame_spikes_are_reported_as_spikes_and_only_they(tmp_path):
     calibration = calibrate_arm(session, captures=captures)
     rows = [row for row in calibration.rejected if row["spikes"]]
     assert [(row["file"], row["marker"], row["spikes"]) for row in rows] == [(name, label, len(spiked))], rows
+
+
+def test_calibration_json_gives_an_exchange_by_its_first_and_last_frame_one_based(tmp_path):
+    """calibration.json's swaps: frames [first, last] 1-based, as the warnings say them and as a C3D viewer
+    counts (the simulator's exchange of frames f0..f1, 0-based, is frames f0 + 1..f1 + 1)."""
+    from calibrate.arm.outputs import calibration_dict
+
+    sim, session = simulated(tmp_path / "ur5", "ur5", seed=2, noise=0.5e-3, frames=300)
+    faulty = with_faults(sim, np.random.default_rng(102), swaps=1, swap_length=60)
+    calibration = calibrate_arm(session, ArmOptions(), captures=faulty.captures)
+    listed = calibration_dict(calibration)["swaps"]
+    injected = [fault for fault in faulty.faults if fault["kind"] == "swap"]
+    assert injected and len(listed) == len(injected)
+    for fault in injected:
+        first, last = fault["frames"]
+        entry = next(e for e in listed if e["joint"] == fault["sweep"])
+        assert entry["frames"] == [first + 1, last + 1] and sorted(entry["markers"]) == sorted(fault["markers"])

@@ -105,3 +105,18 @@ def test_a_failed_verdict_outranks_a_spec_not_judged_on_the_page(out):
     banner = re.search(r"<div class='banner[^>]*data-status='([^']*)'", page)
     assert banner and banner.group(1) == "failed", page[:2000]
     assert "data-status='not judged'" not in page
+
+
+def test_the_backlash_row_gives_the_play_and_the_half_of_it_the_joint_sits_off(out):
+    """A joint of play b sits b/2 to the side its gravity torque pushes (calibrate.arm.compliance): the report's
+    row says b and, as its largest deflection, b / 2 (a hand-made compliance entry: b = 40 mdeg)."""
+    from calibrate.arm.report import report_html
+
+    document = json.loads((out / "calibration.json").read_text())
+    b = np.radians(0.040)
+    document["compliance"] = {"rms_rigid_m": 2e-4, "rms_m": 1e-4, "joints": [],
+                              "backlash": [{"joint": 2, "b_rad": b, "std": b / 20, "rms_without_m": 1.5e-4}]}
+    page = report_html(document)
+    row = re.search(r"backlash b = ([0-9.]+) mdeg</td><td>([0-9.]+) mdeg</td><td>([0-9.]+)</td>", page)
+    assert row, page
+    assert [float(v) for v in row.groups()] == [40.0, 2.0, 20.0]

@@ -240,3 +240,25 @@ def test_closed_form_stds_take_the_bars_share_of_each_length():
     assert out[1]["a"] == pytest.approx(math.hypot(1e-4, 1e-3 * rows[1].a), rel=1e-9)
     assert out[0]["d"] == pytest.approx(math.hypot(2e-4, 1e-3 * rows[0].d), rel=1e-9)
     assert out[1]["alpha"] == 1e-3 and out[1]["beta"] is None and with_scale_std(std, rows, None) is std
+
+
+def test_the_common_scales_std_is_its_spread_over_seeded_lengths():
+    """common_scale's std against the truth of its model: lengths s n + e with independent errors e of sigma give
+    s with variance sigma^2 / (n . n); the mean of its squared std over 2000 seeded tables is that to 5 % (about
+    1.4 % standard error), and |s - 1| / std is within 1 in 1 - 0.363 of the tables (Student's t, 5 dof)."""
+    nominal = load_model("ur5")
+    rows, _ = dh_chain_rows(nominal, nominal.home)
+    status = [{key: "identified" for key in ("a", "alpha", "d", "theta", "beta")} for _ in rows]
+    lengths = np.array([abs(getattr(row, key)) for row in rows for key in ("a", "d") if abs(getattr(row, key)) >= 0.05])
+    sigma, rng = 1e-3, np.random.default_rng(11)
+    variances, inside = [], 0
+    for _ in range(2000):
+        errors = iter(rng.normal(0.0, sigma, 2 * len(rows)))
+        measured = [replace(row, a=row.a + next(errors) * np.sign(row.a), d=row.d + next(errors) * np.sign(row.d))
+                    for row in rows]
+        found = common_scale(measured, rows, status)
+        assert found["lengths"] == len(lengths) == 6
+        variances.append(found["std"] ** 2)
+        inside += abs(found["to_nominal"] - 1.0) <= found["std"]
+    assert abs(np.mean(variances) / (sigma ** 2 / (lengths @ lengths)) - 1.0) < 0.05
+    assert abs(inside / 2000 - 0.637) < 0.035

@@ -6,7 +6,10 @@ that position through the last row's constant pose, as calibrate.arm.pipeline co
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
+import pytest
 
 from calibrate.arm.model import KEYS, base_from, rows_with, tool_jacobian
 from calibrate.kinematics.chain import chain_from_dh, load_model
@@ -20,10 +23,15 @@ def _tool(rows, base, tool_point, q):
     return (base @ chain.link_poses(q)[:, -1] @ chain.tool)[:, :3, 3]
 
 
-def test_the_tool_jacobian_is_the_finite_difference_of_the_tool_point():
+@pytest.mark.parametrize("turned", [False, True])
+def test_the_tool_jacobian_is_the_finite_difference_of_the_tool_point(turned):
+    """UR5's table as it is (every theta 0), and with each row's theta turned by a random offset (as a calibrated
+    table's are; review 4: at theta = 0 the a and alpha columns cannot show a wrong sin(theta) in their x axis)."""
     nominal = load_model("ur5")
     rows, _ = dh_chain_rows(nominal, nominal.home)
     rng = np.random.default_rng(7)
+    if turned:
+        rows = [replace(row, theta=row.theta + rng.uniform(-2.0, 2.0)) for row in rows]
     free = [(j, key) for j in range(1, len(rows) - 1) for key in KEYS if not (key == "beta" and rows[j].convention == "DH")]
     base = base_from(np.eye(4), np.r_[rng.normal(0, 0.3, 3), rng.normal(0, 0.5, 3)])
     tool_point = np.array([0.03, -0.02, 0.12])

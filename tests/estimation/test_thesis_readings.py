@@ -79,3 +79,19 @@ def test_thesis_method_with_readings_fits_every_axis_in_its_sense(tmp_path, robo
     with_readings, without = tcp_rms(sim, calibration), tcp_rms(blind_sim, blind)
     assert with_readings < 2e-3
     assert with_readings < 1.25 * without + 5e-5, (with_readings, without)
+
+
+def test_the_thesis_point_is_the_centre_of_the_marker_its_circle_fits_best():
+    """Eq. 5.13: of the markers' circle centres the one of the lowest mean-square residual is the axis point. Two
+    markers noise-free and one with in-plane radial noise of 2 mm (their plane stays the axis' normal plane): the
+    point is a noise-free marker's centre, on the axis to 1e-9 m, and its MSE is the lowest."""
+    paths, angles, axis = _sweep(120.0)
+    point = np.array([0.4, 0.1, 0.3])
+    radial = paths[:, 2] - point
+    radial -= np.outer(radial @ axis, axis)
+    radial /= np.linalg.norm(radial, axis=1)[:, None]
+    paths[:, 2] += np.random.default_rng(0).normal(0.0, 2e-3, len(paths))[:, None] * radial
+    fit = fit_axis_thesis(2, REVOLUTE, paths, ("a", "b", "c"), 0.0, float(angles[-1]))
+    off_axis = (fit.point - point) - ((fit.point - point) @ axis) * axis
+    assert np.linalg.norm(off_axis) < 1e-9
+    assert fit.circles["c"].mse > 1e-7 > max(fit.circles["a"].mse, fit.circles["b"].mse)

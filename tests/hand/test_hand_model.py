@@ -108,3 +108,18 @@ def test_hand_description_values_out_of_range_are_refused_naming_the_key(tmp_pat
         load_hand_toml(path)
     path.write_text(text)
     load_hand_toml(path)            # the shipped values are inside every range
+
+
+def test_hand_json_rpy_stds_are_those_of_rotations_about_the_w_axes():
+    """hand.json's finger-base rpy_std from the fit's stds of small rotations about w's axes, R -> exp(d) R (the
+    fit's step): against the spread of the rpy angles of Monte Carlo rotations drawn so, within 4 %."""
+    from calibrate.hand.outputs import _rotation_std_to_rpy
+    from calibrate.kinematics.geometry import rotation_about
+
+    rotation = matrix_from_xyz(np.radians([20.0, -35.0, 50.0]))
+    std = np.radians([0.3, 0.1, 0.5])
+    rng = np.random.default_rng(4)
+    draws = rng.normal(0.0, std, (20000, 3))
+    angles = np.array([xyz_from_matrix(rotation_about(d, np.linalg.norm(d)) @ rotation) for d in draws])
+    spread = angles.std(axis=0)
+    assert np.allclose(_rotation_std_to_rpy(rotation, std), spread, rtol=0.04)

@@ -211,3 +211,16 @@ def test_rotation_about_one_angle_equals_the_stacked_rotations_bit_for_bit():
         np.testing.assert_allclose(one @ (axis / np.linalg.norm(axis)), axis / np.linalg.norm(axis), atol=1e-15)
     with np.errstate(invalid="ignore"):
         assert np.isnan(rotation_about([1.0, 0.0, 0.0], np.inf)).all()    # not finite: the array path's NaN
+
+
+def test_a_dh_table_in_millimetres_gives_the_same_chain_as_in_metres(tmp_path):
+    """Every length of a DH table is in its length_unit: the rows, the [tool] point and the [base] offset."""
+    body = ("[[joint]]\na = {a}\nalpha = 90\nd = {d}\ntheta = 0\n[[joint]]\na = {a}\nalpha = 0\nd = 0\ntheta = 30\n"
+            "[tool]\npoint = [{t}, 0, {t}]\n[base]\nxyz = [0, {d}, 0]\nrpy = [0, 0, 45]\n")
+    metres, millimetres = tmp_path / "m.toml", tmp_path / "mm.toml"
+    metres.write_text("length_unit = 'm'\n" + body.format(a=0.3, d=0.15, t=0.1))
+    millimetres.write_text("length_unit = 'mm'\n" + body.format(a=300, d=150, t=100))
+    q = np.array([[0.3, -0.7], [1.1, 0.4]])
+    a, b = load_dh_toml(metres), load_dh_toml(millimetres)
+    assert np.allclose(b.dh_tool, [0.1, 0.0, 0.1], atol=1e-12)
+    assert np.allclose(a.tool_pose(q), b.tool_pose(q), atol=1e-12)
