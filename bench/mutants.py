@@ -768,7 +768,7 @@ MUTANTS_R4 = (
     Mutant("r4-compensate-rms-mean", "calibrate/arm/compensate.py",
            "            return {\"rms\": float(np.sqrt((v ** 2).mean())) if v.size",
            "            return {\"rms\": float(v.mean()) if v.size",
-           ("tests/arm/test_compensate.py", "tests/arm/test_compliance.py", "tests/test_exit_codes.py"),
+           ("tests/arm/test_compensate.py", "tests/arm/test_compliance.py"),
            "compensate's summary 'rms' of the errors before and after as their mean"),
 )
 ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4
