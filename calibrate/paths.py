@@ -63,6 +63,22 @@ def file_problem(path: str | os.PathLike) -> str | None:
     return None
 
 
+def not_a_file_to_write(target: str | os.PathLike) -> str | None:
+    """Why an output cannot be written at ``target`` (None when nothing is there yet or a regular file is):
+    followed through symbolic links, a folder, FIFO, device or socket there would be replaced by the rename
+    of an atomic write (``-o /dev/null`` made /dev/null a CSV)."""
+    try:
+        mode = os.stat(target).st_mode
+    except (OSError, ValueError):
+        return None                # nothing there yet (or a dangling link): the new file takes its place
+    if stat.S_ISREG(mode):
+        return None
+    kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
+            "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode)
+            else "not a regular file")
+    return f"is {kind}; an output is written as a regular file (give a file name)"
+
+
 def is_inside(path: str | os.PathLike, folder: str | os.PathLike) -> bool:
     """Whether ``path`` lies inside ``folder`` once every symbolic link of both is resolved."""
     try:

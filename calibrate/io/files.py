@@ -37,7 +37,7 @@ import numpy as np
 from ..documents import JSON_LIMIT, loads_json
 from ..errors import CalibrationError, InternalError, OutputError
 from ..names import folder_kind
-from ..paths import read_text
+from ..paths import not_a_file_to_write, read_text
 
 
 def _umask() -> int:
@@ -55,6 +55,9 @@ def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
     """
     target = Path(target)
     _make_folder(target.parent)
+    problem = not_a_file_to_write(target)
+    if problem:
+        raise OutputError(f"{target}: {problem}")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp", dir=target.parent)
     except OSError as exc:
