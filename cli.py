@@ -30,6 +30,7 @@ if __name__ == "calibrate_cli.cli" and signal.getsignal(signal.SIGINT) is signal
     signal.signal(signal.SIGINT, _interrupted_while_starting)
 
 import json  # noqa: E402
+import math  # noqa: E402
 
 import click  # noqa: E402
 
@@ -130,6 +131,28 @@ class _LibraryErrors(click.Group):
             _interrupted()
         except BrokenPipeError:
             _closed_pipe()
+
+
+class _FiniteCommand(click.Command):
+    """A command whose number options are finite: click's float types take 'nan' and 'inf', which reached files as
+    NaN (``simulate arm --noise-mm nan``) or passed every check (``validate --tol-mm nan``)."""
+
+    def parse_args(self, ctx, args):
+        rest = super().parse_args(ctx, args)
+        for param in self.params:
+            value = ctx.params.get(param.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise click.BadParameter(f"expected a finite number, found {value}", ctx=ctx, param=param)
+        return rest
+
+
+class _Commands(click.Group):
+    """A group of :class:`_FiniteCommand` (the ``simulate`` commands)."""
+
+    command_class = _FiniteCommand
+
+
+_LibraryErrors.command_class = _FiniteCommand
 
 
 def _exit_table() -> str:
@@ -839,7 +862,7 @@ def plan_command(robot, cell_file, output, quiet):
             _echo(line)
 
 
-@main.group()
+@main.group(cls=_Commands)
 def simulate():
     """Make synthetic calibration sessions with known truth."""
 
@@ -850,7 +873,10 @@ def _floats(text: str | None, what: str) -> list[float] | None:
     try:
         if any(not part.strip() for part in text.split(",")) and "," in text:
             raise ValueError("an empty entry")          # '1,,2' or a trailing comma: not silently one fewer
-        return [float(v) for v in text.replace(",", " ").split()]
+        values = [float(v) for v in text.replace(",", " ").split()]
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError("a value that is not finite")
+        return values
     except ValueError:
         raise click.BadParameter(f"expected numbers separated by commas, found '{text}'", param_hint=what)
 

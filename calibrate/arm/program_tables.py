@@ -14,6 +14,7 @@ import csv
 import io
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,6 +86,9 @@ TARGET_REACH = 100.0
 TABLE_LIMIT = 256 << 20
 
 
+#: most columns of a program or targets table: the joints, a pose and notes (100,000 took 290 s to read)
+COLUMN_LIMIT = 1000
+
 #: most rows of a program or targets table: each is a solve of about 0.1 ms (100,000 rows took 11 s and 400 MB;
 #: 1,000,001 took 117 s and 3.1 GB before this cap), far more than a robot program's points
 ROW_LIMIT = 100_000
@@ -98,11 +102,14 @@ def read_table(path) -> Table:
     text = read_text(path, error=CompensationError, what="a CSV table of joint values or targets (UTF-8 text)",
                      limit=TABLE_LIMIT)
     header, cells, lines, labels = None, [], [], ()
-    for number, fields in _csv_lines(text):
+    for number, fields in _csv_lines(text, path):
         if header is None:
+            if len(fields) > COLUMN_LIMIT:
+                raise CompensationError(f"{path}: line {number}: {len(fields):,} columns; a program or target table "
+                                        f"has at most {COLUMN_LIMIT:,} (the joints, a pose and a few notes)")
             labels = tuple(f.strip() for f in fields)
             header = tuple(label.lower() for label in labels)
-            duplicate = sorted({h for h in header if header.count(h) > 1})
+            duplicate = sorted(h for h, count in Counter(header).items() if count > 1)
             if duplicate or "" in header:
                 raise CompensationError(f"{path}: line {number}: header has {'duplicate column(s) ' + ', '.join(duplicate) if duplicate else 'an empty column name'}")
             continue
@@ -119,9 +126,17 @@ def read_table(path) -> Table:
     return Table(path=path, header=header, cells=tuple(cells), lines=tuple(lines), labels=labels)
 
 
-def _csv_lines(text: str):
-    reader = csv.reader(io.StringIO(text))
-    for fields in reader:
+def _csv_lines(text: str, path):
+    """(line number, fields) of each row that is not blank or a ``#`` comment; CR-only line ends read as the table
+    reader reads them; a line csv cannot split is refused naming it."""
+    reader = csv.reader(io.StringIO(text.replace("\r\n", "\n").replace("\r", "\n")))
+    while True:
+        try:
+            fields = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:          # a cell over csv's field limit, a stray quote: one line, not a traceback
+            raise CompensationError(f"{path}: line {reader.line_num}: cannot be read as CSV ({exc})") from None
         if not fields or not "".join(fields).strip() or fields[0].lstrip().startswith("#"):
             continue
         yield reader.line_num, fields

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureFormatError
+from ..paths import file_problem
 from .bag_layout import BAG_SUFFIXES, BagSource
 from .bag_time import estimate_latency, readings_at, robust_spread, still_windows
 from .capture import AnalogChannel, Capture
@@ -65,6 +66,9 @@ def open_bag(path: Path):
         raise CaptureFormatError(f"{path}: {exc}") from None
     if path.suffix.lower() not in BAG_SUFFIXES:
         raise CaptureFormatError(f"{path}: expected a ROS bag ({', '.join(BAG_SUFFIXES)}), found '{path.suffix}'")
+    problem = file_problem(path)
+    if problem:                     # a FIFO would hang the reader, as a C3D file's would
+        raise CaptureFormatError(f"{path}: {problem}; expected a ROS bag file")
     try:
         reader = AnyReader([path], default_typestore=ros1 if path.suffix.lower() == ".bag" else ros2)
         reader.open()
@@ -122,21 +126,35 @@ def _joint_states(topics: dict, source: BagSource, notes: list):
     kind, messages = topics[layout.joint_states]
     if kind != JOINT_STATE:
         raise CaptureFormatError(f"{path}: topic {layout.joint_states}: expected {JOINT_STATE}, found {kind}")
-    stamps = _times(messages, notes, path, layout.joint_states)
-    rows = []
-    for _, _, message in messages:
+    times = _times(messages, notes, path, layout.joint_states)
+    rows, stamps, others = [], [], 0
+    for stamp, (_, _, message) in zip(times, messages):
         names = list(message.name)
         index = {name: k for k, name in enumerate(names)}
         missing = [name for name in layout.joints if name not in index]
         if missing:
-            raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no joint '{missing[0]}' in its messages "
-                                     f"(they name {_cut(', '.join(names), 120) or 'none'}); expected the robot's joint "
-                                     "names, or joints = [...] in the bag's declaration naming them in the robot's order")
+            # another publisher on the topic (a gripper's driver) names none of the arm's joints: its messages are
+            # not the arm's; a message naming some of them but not all is the declaration's mistake
+            if len(missing) < len(layout.joints):
+                raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no joint '{missing[0]}' in a message "
+                                         f"naming {_cut(', '.join(names), 120)}; expected every joint of the robot (or "
+                                         "of joints = [...] in the bag's declaration) in each message that names one")
+            others += 1
+            last_names = names
+            continue
         position = np.asarray(message.position, dtype=float)
         if position.size != len(names):
             raise CaptureFormatError(f"{path}: topic {layout.joint_states}: a message has {position.size} positions for "
                                      f"{len(names)} names")
         rows.append(position[[index[name] for name in layout.joints]])
+        stamps.append(stamp)
+    if not rows:
+        raise CaptureFormatError(f"{path}: topic {layout.joint_states}: no joint '{layout.joints[0]}' in its messages "
+                                 f"(they name {_cut(', '.join(last_names), 120) or 'none'}); expected the robot's joint "
+                                 "names, or joints = [...] in the bag's declaration naming them in the robot's order")
+    if others:
+        notes.append(f"{path.name}: topic {layout.joint_states}: {others} message(s) name none of the arm's joints "
+                     "(another publisher on the topic) and are left out")
     order = np.argsort(stamps, kind="stable")
     stamps, readings = np.asarray(stamps, dtype=np.int64)[order], np.asarray(rows)[order]
     keep = np.concatenate([[True], np.diff(stamps) > 0])            # one reading per stamp

@@ -89,14 +89,18 @@ def _tracks(s):
     return {"P": origin + [0.0, 0.0, 0.2], "B": body, "T": origin - [0.0, 0.1, 0.0], "M": origin + [0.05, 0.0, 0.0]}
 
 
-def _write(path, ros, *, joint_names=("x", "b", "a"), duration=2.0, latency=0.01, joints=_ramp):
+def _write(path, ros, *, joint_names=("x", "b", "a"), duration=2.0, latency=0.01, joints=_ramp, gripper=False):
     """A bag of joint states at 100 Hz (names in ``joint_names``, positions by name) and markers at 120 Hz stamped
-    ``latency`` later; returns the marker frame stamps (s from the epoch)."""
+    ``latency`` later; returns the marker frame stamps (s from the epoch). ``gripper``: a second publisher on
+    /joint_states, 5 ms after each, naming only its own joint (a gripper's driver)."""
     bag = _Bag(path, ros)
     for t in np.arange(0.0, duration + 1e-9, 0.01):
         q = dict(zip(NAMES, joints(np.array([t]))[0]))
         bag.write("/joint_states", bag.message("sensor_msgs/msg/JointState", header=bag.header(t), name=list(joint_names),
                                                position=np.array([q.get(n, 9.0) for n in joint_names])), t)
+        if gripper:
+            bag.write("/joint_states", bag.message("sensor_msgs/msg/JointState", header=bag.header(t + 0.005),
+                                                   name=["finger"], position=np.array([0.04])), t + 0.005)
     frames = np.arange(0.0, duration, 1 / 120) + latency
     tracks = _tracks(frames)
     for k, s in enumerate(frames):
@@ -291,3 +295,15 @@ def test_inspect_lists_topics_rates_and_drafts_a_declaration(tmp_path, ros):
     refused = CliRunner().invoke(main, ["inspect", str(bad)])
     assert refused.exit_code == 1 and "Traceback" not in refused.output
     assert len(refused.stderr.strip().splitlines()) == 1 and str(bad) in refused.stderr
+
+
+@pytest.mark.parametrize("ros", [1, 2])
+def test_a_second_publisher_on_the_joint_states_topic_is_left_out_and_said(tmp_path, ros):
+    """An arm driver and a gripper driver both on /joint_states (a real cell): the gripper's messages name none of
+    the arm's joints and are left out with a note; the arm's readings are read as without them (before: refused,
+    "no joint 'a' in its messages", although every other message held it)."""
+    path = _file(tmp_path, ros)
+    frames = _write(path, ros, gripper=True)
+    capture = read_capture(BagSource(path=_capture_file(path, ros), layout=_layout()))
+    assert np.allclose(capture.analog("q1").samples, 0.5 * (frames - 0.01), atol=1e-9)
+    assert any("name none of the arm's joints" in w for w in capture.warnings), capture.warnings
