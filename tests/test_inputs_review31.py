@@ -91,3 +91,25 @@ def test_a_number_option_that_is_not_finite_is_a_usage_error(out, tmp_path, args
     result = CliRunner().invoke(main, args)
     _refused(result, "Invalid value", code=2)
     assert not (tmp_path / "s").exists()
+
+
+def test_held_out_poses_far_from_the_model_make_the_verdict_suspect_naming_them(tmp_path):
+    """samples/rv2a with two [validation] poses' readings swapped: 261 mm RMS held out and `ok` before (the count
+    check sees a deleted pose, not a wrong one). The sample itself stays `ok` (its poses 1-3 mm off)."""
+    import shutil
+
+    session = tmp_path / "rv2a"
+    shutil.copytree(REPO / "samples" / "rv2a", session)
+    text = (session / "session.toml").read_text()
+    start = text.index("poses = [\n") + len("poses = [\n")
+    lines = text[start:].split("\n")
+    lines[1], lines[4] = lines[4], lines[1]          # poses 2 and 5
+    (session / "session.toml").write_text(text[:start] + "\n".join(lines))
+    result = CliRunner().invoke(main, ["arm", str(session), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output      # suspect: usable, as the exit table says
+    document = (tmp_path / "out" / "calibration.json").read_text()
+    assert '"status": "suspect"' in document
+    assert "held-out poses 2 (" in result.output and ", 5 (" in result.output and "check their readings" in result.output
+    clean = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "rv2a"), "-o", str(tmp_path / "clean")])
+    assert clean.exit_code == 0 and "check their readings" not in clean.output
+    assert '"status": "ok"' in (tmp_path / "clean" / "calibration.json").read_text()

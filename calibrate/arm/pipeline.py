@@ -52,7 +52,7 @@ from .coupled import (coupled_joints, coupled_reach, coupling_contradictions, id
                       register_coupled)
 from .model import tool_jacobian
 from .drift import sweep_drifts
-from .posed import load_pose_sets, pose_calibration, pose_effect
+from .posed import combined_verdict, load_pose_sets, pose_calibration, pose_effect
 from .scale import with_scale_bar, with_scale_covariance, with_scale_std
 from .sweeps import (
     assign_links,
@@ -71,7 +71,7 @@ from .sweeps import (
     sweep_start,
     where,
 )
-from .validate import validation_errors
+from .validate import held_out_reasons, validation_errors
 from .residual_table import residual_table
 from .verdict import frame_moves, freed_extras_notes, judge, untested_notes
 
@@ -531,6 +531,7 @@ def _calibrate(session: ArmSession, options: ArmOptions, captures, nominal, prog
                                                            poses=session.coupling.physical(session.validation.poses)))
             validation = validation_errors(held, calibrated, base, nominal_chain, vcapture,
                                            deflected=None if compliance is None else compliance.deflected)
+            verdict = combined_verdict(verdict, [], held_out_reasons(validation))
     method = ("fused+refine" if refinement is not None else "fused") if options.method == "fused" else (
         "thesis" if not options.circle_fit or options.circle_fit == "kasa" else f"thesis-{options.circle_fit}")
     return ArmCalibration(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),

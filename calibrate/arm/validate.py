@@ -537,3 +537,23 @@ def validation_errors(session: ArmSession, chain: SerialChain, base: np.ndarray,
     if covariance is not None:
         result["predicted_std_m"] = np.sqrt(np.einsum("mii->m", covariance)).tolist()
     return result
+
+
+#: a held-out pose this far (m) from the calibrated model's prediction is no model error: a robot calibrated to a
+#: millimetre predicts its own poses to a few (the real TIAGo's worst held-out pose), so its readings, their order or
+#: their unit, or its frame of the capture, is wrong
+HELD_OUT_SUSPECT = 20e-3
+
+
+def held_out_reasons(validation: dict | None) -> list[str]:
+    """Verdict reasons (suspect) of the held-out poses :func:`validation_errors` measured beyond
+    :data:`HELD_OUT_SUSPECT`: two poses' readings swapped in ``[validation]`` gave 261 mm RMS held out and ``ok``."""
+    if not validation:
+        return []
+    far = [(k + 1, e) for k, e in enumerate(validation["errors_calibrated_m"]) if e is not None and e > HELD_OUT_SUSPECT]
+    if not far:
+        return []
+    named = ", ".join(f"{k} ({e * 1e3:.1f} mm)" for k, e in far[:5]) + (", ..." if len(far) > 5 else "")
+    return [f"held-out poses {named} of {validation['poses']} in {validation['capture']} lie more than "
+            f"{HELD_OUT_SUSPECT * 1e3:.0f} mm from the calibrated model: check their readings in [validation] (order, "
+            "unit) against the capture's frames"]
