@@ -15,6 +15,7 @@ the physical joint values are ``coupling.physical(readings)``.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -119,6 +120,24 @@ class PoseSet:
 
 
 Validation = PoseSet  #: held-out static poses (``[validation]``) are a pose set
+
+
+def _distinct_pose_sets(path: Path, validation, poses) -> None:
+    """Refuse two pose sets of one capture (the same file and, for a table, the same rows): a doubled [[poses]]
+    counted every pose twice, and a [validation] of the training capture reported a held-out error of poses the
+    calibration had fitted."""
+    seen = {}
+    for key, pose_set in [(f"poses {k}", p) for k, p in enumerate(poses, start=1)] + [("validation", validation)]:
+        if pose_set is None:
+            continue
+        rows = pose_set.table.select if pose_set.table is not None else None
+        same = (os.path.realpath(pose_set.capture), None if rows is None else str(rows))
+        if same in seen:
+            held = " is not held out" if key == "validation" else ""
+            raise SessionError(f"{path}: {key}: capture '{pose_set.capture.name}'{held}: its poses are those of "
+                               f"{seen[same]} (the same file{' and rows' if rows is not None else ''}); expected "
+                               "each pose set from a capture of its own")
+        seen[same] = key
 
 
 @dataclass(frozen=True, eq=False)
@@ -491,6 +510,7 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
     scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
+    _distinct_pose_sets(path, validation, poses)
     for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
         if pose_set is not None:
             warnings += limit_warnings(key, pose_set.poses, model, coupling=coupling, continuous=continuous, units=units)

@@ -91,3 +91,25 @@ def test_tiago_training_below_base_registration_and_validation_reported(tiago):
     # the parameters the postures cannot tell from the base are reported, not fitted
     undetermined = {(j + 1, key) for j, key in calibration.poses.undetermined}
     assert {(1, "a"), (2, "d"), (2, "theta")} <= undetermined
+
+
+def test_a_pose_capture_named_twice_or_a_validation_of_the_training_capture_is_refused(tmp_path):
+    """A doubled [[poses]] counted every posture twice, and a [validation] naming the training file reported a
+    'held-out' error of postures the calibration had fitted (1.395 mm), both with exit 0 (review of issue 31)."""
+    if not (FOLDER / "qualisys_2021-11-30_static_postures.csv").is_file():
+        pytest.skip(f"the third-party TIAGo postures are not here ({FOLDER} is absent)")
+    from calibrate.errors import SessionError
+
+    text = readme_block("# session.toml of tiago_qualisys")
+    block = text[text.index("[[poses]]"):text.index("[validation]")]
+    cases = {"twice": (text.replace(block, block + block), "poses 2: capture 'qualisys_2021-11-30_static_postures.csv'"),
+             "held": (text.replace("2021-11-26", "2021-11-30"), "validation: capture "
+                                                                 "'qualisys_2021-11-30_static_postures.csv' is not held out")}
+    for name, (declared, message) in cases.items():
+        folder = tmp_path / name
+        folder.mkdir()
+        for path in sorted(FOLDER.glob("*.csv")):
+            (folder / path.name).symlink_to(path)
+        (folder / "session.toml").write_text(declared)
+        with pytest.raises(SessionError, match=message.replace("(", r"\(")):
+            load_arm_session(folder, allow_outside=True)

@@ -136,9 +136,10 @@ def _c3d_with_channels(path, poses_deg, channels=6):
 def test_static_poses_alone_from_a_c3d_with_channels_and_inline(tmp_path):
     poses_deg = [[0, 40, 80, 0, 10, 0], [20, 50, 90, 10, 20, 30], [-30, 60, 100, -20, 30, 60]]
     _c3d_with_channels(tmp_path / "poses.c3d", poses_deg)
+    _c3d_with_channels(tmp_path / "again.c3d", poses_deg)      # a capture of its own: one file twice is refused
     text = ('robot = "melfa_rv2a"\ntcp_marker = "TCP"\n'
             '\n[[poses]]\ncapture = "poses.c3d"\n[poses.markers]\nlink6 = ["TCP", "F6"]\nlink0 = ["B1"]\n'
-            f'\n[[poses]]\ncapture = "poses.c3d"\nreadings = {poses_deg}\n')
+            f'\n[[poses]]\ncapture = "again.c3d"\nreadings = {poses_deg}\n')
     session = load_arm_session(_folder(tmp_path, text, files=()))
     assert session.sweeps == () and not session.home_declared
     np.testing.assert_allclose(np.degrees(session.home), [-41, 64, 74, 14, -6, -3])  # the robot file's home
@@ -146,7 +147,7 @@ def test_static_poses_alone_from_a_c3d_with_channels_and_inline(tmp_path):
     np.testing.assert_allclose(from_channels.poses, np.radians(poses_deg), atol=1e-6)  # C3D analogs are float32
     np.testing.assert_allclose(inline.poses, np.radians(poses_deg), rtol=1e-15)
     assert from_channels.markers == {6: ("TCP", "F6"), 0: ("B1",)} and inline.tcp_marker == "TCP"
-    assert inline.markers == {} and from_channels.source == tmp_path / "poses.c3d"
+    assert inline.markers == {} and from_channels.source == tmp_path / "poses.c3d" and inline.source == tmp_path / "again.c3d"
 
 
 def test_static_pose_declarations_that_are_refused(tmp_path):
