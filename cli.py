@@ -874,11 +874,11 @@ def _floats(text: str | None, what: str) -> list[float] | None:
         if any(not part.strip() for part in text.split(",")) and "," in text:
             raise ValueError("an empty entry")          # '1,,2' or a trailing comma: not silently one fewer
         values = [float(v) for v in text.replace(",", " ").split()]
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError("a value that is not finite")
-        return values
     except ValueError:
         raise click.BadParameter(f"expected numbers separated by commas, found '{text}'", param_hint=what)
+    if not all(math.isfinite(v) for v in values):
+        raise click.BadParameter(f"expected finite values, found '{text}'", param_hint=what)
+    return values
 
 
 @simulate.command("arm")

@@ -84,6 +84,11 @@ def test_compensated_programs_reach_the_nominal_tcp_on_the_calibrated_model_with
     assert np.sqrt((before ** 2).mean()) > 1e-3                     # the calibrated model is mm away from nominal
     assert np.allclose(result.before_position, before, atol=1e-12)
     assert np.allclose(result.after_position, position, atol=1e-12)
+    # the summary the terminal prints: root mean square and largest of the errors computed here (r4-compensate-rms-mean)
+    summary = result.summary()
+    assert summary["before_mm"]["rms"] == pytest.approx(np.sqrt((before ** 2).mean()) * 1e3, rel=1e-9)
+    assert summary["before_mm"]["max"] == pytest.approx(before.max() * 1e3, rel=1e-9)
+    assert summary["before_mm"]["rms"] > 1.001 * before.mean() * 1e3      # the errors differ: RMS is above the mean
 
 
 @pytest.mark.parametrize("robot", ["melfa_rv2a", "ur5", "panda"])
