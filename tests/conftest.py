@@ -33,3 +33,16 @@ def realdata() -> Path:
         pytest.skip(f"the third-party real data sets are not here ({REALDATA} is absent; they come with the "
                     "project's shared/ folder, not with a clone)")
     return REALDATA
+
+
+@pytest.fixture(scope="module")
+def rv2a_out(tmp_path_factory) -> Path:
+    """``calibrate arm samples/rv2a -o OUT`` run once per test module (a module may add files to it)."""
+    from click.testing import CliRunner
+
+    from cli import main
+
+    folder = tmp_path_factory.mktemp("rv2a") / "out"
+    result = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "rv2a"), "-o", str(folder), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return folder

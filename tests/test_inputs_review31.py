@@ -22,11 +22,8 @@ PROGRAM = "q1,q2,q3,q4,q5,q6\n0,45,90,0,30,0\n"
 
 
 @pytest.fixture(scope="module")
-def out(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("rv2a") / "out"
-    result = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "rv2a"), "-o", str(folder), "--quiet"])
-    assert result.exit_code == 0, result.output
-    return folder
+def out(rv2a_out):
+    return rv2a_out
 
 
 def _refused(result, *pieces, code=1):

@@ -23,11 +23,8 @@ def _digests(folder: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def out(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("rv2a") / "out"
-    result = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "rv2a"), "-o", str(folder), "--quiet"])
-    assert result.exit_code == 0, result.output
-    return folder
+def out(rv2a_out):
+    return rv2a_out
 
 
 @pytest.mark.parametrize("target, message", [("{out}/calibration.json", "would replace a file of .*the folder the command"),

@@ -18,11 +18,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def out(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("rv2a") / "out"
-    result = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "rv2a"), "-o", str(folder), "--quiet"])
-    assert result.exit_code == 0, result.output
-    return folder
+def out(rv2a_out):
+    return rv2a_out
 
 
 def _compensate(out, tmp_path, text, *options):
