@@ -46,7 +46,22 @@ def loads_toml(text: str, path, *, error: type[Exception], what: str) -> dict:
     return _parse(tomllib.loads, tomllib.TOMLDecodeError, "TOML", text, path, error, what)
 
 
+class _DuplicateKey(ValueError):
+    """An object of the document names one key twice (JSON lets the last win, silently)."""
+
+
+def _unique_keys(pairs):
+    seen = {}
+    for key, value in pairs:
+        if key in seen:
+            raise _DuplicateKey(f"the key '{key}' appears twice in one object")
+        seen[key] = value
+    return seen
+
+
 def loads_json(text: str, path, *, error: type[Exception], what: str):
     """The JSON ``text`` of ``path`` parsed; ``error`` naming the path and ``what`` on any failure (a NaN
-    literal parses: the document's own checks name the key that holds it)."""
-    return _parse(json.loads, json.JSONDecodeError, "JSON", text, path, error, what)
+    literal parses: the document's own checks name the key that holds it). An object naming a key twice is
+    refused: a calibration.json with two "verdict" objects was read with the last one, ok over failed."""
+    return _parse(lambda t: json.loads(t, object_pairs_hook=_unique_keys), json.JSONDecodeError, "JSON", text, path,
+                  error, what)

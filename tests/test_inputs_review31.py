@@ -110,3 +110,20 @@ def test_held_out_poses_far_from_the_model_make_the_verdict_suspect_naming_them(
     clean = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "rv2a"), "-o", str(tmp_path / "clean")])
     assert clean.exit_code == 0 and "check their readings" not in clean.output
     assert '"status": "ok"' in (tmp_path / "clean" / "calibration.json").read_text()
+
+
+def test_a_calibration_json_naming_a_key_twice_is_refused_by_every_reader(out, tmp_path):
+    """Two "verdict" objects: JSON lets the last one win, so a failed calibration followed by an ok verdict was
+    reported and compensated as ok."""
+    import shutil
+
+    folder = tmp_path / "dup"
+    shutil.copytree(out, folder)
+    text = (folder / "calibration.json").read_text()
+    at = text.index('"verdict"')
+    (folder / "calibration.json").write_text(text[:at] + '"verdict": {"status": "failed", "reasons": []},\n ' + text[at:])
+    program = tmp_path / "p.csv"
+    program.write_text(PROGRAM)
+    for args in (["report", str(folder)], ["compensate", str(folder), "--program", str(program), "-o", str(tmp_path / "c.csv")],
+                 ["validate", str(folder), "--poses", str(REPO / "samples" / "rv2a")]):
+        _refused(CliRunner().invoke(main, args), "calibration.json", "the key 'verdict' appears twice")
