@@ -81,10 +81,8 @@ def refine_inputs(session, captures, links, homes, angles, fits, dh, tool_point,
     fixed = fixed_parameters(dh.rows, directions, options.thresholds)
     placement = placement_parameters(dh.rows, directions, options.thresholds)
     if placement:          # a prismatic joint: free the placement parameters this session determines
-        theta = np.where(frames.moving >= 0, frames.configurations[np.arange(frames.n_frames),
-                                                                   np.maximum(frames.moving, 0)], 0.0)
         fixed = determined_placement(dh.rows, dh.base, fixed, frames, [links[label] for label in labels],
-                                     np.array([local[label] for label in labels]), theta, placement)
+                                     np.array([local[label] for label in labels]), frames.start_angles, placement)
     return {"rows": dh.rows, "base": dh.base, "fixed": fixed, "frames": frames,
             "marker_links": [links[label] for label in labels], "local": local, "rejected": rejected}
 

@@ -71,6 +71,11 @@ class FrameSet:
     def n_groups(self) -> int:
         return len(self.group_names)
 
+    @property
+    def start_angles(self) -> np.ndarray:
+        """(F,) each frame's start value of its moving joint's angle (0 for a static pose)."""
+        return np.where(self.moving >= 0, self.configurations[np.arange(self.n_frames), np.maximum(self.moving, 0)], 0.0)
+
     def group_moving(self, group: int) -> int:
         """The joint a group sweeps (-1 for static poses)."""
         moving = self.moving[self.groups == group]

@@ -122,8 +122,7 @@ def fit_poses(rows, fixed, frames: FrameSet, marker_links, labels, *, robust: bo
     if not seen.all():
         missing = [label for label, ok in zip(labels, seen) if not ok]
         raise ValueError(f"markers never seen: {', '.join(missing)}")
-    theta = np.where(frames.moving >= 0, frames.configurations[np.arange(frames.n_frames), np.maximum(frames.moving, 0)], 0.0)
-    undetermined = identifiable(rows, fixed, frames, marker_links, local, base, theta)
+    undetermined = identifiable(rows, fixed, frames, marker_links, local, base, frames.start_angles)
     refinement = refine_arm(rows, base, set(fixed) | undetermined, frames, marker_links, dict(zip(labels, local)),
                             robust=robust, assumptions=False, max_iterations=max_iterations)
     return refinement, undetermined

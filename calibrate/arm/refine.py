@@ -269,9 +269,7 @@ def refine_arm(rows, base, fixed, frames: FrameSet, marker_links, local, *, reje
     labels = list(local)
     splits = MAX_SPLITS if splits is None else splits
     model = SessionModel(rows, fixed, frames, marker_links, extras)
-    moving = frames.moving
-    theta0 = np.where(moving >= 0, frames.configurations[np.arange(frames.n_frames), np.maximum(moving, 0)], 0.0)
-    p = model.parameters(rows, base, np.array([local[label] for label in labels]), theta0)
+    p = model.parameters(rows, base, np.array([local[label] for label in labels]), frames.start_angles)
     finite = np.isfinite(frames.observations).all(axis=2)
     found = np.zeros_like(finite) if rejected is None else (np.asarray(rejected, dtype=bool) & finite)
     mask = finite & ~found
