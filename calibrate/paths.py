@@ -45,7 +45,18 @@ def file_problem(path: str | os.PathLike) -> str | None:
         return "does not exist"
     except ValueError:  # an embedded NUL byte
         return "is not a usable path (it contains a NUL character)"
-    mode = info.st_mode
+    kind = _not_regular(info.st_mode)
+    if kind:
+        return kind
+    if not os.access(path, os.R_OK):
+        return "cannot be read (permission denied)"
+    return None
+
+
+def _not_regular(mode: int) -> str | None:
+    """What a file of ``mode`` is when it is no regular file, as a phrase to follow its path (None: regular)."""
+    if stat.S_ISREG(mode):
+        return None
     if stat.S_ISDIR(mode):
         return "is a directory, not a file"
     if stat.S_ISFIFO(mode):
@@ -56,11 +67,7 @@ def file_problem(path: str | os.PathLike) -> str | None:
         return "is a block device, not a regular file"
     if stat.S_ISSOCK(mode):
         return "is a socket, not a regular file"
-    if not stat.S_ISREG(mode):
-        return "is not a regular file"
-    if not os.access(path, os.R_OK):
-        return "cannot be read (permission denied)"
-    return None
+    return "is not a regular file"
 
 
 def not_a_file_to_write(target: str | os.PathLike) -> str | None:
@@ -71,12 +78,8 @@ def not_a_file_to_write(target: str | os.PathLike) -> str | None:
         mode = os.stat(target).st_mode
     except (OSError, ValueError):
         return None                # nothing there yet (or a dangling link): the new file takes its place
-    if stat.S_ISREG(mode):
-        return None
-    kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
-            "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode)
-            else "not a regular file")
-    return f"is {kind}; an output is written as a regular file (give a file name)"
+    kind = _not_regular(mode)
+    return None if kind is None else f"{kind}; an output is written as a regular file (give a file name)"
 
 
 def is_inside(path: str | os.PathLike, folder: str | os.PathLike) -> bool:
