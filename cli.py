@@ -911,7 +911,7 @@ def _floats(text: str | None, what: str) -> list[float] | None:
                    "c times its gravity torque from the robot file's masses (URDF inertials or DH mass/centre).")
 @click.option("--backlash-deg", default=None,
               help="Joint backlash, comma-separated, one per joint, degrees: each joint sits half of it to the side its "
-                   "gravity torque pushes (needs the robot file's masses, as --compliance).")
+                   "gravity torque pushes, a negative value to the other side (needs the robot file's masses, as --compliance).")
 @click.option("--root", default=None, help="URDF only: first link of the chain.")
 @click.option("--tip", default=None, help="URDF only: last link of the chain.")
 @click.option("--bag", type=click.Choice(["ros1", "ros2"]), default=None,

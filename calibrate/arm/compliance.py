@@ -31,8 +31,16 @@ measured by refitting without it.
 
 Backlash rides on the same torques: a joint's play is taken up on the side its gravity torque
 pushes, ``b_j sign(tau_j) / 2``, which shows only as a step where the torque changes sign; every
-revolute joint whose torque takes both signs over the frames that show it is a candidate beside the
-compliances (parameters ``n + j``), selected by the same rules. The torques are evaluated at the
+revolute joint whose torque spans more than ``MIN_TORQUE_SPAN`` and takes each sign, beyond
+``SIDE_TORQUE``, in at least two of the frames that show it is a candidate beside the compliances
+(parameters ``n + j``), selected by the same rules but one: the step may come out negative, the joint
+sitting on the side against its modelled load. No gear's play does that, yet a real arm shows it (the
+TIAGo of ../shared/realdata, joint 7: -2.8 deg, significant at 11 sigma, and the held-out postures of
+another day 0.6 mm better with it; the size of the play FIGAROH's authors report for that joint, the
+other way round): the joint's side is then set by something else that changes with the load's sign
+(the approach direction holding it by friction, a servo's dead band, a centre of mass on the other
+side of the axis than the URDF's). It is kept by the same tests and reported as such, not as a play
+(:func:`implausible_deflections`). The torques are evaluated at the
 read (or fitted) joint values, not at the deflected ones: a second-order error, a thousandth of
 the deflection (noise-free data recover c to about 1e-3).
 """
@@ -54,6 +62,9 @@ WALD = 23.93
 MIN_DEFLECTION = 2e-5
 #: a joint is a candidate when its gravity torque spans more than this over the session, N m
 MIN_TORQUE_SPAN = 1.0
+#: a backlash candidate's torque must take each sign beyond this, N m, in two frames at least (a sign the nominal
+#: masses set, not a rounded zero)
+SIDE_TORQUE = 0.1
 #: Gauss-Newton steps per fit of the compliances
 STEPS = 4
 #: a kept compliance that deflects its joint by more than this is reported as another effect, rad
@@ -97,7 +108,8 @@ class Compliance:
     max_deflection: np.ndarray
     nominal: SerialChain
     masses: LinkMasses
-    backlash: np.ndarray | None = None    #: (n,) b_j, rad: the gear's play, taken up on the side gravity pushes
+    #: (n,) b_j, rad: the gear's play, taken up on the side gravity pushes (negative: a step against the load)
+    backlash: np.ndarray | None = None
     backlash_std: np.ndarray | None = None
     kept_backlash: tuple[int, ...] = ()
     backlash_shares: dict = field(default_factory=dict)   #: kept joint -> RMS residual without its backlash, m
@@ -148,15 +160,30 @@ class Compliance:
 
 
 def implausible_deflections(compliance) -> list[str]:
-    """Warnings for kept compliances that deflect their joint beyond ``PLAUSIBLE_DEFLECTION``: the term
-    predicts (it was kept by its gain) but fits another load-dependent effect than the joint's give."""
+    """Warnings for kept compliances that deflect their joint beyond ``PLAUSIBLE_DEFLECTION``, and for kept steps
+    against the load (a negative backlash): each term predicts (it was kept by its significance) but fits another
+    load-dependent effect than the joint's give or play."""
     if compliance is None:
         return []
-    return [f"joint {j + 1}: the identified compliance deflects it by up to "
+    soft = [f"joint {j + 1}: the identified compliance deflects it by up to "
             f"{math.degrees(compliance.max_deflection[j]):.2f} deg, more than a joint's gears and bearings give "
             f"(< {math.degrees(PLAUSIBLE_DEFLECTION):.1f} deg): it fits another effect that follows the gravity "
             "load (the tool's or a cable's real mass, a link bending); it predicts, it is no stiffness"
             for j in compliance.kept if compliance.max_deflection[j] > PLAUSIBLE_DEFLECTION]
+    def band(j):
+        """With the joint's compliance kept beside its negative step: the load below which the two cancel."""
+        if j not in compliance.kept or not compliance.values[j] > 0:
+            return ""
+        return (f"; with its compliance, the joint follows its load only beyond about "
+                f"{-compliance.backlash[j] / 2 / compliance.values[j]:.2f} N m (a dead band)")
+
+    against = [f"joint {j + 1}: a step of {math.degrees(compliance.backlash[j]):.2f} deg where its modelled gravity "
+               "torque changes sign, against the load: no gear's play (the load takes that up on its own side); it "
+               "fits another effect that changes with the load's sign (the approach direction holding the joint by "
+               "friction, a servo's dead band, a centre of mass on the other side of the axis than the nominal "
+               f"model's){band(j)}; it predicts, it is no play"
+               for j in compliance.kept_backlash if compliance.backlash[j] < 0]
+    return soft + against
 
 
 def payload_note(compliance, payload) -> list[str]:
@@ -186,10 +213,13 @@ def candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndar
 
 
 def backlash_candidates(nominal: SerialChain, torques: np.ndarray, frames_pinned: np.ndarray, moving: np.ndarray) -> list[int]:
-    """Joints whose gravity torque changes sign over the frames that can show it (a few frames each side, beyond
-    half of ``MIN_TORQUE_SPAN``): only there does the play show, as a step where the load crosses zero."""
+    """Joints whose gravity torque spans more than ``MIN_TORQUE_SPAN`` and changes sign over the frames that can
+    show it (two frames at least each side, beyond ``SIDE_TORQUE``): only there does the play show, as a step where
+    the load crosses zero. The span is the compliance's rule; the frames on the rarer side may be few (TIAGo's
+    joint 7 takes 0.27 and 0.83 N m in 2 of 37 postures, -0.6 to -1.6 N m in the rest, and its step is found)."""
     return [j for j, tau in _shown_torques(nominal, torques, frames_pinned, moving)
-            if (tau > 0.5 * MIN_TORQUE_SPAN).sum() >= 2 and (tau < -0.5 * MIN_TORQUE_SPAN).sum() >= 2]
+            if tau.size >= 4 and float(np.ptp(tau)) > MIN_TORQUE_SPAN
+            and (tau > SIDE_TORQUE).sum() >= 2 and (tau < -SIDE_TORQUE).sum() >= 2]
 
 
 def sweep_outliers(residual: np.ndarray, finite: np.ndarray, groups: np.ndarray) -> np.ndarray:
@@ -325,7 +355,7 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     if not float(r @ r - after @ after) > WALD * variance:    # all candidates together explain no more than noise
         return None, None
     c = np.zeros(2 * n)
-    c[active] = np.maximum(delta, 0.0)
+    c[active] = np.where(np.array(active) >= n, delta, np.maximum(delta, 0.0))   # a step may be of either sign
     judge(c)
     rigid, r = run(np.zeros(2 * n))       # the rigid fit again, over the samples the rest uses
     rms_rigid = math.sqrt(float(r @ r) / max(rigid.samples, 1))
@@ -334,8 +364,10 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
     while active:
         c, std, refinement, rms = fit(active, c)
         size = np.abs(c[active, None] * regressors[:, active].T).max(axis=1)
-        # a joint does not stiffen against its load, nor has a negative play: such a value fits something else
-        score = np.where((size > MIN_DEFLECTION) & (c[active] > 0), (c[active] / std[active]) ** 2, 0.0)
+        # a joint does not stiffen against its load: such a compliance fits something else. A step at the load's
+        # sign change may be of either sign (the module's docstring): a negative one is kept, and said to be no play
+        plausible = (c[active] > 0) | (np.array(active) >= n)
+        score = np.where((size > MIN_DEFLECTION) & plausible, (c[active] / std[active]) ** 2, 0.0)
         score = np.where(np.isfinite(score), score, 0.0)
         worst = int(np.argmin(score))
         if score[worst] > WALD:
@@ -446,8 +478,9 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
         plays = [(int(j["joint"]) - 1, float(j["b_rad"]), j.get("std")) for j in entry.get("backlash") or []]
     except (KeyError, TypeError, ValueError) as exc:
         raise error(f"{path}: compliance: missing or malformed entry ({exc!r})") from None
-    if not (joints or plays) or any(not 0 <= j < n or not (math.isfinite(c) and c > 0) for j, c, _ in joints + plays):
-        raise error(f"{path}: compliance: expected joints 1..{n} with finite c > 0 (b > 0), found "
+    if not (joints or plays) or any(not 0 <= j < n or not (math.isfinite(c) and c > 0) for j, c, _ in joints) or any(
+            not 0 <= j < n or not (math.isfinite(b) and b != 0) for j, b, _ in plays):
+        raise error(f"{path}: compliance: expected joints 1..{n} with finite c > 0 (b finite, not 0), found "
                     f"{entry['joints']!r} {entry.get('backlash')!r}"[:300])
     spec = source.split(":", 1)[1] if source.startswith("example-robot-data:") else source
     try:

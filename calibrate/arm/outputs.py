@@ -153,13 +153,14 @@ def compliance_lines(compliance) -> list[str]:
     for j in compliance.kept_backlash:
         lines.append(f"  joint {j + 1}: backlash b = {math.degrees(compliance.backlash[j]) * 1e3:.1f} ± "
                      f"{math.degrees(compliance.backlash_std[j]) * 1e3:.1f} mdeg (the joint sits b/2 to the side its "
-                     f"gravity torque pushes); without it the residual RMS is "
+                     f"gravity torque pushes{', negative: the other side' if compliance.backlash[j] < 0 else ''}); "
+                     "without it the residual RMS is "
                      f"{compliance.backlash_shares.get(j, compliance.rms) * 1e3:.3f} mm")
     for (term, j), (value, std) in sorted(compliance.dropped.items()):
         shown = (f"c = {value:.2e} ± {std:.1e} rad/(N m)" if term == "c" else
                  f"backlash b = {math.degrees(value) * 1e3:.1f} ± {math.degrees(std) * 1e3:.1f} mdeg")
-        lines.append(f"  joint {j + 1}: {shown} tested, not supported (not positive, significant or large enough): "
-                     "kept rigid")
+        why = "not positive, significant or large enough" if term == "c" else "not significant or large enough"
+        lines.append(f"  joint {j + 1}: {shown} tested, not supported ({why}): kept rigid")
     return lines
 
 

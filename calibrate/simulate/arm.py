@@ -84,7 +84,8 @@ class ArmSimulationOptions:
     #: (kg, (x, y, z) m in the tool frame): a payload the arm carries, adding to the gravity torques; written
     #: to session.toml as [payload] (needs compliance to matter)
     payload: tuple = ()
-    #: per joint backlash b_j, rad: the joint sits b_j / 2 to the side its gravity torque pushes (needs masses)
+    #: per joint backlash b_j, rad: the joint sits b_j / 2 to the side its gravity torque pushes (needs masses;
+    #: negative: to the other side, a step against the load)
     backlash: tuple = ()
     #: (label, link, (x, y, z) m in the link's DH frame): markers placed as given instead of at random (a plan's)
     markers: tuple = ()
@@ -350,8 +351,11 @@ def simulate_arm(nominal: SerialChain, rng: np.random.Generator, *, robot: str,
         for what, values, unit in (("compliance", options.compliance, "rad/(N m)"), ("backlash", options.backlash, "rad")):
             if values and len(values) != nominal.n_joints:
                 raise OptionError(what, f"{what}: {len(values)} values for {nominal.n_joints} joints")
-            if not all(math.isfinite(c) and c >= 0 for c in values):
-                raise OptionError(what, f"{what}: expected finite values >= 0 {unit}, found {list(values)}")
+            # a backlash may be negative: the joint sits against its load (a step TIAGo's wrist shows, see
+            # calibrate.arm.compliance); a compliance may not (no joint stiffens against its load)
+            if not all(math.isfinite(c) and (c >= 0 or what == "backlash") for c in values):
+                expected = "finite values" if what == "backlash" else "finite values >= 0"
+                raise OptionError(what, f"{what}: expected {expected} {unit}, found {list(values)}")
         masses = chain_masses(nominal)
         if masses is None:
             what = "compliance" if options.compliance else "backlash"

@@ -684,3 +684,28 @@ def test_the_cross_validation_refits_the_kept_terms_in_each_fold():
     refinement = refit_terms(refit, Frames(q), regressors, truth * 0.5, joints)
     assert np.abs(refinement.residual).max() < 1e-8
     assert np.allclose(refinement.at, moved_truth, atol=1e-8)
+
+
+def test_a_step_against_the_load_is_found_and_said_to_be_no_play(tmp_path):
+    """TIAGo's wrist sits on the side against its modelled load (docs/poses.md). The R-2000iC tracker CPA with
+    such a step on joint 2 (-0.02 deg: the joint sits 0.01 deg against its gravity torque) and a play on joint 3:
+    the selection keeps both, each within 4 of its sigmas, with their signs; the negative one is reported as a
+    step against the load, no play; the tool point within 0.15 mm of the deflected truth."""
+    from calibrate.io.session import load_arm_session
+    from calibrate.simulate.tracker import write_tracker_session
+
+    backlash = tuple(np.radians([0.0, -0.02, 0.01, 0.0, 0.0, 0.0]))
+    written = write_tracker_session(tmp_path, np.random.default_rng(2), robot="fanuc_r2000ic165f",
+                                    compliance=R2000_COMPLIANCE, backlash=backlash, readings="every")
+    calibration = calibrate_arm(load_arm_session(tmp_path))
+    found = calibration.compliance
+    assert found is not None and {1, 2} <= set(found.kept_backlash)
+    for j in (1, 2):
+        assert abs(found.backlash[j] - backlash[j]) < 4 * found.backlash_std[j] < math.radians(0.008)
+    assert found.backlash[1] < 0 < found.backlash[2]
+    against = [w for w in calibration.warnings if "against the load" in w]
+    assert len(against) == 1 and against[0].startswith("joint 2: a step of -0.02 deg") and "no play" in against[0]
+    q = written.sim.true_chain.random_configurations(300, np.random.default_rng(7))
+    truth = (written.sim.base @ written.sim.true_chain.tool_pose(written.sim.deflected(q)))[:, :3, 3]
+    assert np.sqrt(((calibration.tool_positions(q) - truth) ** 2).sum(axis=1).mean()) < 0.15e-3
+    assert calibration.verdict.status == "ok", calibration.verdict.reasons

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibrate.arm.compliance import MIN_TORQUE_SPAN, backlash_candidates, candidates
+from calibrate.arm.compliance import MIN_TORQUE_SPAN, SIDE_TORQUE, backlash_candidates, candidates
 from calibrate.kinematics.chain import load_model
 
 
@@ -17,6 +17,10 @@ def _torques(frames: int, joints: int) -> np.ndarray:
     torques[:, 1] = 40.0 * t                                # crosses zero: both terms
     torques[:, 2] = 20.0 + 30.0 * t ** 2                    # spans 30 N m on one side: a compliance, no backlash
     torques[:, 3] = 0.4 * MIN_TORQUE_SPAN * t               # within the span limit: neither
+    # TIAGo's wrist: the load on one side in all frames but two, beyond SIDE_TORQUE: both terms
+    torques[:, 4] = np.where(np.arange(frames) < 2, 0.3, -0.6 - 0.8 * (t + 1) / 2)
+    # the same, but the two frames on the other side within SIDE_TORQUE (a sign the masses do not set): no backlash
+    torques[:, 5] = np.where(np.arange(frames) < 2, 0.5 * SIDE_TORQUE, -0.6 - 0.8 * (t + 1) / 2)
     return torques
 
 
@@ -25,12 +29,12 @@ def test_backlash_is_tried_only_where_the_load_changes_side_and_compliance_where
     torques = _torques(200, chain.n_joints)
     pinned = np.ones(200, dtype=bool)
     moving = np.full(200, -1)
-    assert candidates(chain, torques, pinned, moving) == [1, 2]
-    assert backlash_candidates(chain, torques, pinned, moving) == [1]
+    assert candidates(chain, torques, pinned, moving) == [1, 2, 4, 5]
+    assert backlash_candidates(chain, torques, pinned, moving) == [1, 4]
     # the frames whose free angle is the joint's own cannot show its deflection
     free = ~pinned
-    assert candidates(chain, torques, free, np.full(200, 1)) == [2]
-    assert backlash_candidates(chain, torques, free, np.full(200, 1)) == []
+    assert candidates(chain, torques, free, np.full(200, 1)) == [2, 4, 5]
+    assert backlash_candidates(chain, torques, free, np.full(200, 1)) == [4]
 
 
 def test_a_joint_off_home_during_one_sweep_is_not_taken_for_a_compliance(tmp_path):

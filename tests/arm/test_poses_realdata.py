@@ -74,12 +74,15 @@ def test_tiago_training_below_base_registration_and_validation_reported(tiago):
     # on its own training data plus the published day-to-day drift (FIGAROH: 3.37 -> 4.87 mm); a wrong model
     # (the nominal's, say) lands far beyond
     assert trained_rms < validated_rms < base_only_rms + 1.5e-3
-    # joint compliance under gravity (issue 29; kept: joints 3, 4, 7) is what brings the held-out error below
-    # FIGAROH's published full-model 3.07 mm (measured 3.01 mm; 3.73 mm rigid); the same session rigid:
-    assert calibration.compliance is not None and calibration.compliance.kept == (2, 3, 6)
-    assert validated_rms < 3.07e-3
-    # within the training day, 10-fold over its 37 postures, the compliances refitted in every fold (2.26 mm;
-    # 1.83 mm when they were kept at the values fitted on all 37): between the training residual and the other day's
+    # the non-geometric terms (issue 29) bring the held-out error below FIGAROH's published full-model 3.07 mm and
+    # below the issue's 2.9 mm (measured 2.46 mm; 3.73 mm rigid, 3.01 mm with the compliances alone): joint
+    # compliance on joints 4 and 7 and, on joint 7, a step where its load changes sign, against the load (-3 deg)
+    compliance = calibration.compliance
+    assert compliance is not None and compliance.kept == (3, 6) and compliance.kept_backlash == (6,)
+    assert compliance.backlash[6] < 0
+    assert validated_rms < 2.9e-3
+    # within the training day, 10-fold over its 37 postures, the terms refitted in every fold (1.89 mm; 2.26 mm with
+    # the compliances alone): between the training residual and the other day's
     cv = calibration.cross_validation
     assert cv is not None and cv.configurations == 37 and cv.marker == "BL"
     assert trained_rms < cv.rms < validated_rms
@@ -88,6 +91,7 @@ def test_tiago_training_below_base_registration_and_validation_reported(tiago):
     # the deflections are too large for a joint's give: the calibration says the term is another effect
     assert any("joint 7: the identified compliance deflects it by up to" in w and "it is no stiffness" in w
                for w in calibration.warnings)
+    assert any(w.startswith("joint 7: a step of -") and "against the load" in w for w in calibration.warnings)
     # the parameters the postures cannot tell from the base are reported, not fitted
     undetermined = {(j + 1, key) for j, key in calibration.poses.undetermined}
     assert {(1, "a"), (2, "d"), (2, "theta")} <= undetermined
