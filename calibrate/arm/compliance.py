@@ -35,9 +35,9 @@ revolute joint whose torque spans more than ``MIN_TORQUE_SPAN`` and takes each s
 ``SIDE_TORQUE``, in at least two of the frames that show it is a candidate beside the compliances
 (parameters ``n + j``), selected by the same rules but one: the step may come out negative, the joint
 sitting on the side against its modelled load. No gear's play does that, yet a real arm shows it (the
-TIAGo of ../shared/realdata, joint 7: -2.8 deg, significant at 11 sigma, and the held-out postures of
-another day 0.6 mm better with it; the size of the play FIGAROH's authors report for that joint, the
-other way round): the joint's side is then set by something else that changes with the load's sign
+TIAGo of ../shared/realdata, joint 7: -3.0 deg, significant at 11 sigma, fixed by the 2 of 37 postures
+loaded the other way, and the held-out postures of another day 0.55 mm better with it; the size of the
+play FIGAROH's authors report for that joint, the other way round): the joint's side is then set by something else that changes with the load's sign
 (the approach direction holding it by friction, a servo's dead band, a centre of mass on the other
 side of the axis than the URDF's). It is kept by the same tests and reported as such, not as a play
 (:func:`implausible_deflections`). The torques are evaluated at the
@@ -115,6 +115,8 @@ class Compliance:
     backlash_shares: dict = field(default_factory=dict)   #: kept joint -> RMS residual without its backlash, m
     #: ("c" or "b", joint) -> (value, std) of each candidate the selection dropped, when it dropped it
     dropped: dict = field(default_factory=dict)
+    #: kept backlash joint -> (frames whose load is below -SIDE_TORQUE, frames above +SIDE_TORQUE), of those showing it
+    backlash_sides: dict = field(default_factory=dict)
 
     def deflection(self, q) -> np.ndarray:
         """Each joint's deflection at physical joint values ``q`` (m, n): (m, n), rad or m.
@@ -170,18 +172,19 @@ def implausible_deflections(compliance) -> list[str]:
             f"(< {math.degrees(PLAUSIBLE_DEFLECTION):.1f} deg): it fits another effect that follows the gravity "
             "load (the tool's or a cable's real mass, a link bending); it predicts, it is no stiffness"
             for j in compliance.kept if compliance.max_deflection[j] > PLAUSIBLE_DEFLECTION]
-    def band(j):
-        """With the joint's compliance kept beside its negative step: the load below which the two cancel."""
-        if j not in compliance.kept or not compliance.values[j] > 0:
+    def evidence(j):
+        """How many frames fix the step: those on the rarer side of the load (the rest only shift the offset)."""
+        if j not in compliance.backlash_sides:
             return ""
-        return (f"; with its compliance, the joint follows its load only beyond about "
-                f"{-compliance.backlash[j] / 2 / compliance.values[j]:.2f} N m (a dead band)")
+        below, above = compliance.backlash_sides[j]
+        side, count = ("positive", above) if above <= below else ("negative", below)
+        return f", fixed by the {count} of {below + above} frames whose modelled load is {side}"
 
     against = [f"joint {j + 1}: a step of {math.degrees(compliance.backlash[j]):.2f} deg where its modelled gravity "
-               "torque changes sign, against the load: no gear's play (the load takes that up on its own side); it "
-               "fits another effect that changes with the load's sign (the approach direction holding the joint by "
-               "friction, a servo's dead band, a centre of mass on the other side of the axis than the nominal "
-               f"model's){band(j)}; it predicts, it is no play"
+               f"torque changes sign, against the load{evidence(j)}: no gear's play (the load takes that up on its own "
+               "side); it fits another effect that changes with the load's sign (the approach direction holding the "
+               "joint by friction, a servo's dead band, a centre of mass on the other side of the axis than the "
+               "nominal model's); it predicts, it is no play"
                for j in compliance.kept_backlash if compliance.backlash[j] < 0]
     return soft + against
 
@@ -396,6 +399,9 @@ def identify_compliance(refit, frames, nominal: SerialChain, masses: LinkMasses,
                         nominal=nominal, masses=masses, backlash=play, backlash_std=spread[n:],
                         kept_backlash=tuple(j - n for j in active if j >= n),
                         backlash_shares={j - n: v for j, v in shares.items() if j >= n},
+                        backlash_sides={j: (int((tau < -SIDE_TORQUE).sum()), int((tau > SIDE_TORQUE).sum()))
+                                        for j, tau in _shown_torques(nominal, torques, shows, frames.moving)
+                                        if n + j in active},
                         dropped={("c" if j < n else "b", j % n): value for j, value in dropped.items()})
     return result, refinement
 

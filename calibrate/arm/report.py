@@ -288,7 +288,7 @@ def report_html(document: dict) -> str:
                        f"<td>{j['rms_without_m'] * 1e3:.3f}</td></tr>" for j in compliance.get("joints") or [])
         rows += "".join(f"<tr><td class='l'>{e(j['joint'])}</td><td>backlash b = {math.degrees(j['b_rad']) * 1e3:.1f} mdeg</td>"
                         f"<td>{spread(j['std'], math.degrees(1.0) * 1e3, '.1f')} mdeg</td>"
-                        f"<td>{math.degrees(j['b_rad']) * 1e3 / 2:.1f}</td><td>{j['rms_without_m'] * 1e3:.3f}</td></tr>"
+                        f"<td>{abs(math.degrees(j['b_rad'])) * 1e3 / 2:.1f}</td><td>{j['rms_without_m'] * 1e3:.3f}</td></tr>"
                         for j in compliance.get("backlash") or [])
         parts.append("<h3>Joint compliance and backlash under gravity</h3><p class='note'>Each joint listed deflects "
                      "by c times its gravity torque (from the nominal model's masses) and sits b/2 to the side that "

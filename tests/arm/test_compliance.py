@@ -705,6 +705,17 @@ def test_a_step_against_the_load_is_found_and_said_to_be_no_play(tmp_path):
     assert found.backlash[1] < 0 < found.backlash[2]
     against = [w for w in calibration.warnings if "against the load" in w]
     assert len(against) == 1 and against[0].startswith("joint 2: a step of -0.02 deg") and "no play" in against[0]
+    # the frames that fix it: those on the rarer side of joint 2's load over the stops that show it
+    below, above = found.backlash_sides[1]
+    assert below >= 2 and above >= 2 and f"fixed by the {min(below, above)} of {below + above} frames" in against[0]
+    # calibration.json carries the negative step, and its schema takes it (it asked for b > 0 before)
+    from test_schemas import assert_valid
+
+    from calibrate.arm.outputs import write_arm_outputs
+
+    write_arm_outputs(calibration, tmp_path / "out")
+    document = assert_valid(tmp_path / "out" / "calibration.json", "calibration")
+    assert document["compliance"]["backlash"][0]["joint"] == 2 and document["compliance"]["backlash"][0]["b_rad"] < 0
     q = written.sim.true_chain.random_configurations(300, np.random.default_rng(7))
     truth = (written.sim.base @ written.sim.true_chain.tool_pose(written.sim.deflected(q)))[:, :3, 3]
     assert np.sqrt(((calibration.tool_positions(q) - truth) ** 2).sum(axis=1).mean()) < 0.15e-3

@@ -91,7 +91,8 @@ def test_tiago_training_below_base_registration_and_validation_reported(tiago):
     # the deflections are too large for a joint's give: the calibration says the term is another effect
     assert any("joint 7: the identified compliance deflects it by up to" in w and "it is no stiffness" in w
                for w in calibration.warnings)
-    assert any(w.startswith("joint 7: a step of -") and "against the load" in w for w in calibration.warnings)
+    assert any(w.startswith("joint 7: a step of -") and "against the load, fixed by the 2 of 37 frames whose "
+               "modelled load is positive" in w for w in calibration.warnings)
     # the parameters the postures cannot tell from the base are reported, not fitted
     undetermined = {(j + 1, key) for j, key in calibration.poses.undetermined}
     assert {(1, "a"), (2, "d"), (2, "theta")} <= undetermined
