@@ -498,7 +498,7 @@ MUTANTS_R3 = (
     # --- non-geometric terms ---------------------------------------------------------------------------------
     Mutant("r3-compliance-negative-kept", "calibrate/arm/compliance.py",
            "plausible = (c[active] > 0) | (np.array(active) >= n)", "plausible = np.ones(len(active), dtype=bool)",
-           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           ("tests/arm/test_compliance_selection.py", "tests/arm/test_compliance.py"),
            "a negative compliance (a joint stiffening against its load) kept"),
     Mutant("r3-compliance-max-deflection", "calibrate/arm/compliance.py",
            "max_deflection=np.abs(values * torques).max(axis=0)", "max_deflection=(values * torques).max(axis=0)",

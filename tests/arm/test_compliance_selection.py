@@ -52,3 +52,24 @@ def test_a_joint_off_home_during_one_sweep_is_not_taken_for_a_compliance(tmp_pat
     value, std = calibration.refinement.offsets[(3, 1)]
     assert abs(value - np.radians(0.2)) < 4 * std + 2e-5, (np.degrees(value), np.degrees(std))
     assert tcp_rms(sim, calibration) < 0.1e-3, tcp_rms(sim, calibration)     # clean: 0.055 mm
+
+
+def test_a_compliance_the_data_make_negative_is_dropped_not_kept(tmp_path, monkeypatch):
+    """A joint does not stiffen against its load. The UR10 deflects its shoulder and elbow (c = 1.5e-5 and 1e-5
+    rad/(N m)); the selection is handed the torques with their sign flipped (a nominal model whose gravity points
+    up), so the data make both compliances negative at many sigmas: both are dropped, listed with their negative
+    values, and none is kept (a step may be negative, a compliance may not; the elbow's step, which explains part
+    of the misread load, is kept, and is not asserted on)."""
+    from support import simulated
+
+    import calibrate.arm.compliance as compliance_module
+    from calibrate.arm.pipeline import calibrate_arm
+
+    sim, session = simulated(tmp_path, "ur10", 1, compliance=(0.0, 1.5e-5, 1.0e-5, 0.0, 0.0, 0.0), noise=5e-5)
+    real = compliance_module.gravity_torques
+    monkeypatch.setattr(compliance_module, "gravity_torques", lambda *args: -real(*args))
+    found = calibrate_arm(session).compliance
+    assert found is not None and not found.kept
+    for j, truth in ((1, 1.5e-5), (2, 1.0e-5)):
+        value, std = found.dropped[("c", j)]
+        assert value < 0 and abs(value + truth) < 0.1 * truth and abs(value) > 20 * std
