@@ -806,6 +806,11 @@ def _print_validation(result) -> None:
     check = result.poses
     if check is not None:
         _echo(f"{'PASS' if check.passed else 'FAIL'}: poses check against {check.against}")
+        if check.fitted:
+            _echo(f"not held out: the calibration fitted {', '.join(_safe(f) for f in check.fitted)} (calibration.json's "
+                  "inputs): these errors are in-sample, not a prediction")
+        else:
+            _echo("held out: no capture checked is one the calibration fitted")
         tcp = check.tcp
         _echo(f"TCP error at {tcp['poses']} poses: mean {tcp['mean_m'] * 1e3:.3f} mm, RMS {tcp['rms_m'] * 1e3:.3f} mm, "
               f"max {tcp['max_m'] * 1e3:.3f} mm")

@@ -81,6 +81,8 @@ class CalibratedRobot:
     markers: dict = field(default_factory=dict)   #: label -> (link, position (3,) on it, m), where calibrated
     coupling: tuple | None = None                  #: (matrix, offset): physical = matrix @ readings + offset
     compliance: object | None = None               #: the :class:`~calibrate.arm.compliance.Compliance` identified
+    #: sha256 -> file name of every capture the calibration fitted (calibration.json's inputs: sweeps, poses)
+    fitted: dict = field(default_factory=dict)
 
     def chain(self, tool_point=None):
         return chain_from_dh(self.rows, tool_point=self.tool_point if tool_point is None else tool_point)
@@ -129,6 +131,8 @@ class Check:
     alignment: dict = field(default_factory=dict)
     markers: dict = field(default_factory=dict)     #: poses: label -> {"rms_m", "max_m", "samples"} of every calibrated marker
     failures: tuple[str, ...] = ()
+    #: poses: the captures checked that the calibration itself fitted (by sha256): then these poses are not held out
+    fitted: tuple[str, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -178,6 +182,8 @@ class ValidationResult:
                                     "rotation_deg": math.degrees(c.alignment["rotation_rad"])}
             else:
                 out["poses_mm"] = [None if e is None else e * 1e3 for e in c.poses_m]
+                out["held_out"] = not c.fitted
+                out["fitted_captures"] = list(c.fitted)
                 out["markers_mm"] = {label: {"mean": m["mean_m"] * 1e3, "rms": m["rms_m"] * 1e3, "max": m["max_m"] * 1e3,
                                              "samples": m["samples"]}
                                      for label, m in c.markers.items()}
@@ -206,7 +212,9 @@ def load_calibration(out) -> CalibratedRobot:
                                coupling=None if not document.get("coupling") else (
                                    np.array(document["coupling"]["matrix"], dtype=float),
                                    np.array(document["coupling"]["offset"], dtype=float)),
-                               compliance=compliance_from_document(document, path, error=ValidationInputError))
+                               compliance=compliance_from_document(document, path, error=ValidationInputError),
+                               fitted={str(entry["sha256"]): str(entry["file"]) for entry in document.get("inputs") or []
+                                       if entry.get("role") in ("sweep", "poses") and "sha256" in entry})
     except (KeyError, TypeError, ValueError) as exc:
         raise ValidationInputError(f"{path}: missing or malformed entry ({exc})") from exc
 
@@ -369,6 +377,7 @@ def validate_poses(robot: CalibratedRobot, source, tolerance: Tolerance = Tolera
             markers = _marker_errors(robot, captures, readings)
             capture = _stacked(captures, [len(p.poses) for p in sets])
             poses = np.concatenate(readings)
+            files = [Path(p.capture) for p in sets]
         else:
             capture = read_capture(source)
             poses = _poses_from_channels(capture, robot)
@@ -376,17 +385,19 @@ def validate_poses(robot: CalibratedRobot, source, tolerance: Tolerance = Tolera
                 matrix, offset = robot.coupling
                 poses = poses @ matrix.T + offset
             markers = {}
+            files = [source]
     except ValidationInputError:
         raise
     except CalibrationError as exc:
         raise ValidationInputError(str(exc)) from exc
+    fitted = _fitted(robot, files)
     if robot.tcp_marker is None:
         if not markers:
             raise ValidationInputError(f"{source}: none of the calibration's markers ({', '.join(robot.markers)}) is in "
                                        "the held-out captures")
         failures = [f"marker '{label}': off by up to {m['max_m'] * 1e3:.3f} mm" for label, m in markers.items()
                     if m["max_m"] > tolerance.length]
-        return Check(kind="poses", against=str(source), markers=markers, failures=tuple(failures),
+        return Check(kind="poses", against=str(source), markers=markers, failures=tuple(failures), fitted=fitted,
                      tcp={"mean_m": max(m["mean_m"] for m in markers.values()),
                           "rms_m": max(m["rms_m"] for m in markers.values()),
                           "max_m": max(m["max_m"] for m in markers.values()), "poses": len(poses)})
@@ -410,8 +421,15 @@ def validate_poses(robot: CalibratedRobot, source, tolerance: Tolerance = Tolera
                 if np.isfinite(e) and e > tolerance.length]
     failures += [f"marker '{label}': off by up to {m['max_m'] * 1e3:.3f} mm" for label, m in markers.items()
                  if label != robot.tcp_marker and m["max_m"] > tolerance.length]
-    return Check(kind="poses", against=str(source), tcp=tcp, markers=markers,
+    return Check(kind="poses", against=str(source), tcp=tcp, markers=markers, fitted=fitted,
                  poses_m=[None if not np.isfinite(e) else float(e) for e in error], failures=tuple(failures))
+
+
+def _fitted(robot: CalibratedRobot, files) -> tuple[str, ...]:
+    """The names of ``files`` whose content (sha256) is a capture the calibration fitted: poses it has seen."""
+    from ..io.files import sha256_of
+
+    return tuple(Path(f).name for f in files if Path(f).is_file() and sha256_of(f) in robot.fitted)
 
 
 def _stacked(captures, counts) -> Capture:

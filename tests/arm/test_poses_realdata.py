@@ -9,6 +9,8 @@ squares), and the validation file's error is finite and reported.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from conftest import REPO
@@ -118,3 +120,35 @@ def test_a_pose_capture_named_twice_or_a_validation_of_the_training_capture_is_r
         (folder / "session.toml").write_text(declared)
         with pytest.raises(SessionError, match=message.replace("(", r"\(")):
             load_arm_session(folder, allow_outside=True)
+
+
+def test_validate_poses_says_whether_the_postures_were_held_out(tmp_path):
+    """calibrate validate --poses on the real TIAGo tables (issue 29, item 5): the 11-26 postures are held out, the
+    11-30 ones (declared as a session of their own) are the training file, which the check names as in-sample. The
+    table sources once raised a TypeError here (a pose set's source is a table, its capture the file)."""
+    if not (FOLDER / "qualisys_2021-11-30_static_postures.csv").is_file():
+        pytest.skip(f"the third-party TIAGo postures are not here ({FOLDER} is absent)")
+    from click.testing import CliRunner
+
+    from cli import main
+
+    text = readme_block("# session.toml of tiago_qualisys")
+    before_validation = text[:text.index("[validation]")]
+    declarations = {"train": text, "held": before_validation.replace("2021-11-30", "2021-11-26"),
+                    "again": before_validation}
+    for name, declared in declarations.items():
+        folder = tmp_path / name
+        folder.mkdir()
+        for path in sorted(FOLDER.glob("*.csv")):
+            (folder / path.name).symlink_to(path)
+        (folder / "session.toml").write_text(declared)
+    runner = CliRunner()
+    result = runner.invoke(main, ["arm", str(tmp_path / "train"), "-o", str(tmp_path / "out"), "--allow-outside", "--quiet"])
+    assert result.exit_code == 0, result.output
+    for name, held_out in (("held", True), ("again", False)):
+        result = runner.invoke(main, ["validate", str(tmp_path / "out"), "--poses", str(tmp_path / name),
+                                      "--allow-outside", "--tol-mm", "50", "--json"])
+        assert result.exit_code == 0, result.output
+        poses = json.loads(result.output)["poses"]
+        assert poses["held_out"] is held_out
+        assert poses["fitted_captures"] == ([] if held_out else ["qualisys_2021-11-30_static_postures.csv"])

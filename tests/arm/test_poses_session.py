@@ -174,6 +174,16 @@ def test_cli_poses_alone_then_validate_held_out_poses(tmp_path):
     strict = runner.invoke(main, ["validate", str(tmp_path / "out"), "--poses", str(tmp_path / "held"),
                                   "--tol-mm", "0.05"])
     assert strict.exit_code == 3 and "marker TCP" in strict.output and "fails: marker 'L" in strict.output
+    assert poses["held_out"] is True and poses["fitted_captures"] == []
+    assert "held out: no capture checked is one the calibration fitted" in strict.output
+    # the training session itself: the same check says its poses are no held-out set (issue 29, item 5)
+    seen = runner.invoke(main, ["validate", str(tmp_path / "out"), "--poses", str(tmp_path / "train"), "--json"])
+    assert seen.exit_code == 0, seen.output
+    trained = json.loads(seen.output)["poses"]
+    assert trained["held_out"] is False and trained["fitted_captures"] == [next(e["file"] for e in document["inputs"] if e["role"] == "poses")]
+    jsonschema.Draft202012Validator(json_schema("validation")).validate(json.loads(seen.output))
+    text = runner.invoke(main, ["validate", str(tmp_path / "out"), "--poses", str(tmp_path / "train")]).output
+    assert "not held out: the calibration fitted" in text and "in-sample, not a prediction" in text
 
 
 def test_coupled_readings_of_poses_go_through_the_coupling(tmp_path):
