@@ -37,12 +37,12 @@ revolute joint whose torque spans more than ``MIN_TORQUE_SPAN`` and takes each s
 sitting on the side against its modelled load. No gear's play does that, yet a real arm shows it (the
 TIAGo of ../shared/realdata, joint 7: -3.0 deg, significant at 11 sigma, fixed by the 2 of 37 postures
 loaded the other way, and the held-out postures of another day 0.55 mm better with it; the size of the
-play FIGAROH's authors report for that joint, the other way round): the joint's side is then set by something else that changes with the load's sign
-(the approach direction holding it by friction, a servo's dead band, a centre of mass on the other
-side of the axis than the URDF's). It is kept by the same tests and reported as such, not as a play
-(:func:`implausible_deflections`). The torques are evaluated at the
-read (or fitted) joint values, not at the deflected ones: a second-order error, a thousandth of
-the deflection (noise-free data recover c to about 1e-3).
+play FIGAROH's authors report for that joint, the other way round): the joint's side is then set by
+something else that changes with the load's sign (the approach direction holding it by friction, a
+servo's dead band, a centre of mass on the other side of the axis than the URDF's). It is kept by the
+same tests and reported as such, not as a play (:func:`implausible_deflections`). The torques are
+evaluated at the read (or fitted) joint values, not at the deflected ones: a second-order error, a
+thousandth of the deflection (noise-free data recover c to about 1e-3).
 """
 
 from __future__ import annotations
