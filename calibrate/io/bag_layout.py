@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..names import key_hint
-from .table import ANGLE_UNITS, LENGTH_UNITS
+from .table import ANGLE_UNITS, LENGTH_UNITS, declared_twice
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")  #: ROS 1 bags; ROS 2 bags' storage files (MCAP, SQLite)
 ESTIMATE = "estimate"
@@ -181,6 +181,13 @@ def bag_layout_from_toml(name: str, table, *, where: str, kinds, joint_names, jo
                     f"or id), found {_shown(markers_doc)}")
     markers = tuple(_marker(label, value, f"{where}: markers: {label}", LENGTH_UNITS[unit], error)
                     for label, value in markers_doc.items())
+    twice = declared_twice(((m.topic, m.point, m.id, m.ns), m.label) for m in markers)
+    if twice is not None:
+        (topic, point, marker_id, ns), first, second = twice
+        what = ("one body point on " if point is not None else
+                f"id {marker_id}{f' (ns {ns!r})' if ns is not None else ''} on " if marker_id is not None else "")
+        raise error(f"{where}: markers: {second}: {what}topic {topic} is declared twice: marker '{first}' and "
+                    f"marker '{second}'; expected each marker on a topic, body point or id of its own")
     latency = table.get("latency_ms", ESTIMATE)
     if latency != ESTIMATE:
         latency = _number(latency, f"{where}: latency_ms", f"the markers' latency behind the joint states in ms, or "

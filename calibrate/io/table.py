@@ -291,16 +291,26 @@ def read_table(source: TableSource) -> Capture:
                    source=str(path), warnings=tuple(warnings), units_read=layout.length_unit, stops=layout.stops)
 
 
+def declared_twice(sources) -> tuple | None:
+    """The first source declared twice among ``(source, owner)`` pairs: ``(source, first owner, second owner)``,
+    or None. Two markers read from one source (a table's column, a bag's topic) would coincide, and every fit
+    that holds them apart would be fed one point twice: tables and bags refuse it alike."""
+    owner: dict = {}
+    for source, who in sources:
+        if source in owner:
+            return source, owner[source], who
+        owner[source] = who
+    return None
+
+
 def _distinct_columns(source: TableSource, markers, names) -> None:
-    """Refuse two coordinates declared on one column (two markers, or one marker's x and y): the markers would
-    coincide and every fit that holds them apart would be fed one point twice."""
-    owner: dict[int, str] = {}
-    for label, columns in markers:
-        for axis, column in zip("xyz", columns):
-            if column in owner:
-                raise _fail(source, f"{_describe(column, names)} is declared twice: {owner[column]} and marker '{label}' "
-                                    f"{axis}; expected each coordinate in a column of its own")
-            owner[column] = f"marker '{label}' {axis}"
+    """Refuse two coordinates declared on one column (two markers, or one marker's x and y)."""
+    twice = declared_twice((column, f"marker '{label}' {axis}") for label, columns in markers
+                           for axis, column in zip("xyz", columns))
+    if twice is not None:
+        column, first, second = twice
+        raise _fail(source, f"{_describe(column, names)} is declared twice: {first} and {second}; expected each "
+                            f"coordinate in a column of its own")
 
 
 def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, delimiter: str, markers, readings,

@@ -307,3 +307,23 @@ def test_a_second_publisher_on_the_joint_states_topic_is_left_out_and_said(tmp_p
     capture = read_capture(BagSource(path=_capture_file(path, ros), layout=_layout()))
     assert np.allclose(capture.analog("q1").samples, 0.5 * (frames - 0.01), atol=1e-9)
     assert any("name none of the arm's joints" in w for w in capture.warnings), capture.warnings
+
+
+def test_two_markers_on_one_topic_are_refused_as_two_markers_on_one_column(tmp_path):
+    """Two labels read from one source (a point topic, one body point, one id of a MarkerArray) would coincide,
+    as two markers on one table column would: refused naming both, where a second body point or id is fine."""
+    for markers, text in (({"P": "/mocap/P", "Q": "/mocap/P"}, "markers: Q: topic /mocap/P is declared twice: "
+                                                                "marker 'P' and marker 'Q'"),
+                          ({"P": {"topic": "/b", "point": [1, 0, 0]}, "Q": {"topic": "/b", "point": [1.0, 0, 0]}},
+                           "markers: Q: one body point on topic /b is declared twice"),
+                          ({"P": {"topic": "/m", "id": 7}, "Q": {"topic": "/m", "id": 7}},
+                           "markers: Q: id 7 on topic /m is declared twice"),
+                          ({"P": {"topic": "/m", "id": 7, "ns": "a"}, "Q": {"topic": "/m", "id": 7, "ns": "a"}},
+                           "markers: Q: id 7 (ns 'a') on topic /m is declared twice")):
+        with pytest.raises(SessionError) as caught:
+            _layout(markers=markers)
+        assert str(caught.value).startswith("session.toml: bags.cell: ") and text in str(caught.value), caught.value
+        assert "expected each marker on a topic, body point or id of its own" in str(caught.value)
+    layout = _layout(markers={"P": {"topic": "/b", "point": [1, 0, 0]}, "Q": {"topic": "/b", "point": [0, 1, 0]},
+                              "R": {"topic": "/m", "id": 7, "ns": "a"}, "S": {"topic": "/m", "id": 7, "ns": "b"}})
+    assert [m.label for m in layout.markers] == ["P", "Q", "R", "S"]
