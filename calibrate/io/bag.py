@@ -294,6 +294,12 @@ def _recording(path: Path, layout) -> tuple:
     return _cached(("recording", _file_key(path), layout), read)
 
 
+def read_recording(path: Path, layout) -> None:
+    """Read one bag of a declaration alone (kept for its sweep's read), so that a damaged one is named under its
+    own sweep: a sweep's read also reads its peers, to estimate their shared latency."""
+    _recording(Path(path), layout)
+
+
 def _latency(source: BagSource, notes: list) -> float | None:
     """The declared latency, or the one estimated from this bag and its peers pooled (None: nothing to use)."""
     layout, path = source.layout, source.path

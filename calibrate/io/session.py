@@ -25,6 +25,7 @@ from ..errors import CalibrationError, ModelError, SessionError
 from ..kinematics.chain import REVOLUTE, SerialChain, load_model, robot_path
 from ..kinematics.coupling import Coupling, coupling_from_toml
 from ..names import key_hint
+from .bag import read_recording
 from .bag_layout import BAG_SUFFIXES, BagLayout, BagSource, bag_layout_from_toml
 from .capture import Capture
 from .declaration import capture_file, check_keys, fail, marker_links, number, read_toml, shown, table, text
@@ -254,9 +255,9 @@ def channel_readings(capture: Capture, joint: int, kind: str, joint_units: str =
     return capture.analog_at_frames(name) * table_[unit]
 
 
-def _read(path: Path, key: str, source) -> Capture:
+def _read(path: Path, key: str, source, read=read_capture) -> Capture:
     try:
-        return read_capture(source)
+        return read(source)
     except CalibrationError as exc:
         raise fail(path, key, str(exc)) from None
 
@@ -363,6 +364,12 @@ def _pose_set(path, key, entry, model, units, layouts, allow_outside, tcp_defaul
         if not isinstance(value, list) or not value:
             raise fail(path, f"{key}: {inline_key}", f"expected a list of poses, one list of readings each, found {shown(value)}")
         poses = np.stack([_readings(path, f"{key}: {inline_key}[{i}]", pose, model, units) for i, pose in enumerate(value)])
+        if capture.exists():   # frame k shows pose k: one deleted or extra shifts every later one onto another frame
+            frames = _read(path, f"{key}: capture", capture).n_frames
+            if frames != len(poses):
+                raise fail(path, f"{key}: {inline_key}", f"{len(poses)} poses but '{capture.name}' has {frames} frames; "
+                                                         "expected one frame per pose, in order (a pose deleted from "
+                                                         "the list shifts every later one onto the wrong frame)")
     elif not capture.exists():  # not recorded yet (declaration.before_capturing): its readings are unknown
         poses = np.empty((0, model.n_joints))
     else:  # the readings travel in the capture: a table's columns or a C3D's channels q1..qn
@@ -474,10 +481,13 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                                        joint_names=model.joint_names, joint_units=joint_units, error=SessionError)
             for name, entry in table(path, "bags", doc.get("bags", {}), "[bags.<name>] declarations").items()}
     named = _named_captures(doc)
-    bags = {name: (layout, tuple(capture_file(path, f"sweep {k}: capture", e["capture"], allow_outside=allow_outside,
-                                              taken=named)
-                                 for k, e in enumerate(entries, start=1)
-                                 if isinstance(e, dict) and e.get("bag") == name and "capture" in e))
+    bag_sweeps = [(k, e["bag"], capture_file(path, f"sweep {k}: capture", e["capture"], allow_outside=allow_outside,
+                                             taken=named))
+                  for k, e in enumerate(entries, start=1) if isinstance(e, dict) and e.get("bag") in bags and "capture" in e]
+    for k, name, capture in bag_sweeps:   # each bag alone, in order: a sweep's read pools its peers (the latency)
+        if capture.exists():
+            _read(path, f"sweep {k}: capture", capture, lambda bag: read_recording(bag, bags[name]))
+    bags = {name: (layout, tuple(capture for _, of, capture in bag_sweeps if of == name))
             for name, layout in bags.items()}        # the sweeps of one declaration share its estimated latency
     sweeps: list[Sweep] = []
     rows_of: dict = {}

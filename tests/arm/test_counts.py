@@ -26,15 +26,21 @@ from support import readme_block  # noqa: E402
 TIAGO = REPO.parent / "shared" / "realdata" / "tiago_qualisys"
 
 
-def test_a_validation_pose_deleted_from_the_list_is_refused(tmp_path):
+@pytest.mark.parametrize("which", [-1, 7])
+def test_a_validation_pose_deleted_from_the_list_is_refused_naming_the_key(tmp_path, which):
+    """The last or a middle pose deleted: refused when the session is loaded, naming session.toml's key (the
+    review found the message named validation.c3d alone) and the capture's frame count."""
     folder = tmp_path / "rv2a"
     shutil.copytree(REPO / "samples" / "rv2a", folder)
     text = (folder / "session.toml").read_text()
     block = text[text.index("[validation]"):]
     rows = re.findall(r"^  \[[^\[\]]+\],?\n", block, flags=re.M)
-    (folder / "session.toml").write_text(text.replace(rows[-1], ""))
-    with pytest.raises(CalibrationError, match=rf"{len(rows) - 1} validation poses but {len(rows)} frames; expected one"):
+    (folder / "session.toml").write_text(text.replace(rows[which], ""))
+    with pytest.raises(CalibrationError) as caught:
         calibrate_arm(load_arm_session(folder))
+    assert str(caught.value) == (f"{folder / 'session.toml'}: validation: poses: {len(rows) - 1} poses but "
+                                 f"'validation.c3d' has {len(rows)} frames; expected one frame per pose, in order (a pose "
+                                 "deleted from the list shifts every later one onto the wrong frame)")
 
 
 @pytest.mark.skipif(not (TIAGO / "qualisys_2021-11-30_static_postures.csv").is_file(),

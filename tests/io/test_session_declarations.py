@@ -64,7 +64,9 @@ def test_sweep_start_defaults_to_home_and_may_be_declared(tmp_path):
 def test_prismatic_readings_follow_the_session_length_unit(tmp_path):
     text = ('robot = "stanford_arm"\nlength_unit = "mm"\nhome = [10.0, 60.0, 450.0, 20.0, 40.0, 10.0]\n'
             + _sweeps(ends=(100.0, 120.0, 800.0, 90.0, 100.0, 90.0)).replace("end = 800.0", "start = 400.0\nend = 800.0")
-            + '\n[validation]\ncapture = "joint1.c3d"\nreadings = [[0, 0, 350.0, 0, 0, 0]]\n')
+            + '\n[validation]\ncapture = "validation.c3d"\nreadings = [[0, 0, 350.0, 0, 0, 0]]\n')
+    # one frame for the one pose: the loader counts the frames of a capture with inline readings
+    write_c3d(Capture(labels=("TCP",), positions=np.zeros((1, 1, 3)), rate=10.0), tmp_path / "validation.c3d")
     session = load_arm_session(_folder(tmp_path, text))
     assert session.home[2] == pytest.approx(0.45) and session.home[0] == pytest.approx(math.radians(10.0))
     sweep = session.sweep_for(2)

@@ -123,6 +123,21 @@ def test_bad_bag_sessions_exit_1_with_one_line_naming_the_bag_and_topic(small, t
     refused(folder, "joint1.bag", "pip install 'mocap-calibrate[ros]'")
 
 
+def test_a_damaged_bag_is_named_under_its_own_sweep(small, tmp_path):
+    """The sweeps of one declaration share an estimated latency, so sweep 1's read reads joint3.bag too: a
+    truncated joint3.bag was reported under 'sweep 1'."""
+    from cli import main
+
+    folder = _edited(small, tmp_path / "f")
+    assert 'latency_ms = "estimate"' in (folder / "session.toml").read_text()
+    data = (folder / "joint3.bag").read_bytes()
+    (folder / "joint3.bag").write_bytes(data[:len(data) // 2])
+    result = CliRunner().invoke(main, ["arm", str(folder), "-o", str(tmp_path / "out")])
+    _one_line_refusal(result, "session.toml: sweep 3: capture: ", "joint3.bag: cannot be read as a ROS bag",
+                      "a corrupt or truncated file")
+    assert not (tmp_path / "out").exists()
+
+
 def test_simulate_arm_bags_load_and_inspect(small):
     from cli import main
 
