@@ -39,6 +39,7 @@ from .hand_session import (
 )
 from .limits import limit_warnings
 from .meta import meta_from_toml
+from .pose_spread import check_pose_spread
 from .reader import read_capture
 from .session_text import session_toml_text
 from .table import ANGLE_UNITS, LENGTH_UNITS, TABLE_SUFFIXES, TableLayout, TableSource, layout_from_toml
@@ -524,6 +525,9 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
         if pose_set is not None:
             warnings += limit_warnings(key, pose_set.poses, model, coupling=coupling, continuous=continuous, units=units)
+            if pose_set.capture.exists() and len(pose_set.poses):   # its positions' unit against the nominal's reach
+                check_pose_spread(path, key, pose_set, _read(path, f"{key}: capture", pose_set.source), model,
+                                  coupling.physical(pose_set.poses) if coupling else pose_set.poses, markers, tcp_marker)
     return ArmSession(path=path, robot=robot, model=model, home=home, sweeps=tuple(sweeps), joint_units=joint_units,
                       tcp_marker=tcp_marker, validation=validation, markers=markers, root=root, tip=tip,
                       length_unit=length_unit, poses=poses, coupling=coupling, continuous=continuous, tables=layouts,
