@@ -34,6 +34,7 @@ from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_sl
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
 from .model import Finger
+from .own_fits import check_own_fits
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve, motion_direction
 from .verdict import judge_hand
 
@@ -419,6 +420,8 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
             fits.append(fit_finger(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "hyper"))
     iterations, factor, rms = 0, 1.0, float("nan")
     joint_fit = options.method == "fused" and options.joint
+    if joint_fit:   # labels that no finger can hold: refused before the long fit of the whole hand
+        check_own_fits(session, fits, paths_w, noise)
     volts = {}
     for spec in session.fingers:
         for j, channel in enumerate(spec.sensors):

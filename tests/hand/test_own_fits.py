@@ -1,0 +1,70 @@
+"""Markers of two fingers swapped in hand.toml are refused before the fit of the whole hand (issue 31).
+
+samples/hand with index m2 and middle m2 exchanged took 20 s idle (40-74 s at load 10, three times a good
+session) to end `failed`; each finger's own fit, seconds in, already leaves several times the marker noise."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from click.testing import CliRunner
+from conftest import REPO
+
+from calibrate.errors import SessionError
+from calibrate.hand.pipeline import calibrate_hand
+from calibrate.io.session import load_hand_session
+from cli import main
+
+
+def _swapped(tmp_path, a: str, b: str):
+    folder = tmp_path / f"{a}_{b}"
+    shutil.copytree(REPO / "samples" / "hand", folder)
+    text = (folder / "hand.toml").read_text()
+    assert f'"{a}"' in text and f'"{b}"' in text
+    (folder / "hand.toml").write_text(text.replace(f'"{a}"', '"@"').replace(f'"{b}"', f'"{a}"').replace('"@"', f'"{b}"'))
+    return folder
+
+
+def test_markers_of_two_fingers_swapped_are_refused_naming_the_finger_and_the_outputs_kept(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "hand.json").write_text("{}")                       # an earlier good output
+    result = CliRunner().invoke(main, ["hand", str(_swapped(tmp_path, "I2", "M2")), "-o", str(out)])
+    assert result.exit_code == 1, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    assert "I2_M2/hand.toml: fingers.medium.markers: the finger's own fit leaves " in lines[0], lines[0]
+    assert "times what the marker noise (0.30 mm) allows (at most 3); expected 'M1', 'I2', 'M3'" in lines[0], lines[0]
+    assert (out / "hand.json").read_text() == "{}" and sorted(p.name for p in out.iterdir()) == ["hand.json"]
+
+
+@pytest.mark.parametrize("a, b, finger", [("Ri2", "Li2", "ring"), ("T2", "I2", "thumb")])
+def test_other_swaps_across_fingers_are_refused(tmp_path, a, b, finger):
+    with pytest.raises(SessionError, match=rf"hand\.toml: fingers\.{finger}\.markers: the finger's own fit leaves"):
+        calibrate_hand(load_hand_session(_swapped(tmp_path, a, b)))
+
+
+class _Reached(Exception):
+    """The fit of the whole hand was reached: the own-fit check let the session through."""
+
+
+@pytest.mark.parametrize("seed, options", [
+    (4, dict(frames=600, cycles=3, motion="partial", noise=1.0e-3, occlusions=5)),
+    (6, dict(motion="cycles", slip=2e-3, abduction=0.17)),
+    (13, dict(frames=600, cycles=3, motion="together", noise=3.0e-3)),
+    (15, dict(frames=600, cycles=2, dorsum_gaps=50, characteristic="nonmonotonic", marker_swaps=(("index", 1, 2, 300, 40),))),
+])
+def test_good_sessions_noisy_occluded_slipping_pass_the_own_fit_check(monkeypatch, seed, options):
+    """Marker noise up to 3 mm, occlusions, slips, abduction, dorsum gaps and a swap the cleaning undoes leave each
+    finger's own fit 1.1-1.5 times the noise (measured), well inside the limit of 3."""
+    import calibrate.hand.pipeline as pipeline
+    from support import hand_simulated
+
+    def reached(*args, **kwargs):
+        raise _Reached
+
+    _, session, kw = hand_simulated(seed=seed, **options)
+    monkeypatch.setattr(pipeline, "fit_hand", reached)
+    with pytest.raises(_Reached):
+        calibrate_hand(session, **kw)
