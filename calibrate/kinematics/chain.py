@@ -312,8 +312,11 @@ def _dh_row(entry, k: int, path: Path, to_m: float, to_rad: float, angle_unit: s
         return _bounded(_number(entry[key], f"{where}, {key}"), to_m, False, f"{where}, {key}", "a length")
 
     def angle(key):
-        return _bounded(_number(entry.get(key, 0.0), f"{where}, {key}"), to_rad, True, f"{where}, {key}",
-                        "an angle")
+        value = _number(entry.get(key, 0.0), f"{where}, {key}")
+        if angle_unit == "rad" and abs(value) > 2 * math.pi * (1 + 1e-9):   # a constant angle: degrees, mislabelled
+            raise ModelError(f"{where}, {key}: {value:g} rad is beyond 2 pi; expected an angle in rad as angle_unit "
+                             "says (a value in degrees? then angle_unit = \"deg\")")
+        return _bounded(value, to_rad, True, f"{where}, {key}", "an angle")
 
     return DHRow(name=name, kind=kind, a=length("a"), alpha=angle("alpha"), d=length("d"), theta=angle("theta"),
                  beta=angle("beta"),

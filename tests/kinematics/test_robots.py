@@ -168,3 +168,20 @@ def test_a_robot_argument_that_is_a_symlink_loop_is_refused_in_one_line(tmp_path
     result = CliRunner().invoke(main, ["nominal", name])
     assert result.exit_code == 1 and "symbolic link loop" in result.output, result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
+def test_a_dh_table_in_rad_holding_degrees_is_refused_naming_the_key():
+    """issue 31: angle_unit = "rad" on alpha = 90 (degrees) was read as 90 rad, a `suspect` calibration later; a
+    constant DH angle beyond 2 pi is never meant, so it is refused naming the joint and key. Limits and home may
+    exceed 2 pi (multi-turn joints) and are not checked so."""
+    text = ("name = 'two'\nangle_unit = 'rad'\n[[joint]]\na = 0.1\nalpha = 1.5707963\nd = 0\ntheta = -3.14159\n"
+            "limits = [-12.0, 12.0]\n[[joint]]\na = 0.1\nalpha = 0\nd = 0\ntheta = 0\n")
+    chain = dh_chain_from_text(text)
+    assert chain.limits[0].tolist() == [-12.0, 12.0]
+    for key, old, new in (("alpha", "alpha = 1.5707963", "alpha = 90.0"), ("theta", "theta = -3.14159", "theta = -180")):
+        with pytest.raises(ModelError) as caught:
+            dh_chain_from_text(text.replace(old, new, 1), "arm.toml")
+        assert str(caught.value).startswith(f"arm.toml: joint 1, {key}: ") and "rad is beyond 2 pi" in str(caught.value)
+        assert 'then angle_unit = "deg"' in str(caught.value)
+    assert dh_chain_from_text(text.replace("angle_unit = 'rad'", "angle_unit = 'deg'").replace(
+        "alpha = 1.5707963", "alpha = 90.0")).joints[0] is not None
