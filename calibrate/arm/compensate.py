@@ -50,7 +50,7 @@ from ..kinematics.coupling import Coupling
 from ..kinematics.dh import dh_from_axes
 from ..kinematics.geometry import matrix_from_rpy, transform
 from .compliance import UNSETTLED, commands_for, compliance_from_document, deflected_by
-from .document import read_calibration_document
+from .document import contradiction, read_calibration_document
 from .program_tables import (
     OUTPUT_COLUMNS,
     POSITION_COLUMNS,
@@ -243,6 +243,8 @@ def read_compensation_model(out) -> CompensationModel:
         except (ModelError, OSError) as exc:
             tried.append(f"{spec}: {exc}")
             continue
+        if spec == candidates[0] and nominal.name != robot.get("nominal"):   # the document contradicts itself
+            raise CompensationError(contradiction(path, source, nominal.name, robot.get("nominal")))
         if nominal.n_joints != len(rows):
             tried.append(f"{spec}: {nominal.n_joints} joints")
             continue

@@ -435,6 +435,7 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
     from ..errors import ModelError
     from ..kinematics.chain import load_model
     from ..kinematics.gravity import chain_masses
+    from .document import contradiction
 
     entry = document.get("compliance")
     if not entry:
@@ -455,6 +456,9 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
     except (ModelError, OSError) as exc:
         raise error(f"{path}: compliance: the nominal model {source!r} the torques come from cannot be loaded "
                     f"({exc})") from None
+    named = document["robot"].get("nominal")   # (required by the document's reader; a caller may give the source alone)
+    if named is not None and nominal.name != named:
+        raise error(contradiction(path, source, nominal.name, named))
     masses = chain_masses(nominal)
     if masses is None or nominal.n_joints != n:
         raise error(f"{path}: compliance: the nominal model {source!r} declares no masses for its {n} joints; the "

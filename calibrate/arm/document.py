@@ -196,6 +196,13 @@ def _check_coupling(entry, key: str, name: str, n: int, error) -> None:
                     "that turns readings into joint values")
 
 
+def contradiction(path, source: str, loaded: str, named) -> str:
+    """The message for a calibration.json whose ``robot.nominal_source`` (the file or example-robot-data name the
+    nominal model was loaded from) holds another model than ``robot.nominal`` (that model's name) says."""
+    return (f"{path}: robot.nominal is {named!r} but robot.nominal_source {source!r} holds the model {loaded!r}; "
+            "expected the name of the model its source holds (the document was edited, or the file replaced)")
+
+
 def read_calibration_document(out, *, error=CalibrationError) -> tuple[Path, dict]:
     """Read ``calibration.json`` (or the folder holding it); refuse it with ``error`` when unreadable or malformed."""
     path, document = read_json_document(out, "calibration.json", "calibrate arm", error=error)
