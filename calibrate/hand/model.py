@@ -150,6 +150,24 @@ def _numbers(path: Path, key: str, value, count: int, bounds: tuple[float, float
     return np.array(value, dtype=float)
 
 
+#: two markers of a hand description closer than this (m) in the extended hand are one marker given twice
+COINCIDENT = 1e-3
+
+
+def _distinct_markers(path: Path, dorsum: np.ndarray, fingers) -> None:
+    """Refuse two markers (the dorsum's l, r, u, every finger's m1-m3) within :data:`COINCIDENT` of each other in
+    the extended hand: a simulated capture would hold one point under two labels."""
+    keys = [f"dorsum.{k}_mm" for k in "lru"] + [f"fingers.{f.name}.m{i}_mm" for f in fingers for i in (1, 2, 3)]
+    points = np.concatenate([dorsum] + [f.marker_positions(np.zeros((1, 4)))[0] for f in fingers])
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=2)
+    np.fill_diagonal(gaps, np.inf)
+    first, second = np.unravel_index(np.argmin(gaps), gaps.shape)
+    if gaps[first, second] < COINCIDENT:
+        first, second = sorted((first, second))
+        raise ModelError(f"{path}: {keys[first]} and {keys[second]}: the two markers lie {gaps[first, second] * 1e3:.3g} mm "
+                         f"apart in the extended hand; expected markers at least {COINCIDENT * 1e3:g} mm apart")
+
+
 def load_hand_toml(path) -> HandModel:
     """Read a hand description (``robots/hand_default.toml`` is the format's example).
 
@@ -188,6 +206,7 @@ def load_hand_toml(path) -> HandModel:
         fingers.append(Finger(name=name, base=base, lengths=lengths, markers=m))
         flexion[name] = np.radians(_numbers(path, f"{where}.flexion_deg", table["flexion_deg"], 3, RANGES["flexion_deg"],
                                             open_low=True))
+    _distinct_markers(path, markers, fingers)
     name = data.get("name", path.stem)
     if not isinstance(name, str) or not name.strip() or any(ord(c) < 32 for c in name) or len(name) > 200:
         shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."

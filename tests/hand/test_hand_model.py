@@ -123,3 +123,21 @@ def test_hand_json_rpy_stds_are_those_of_rotations_about_the_w_axes():
     angles = np.array([xyz_from_matrix(rotation_about(d, np.linalg.norm(d)) @ rotation) for d in draws])
     spread = angles.std(axis=0)
     assert np.allclose(_rotation_std_to_rpy(rotation, std), spread, rtol=0.04)
+
+
+def test_two_coincident_markers_of_a_hand_description_are_refused_naming_both(tmp_path):
+    """issue 31: a hand description with two markers at one point was accepted (a simulated capture then holds one
+    point under two labels). In the extended hand, frame 4 is a4 along frame 3's x, so m2 = (a4, 0, 0) in frame 3
+    is the fingertip m3; a marker 0.5 mm from it is refused too, one 2 mm away is not."""
+    text = (REPO / "robots" / "hand_default.toml").read_text()
+    index = text[text.index("[fingers.index]"):text.index("[fingers.medium]")]
+    path = tmp_path / "hand_two.toml"
+    for m2, refused in (("[20.47, 0.0, 0.0]", "0 mm"), ("[20.47, 0.5, 0.0]", "0.5 mm"), ("[18.47, 0.0, 0.0]", None)):
+        path.write_text(text.replace(index, index.replace("m2_mm = [-12.5, -7.0, 0.0]", f"m2_mm = {m2}")))
+        if refused is None:
+            assert load_hand_toml(path).finger("index").markers[1, 0] == pytest.approx(0.01847)
+            continue
+        with pytest.raises(ModelError) as caught:
+            load_hand_toml(path)
+        assert str(caught.value) == (f"{path}: fingers.index.m2_mm and fingers.index.m3_mm: the two markers lie "
+                                     f"{refused} apart in the extended hand; expected markers at least 1 mm apart")
