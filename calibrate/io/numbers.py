@@ -44,3 +44,8 @@ def is_number_like(text: str) -> bool:
     except ValueError:
         return True
     return False
+
+
+def is_plain_number(text: str) -> bool:
+    """Whether ``text`` is a number in the plain decimal form a table writes (not nan or inf)."""
+    return _PLAIN.fullmatch(text) is not None

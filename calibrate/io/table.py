@@ -36,7 +36,7 @@ from ..names import key_hint
 from ..paths import MIB, read_text
 from .c3d_layout import RATE_RANGE
 from .capture import UNIT_SCALE, AnalogChannel, Capture
-from .numbers import is_number_like, number_from_text
+from .numbers import is_number_like, is_plain_number, number_from_text
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".tab", ".txt", ".dat")
 TABLE_LIMIT = 256 * MIB  #: largest table read
@@ -437,6 +437,9 @@ def _parsed(source: TableSource, delimiter: str):
         raise _fail(source, "no rows (the file is empty or holds only comments)")
     first, (start, after) = found[:2], found[2:]
     names = [name.strip() for name in _split(first[1], delimiter)] if header else None
+    if header and all(is_plain_number(name) for name in names):   # a data row taken for the header: lost
+        raise _fail(source, f"line {first[0]}: the header row holds only numbers; expected the column names "
+                            "(header = true), or header = false for a file without one")
     width = len(names) if header else len(_split(first[1], delimiter))
     _check_rows(source, text, header)
     body, number = (text[after:], first[0] + 1) if header else (text[start:], first[0])

@@ -74,6 +74,10 @@ def test_read_table_frames_have_the_declared_rate(tmp_path):
     ("1,2,3\n1,oops,3\n", {}, "line 2, column 2: a coordinate of marker 'A' is not a number"),
     ("x,y,z\n1,2,3\n", {}, r"line 1, column 1: .* not a number \(is the first line a header\? set header = true\)"),
     ("1,2,inf\n", {}, "line 1, column 3: a coordinate of marker 'A' is infinite"),
+    # issue 31: header = true on a file without one took its first data row for the names, one row lost unsaid
+    ("1,2,3\n4,5,6\n", {"header": True}, "line 1: the header row holds only numbers; expected the column names "
+                                         "\\(header = true\\), or header = false for a file without one"),
+    ("\n# a comment\n-1.5,.5,2e-3\n4,5,6\n", {"header": True}, "line 3: the header row holds only numbers"),
     # issue 31: one corrupt cell overflowed the circle fit (LinAlgError) or hung an SVD (1e300)
     ("1,2,3\n1e308,1e308,1e308\n", {}, "line 2, column 1: a coordinate of marker 'A' is 1e\\+305 m, beyond 100 m"),
     ("0.1,0.2,0.3\n0.1,1e300,0.3\n", {"length_unit": "m"}, "line 2, column 2: .* is 1e\\+300 m, beyond 100 m"),
