@@ -41,6 +41,7 @@ from .limits import limit_warnings
 from .meta import meta_from_toml
 from .pose_spread import check_pose_spread
 from .reader import read_capture
+from .scale_bar import ScaleBar, scale_bar_from_toml
 from .session_text import session_toml_text
 from .table import ANGLE_UNITS, LENGTH_UNITS, TABLE_SUFFIXES, TableLayout, TableSource, layout_from_toml
 
@@ -520,7 +521,7 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                                       source=str(path))
     continuous = _continuous(path, doc["continuous"], model) if "continuous" in doc else frozenset()
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
-    scale_bar = _scale_bar(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
+    scale_bar = scale_bar_from_toml(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
     _distinct_pose_sets(path, validation, poses)
     for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
         if pose_set is not None:
@@ -542,47 +543,6 @@ def _named_captures(doc: dict) -> frozenset[str]:
     entries = [e for key in ("sweep", "poses") if isinstance(doc.get(key), list) for e in doc[key]]
     entries += [doc[key] for key in ("validation", "scale_bar") if key in doc]
     return frozenset(e["capture"] for e in entries if isinstance(e, dict) and isinstance(e.get("capture"), str))
-
-
-@dataclass(frozen=True)
-class ScaleBar:
-    """``[scale_bar]``: two markers a known distance apart (a scale bar or a wand), SI."""
-
-    markers: tuple[str, str]
-    length: float                #: m
-    std: float                   #: m, the declared length's standard deviation (its certificate)
-    capture: Path | None = None  #: a capture of its own; None: every capture of the session holding both markers
-
-
-#: a scale bar shorter than this, or a declared std beyond this share of its length, is refused (a unit mistake)
-SCALE_BAR_SHORTEST, SCALE_BAR_WORST = 0.05, 0.01
-#: ... and one longer than this, m: scale bars and wands are 0.1-2 m, both markers lie in the capture volume
-#: (a room, or a laser tracker's few metres about an arm); 1e12 mm scaled every capture out of any workspace
-SCALE_BAR_LONGEST = 10.0
-
-
-def _scale_bar(path: Path, value, allow_outside: bool, taken=()) -> ScaleBar:
-    """``[scale_bar]``: ``markers`` (two labels), ``length_mm``, ``std_mm`` and optionally ``capture``."""
-    entry = table(path, "scale_bar", value, "a [scale_bar] table with markers, length_mm and std_mm")
-    check_keys(path, "scale_bar", entry, {"markers", "length_mm", "std_mm", "capture"},
-               required={"markers", "length_mm", "std_mm"})
-    labels = entry["markers"]
-    if (not isinstance(labels, list) or len(labels) != 2 or not all(isinstance(v, str) and v for v in labels)
-            or labels[0] == labels[1]):
-        raise fail(path, "scale_bar: markers", f"expected the labels of two different markers, found {shown(labels)}")
-    length = number(path, "scale_bar: length_mm", entry["length_mm"], "the bar's length in mm") * 1e-3
-    std = number(path, "scale_bar: std_mm", entry["std_mm"], "the standard deviation of its length in mm") * 1e-3
-    if not SCALE_BAR_SHORTEST <= length <= SCALE_BAR_LONGEST:
-        raise fail(path, "scale_bar: length_mm", f"expected the distance of the two markers in mm, "
-                   f"{SCALE_BAR_SHORTEST * 1e3:g} to {SCALE_BAR_LONGEST * 1e3:g} mm (shorter gives no useful scale; "
-                   f"no bar or wand is longer, both markers lie in the capture volume), found {shown(entry['length_mm'])}")
-    if not 0.0 < std <= SCALE_BAR_WORST * length:
-        raise fail(path, "scale_bar: std_mm", f"expected a positive standard deviation in mm, at most "
-                   f"{100 * SCALE_BAR_WORST:g} % of the length, found {entry['std_mm']!r}")
-    capture = None
-    if "capture" in entry:
-        capture = capture_file(path, "scale_bar: capture", entry["capture"], allow_outside=allow_outside, taken=taken)
-    return ScaleBar(markers=(labels[0], labels[1]), length=length, std=std, capture=capture)
 
 
 #: a [payload] heavier than this many times the arm's own moving mass is refused where no rating is declared
