@@ -37,6 +37,7 @@ from .hand_session import (
     hand_session_toml_text,
     load_hand_session,
 )
+from .joint_units import check_omitted_joint_units
 from .limits import limit_warnings
 from .meta import meta_from_toml
 from .pose_spread import check_pose_spread
@@ -523,6 +524,7 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     payload = _payload(path, doc["payload"], model) if "payload" in doc else None
     scale_bar = scale_bar_from_toml(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
     _distinct_pose_sets(path, validation, poses)
+    check_omitted_joint_units(path, doc, model, home, home_declared, sweeps, [p for p in (validation, *poses) if p])
     for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
         if pose_set is not None:
             warnings += limit_warnings(key, pose_set.poses, model, coupling=coupling, continuous=continuous, units=units)
