@@ -486,7 +486,8 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     named = _named_captures(doc)
     bag_sweeps = [(k, e["bag"], capture_file(path, f"sweep {k}: capture", e["capture"], allow_outside=allow_outside,
                                              taken=named))
-                  for k, e in enumerate(entries, start=1) if isinstance(e, dict) and e.get("bag") in bags and "capture" in e]
+                  for k, e in enumerate(entries, start=1)
+                  if isinstance(e, dict) and isinstance(e.get("bag"), str) and e["bag"] in bags and "capture" in e]
     for k, name, capture in bag_sweeps:   # each bag alone, in order: a sweep's read pools its peers (the latency)
         if capture.exists():
             _read(path, f"sweep {k}: capture", capture, lambda bag: read_recording(bag, bags[name]))

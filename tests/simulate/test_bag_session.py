@@ -194,3 +194,11 @@ def test_a_plans_own_frames_and_starts_per_sweep_are_written_as_the_simulator_mo
         expected = sim.sweep_readings(sweep.joint)
         assert capture.n_frames == frames[sweep.joint] == len(expected)
         assert np.max(np.abs(capture.analog(f"q{sweep.joint + 1}").samples - expected[:, sweep.joint])) < 1e-9
+
+
+def test_a_sweep_naming_its_bag_by_a_list_is_refused_in_one_line(small, tmp_path):
+    from cli import main
+
+    folder = _edited(small, tmp_path / "g", 'bag = "mocap"', 'bag = ["mocap"]')
+    _one_line_refusal(CliRunner().invoke(main, ["arm", str(folder), "-o", str(tmp_path / "out")]),
+                      "sweep 1: bag: expected the name of a [bags.<name>] declaration")
