@@ -42,6 +42,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import random
 import re
@@ -82,10 +83,20 @@ PLAUSIBILITY = {
                 ("capture_date time", lambda t: t + "\n[meta]\ncapture_date = 12:30:00\n"),
                 ("capture_date datetime", lambda t: t + "\n[meta]\ncapture_date = 2024-05-06T12:30:00\n"),
                 ("coupling offset 1e300", lambda t: t + f"\n[coupling]\nmatrix = {_IDENTITY}\n"
-                                                     "offset = [1e300, 0, 0, 0, 0, 0]\n")],
+                                                     "offset = [1e300, 0, 0, 0, 0, 0]\n"),
+                # the third review's list (issue 31): two bag labels on one topic; readings in rad, no joint_units
+                ("bag labels one topic", lambda t: t + '\n[bags.b]\n[bags.b.markers]\nP = "/p"\nQ = "/p"\n'),
+                ("rad without joint_units", lambda t: _in_radians(t))],
     "robot": [("rated_payload -3", lambda t: "rated_payload = -3\n" + t),
               ("rated_payload 0", lambda t: "rated_payload = 0\n" + t),
-              ("rated_payload 1e300", lambda t: "rated_payload = 1e300\n" + t)],
+              ("rated_payload 1e300", lambda t: "rated_payload = 1e300\n" + t),
+              ("angle_unit rad on deg", lambda t: t.replace('angle_unit = "deg"', 'angle_unit = "rad"', 1))],
+    "postures": [("positions 1000x small", lambda t: _scaled_columns(t, range(12), 1e-3)),
+                 ("positions 25.4x large", lambda t: _scaled_columns(t, range(12), 25.4))],
+    "hand_toml": [("markers of two fingers swapped", lambda t: _swapped(t, "I2", "M2")),
+                  ("markers of ring and little swapped", lambda t: _swapped(t, "Ri2", "Li2"))],
+    "hand_file": [("two coincident markers", lambda t: t.replace("m2_mm = [-12.5, -7.0, 0.0]", "m2_mm = [20.47, 0.0, 0.0]",
+                                                                 1))],
     "sweeps": [("cell 1 9_39", lambda t: _cell_at(t, 300, 1, "9_39.67")),
                ("cell 1 fullwidth", lambda t: _cell_at(t, 300, 1, "１０８９.８")),
                ("cell 0 nan", lambda t: _cell_at(t, 300, 0, "nan")),
@@ -94,7 +105,10 @@ PLAUSIBILITY = {
                 ("cell 2 fullwidth", lambda t: _cell_at(t, 3, 2, "６５"))],
     **{surface: [("axis direction x100", lambda t: _json_edit(t, lambda d: d["axes"][0].update(direction=[100, 0, 0]))),
                  ("declared coupling offset 1e300", lambda t: _json_edit(t, _declared_offset))]
-       for surface in ("report", "validate", "compensate")},
+       for surface in ("report", "validate")},
+    "compensate": [("axis direction x100", lambda t: _json_edit(t, lambda d: d["axes"][0].update(direction=[100, 0, 0]))),
+                   ("declared coupling offset 1e300", lambda t: _json_edit(t, _declared_offset)),
+                   ("nominal contradicts its source", lambda t: _json_edit(t, lambda d: d["robot"].update(nominal="ur5")))],
 }
 #: the share of a surface's cases that are one of its PLAUSIBILITY mutations
 PLAUSIBILITY_SHARE = 0.15
@@ -107,6 +121,29 @@ def _cell_at(text: str, line: int, column: int, value: str) -> str:
     cells[column] = value
     lines[line] = ",".join(cells)
     return "\n".join(lines)
+
+
+def _in_radians(text: str) -> str:
+    """A session in degrees rewritten in radians without saying so: joint_units left out, every reading turned."""
+    def turned(line):
+        if not re.match(r"(home|start|end) =|  \[", line):
+            return line
+        return re.sub(r"-?\d+(\.\d+)?", lambda m: repr(math.radians(float(m.group()))), line)
+    return "\n".join(turned(line) for line in text.replace('joint_units = "deg"\n', "").split("\n"))
+
+
+def _scaled_columns(text: str, columns, factor: float) -> str:
+    """A CSV with a header whose 0-based ``columns`` are multiplied by ``factor`` on every data row."""
+    lines = text.split("\n")
+    for k in range(1, len(lines)):
+        cells = lines[k].split(",")
+        if len(cells) > max(columns):
+            lines[k] = ",".join(repr(float(c) * factor) if i in columns else c for i, c in enumerate(cells))
+    return "\n".join(lines)
+
+
+def _swapped(text: str, a: str, b: str) -> str:
+    return text.replace(f'"{a}"', '"@"').replace(f'"{b}"', f'"{a}"').replace('"@"', f'"{b}"')
 
 
 def _json_edit(text: str, edit) -> str:
