@@ -25,7 +25,6 @@ from ..errors import CalibrationError, ModelError, SessionError
 from ..kinematics.chain import REVOLUTE, SerialChain, load_model, robot_path
 from ..kinematics.coupling import Coupling, coupling_from_toml
 from ..names import key_hint
-from .bag import read_recording
 from .bag_layout import BAG_SUFFIXES, BagLayout, BagSource, bag_layout_from_toml
 from .capture import Capture
 from .declaration import capture_file, check_keys, fail, marker_links, number, read_toml, shown, table, text
@@ -489,6 +488,8 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
                   for k, e in enumerate(entries, start=1)
                   if isinstance(e, dict) and isinstance(e.get("bag"), str) and e["bag"] in bags and "capture" in e]
     for k, name, capture in bag_sweeps:   # each bag alone, in order: a sweep's read pools its peers (the latency)
+        from .bag import read_recording   # (only for bags: the reader of bags stays unloaded otherwise)
+
         if capture.exists():
             _read(path, f"sweep {k}: capture", capture, lambda bag: read_recording(bag, bags[name]))
     bags = {name: (layout, tuple(capture for _, of, capture in bag_sweeps if of == name))

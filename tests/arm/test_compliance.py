@@ -291,6 +291,7 @@ def test_validate_and_compensate_read_the_compliance_of_a_calibration(tmp_path):
     assert np.linalg.norm(sagged - compensated.targets[:, :3, 3], axis=1).max() > 0.5e-3
     assert np.abs(compensated.q - rigid.q).max() > 1e-4     # the commands differ by the deflection
     document["robot"]["nominal_source"] = "melfa_rv2a"       # a nominal without masses: no deflection to compute
+    document["robot"]["nominal"] = "melfa_rv2a"              # (named alike: a source contradicting it is refused first)
     (out / "calibration.json").write_text(json.dumps(document))
     with pytest.raises(ValidationInputError, match=r"calibration\.json: compliance: the nominal model 'melfa_rv2a'"):
         load_calibration(out)
