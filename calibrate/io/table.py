@@ -36,7 +36,7 @@ from ..names import key_hint
 from ..paths import MIB, read_text
 from .c3d_layout import RATE_RANGE
 from .capture import UNIT_SCALE, AnalogChannel, Capture
-from .numbers import is_number_like, number_from_text
+from .numbers import is_number_like, is_plain_number, number_from_text
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".tab", ".txt", ".dat")
 TABLE_LIMIT = 256 * MIB  #: largest table read
@@ -291,16 +291,26 @@ def read_table(source: TableSource) -> Capture:
                    source=str(path), warnings=tuple(warnings), units_read=layout.length_unit, stops=layout.stops)
 
 
+def declared_twice(sources) -> tuple | None:
+    """The first source declared twice among ``(source, owner)`` pairs: ``(source, first owner, second owner)``,
+    or None. Two markers read from one source (a table's column, a bag's topic) would coincide, and every fit
+    that holds them apart would be fed one point twice: tables and bags refuse it alike."""
+    owner: dict = {}
+    for source, who in sources:
+        if source in owner:
+            return source, owner[source], who
+        owner[source] = who
+    return None
+
+
 def _distinct_columns(source: TableSource, markers, names) -> None:
-    """Refuse two coordinates declared on one column (two markers, or one marker's x and y): the markers would
-    coincide and every fit that holds them apart would be fed one point twice."""
-    owner: dict[int, str] = {}
-    for label, columns in markers:
-        for axis, column in zip("xyz", columns):
-            if column in owner:
-                raise _fail(source, f"{_describe(column, names)} is declared twice: {owner[column]} and marker '{label}' "
-                                    f"{axis}; expected each coordinate in a column of its own")
-            owner[column] = f"marker '{label}' {axis}"
+    """Refuse two coordinates declared on one column (two markers, or one marker's x and y)."""
+    twice = declared_twice((column, f"marker '{label}' {axis}") for label, columns in markers
+                           for axis, column in zip("xyz", columns))
+    if twice is not None:
+        column, first, second = twice
+        raise _fail(source, f"{_describe(column, names)} is declared twice: {first} and {second}; expected each "
+                            f"coordinate in a column of its own")
 
 
 def _rows_one_by_one(source: TableSource, first, pending, lines, width: int, delimiter: str, markers, readings,
@@ -427,6 +437,9 @@ def _parsed(source: TableSource, delimiter: str):
         raise _fail(source, "no rows (the file is empty or holds only comments)")
     first, (start, after) = found[:2], found[2:]
     names = [name.strip() for name in _split(first[1], delimiter)] if header else None
+    if header and all(is_plain_number(name) for name in names):   # a data row taken for the header: lost
+        raise _fail(source, f"line {first[0]}: the header row holds only numbers; expected the column names "
+                            "(header = true), or header = false for a file without one")
     width = len(names) if header else len(_split(first[1], delimiter))
     _check_rows(source, text, header)
     body, number = (text[after:], first[0] + 1) if header else (text[start:], first[0])
