@@ -34,7 +34,7 @@ from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_sl
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
 from .model import Finger
-from .own_fits import check_own_fits
+from .own_fits import own_fit_failures
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve, motion_direction
 from .verdict import judge_hand
 
@@ -420,8 +420,8 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
             fits.append(fit_finger(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "hyper"))
     iterations, factor, rms = 0, 1.0, float("nan")
     joint_fit = options.method == "fused" and options.joint
-    if joint_fit:   # labels that no finger can hold: refused before the long fit of the whole hand
-        check_own_fits(session, fits, paths_w, noise)
+    mislabelled = own_fit_failures(session, fits, paths_w, noise) if joint_fit else []
+    joint_fit = joint_fit and not mislabelled     # markers no finger can hold: failed, without the long whole-hand fit
     volts = {}
     for spec in session.fingers:
         for j, channel in enumerate(spec.sensors):
@@ -429,7 +429,7 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                 volts[(spec.name, j)] = _volts(capture, spec, j, channel)
     # first curves, from each finger's own fit: refuse dead sensors before any long fit
     first = [_sensor_curves(spec, fit.angles, volts, options) for spec, fit in zip(session.fingers, fits)]
-    failing = dorsum_slips(samples, session.dorsum) + [reason for spec, fit in zip(session.fingers, fits) for reason in
+    failing = mislabelled + dorsum_slips(samples, session.dorsum) + [reason for spec, fit in zip(session.fingers, fits) for reason in
                  exchanged_channels(spec.name, spec.sensors, {j: volts[(spec.name, j)] for j, c in enumerate(spec.sensors)
                                                               if c is not None}, fit.angles)]
     fused: dict = {}

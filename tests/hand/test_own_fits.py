@@ -1,17 +1,20 @@
-"""Markers of two fingers swapped in hand.toml are refused before the fit of the whole hand (issue 31).
+"""Markers of two fingers swapped in hand.toml fail the calibration on each finger's own fit, before the fit of the
+whole hand (issue 31).
 
 samples/hand with index m2 and middle m2 exchanged took 20 s idle (40-74 s at load 10, three times a good
-session) to end `failed`; each finger's own fit, seconds in, already leaves several times the marker noise."""
+session) to end `failed`; each finger's own fit, seconds in, already leaves several times the marker noise. It is
+a failing reason, not a refusal: a marker that moved on its phalanx mid-session shows the same, and its outputs
+and report are what the user needs to see where."""
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
 from click.testing import CliRunner
 from conftest import REPO
 
-from calibrate.errors import SessionError
 from calibrate.hand.pipeline import calibrate_hand
 from calibrate.io.session import load_hand_session
 from cli import main
@@ -26,27 +29,38 @@ def _swapped(tmp_path, a: str, b: str):
     return folder
 
 
-def test_markers_of_two_fingers_swapped_are_refused_naming_the_finger_and_the_outputs_kept(tmp_path):
+class _Reached(Exception):
+    """The fit of the whole hand was reached: the own-fit check let the session through."""
+
+
+def _never(*args, **kwargs):
+    raise _Reached
+
+
+def test_markers_of_two_fingers_swapped_fail_naming_the_finger_and_the_outputs_are_written(tmp_path, monkeypatch):
+    import calibrate.hand.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "fit_hand", _never)           # the long fit is not run
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "hand.json").write_text("{}")                       # an earlier good output
     result = CliRunner().invoke(main, ["hand", str(_swapped(tmp_path, "I2", "M2")), "-o", str(out)])
-    assert result.exit_code == 1, result.output
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.output, result.output
-    assert "I2_M2/hand.toml: fingers.medium.markers: the finger's own fit leaves " in lines[0], lines[0]
-    assert "times what the marker noise (0.30 mm) allows (at most 3); expected 'M1', 'I2', 'M3'" in lines[0], lines[0]
-    assert (out / "hand.json").read_text() == "{}" and sorted(p.name for p in out.iterdir()) == ["hand.json"]
+    assert result.exit_code == 3, result.output
+    assert "Traceback" not in result.output
+    document = json.loads((out / "hand.json").read_text())
+    reasons = document["verdict"]["reasons"]
+    assert document["verdict"]["status"] == "failed"
+    assert any(r.startswith("finger 'medium': its own fit leaves ") and "times what the marker noise (0.30 mm) allows "
+               "(at most 3): are two fingers' labels swapped in hand.toml (fingers.medium.markers: 'M1', 'I2', 'M3'"
+               in r for r in reasons), reasons
 
 
 @pytest.mark.parametrize("a, b, finger", [("Ri2", "Li2", "ring"), ("T2", "I2", "thumb")])
-def test_other_swaps_across_fingers_are_refused(tmp_path, a, b, finger):
-    with pytest.raises(SessionError, match=rf"hand\.toml: fingers\.{finger}\.markers: the finger's own fit leaves"):
-        calibrate_hand(load_hand_session(_swapped(tmp_path, a, b)))
+def test_other_swaps_across_fingers_fail_without_the_fit_of_the_whole_hand(tmp_path, monkeypatch, a, b, finger):
+    import calibrate.hand.pipeline as pipeline
 
-
-class _Reached(Exception):
-    """The fit of the whole hand was reached: the own-fit check let the session through."""
+    monkeypatch.setattr(pipeline, "fit_hand", _never)
+    calibration = calibrate_hand(load_hand_session(_swapped(tmp_path, a, b)))
+    assert calibration.verdict.status == "failed"
+    assert any(r.startswith(f"finger '{finger}': its own fit leaves") for r in calibration.verdict.reasons)
 
 
 @pytest.mark.parametrize("seed, options", [
