@@ -10,11 +10,12 @@ timeout (counted as killed: a user would see a hang). The working tree is never 
 A mutant whose old text no longer occurs exactly once in its file is reported ``stale`` (the code moved: update
 the entry), one whose mutated file does not compile ``error`` (a syntax error is no kill); a survivor argued
 equivalent carries its argument in ``equivalent`` and is listed apart. ``--set r3`` runs the third review's list
-only, ``--set r4`` the fourth's, ``--set base`` the first two rounds'.
+only, ``--set r4`` the fourth's, ``--set r5`` the fifth's, ``--set base`` the first two rounds'.
 
     python bench/mutants.py                 # every list (the r3 list alone took 75 minutes on a shared machine)
     python bench/mutants.py --set r3        # the third review's list only
     python bench/mutants.py --set r4        # the fourth review's list only
+    python bench/mutants.py --set r5        # the fifth review's list only
     python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
     python bench/mutants.py --list
 """
@@ -771,8 +772,191 @@ MUTANTS_R4 = (
            ("tests/arm/test_compensate.py", "tests/arm/test_compliance.py"),
            "compensate's summary 'rms' of the errors before and after as their mean"),
 )
-ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4
-SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3, "r4": MUTANTS_R4}
+#: review 5 (issue 26, a fifth reviewer who read the library code, not the tests, to write them): 40 new semantic
+#: mutants, none a variant of the entries above, weighted to the newest modules (calibrate/plan, calibrate/observe's
+#: correction, the ROS bag reader, arm/placement.py) and to the sigmas and writers; run with ``--set r5``.
+_PLAN = ("tests/plan/test_plan.py",)
+_BAGS = ("tests/io/test_bag_time.py", "tests/io/test_bag.py", "tests/simulate/test_bag_session.py")
+_TRACK = ("tests/observe/test_track.py", "tests/observe/test_track_cli.py")
+_CORRECT = ("tests/observe/test_correct.py", "tests/observe/test_correct_cli.py")
+MUTANTS_R5 = (
+    # --- verdicts (6) ---------------------------------------------------------------------------------------------
+    Mutant("r5-held-out-suspect", "calibrate/arm/validate.py",
+           "HELD_OUT_SUSPECT = 20e-3", "HELD_OUT_SUSPECT = 200e-3",
+           ("tests/arm/test_poses_session.py", "tests/arm/test_outputs_qa.py", "tests/arm/test_report.py",
+            "tests/arm/test_counts.py"),
+           "held-out poses 20-200 mm from the calibrated model (swapped readings) are not suspect"),
+    Mutant("r5-validate-tcp-rms", "calibrate/arm/validate.py",
+           "    if tcp[\"max_m\"] > tolerance.length:", "    if tcp[\"rms_m\"] > tolerance.length:",
+           ("tests/arm/test_validate.py", "tests/arm/test_validate_truth.py"),
+           "validate --against fails on the TCP's RMS deviation, not its largest (a 1.5 mm worst pose passes at 1 mm)"),
+    Mutant("r5-spec-suspect-passes", "calibrate/arm/spec.py",
+           "PASS if status == \"ok\" else FAIL, status", "PASS if status != \"failed\" else FAIL, status",
+           ("tests/arm/test_outputs_qa.py", "tests/arm/test_threshold_gaps.py", "tests/arm/test_verdict_reasons.py",
+            "tests/test_report_screens.py"),
+           "a tolerance spec's verdict criterion passes a suspect fit"),
+    Mutant("r5-hand-possible", "calibrate/hand/verdict.py",
+           "PLAUSIBLE, POSSIBLE = (0.008, 0.075), (0.005, 0.15)", "PLAUSIBLE, POSSIBLE = (0.008, 0.075), (0.0005, 1.5)",
+           ("tests/hand/test_hand_verdict.py", "tests/hand/test_hand_faults.py"),
+           "a 'phalanx' of 2 mm or 300 mm is only suspect, never 'cannot be a phalanx'"),
+    Mutant("r5-correct-max-sigma", "calibrate/observe/correct.py",
+           "return self.converged and self.sigma <= max_sigma and np.array_equal(touching, measured)",
+           "return self.converged and np.array_equal(touching, measured)", _CORRECT,
+           "correct accepts a correction of any size (a 100 mm hand move beyond max_sigma is 'corrected')"),
+    Mutant("r5-track-limited", "calibrate/observe/track_outputs.py",
+           "LIMITED_SUSPECT = 0.05", "LIMITED_SUSPECT = 0.5",
+           ("tests/observe/test_track_status_limits.py", "tests/observe/test_track_cli.py"),
+           "a finger held at a joint limit in 5-50 % of the frames is ok"),
+    # --- sigmas (8) -----------------------------------------------------------------------------------------------
+    Mutant("r5-plan-frames-ignored", "calibrate/plan/predict.py",
+           "    info = sum(f / REFERENCE_FRAMES * i for f, i in zip(frames, infos) if f)",
+           "    info = sum(i for f, i in zip(frames, infos) if f)", _PLAN,
+           "the plan's prediction independent of each sweep's frames (stds of 40 frames per sweep whatever the budget)"),
+    Mutant("r5-plan-sigma-unsquared", "calibrate/plan/predict.py",
+           "    covariance = sigma ** 2 * np.linalg.inv(info)", "    covariance = sigma * np.linalg.inv(info)", _PLAN,
+           "the plan's covariance scaled by the noise, not its square (0.5 mm noise: stds 45x large)"),
+    Mutant("r5-plan-tool-weight-sum", "calibrate/plan/predict.py",
+           "    return np.einsum(\"mij,mik->jk\", jacobian, jacobian) / len(working)",
+           "    return np.einsum(\"mij,mik->jk\", jacobian, jacobian)", _PLAN,
+           "the predicted TCP std summed over the working poses, not their mean (10x large for 100 poses)"),
+    Mutant("r5-base-std-swapped", "calibrate/arm/pipeline.py",
+           "            base_std = {\"rotation_rad\": spread[:3], \"translation_m\": spread[3:]}",
+           "            base_std = {\"rotation_rad\": spread[3:], \"translation_m\": spread[:3]}",
+           ("tests/arm/test_report.py", "tests/arm/test_outputs.py", "tests/arm/test_uncertainty.py"),
+           "calibration.json's base stds: the rotation's given as the translation's and back"),
+    Mutant("r5-tool-std-frame", "calibrate/arm/pipeline.py",
+           "                tool_std = np.sqrt(np.maximum(np.diag(last[:3, :3].T @ local_cov @ last[:3, :3]), 0.0))",
+           "                tool_std = np.sqrt(np.maximum(np.diag(local_cov), 0.0))",
+           ("tests/arm/test_report.py", "tests/arm/test_scale_bar.py", "tests/arm/test_uncertainty.py",
+            "tests/arm/test_outputs.py"),
+           "the tool point's std per axis of link n's frame, not of frame n (the last row's rotation left out)"),
+    Mutant("r5-glove-variance-inverse-slope", "calibrate/observe/track.py",
+           "        sensor_var = (glove_slope * voltage_noise[None]) ** 2 + SENSOR_FLOOR ** 2",
+           "        sensor_var = (voltage_noise[None] / glove_slope) ** 2 + SENSOR_FLOOR ** 2", _TRACK,
+           "a glove angle's variance through the inverse of the curve's slope (dV/dtheta for dtheta/dV)"),
+    Mutant("r5-crossval-sweeps", "calibrate/arm/crossval.py",
+           "MAX_STOPS = 50", "MAX_STOPS = 50000",
+           ("tests/arm/test_crossval_folds.py", "tests/arm/test_realsweeps.py", "tests/io/test_bag.py",
+            "tests/simulate/test_bag_session.py"),
+           "continuous sweeps with readings cross-validated (a fold of every tenth frame measures the noise)"),
+    Mutant("r5-scale-covariance-share", "calibrate/arm/scale.py",
+           "    covariance = refinement.covariance + share ** 2 * np.outer(direction, direction)",
+           "    covariance = refinement.covariance + share * np.outer(direction, direction)",
+           ("tests/arm/test_scale_bar.py",),
+           "the scale bar's relative std added to the covariance as a variance (0.05 %: 45x too large)"),
+    # --- derivatives (6) ------------------------------------------------------------------------------------------
+    Mutant("r5-placement-unscaled", "calibrate/arm/placement.py",
+           "    scaled = info / np.outer(scale, scale)", "    scaled = info",
+           _PLAN + ("tests/arm/test_prismatic_refine.py", "tests/arm/test_arm.py"),
+           "a prismatic placement's inflations from the information in its units (m and rad mixed), not unit-diagonal"),
+    Mutant("r5-placement-order", "calibrate/arm/placement.py",
+           "    for pair in reversed(candidates):", "    for pair in candidates:",
+           _PLAN + ("tests/arm/test_prismatic_refine.py", "tests/arm/test_arm.py"),
+           "a prismatic axis's placement candidates freed most natural convention first"),
+    Mutant("r5-thesis-glove-jacobian", "calibrate/observe/track_filter.py",
+           "        big_h[:, 9 + rows3, 1 + rows3] = has_sensor[k] / slope_all[k]",
+           "        big_h[:, 9 + rows3, 1 + rows3] = has_sensor[k] * slope_all[k]", _TRACK,
+           "the thesis filter's d voltage / d angle as the curve's slope (rad/V), not its inverse"),
+    Mutant("r5-fused-tilt-height", "calibrate/estimation/fused_model.py",
+           "np.column_stack([zero, r, zero, h * r])", "np.column_stack([zero, r, zero, r])",
+           ("tests/estimation/test_bounds.py", "tests/estimation/test_thesis_readings.py", "tests/arm/test_arm.py"),
+           "the fused axis fit's tilt column without the marker's height along the axis"),
+    Mutant("r5-compliance-step", "calibrate/arm/compliance.py",
+           "    return 1e-4 / max(float(np.abs(regressor).max()), 1e-9)",
+           "    return 1e-4 * max(float(np.abs(regressor).max()), 1e-9)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py", "tests/arm/test_crossval_folds.py"),
+           "the compliance terms' finite-difference step times the largest torque, not over it (deflections of rad)"),
+    Mutant("r5-dorsum-lever-sign", "calibrate/observe/track_dorsum.py",
+           "    lever = -rotation[:, None] @ _skew(shape)[None]", "    lever = rotation[:, None] @ _skew(shape)[None]",
+           _TRACK, "the dorsum pose's information with the rotation columns' lever reversed (its covariance wrong)"),
+    # --- fits (6) -------------------------------------------------------------------------------------------------
+    Mutant("r5-kabsch-reflection", "calibrate/kinematics/geometry.py",
+           "    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T", "    rotation = vt.T @ u.T",
+           ("tests/kinematics/test_chain.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_validate.py")
+           + _CORRECT, "the rigid fit of point sets may return a reflection (three coplanar markers: a mirrored pose)"),
+    Mutant("r5-median-even-upper", "calibrate/estimation/median.py",
+           "        return high.copy() if same % 2 == 1 else (ordered[..., :same // 2].max(axis=-1) + high) / 2",
+           "        return high.copy()",
+           ("tests/estimation/test_median.py", "tests/estimation/test_rigid_labels.py", "tests/io/test_capture.py"),
+           "the median of an even count of samples as the upper middle value"),
+    Mutant("r5-bag-circle-design", "calibrate/io/bag_time.py",
+           "    design = np.column_stack([2 * u, 2 * v, np.ones_like(u)])", "    design = np.column_stack([u, v, np.ones_like(u)])",
+           _BAGS, "the latency's circle fit (Kasa) without the 2 of its linear terms: the centre twice as far"),
+    Mutant("r5-bag-latency-parabola", "calibrate/io/bag_time.py",
+           "            latency += float(0.5 * FINE_STEP * (c0 - c2) / curvature)",
+           "            latency -= float(0.5 * FINE_STEP * (c0 - c2) / curvature)", _BAGS,
+           "the latency's parabolic refinement stepping away from the vertex (up to a fine step off)"),
+    Mutant("r5-bag-track-sense", "calibrate/io/bag_time.py",
+           "        sign = 1.0 if np.corrcoef(value, q0[seen])[0, 1] >= 0 else -1.0", "        sign = 1.0", _BAGS,
+           "a marker's angle about its circle compared with the reading whatever its sense of turning"),
+    Mutant("r5-dorsum-weights-variance", "calibrate/observe/track_dorsum.py",
+           "    w = np.where(ok[:, None], 1.0 / np.where(ok[:, None], variances, 1.0), 0.0)    # (F, 3)",
+           "    w = np.where(ok[:, None], np.where(ok[:, None], variances, 1.0), 0.0)    # (F, 3)", _TRACK,
+           "the dorsum's weighted rigid fit weighting each marker by its variance, not its inverse"),
+    # --- non-geometric terms (4) ----------------------------------------------------------------------------------
+    Mutant("r5-deflected-sign", "calibrate/arm/compliance.py",
+           "        return q + self.deflection(q)", "        return q - self.deflection(q)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_compliance_deflection.py", "tests/arm/test_moments.py",
+            "tests/arm/test_validate_truth.py"),
+           "the joint values the arm takes under gravity deflected against the load"),
+    Mutant("r5-gravity-centres-unrotated", "calibrate/kinematics/gravity.py",
+           "    centres = np.einsum(\"mnij,nj->mni\", poses[:, 1:, :3, :3], masses.centres) + poses[:, 1:, :3, 3]",
+           "    centres = masses.centres[None] + poses[:, 1:, :3, 3]",
+           _COMPLIANCE + ("tests/arm/test_compliance_deflection.py",),
+           "the links' centres of mass added to their frames' origins without the frames' rotation"),
+    Mutant("r5-flange-payload-tool", "calibrate/kinematics/gravity.py",
+           "    point = chain.tool[:3, :3] @ np.asarray(centre, dtype=float) + chain.tool[:3, 3]",
+           "    point = np.asarray(centre, dtype=float)",
+           ("tests/arm/test_compliance.py", "tests/arm/test_validate_truth.py", "tests/kinematics/test_gravity_cases.py",
+            "tests/arm/test_compliance_document.py"),
+           "a session's [payload] centre (the tool frame's) taken in the last link's frame"),
+    Mutant("r5-gravity-joint-origin", "calibrate/kinematics/gravity.py",
+           "        frame = poses[:, j] @ joint.origin\n", "        frame = poses[:, j]\n",
+           _COMPLIANCE + ("tests/arm/test_compliance_deflection.py",),
+           "a joint's gravity torque about its parent link's frame, not the joint's own (its origin left out)"),
+    # --- readers (5) ----------------------------------------------------------------------------------------------
+    Mutant("r5-cell-field-of-view-mm", "calibrate/plan/cell.py",
+           "        box = (low * 1e-3, high * 1e-3)", "        box = (low, high)", _PLAN,
+           "cell.toml's field_of_view read in m, not mm (every marker seen)"),
+    Mutant("r5-cell-seconds", "calibrate/plan/cell.py",
+           "budget[\"seconds\"], low=0.01, high=1e5) * rate))", "budget[\"seconds\"], low=0.01, high=1e5)))", _PLAN,
+           "cell.toml's budget in seconds taken as that many frames (rate_hz ignored)"),
+    Mutant("r5-scene-volts", "calibrate/observe/scene.py",
+           "    forces = forces * scale\n", "\n", _CORRECT,
+           "scene.toml's forces in V not scaled by scale_n_per_v (volts read as newtons)"),
+    Mutant("r5-bag-point-unit", "calibrate/io/bag_layout.py",
+           "LENGTH_UNITS[unit], error)", "1.0, error)", _BAGS,
+           "a bag's declared body-frame marker points left in the declaration's length_unit (mm read as m)"),
+    Mutant("r5-bag-latency-sense", "calibrate/io/bag.py",
+           "    q = readings_at(times - latency, stamps, readings)", "    q = readings_at(times + latency, stamps, readings)",
+           _BAGS, "a bag's joint readings shifted by the latency the wrong way (twice the lag instead of none)"),
+    # --- writers (5) ----------------------------------------------------------------------------------------------
+    Mutant("r5-dh-csv-nominal-calibrated", "calibrate/arm/tables.py",
+           "            line += [fixed(reference * scale, 6), fixed(value * scale, 6),",
+           "            line += [fixed(value * scale, 6), fixed(reference * scale, 6),",
+           ("tests/arm/test_dh_csv_values.py", "tests/arm/test_outputs.py", "tests/io/test_files_outputs.py"),
+           "dh.csv's nominal and calibrated columns exchanged"),
+    Mutant("r5-urdf-mount-inverted", "calibrate/arm/urdf.py",
+           "                            origin=np.asarray(base, dtype=float)))",
+           "                            origin=invert_transform(np.asarray(base, dtype=float))))",
+           ("tests/arm/test_urdf_structure.py", "tests/arm/test_outputs.py", "tests/kinematics/test_urdf_chain.py",
+            "tests/arm/test_validate.py"),
+           "robot.urdf (DH-table nominal): the mount joint world -> base written inverted"),
+    Mutant("r5-plan-marker-frame", "calibrate/plan/outputs.py",
+           "\"position_mm\": (geo.from_link_dh(link, point) * 1e3).tolist()",
+           "\"position_mm\": (geo.to_link_dh(link, point) * 1e3).tolist()", _PLAN,
+           "plan.json's and markers.csv's marker positions mapped into the DH frame again, not back to the robot file's"),
+    Mutant("r5-plan-d-std-deg", "calibrate/plan/outputs.py",
+           "(row[key] * 1e3 if key in (\"a\", \"d\") else math.degrees(row[key]))",
+           "(row[key] * 1e3 if key == \"a\" else math.degrees(row[key]))", _PLAN,
+           "plan.json's predicted d std in degrees (of metres) under its mm unit"),
+    Mutant("r5-correct-turn", "calibrate/observe/correct.py",
+           "math.acos(max(-1.0, min(1.0, (np.trace(turn) - 1) / 2)))", "math.acos(max(-1.0, min(1.0, np.trace(turn) - 1)))",
+           _CORRECT + ("tests/observe/test_correct_bench.py",),
+           "correct.json's hand_turn_deg from (trace - 1), not (trace - 1) / 2"),
+)
+ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4 + MUTANTS_R5
+SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3, "r4": MUTANTS_R4, "r5": MUTANTS_R5}
 
 
 def _files() -> list[str]:
@@ -875,7 +1059,7 @@ def main(argv=None) -> int:
     parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this mutant (repeatable)")
     parser.add_argument("--list", action="store_true", help="list the mutants and exit")
     parser.add_argument("--set", choices=sorted(SETS), default="all",
-                        help="which list: base (rounds 1-2), r3 (review 3), r4 (review 4) or all (default)")
+                        help="which list: base (rounds 1-2), r3 (review 3), r4 (review 4), r5 (review 5) or all (default)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
     args = parser.parse_args(argv)
     names = {m.name for m in ALL_MUTANTS}
