@@ -198,3 +198,17 @@ def test_the_library_result_is_si_with_the_units_in_the_keys(outs):
     assert document["nominal"]["joints"][1]["differences"]["alpha_deg"] == pytest.approx(
         math.degrees(joint.differences["alpha"]))
     assert result.poses.tcp["max_m"] < 2e-3  # within 2 mm, in metres
+
+
+def test_the_tool_point_fails_on_its_largest_deviation_not_its_rms(outs):
+    """A tolerance between the tool point's RMS and its largest deviation over the configurations fails, naming the
+    largest; just above the largest, the tool point passes."""
+    _, typical = outs
+    wide = 1e3                                                    # deg: no joint's direction or angle is judged
+    tcp = calibrate.validate(typical, against="ur5", tol_mm=1e3, tol_deg=wide).nominal.tcp
+    assert tcp["rms_m"] < 0.9 * tcp["max_m"]
+    between = calibrate.validate(typical, against="ur5", tol_mm=(tcp["rms_m"] + tcp["max_m"]) / 2 * 1e3, tol_deg=wide)
+    named = [f for f in between.nominal.failures if f.startswith("tool point deviates by up to")]
+    assert named == [f"tool point deviates by up to {tcp['max_m'] * 1e3:.3f} mm over 1000 configurations"]
+    above = calibrate.validate(typical, against="ur5", tol_mm=tcp["max_m"] * 1.01e3, tol_deg=wide)
+    assert not [f for f in above.nominal.failures if f.startswith("tool point")]

@@ -119,3 +119,13 @@ def test_robust_spread_is_the_standard_deviation_and_ignores_a_stray_sample():
     samples[0] = 5.0
     spread = robust_spread(samples)
     assert np.allclose(spread, 2e-3, rtol=0.06)
+
+
+def test_estimate_latency_between_the_fine_grid_points_is_the_parabolas_vertex():
+    """Lags 0.02-0.07 ms off the 0.1 ms fine grid: only the parabola through the three best points finds them (the
+    nearest grid point is that far off; a vertex stepped the wrong way twice as far)."""
+    for lag in (0.01504, -0.03207, 0.00006):
+        frames, positions, stamps, readings = _session(lag, 0.0, np.random.default_rng(0))
+        fit = estimate_latency([(frames, positions, stamps, readings)], bracket=(-0.1, 0.1), still_speed=[0.01, 0.01],
+                               revolute=[True, True])
+        assert abs(fit.latency - lag) < 1e-5, (lag, fit.latency)

@@ -11,10 +11,10 @@ from calibrate.observe.track_outputs import track_status
 FRAMES = 100
 
 
-def _document(*, predicted=(), nis=1.0):
+def _document(*, predicted=(), nis=1.0, limited=0):
     finger = {"angles": {"values": [[0.1, 0.2, 0.3, 0.4]] * FRAMES},
               "innovations": {"markers": {"nis": nis}, "glove": {"nis": None}},
-              "glove": {"voltages_out_of_range": 0}, "limited_frames": 0}
+              "glove": {"voltages_out_of_range": 0}, "limited_frames": limited}
     return {"time": {"values": [k / 60 for k in range(FRAMES)]}, "fingers": ["index"], "index": finger,
             "dorsum": {"predicted": [list(r) for r in predicted]}, "warnings": []}
 
@@ -46,3 +46,10 @@ def test_bands_far_too_wide_are_suspect_and_said_so():
 def test_bands_too_narrow_are_named_as_such():
     status, reasons = track_status(_document(nis=3.0))
     assert status == "suspect" and "too narrow" in reasons[0]
+
+
+def test_a_finger_held_at_a_joint_limit_in_more_than_5_percent_of_the_frames_is_suspect():
+    """6 of 100 frames at a limit (6 %): suspect, naming the finger and the count; 5 of 100 (the limit itself): ok."""
+    status, reasons = track_status(_document(limited=6))
+    assert status == "suspect" and reasons == ["finger 'index': held at a joint limit in 6 of 100 frames"]
+    assert track_status(_document(limited=5)) == ("ok", [])
