@@ -185,3 +185,19 @@ def test_collision_free_moves_the_palm_out_of_an_object_in_the_null_space():
     assert freed.status == ("corrected",) and freed.collision_before[0] == pytest.approx(0.003, abs=1e-6)
     assert freed.collision_after[0] == 0.0 and freed.colliding == ((),)
     assert 0 < freed.sigmas[0] < 10 and freed.consistent_after.all()
+
+
+def test_the_hands_shift_and_turn_are_the_distance_and_angle_between_the_measured_and_corrected_poses(grasps):
+    """correct.json's hand_shift_mm and hand_turn_deg: the angle of R_corrected R_measured^T as scipy's rotation
+    magnitude gives it, the shift as the origins' distance."""
+    from scipy.spatial.transform import Rotation
+
+    turns = []
+    for _, observed, _, correction in grasps.values():
+        for k in np.flatnonzero([s == "corrected" for s in correction.status]):
+            turn = correction.poses[k, :3, :3] @ observed.poses[k, :3, :3].T
+            angle = Rotation.from_matrix(turn).magnitude()
+            shift = np.linalg.norm(correction.poses[k, :3, 3] - observed.poses[k, :3, 3])
+            assert correction.pose_shift[k] == pytest.approx([shift, angle], rel=1e-6, abs=1e-7), k   # acos near 0
+            turns.append(angle)
+    assert len(turns) >= 5 and max(turns) > math.radians(0.05)
