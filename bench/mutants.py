@@ -870,7 +870,8 @@ MUTANTS_R5 = (
            "the compliance terms' finite-difference step times the largest torque, not over it (deflections of rad)"),
     Mutant("r5-dorsum-lever-sign", "calibrate/observe/track_dorsum.py",
            "    lever = -rotation[:, None] @ _skew(shape)[None]", "    lever = rotation[:, None] @ _skew(shape)[None]",
-           _TRACK, "the dorsum pose's information with the rotation columns' lever reversed (its covariance wrong)"),
+           ("tests/observe/test_dorsum_covariance.py",) + _TRACK,
+           "the dorsum pose's information with the rotation columns' lever reversed (its covariance wrong)"),
     # --- fits (6) -------------------------------------------------------------------------------------------------
     Mutant("r5-kabsch-reflection", "calibrate/kinematics/geometry.py",
            "    rotation = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T", "    rotation = vt.T @ u.T",
