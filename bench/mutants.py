@@ -767,7 +767,7 @@ MUTANTS_R4 = (
            ("tests/arm/test_compensate.py", "tests/arm/test_compliance.py"),
            "program_compensated.csv's dq columns the wrong sign (input minus corrected)"),
     Mutant("r4-report-half-play", "calibrate/arm/report.py",
-           "math.degrees(j['b_rad']) * 1e3 / 2:.1f}", "math.degrees(j['b_rad']) * 1e3:.1f}",
+           "abs(math.degrees(j['b_rad'])) * 1e3 / 2:.1f}", "abs(math.degrees(j['b_rad'])) * 1e3:.1f}",
            ("tests/arm/test_report.py", "tests/arm/test_compliance.py", "tests/test_report_screens.py"),
            "the report's backlash half-play column shows the whole play"),
     Mutant("r4-compensate-rms-mean", "calibrate/arm/compensate.py",
