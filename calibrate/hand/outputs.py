@@ -301,9 +301,15 @@ def write_hand_report(out) -> Path:
     return out
 
 
+def _hand_json(cal: HandCalibration) -> tuple[str, dict]:
+    """The text of ``hand.json`` and the document it reads back as (JSON types only)."""
+    text = json_text(hand_dict(cal), "hand.json")
+    return text, json.loads(text)
+
+
 def hand_document(cal: HandCalibration) -> dict:
     """``hand.json`` as written (JSON types only), every number checked finite first."""
-    return json.loads(json_text(hand_dict(cal), "hand.json"))
+    return _hand_json(cal)[1]
 
 
 def hand_output_texts(cal: HandCalibration, document: dict | None = None) -> dict[str, str]:
@@ -318,10 +324,13 @@ def hand_output_texts(cal: HandCalibration, document: dict | None = None) -> dic
     """
     from .report import hand_report_html
 
-    document = hand_document(cal) if document is None else document
+    if document is None:   # the text as encoded once (encoding its read-back gives the same text)
+        text, document = _hand_json(cal)
+    else:
+        text = json_text(document, "hand.json")
     fingers = [fc.finger for fc in cal.fingers]
     check_finite({f.name: {"lengths": f.lengths, "base": f.base, "markers": f.markers} for f in fingers}, "hand.urdf")
-    return {"hand.json": json_text(document, "hand.json"),
+    return {"hand.json": text,
             "hand.urdf": hand_urdf_text(fingers, name="hand_calibrated"),
             "dh.md": hand_markdown_text(document),
             "report.html": hand_report_html(document)}

@@ -523,14 +523,20 @@ def json_text(document, name: str) -> str:
     Objects and lists of objects are indented, one key per line; a list of numbers (or of lists of
     numbers: a picture's points, a pose matrix) is written on one line, as the C encoder writes it,
     instead of one number per line (a third of the size of calibration.json, and a third of the time).
+
+    The encoder (``allow_nan=False``) refuses a NaN or an infinity itself; only then is the document
+    walked, for the key path :func:`check_finite` names (one walk per failure, not per document).
     """
-    check_finite(document, name)
     rows: list[str] = []
     try:
-        folded = _fold_number_lists(document, rows)
-    except _MarkerInText:                                 # a text holding the marker character: as it is
-        return json.dumps(document, indent=1, allow_nan=False) + "\n"
-    text = json.dumps(folded, indent=1, allow_nan=False)
+        try:
+            folded = _fold_number_lists(document, rows)
+        except _MarkerInText:                             # a text holding the marker character: as it is
+            return json.dumps(document, indent=1, allow_nan=False) + "\n"
+        text = json.dumps(folded, indent=1, allow_nan=False)
+    except (ValueError, TypeError):
+        check_finite(document, name)
+        raise
     return _ROW.sub(lambda match: rows[int(match.group(1))], text) + "\n"
 
 
