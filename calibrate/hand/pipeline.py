@@ -33,6 +33,7 @@ from .channels import exchanged_channels
 from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
+from .heap import kept_heap
 from .model import Finger
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve, motion_direction
 from .verdict import judge_hand
@@ -380,9 +381,10 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
     """Calibrate the hand model and the glove sensors of one session.
 
     ``capture`` replaces reading the session's C3D file (in-memory simulations). The fits work on
-    small matrices, so the BLAS library runs with one thread meanwhile (:func:`one_blas_thread`).
+    small matrices, so the BLAS library runs with one thread meanwhile (:func:`one_blas_thread`), and
+    the memory its arrays free stays in the process for the next iteration (:func:`kept_heap`).
     """
-    with one_blas_thread():
+    with one_blas_thread(), kept_heap():
         return _calibrate_hand(session, options, capture=capture, progress=progress)
 
 
