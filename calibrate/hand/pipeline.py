@@ -29,6 +29,7 @@ from ..io.capture import Capture
 from ..io.files import sha256_of
 from ..io.reader import read_capture
 from ..io.session import FingerSpec, HandSession
+from ..parallel import ordered_map
 from .channels import exchanged_channels
 from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
@@ -412,13 +413,14 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
     paths_w = [to_dorsum(poses, paths) for paths in finger_paths]
     for spec, paths in zip(session.fingers, paths_w):
         _check_flexion(spec.name, spec, paths, noise)
-    fits = []
-    for spec, paths in zip(session.fingers, paths_w):
-        say(f"fitting finger {spec.name}")
-        if options.method == "thesis":
-            fits.append(fit_finger_thesis(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "kasa"))
-        else:
-            fits.append(fit_finger(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "hyper"))
+    say(f"fitting finger {', '.join(spec.name for spec in session.fingers)}")
+    if options.method == "thesis":
+        fits = [fit_finger_thesis(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "kasa")
+                for spec, paths in zip(session.fingers, paths_w)]
+    else:   # independent fits of arrays of thousands of frames: side by side on the cores (calibrate.parallel)
+        fits = list(ordered_map(lambda item: fit_finger(item[1], name=item[0].name, labels=item[0].markers,
+                                                        circle=options.circle_fit or "hyper"),
+                                zip(session.fingers, paths_w)))
     iterations, factor, rms = 0, 1.0, float("nan")
     joint_fit = options.method == "fused" and options.joint
     volts = {}
