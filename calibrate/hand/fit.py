@@ -240,6 +240,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         return float((r ** 2).sum()), r
 
     keep = (~pinned).astype(float)   # a pinned angle of a frame takes no step
+    keep_pairs = keep[:, :, None] * keep[:, None, :]   # (F, L, L): once, not per linearisation
     # a finger's angles touch its parameters and its sensors' curves (at `within` of its group) only
     groups, within = [], {}
     for f in range(n):
@@ -297,7 +298,7 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
             a[curve, curve] += coefficient.T @ coefficient
             gg[curve] += coefficient.T @ r
             own_b[sensor.finger][:, within[k], sensor.joint] += coefficient * local[:, None]
-        d *= keep[:, :, None] * keep[:, None, :]
+        d *= keep_pairs
         gl *= keep
         blocks = [(own, columns, block * keep[:, None, own]) for (own, columns), block in zip(groups, own_b)]
         return ArrowBlocks(a, shared_b, blocks, d, gg, gl)
