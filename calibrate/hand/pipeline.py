@@ -29,7 +29,7 @@ from ..io.capture import Capture
 from ..io.files import sha256_of
 from ..io.reader import read_capture
 from ..io.session import FingerSpec, HandSession
-from ..parallel import ordered_map
+from ..parallel import blas_one_thread, ordered_map
 from .channels import exchanged_channels
 from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
@@ -377,15 +377,22 @@ def _misfit_rows(rows, joint) -> list | None:
     return out if changed else None
 
 
+#: the circle fits that call scipy (calibrate.estimation.circle)
+SCIPY_CIRCLES = ("taubin", "geometric")
+
+
 def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *, capture: Capture | None = None,
                    progress=None) -> HandCalibration:
     """Calibrate the hand model and the glove sensors of one session.
 
     ``capture`` replaces reading the session's C3D file (in-memory simulations). The fits work on
-    small matrices, so the BLAS library runs with one thread meanwhile (:func:`one_blas_thread`), and
-    the memory its arrays free stays in the process for the next iteration (:func:`kept_heap`).
+    small matrices, so the BLAS libraries run with one thread meanwhile, and the memory its arrays
+    free stays in the process for the next iteration (:func:`kept_heap`). Only the circle fits of
+    :data:`SCIPY_CIRCLES` call scipy: for them the limit loads scipy's own BLAS first, so that it
+    covers it too (:func:`one_blas_thread`); the others do not pay its import (0.2 s).
     """
-    with one_blas_thread(), kept_heap():
+    limit = one_blas_thread() if options.circle_fit in SCIPY_CIRCLES else blas_one_thread()
+    with limit, kept_heap():
         return _calibrate_hand(session, options, capture=capture, progress=progress)
 
 
