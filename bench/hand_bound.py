@@ -32,6 +32,8 @@ import numpy as np
 from calibrate.hand.pipeline import HandOptions, calibrate_hand
 
 SCALE = 1e-3
+#: the Done-when's limit on a session's worst |a error|, m
+LIMIT = 0.35e-3
 
 
 def _glove_sessions():
@@ -64,7 +66,8 @@ def run(seeds, pattern: str, frames: int, noise: float) -> list[dict]:
                      "stated_over_bound": float(np.mean(stds.ravel() / bound)),
                      "z_rms": float(np.sqrt(np.mean((errors.ravel() / bound) ** 2))),
                      "bound_worst_median_mm": float(np.median(worst) * 1e3),
-                     "bound_worst_p90_mm": float(np.quantile(worst, 0.9) * 1e3)})
+                     "bound_worst_p90_mm": float(np.quantile(worst, 0.9) * 1e3),
+                     "bound_over_limit": float(np.mean(worst > LIMIT))})
         print(f"seed {seed} done", file=sys.stderr, flush=True)
     return rows
 
@@ -80,18 +83,21 @@ def main(argv=None) -> int:
     print(f"{args.pattern}, {args.frames} frames, {args.noise} mm: per session, the worst |a error| of 15 and what the "
           "bound implies (mm)\n")
     print("| seed | worst error | mean stated std | mean bound std | stated / bound | error / bound, RMS "
-          "| bound's worst: median | 90 % |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| bound's worst: median | 90 % | P(bound's worst > 0.35 mm) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['seed']} | {r['worst_mm']:.3f} | {r['stated_mm']:.3f} | {r['bound_mm']:.3f} | "
               f"{r['stated_over_bound']:.2f} | {r['z_rms']:.2f} | {r['bound_worst_median_mm']:.3f} | "
-              f"{r['bound_worst_p90_mm']:.3f} |")
+              f"{r['bound_worst_p90_mm']:.3f} | {r['bound_over_limit']:.2f} |")
     worst = np.array([r["worst_mm"] for r in rows])
     median = np.array([r["bound_worst_median_mm"] for r in rows])
     print(f"\nworst error: {worst.min():.3f}-{worst.max():.3f} mm; the bound's median worst "
           f"{median.min():.3f}-{median.max():.3f} mm; sessions whose bound's median worst exceeds 0.35 mm: "
           f"{int((median > 0.35).sum())} of {len(rows)}; error / bound RMS over all "
           f"{math.sqrt(np.mean([r['z_rms'] ** 2 for r in rows])):.2f}")
+    print(f"sessions whose worst error exceeds {LIMIT * 1e3:.2f} mm: {int((worst > LIMIT * 1e3).sum())} of {len(rows)}; "
+          f"the share the bound predicts (an unbiased estimator at the bound's precision): "
+          f"{np.mean([r['bound_over_limit'] for r in rows]):.2f}")
     return 0
 
 

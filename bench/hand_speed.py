@@ -19,6 +19,7 @@ figure a busy machine inflates least. No number here is asserted by a test.
     python bench/hand_speed.py                     # seeds 0-2, 3 repeats
     python bench/hand_speed.py --seeds 0 --repeat 5
     python bench/hand_speed.py --json out.json
+    python bench/hand_speed.py --seeds 0 --repeat 1 --frames 300   # a quick run (the tests')
 """
 
 from __future__ import annotations
@@ -114,11 +115,11 @@ def stages(folder: Path, repeat: int) -> dict:
     return table
 
 
-def run(seeds, repeat: int) -> dict:
+def run(seeds, repeat: int, frames: int = 1800) -> dict:
     results = {}
     with tempfile.TemporaryDirectory() as root:
         for seed in seeds:
-            folder = session(Path(root, f"session{seed}"), seed)
+            folder = session(Path(root, f"session{seed}"), seed, frames)
             table = {"load before": _load()}
             table |= stages(folder, repeat)
             table["process start and imports (python -c 'import cli, calibrate.hand.outputs')"] = _child(
@@ -126,16 +127,17 @@ def run(seeds, repeat: int) -> dict:
             table["whole command: calibrate hand SESSION -o OUT (a new process)"] = _child(
                 [sys.executable, "-m", "calibrate", "hand", str(folder), "-o", str(Path(root, f"out{seed}")), "--quiet"], repeat)
             table["load after"] = _load()
+            table["frames"] = frames
             results[f"seed {seed}"] = table
     return results
 
 
 def _print(results: dict) -> None:
     for name, table in results.items():
-        print(f"\n{name}: 1800 frames, --motion together --occlusions 3 ({table['load before']}; after: {table['load after']})")
+        print(f"\n{name}: {table['frames']} frames, --motion together --occlusions 3 ({table['load before']}; after: {table['load after']})")
         print("| stage | wall [s] | CPU [s] |\n|---|---|---|")
         for key, value in table.items():
-            if key.startswith("load"):
+            if key.startswith("load") or key == "frames":
                 continue
             wall, cpu = value
             if key.startswith("("):
@@ -152,9 +154,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--frames", type=int, default=1800, help="frames of the session (the issue's: 1800)")
     parser.add_argument("--json", type=Path, help="also write the tables as JSON")
     args = parser.parse_args(argv)
-    results = run(args.seeds, max(args.repeat, 1))
+    results = run(args.seeds, max(args.repeat, 1), args.frames)
     _print(results)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
