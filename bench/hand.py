@@ -1,6 +1,8 @@
 """Accuracy of the hand calibration methods on simulated glove sessions.
 
-Per scenario and method, over seeded sessions of the default hand (the seed's Tables 3.2-3.4):
+Per scenario and method, over seeded sessions of the default hand (the seed's Tables 3.2-3.4; the
+scenarios use the simulator's motion patterns: ``cycles``, and ``together`` and ``partial``, the
+joints at once at their own rates, issue 28):
 RMS error of a2-a4 (mm), of the finger base positions (mm), of the marker coordinates (mm), of
 the joint angles theta2-theta4 of every frame (deg; the RIK angles of the calibration), and of
 the sensor curves over the voltage range covered (deg); the RMS of the default's errors in units
@@ -52,6 +54,8 @@ SCENARIOS = {
     "slip 1 mm": {"slip": 1e-3},
     "occlusions (5 bursts per marker)": {"occlusions": 5},
     "3600 frames, 15 cycles": {"frames": 3600, "cycles": 15},
+    "together: all joints at once, 1800 frames, 3 occlusion bursts": {"motion": "together", "frames": 1800, "occlusions": 3},
+    "partial: 30-100 % flexions, 1800 frames": {"motion": "partial", "frames": 1800},
 }
 QUICK = ("quick: 0.3 mm, 600 frames, 3 cycles",)
 SCENARIOS_QUICK = {"quick: 0.3 mm, 600 frames, 3 cycles": {"frames": 600, "cycles": 3}}
