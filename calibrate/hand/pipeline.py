@@ -29,10 +29,12 @@ from ..io.capture import Capture
 from ..io.files import sha256_of
 from ..io.reader import read_capture
 from ..io.session import FingerSpec, HandSession
+from ..parallel import blas_one_thread, ordered_map
 from .channels import exchanged_channels
 from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
+from .heap import kept_heap
 from .model import Finger
 from .own_fits import own_fit_failures
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve, motion_direction
@@ -376,14 +378,22 @@ def _misfit_rows(rows, joint) -> list | None:
     return out if changed else None
 
 
+#: the circle fits that call scipy (calibrate.estimation.circle)
+SCIPY_CIRCLES = ("taubin", "geometric")
+
+
 def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *, capture: Capture | None = None,
                    progress=None) -> HandCalibration:
     """Calibrate the hand model and the glove sensors of one session.
 
     ``capture`` replaces reading the session's C3D file (in-memory simulations). The fits work on
-    small matrices, so the BLAS library runs with one thread meanwhile (:func:`one_blas_thread`).
+    small matrices, so the BLAS libraries run with one thread meanwhile, and the memory its arrays
+    free stays in the process for the next iteration (:func:`kept_heap`). Only the circle fits of
+    :data:`SCIPY_CIRCLES` call scipy: for them the limit loads scipy's own BLAS first, so that it
+    covers it too (:func:`one_blas_thread`); the others do not pay its import (0.2 s).
     """
-    with one_blas_thread():
+    limit = one_blas_thread() if options.circle_fit in SCIPY_CIRCLES else blas_one_thread()
+    with limit, kept_heap():
         return _calibrate_hand(session, options, capture=capture, progress=progress)
 
 
@@ -411,13 +421,14 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
     paths_w = [to_dorsum(poses, paths) for paths in finger_paths]
     for spec, paths in zip(session.fingers, paths_w):
         _check_flexion(spec.name, spec, paths, noise)
-    fits = []
-    for spec, paths in zip(session.fingers, paths_w):
-        say(f"fitting finger {spec.name}")
-        if options.method == "thesis":
-            fits.append(fit_finger_thesis(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "kasa"))
-        else:
-            fits.append(fit_finger(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "hyper"))
+    say(f"fitting finger {', '.join(spec.name for spec in session.fingers)}")
+    if options.method == "thesis":
+        fits = [fit_finger_thesis(paths, name=spec.name, labels=spec.markers, circle=options.circle_fit or "kasa")
+                for spec, paths in zip(session.fingers, paths_w)]
+    else:   # independent fits of arrays of thousands of frames: side by side on the cores (calibrate.parallel)
+        fits = list(ordered_map(lambda item: fit_finger(item[1], name=item[0].name, labels=item[0].markers,
+                                                        circle=options.circle_fit or "hyper"),
+                                zip(session.fingers, paths_w)))
     iterations, factor, rms = 0, 1.0, float("nan")
     joint_fit = options.method == "fused" and options.joint
     mislabelled = own_fit_failures(session, fits, paths_w, noise) if joint_fit else []
