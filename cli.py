@@ -577,9 +577,12 @@ def hand(session, output, method, circle_fit, degree, max_degree, allow_outside,
     from calibrate.hand.pipeline import HandOptions
     from calibrate.io.session import load_hand_session
 
+    from calibrate.hand.heap import kept_heap
+
     loaded = load_hand_session(session, allow_outside=allow_outside)
-    calibration = run_hand(loaded, HandOptions(method=method, circle_fit=circle_fit, degree=degree,
-                                               max_degree=max_degree), output, progress=_progress(quiet or as_json))
+    with kept_heap():   # this process's malloc keeps freed blocks meanwhile: a process-wide setting, so here only
+        calibration = run_hand(loaded, HandOptions(method=method, circle_fit=circle_fit, degree=degree,
+                                                   max_degree=max_degree), output, progress=_progress(quiet or as_json))
     if as_json:
         from calibrate.hand.outputs import hand_document
 

@@ -1,4 +1,4 @@
-"""Keep freed memory in the process while a hand is calibrated (glibc only; elsewhere nothing changes).
+"""Keep freed memory in the process while ``calibrate hand`` calibrates (glibc only; elsewhere nothing changes).
 
 Every Levenberg-Marquardt try of the hand fit allocates and frees arrays of 1-15 MB (the per-frame
 blocks of 1800 frames). glibc's malloc gives such blocks back to the system when they are freed
@@ -7,7 +7,9 @@ page-faults over every page: on an 1800-frame session 290,000-350,000 page fault
 system time, a fifth of the command. :func:`kept_heap` raises the two thresholds (blocks up to
 32 MB come from the heap, and the heap is not trimmed) for the duration of a ``with`` block, then
 sets glibc's defaults back and returns the free memory (``malloc_trim``). Faults fall to about
-50,000. No number changes: only where the memory comes from.
+50,000. No number changes: only where the memory comes from. The setting is the whole process's, and
+setting a threshold turns off glibc's own adjustment of it for the rest of the process: the command
+line uses it (a process that ends with the command), the library's ``calibrate_hand`` does not.
 """
 
 from __future__ import annotations

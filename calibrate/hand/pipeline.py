@@ -34,7 +34,6 @@ from .channels import exchanged_channels
 from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
-from .heap import kept_heap
 from .model import Finger
 from .own_fits import own_fit_failures
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve, motion_direction
@@ -387,13 +386,14 @@ def calibrate_hand(session: HandSession, options: HandOptions = HandOptions(), *
     """Calibrate the hand model and the glove sensors of one session.
 
     ``capture`` replaces reading the session's C3D file (in-memory simulations). The fits work on
-    small matrices, so the BLAS libraries run with one thread meanwhile, and the memory its arrays
-    free stays in the process for the next iteration (:func:`kept_heap`). Only the circle fits of
+    small matrices, so the BLAS libraries run with one thread meanwhile. Only the circle fits of
     :data:`SCIPY_CIRCLES` call scipy: for them the limit loads scipy's own BLAS first, so that it
-    covers it too (:func:`one_blas_thread`); the others do not pay its import (0.2 s).
+    covers it too (:func:`one_blas_thread`); the others do not pay its import (0.2 s). (``calibrate
+    hand`` also keeps freed memory in its process meanwhile, :func:`calibrate.hand.heap.kept_heap`: a
+    process-wide malloc setting, which a library call leaves alone.)
     """
     limit = one_blas_thread() if options.circle_fit in SCIPY_CIRCLES else blas_one_thread()
-    with limit, kept_heap():
+    with limit:
         return _calibrate_hand(session, options, capture=capture, progress=progress)
 
 
