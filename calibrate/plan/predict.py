@@ -74,6 +74,19 @@ def geometry(nominal, home: np.ndarray, limits: np.ndarray, base_box=None) -> Ge
                     fixed=frozenset(fixed), base_box=base_box)
 
 
+def plan_frame_set(geo: Geometry, plan: "Plan", links, local, readings: bool = False,
+                   count: int = REFERENCE_FRAMES) -> FrameSet:
+    """Every sweep ``plan`` makes, ``count`` frames each, as one :class:`FrameSet` (a group per sweep)."""
+    sets = [_frame_set(geo, sweep_configurations(geo, j, plan.ends[j], count, plan.start(geo, j)), j, links, local,
+                       readings)
+            for j in range(geo.n) if plan.frames[j]]
+    return FrameSet(observations=np.concatenate([s.observations for s in sets]),
+                    configurations=np.concatenate([s.configurations for s in sets]),
+                    moving=np.concatenate([s.moving for s in sets]), pinned=np.concatenate([s.pinned for s in sets]),
+                    groups=np.concatenate([np.full(len(s.moving), g) for g, s in enumerate(sets)]),
+                    group_names=tuple(s.group_names[0] for s in sets))
+
+
 def with_placement(geo: Geometry, plan: "Plan", readings: bool = False) -> Geometry:
     """``geo`` with a prismatic axis's placement parameters freed where ``plan``'s sweeps determine them, as the
     refinement frees them (:func:`calibrate.arm.placement.determined_placement`); unchanged without one."""
@@ -86,14 +99,7 @@ def with_placement(geo: Geometry, plan: "Plan", readings: bool = False) -> Geome
     if not placement:
         return geo
     labels, links, local = plan.labelled(geo)
-    sets = [_frame_set(geo, sweep_configurations(geo, j, plan.ends[j], REFERENCE_FRAMES, plan.start(geo, j)), j, links,
-                       local, readings)
-            for j in range(geo.n) if plan.frames[j]]
-    frames = FrameSet(observations=np.concatenate([s.observations for s in sets]),
-                      configurations=np.concatenate([s.configurations for s in sets]),
-                      moving=np.concatenate([s.moving for s in sets]), pinned=np.concatenate([s.pinned for s in sets]),
-                      groups=np.concatenate([np.full(len(s.moving), g) for g, s in enumerate(sets)]),
-                      group_names=tuple(s.group_names[0] for s in sets))
+    frames = plan_frame_set(geo, plan, links, local, readings)
     theta = frames.configurations[np.arange(frames.n_frames), frames.moving]
     fixed = determined_placement(geo.chain.dh, np.eye(4), set(geo.fixed), frames, links, local, theta, placement)
     return replace(geo, fixed=frozenset(fixed))

@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibrate.arm.model import FrameSet
 from calibrate.arm.placement import determined_placement
 from calibrate.kinematics.chain import load_model
 from calibrate.kinematics.dh import ParallelThresholds, placement_parameters
-from calibrate.plan.predict import Plan, _frame_set, geometry, sweep_configurations
+from calibrate.plan.predict import Plan, geometry, plan_frame_set
 from calibrate.simulate.arm import ArmSimulationOptions, simulate_arm
 
 
@@ -31,13 +30,7 @@ def test_the_determined_placement_does_not_depend_on_the_frame_count():
     _, links, local = plan.labelled(geo)
 
     def freed(count):
-        sets = [_frame_set(geo, sweep_configurations(geo, j, plan.ends[j], count), j, links, local, True)
-                for j in range(geo.n)]
-        frames = FrameSet(observations=np.concatenate([s.observations for s in sets]),
-                          configurations=np.concatenate([s.configurations for s in sets]),
-                          moving=np.concatenate([s.moving for s in sets]), pinned=np.concatenate([s.pinned for s in sets]),
-                          groups=np.concatenate([np.full(len(s.moving), g) for g, s in enumerate(sets)]),
-                          group_names=tuple(s.group_names[0] for s in sets))
+        frames = plan_frame_set(geo, plan, links, local, True, count)
         theta = frames.configurations[np.arange(frames.n_frames), frames.moving]
         fixed = determined_placement(geo.chain.dh, np.eye(4), set(geo.fixed), frames, links, local, theta, candidates)
         return set(candidates) - fixed
