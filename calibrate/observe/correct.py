@@ -21,7 +21,8 @@ beyond its range is held at the limit and the rest solved again. The check is re
 corrected hand (a finger the correction made inconsistent joins the next round, at most
 :data:`ROUNDS`). Where the aligned normals leave the frame unsolved (no convergence, a
 correction beyond ``max_sigma``, a finger still inconsistent), positions alone are asked: the
-alignment is a preference. A consistent frame is returned exactly as measured, and so is a frame
+alignment is a preference. Where that too is refused, the consistent touching pads are held at their
+height above the surface only and may slide along it (:func:`ATTEMPTS`). A consistent frame is returned exactly as measured, and so is a frame
 the solver could not make consistent (status ``not solved``, counted).
 
 A frame without an object pose, a hand pose or a force is passed through unchanged and counted.
@@ -50,6 +51,19 @@ LIMIT_ROUNDS = 3
 STD_FLOOR = 1e-6
 #: the weight of a joint held at its limit
 HELD = 1e30
+
+
+def ATTEMPTS(orient: int) -> tuple:
+    """The goals tried on an inconsistent frame, in order, as (fingers aligned, consistent fingers sliding): the
+    seed's (``orient`` normals aligned, the consistent touching pads held in place), then positions alone (the
+    alignment is a preference), then the consistent pads free to slide on the surface they touch (held in place,
+    freeing one finger can drag the others beyond ``max_sigma``; sliding, they drift along the surface away from
+    the truth, so it is the last resort)."""
+    return tuple(dict.fromkeys(((orient, False), (0, False), (0, SLIDE_LAST))))
+
+
+#: whether the last attempt lets the consistent pads slide (False: positions alone is the last)
+SLIDE_LAST = True
 STATUSES = ("consistent", "corrected", "not solved", "no object pose", "no hand pose", "no force")
 
 
@@ -185,20 +199,25 @@ def _weights(hand: ObservedHand, frame: int) -> np.ndarray:
 
 
 def _task(hand: ObservedHand, pose, checks, targets: dict, orient: int) -> GraspTask:
-    """The goal of every finger in ``targets`` (finger -> (goal distance, align?))."""
-    fingers, points, aligned, goals, across = [], [], [], [], []
-    for f, (goal_distance, align) in targets.items():
+    """The goal of every finger in ``targets`` (finger -> (goal distance, align?, slide?)): a sliding finger is
+    asked its pad point's height along the contact normal only."""
+    fingers, points, aligned, goals, across, sliding, normals = [], [], [], [], [], [], []
+    for f, (goal_distance, align, slide) in targets.items():
         check, _, tip = checks[f]
         inverse = np.linalg.inv(tip)
         fingers.append(f)
         points.append(inverse[:3, :3] @ check.pad_point + inverse[:3, 3])
-        goals.append(check.pad_point + (check.distance - goal_distance) * check.normal)
+        goal = check.pad_point + (check.distance - goal_distance) * check.normal
+        goals.append(np.array([goal @ check.normal]) if slide else goal)
         aligned.append(align)
+        sliding.append(slide)
+        normals.append(check.normal)
         if align:
             across.append(orthonormal_basis(check.normal))
-    goal = np.concatenate([np.concatenate(goals), np.zeros(2 * len(across))])
+    goal = np.concatenate(goals + [np.zeros(2 * len(across))])
     return GraspTask(bases=hand.bases, lengths=hand.lengths, pose=pose, fingers=tuple(fingers), points=np.array(points),
-                     aligned=tuple(aligned), across=np.array(across).reshape(-1, 2, 3), goal=goal)
+                     aligned=tuple(aligned), across=np.array(across).reshape(-1, 2, 3), goal=goal,
+                     sliding=tuple(sliding), normals=np.array(normals).reshape(-1, 3))
 
 
 def _solve(task: GraspTask, start: np.ndarray, weights: np.ndarray, options: CorrectOptions):
@@ -237,8 +256,9 @@ class _Attempt:
         return self.converged and self.sigma <= max_sigma and np.array_equal(touching, measured)
 
 
-def _rounds(hand, scene, shapes, k, checks, measured, near, away, weights, orient, options) -> _Attempt:
-    """Algorithm 1's rounds on frame ``k`` (aligning the normals of ``orient`` fingers)."""
+def _rounds(hand, scene, shapes, k, checks, measured, near, away, weights, orient, slide, options) -> _Attempt:
+    """Algorithm 1's rounds on frame ``k`` (aligning the normals of ``orient`` fingers; the consistent touching
+    fingers held in place, or at their height only if ``slide``)."""
     n = len(hand.names)
     converged_all, total = True, 0
     pose, angles, current, where = hand.poses[k], hand.angles[k], checks, [c[1] for c in checks]
@@ -252,10 +272,10 @@ def _rounds(hand, scene, shapes, k, checks, measured, near, away, weights, orien
         targets = {}
         touching = [f for f in sorted(inconsistent) if measured[f]]
         for f in sorted(inconsistent):
-            targets[f] = (0.0, touching.index(f) < orient) if measured[f] else (away[f], False)
+            targets[f] = (0.0, touching.index(f) < orient, False) if measured[f] else (away[f], False, False)
         for f in range(n):
             if f not in targets and measured[f]:
-                targets[f] = (distances[f], False)        # its pad point held where it is
+                targets[f] = (distances[f], False, slide)   # its pad held where it is (or on the surface it touches)
         task = _task(hand, pose, current, targets, orient)
         found, used, converged = _solve(task, np.concatenate([np.zeros(6), angles.reshape(-1)]), weights, options)
         total += used
@@ -275,7 +295,7 @@ def _collision_free(hand, scene, shapes, bodies, k, checks, base, measured, near
     (the accepted attempt or None, deepest penetration before and after, the bodies still inside)."""
     n = len(hand.names)
     if base is None:
-        held = {f: (checks[f][0].distance, False) for f in range(n) if measured[f]}
+        held = {f: (checks[f][0].distance, False, False) for f in range(n) if measured[f]}
         task = _task(hand, hand.poses[k], checks, held, 0) if held else GraspTask(
             bases=hand.bases, lengths=hand.lengths, pose=hand.poses[k], fingers=(), points=np.zeros((0, 3)),
             aligned=(), across=np.zeros((0, 2, 3)), goal=np.zeros(0))
@@ -351,8 +371,8 @@ def correct_grasp(hand: ObservedHand, scene: GraspScene, options: CorrectOptions
         weights = _weights(hand, k)
         base = None                                    # consistent: nothing to correct
         if not np.array_equal(before[k], measured[k]):
-            for orient in dict.fromkeys((options.orient, 0)):  # the alignment is a preference: then positions alone
-                base = _rounds(hand, scene, shapes, k, checks, measured[k], near, away, weights, orient, options)
+            for orient, slide in ATTEMPTS(options.orient):
+                base = _rounds(hand, scene, shapes, k, checks, measured[k], near, away, weights, orient, slide, options)
                 if base.acceptable(options.max_sigma, near, measured[k]):
                     break
             iterations[k], sigmas[k] = base.iterations, base.sigma

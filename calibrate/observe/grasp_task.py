@@ -96,7 +96,13 @@ class GraspTask:
         Per aligned finger two unit vectors normal to its goal normal (the normal's rows are these
         components of the pad normal; their goal is 0).
     goal : ndarray, shape (rows,)
-        ``x_goal``: the points' goal positions (m) then zeros for the aligned fingers' normals.
+        ``x_goal``: the points' goal positions (m; one number for a sliding finger: its goal's height along
+        its normal) then zeros for the aligned fingers' normals.
+    sliding : tuple of bool
+        Per finger asked for, whether only its point's height along ``normals`` is asked (one row: the
+        point may slide across the normal, on the surface it touches); empty: none slides.
+    normals : ndarray, shape (k, 3)
+        The unit normal of each sliding finger (rows of the others unused).
     """
 
     bases: np.ndarray
@@ -107,13 +113,20 @@ class GraspTask:
     aligned: tuple
     across: np.ndarray
     goal: np.ndarray
+    sliding: tuple = ()
+    normals: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "chain", hand_variables(len(self.bases)))
+        sliding = tuple(self.sliding) or (False,) * len(self.fingers)
+        if len(sliding) != len(self.fingers):
+            raise ValueError(f"sliding has {len(sliding)} entries for {len(self.fingers)} fingers")
+        object.__setattr__(self, "sliding", sliding)
 
     @property
     def rows(self) -> tuple:
-        return tuple(range(3 * len(self.fingers) + 2 * sum(self.aligned)))
+        points = sum(1 if s else 3 for s in self.sliding)
+        return tuple(range(points + 2 * sum(self.aligned)))
 
     @property
     def n_rows(self) -> int:
@@ -144,12 +157,13 @@ class GraspTask:
         q = np.atleast_2d(q)
         frames = self.phalanx_frames(q, self.fingers)
         points = np.einsum("bfij,fj->bfi", frames[..., :3, :3], self.points) + frames[..., :3, 3]
-        parts = [points.reshape(len(q), -1)]
+        parts = [points[:, i] if not s else points[:, i] @ self.normals[i][:, None]
+                 for i, s in enumerate(self.sliding)]
         aligned = [i for i, a in enumerate(self.aligned) if a]
         if aligned:
             normals = frames[:, aligned][..., :3, 1]                                # (B, a, 3)
             parts.append(np.einsum("aki,bai->bak", self.across, normals).reshape(len(q), -1))
-        return np.concatenate(parts, axis=1)
+        return np.concatenate(parts, axis=1) if parts else np.zeros((len(q), 0))
 
     def jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The numerical Jacobian (B, rows, n) and ``k(q)`` (B, rows) at ``q`` (B, n)."""

@@ -201,3 +201,53 @@ def test_the_hands_shift_and_turn_are_the_distance_and_angle_between_the_measure
             assert correction.pose_shift[k] == pytest.approx([shift, angle], rel=1e-6, abs=1e-7), k   # acos near 0
             turns.append(angle)
     assert len(turns) >= 5 and max(turns) > math.radians(0.05)
+
+
+def _two_box_frame(pose_std, angle_std):
+    """One frame: the index's pad 0.5 mm beside a box's face across its width (touching, its force 2 N: consistent)
+    and the middle finger's pad 4 mm off a second box's face in front of it (its force 2 N: inconsistent)."""
+    import trimesh
+
+    from calibrate.hand.model import finger_frames
+
+    hand = load_hand()
+    bases, lengths = np.stack([f.base for f in hand.fingers]), np.stack([f.lengths for f in hand.fingers])
+    angles = np.tile([0.0, 0.5, 0.6, 0.4], (1, 5, 1))
+    pad = default_pad()
+    tips = [finger_frames(bases[f], lengths[f], angles[0, f][None])[0, 4] @ pad.pose_in_phalanx() for f in range(5)]
+    index, middle = tips[1], tips[2]
+    away = -np.sign((middle[:3, 3] - index[:3, 3]) @ index[:3, 2]) * index[:3, 2]   # across the index, off the middle
+    cube = trimesh.creation.box(extents=(0.02, 0.02, 0.02))
+    beside = np.eye(4)
+    beside[:3, :3] = index[:3, :3]
+    beside[:3, 3] = index[:3, 3] + away * (pad.size[2] / 2 + 0.0005 + 0.01)
+    plate = trimesh.creation.box(extents=(0.016, 0.012, 0.016))
+    front = np.eye(4)
+    front[:3, :3] = middle[:3, :3]
+    front[:3, 3] = middle[:3, 3] + middle[:3, 1] * (pad.thickness / 2 + 0.004 + 0.006)
+    observed = ObservedHand(tuple(f.name for f in hand.fingers), np.zeros(1), np.eye(4)[None],
+                            np.array([pose_std]), angles, np.full((1, 5, 4), angle_std), bases, lengths)
+    objects = (SceneObject("beside", np.asarray(cube.vertices), beside[None]),
+               SceneObject("front", np.asarray(plate.vertices), front[None]))
+    scene = GraspScene(objects, np.array([[0.0, 2.0, 2.0, 0.0, 0.0]]), (pad,) * 5)
+    return observed, scene, away
+
+
+def test_a_consistent_pad_slides_on_its_surface_when_holding_it_in_place_would_need_an_implausible_correction(monkeypatch):
+    """The hand pose is uncertain (3 mm), the joints are not (0.003 rad): the middle finger reaches its box when the
+    hand moves 4 mm, which the index's pad can follow by sliding along the face beside it. Held in place (the seed's
+    goal), the index would need its joints 30+ standard deviations away: that frame used to be left 'not solved'."""
+    import calibrate.observe.correct as correct_module
+
+    observed, scene, away = _two_box_frame([0.002] * 3 + [0.003] * 3, 0.003)
+    result = correct_grasp(observed, scene, CorrectOptions(tolerance=1e-9))
+    before = result.distance_before[0]
+    assert before[1] <= default_pad().thickness and before[2] == pytest.approx(0.004, abs=1e-6)
+    assert result.status == ("corrected",) and result.consistent_after.all()
+    assert abs(result.distance_after[0, 2]) < 1e-4                             # onto its face (p0 + d n)
+    assert result.distance_after[0, 1] == pytest.approx(before[1], abs=1e-5)   # the index's height kept ...
+    assert result.pad_shift[0, 1] > 0.003 and abs(away @ (result.poses[0, :3, 3] - observed.poses[0, :3, 3])) < 1e-4
+    assert result.sigmas[0] < 3 and result.pose_shift[0, 0] == pytest.approx(0.004, rel=0.2)
+    monkeypatch.setattr(correct_module, "SLIDE_LAST", False)
+    held = correct_grasp(observed, scene, CorrectOptions(tolerance=1e-9))
+    assert held.status == ("not solved",) and np.array_equal(held.angles, observed.angles)
