@@ -834,8 +834,11 @@ def _print_validation(result) -> None:
 @click.option("--position-only", is_flag=True, help="Compensate the tool point only; the orientation is free.")
 @click.option("--null-space", type=click.Choice(["none", "mid-range", "nearest"]), default="none", show_default=True,
               help="Secondary task of redundant problems (7 joints, or --position-only).")
+@click.option("--tool", type=click.Choice(["auto", "marker", "nominal"]), default="auto", show_default=True,
+              help="The tool point: the calibrated one (the TCP marker), the nominal one on the calibrated last link, "
+                   "or auto: the marker unless it lies more than 10 mm from the nominal tool point.")
 @click.option("--quiet", is_flag=True, help="Print nothing but errors.")
-def compensate(out, program, targets, output, position_only, null_space, quiet):
+def compensate(out, program, targets, output, position_only, null_space, tool, quiet):
     """Joint commands (or targets) that bring the calibrated robot of OUT to where the nominal model meant."""
     from calibrate.arm.compensate import compensate as compensate_table
     from calibrate.arm.compensate import summary_lines
@@ -844,7 +847,7 @@ def compensate(out, program, targets, output, position_only, null_space, quiet):
     if (program is None) == (targets is None):
         raise click.UsageError("give exactly one of --program or --targets")
     result = compensate_table(out, program=program, targets=targets, output=output, position_only=position_only,
-                              null_space=None if null_space == "none" else null_space)
+                              null_space=None if null_space == "none" else null_space, tool=tool)
     if not quiet:
         for line in wrapped(summary_lines(result, output)):
             _echo(line)

@@ -20,6 +20,12 @@ a program's nominal poses need no base at all (both models share frame 0).
 **Tool frame.** The calibrated tool point (from the TCP marker when the session had one, else the
 nominal's) on the calibrated last link; its orientation is that of the nominal tool frame, fixed
 in the last DH frame as the nominal model fixes it (the last DH row is the nominal's: the gauge).
+A TCP marker farther than :data:`TOOL_MATCH` from the nominal tool point is no tool's error but a
+marker elsewhere on the last link (TIAGo's BL, a corner of a plate 92 mm from the flange): taken as
+the tool, the compensation would bring that marker where the nominal flange was and move the robot
+by the whole offset (the torso of TIAGo 3-13 cm). Then (``tool="auto"``, the default) the nominal
+tool point on the calibrated last link is the tool, with a warning: the correction of the kinematics
+alone; ``tool="marker"`` or ``"nominal"`` choose either.
 
 **Coupled readings** (FANUC's J2/J3): the chains take physical joint values; the file edge maps
 a table's readings to physical values through the controller's coupling (calibration.json's
@@ -41,8 +47,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ModelError
-from ..ik import CLIKOptions, IKResult, pose_task, position_task, solve_ik
+from ..ik import CLIKOptions, IKResult, pose_task, position_task
 from ..ik.clik import gain_warnings, row_warnings
+from ..ik.limits import solve_ik_within_limits
 from ..io.files import write_text_atomic
 from ..paths import output_clash
 from ..kinematics.chain import REVOLUTE, DHRow, SerialChain, chain_from_dh, load_model
@@ -63,6 +70,13 @@ from .program_tables import (
 )
 
 NULL_SPACE = (None, "mid-range", "nearest")
+TOOLS = ("auto", "marker", "nominal")
+#: a table's joint beyond its limit by at most this share of the range is taken as read (a reading at a soft limit,
+#: TIAGo's torso 0.14 mm over); beyond it, refused: a program in degrees read as radians is 57 times off
+READING_SLACK = 0.005
+#: a calibrated tool point (the TCP marker) farther than this from the nominal one is not the nominal tool (m): a
+#: tool's real offset from its CAD value is millimetres, a marker placed beside the tool centimetres
+TOOL_MATCH = 0.010
 LARGE_CHANGE = (math.radians(5.0), 5e-3)  #: a joint change above this (revolute, prismatic) is flagged
 DEFAULT_OPTIONS = CLIKOptions(method="pinv", tolerance=1e-11, max_iterations=100)
 
@@ -141,9 +155,24 @@ def _with_tool(rows, tool_point, rotation, name: str, home) -> SerialChain:
                        dh=chain.dh, dh_tool=chain.dh_tool, source=chain.source, root_link="frame0", tip_link="tool")
 
 
+def _tool(tool_point, tool_n, tool: str, source: str) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The tool point of the calibrated chain (see the module docstring) and the warning of the choice."""
+    if tool not in TOOLS:
+        raise ValueError(f"unknown tool {tool!r}; expected one of {TOOLS}")
+    apart = float(np.linalg.norm(np.asarray(tool_point) - tool_n))
+    if tool == "nominal" or (tool == "auto" and apart > TOOL_MATCH):
+        why = ("" if tool == "nominal" else f" (more than {TOOL_MATCH * 1e3:g} mm: a marker beside the tool, not "
+               "the tool; --tool marker takes it as the tool)")
+        return tool_n, ((f"{source}: the calibrated tool point (the TCP marker) lies {apart * 1e3:.1f} mm from the "
+                         f"nominal tool point{why}; the nominal tool point on the calibrated last link is the tool: "
+                         "the compensation corrects the kinematics only"),) if apart > 1e-9 else ()
+    return np.asarray(tool_point, dtype=float), ()
+
+
 def _model(rows, tool_point, nominal: SerialChain, base, joint_units: str, home, source: str,
-           nominal_rows=None) -> CompensationModel:
+           nominal_rows=None, tool: str = "auto") -> CompensationModel:
     rows_n, tool_n, frame0, rotation = _nominal_frames(nominal, home)
+    tool_point, warnings = _tool(tool_point, tool_n, tool, source)
     if nominal_rows is not None:
         mismatch = [r.name for r, s in zip(rows_n, nominal_rows)
                     if max(abs(getattr(r, k) - getattr(s, k)) for k in ("a", "alpha", "d", "theta", "beta")) > 1e-9]
@@ -156,7 +185,7 @@ def _model(rows, tool_point, nominal: SerialChain, base, joint_units: str, home,
     return CompensationModel(calibrated=_with_tool(rows, tool_point, rotation, "calibrated", home),
                              nominal=_with_tool(rows_n, tool_n, rotation, "nominal", home),
                              base=np.asarray(base, dtype=float), root2frame0=frame0, joint_units=joint_units,
-                             home=np.asarray(home, dtype=float), source=source)
+                             home=np.asarray(home, dtype=float), source=source, warnings=warnings)
 
 
 def _verdict_notes(status, reasons, where) -> tuple[str, ...]:
@@ -168,14 +197,15 @@ def _verdict_notes(status, reasons, where) -> tuple[str, ...]:
     return (f"the calibration's verdict is 'suspect' ({text})",) if status == "suspect" else ()
 
 
-def model_from_calibration(cal) -> CompensationModel:
+def model_from_calibration(cal, *, tool: str = "auto") -> CompensationModel:
     """The compensation model of an in-memory :class:`ArmCalibration` (refused when its verdict failed)."""
     verdict = getattr(cal, "verdict", None)
     notes = () if verdict is None else _verdict_notes(verdict.status, verdict.reasons, cal.session.path)
     coupling = getattr(cal.session, "coupling", None)
     declared = getattr(cal, "declared_coupling", None) or coupling
-    return replace(_model(cal.rows, cal.tool_point, cal.nominal, cal.base, cal.session.joint_units, cal.session.home,
-                          str(cal.session.path)), warnings=notes, coupling=coupling, nominal_coupling=declared,
+    model = _model(cal.rows, cal.tool_point, cal.nominal, cal.base, cal.session.joint_units, cal.session.home,
+                   str(cal.session.path), tool=tool)
+    return replace(model, warnings=notes + model.warnings, coupling=coupling, nominal_coupling=declared,
                    compliance=getattr(cal, "compliance", None))
 
 
@@ -202,7 +232,7 @@ def _couplings(document: dict, n: int, path) -> tuple[Coupling | None, Coupling 
         raise CompensationError(f"{path}: coupling: {exc}") from exc
 
 
-def read_compensation_model(out) -> CompensationModel:
+def read_compensation_model(out, *, tool: str = "auto") -> CompensationModel:
     """The compensation model of a ``calibrate arm`` folder (or its ``calibration.json``).
 
     The nominal tool point is not in ``calibration.json``: it comes from the nominal model the
@@ -249,8 +279,10 @@ def read_compensation_model(out) -> CompensationModel:
             tried.append(f"{spec}: {nominal.n_joints} joints")
             continue
         try:
-            return replace(_model(rows, tool_point, nominal, base, joint_units, home, str(path), nominal_rows=nominal_rows),
-                           warnings=notes, coupling=coupling, nominal_coupling=declared, compliance=compliance)
+            model = _model(rows, tool_point, nominal, base, joint_units, home, str(path), nominal_rows=nominal_rows,
+                           tool=tool)
+            return replace(model, warnings=notes + model.warnings, coupling=coupling, nominal_coupling=declared,
+                           compliance=compliance)
         except CompensationError as exc:
             tried.append(str(exc))
     raise CompensationError(f"{path}: the nominal model of the calibration could not be loaded (needed for the nominal "
@@ -335,7 +367,7 @@ def _solve(model: CompensationModel, chain: SerialChain, targets, start, positio
         raise ValueError(f"unknown null-space task {null_space!r}; expected one of {NULL_SPACE}")
     task = position_task(chain) if position_only else pose_task(chain)
     secondary = null_space if task.redundancy else None
-    return solve_ik(task, targets, start, replace(options, secondary=secondary))
+    return solve_ik_within_limits(task, targets, start, replace(options, secondary=secondary))
 
 
 def compensate_program(model: CompensationModel, q_program, *, position_only: bool = False,
@@ -484,16 +516,28 @@ def _finish(model, mode, position_only, orientation_given, q_input, targets, res
 # ---------------------------------------------------------------------------------------------
 # the file edge
 
-def _check_limits(table: Table, model: CompensationModel, q: np.ndarray) -> None:
-    scale = model.reading_scale()
+def _check_limits(table: Table, model: CompensationModel, q: np.ndarray) -> list[str]:
+    """Refuse a table's joints beyond their limits by more than :data:`READING_SLACK` of the range; the warnings of
+    those within it (a controller's reading at its soft limit overshoots it a little: TIAGo's torso 0.35014 m)."""
+    scale, warnings = model.reading_scale(), []
     for i, (lower, upper) in enumerate(model.calibrated.limits):
-        bad = np.flatnonzero((q[:, i] < lower - 1e-12) | (q[:, i] > upper + 1e-12))
+        slack = READING_SLACK * (upper - lower) if np.isfinite(upper - lower) else 0.0
+        over = np.flatnonzero((q[:, i] < lower - 1e-12) | (q[:, i] > upper + 1e-12))
+        bad = np.flatnonzero((q[:, i] < lower - slack - 1e-12) | (q[:, i] > upper + slack + 1e-12))
+        if over.size and not bad.size:
+            rows = ", ".join(str(r + 1) for r in over[:5]) + (f" and {over.size - 5} more" if over.size > 5 else "")
+            warnings.append(f"{table.path.name}: row(s) {rows}: q{i + 1} beyond the joint's limits [{lower / scale[i]:.6g}, "
+                            f"{upper / scale[i]:.6g}] ({_unit(model, i)}) by at most "
+                            f"{max(lower - q[over, i].min(), q[over, i].max() - upper) / scale[i]:.3g}, within "
+                            f"{READING_SLACK:.1%} of the range: taken as read (a reading at a soft limit); the "
+                            "compensating joints stay within the limits")
         if bad.size:
             r = bad[0]
             what = (f"physical joint {i + 1} = {q[r, i] / scale[i]:.6g} (the readings through the controller's coupling)"
                     if model.coupling is not None else f"{q[r, i] / scale[i]:.6g}")
             raise CompensationError(f"{table.where(r)}, column q{i + 1}: {what} is beyond the joint's "
                                     f"limits [{lower / scale[i]:.6g}, {upper / scale[i]:.6g}] ({_unit(model, i)})")
+    return warnings
 
 
 def _unit(model: CompensationModel, i: int) -> str:
@@ -527,7 +571,7 @@ def _refuse_failures(table: Table, model: CompensationModel, result: Compensatio
 
 
 def compensate(out, *, program=None, targets=None, output, position_only: bool = False,
-               null_space: str | None = None, options: CLIKOptions = DEFAULT_OPTIONS) -> Compensation:
+               null_space: str | None = None, options: CLIKOptions = DEFAULT_OPTIONS, tool: str = "auto") -> Compensation:
     """``calibrate compensate``: read OUT's calibration and a table, compensate every row, write the corrected table.
 
     Exactly one of ``program`` (CSV with ``q1..qn``) or ``targets`` (CSV with ``x, y, z`` in mm,
@@ -549,7 +593,7 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
     clash = output_clash(output, [source], [out if Path(out).is_dir() else Path(out).parent])
     if clash:   # -o naming the program, or calibration.json or report.html of OUT, would destroy what is read
         raise CompensationError(f"{output}: {clash}; expected a new file for the corrected table")
-    model = read_compensation_model(out)
+    model = read_compensation_model(out, tool=tool)
     n, scale = model.n_joints, model.reading_scale()
     table = read_table(source)
     taken = [h for h in table.header if h in OUTPUT_COLUMNS or h.startswith("d") and h[1:] in table.header]
@@ -558,7 +602,7 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
     if program is not None:
         joints = joint_columns(table, n, required=True)
         q_in = model.physical(np.column_stack([table.numbers(c) for c in joints]) * scale, nominal=True)
-        _check_limits(table, model, q_in)
+        read = _check_limits(table, model, q_in)
         result = compensate_program(model, q_in, position_only=position_only, null_space=null_space, options=options)
     else:
         missing = [c for c in POSITION_COLUMNS if c not in table.header]
@@ -576,12 +620,13 @@ def compensate(out, *, program=None, targets=None, output, position_only: bool =
             angles = np.radians(table.within(ROTATION_COLUMNS, 360.0, "deg (roll-pitch-yaw angles)"))
             poses[:, :3, :3] = [matrix_from_rpy(a) for a in angles]
         joints = joint_columns(table, n, required=False)
-        start = None
+        start, read = None, []
         if joints is not None:
             start = model.physical(np.column_stack([table.numbers(c) for c in joints]) * scale, nominal=True)
-            _check_limits(table, model, start)
+            read = _check_limits(table, model, start)
         result = compensate_targets(model, poses, start=start, position_only=position_only, null_space=null_space,
                                     options=options, orientation_given=all(has_rotation))
+    result = replace(result, warnings=tuple(read) + result.warnings)
     _refuse_failures(table, model, result)
     if model.coupling is not None:   # what the controllers read: the program's through its own coupling, ours through ours
         readings_in, readings_out = model.readings(result.q_input, nominal=True), model.readings(result.q, nominal=False)

@@ -399,3 +399,49 @@ def test_coupled_readings_are_compensated_through_both_couplings_end_to_end(tmp_
     (tmp_path / "old" / "calibration.json").write_text(json.dumps(document), encoding="utf-8")
     output = _run_failing(tmp_path / "old", ["--program", str(program)], tmp_path)
     assert "not the one declared" in output and "run calibrate arm again" in output
+
+
+def test_a_tcp_marker_far_from_the_nominal_tool_point_is_not_taken_as_the_tool(calibrated, tmp_path):
+    """TIAGo's TCP marker BL is a plate's corner 92 mm from the flange: as the tool, a program's compensation brought
+    BL where the nominal flange was and moved the torso 3-13 cm. A calibrated tool point more than 10 mm from the
+    nominal one is a marker beside the tool: by default the nominal tool point on the calibrated last link is the
+    tool (a warning says so); ``tool="marker"`` keeps the marker. Within 10 mm (a tool's own error) the marker is it."""
+    sim, calibration, folder = calibrated["ur5"]
+    near = read_compensation_model(folder)
+    assert np.allclose(near.calibrated.dh_tool, calibration.tool_point, atol=1e-12) and not near.warnings
+    document = json.loads((folder / "calibration.json").read_text())
+    offset = np.array([0.02, -0.05, 0.03])                             # 61.6 mm: a marker on a plate
+    document["tool"][0][3] += offset[0]
+    document["tool"][1][3] += offset[1]
+    document["tool"][2][3] += offset[2]
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    (moved / "calibration.json").write_text(json.dumps(document), encoding="utf-8")
+    auto = read_compensation_model(moved)
+    assert np.allclose(auto.calibrated.dh_tool, calibration.nominal_tool_point, atol=1e-12)
+    apart = f"lies {np.linalg.norm(calibration.tool_point + offset - calibration.nominal_tool_point) * 1e3:.1f} mm from"
+    assert any(apart + " the nominal tool point" in w and "--tool marker" in w for w in auto.warnings), auto.warnings
+    marker = read_compensation_model(moved, tool="marker")
+    assert np.allclose(marker.calibrated.dh_tool, calibration.tool_point + offset, atol=1e-12) and not marker.warnings
+    q = _program(calibration, 20, seed=7)
+    result = compensate_program(auto, q, position_only=True)
+    assert result.ok.all()
+    flange = chain_from_dh(calibration.rows, tool_point=calibration.nominal_tool_point)      # the real robot's flange
+    reached = flange.tool_pose(result.q)[:, :3, 3]
+    assert np.abs(reached - _nominal(calibration).tool_pose(q)[:, :3, 3]).max() < 1e-8
+    meant = _nominal(calibration).tool_pose(q)[:, :3, 3]
+    assert np.allclose(result.before_position, np.linalg.norm(flange.tool_pose(q)[:, :3, 3] - meant, axis=1), atol=1e-12)
+    on_marker = chain_from_dh(calibration.rows, tool_point=calibration.tool_point + offset).tool_pose(q)[:, :3, 3]
+    before = compensate_program(marker, q, position_only=True).before_position
+    assert np.allclose(before, np.linalg.norm(on_marker - meant, axis=1), atol=1e-12) and before.min() > 0.04
+    runner = CliRunner()
+    program = tmp_path / "program.csv"
+    program.write_text("q1,q2,q3,q4,q5,q6\n" + "\n".join(",".join(f"{math.degrees(v):.9f}" for v in row) for row in q) + "\n")
+    printed = runner.invoke(main, ["compensate", str(moved), "--program", str(program), "-o", str(tmp_path / "a.csv"),
+                                   "--position-only"])
+    assert printed.exit_code == 0, printed.output
+    assert apart in " ".join(printed.output.split())
+    forced = runner.invoke(main, ["compensate", str(moved), "--program", str(program), "-o", str(tmp_path / "m.csv"),
+                                  "--position-only", "--tool", "marker"])
+    assert forced.exit_code in (0, 1), forced.output
+    assert apart not in " ".join(forced.output.split())
