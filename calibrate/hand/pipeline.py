@@ -35,7 +35,7 @@ from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_sl
 from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
 from .model import Finger
-from .own_fits import own_fit_failures
+from .own_fits import order_failures, own_fit_failures
 from .sensors import MIN_EXPLAINED, SensorCurve, curve_from, fit_sensor_curve, motion_direction
 from .verdict import judge_hand
 
@@ -432,6 +432,8 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
     iterations, factor, rms = 0, 1.0, float("nan")
     joint_fit = options.method == "fused" and options.joint
     mislabelled = own_fit_failures(session, fits, paths_w, noise) if joint_fit else []
+    if joint_fit and not mislabelled:
+        mislabelled = order_failures(session, fits, paths_w, noise, circle=options.circle_fit or "hyper")
     joint_fit = joint_fit and not mislabelled     # markers no finger can hold: failed, without the long whole-hand fit
     volts = {}
     for spec in session.fingers:

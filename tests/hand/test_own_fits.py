@@ -82,3 +82,20 @@ def test_good_sessions_noisy_occluded_slipping_pass_the_own_fit_check(monkeypatc
     monkeypatch.setattr(pipeline, "fit_hand", reached)
     with pytest.raises(_Reached):
         calibrate_hand(session, **kw)
+
+
+def test_markers_1_and_2_exchanged_within_a_finger_fail_naming_the_order_that_fits(tmp_path, monkeypatch):
+    """I1 and I2 exchanged in samples/hand: the finger's own fit leaves 2.0 times the noise, within the limit of 3, and
+    the calibration used to end `suspect` (exit 0) with a2 24 mm, a3 56 mm for 45 and 26 (stds 0.1-0.2 mm). The
+    finger fitted in its other orders shows the right one."""
+    import calibrate.hand.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "fit_hand", _never)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, ["hand", str(_swapped(tmp_path, "I1", "I2")), "-o", str(out)])
+    assert result.exit_code == 3, result.output
+    reasons = json.loads((out / "hand.json").read_text())["verdict"]["reasons"]
+    assert any(r.startswith("finger 'index': its markers fit ") and "times the marker noise in the order 'I1', 'I2', "
+               "'I3' against " in r and "in the declared order 'I2', 'I1', 'I3': are labels exchanged within the finger"
+               in r for r in reasons), reasons
+    assert not any("finger 'index'" not in r and "exchanged within" in r for r in reasons)
