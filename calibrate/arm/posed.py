@@ -532,7 +532,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress, captur
                         ", ".join(f"{key}{j + 1}" for j, key in sorted(undetermined)))
     validation = None
     if session.validation is not None and from_marker:
-        from .validate import validation_errors
+        from .validate import held_out_reasons, validation_errors
 
         vcapture = (captures or {}).get(session.validation.capture.name) or read_capture(session.validation.source)
         held = replace_tcp(session, tcp)
@@ -542,6 +542,7 @@ def pose_calibration(session, options, data: PoseData, nominal, progress, captur
         validation = validation_errors(held, chain, base,
                                        chain_from_dh(nominal_rows, tool_point=nominal_tool), vcapture,
                                        deflected=None if compliance is None else compliance.deflected)
+        verdict = combined_verdict(verdict, [], held_out_reasons(validation))  # as a session of sweeps is judged
     elif session.validation is not None:
         warnings.append("the session has validation poses but no tcp_marker: they cannot be checked")
     return dict(session=session, nominal=nominal, nominal_rows=tuple(nominal_rows),

@@ -80,3 +80,25 @@ def test_too_few_observations_per_parameter_fail_on_their_own(tmp_path, monkeypa
     calibration = calibrate_arm(load_arm_session(tmp_path, allow_outside=True))
     said = any("observations" in r and "per parameter" in r for r in calibration.verdict.reasons)
     assert said is fails and (calibration.verdict.status == "failed") is fails, calibration.verdict.reasons
+
+
+@pytest.mark.skipif(not (TIAGO / "qualisys_2021-11-30_static_postures.csv").is_file(),
+                    reason="the third-party TIAGo postures are not here (they come with the project's shared/ folder)")
+def test_training_labels_the_held_out_poses_contradict_make_a_poses_calibration_suspect(tmp_path):
+    """BL's and BR's columns exchanged in the training table only: the calibration fits (BR as its TCP marker) and
+    was `ok` with the held-out error 158 mm RMS against the nominal's 100 mm. A poses calibration is now judged on
+    its held-out poses as a session of sweeps is (beyond 20 mm: suspect, naming them)."""
+    for path in sorted(TIAGO.glob("*.csv")):
+        (tmp_path / path.name).symlink_to(path)
+    text = readme_block("# session.toml of tiago_qualisys")
+    block = text[text.index("[tables.qualisys]"):text.index("[[poses]]")]
+    swapped = (block.replace("[tables.qualisys]", "[tables.swapped]").replace("[tables.qualisys.markers]", "[tables.swapped.markers]")
+               .replace('BL = ["x1", "y1", "z1"]', 'BL = ["x2", "y2", "z2"]').replace('BR = ["x2", "y2", "z2"]', 'BR = ["x1", "y1", "z1"]'))
+    assert swapped.count('["x2", "y2", "z2"]') == 1 and 'BL = ["x2"' in swapped
+    poses = text[text.index("[[poses]]"):text.index("[validation]")]
+    text = text.replace(poses, poses.replace('table = "qualisys"', 'table = "swapped"')) + "\n" + swapped
+    (tmp_path / "session.toml").write_text(text)
+    calibration = calibrate_arm(load_arm_session(tmp_path, allow_outside=True))
+    assert calibration.verdict.status == "suspect", calibration.verdict.reasons
+    assert any(r.startswith("held-out poses ") and "lie more than 20 mm from the calibrated model" in r
+               for r in calibration.verdict.reasons), calibration.verdict.reasons
