@@ -13,8 +13,12 @@ Two labels exchanged within one finger (its markers 1 and 2) leave less: 1.7-2.0
 a `suspect` finger whose lengths are 20-30 mm wrong with stds of 0.2 mm. A finger whose own fit leaves more than
 :data:`~.verdict.RATIO_SUSPECT` is therefore fitted again in the five other orders of its markers
 (:func:`order_failures`); an order that fits within the suspect limit and at most :data:`ORDER_GAIN` of the declared
-order's ratio fails the calibration, naming it. The right order of a good finger fits best (a marker that slipped
-leaves every order worse), so the check costs nothing on good sessions and a few seconds on a suspect one.
+order's ratio fails the calibration, naming it. Markers 2 and 3 exchanged fit as well (1.31 against 1.25 on the
+sample's thumb: with the joints moving in step the model absorbs it) but give a distal phalanx of 1 mm, which the
+verdict fails only after the whole fit (122 s at load 8): a finger whose own fit gives a length no phalanx has
+(outside :data:`~.verdict.POSSIBLE`) is refitted too, and an order with every length plausible fails it. The right
+order of a good finger fits best (a marker that slipped leaves every order worse), so the check costs nothing on
+good sessions and a few seconds on a suspect one.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 
 from ..errors import FitError
 from .finger import fit_finger
-from .verdict import RATIO_FAILED, RATIO_SUSPECT, finger_ratio
+from .verdict import PLAUSIBLE, POSSIBLE, RATIO_FAILED, RATIO_SUSPECT, finger_ratio
 
 #: another order of a finger's markers that leaves at most this share of the declared order's ratio (and at most
 #: RATIO_SUSPECT) is taken for labels exchanged within the finger
@@ -54,13 +58,25 @@ def own_ratio(fit, paths, noise: float) -> float | None:
     return finger_ratio(fit.rms, int(seen.sum()), int(fit.used.sum()), noise)
 
 
+def _possible(fit) -> bool:
+    lengths = np.asarray(fit.finger.lengths)
+    return bool(np.all((lengths >= POSSIBLE[0]) & (lengths <= POSSIBLE[1])))
+
+
+def _plausible(fit) -> bool:
+    lengths = np.asarray(fit.finger.lengths)
+    return bool(np.all((lengths >= PLAUSIBLE[0]) & (lengths <= PLAUSIBLE[1])))
+
+
 def order_failures(session, fits, paths_w, noise: float, *, circle: str = "hyper") -> list[str]:
-    """Failing reasons, one per finger whose own fit is suspect (beyond RATIO_SUSPECT, within RATIO_FAILED) and whose
-    markers fit markedly better in another order (see the module docstring), naming hand.toml's key and the order."""
+    """Failing reasons, one per finger whose own fit is suspect (beyond RATIO_SUSPECT, within RATIO_FAILED) or gives a
+    length no phalanx has (outside POSSIBLE) and whose markers fit markedly better in another order (see the module
+    docstring), naming hand.toml's key and the order."""
     reasons = []
     for spec, fit, paths in zip(session.fingers, fits, paths_w):
         declared = own_ratio(fit, paths, noise)
-        if declared is None or not RATIO_SUSPECT < declared <= RATIO_FAILED:
+        impossible = not _possible(fit)
+        if declared is None or declared > RATIO_FAILED or not (declared > RATIO_SUSPECT or impossible):
             continue
         best = None
         for order in itertools.permutations(range(len(spec.markers))):
@@ -72,13 +88,21 @@ def order_failures(session, fits, paths_w, noise: float, *, circle: str = "hyper
             except (FitError, ValueError, np.linalg.LinAlgError, ArithmeticError):
                 continue
             ratio = own_ratio(other, paths[:, list(order)], noise)
-            if ratio is not None and (best is None or ratio < best[0]):
-                best = (ratio, labels)
-        if best is not None and best[0] <= RATIO_SUSPECT and best[0] <= ORDER_GAIN * declared:
-            shown = ", ".join(f"'{label}'" for label in best[1])
-            declared_labels = ", ".join(f"'{label}'" for label in spec.markers)
-            reasons.append(f"finger '{spec.name}': its markers fit {best[0]:.2f} times the marker noise in the order "
-                           f"{shown} against {declared:.2f} times in the declared order {declared_labels}: are labels "
-                           f"exchanged within the finger in {session.path.name} (fingers.{spec.name}.markers, from the "
-                           "knuckle out)?")
+            if ratio is not None and _possible(other) and (best is None or ratio < best[0]):
+                best = (ratio, labels, other)
+        if best is None or best[0] > RATIO_SUSPECT:
+            continue
+        lengths = ", ".join(f"a{k + 2} = {v * 1e3:.1f}" for k, v in enumerate(fit.finger.lengths))
+        if best[0] <= ORDER_GAIN * declared:
+            why = f"against {declared:.2f} times in the declared order"
+        elif impossible and _plausible(best[2]):     # m2 and m3 exchanged: as good a fit, but a phalanx of 1 mm
+            why = f"with lengths a hand has, against {lengths} mm (no phalanx) in the declared order"
+        else:
+            continue
+        shown = ", ".join(f"'{label}'" for label in best[1])
+        declared_labels = ", ".join(f"'{label}'" for label in spec.markers)
+        reasons.append(f"finger '{spec.name}': its markers fit {best[0]:.2f} times the marker noise in the order "
+                       f"{shown} {why} {declared_labels}: are labels exchanged within the finger in "
+                       f"{session.path.name} (fingers.{spec.name}.markers, from the knuckle out)? The fit of the whole "
+                       "hand was not run")
     return reasons

@@ -99,3 +99,16 @@ def test_markers_1_and_2_exchanged_within_a_finger_fail_naming_the_order_that_fi
                "'I3' against " in r and "in the declared order 'I2', 'I1', 'I3': are labels exchanged within the finger"
                in r for r in reasons), reasons
     assert not any("finger 'index'" not in r and "exchanged within" in r for r in reasons)
+
+
+def test_markers_2_and_3_exchanged_within_a_finger_fail_before_the_whole_fit(tmp_path, monkeypatch):
+    """I2 and I3 exchanged: the finger's own fit is as good (1.3 times the noise) but gives a distal phalanx of 0.9 mm;
+    the verdict failed it only after the whole fit (122 s at load 8). The right order's lengths are a hand's."""
+    import calibrate.hand.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "fit_hand", _never)
+    calibration = calibrate_hand(load_hand_session(_swapped(tmp_path, "I2", "I3")))
+    assert calibration.verdict.status == "failed"
+    assert any(r.startswith("finger 'index': its markers fit ") and "in the order 'I1', 'I2', 'I3' with lengths a hand "
+               "has, against a2 = " in r and "(no phalanx) in the declared order 'I1', 'I3', 'I2'" in r
+               for r in calibration.verdict.reasons), calibration.verdict.reasons
