@@ -42,6 +42,12 @@ from .curvature import debiased, finger_curvature, pose_curvature
 from .finger import FINGER_PARAMETERS, finger_step, marker_model, parameter_std, rotation_jacobian, usable_frames
 from .model import Finger
 
+#: the longest multiple of a Gauss-Newton step the fit's line search tries (doubling from 1)
+LONGEST = 64.0
+#: iterations of the joint fit at most: on the ``cycles`` motion one session's little finger took
+#: 102 without the line search, 51 with it (issue 28); 50 stopped it 3 standard deviations up its ridge
+MAX_ITERATIONS = 200
+
 
 @dataclass(frozen=True, eq=False)
 class SensorRows:
@@ -109,6 +115,38 @@ class HandFit:
     coefficient_std: tuple = ()
 
 
+class LineSearch:
+    """A fit's ``evaluate`` and ``apply`` for :func:`calibrate.estimation.schur.minimise`, its step
+    doubled while that lowers the cost (at most :data:`LONGEST` times its length).
+
+    Along a ridge (a3 against a4 when a finger's joints flex in step, with m2's place on its phalanx
+    and the finger's glove curves) the full Gauss-Newton step overshoots the curved valley and is
+    refused, and the step damped tenfold goes the right way but a small share of it: the
+    iterations ran out 3 standard deviations up the ridge (issue 28). Where the step is right, the
+    doubled one costs more and is not taken (one evaluation more per iteration). ``evaluate``
+    answers the state the search last evaluated without evaluating it again."""
+
+    def __init__(self, evaluate, apply):
+        self._evaluate, self._apply = evaluate, apply
+        self._last, self._value = None, None
+
+    def evaluate(self, state):
+        return self._value if state is self._last else self._evaluate(state)
+
+    def apply(self, state, dg, dl):
+        trial = self._apply(state, dg, dl)
+        value, scale = self._evaluate(trial), 1.0
+        while scale < LONGEST:
+            scale *= 2.0
+            longer = self._apply(state, scale * dg, scale * dl)
+            longer_value = self._evaluate(longer)
+            if not longer_value[0] < value[0]:
+                break
+            trial, value = longer, longer_value
+        self._last, self._value = trial, value
+        return trial
+
+
 def _rotations(vectors: np.ndarray) -> np.ndarray:
     """Rotations exp([v]x) of rotation vectors (F, 3), shape (F, 3, 3) (Rodrigues, batched)."""
     angle = np.linalg.norm(vectors, axis=1)
@@ -129,7 +167,7 @@ def _pose_update(poses: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 
 def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *, sensors=(),
-             max_iterations: int = 50, debias: bool = True) -> HandFit:
+             max_iterations: int | None = None, debias: bool = True) -> HandFit:
     """Refine fingers, angles and dorsum poses (and sensor curves) over every sample.
 
     Parameters
@@ -147,6 +185,8 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
     start_angles : sequence of ndarray, shape (F, 4)
         Initial angles; the first finite row of each is the finger's gauge frame.
     sensors : sequence of SensorRows
+    max_iterations : int, optional
+        At most this many iterations (default :data:`MAX_ITERATIONS`); ``converged`` says whether they sufficed.
     debias : bool
         Remove the second-order bias of the per-frame unknowns (:mod:`calibrate.hand.curvature`).
     """
@@ -313,10 +353,12 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         new_coefficients = [c + dg[offsets[k]:offsets[k + 1]] for k, c in enumerate(coefficients)]
         return new_fingers, new_angles, _pose_update(poses, dl[:, :6]), new_coefficients
 
+    search = LineSearch(evaluate, apply)
     rough_dof = max(3 * mask.sum() + sensor_mask.sum() - G - L * F, 1.0)
     state = (fingers, angles, poses, [np.asarray(s.coefficients, dtype=float).copy() for s in sensors])
     state, cost, residual, (a, b, d), iterations, converged = levenberg_marquardt(
-        state, evaluate, linearise, apply, rough_dof=rough_dof, max_iterations=max_iterations)
+        state, search.evaluate, linearise, search.apply, rough_dof=rough_dof,
+        max_iterations=MAX_ITERATIONS if max_iterations is None else max_iterations)
     n_samples = int(mask.sum())
     dof = max(3 * n_samples + int(sensor_mask.sum()) - G - free_local_count(d), 1)
     if debias and cost > 0:
