@@ -32,7 +32,7 @@ from ..io.session import FingerSpec, HandSession
 from ..parallel import blas_one_thread, ordered_map
 from .channels import exchanged_channels
 from .dorsum import dorsum_frames, dorsum_frames_thesis, dorsum_shape, dorsum_slips, to_dorsum
-from .finger import fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
+from .finger import FINGER_PARAMETERS, fit_finger, fit_finger_thesis, model_circles, residual_rms, rik_angles
 from .fit import SensorRows, fit_hand
 from .model import Finger
 from .own_fits import own_fit_failures
@@ -444,7 +444,7 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                  exchanged_channels(spec.name, spec.sensors, {j: volts[(spec.name, j)] for j, c in enumerate(spec.sensors)
                                                               if c is not None}, fit.angles)]
     fused: dict = {}
-    bands, hysteresis_warnings = {}, []
+    bands, hysteresis_warnings, unconverged, ridges = {}, [], [], []
     if joint_fit:
         rows = _sensor_rows(session, fits, first, volts, options, noise) if options.fuse_sensors else []
         say(f"fitting the whole hand in the capture frame ({len(rows)} glove sensors joined)")
@@ -464,6 +464,16 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
         warnings += hysteresis_warnings
         poses, iterations, factor, rms = joint.dorsum_poses, joint.iterations, joint.correlation_factor, joint.rms
         paths_w = [to_dorsum(poses, paths) for paths in finger_paths]
+        if not joint.converged:   # the values may lie up a ridge (issue 28: 3 standard deviations)
+            unconverged.append(f"the whole-hand fit stopped after {joint.iterations} iterations before it converged: "
+                               "its values and standard deviations are not the optimum's")
+            warnings += unconverged
+        if joint.covariance is not None:
+            for k, spec in enumerate(session.fingers):
+                at = FINGER_PARAMETERS * k + 7      # a3, a4 (finger_step's order)
+                block = joint.covariance[at:at + 2, at:at + 2]
+                std3, std4 = np.sqrt(np.maximum(np.diag(block), 0.0))
+                ridges.append((spec.name, float(std3), float(std4), float(block[0, 1] / max(std3 * std4, 1e-300))))
     else:
         rms = residual_rms(np.concatenate([f.residuals for f in fits], axis=1))
     results, weak, judged = [], [], []
@@ -506,7 +516,8 @@ def _calibrate_hand(session: HandSession, options: HandOptions, *, capture: Capt
                            rms=rms, iterations=iterations, correlation_factor=factor, warnings=tuple(warnings),
                            options=options, cleaning=cleaning,
                            verdict=judge_hand(judged, noise, depths=[f.finger.base[2, 3] for f in results],
-                                              extra=list(hysteresis_warnings) + cleaning.unresolved_warnings(capture.name),
-                                              failed=failing))
+                                              extra=list(hysteresis_warnings) + unconverged
+                                              + cleaning.unresolved_warnings(capture.name),
+                                              failed=failing, ridges=ridges))
 
 

@@ -12,6 +12,12 @@ the dorsum frame w, whose z is ``(r - l) x (u - l)`` (eqs. 3.1-3.4). With the la
 exchanged (or a left hand labelled as a right one) the frame turns half a turn about its y axis:
 the model fits as well and the angles come out the same, but every finger base lies outside the
 hand, mirrored. All of them there fails the calibration; some of them is suspect.
+
+With one marker per phalanx a3 and a4 are told apart by how the finger's joints move relative to
+each other: when they flex in step (the ``cycles`` motion) a3 + a4 is determined and a3 - a4 only
+weakly, along a ridge. A finger whose a3 or a4 has a 95 % interval wider than
+:data:`LENGTH_INTERVAL` either side is suspect, named with its standard deviations and their
+correlation (issue 28: the little finger of one ``cycles`` session, +-0.57 / +-0.59 mm, -0.99).
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ from ..estimation.verdict import Verdict, verdict_from
 RATIO_SUSPECT, RATIO_FAILED = 1.5, 3.0
 #: adult phalanges; outside POSSIBLE (below 5 mm: shorter than a newborn's distal phalanx) no phalanx at all
 PLAUSIBLE, POSSIBLE = (0.008, 0.075), (0.005, 0.15)
+#: half-width of the 95 % interval of a3 or a4 beyond which a finger is suspect, m
+LENGTH_INTERVAL = 1e-3
 
 
 def finger_ratio(rms: float, samples: int, frames: int, noise: float) -> float | None:
@@ -38,14 +46,26 @@ def finger_ratio(rms: float, samples: int, frames: int, noise: float) -> float |
     return rms * math.sqrt(samples / dof) / noise
 
 
-def judge_hand(fingers, noise: float, *, depths=None, extra=(), failed=()) -> Verdict:
+def ridge_reason(name: str, std3: float, std4: float, correlation: float) -> str | None:
+    """The suspect reason of a finger whose a3 or a4 (standard deviations in m, their correlation)
+    the session leaves undetermined beyond :data:`LENGTH_INTERVAL`, or None."""
+    if not max(std3, std4) * 1.96 > LENGTH_INTERVAL:
+        return None
+    return (f"finger '{name}': a3 and a4 are told apart only to ± {std3 * 1e3:.2f} and ± {std4 * 1e3:.2f} mm (one "
+            f"standard deviation, correlation {correlation:.2f}): its joints flexed in step; a session that flexes "
+            "them out of step, or partly, separates them")
+
+
+def judge_hand(fingers, noise: float, *, depths=None, extra=(), failed=(), ridges=()) -> Verdict:
     """The verdict of a hand calibration.
 
     ``fingers`` holds per finger (name, marker residual RMS m, samples used, frames used, lengths
     a2-a4 (3,) m); ``depths`` (optional) per finger the z of its base in the dorsum frame w (m);
-    ``extra`` further suspect reasons, ``failed`` further failing ones, already worded.
+    ``extra`` further suspect reasons, ``failed`` further failing ones, already worded; ``ridges``
+    per finger (name, std of a3, std of a4 (m), their correlation), see :func:`ridge_reason`.
     """
     failed, suspect = list(failed), []
+    suspect += [reason for reason in (ridge_reason(*ridge) for ridge in ridges) if reason is not None]
     if depths is not None:
         outside = [(name, depth) for (name, *_), depth in zip(fingers, depths) if depth < 0]
         if outside:

@@ -2,7 +2,7 @@
 
 One finger's figures at a time: its implied-over-consecutive-sample noise ratio (``RATIO_SUSPECT``,
 ``RATIO_FAILED``) and its phalanx lengths against the adult (``PLAUSIBLE``) and the possible (``POSSIBLE``)
-ranges; the dorsum depths are in tests/hand/test_hand_faults.py.
+ranges, the a3/a4 ridge (``LENGTH_INTERVAL``); the dorsum depths are in tests/hand/test_hand_faults.py.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from calibrate.hand.verdict import PLAUSIBLE, POSSIBLE, RATIO_FAILED, RATIO_SUSPECT, finger_ratio, judge_hand
+from calibrate.hand.verdict import (LENGTH_INTERVAL, PLAUSIBLE, POSSIBLE, RATIO_FAILED, RATIO_SUSPECT, finger_ratio,
+                                    judge_hand)
 
 NOISE, SAMPLES, FRAMES = 0.3e-3, 3000, 500
 LENGTHS = np.array([0.045, 0.025, 0.02])
@@ -72,3 +73,22 @@ def test_extra_reasons_are_suspect_and_failed_ones_fail():
     assert _judge().status == "ok"
     assert judge_hand([], NOISE, extra=["a glove channel saturates"]).reasons == ("a glove channel saturates",)
     assert judge_hand([], NOISE, failed=["the dorsum slipped"]).status == "failed"
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_a_finger_whose_a3_or_a4_the_session_leaves_loose_is_suspect_naming_it(which):
+    """A 95 % interval of a3 or a4 just wider than LENGTH_INTERVAL either side is suspect, just narrower is not."""
+    def ridge(std):
+        stds = [0.1e-3, 0.1e-3]
+        stds[which] = std
+        return judge_hand([("little", _rms(1.0), SAMPLES, FRAMES, LENGTHS)], NOISE, ridges=[("little", *stds, -0.99)])
+
+    assert ridge(0.98 * LENGTH_INTERVAL / 1.96).status == "ok"
+    loose = ridge(1.02 * LENGTH_INTERVAL / 1.96)
+    shown = [f"{s * 1e3:.2f}" for s in ([1.02 * LENGTH_INTERVAL / 1.96, 0.1e-3] if which == 0 else [0.1e-3, 1.02 * LENGTH_INTERVAL / 1.96])]
+    assert loose.status == "suspect"
+    assert loose.reasons == (f"finger 'little': a3 and a4 are told apart only to ± {shown[0]} and ± {shown[1]} mm (one "
+                             "standard deviation, correlation -0.99): its joints flexed in step; a session that flexes "
+                             "them out of step, or partly, separates them",)
+    # whatever the constant: a3 known to +-0.1 mm is determined, to +-2 mm it is not
+    assert ridge(0.1e-3).status == "ok" and ridge(2e-3).status == "suspect"
