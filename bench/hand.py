@@ -21,6 +21,7 @@ the calibrated model for every method.
     python bench/hand.py --quick      # one short scenario, one seed
     python bench/hand.py --json out.json
     python bench/hand.py --independent --seeds 20   # bias and coverage per parameter (issue 28)
+    python bench/hand.py --seeds 5 --methods "joint, markers only" default   # only the methods that changed
 
 ``--independent`` runs the glove sessions of ``bench/glove_sessions.py`` (written independently of
 the project's simulator: 1800 frames, all flexion joints at once at their own rates, partial
@@ -111,18 +112,19 @@ def _pooled(values) -> float:
     return float(np.sqrt(np.mean(values ** 2))) if len(values) else float("nan")
 
 
-def run(scenarios, seeds: int) -> dict:
+def run(scenarios, seeds: int, methods=tuple(METHODS)) -> dict:
     hand = load_hand()
+    chosen = {method: METHODS[method] for method in methods}
     results = {}
     for name in scenarios:
         options = HandSimulationOptions(**(SCENARIOS | SCENARIOS_QUICK)[name])
-        table = {method: {key: [] for key in KEYS} | {"seconds": []} for method in METHODS}
+        table = {method: {key: [] for key in KEYS} | {"seconds": []} for method in chosen}
         bounds = []
         for seed in range(seeds):
             sim = simulate_hand(hand, np.random.default_rng(seed), options, seed=seed)
             session = session_of(sim)
             bounds.append(_rik_bound(sim))
-            for method, method_options in METHODS.items():
+            for method, method_options in chosen.items():
                 start = time.perf_counter()
                 cal = calibrate_hand(session, method_options, capture=sim.capture)
                 table[method]["seconds"].append(time.perf_counter() - start)
@@ -149,8 +151,9 @@ def _print(results: dict) -> None:
         print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
         for row in rows:
             print("  ".join(c.ljust(w) for c, w in zip(row, widths)))
-        ratio = table["default"]["a_mm"] / table["thesis"]["a_mm"]
-        print(f"default / thesis on a2-a4: {ratio:.3f}; per-frame bound of the markers-only (RIK) angles: {bound:.2f} deg")
+        if "thesis" in table:
+            print(f"default / thesis on a2-a4: {table['default']['a_mm'] / table['thesis']['a_mm']:.3f}")
+        print(f"per-frame bound of the markers-only (RIK) angles: {bound:.2f} deg")
 
 
 def _glove_sessions():
@@ -220,7 +223,11 @@ def main(argv=None) -> int:
     parser.add_argument("--independent", action="store_true",
                         help="bias and coverage per parameter on bench/glove_sessions.py's sessions")
     parser.add_argument("--noise", type=float, nargs="+", default=[0.3], help="marker noise(s) for --independent, mm")
+    parser.add_argument("--methods", nargs="+", choices=tuple(METHODS), default=tuple(METHODS),
+                        help="the methods to run (default all; 'default' must be among them)")
     args = parser.parse_args(argv)
+    if "default" not in args.methods:
+        parser.error("--methods: 'default' must be among them (the tables are the default's)")
     if args.independent:
         frames = 600 if args.quick else 1800
         results = run_independent(1 if args.quick else args.seeds, tuple(v * 1e-3 for v in args.noise),
@@ -230,7 +237,7 @@ def main(argv=None) -> int:
             args.json.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
         return 0
     scenarios = QUICK if args.quick else tuple(SCENARIOS)
-    results = run(scenarios, 1 if args.quick else args.seeds)
+    results = run(scenarios, 1 if args.quick else args.seeds, args.methods)
     _print(results)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")

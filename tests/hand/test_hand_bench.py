@@ -1,4 +1,4 @@
-"""bench/hand.py --independent (quick: one 600-frame session) and bench/hand_speed.py run, so they cannot rot."""
+"""bench/hand.py --independent (quick: one 600-frame session), its --methods, and bench/hand_speed.py run, so they cannot rot."""
 
 from __future__ import annotations
 
@@ -34,3 +34,15 @@ def test_hand_speed_bench_prints_every_stage_and_the_whole_command(tmp_path, cap
     assert len(stages) == 4 and all(wall > 0 and cpu >= 0 for wall, cpu in stages)
     whole_calibration = table["calibrate_hand, all stages"]
     assert sum(wall for wall, _ in stages) == pytest.approx(whole_calibration[0], rel=1e-6)
+
+
+def test_hand_bench_runs_only_the_methods_asked_for(tmp_path, capsys):
+    """--methods: the quick table holds those methods alone; without 'default' it is refused (exit 2)."""
+    bench = load_bench("hand")
+    assert bench.main(["--quick", "--methods", "default", "--json", str(tmp_path / "hand.json")]) == 0
+    assert "default / thesis" not in capsys.readouterr().out
+    (table,) = json.loads((tmp_path / "hand.json").read_text()).values()
+    assert set(table) == {"default", "rik_bound_deg"}
+    with pytest.raises(SystemExit) as refused:
+        bench.main(["--quick", "--methods", "thesis"])
+    assert refused.value.code == 2 and "'default' must be among them" in capsys.readouterr().err
