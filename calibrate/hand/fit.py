@@ -47,6 +47,11 @@ LONGEST = 64.0
 #: iterations of the joint fit at most: on the ``cycles`` motion one session's little finger took
 #: 102 without the line search, 51 with it (issue 28); 50 stopped it 3 standard deviations up its ridge
 MAX_ITERATIONS = 200
+#: without glove sensors the fit stops here and takes plain Levenberg-Marquardt steps, as before issue 28's
+#: fix: run to convergence, the markers-only maximum likelihood drifts further along the a3/a4 ridge
+#: (``bench/hand.py`` base scenario: 2.31 mm RMS on a2-a4 against 0.89 mm stopped at 50). Its drift is
+#: the incidental-parameter bias of the markers alone, not fixed here; the pipeline says the fit stopped
+MARKERS_ONLY_ITERATIONS = 50
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,7 +191,8 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         Initial angles; the first finite row of each is the finger's gauge frame.
     sensors : sequence of SensorRows
     max_iterations : int, optional
-        At most this many iterations (default :data:`MAX_ITERATIONS`); ``converged`` says whether they sufficed.
+        At most this many iterations (default :data:`MAX_ITERATIONS` with sensors, with the line search of
+        :class:`LineSearch`; :data:`MARKERS_ONLY_ITERATIONS` without); ``converged`` says whether they sufficed.
     debias : bool
         Remove the second-order bias of the per-frame unknowns (:mod:`calibrate.hand.curvature`).
     """
@@ -353,12 +359,14 @@ def fit_hand(dorsum_samples, finger_paths, shape, poses, starts, start_angles, *
         new_coefficients = [c + dg[offsets[k]:offsets[k + 1]] for k, c in enumerate(coefficients)]
         return new_fingers, new_angles, _pose_update(poses, dl[:, :6]), new_coefficients
 
-    search = LineSearch(evaluate, apply)
+    search = LineSearch(evaluate, apply) if sensors else None
+    if max_iterations is None:
+        max_iterations = MAX_ITERATIONS if sensors else MARKERS_ONLY_ITERATIONS
     rough_dof = max(3 * mask.sum() + sensor_mask.sum() - G - L * F, 1.0)
     state = (fingers, angles, poses, [np.asarray(s.coefficients, dtype=float).copy() for s in sensors])
     state, cost, residual, (a, b, d), iterations, converged = levenberg_marquardt(
-        state, search.evaluate, linearise, search.apply, rough_dof=rough_dof,
-        max_iterations=MAX_ITERATIONS if max_iterations is None else max_iterations)
+        state, search.evaluate if search else evaluate, linearise, search.apply if search else apply, rough_dof=rough_dof,
+        max_iterations=max_iterations)
     n_samples = int(mask.sum())
     dof = max(3 * n_samples + int(sensor_mask.sum()) - G - free_local_count(d), 1)
     if debias and cost > 0:
