@@ -129,7 +129,8 @@ def runs(tmp_path_factory):
     pages["arm failed verdict, spec PASS"] = (edited / "report.html", "failed")
     # hand: a simulated session (ok); a hand whose little finger ends in a 7 mm phalanx (suspect); the thesis
     # method on samples/hand (failed: the thumb's a3 cannot be a phalanx)
-    simulate = ["simulate", "hand", "--seed", "3", "--frames", "600", "--cycles", "3"]
+    # joints flexing out of step: 600 frames of cycles leave a finger's a3/a4 loose, which is suspect (issue 28)
+    simulate = ["simulate", "hand", "--seed", "3", "--frames", "600", "--motion", "together"]
     _ok(runner.invoke(main, [*simulate, "-o", str(root / "hand-session")]))
     text = (REPO / "robots" / "hand_default.toml").read_text()
     little = text.index("[fingers.little]")

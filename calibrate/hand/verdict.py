@@ -52,8 +52,8 @@ def ridge_reason(name: str, std3: float, std4: float, correlation: float) -> str
     if not max(std3, std4) * 1.96 > LENGTH_INTERVAL:
         return None
     return (f"finger '{name}': a3 and a4 are told apart only to ± {std3 * 1e3:.2f} and ± {std4 * 1e3:.2f} mm (one "
-            f"standard deviation, correlation {correlation:.2f}): its joints flexed in step; a session that flexes "
-            "them out of step, or partly, separates them")
+            f"standard deviation, correlation {correlation:.2f}): the session leaves them loose (joints that flex in "
+            "step do); a longer session, or one that flexes them out of step, separates them")
 
 
 def judge_hand(fingers, noise: float, *, depths=None, extra=(), failed=(), ridges=()) -> Verdict:

@@ -88,7 +88,7 @@ def test_a_finger_whose_a3_or_a4_the_session_leaves_loose_is_suspect_naming_it(w
     shown = [f"{s * 1e3:.2f}" for s in ([1.02 * LENGTH_INTERVAL / 1.96, 0.1e-3] if which == 0 else [0.1e-3, 1.02 * LENGTH_INTERVAL / 1.96])]
     assert loose.status == "suspect"
     assert loose.reasons == (f"finger 'little': a3 and a4 are told apart only to ± {shown[0]} and ± {shown[1]} mm (one "
-                             "standard deviation, correlation -0.99): its joints flexed in step; a session that flexes "
-                             "them out of step, or partly, separates them",)
+                             "standard deviation, correlation -0.99): the session leaves them loose (joints that flex in "
+                             "step do); a longer session, or one that flexes them out of step, separates them",)
     # whatever the constant: a3 known to +-0.1 mm is determined, to +-2 mm it is not
     assert ridge(0.1e-3).status == "ok" and ridge(2e-3).status == "suspect"
