@@ -10,7 +10,8 @@ user's working poses.
 
 The information is additive over frames (every frame's angle is eliminated on its own), so it is computed
 once per sweep at :data:`REFERENCE_FRAMES` frames of the same profile and scaled by the sweep's frames:
-``I = sum_j (N_j / N0) I_j``. Marker samples outside the field of view (a box in the robot's base frame)
+``I = sum_j (N_j / N0) I_j``. A plan's static poses (every joint read, each marker measured once) have no free
+angle: their information, their markers' J^T J, adds to the sweeps' (:func:`pose_information`). Marker samples outside the field of view (a box in the robot's base frame)
 carry no information. All in SI units; the robot's base frame is the capture frame.
 """
 
@@ -76,10 +77,13 @@ def geometry(nominal, home: np.ndarray, limits: np.ndarray, base_box=None) -> Ge
 
 def plan_frame_set(geo: Geometry, plan: "Plan", links, local, readings: bool = False,
                    count: int = REFERENCE_FRAMES) -> FrameSet:
-    """Every sweep ``plan`` makes, ``count`` frames each, as one :class:`FrameSet` (a group per sweep)."""
+    """Every sweep ``plan`` makes, ``count`` frames each, and its static poses, as one :class:`FrameSet` (a group per
+    sweep, one for the poses)."""
     sets = [_frame_set(geo, sweep_configurations(geo, j, plan.ends[j], count, plan.start(geo, j)), j, links, local,
                        readings)
             for j in range(geo.n) if plan.frames[j]]
+    if plan.poses:
+        sets.append(pose_frame_set(geo, np.array(plan.poses, dtype=float), links, local))
     return FrameSet(observations=np.concatenate([s.observations for s in sets]),
                     configurations=np.concatenate([s.configurations for s in sets]),
                     moving=np.concatenate([s.moving for s in sets]), pinned=np.concatenate([s.pinned for s in sets]),
@@ -107,14 +111,16 @@ def with_placement(geo: Geometry, plan: "Plan", readings: bool = False) -> Geome
 
 @dataclass(frozen=True)
 class Plan:
-    """Sweeps and markers. ``ends`` (n,) SI, the reading at each sweep's last frame, ``starts`` at its first
-    (empty: home's); ``frames`` (n,) per sweep (0: not swept); ``markers`` label -> (link 1..n, point in the DH
-    link frame, m)."""
+    """Sweeps, markers and static poses. ``ends`` (n,) SI, the reading at each sweep's last frame, ``starts`` at its
+    first (empty: home's); ``frames`` (n,) per sweep (0: not swept); ``markers`` label -> (link 1..n, point in the
+    DH link frame, m); ``poses`` the readings (n,) SI of each static pose (every joint known, every marker
+    measured once)."""
 
     ends: tuple
     frames: tuple
     markers: tuple                   #: ((label, link, (x, y, z)), ...) without TCP
     starts: tuple = ()
+    poses: tuple = ()                #: ((q1, ..., qn), ...) SI
 
     def start(self, geo: "Geometry", joint: int) -> float:
         return float(self.starts[joint]) if self.starts else float(geo.home[joint])
@@ -136,12 +142,35 @@ def sweep_configurations(geo: Geometry, joint: int, end: float, frames: int, sta
     return q
 
 
-def _frame_set(geo: Geometry, q: np.ndarray, joint: int, links, local, readings: bool) -> FrameSet:
+def _observed(geo: Geometry, q: np.ndarray, links, local) -> np.ndarray:
+    """(F, M, 3) the markers at readings ``q`` in the base frame, NaN outside the field of view."""
     poses = geo.chain.link_poses(q)
     observed = np.stack([poses[:, k, :3, :3] @ p + poses[:, k, :3, 3] for k, p in zip(links, local)], axis=1)
     if geo.base_box is not None:
         low, high = geo.base_box
         observed[~((observed >= low) & (observed <= high)).all(axis=2)] = np.nan
+    return observed
+
+
+def pose_frame_set(geo: Geometry, q: np.ndarray, links, local) -> FrameSet:
+    """Static poses at readings ``q`` (P, n): every joint pinned to its reading (``moving = -1``), one group."""
+    return FrameSet(observations=_observed(geo, q, links, local), configurations=np.asarray(q, dtype=float),
+                    moving=np.full(len(q), -1), pinned=np.ones(len(q), dtype=bool), groups=np.zeros(len(q), dtype=int),
+                    group_names=("static poses",))
+
+
+def pose_information(geo: Geometry, q: np.ndarray, links, local) -> np.ndarray:
+    """The information (unit noise, G x G, as :func:`sweep_information`'s) of static poses at readings ``q`` (P, n):
+    a pose's angles are known, so it adds its markers' Jacobian's J^T J, nothing eliminated."""
+    frames = pose_frame_set(geo, q, links, local)
+    if not np.isfinite(frames.observations).all(axis=2).any():
+        size = 6 + len(free_parameters(geo.chain.dh, geo.fixed)) + 3 * len(links)
+        return np.zeros((size, size))
+    return information(geo.chain.dh, np.eye(4), set(geo.fixed), frames, links, local, np.zeros(len(q)))
+
+
+def _frame_set(geo: Geometry, q: np.ndarray, joint: int, links, local, readings: bool) -> FrameSet:
+    observed = _observed(geo, q, links, local)
     pinned = np.full(len(q), readings)
     pinned[0] = True
     return FrameSet(observations=observed, configurations=q, moving=np.full(len(q), joint), pinned=pinned,
@@ -183,10 +212,17 @@ def tool_weight(geo: Geometry, working: np.ndarray) -> np.ndarray:
     return np.einsum("mij,mik->jk", jacobian, jacobian) / len(working)
 
 
-def combine(geo: Geometry, infos, frames, labels, sigma: float, weight: np.ndarray) -> Prediction:
-    """The prediction from per-sweep informations at :data:`REFERENCE_FRAMES` scaled to ``frames`` (n,);
-    ``weight`` is :func:`tool_weight` at the working poses."""
-    info = sum(f / REFERENCE_FRAMES * i for f, i in zip(frames, infos) if f)
+def sweeps_information(infos, frames) -> np.ndarray:
+    """The sweeps' information: per-sweep informations at :data:`REFERENCE_FRAMES` scaled to ``frames`` (n,)."""
+    return sum(f / REFERENCE_FRAMES * i for f, i in zip(frames, infos) if f)
+
+
+def combine(geo: Geometry, infos, frames, labels, sigma: float, weight: np.ndarray, extra=None) -> Prediction:
+    """The prediction from per-sweep informations at :data:`REFERENCE_FRAMES` scaled to ``frames`` (n,), plus
+    ``extra`` (the static poses' information, or None); ``weight`` is :func:`tool_weight` at the working poses."""
+    info = sweeps_information(infos, frames)
+    if extra is not None:
+        info = info + extra
     names = parameter_names(geo, labels)
     free = free_parameters(geo.chain.dh, geo.fixed)
     diagonal = np.diag(info)
@@ -213,7 +249,8 @@ def predict(geo: Geometry, plan: Plan, sigma: float, working: np.ndarray, readin
     labels, links, local = plan.labelled(geo)
     infos = [sweep_information(geo, j, plan.ends[j], links, local, readings, plan.start(geo, j)) if plan.frames[j]
              else 0.0 for j in range(geo.n)]
-    return combine(geo, infos, plan.frames, labels, sigma, tool_weight(geo, working))
+    extra = pose_information(geo, np.array(plan.poses, dtype=float), links, local) if plan.poses else None
+    return combine(geo, infos, plan.frames, labels, sigma, tool_weight(geo, working), extra)
 
 
 def farther_ends(geo: Geometry, max_sweep: float) -> np.ndarray:

@@ -48,6 +48,10 @@ class OptionError(ValueError):
         self.option = option
 
 
+#: the capture of a simulated session's static poses
+POSES_FILE = "poses.c3d"
+
+
 @dataclass(frozen=True)
 class ArmSimulationOptions:
     """What :func:`simulate_arm` varies. Lengths in m, angles in rad, rates in Hz."""
@@ -114,6 +118,8 @@ class SimulatedArm:
     seed: int | None = None
     faults: tuple = ()                 #: what went wrong on purpose: dicts with kind, sweep (1-based), markers, frames
     masses: object = None              #: the nominal's LinkMasses the compliance acts through (None: rigid)
+    #: readings (P, n) SI of the static poses captured in :data:`POSES_FILE` (a plan's ``[[poses]]``; None: none)
+    static_poses: np.ndarray | None = None
 
     def deflected(self, q) -> np.ndarray:
         """The joint values the arm really takes at readings ``q`` (m, n): q plus each joint's gravity deflection."""
@@ -527,6 +533,25 @@ def truth_dict(sim: SimulatedArm) -> dict:
     } | starts
 
 
+def static_poses_tables(sim: SimulatedArm) -> list[dict]:
+    """The ``[[poses]]`` table of ``sim``'s static poses (none without): the capture, the readings in the session's
+    units, which link each marker is on."""
+    if sim.static_poses is None:
+        return []
+    by_link: dict[int, list[str]] = {}
+    for label, link in sim.marker_links.items():
+        by_link.setdefault(link, []).append(label)
+    return [{"capture": POSES_FILE, "readings": [_readings_in_units(sim.nominal, q) for q in sim.static_poses],
+             "markers": {f"link{k}": sorted(v) for k, v in sorted(by_link.items())}}]
+
+
+def with_static_poses(sim: SimulatedArm, q: np.ndarray, rng: np.random.Generator) -> SimulatedArm:
+    """``sim`` with static poses at readings ``q`` (P, n) SI captured in :data:`POSES_FILE` (every marker, the
+    session's noise; :func:`simulate_poses`)."""
+    capture, _ = simulate_poses(sim, len(q), rng, configurations=np.asarray(q, dtype=float))
+    return replace(sim, captures={**sim.captures, POSES_FILE: capture}, static_poses=np.array(q, dtype=float))
+
+
 def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Path:
     """Write ``session.toml``, the C3D files and ``truth.json`` into ``directory`` (atomically)."""
     directory = Path(directory)
@@ -547,7 +572,7 @@ def write_arm_session(sim: SimulatedArm, directory, *, comment: str = "") -> Pat
                                                           "the identity [coupling] replaces the robot file's")
     text = session_toml_text(robot=sim.robot, home=_readings_in_units(chain, sim.home), sweeps=sweeps,
                              tcp_marker="TCP" if "TCP" in sim.marker_links else None, validation=validation,
-                             comment=comment, coupling=coupling)
+                             comment=comment, coupling=coupling, poses=static_poses_tables(sim))
     if sim.options.payload:
         mass, centre = sim.options.payload
         text += f"\n[payload]  # what the arm carried: kg, and its centre in the tool frame, m\nmass = {float(mass)!r}\n" \
