@@ -45,7 +45,12 @@ from ..paths import read_text
 MAX_CANDIDATE_DISTANCE = 2.0
 DEFAULT_SAMPLE, DEFAULT_RADIUS = 12, 0.15
 KNOWN = {"noise_mm", "readings", "markers_per_link", "max_sweep_deg", "home", "ranges", "budget", "field_of_view",
-         "link", "working", "seed"}
+         "link", "working", "seed", "poses"}
+BUDGET_KEYS = {"frames", "seconds", "rate_hz", "poses"}
+POSES_KEYS = {"candidates"}
+#: the default count of random candidate configurations the static poses are chosen from
+DEFAULT_POSE_CANDIDATES = 200
+MAX_POSE_CANDIDATES = 5000
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +68,8 @@ class Cell:
     field_of_view: tuple | None      #: ((3,), (3,)) m, robot base frame
     candidates: tuple                #: per link 1..n: (k, 3) points in the robot file's link frame, m
     working: np.ndarray              #: (m, n) working poses
+    poses: int = 0                   #: the budget's static poses, besides the sweeps' frames
+    pose_candidates: np.ndarray | None = None  #: (K, n) configurations the poses are chosen from
 
 
 def _fail(path, key, expected, found) -> None:
@@ -124,6 +131,9 @@ def read_cell(path, nominal) -> Cell:
     budget = data.get("budget")
     if not isinstance(budget, dict):
         _fail(path, "budget", "a table with frames (or seconds and rate_hz)", budget)
+    unknown = sorted(set(budget) - BUDGET_KEYS)
+    if unknown:
+        _fail(path, f"budget.{unknown[0]}", f"one of {', '.join(sorted(BUDGET_KEYS))}", unknown[0])
     rate = _number(path, "budget.rate_hz", budget.get("rate_hz", 100.0), low=1.0, high=10000.0)
     if "frames" in budget:
         frames = _number(path, "budget.frames", budget["frames"], low=1, high=10 ** 7, integer=True)
@@ -140,9 +150,12 @@ def read_cell(path, nominal) -> Cell:
             _fail(path, "field_of_view", "min < max in every coordinate", box)
         box = (low * 1e-3, high * 1e-3)
     rng = np.random.default_rng(_number(path, "seed", data.get("seed", 0), low=0, high=2 ** 32, integer=True))
+    candidates = _candidates(path, data.get("link", []), n, rng)
+    working = _working(path, data, nominal, ranges, rng)
+    poses, pose_candidates = _poses(path, data, budget, nominal, ranges, rng)     # drawn last: the rest as before
     return Cell(noise=noise, readings=readings, markers_per_link=int(per_link), max_sweep=max_sweep, home=np.asarray(home, float),
-                ranges=ranges, frames=int(frames), rate=float(rate), field_of_view=box,
-                candidates=_candidates(path, data.get("link", []), n, rng), working=_working(path, data, nominal, ranges, rng))
+                ranges=ranges, frames=int(frames), rate=float(rate), field_of_view=box, candidates=candidates,
+                working=working, poses=poses, pose_candidates=pose_candidates)
 
 
 def _shown(chain, j, low, high) -> str:
@@ -194,3 +207,32 @@ def _working(path, data, nominal, ranges, rng) -> np.ndarray:
         return poses
     count = _number(path, "working.count", working.get("count", 100), low=1, high=10000, integer=True)
     return ranges[:, 0] + rng.random((count, nominal.n_joints)) * (ranges[:, 1] - ranges[:, 0])
+
+
+def _poses(path, data, budget, nominal, ranges, rng) -> tuple[int, np.ndarray | None]:
+    """``[budget] poses`` and ``[poses] candidates``: a count of random configurations within the ranges, or the
+    configurations themselves (deg; m), each within the ranges; at least as many candidates as poses."""
+    table = data.get("poses", {})
+    if not isinstance(table, dict):
+        _fail(path, "poses", "a [poses] table with candidates", table)
+    unknown = sorted(set(table) - POSES_KEYS)
+    if unknown:
+        _fail(path, f"poses.{unknown[0]}", f"one of {', '.join(sorted(POSES_KEYS))}", unknown[0])
+    given = table.get("candidates", DEFAULT_POSE_CANDIDATES)
+    if isinstance(given, list):
+        candidates = _to_si(nominal, _vectors(path, "poses.candidates", given, nominal.n_joints))
+        outside = ~((candidates >= ranges[:, 0] - 1e-9) & (candidates <= ranges[:, 1] + 1e-9)).all(axis=1)
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            _fail(path, f"poses.candidates[{i}]", "a configuration within the cell's ranges", given[i])
+    else:
+        count = _number(path, "poses.candidates", given, low=1, high=MAX_POSE_CANDIDATES, integer=True)
+        candidates = None if "poses" not in budget else ranges[:, 0] + rng.random((count, nominal.n_joints)) * (
+            ranges[:, 1] - ranges[:, 0])
+    if "poses" not in budget:
+        return 0, None
+    available = len(candidates)
+    poses = _number(path, "budget.poses", budget["poses"], low=0, high=MAX_POSE_CANDIDATES, integer=True)
+    if poses > available:
+        _fail(path, "budget.poses", f"at most the {available} poses.candidates to choose them from", poses)
+    return int(poses), candidates

@@ -25,6 +25,7 @@ class PlanResult:
     naive_prediction: object
     evaluations: int
     seconds: float                   #: CPU seconds of the search
+    without_poses: object = None     #: predict.Prediction of the plan's sweeps alone (None: the plan has no poses)
 
 
 def make_plan(robot: str, nominal, cell) -> PlanResult:
@@ -53,6 +54,47 @@ def make_plan(robot: str, nominal, cell) -> PlanResult:
                                    for name in naive_prediction.undetermined))      # a marker's x, y, z: once
         raise FitError(f"{robot}: {why} leave undetermined: {', '.join(names)}")
     choice, prediction, count = optimise.greedy(search, optimise.naive_choice(search))
-    return PlanResult(robot=robot, cell=cell, geo=geo, plan=optimise.plan_of(search, choice), prediction=prediction,
-                      naive=optimise.plan_of(search, naive_choice), naive_prediction=naive_prediction,
-                      evaluations=count, seconds=time.process_time() - start)
+    plan, naive, without = optimise.plan_of(search, choice), optimise.plan_of(search, naive_choice), None
+    if cell.poses:
+        candidates = visible_candidates(geo, cell.pose_candidates)
+        if len(candidates) < cell.poses:
+            raise FitError(f"{robot}: budget.poses: {cell.poses} poses, but only {len(candidates)} of the "
+                           f"{len(cell.pose_candidates)} poses.candidates show the TCP within the field of view")
+        without = prediction
+        plan, prediction, evaluations = with_poses(geo, search, plan, choice, candidates, cell.poses)
+        naive, naive_prediction, _ = with_poses(geo, search, naive, naive_choice, candidates, cell.poses,
+                                                chosen=tuple(range(cell.poses)))      # random poses: the first drawn
+        count += evaluations
+    return PlanResult(robot=robot, cell=cell, geo=geo, plan=plan, prediction=prediction, naive=naive,
+                      naive_prediction=naive_prediction, evaluations=count, seconds=time.process_time() - start,
+                      without_poses=without)
+
+
+def visible_candidates(geo, candidates: np.ndarray) -> np.ndarray:
+    """The candidate configurations whose tool point is within the field of view (all without one)."""
+    if geo.base_box is None:
+        return candidates
+    tcp = geo.chain.tool_pose(candidates)[:, :3, 3]
+    low, high = geo.base_box
+    return candidates[((tcp >= low) & (tcp <= high)).all(axis=1)]
+
+
+def with_poses(geo, search, plan, choice, candidates, count, chosen=None):
+    """``plan`` with ``count`` static poses among ``candidates`` (chosen by :func:`calibrate.plan.poses.select_poses`,
+    or the indices ``chosen``): (plan, prediction, evaluations)."""
+    from dataclasses import replace
+
+    from .poses import candidate_informations, criterion_for, select_poses
+    from .predict import combine, sweep_information, sweeps_information
+
+    labels, links, local = plan.labelled(geo)
+    infos = [sweep_information(geo, j, plan.ends[j], links, local, search.readings, plan.start(geo, j)) if plan.frames[j]
+             else 0.0 for j in range(geo.n)]
+    pose_infos = candidate_informations(geo, candidates, links, local)
+    evaluations = 0
+    if chosen is None:
+        criterion = criterion_for(geo, sweeps_information(infos, choice.frames), labels, search.sigma, search.weight)
+        chosen, _, evaluations = select_poses(criterion, pose_infos, count)
+    planned = replace(plan, poses=tuple(tuple(float(v) for v in candidates[i]) for i in chosen))
+    prediction = combine(geo, infos, plan.frames, labels, search.sigma, search.weight, pose_infos[list(chosen)].sum(axis=0))
+    return planned, prediction, evaluations
