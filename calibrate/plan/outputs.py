@@ -16,6 +16,7 @@ from ..io.session import session_toml_text
 from ..kinematics.chain import REVOLUTE
 from ..paths import read_text
 from .optimise import MAX_PASSES, RANGES
+from .poses import POSE_SELECTION
 from .predict import KEYS
 
 PLAN_FORMAT = 1
@@ -25,6 +26,11 @@ CRITERION = ("predicted RMS over the working poses of the TCP standard deviation
 
 def _reading(chain, j, value) -> float:
     return round(math.degrees(value), 9) if chain.joints[j].kind == REVOLUTE else round(float(value), 12)
+
+
+def _si(chain, j, value) -> float:
+    """A reading of joint ``j`` as plan.json gives it (deg; m) in SI."""
+    return math.radians(value) if chain.joints[j].kind == REVOLUTE else float(value)
 
 
 def _std_table(geo, prediction) -> list:
@@ -54,9 +60,16 @@ def plan_document(result) -> dict:
         "markers": [{"label": label, "link": link, "position_mm": (geo.from_link_dh(link, point) * 1e3).tolist(),
                      "dh_position_m": list(point)} for label, link, point in plan.markers],
         "working_poses": len(cell.working),
-        "predicted": {"tcp_rms_std_mm": tcp * 1e3, "dh_std": _std_table(geo, result.prediction)},
+        "poses": {"count": len(plan.poses), "candidates": 0 if cell.pose_candidates is None else len(cell.pose_candidates),
+                  "selection": POSE_SELECTION,
+                  "readings": [[_reading(chain, j, v) for j, v in enumerate(q)] for q in plan.poses]},
+        "predicted": {"tcp_rms_std_mm": tcp * 1e3, "dh_std": _std_table(geo, result.prediction),
+                      "without_poses_tcp_rms_std_mm": (tcp if result.without_poses is None
+                                                       else result.without_poses.tcp_rms_std) * 1e3},
         "naive": {"description": "every sweep over its whole range, equal frames, 3 markers per link by farthest-point "
-                                 "selection", "tcp_rms_std_mm": naive * 1e3, "factor": naive / tcp},
+                                 "selection" + (", the first poses.candidates drawn as its static poses (random poses)"
+                                                if plan.poses else ""),
+                  "tcp_rms_std_mm": naive * 1e3, "factor": naive / tcp},
         "search": {"evaluations": result.evaluations, "cpu_seconds": result.seconds},
     }
     _finite(document)
@@ -83,7 +96,19 @@ def write_plan(result, directory) -> Path:
     comment = (f"Planned by calibrate plan: record each sweep from start to end in the frames plan.json gives "
                f"({', '.join(str(s['frames']) for s in document['sweeps'])} at {result.cell.rate:g} Hz);\n"
                f"markers as markers.csv places them; predicted TCP std {document['predicted']['tcp_rms_std_mm']:.4f} mm.")
-    text = session_toml_text(robot=result.robot, home=document["home"], sweeps=sweeps, tcp_marker="TCP", comment=comment)
+    poses = None
+    if document["poses"]["count"]:
+        from ..simulate.arm import POSES_FILE
+
+        by_link: dict[int, list[str]] = {}
+        for m in document["markers"]:
+            by_link.setdefault(m["link"], []).append(m["label"])
+        by_link.setdefault(chain.n_joints, []).append("TCP")
+        poses = [{"capture": POSES_FILE, "readings": document["poses"]["readings"],
+                  "markers": {f"link{k}": v for k, v in sorted(by_link.items())}}]
+        comment += f"\nthen the {document['poses']['count']} static poses of [[poses]], one frame each, in order."
+    text = session_toml_text(robot=result.robot, home=document["home"], sweeps=sweeps, tcp_marker="TCP", comment=comment,
+                             poses=poses)
     lines = ["label,link,x_mm,y_mm,z_mm,frame"]
     lines += [f"{m['label']},{m['link']},{m['position_mm'][0]:.3f},{m['position_mm'][1]:.3f},{m['position_mm'][2]:.3f},"
               f"link {m['link']} of the robot file" for m in document["markers"]]
@@ -111,7 +136,7 @@ def simulation_of(document: dict, nominal):
     from ..simulate.arm import ArmSimulationOptions
 
     def si(j, value):
-        return math.radians(value) if nominal.joints[j].kind == REVOLUTE else float(value)
+        return _si(nominal, j, value)
 
     options = ArmSimulationOptions(noise=document["noise_mm"] * 1e-3, readings=document["readings"],
                                    markers=tuple((m["label"], m["link"], tuple(m["dh_position_m"])) for m in document["markers"]),
@@ -148,9 +173,13 @@ def summary_lines(result, directory) -> list[str]:
     lines += [f"  marker {m['label']} on link {m['link']}: " + ", ".join(f"{v:.1f}" for v in m["position_mm"]) + " mm"
               for m in document["markers"]]
     lines.append(f"criterion: {CRITERION}")
+    random = ", random poses" if document["poses"]["count"] else ""
     lines.append(f"predicted TCP std {document['predicted']['tcp_rms_std_mm']:.4f} mm; naive plan (full-range sweeps, "
-                 f"equal frames, 3 markers per link spread) {document['naive']['tcp_rms_std_mm']:.4f} mm: "
+                 f"equal frames, 3 markers per link spread{random}) {document['naive']['tcp_rms_std_mm']:.4f} mm: "
                  f"factor {document['naive']['factor']:.2f}")
+    if document["poses"]["count"]:
+        lines.append(f"static poses: {document['poses']['count']} of {document['poses']['candidates']} candidates; "
+                     f"without them the predicted TCP std would be {document['predicted']['without_poses_tcp_rms_std_mm']:.4f} mm")
     lines.append(f"search: {result.evaluations} evaluations, {result.seconds:.1f} s CPU")
     lines.append(f"wrote {Path(directory) / 'session.toml'}, markers.csv, plan.json")
     return lines
@@ -162,7 +191,7 @@ def simulate_plan(document: dict, nominal, robot: str, seed: int, options=None):
     errors, validation poses)."""
     from dataclasses import replace
 
-    from ..simulate.arm import ArmSimulationOptions, simulate_arm
+    from ..simulate.arm import ArmSimulationOptions, simulate_arm, with_static_poses
 
     planned, home, ends, base = simulation_of(document, nominal)
     options = replace(options or ArmSimulationOptions(), noise=planned.noise, readings=planned.readings,
@@ -173,4 +202,8 @@ def simulate_plan(document: dict, nominal, robot: str, seed: int, options=None):
                            f"{len(document['sweeps'])}")
     sim = simulate_arm(nominal, np.random.default_rng(seed), robot=robot, options=options, home=home, sweep_ends=ends,
                        base=base, seed=seed)
+    readings = document.get("poses", {}).get("readings", [])
+    if readings:
+        q = np.array([[_si(nominal, j, v) for j, v in enumerate(pose)] for pose in readings])
+        sim = with_static_poses(sim, q, np.random.default_rng([seed, 2]))
     return field_of_view(sim, document)

@@ -94,3 +94,41 @@ def test_sweeps_and_poses_reach_the_predicted_tcp_std_over_ten_seeds(tmp_path):
     achieved = math.sqrt(np.mean(squares))
     print(f"predicted {predicted * 1e3:.4f} mm, achieved {achieved * 1e3:.4f} mm, ratio {achieved / predicted:.3f}")
     assert achieved / predicted == pytest.approx(1.0, abs=0.2), (achieved, predicted)
+
+
+def test_a_plan_with_poses_is_a_session_skeleton_simulated_and_calibrated(tmp_path):
+    """calibrate plan with [budget] poses: session.toml's [[poses]] gives their readings and every marker's link,
+    plan.json the prediction with and without them; calibrate simulate arm --plan captures them (poses.c3d) and
+    calibrate arm on that session fits sweeps and poses together."""
+    import json
+    import tomllib
+
+    from click.testing import CliRunner
+
+    from calibrate.io.session import load_arm_session
+    from cli import main
+
+    (tmp_path / "cell.toml").write_text("noise_mm = 0.5\n[budget]\nframes = 240\nposes = 8\n[poses]\ncandidates = 40\n"
+                                        "[working]\ncount = 20\n", encoding="utf-8")
+    runner = CliRunner()
+    result = runner.invoke(main, ["plan", "ur5", "--cell", str(tmp_path / "cell.toml"), "-o", str(tmp_path / "plan")])
+    assert result.exit_code == 0, result.output
+    assert "static poses: 8 of 40 candidates" in result.output
+    document = json.loads((tmp_path / "plan" / "plan.json").read_text())
+    assert document["poses"]["count"] == 8 and len(document["poses"]["readings"]) == 8
+    predicted = document["predicted"]
+    assert predicted["tcp_rms_std_mm"] < predicted["without_poses_tcp_rms_std_mm"]
+    skeleton = tomllib.loads((tmp_path / "plan" / "session.toml").read_text())
+    (poses,) = skeleton["poses"]
+    assert poses["capture"] == "poses.c3d" and poses["readings"] == document["poses"]["readings"]
+    labels = sorted(label for group in poses["markers"].values() for label in group)
+    assert labels == sorted([m["label"] for m in document["markers"]] + ["TCP"])
+    result = runner.invoke(main, ["simulate", "arm", "ur5", "--plan", str(tmp_path / "plan"), "-o", str(tmp_path / "sim"),
+                                  "--seed", "3", "--quiet"])
+    assert result.exit_code == 0, result.output
+    session = load_arm_session(tmp_path / "sim")
+    assert np.allclose(np.degrees(session.poses[0].poses), document["poses"]["readings"], atol=1e-8)
+    result = runner.invoke(main, ["arm", str(tmp_path / "sim"), "-o", str(tmp_path / "cal"), "--quiet"])
+    assert result.exit_code == 0, result.output
+    calibration = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    assert calibration["poses"]["residuals"][0]["poses"] == 8
