@@ -81,3 +81,37 @@ def test_the_plans_poses_beat_random_ones_and_the_sweeps_alone(tmp_path):
     assert all(any(np.allclose(q, c, atol=0) for c in cell.pose_candidates) for q in result.plan.poses)
     assert result.prediction.tcp_rms_std < 0.9 * result.without_poses.tcp_rms_std
     assert result.prediction.tcp_rms_std < result.naive_prediction.tcp_rms_std
+
+
+def test_bad_pose_budgets_are_refused_with_the_key(tmp_path):
+    """One line naming cell.toml and the key, exit 1, nothing written."""
+    from click.testing import CliRunner
+
+    from cli import main
+
+    base = "noise_mm = 0.5\n[working]\ncount = 10\n[budget]\nframes = 600\n"
+    cases = {
+        "unknown [poses] key": (base + "poses = 3\n[poses]\ncandidate = 10\n", "poses.candidate", "one of candidates"),
+        "unknown [budget] key": (base + "pose = 3\n", "budget.pose", "one of frames, poses, rate_hz, seconds"),
+        "negative": (base + "poses = -1\n", "budget.poses", "an integer in [0, 5000]"),
+        "not an integer": (base + "poses = 2.5\n", "budget.poses", "an integer"),
+        "more than the candidates": (base + "poses = 300\n", "budget.poses", "at most the 200 poses.candidates"),
+        "huge": (base + "poses = 1000000000\n", "budget.poses", "an integer in [0, 5000]"),
+        "huge candidates": (base + "poses = 3\n[poses]\ncandidates = 100000\n", "poses.candidates", "[1, 5000]"),
+        "no candidates": (base + "poses = 3\n[poses]\ncandidates = 0\n", "poses.candidates", "[1, 5000]"),
+        "outside the limits": (base + "poses = 1\n[poses]\ncandidates = [[0, 0, 0, 0, 0, 0], [0, 0, 0, 400, 0, 0]]\n",
+                               "poses.candidates[1]", "within the cell's ranges"),
+        "outside the ranges": ("ranges = [[-90, 90], [-90, 90], [-90, 90], [-90, 90], [-90, 90], [-90, 90]]\n" + base
+                               + "poses = 1\n[poses]\ncandidates = [[100, 0, 0, 0, 0, 0]]\n", "poses.candidates[0]",
+                               "within the cell's ranges"),
+        "a table expected": ("poses = 3\n" + base, "poses", "a [poses] table"),
+    }
+    runner = CliRunner()
+    for name, (text, key, expected) in cases.items():
+        path = _cell(tmp_path, text)
+        out = tmp_path / "out"
+        result = runner.invoke(main, ["plan", "ur5", "--cell", str(path), "-o", str(out)])
+        assert result.exit_code == 1, (name, result.output)
+        lines = result.output.strip().splitlines()
+        assert len(lines) == 1 and str(path) in lines[0] and f"{key}:" in lines[0] and expected in lines[0], (name, lines)
+        assert not out.exists(), name
