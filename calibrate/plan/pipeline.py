@@ -39,6 +39,11 @@ def make_plan(robot: str, nominal, cell) -> PlanResult:
     else:
         frames = None
     geo = geometry(nominal, cell.home, cell.ranges, cell.field_of_view)
+    if cell.poses:                   # before any search: a refusal costs nothing
+        pose_candidates = visible_candidates(geo, cell.pose_candidates)
+        if len(pose_candidates) < cell.poses:
+            raise FitError(f"{robot}: budget.poses: {cell.poses} poses, but only {len(pose_candidates)} of the "
+                           f"{len(cell.pose_candidates)} poses.candidates show the TCP within the field of view")
     candidates = [np.array([geo.to_link_dh(k + 1, p) for p in points]) for k, points in enumerate(cell.candidates)]
     search = optimise.search_for(geo, candidates, cell)
     naive_choice = optimise.naive_choice(search, per_link=3)
@@ -56,13 +61,9 @@ def make_plan(robot: str, nominal, cell) -> PlanResult:
     choice, prediction, count = optimise.greedy(search, optimise.naive_choice(search))
     plan, naive, without = optimise.plan_of(search, choice), optimise.plan_of(search, naive_choice), None
     if cell.poses:
-        candidates = visible_candidates(geo, cell.pose_candidates)
-        if len(candidates) < cell.poses:
-            raise FitError(f"{robot}: budget.poses: {cell.poses} poses, but only {len(candidates)} of the "
-                           f"{len(cell.pose_candidates)} poses.candidates show the TCP within the field of view")
         without = prediction
-        plan, prediction, evaluations = with_poses(geo, search, plan, choice, candidates, cell.poses)
-        naive, naive_prediction, _ = with_poses(geo, search, naive, naive_choice, candidates, cell.poses,
+        plan, prediction, evaluations = with_poses(geo, search, plan, choice, pose_candidates, cell.poses)
+        naive, naive_prediction, _ = with_poses(geo, search, naive, naive_choice, pose_candidates, cell.poses,
                                                 chosen=tuple(range(cell.poses)))      # random poses: the first drawn
         count += evaluations
     return PlanResult(robot=robot, cell=cell, geo=geo, plan=plan, prediction=prediction, naive=naive,

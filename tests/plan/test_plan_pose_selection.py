@@ -115,3 +115,28 @@ def test_bad_pose_budgets_are_refused_with_the_key(tmp_path):
         lines = result.output.strip().splitlines()
         assert len(lines) == 1 and str(path) in lines[0] and f"{key}:" in lines[0] and expected in lines[0], (name, lines)
         assert not out.exists(), name
+
+
+def test_candidates_hiding_the_tcp_from_the_field_of_view_are_not_chosen(tmp_path):
+    """With a field of view, only candidates showing the TCP inside it are kept; fewer than the budget's poses is
+    refused naming budget.poses (exit 1, nothing written), enough of them are chosen among the visible only."""
+    from click.testing import CliRunner
+
+    from calibrate.plan.pipeline import visible_candidates
+    from cli import main
+
+    nominal = load_model("ur5")
+    box = "[field_of_view]\nmin = [-1200, -1200, -300]\nmax = [1200, 300, 1500]\n"
+    text = "noise_mm = 0.5\n[working]\ncount = 10\n[budget]\nframes = 240\nposes = {poses}\n[poses]\ncandidates = 60\n" + box
+    cell = read_cell(_cell(tmp_path, text.format(poses=5)), nominal)
+    geo = geometry(nominal, cell.home, cell.ranges, cell.field_of_view)
+    visible = visible_candidates(geo, cell.pose_candidates)
+    tcp = geo.chain.tool_pose(cell.pose_candidates)[:, :3, 3]
+    inside = ((tcp >= [-1.2, -1.2, -0.3]) & (tcp <= [1.2, 0.3, 1.5])).all(axis=1)
+    assert 0 < inside.sum() < 60 and np.array_equal(visible, cell.pose_candidates[inside])
+    result = make_plan("ur5", nominal, cell)
+    assert all(any(np.array_equal(q, v) for v in visible) for q in np.array(result.plan.poses))
+    path = _cell(tmp_path, text.format(poses=int(inside.sum()) + 1))
+    out = CliRunner().invoke(main, ["plan", "ur5", "--cell", str(path), "-o", str(tmp_path / "out")])
+    assert out.exit_code == 1 and "budget.poses" in out.output and "field of view" in out.output, out.output
+    assert not (tmp_path / "out").exists()
