@@ -214,7 +214,8 @@ def tool_weight(geo: Geometry, working: np.ndarray) -> np.ndarray:
 
 def sweeps_information(infos, frames) -> np.ndarray:
     """The sweeps' information: per-sweep informations at :data:`REFERENCE_FRAMES` scaled to ``frames`` (n,)."""
-    return sum(f / REFERENCE_FRAMES * i for f, i in zip(frames, infos) if f)
+    info = sum(f / REFERENCE_FRAMES * i for f, i in zip(frames, infos) if f)
+    return info
 
 
 def combine(geo: Geometry, infos, frames, labels, sigma: float, weight: np.ndarray, extra=None) -> Prediction:
