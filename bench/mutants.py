@@ -10,12 +10,14 @@ timeout (counted as killed: a user would see a hang). The working tree is never 
 A mutant whose old text no longer occurs exactly once in its file is reported ``stale`` (the code moved: update
 the entry), one whose mutated file does not compile ``error`` (a syntax error is no kill); a survivor argued
 equivalent carries its argument in ``equivalent`` and is listed apart. ``--set r3`` runs the third review's list
-only, ``--set r4`` the fourth's, ``--set r5`` the fifth's, ``--set base`` the first two rounds'.
+only, ``--set r4`` the fourth's, ``--set r5`` the fifth's, ``--set r6`` the sixth's, ``--set base`` the first two
+rounds'.
 
     python bench/mutants.py                 # every list (the r3 list alone took 75 minutes on a shared machine)
     python bench/mutants.py --set r3        # the third review's list only
     python bench/mutants.py --set r4        # the fourth review's list only
     python bench/mutants.py --set r5        # the fifth review's list only
+    python bench/mutants.py --set r6        # the sixth review's list only
     python bench/mutants.py --only hyper-constraint-sign --only glove-slope-chain-rule
     python bench/mutants.py --list
 """
@@ -965,8 +967,196 @@ MUTANTS_R5 = (
            _CORRECT + ("tests/observe/test_correct_bench.py",),
            "correct.json's hand_turn_deg from (trace - 1), not (trace - 1) / 2"),
 )
-ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4 + MUTANTS_R5
-SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3, "r4": MUTANTS_R4, "r5": MUTANTS_R5}
+#: review 6 (issue 26, a sixth reviewer who read the library code, not the tests, to write them): 40 new semantic
+#: mutants, none a variant of the entries above, weighted to code changed since 2026-12-23 (arm/compliance.py's
+#: backlash, crossval's kept terms, the plan, correct, the hand's glove rows and own fits); run with ``--set r6``.
+_PLAN6 = ("tests/plan/test_plan.py", "tests/plan/test_plan_json_frames_units.py")
+_CORRECT6 = ("tests/observe/test_correct_cli.py", "tests/observe/test_correct.py")
+_BACKLASH6 = ("tests/arm/test_compliance.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_compliance_selection.py")
+MUTANTS_R6 = (
+    # --- verdicts (6) ---------------------------------------------------------------------------------------------
+    Mutant("r6-verdict-model-sigma-dof", "calibrate/arm/verdict.py",
+           "    dof = 3 * samples - int((np.asarray(free_angles, dtype=bool) & used.any(axis=1)).sum())",
+           "    dof = 3 * samples",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_threshold_gaps.py", "tests/arm/test_verdict.py"),
+           "a sweep's model sigma without the dof of its fitted angles (ends sessions: consistency 0.8-0.95x small)"),
+    Mutant("r6-verdict-gross-fit", "calibrate/arm/verdict.py",
+           "GROSS_FIT_RMS = 10e-3", "GROSS_FIT_RMS = 100e-3",
+           ("tests/arm/test_verdict_reasons.py", "tests/arm/test_realsweeps.py"),
+           "a stop sweep whose own fit leaves 10-100 mm (a reading off by digits) is not failed naming it"),
+    Mutant("r6-validate-position-along", "calibrate/arm/validate.py",
+           "position = float(np.linalg.norm(offset - (offset @ dn) * dn)) if",
+           "position = float(np.linalg.norm(offset)) if",
+           ("tests/arm/test_validate.py", "tests/arm/test_validate_truth.py"),
+           "validate --against: an axis' position error counted along the axis too (points differing along the line fail)"),
+    Mutant("r6-own-fit-limit", "calibrate/hand/own_fits.py",
+           "if ratio is not None and ratio > RATIO_FAILED:", "if ratio is not None and ratio > 2 * RATIO_FAILED:",
+           ("tests/hand/test_own_fits.py", "tests/hand/test_hand_faults.py"),
+           "fingers whose own fit leaves 3-6x the noise (swapped labels) run the long whole-hand fit, named later"),
+    Mutant("r6-correct-status-no-force", "calibrate/observe/correct_report.py",
+           'passed = summary["no_object_pose"] + summary["no_hand_pose"] + summary["no_force"]',
+           'passed = summary["no_object_pose"] + summary["no_hand_pose"]', _CORRECT6,
+           "correct's status ok with frames passed through for want of a force (and the count in its reason short)"),
+    Mutant("r6-plan-weak-combination", "calibrate/plan/predict.py",
+           "weak = (diagonal <= 0) | ((null ** 2).sum(axis=1) > 1e-3)", "weak = diagonal <= 0",
+           ("tests/plan/test_plan.py", "tests/arm/test_placement_scale.py"),
+           "a plan leaving a combination of parameters undetermined predicted as determined (huge or singular stds)"),
+    # --- sigmas (8) -----------------------------------------------------------------------------------------------
+    Mutant("r6-spreads-of-offset", "calibrate/arm/model.py",
+           "    for (j, key), s in zip(free, np.sqrt(diagonal[6:k_rows])):",
+           "    for (j, key), s in zip(free, np.sqrt(diagonal[5:k_rows - 1])):",
+           ("tests/arm/test_uncertainty.py", "tests/arm/test_refine_variance.py", "tests/arm/test_session_model.py"),
+           "the rows' stds read one column early (the first free parameter gets the base z translation's std)"),
+    Mutant("r6-compliance-std-diagonal", "calibrate/arm/compliance.py",
+           "            covariance = variance * np.linalg.inv(information)",
+           "            covariance = variance * np.diag(1.0 / np.diag(information))",
+           ("tests/arm/test_compliance_variance.py", "tests/arm/test_compliance.py", "tests/arm/test_compliance_selection.py"),
+           "compliance and backlash stds from the information's diagonal (correlated c and b: stds too small, Wald too large)"),
+    Mutant("r6-scale-factor-bar-std", "calibrate/arm/scale.py",
+           "    factor_std = factor * math.hypot(bar.std / bar.length, pooled_std / pooled)",
+           "    factor_std = factor * pooled_std / pooled", ("tests/arm/test_scale_bar.py",),
+           "the scale factor's std without the declared bar length's std (a 0.05 mm certificate ignored)"),
+    Mutant("r6-crossval-terms-one-joint", "calibrate/arm/crossval.py",
+           "        np.add.at(moved.T, joints, (regressors * v).T)", "        moved[:, joints] += regressors * v",
+           ("tests/arm/test_crossval_folds.py", "tests/arm/test_compliance.py", "tests/arm/test_poses_realdata.py"),
+           "a fold's kept terms applied by fancy +=: a joint keeping both c and b gets only its backlash"),
+    Mutant("r6-plan-readings-assumed", "calibrate/plan/predict.py",
+           "    pinned = np.full(len(q), readings)", "    pinned = np.full(len(q), True)", _PLAN6,
+           "the plan predicts every frame's angle as read, though the cell has no readings (stds too optimistic)"),
+    Mutant("r6-compliance-drop-largest", "calibrate/arm/compliance.py",
+           "        worst = int(np.argmin(score))", "        worst = int(np.argmax(score))", _BACKLASH6,
+           "the backward selection tests the most significant term: once one passes, every candidate is kept"),
+    Mutant("r6-fused-conditional-covariance", "calibrate/estimation/axis.py",
+           "        covariance = variance * np.linalg.inv(schur)[:4, :4]",
+           "        covariance = variance * np.linalg.inv(schur[:4, :4])",
+           ("tests/estimation/test_bounds.py", "tests/arm/test_uncertainty.py", "tests/estimation/test_thesis_readings.py"),
+           "the fused line's covariance conditional on the radii and phases (inverse of the block): --no-refine stds small"),
+    Mutant("r6-posed-sigma-dof", "calibrate/arm/posed.py",
+           "        dof = 3 * samples - free * samples / total_samples", "        dof = 3 * samples",
+           ("tests/arm/test_poses_session.py", "tests/arm/test_threshold_gaps.py", "tests/arm/test_poses_realdata.py"),
+           "a pose set's implied noise without its share of the fitted parameters (ratios small on few poses)"),
+    # --- derivatives (6) ------------------------------------------------------------------------------------------
+    Mutant("r6-curvature-pose-trace-sign", "calibrate/hand/curvature.py",
+           "    return np.matmul(lever, rotation_covariance.transpose(0, 2, 1)) - trace[:, None, None] * lever",
+           "    return np.matmul(lever, rotation_covariance.transpose(0, 2, 1)) + trace[:, None, None] * lever",
+           ("tests/hand/test_hand_bias.py", "tests/hand/test_hand.py"),
+           "the dorsum rotation's second derivative C v + tr(C) v (the bias correction's pose curvature)"),
+    Mutant("r6-curvature-cross-pose-angle", "calibrate/hand/curvature.py",
+           "                     + 2.0 * _axial(np.matmul(turned, c_tw)))",
+           "                     + _axial(np.matmul(turned, c_tw)))",
+           ("tests/hand/test_hand_bias.py", "tests/hand/test_hand.py"),
+           "the omega-theta cross term of the curvature counted once (d2/domega dtheta + d2/dtheta domega)"),
+    Mutant("r6-backlash-regressor-whole", "calibrate/arm/compliance.py",
+           "    return np.hstack([torques, load_side(torques) / 2.0])", "    return np.hstack([torques, load_side(torques)])",
+           _BACKLASH6, "the backlash's regressor the whole side, the deflection half of it (the play reported half, predicted a quarter)"),
+    Mutant("r6-ik-axis-point-parent", "calibrate/ik/jacobian.py",
+           "        points[:, i] = frame[:, :3, 3]", "        points[:, i] = current[:, :3, 3]",
+           ("tests/ik/test_jacobian.py", "tests/ik/test_clik.py", "tests/arm/test_compensate.py"),
+           "the IK Jacobian's joint axes through the parent link's origin, not the joint's (URDF origin offsets left out)"),
+    Mutant("r6-tool-jacobian-row-frame", "calibrate/arm/model.py",
+           "        columns.append(screw(poses[:, r + 1], rows[r], key, tip))",
+           "        columns.append(screw(poses[:, r], rows[r], key, tip))",
+           ("tests/arm/test_tool_jacobian.py", "tests/arm/test_uncertainty.py", "tests/plan/test_plan.py"),
+           "the tool Jacobian's DH columns about the previous row's frame (the TCP std and the plan's criterion)"),
+    Mutant("r6-glove-band-design-sign", "calibrate/hand/fit.py",
+           "design = np.column_stack([powers, -directions[k] * slope]) if banded else powers",
+           "design = np.column_stack([powers, directions[k] * slope]) if banded else powers",
+           ("tests/hand/test_hand_faults.py", "tests/hand/test_hand.py", "tests/hand/test_sensor_curves.py"),
+           "the glove rows' derivative by the hysteresis band's half-width with the wrong sign"),
+    # --- fits (6) -------------------------------------------------------------------------------------------------
+    Mutant("r6-outliers-floor", "calibrate/estimation/robust.py",
+           "    return mask & (np.sqrt(squared) > max(threshold * sigma, FLOOR))",
+           "    return mask & (np.sqrt(squared) > threshold * sigma)",
+           ("tests/estimation/test_robust.py", "tests/estimation/test_swaps.py", "tests/arm/test_faults.py"),
+           "outliers judged without the 0.1 um floor (noise-free data lose samples to rounding)"),
+    Mutant("r6-glove-weight-inverted", "calibrate/hand/pipeline.py",
+           "weight=marker_sigma / sigma_x)", "weight=sigma_x / marker_sigma)",
+           ("tests/hand/test_hand.py", "tests/hand/test_hand_variance.py", "tests/hand/test_hand_bias.py"),
+           "a joined glove sensor's rows weighted by sigma_x / sigma_marker (its inverse)"),
+    Mutant("r6-thesis-whole-arc", "calibrate/estimation/axis.py",
+           "if np.ptp(theta[mask[:, m] & np.isfinite(theta)]) >= 0.9 * span]",
+           "if np.ptp(theta[mask[:, m] & np.isfinite(theta)]) >= 0.0 * span]",
+           ("tests/estimation/test_thesis_readings.py", "tests/arm/test_arm.py", "tests/arm/test_outputs.py"),
+           "eq. 5.13: a marker whose arc an occlusion cut short competes for the lowest circle residual"),
+    Mutant("r6-swaps-no-handover", "calibrate/estimation/swaps.py",
+           "HANDOVER_FRAMES = 3", "HANDOVER_FRAMES = 0", ("tests/estimation/test_swaps.py", "tests/arm/test_faults.py"),
+           "no hand-over swap is recognised (an exchange back while one marker is occluded)"),
+    Mutant("r6-spike-extrapolation", "calibrate/estimation/robust.py",
+           "predictions = np.stack([(m1 + p1) / 2, (m2 + p2) / 2, 2 * m1 - m2, 2 * p1 - p2])",
+           "predictions = np.stack([(m1 + p1) / 2, (m2 + p2) / 2, 2 * m2 - m1, 2 * p2 - p1])",
+           ("tests/estimation/test_swaps.py", "tests/arm/test_faults.py", "tests/estimation/test_rigid_labels.py",
+            "tests/arm/test_verdict_reasons.py"),
+           "the spikes' one-sided stencils extrapolate to t -/+ 3, not t (samples beside a gap taken for spikes)"),
+    Mutant("r6-band-still-frames", "calibrate/hand/pipeline.py",
+           "unknown = (row.direction == 0) * (coefficients[-1]", "unknown = (row.direction != 0) * (coefficients[-1]",
+           ("tests/hand/test_hand_faults.py", "tests/hand/test_hand.py"),
+           "a hysteretic sensor's band uncertainty given to its moving frames, not its still ones"),
+    # --- non-geometric terms (4) ----------------------------------------------------------------------------------
+    Mutant("r6-backlash-sides-swapped", "calibrate/arm/compliance.py",
+           "backlash_sides={j: (int((tau < -SIDE_TORQUE).sum()), int((tau > SIDE_TORQUE).sum()))",
+           "backlash_sides={j: (int((tau > SIDE_TORQUE).sum()), int((tau < -SIDE_TORQUE).sum()))",
+           ("tests/arm/test_compliance.py", "tests/arm/test_poses_realdata.py"),
+           "a step against the load: the frames fixing it counted on the wrong side (TIAGo's '2 of 37 ... positive' wrong)"),
+    Mutant("r6-backlash-one-frame", "calibrate/arm/compliance.py",
+           "and (tau > SIDE_TORQUE).sum() >= 2 and", "and (tau > SIDE_TORQUE).sum() >= 1 and", _BACKLASH6,
+           "a backlash candidate whose load is positive in one frame only (the step fits that frame exactly)"),
+    Mutant("r6-document-negative-backlash", "calibrate/arm/compliance.py",
+           "not 0 <= j < n or not (math.isfinite(b) and b != 0) for j, b, _ in plays)",
+           "not 0 <= j < n or not (math.isfinite(b) and b > 0) for j, b, _ in plays)",
+           ("tests/arm/test_compliance_document.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_validate_truth.py"),
+           "calibration.json with a negative backlash step (TIAGo's joint 7) refused by validate and compensate"),
+    Mutant("r6-urdf-masses-branch-order", "calibrate/kinematics/urdf_chain.py",
+           'placement = by_child[current]["origin"] @ placement', 'placement = placement @ by_child[current]["origin"]',
+           ("tests/kinematics/test_gravity_cases.py", "tests/kinematics/test_urdf_chain.py", "tests/arm/test_compliance_document.py"),
+           "a URDF link's inertial carried up a fixed branch with the joint origins composed in the wrong order"),
+    # --- readers (5) ----------------------------------------------------------------------------------------------
+    Mutant("r6-json-duplicate-keys", "calibrate/documents.py",
+           "json.loads(t, object_pairs_hook=_unique_keys)", "json.loads(t)",
+           ("tests/io/test_documents.py", "tests/test_fuzz_documents.py", "tests/test_inputs_review31.py",
+            "tests/io/test_session_hardening.py"),
+           "a JSON document naming a key twice read with the last (two verdicts: ok over failed)"),
+    Mutant("r6-pose-spread-factor", "calibrate/io/pose_spread.py",
+           "SPREAD_FACTOR = 5.0", "SPREAD_FACTOR = 50.0", ("tests/io/test_pose_spread.py", "tests/arm/test_ends.py"),
+           "a pose set in a length unit 10x off (cm for mm) is not refused at load"),
+    Mutant("r6-scene-quaternion", "calibrate/observe/scene.py",
+           "poses[:, 0] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w),",
+           "poses[:, 0] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + z * w),", _CORRECT6,
+           "scene.toml's object pose quaternions with one off-diagonal sign wrong (no rotation: the mesh sheared)"),
+    Mutant("r6-cell-link-index", "calibrate/plan/cell.py",
+           "        out[link - 1] = points", "        out[link] = points",
+           ("tests/plan/test_cell_budget.py",) + _PLAN6,
+           "cell.toml's [[link]] candidates put on the next link (link n: a traceback)"),
+    Mutant("r6-bag-quaternion-order", "calibrate/io/bag.py",
+           "quaternions = np.array([(*_xyz(q), q.w) for q in", "quaternions = np.array([(q.w, *_xyz(q)) for q in",
+           ("tests/io/test_bag.py", "tests/io/test_bag_time.py", "tests/simulate/test_bag_session.py"),
+           "a bag's pose quaternions read scalar first (body-frame marker points turned wrong)"),
+    # --- writers (5) ----------------------------------------------------------------------------------------------
+    Mutant("r6-hysteresis-half-width", "calibrate/hand/pipeline.py",
+           "return angle_coefficients, 2.0 * float(coefficients[-1]), 2.0 * float(std[-1])",
+           "return angle_coefficients, float(coefficients[-1]), float(std[-1])",
+           ("tests/hand/test_hand_faults.py", "tests/hand/test_hand_cli.py", "tests/observe/test_track_cli.py"),
+           "hand.json's hysteresis_deg (and its warning) the band's half-width, not its width"),
+    Mutant("r6-correct-distance-after", "calibrate/observe/correct_outputs.py",
+           '"distance_after_mm": _mm(result.distance_after[k, f]),',
+           '"distance_after_mm": _mm(result.distance_before[k, f]),',
+           ("tests/observe/test_correct.py", "tests/observe/test_correct_cli.py", "tests/observe/test_correct_bench.py"),
+           "correct.json's distance_after_mm copied from the distance before"),
+    Mutant("r6-plan-naive-factor", "calibrate/plan/outputs.py",
+           '"tcp_rms_std_mm": naive * 1e3, "factor": naive / tcp},', '"tcp_rms_std_mm": naive * 1e3, "factor": tcp / naive},',
+           _PLAN6, "plan.json's factor over the naive plan inverted (a 3x better plan reads 0.33)"),
+    Mutant("r6-hand-urdf-tip-marker", "calibrate/hand/urdf.py",
+           "(names[4], [a4 + m[2, 0], m[2, 1], m[2, 2]])", "(names[4], [m[2, 0], m[2, 1], m[2, 2]])",
+           ("tests/hand/test_hand_urdf.py", "tests/hand/test_hand_cli.py", "tests/observe/test_correct.py"),
+           "hand.urdf's fingertip marker link placed at link4's origin, a4 short of DH frame 4"),
+    Mutant("r6-json-backlash-std", "calibrate/arm/compliance.py",
+           '"std": float(self.backlash_std[j]) if math.isfinite(self.backlash_std[j]) else None,',
+           '"std": float(self.std[j]) if math.isfinite(self.std[j]) else None,',
+           ("tests/arm/test_compliance.py", "tests/arm/test_poses_realdata.py", "tests/arm/test_report.py",
+            "tests/test_schemas.py"),
+           "calibration.json's backlash std copied from the joint's compliance std (null where c is not kept)"),
+)
+ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4 + MUTANTS_R5 + MUTANTS_R6
+SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3, "r4": MUTANTS_R4, "r5": MUTANTS_R5, "r6": MUTANTS_R6}
 
 
 def _files() -> list[str]:
@@ -1069,7 +1259,8 @@ def main(argv=None) -> int:
     parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this mutant (repeatable)")
     parser.add_argument("--list", action="store_true", help="list the mutants and exit")
     parser.add_argument("--set", choices=sorted(SETS), default="all",
-                        help="which list: base (rounds 1-2), r3 (review 3), r4 (review 4), r5 (review 5) or all (default)")
+                        help="which list: base (rounds 1-2), r3 (review 3), r4 (review 4), r5 (review 5), r6 (review 6) or all "
+                             "(default)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
     args = parser.parse_args(argv)
     names = {m.name for m in ALL_MUTANTS}
