@@ -31,7 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -1155,6 +1155,19 @@ MUTANTS_R6 = (
             "tests/test_schemas.py"),
            "calibration.json's backlash std copied from the joint's compliance std (null where c is not kept)"),
 )
+#: the tests written after review 6's first pass (the entries above are as committed before it, f689334): each
+#: survivor's entry runs its new test file first
+_R6_AFTER = {
+    "r6-verdict-model-sigma-dof": "tests/arm/test_sweep_sigma_dof.py",
+    "r6-correct-status-no-force": "tests/observe/test_correct_status.py",
+    "r6-outliers-floor": "tests/estimation/test_robust_floor.py",
+    "r6-thesis-whole-arc": "tests/estimation/test_thesis_cut_arc.py",
+    "r6-swaps-no-handover": "tests/estimation/test_swap_handover.py",
+    "r6-band-still-frames": "tests/hand/test_band_still_frames.py",
+    "r6-compliance-std-diagonal": "tests/arm/test_compliance_toy.py",
+    "r6-correct-distance-after": "tests/observe/test_correct_json_frames.py",
+}
+MUTANTS_R6 = tuple(replace(m, tests=(_R6_AFTER[m.name],) + m.tests) if m.name in _R6_AFTER else m for m in MUTANTS_R6)
 ALL_MUTANTS = MUTANTS + MUTANTS_R3 + MUTANTS_R4 + MUTANTS_R5 + MUTANTS_R6
 SETS = {"all": ALL_MUTANTS, "base": MUTANTS, "r3": MUTANTS_R3, "r4": MUTANTS_R4, "r5": MUTANTS_R5, "r6": MUTANTS_R6}
 

@@ -126,8 +126,9 @@ def test_mutants_are_current_and_one_is_killed_in_a_scratch_copy(capsys):
     mutants = load_bench("mutants")
     root = Path(mutants.REPO)
     assert len(mutants.MUTANTS) >= 30 and all(len(s) >= 30 for s in (mutants.MUTANTS_R3, mutants.MUTANTS_R4,
-                                                                      mutants.MUTANTS_R5))
-    assert set(mutants.SETS["r5"]) == set(mutants.MUTANTS_R5) and set(mutants.MUTANTS_R5) <= set(mutants.ALL_MUTANTS)
+                                                                      mutants.MUTANTS_R5, mutants.MUTANTS_R6))
+    for name, entries in (("r5", mutants.MUTANTS_R5), ("r6", mutants.MUTANTS_R6)):
+        assert set(mutants.SETS[name]) == set(entries) and set(entries) <= set(mutants.ALL_MUTANTS)
     assert len({m.name for m in mutants.ALL_MUTANTS}) == len(mutants.ALL_MUTANTS)
     for m in mutants.ALL_MUTANTS:
         assert (root / m.file).read_text(encoding="utf-8").count(m.old) == 1, m.name
