@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CalibrationError, SessionError
+from ..errors import CalibrationError
 from ..io.files import atomic_directory, json_text, sha256_of
 from ..kinematics.geometry import xyz_from_matrix
-from ..paths import output_clash, read_text
+from ..paths import output_clash
 from ..version import __version__
 from .correct import CorrectOptions, Correction, correct_grasp
 from .observed import TrackInput, read_track_input
@@ -54,7 +54,8 @@ class CorrectRun:
 def run_correct(track_out, scene_path, options: CorrectOptions = CorrectOptions(), *, progress=None) -> CorrectRun:
     """Read TRACK_OUT and SCENE, correct every frame (:func:`~calibrate.observe.correct.correct_grasp`)."""
     track = read_track_input(track_out)
-    scene = read_scene(scene_path, track.hand.times, track.hand.names, trial_sha256=track.trial_sha256)
+    scene = read_scene(scene_path, track.hand.times, track.hand.names, trial_sha256=track.trial_sha256,
+                       hand=track.hand.poses[:, :3, 3])
     start = clock.perf_counter()
     correction = correct_grasp(track.hand, scene.grasp, options, progress=progress)
     return CorrectRun(track=track, scene=scene, correction=correction, seconds=clock.perf_counter() - start)
@@ -68,17 +69,9 @@ def check_correct_output(track_out, scene, out) -> None:
 
 
 def _angles_csv(run: CorrectRun) -> str:
-    folder = run.track.path.parent
-    source = folder / "angles.csv"
-    try:
-        lines = read_text(source, error=SessionError, what="a track's angles.csv", limit=500_000_000).splitlines()
-    except SessionError:
-        lines = []
+    lines = run.track.angles_lines            # checked against track.json when it was read (observed.py)
     hand, result = run.track.hand, run.correction
     changed = np.array([s == "corrected" for s in result.status])
-    if len(lines) != len(hand.times) + 1:
-        raise SessionError(f"{source}: expected a header and {len(hand.times)} rows (track.json's frames), found "
-                           f"{max(len(lines) - 1, 0)} rows")
     header = next(csv.reader([lines[0]]))
     out = [lines[0]]
     for k, line in enumerate(lines[1:]):

@@ -137,6 +137,14 @@ def read_track_document(out, *, error=CalibrationError) -> tuple[Path, dict]:
     path, document = read_json_document(out, "track.json", "calibrate track", error=error)
     if document.get("format") != FORMAT or document.get("kind") != KIND:
         raise error(f"{path}: not a track of format {FORMAT}")
+    if document.get("schema") != SCHEMA:
+        raise error(f"{path}: schema: expected {SCHEMA!r} (a track.json of calibrate track), found "
+                    f"{str(document.get('schema'))[:80]!r}")
+    for key in ("calibration", "trial"):
+        entry = document.get(key)
+        if not (isinstance(entry, dict) and isinstance(entry.get("file"), str) and isinstance(entry.get("sha256"), str)):
+            raise error(f"{path}: {key}: expected {{\"file\": ..., \"sha256\": ...}} (the {key} the track used), found "
+                        f"{'nothing' if entry is None else repr(entry)[:80]}")
     return path, document
 
 
