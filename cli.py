@@ -1025,10 +1025,9 @@ def simulate_hand_command(output, hand_name, seed, frames, rate, cycles, motion,
 
     import numpy as np
 
-    from calibrate.hand.model import load_hand
-    from calibrate.simulate.hand import HandSimulationOptions, simulate_hand, write_hand_session
+    from calibrate.simulate.hand import HandSimulationOptions, load_simulated_hand, simulate_hand, write_hand_session
 
-    model = load_hand(hand_name)
+    model = load_simulated_hand(hand_name)
     unknown = [name for name in still if name not in [f.name for f in model.fingers]]
     if unknown:
         raise click.BadParameter(f"no finger {', '.join(unknown)} in {model.name} "

@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..hand.model import Finger, HandModel
+from ..errors import ModelError
+from ..hand.model import Finger, HandModel, load_hand
+from ..hand.verdict import POSSIBLE
 from ..io.c3d import write_c3d
 from ..io.capture import AnalogChannel, Capture
 from ..io.files import atomic_directory
@@ -171,6 +173,21 @@ def _letter(name: str, taken: set) -> str:
             taken.add(candidate)
             return candidate
     raise ValueError(name)
+
+
+def load_simulated_hand(name_or_path: str = "hand_default") -> HandModel:
+    """A hand to simulate (:func:`~calibrate.hand.model.load_hand`) whose phalanges could be a finger's: every
+    length inside the verdict's POSSIBLE range (5-150 mm; a hand file with a_mm written in metres has 0.045 mm
+    phalanges, whose session every calibration would fail)."""
+    hand = load_hand(name_or_path)
+    for finger in hand.fingers:
+        outside = [v for v in finger.lengths if not POSSIBLE[0] < v < POSSIBLE[1]]
+        if outside:
+            raise ModelError(f"{name_or_path}: fingers.{finger.name}.a_mm: expected phalanx lengths in "
+                             f"({POSSIBLE[0] * 1e3:g}, {POSSIBLE[1] * 1e3:g}) mm (a finger's; the hand verdict's "
+                             f"possible range), found {[round(float(v) * 1e3, 6) for v in finger.lengths]}: lengths in "
+                             "metres?")
+    return hand
 
 
 def simulate_hand(hand: HandModel, rng: np.random.Generator, options: HandSimulationOptions = HandSimulationOptions(),
