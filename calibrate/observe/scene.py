@@ -42,6 +42,8 @@ import numpy as np
 from ..documents import TOML_LIMIT, loads_toml
 from ..errors import SessionError
 from ..io.files import sha256_of
+from ..io.numbers import number_from_text
+from ..io.table import WORKSPACE
 from ..kinematics.geometry import transform_from_points
 from ..paths import read_text
 from .contact import PAD_CENTRE, PAD_SIZE, Pad
@@ -51,6 +53,22 @@ LENGTHS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 MESHES = (".stl", ".obj", ".ply")
 TABLE_LIMIT = 200_000_000
 POSE_COLUMNS = ("x", "y", "z", "qw", "qx", "qy", "qz")
+#: a table's quaternion is unit within this (a quaternion written to 4 decimals is within 2e-4 of unit; one
+#: scaled by 2, or all zero, is not a rotation)
+QUATERNION_TOLERANCE = 0.01
+#: a fingertip force beyond this (N) is a corrupt cell or a unit mix-up: a human pinch reaches about 100 N, the
+#: tactile sensors of the seed's glove a few tens
+FORCE_LIMIT = 1000.0
+#: a pad's sizes (m): under 1 mm no sensor, over 100 mm no fingertip (a size_mm written in metres is 0.014)
+PAD_RANGE = (1e-3, 0.1)
+#: an object's mesh across (m): a hand grasps objects 2 mm to 5 m across (a mesh in m declared in mm is 1000
+#: times smaller, in mm declared in m 1000 times larger)
+MESH_RANGE = (2e-3, 5.0)
+#: an object never this near the hand (m, its surface from the dorsum frame's origin) is not in its scene
+FAR = 2.0
+#: where a force says a finger touches, some object is this near the hand (m): the dorsum frame's origin is at
+#: most about 0.2 m from a fingertip
+REACH = 0.3
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,33 +129,67 @@ def read_mesh(path: Path, key: str, file: Path, scale: float) -> np.ndarray:
     vertices = np.asarray(mesh.vertices, dtype=float) * scale
     if not np.isfinite(vertices).all():
         raise SessionError(f"{path}: {key}: {file} has non-finite vertices")
+    across = float(np.max(vertices.max(axis=0) - vertices.min(axis=0)))
+    if not MESH_RANGE[0] <= across <= MESH_RANGE[1]:
+        raise SessionError(f"{path}: {key.rsplit('.', 1)[0]}.units: {file.name} is {across * 1e3:.6g} mm across in "
+                           f"these units; expected an object {MESH_RANGE[0] * 1e3:g} mm to {MESH_RANGE[1]:g} m across "
+                           "(one a hand grasps): are its units right (m, cm or mm)?")
     return vertices
 
 
-def _table(path: Path, key: str, file: Path, columns) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """The time column and the named columns of a CSV table (empty cell: NaN)."""
-    text = read_text(file, error=SessionError, what="a table (CSV text)", limit=TABLE_LIMIT)
-    rows = list(csv.reader(io.StringIO(text)))
-    if not rows or "time" not in [c.strip() for c in rows[0]]:
-        raise SessionError(f"{file}: expected a header with a 'time' column (s), found {rows[0] if rows else 'nothing'} "
-                           f"({path}: {key})")
-    header = [c.strip() for c in rows[0]]
+def _table(path: Path, key: str, file: Path, columns, times: np.ndarray, bound, *, what: str, gap: str):
+    """The time column and the named ``columns`` of a CSV table (an empty cell: NaN, the declared gap).
+
+    Refused naming the file, the line and the column: a header without 'time' or a column, a row of another
+    width, a time that is missing or not after the previous row's, a cell that is not a plain number (``nan``
+    and ``inf`` are not gaps: a gap is an empty cell, ``gap`` says which), a value beyond ``bound(column)``
+    ((limit in the file's units, why)), and a table whose rows do not span the track's frames (cut short)."""
+    text = read_text(file, error=SessionError, what=f"a table (CSV text) of {what}", limit=TABLE_LIMIT)
+    rows = [(number, row) for number, row in enumerate(csv.reader(io.StringIO(text)), start=1) if row]
+    if not rows or "time" not in [c.strip() for c in rows[0][1]]:
+        raise SessionError(f"{file}: expected a header with a 'time' column (s), found "
+                           f"{rows[0][1][:10] if rows else 'nothing'} ({path}: {key})")
+    header = [c.strip() for c in rows[0][1]]
     missing = [c for c in columns if c not in header]
     if missing:
         raise SessionError(f"{file}: no column {', '.join(repr(c) for c in missing)} ({path}: {key}); its columns: "
-                           f"{', '.join(header)}")
-    values = np.full((len(rows) - 1, len(header)), np.nan)
-    for r, row in enumerate(rows[1:]):
-        for c, cell in enumerate(row[:len(header)]):
-            cell = cell.strip()
-            if cell:
-                try:
-                    values[r, c] = float(cell)
-                except ValueError:
-                    raise SessionError(f"{file}: row {r + 2}, column '{header[c]}': expected a number, found "
-                                       f"{cell!r}") from None
-    values[~np.isfinite(values)] = np.nan
-    return values[:, header.index("time")], {c: values[:, header.index(c)] for c in columns}
+                           f"{', '.join(header)[:200]}")
+    wanted = ["time", *columns]
+    index = [header.index(c) for c in wanted]
+    values = np.full((len(rows) - 1, len(wanted)), np.nan)
+    lines = np.array([number for number, _ in rows[1:]], dtype=int)
+    for r, (number, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise SessionError(f"{file}: line {number}: {len(row)} cells; the header has {len(header)} (a short or cut "
+                               f"row?) ({path}: {key})")
+        for c, (name, column) in enumerate(zip(wanted, index)):
+            cell = row[column].strip()
+            if not cell and name != "time":
+                continue
+            try:
+                value = number_from_text(cell)
+            except ValueError:
+                value = math.nan
+            limit, why = (math.inf, "") if name == "time" else bound(name)
+            if not (math.isfinite(value) and abs(value) <= limit):
+                shown = cell if len(cell) <= 20 else cell[:17] + "..."
+                expected = "a time in s on every row" if name == "time" else \
+                    f"a number of magnitude at most {limit:g} ({why}), or {gap}"
+                raise SessionError(f"{file}: line {number}, column '{name}': expected {expected}, found {shown!r} "
+                                   f"({path}: {key})")
+            values[r, c] = value
+    t = values[:, 0]
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if len(back):
+        raise SessionError(f"{file}: line {lines[back[0] + 1]}, column 'time': {t[back[0] + 1]:g} s after "
+                           f"{t[back[0]]:g} s; expected times increasing row by row ({path}: {key})")
+    half = (float(np.median(np.diff(times))) if len(times) > 1 else 1.0) / 2
+    if not len(t) or t[0] > times[0] + half or t[-1] < times[-1] - half:
+        span = f"{t[0]:.3f}-{t[-1]:.3f} s" if len(t) else "no rows"
+        raise SessionError(f"{file}: its rows span {span}, the track's frames {times[0]:.3f}-{times[-1]:.3f} s; "
+                           f"expected rows over the whole trial (a frame without a value is a row with empty cells): "
+                           f"is the file cut short? ({path}: {key})")
+    return t, {c: values[:, k + 1] for k, c in enumerate(columns)}, lines
 
 
 def _at_frames(times: np.ndarray, table_times: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -158,10 +210,25 @@ def _at_frames(times: np.ndarray, table_times: np.ndarray, values: np.ndarray) -
     return out
 
 
-def _quaternion_poses(columns: dict, scale: float) -> np.ndarray:
-    q = np.stack([columns[c] for c in ("qw", "qx", "qy", "qz")], axis=1)
-    norm = np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = (q / np.where(norm > 0, norm, np.nan)).T
+def _quaternion_poses(file: Path, key: str, columns: dict, lines: np.ndarray, scale: float) -> np.ndarray:
+    """The object poses (rows, 4, 4) m of a pose table; a row whose seven pose cells are all empty has none (NaN).
+    Refused: a row with some of them empty, a quaternion that is not unit within :data:`QUATERNION_TOLERANCE`."""
+    values = np.stack([columns[c] for c in POSE_COLUMNS], axis=1)
+    given = np.isfinite(values)
+    partial = np.flatnonzero(given.any(axis=1) & ~given.all(axis=1))
+    if len(partial):
+        r = partial[0]
+        empty = [c for c, ok in zip(POSE_COLUMNS, given[r]) if not ok]
+        raise SessionError(f"{file}: line {lines[r]}: no {', '.join(empty)} but the rest of the pose; expected all "
+                           f"seven pose cells, or none (a frame without a pose) ({key})")
+    q = values[:, 3:]
+    norm = np.linalg.norm(q, axis=1)
+    bad = np.flatnonzero(given.all(axis=1) & (np.abs(norm - 1.0) > QUATERNION_TOLERANCE))
+    if len(bad):
+        r = bad[0]
+        raise SessionError(f"{file}: line {lines[r]}: the quaternion (qw, qx, qy, qz) has norm {norm[r]:.6g}; expected "
+                           f"a unit quaternion (norm 1 within {QUATERNION_TOLERANCE:g}) ({key})")
+    w, x, y, z = (q / np.where(norm > 0, norm, np.nan)[:, None]).T
     poses = np.zeros((len(q), 4, 4))
     poses[:, 0] = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), columns["x"] * scale], 1)
     poses[:, 1] = np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), columns["y"] * scale], 1)
@@ -188,8 +255,12 @@ def _marker_poses(path, key, markers, scale, capture, n_frames) -> np.ndarray:
     return poses
 
 
-def read_scene(scene_path, times: np.ndarray, fingers: tuple, *, trial_sha256: str = "") -> Scene:
+def read_scene(scene_path, times: np.ndarray, fingers: tuple, *, trial_sha256: str = "",
+               hand: np.ndarray | None = None) -> Scene:
     """Read ``scene.toml`` at the track's frame ``times`` (F,) for its ``fingers``.
+
+    ``hand`` (F, 3) m, NaN where missing: the track's hand positions; an object never within :data:`FAR` of
+    them, or none within :data:`REACH` where a force says a finger touches, is refused (a unit mix-up).
 
     ``trial_sha256``: the track's trial; a scene whose ``trial`` is another file (another person's, another
     session's) is refused.
@@ -202,7 +273,7 @@ def read_scene(scene_path, times: np.ndarray, fingers: tuple, *, trial_sha256: s
     unknown = sorted(set(data) - {"format", "trial", "objects", "forces", "pad"})
     if unknown:
         raise _fail(path, "keys", "format, trial, objects, forces, pad", unknown)
-    if data.get("format", 1) != 1:
+    if data.get("format", 1) != 1 or isinstance(data.get("format"), bool):   # true == 1 in Python
         raise _fail(path, "format", "1", data.get("format"))
     capture, trial = None, None
     if "trial" in data:
@@ -238,18 +309,49 @@ def read_scene(scene_path, times: np.ndarray, fingers: tuple, *, trial_sha256: s
                         sorted(entry))
         if "poses" in entry:
             file = _file(path, f"{key}.poses", entry["poses"])
-            t, columns = _table(path, f"{key}.poses", file, POSE_COLUMNS)
-            poses = _quaternion_poses(columns, _unit(path, f"{key}.pose_units", entry.get("pose_units", "m")))
-            poses = _at_frames(times, t, poses)
+            pose_scale = _unit(path, f"{key}.pose_units", entry.get("pose_units", "m"))
+            units = entry.get("pose_units", "m")
+            bound = (lambda c, s=pose_scale, u=units: (WORKSPACE / s, f"{WORKSPACE:g} m in pose_units '{u}': no "
+                                                       "capture volume is larger") if c in "xyz" else
+                     (1e3, "a quaternion's component"))
+            t, columns, lines = _table(path, f"{key}.poses", file, POSE_COLUMNS, times, bound,
+                                       what=f"object {name}'s poses",
+                                       gap="all seven pose cells of the row empty (a frame without a pose)")
+            poses = _at_frames(times, t, _quaternion_poses(file, f"{path}: {key}.poses", columns, lines, pose_scale))
         else:
             poses = _marker_poses(path, f"{key}.markers", entry["markers"], scale, trial_capture(f"{key}.markers"), n)
         gaps[name] = int((~np.isfinite(poses).all(axis=(1, 2))).sum())
         objects.append(SceneObject(name=name, vertices=vertices, poses=poses))
     forces, threshold = _forces(path, data.get("forces"), times, fingers, trial_capture)
     pads = _pads(path, data.get("pad", {}), fingers)
+    if hand is not None:
+        _within_reach(path, objects, hand, forces > threshold)
     grasp = GraspScene(objects=tuple(objects), forces=forces, pads=pads, threshold=threshold)
     return Scene(grasp=grasp, path=path, sha256=sha256_of(path), trial=trial, pose_gaps=gaps,
                  force_gaps=int((~np.isfinite(forces).all(axis=1)).sum()))
+
+
+def _within_reach(path: Path, objects, hand: np.ndarray, touching: np.ndarray) -> None:
+    """Refuse objects the hand never comes near, or none near where the forces say it touches."""
+    gaps = []
+    for o in objects:
+        radius = float(np.linalg.norm(o.vertices, axis=1).max())
+        gaps.append(np.linalg.norm(o.poses[:, :3, 3] - hand, axis=1) - radius)    # NaN without either pose
+    gaps = np.array(gaps)
+    units = "are the pose units (pose_units) and the mesh's (units) right?"
+    for o, gap in zip(objects, gaps):
+        if np.isfinite(gap).any() and np.nanmin(gap) > FAR:
+            k = int(np.nanargmin(gap))
+            raise SessionError(f"{path}: objects.{o.name}: never within {FAR:g} m of the hand (nearest {gap[k]:.3g} m, "
+                               f"frame {k}); expected an object of the hand's scene: {units}")
+    nearest = np.where(np.isfinite(gaps).any(axis=0), np.nanmin(np.where(np.isfinite(gaps), gaps, np.inf), axis=0),
+                       np.nan)
+    frames = np.flatnonzero(touching.any(axis=1) & np.isfinite(nearest))
+    if len(frames) and nearest[frames].min() > REACH:
+        k = int(frames[np.argmin(nearest[frames])])
+        raise SessionError(f"{path}: forces: a finger touches in {len(frames)} frames but no object is within "
+                           f"{REACH:g} m of the hand in any of them (nearest {nearest[k]:.3g} m, frame {k}); expected "
+                           f"the objects in the hand's reach where it touches: {units}")
 
 
 def _forces(path, table, times, fingers, trial_capture):
@@ -271,7 +373,9 @@ def _forces(path, table, times, fingers, trial_capture):
         raise _fail(path, "forces", "either 'table' or 'channels'", sorted(table))
     if "table" in table:
         file = _file(path, "forces.table", table["table"])
-        t, columns = _table(path, "forces.table", file, fingers)
+        t, columns, _ = _table(path, "forces.table", file, fingers, times,
+                               lambda c: (FORCE_LIMIT / scale, f"{FORCE_LIMIT:g} N: a human pinch reaches about 100"),
+                               what="the fingertip forces", gap="an empty cell (a frame without the finger's force)")
         forces = _at_frames(times, t, np.stack([columns[f] for f in fingers], axis=1))
     else:
         channels = table["channels"]
@@ -290,6 +394,9 @@ def _forces(path, table, times, fingers, trial_capture):
             forces[:min(len(times), len(samples)), i] = samples[:len(times)]
     forces = forces * scale
     forces[~np.isfinite(forces)] = np.nan
+    if (np.abs(forces[np.isfinite(forces)]) > FORCE_LIMIT).any():
+        raise _fail(path, "forces", f"fingertip forces of at most {FORCE_LIMIT:g} N (a human pinch reaches about "
+                    "100 N): is the unit or scale_n_per_v right?", f"{float(np.nanmax(np.abs(forces))):.6g} N")
     return forces, float(threshold)
 
 
@@ -298,8 +405,12 @@ def _pad(path, key, entry, base: Pad) -> Pad:
         raise _fail(path, key, "size_mm and centre_mm", entry)
     size = _numbers(path, f"{key}.size_mm", entry["size_mm"], 3) * 1e-3 if "size_mm" in entry else base.size
     centre = _numbers(path, f"{key}.centre_mm", entry["centre_mm"], 3) * 1e-3 if "centre_mm" in entry else base.centre
-    if not np.all(size > 0) or np.any(size > 0.1):
-        raise _fail(path, f"{key}.size_mm", "3 sizes in (0, 100] mm", (size * 1e3).tolist())
+    if not np.all(size >= PAD_RANGE[0]) or np.any(size > PAD_RANGE[1]):
+        raise _fail(path, f"{key}.size_mm", f"3 sizes in [{PAD_RANGE[0] * 1e3:g}, {PAD_RANGE[1] * 1e3:g}] mm (a "
+                    "fingertip's pad; sizes in metres?)", (size * 1e3).tolist())
+    if np.linalg.norm(centre) > PAD_RANGE[1]:
+        raise _fail(path, f"{key}.centre_mm", f"a centre within {PAD_RANGE[1] * 1e3:g} mm of the last phalanx's "
+                    "frame", (centre * 1e3).tolist())
     return Pad(size=size, centre=centre)
 
 

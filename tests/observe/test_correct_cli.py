@@ -121,6 +121,7 @@ def test_a_rigid_body_of_markers_and_force_channels_in_volts_from_the_trial_c3d(
     import trimesh
 
     trimesh.creation.box(extents=(0.05, 0.05, 0.05)).export(tmp_path / "box.stl")
+    trimesh.creation.box(extents=(50.0, 50.0, 50.0)).export(tmp_path / "box_mm.stl")      # the same box in mm
     shape = np.array([[0.0, 20.0, 0.0], [30.0, 0.0, 0.0], [0.0, 0.0, 40.0]])          # mm, object frame
     times = np.arange(6) / 60
     poses = [transform(rotation_about([1.0, 2.0, 3.0], 0.1 * k), [0.1 * k, 0.5, 1.0]) for k in range(6)]
@@ -138,7 +139,8 @@ channels = { thumb = "F0", index = "F1" }
 unit = "V"
 scale_n_per_v = 20.0
 """)
-    (tmp_path / "scene_mm.toml").write_text((tmp_path / "scene.toml").read_text().replace('units = "m"', 'units = "mm"'))
+    (tmp_path / "scene_mm.toml").write_text((tmp_path / "scene.toml").read_text().replace('units = "m"', 'units = "mm"')
+                                            .replace('"box.stl"', '"box_mm.stl"'))
     scene = read_scene(tmp_path / "scene_mm.toml", times, ("thumb", "index"))
     got = scene.grasp.objects[0].poses
     assert np.abs(got[[0, 1, 2, 3, 5]] - np.stack(poses)[[0, 1, 2, 3, 5]]).max() < 5e-6   # the C3D's float32
