@@ -18,18 +18,18 @@ import csv
 import io
 import math
 import time as clock
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import CalibrationError
+from ..errors import CalibrationError, SessionError
 from ..io.files import atomic_directory, json_text, sha256_of
 from ..kinematics.geometry import xyz_from_matrix
 from ..paths import output_clash
 from ..version import __version__
-from .correct import CorrectOptions, Correction, correct_grasp
+from .correct import CorrectOptions, Correction, GraspScene, ObservedHand, correct_grasp
 from .observed import TrackInput, read_track_input
 from .scene import Scene, read_scene
 
@@ -51,13 +51,59 @@ class CorrectRun:
         return len(self.track.hand.times) / self.seconds if self.seconds > 0 else math.inf
 
 
-def run_correct(track_out, scene_path, options: CorrectOptions = CorrectOptions(), *, progress=None) -> CorrectRun:
-    """Read TRACK_OUT and SCENE, correct every frame (:func:`~calibrate.observe.correct.correct_grasp`)."""
+#: the time guard: frames are corrected in chunks of CHUNK; past GUARD_SECONDS, a run slower than GUARD_RATE
+#: frames/s is stopped (a grasp's correction runs at 38-900 frames/s, docs/correct.md; the unit mix-ups of the
+#: review of issue 31 crawled at 3-7 and were then accepted)
+CHUNK, GUARD_SECONDS, GUARD_RATE = 50, 60.0, 10.0
+
+
+def _chunk(hand: ObservedHand, grasp: GraspScene, part: slice) -> tuple[ObservedHand, GraspScene]:
+    hand = replace(hand, times=hand.times[part], poses=hand.poses[part], pose_std=hand.pose_std[part],
+                   angles=hand.angles[part], angle_std=hand.angle_std[part])
+    objects = tuple(replace(o, poses=o.poses[part]) for o in grasp.objects)
+    return hand, replace(grasp, objects=objects, forces=grasp.forces[part])
+
+
+def _joined(parts: list[Correction]) -> Correction:
+    """The corrections of consecutive chunks of frames as one (each frame is corrected on its own)."""
+    first = parts[0]
+    per_frame = {f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Correction)
+                 if f.name not in ("status", "colliding", "contact_distance", "options")}
+    return replace(first, **per_frame, status=sum((p.status for p in parts), ()),
+                   colliding=sum((p.colliding for p in parts), ()))
+
+
+def correct_in_chunks(hand: ObservedHand, grasp: GraspScene, options: CorrectOptions, *, progress=None,
+                      guard=None, clock=clock.perf_counter) -> Correction:
+    """:func:`~calibrate.observe.correct.correct_grasp` over chunks of :data:`CHUNK` frames, stopped with a
+    :class:`~calibrate.errors.SessionError` when, past ``guard[0]`` seconds, fewer than ``guard[1]`` frames/s are
+    done (None: :data:`GUARD_SECONDS`, :data:`GUARD_RATE`): no run takes minutes to end in a correction nobody can use."""
+    guard = (GUARD_SECONDS, GUARD_RATE) if guard is None else guard
+    n = len(hand.times)
+    start, parts = clock(), []
+    for first in range(0, n, CHUNK):
+        part = slice(first, min(n, first + CHUNK))
+        if progress is not None:
+            progress(f"frame {first + 1} of {n}")
+        parts.append(correct_grasp(*_chunk(hand, grasp, part), options))
+        seconds, done = clock() - start, part.stop
+        if done < n and seconds > guard[0] and done / seconds < guard[1]:
+            raise SessionError(f"correct: {done} of {n} frames in {seconds:.0f} s ({done / seconds:.2g} frames/s; a "
+                               f"grasp's correction runs at 38-900): stopped after {guard[0]:g} s below "
+                               f"{guard[1]:g} frames/s, nothing written; almost no frame has a correction near the "
+                               "measurement: are the scene's units right (objects' units and pose_units, pad "
+                               "size_mm)?")
+    return _joined(parts)
+
+
+def run_correct(track_out, scene_path, options: CorrectOptions = CorrectOptions(), *, progress=None,
+                guard=None) -> CorrectRun:
+    """Read TRACK_OUT and SCENE, correct every frame (:func:`correct_in_chunks`)."""
     track = read_track_input(track_out)
     scene = read_scene(scene_path, track.hand.times, track.hand.names, trial_sha256=track.trial_sha256,
                        hand=track.hand.poses[:, :3, 3])
     start = clock.perf_counter()
-    correction = correct_grasp(track.hand, scene.grasp, options, progress=progress)
+    correction = correct_in_chunks(track.hand, scene.grasp, options, progress=progress, guard=guard)
     return CorrectRun(track=track, scene=scene, correction=correction, seconds=clock.perf_counter() - start)
 
 
