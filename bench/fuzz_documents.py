@@ -19,6 +19,11 @@ Surfaces (the file mutated, the command that reads it; each run in a forked proc
     compensate  calibration.json                             calibrate compensate OUT --program P -o F
     program     a program CSV                                calibrate compensate OUT --program P -o F
     targets     a targets CSV                                calibrate compensate OUT --targets P -o F
+    scene       scene.toml of a simulated grasp (cup, 2 s)   calibrate correct G/tracked G/scene.toml -o OUT
+    object_poses  its object_poses.csv                       calibrate correct ...
+    forces      its forces.csv                               calibrate correct ...
+    tracked_angles  its tracked/angles.csv                   calibrate correct ...
+    track_json  its tracked/track.json                       calibrate correct ...
 
 Mutations: a number swapped for NaN, Inf, 1e300, -1e308, a 5,000-digit integer, a string, a list, a
 boolean; values of the right type that nothing means (``PLAUSIBILITY``: a scale bar 1e12 mm long, a capture
@@ -71,7 +76,11 @@ CELLS = [("nan", False, True), ("", False, True), ("inf", True, True), ("-inf", 
 #: surface -> (0-based columns holding coordinates, columns holding readings or targets); other columns are
 #: carried through or select sweeps (a stray value there is a warning, not an error)
 TABLE_COLUMNS = {"sweeps": (range(1, 100), ()), "stops": (range(1, 4), (4,)), "postures": (range(12), range(12, 20)),
-                 "program": ((), range(1, 7)), "targets": ((), range(3))}
+                 "program": ((), range(1, 7)), "targets": ((), range(3)),
+                 # correct's tables (docs/correct.md): a gap is an empty cell (a whole pose row, one finger's force),
+                 # never nan; tracked angles must agree with track.json, so any changed cell is wrong
+                 "object_poses": ((), range(8)), "forces": (range(1, 6), (0,), {"nan": True}),
+                 "tracked_angles": ((), range(41))}
 #: values that parse and have the right type but no session, robot file or calibration means (the second review of
 #: issue 31), each refused where it is read: (surface, mutation, what it does to the good text or document)
 _IDENTITY = "[" + ", ".join("[" + ", ".join("1" if i == j else "0" for j in range(6)) + "]" for i in range(6)) + "]"
@@ -96,7 +105,8 @@ PLAUSIBILITY = {
     "hand_toml": [("markers of two fingers swapped", lambda t: _swapped(t, "I2", "M2")),
                   ("markers of ring and little swapped", lambda t: _swapped(t, "Ri2", "Li2"))],
     "hand_file": [("two coincident markers", lambda t: t.replace("m2_mm = [-12.5, -7.0, 0.0]", "m2_mm = [20.47, 0.0, 0.0]",
-                                                                 1))],
+                                                                 1)),
+                  ("a_mm in metres", lambda t: t.replace("a_mm = [45.02, 25.53, 20.47]", "a_mm = [0.045, 0.0255, 0.0205]", 1))],
     "sweeps": [("cell 1 9_39", lambda t: _cell_at(t, 300, 1, "9_39.67")),
                ("cell 1 fullwidth", lambda t: _cell_at(t, 300, 1, "１０８９.８")),
                ("cell 0 nan", lambda t: _cell_at(t, 300, 0, "nan")),
@@ -106,6 +116,24 @@ PLAUSIBILITY = {
     **{surface: [("axis direction x100", lambda t: _json_edit(t, lambda d: d["axes"][0].update(direction=[100, 0, 0]))),
                  ("declared coupling offset 1e300", lambda t: _json_edit(t, _declared_offset))]
        for surface in ("report", "validate")},
+    # the fourth review's list (issue 31, review31 causes 2, 5, 6, 11): calibrate correct's inputs, simulate hand
+    "scene": [("mesh units mm (mesh in m)", lambda t: t.replace('units = "m"', 'units = "mm"', 1)),
+              ("pose_units m (data in mm)", lambda t: t.replace('pose_units = "mm"', 'pose_units = "m"', 1)),
+              ("pad size_mm in metres", lambda t: t.replace("size_mm = [14, 2, 12]", "size_mm = [0.014, 0.002, 0.012]"))],
+    "object_poses": [("cell nan", lambda t: _cell_at(t, 5, 1, "nan")), ("cell 1e308", lambda t: _cell_at(t, 5, 1, "1e308")),
+                     ("cell 5000 digits", lambda t: _cell_at(t, 5, 1, "9" * 5000)),
+                     ("quaternion zero", lambda t: _cells_at(t, 5, range(4, 8), "0")),
+                     ("quaternions x2", lambda t: _scaled_columns(t, range(4, 8), 2.0)),
+                     ("row short", lambda t: _cut_row(t, 5)), ("time backwards", lambda t: _cell_at(t, 6, 0, "0.0")),
+                     ("10 of 120 rows", lambda t: _first_rows(t, 10)), ("truncated", lambda t: t[:len(t) // 2]),
+                     ("positions in m (declared mm)", lambda t: _scaled_columns(t, range(1, 4), 1e-3))],
+    "forces": [("cell nan", lambda t: _cell_at(t, 5, 1, "nan")), ("cell inf", lambda t: _cell_at(t, 5, 1, "inf")),
+               ("cell 1e308", lambda t: _cell_at(t, 5, 1, "1e308")), ("10 of 120 rows", lambda t: _first_rows(t, 10))],
+    "tracked_angles": [("column renamed", lambda t: t.replace("index_theta2,", "index_thetaX,", 1)),
+                       ("cell nan", lambda t: _cell_at(t, 5, 1, "nan")), ("cell 1e308", lambda t: _cell_at(t, 5, 1, "1e308")),
+                       ("10 of 120 rows", lambda t: _first_rows(t, 10))],
+    "track_json": [("schema unknown", lambda t: _json_edit(t, lambda d: d.update(schema="urn:x"))),
+                   ("calibration missing", lambda t: _json_edit(t, lambda d: d.pop("calibration")))],
     "compensate": [("axis direction x100", lambda t: _json_edit(t, lambda d: d["axes"][0].update(direction=[100, 0, 0]))),
                    ("declared coupling offset 1e300", lambda t: _json_edit(t, _declared_offset)),
                    ("nominal contradicts its source", lambda t: _json_edit(t, lambda d: d["robot"].update(nominal="ur5")))],
@@ -121,6 +149,24 @@ def _cell_at(text: str, line: int, column: int, value: str) -> str:
     cells[column] = value
     lines[line] = ",".join(cells)
     return "\n".join(lines)
+
+
+def _cells_at(text: str, line: int, columns, value: str) -> str:
+    for column in columns:
+        text = _cell_at(text, line, column, value)
+    return text
+
+
+def _cut_row(text: str, line: int) -> str:
+    """``text`` (a CSV) with the last cell of 0-based ``line`` dropped."""
+    lines = text.split("\n")
+    lines[line] = lines[line].rsplit(",", 1)[0]
+    return "\n".join(lines)
+
+
+def _first_rows(text: str, count: int) -> str:
+    """The header and the first ``count`` rows of a CSV."""
+    return "".join(text.splitlines(True)[:count + 1])
 
 
 def _in_radians(text: str) -> str:
@@ -232,8 +278,10 @@ def _cell_mutant(text: str, rng: random.Random, columns):
             return None
         i = rng.choice(numeric)
         value, in_coordinate, in_reading = rng.choice(CELLS)
-        coordinates, readings = columns
+        coordinates, readings = columns[:2]
         wrong = in_coordinate if i in coordinates else in_reading if i in readings else False
+        if i in coordinates and len(columns) > 2:
+            wrong = columns[2].get(value, wrong)
         cells[i] = value
         kind = f"cell {i + 1} {value[:8]!s}"
     lines[k] = sep.join(cells) + ending
@@ -436,6 +484,10 @@ def prepare(work: Path, surfaces) -> None:
     if surfaces & {"hand_toml", "hand_json"}:
         _run(["hand", hand, "-o", work / "hand_out"])
         _run(["track", work / "hand_out", hand / "flexion.c3d", "-o", work / "track_out"])
+    if surfaces & set(CORRECT_SURFACES):
+        _run(["simulate", "trial", REPO / "samples" / "hand", "-o", work / "grasp", "--duration", 2, "--object", "cup",
+              "--quiet"])
+        _run(["correct", work / "grasp" / "tracked", work / "grasp" / "scene.toml", "-o", work / "correct_out", "--quiet"])
     shutil.copy(REPO / "robots" / "hand_default.toml", work / "hand_file.toml")
     if "hand_file" in surfaces:
         _run(["simulate", "hand", "--hand", work / "hand_file.toml", "-o", work / "hand_sim", "--quiet"])
@@ -487,11 +539,17 @@ def _surface(name: str):
                     {"o": "rv2a_out", "p.csv": "program.csv", "c.csv": "program_out.csv"}),
         "targets": ("t.csv", "csv", ["compensate", "o", "--targets", "t.csv", "--position-only", "-o", "c.csv"],
                     ["o", "c.csv"], {"o": "rv2a_out", "t.csv": "targets.csv", "c.csv": "targets_out.csv"}),
+        **{surface: (f"g/{file}", fmt, ["correct", "g/tracked", "g/scene.toml", "-o", "out", "--quiet"], ["out"],
+                     {"g": "grasp", "out": "correct_out"}) for surface, (file, fmt) in CORRECT_SURFACES.items()},
     }[name]
 
 
+#: calibrate correct's inputs: surface -> (the file in the simulated grasp's folder, its format)
+CORRECT_SURFACES = {"scene": ("scene.toml", "toml"), "object_poses": ("object_poses.csv", "csv"),
+                    "forces": ("forces.csv", "csv"), "tracked_angles": ("tracked/angles.csv", "csv"),
+                    "track_json": ("tracked/track.json", "json")}
 SURFACES = ("session", "poses", "static", "paths", "robot", "spec", "sweeps", "stops", "postures", "hand_toml", "hand_file",
-            "hand_json", "report", "validate", "compensate", "program", "targets")
+            "hand_json", "report", "validate", "compensate", "program", "targets", *CORRECT_SURFACES)
 NEEDS_SHARED = {"stops", "postures"}
 
 PATHS = [('"../outside.c3d"', True), ('"/dev/zero"', True), ('"/etc/hostname"', True), ('"fifo.c3d"', True),
@@ -542,6 +600,12 @@ def realise(case: Case, good: str, fmt: str) -> Case:
     if fmt == "json" and mutation.startswith("value") and mutation.split()[1] in ("1e300", "-1e308"):
         wrong = False                            # a read-back document may hold numbers it never uses
     return Case(case.surface, case.index, mutation, wrong, data)
+
+
+def plausibility_cases(surface: str, good: str) -> list[Case]:
+    """Every :data:`PLAUSIBILITY` mutation of ``surface``, each a plainly wrong case (``--plausibility``)."""
+    return [Case(surface, 900 + k, name, True, edit(good).encode())
+            for k, (name, edit) in enumerate(PLAUSIBILITY.get(surface, []))]
 
 
 def chosen(surface: str, good: str, fmt: str, count: int) -> list[Case]:
@@ -698,9 +762,9 @@ def good_text(surface: str, fixtures: Path) -> tuple[str, str]:
 
 
 def campaign(surfaces, per_surface: int, work: Path, *, show=False, fixtures: Path | None = None,
-             fast=False) -> list[Outcome]:
-    """Every case of ``surfaces`` run (``fast``: the :func:`chosen` ones); the fixtures are made in ``work``
-    unless given."""
+             fast=False, plausibility=False) -> list[Outcome]:
+    """Every case of ``surfaces`` run (``fast``: the :func:`chosen` ones; ``plausibility``: and every
+    :data:`PLAUSIBILITY` mutation of each); the fixtures are made in ``work`` unless given."""
     if fixtures is None:
         fixtures = work / "fixtures"
         fixtures.mkdir(parents=True)
@@ -710,6 +774,8 @@ def campaign(surfaces, per_surface: int, work: Path, *, show=False, fixtures: Pa
         good, fmt = good_text(surface, fixtures)
         picked = chosen(surface, good, fmt, per_surface) if fast else \
             [realise(Case(surface, index, "", False, None), good, fmt) for index in range(per_surface)]
+        if plausibility:
+            picked += plausibility_cases(surface, good)
         for case in picked:
             outcome = run_case(case, work / "cases", fixtures)
             shutil.rmtree(work / "cases" / f"{surface}{case.index:03d}", ignore_errors=True)
@@ -761,13 +827,15 @@ def main() -> None:
     parser.add_argument("--per-surface", type=int, default=30)
     parser.add_argument("--surface", action="append", choices=SURFACES)
     parser.add_argument("--show", action="store_true", help="print every case's outcome")
+    parser.add_argument("--plausibility", action="store_true",
+                        help="also every PLAUSIBILITY mutation of each surface (not only its drawn share)")
     args = parser.parse_args()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     surfaces = [s for s in (args.surface or SURFACES) if SHARED.is_dir() or s not in NEEDS_SHARED]
     sys.path.insert(0, str(REPO))
     started = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="fuzz_documents_") as work:
-        outcomes = campaign(surfaces, args.per_surface, Path(work), show=args.show)
+        outcomes = campaign(surfaces, args.per_surface, Path(work), show=args.show, plausibility=args.plausibility)
     print(table(outcomes))
     bad = [o for o in outcomes if defects(o)]
     for o in bad:

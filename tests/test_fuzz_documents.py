@@ -5,7 +5,7 @@ swapped for huge, non-finite, negative, wrong-typed or deeply nested ones, keys 
 cut short, brackets doubled) go through their readers: each must load, or raise one of the tool's own
 errors (:class:`calibrate.errors.CalibrationError`) with a one-line message naming the file; never another
 exception. Then a fast subset of ``bench/fuzz_documents.py``'s campaign goes through the commands
-themselves (``arm``, ``hand``, ``simulate hand``, ``track``, ``report``, ``validate``, ``compensate``), each
+themselves (``arm``, ``hand``, ``simulate hand``, ``track``, ``report``, ``validate``, ``compensate``, ``correct``), each
 in a forked process with a time limit: three cases per surface, a FIFO or a folder in the file's place,
 deep nesting or junk; a non-finite or huge number (or a bad path, a pose row deleted); a BOM or CRLF. None may end in a
 traceback or a hang, accept a plainly wrong file, change the good output that was there when it refuses,
@@ -108,11 +108,32 @@ BENCH = load_bench("fuzz_documents")
 PER_SURFACE = 3
 
 
+SURFACES = [s for s in BENCH.SURFACES if s not in BENCH.NEEDS_SHARED or BENCH.SHARED.is_dir()]
+
+
 @pytest.fixture(scope="module")
-def campaign(tmp_path_factory):
+def fixtures(tmp_path_factory):
     work = tmp_path_factory.mktemp("fuzz_documents")
-    surfaces = [s for s in BENCH.SURFACES if s not in BENCH.NEEDS_SHARED or BENCH.SHARED.is_dir()]
-    return BENCH.campaign(surfaces, PER_SURFACE, work, fast=True)
+    BENCH.prepare(work / "fixtures", set(SURFACES))
+    return work
+
+
+@pytest.fixture(scope="module")
+def campaign(fixtures):
+    return BENCH.campaign(SURFACES, PER_SURFACE, fixtures, fast=True, fixtures=fixtures / "fixtures")
+
+
+def test_every_mutation_of_the_fourth_review_is_refused_through_correct_and_simulate_hand(fixtures):
+    """The review of issue 31 found each accepted (exit 0, "suspect", a NaN copied into angles.csv), a traceback, or
+    a crawl of minutes: calibrate correct's scene, tables, tracked angles and track.json, simulate hand's a_mm in
+    metres. Every one of bench/fuzz_documents.py's PLAUSIBILITY mutations of those surfaces, not a drawn share."""
+    surfaces = [*BENCH.CORRECT_SURFACES, "hand_file"]
+    outcomes = BENCH.campaign(surfaces, 0, fixtures, plausibility=True, fixtures=fixtures / "fixtures")
+    assert len(outcomes) == sum(len(BENCH.PLAUSIBILITY[s]) for s in surfaces) >= 25
+    bad = [f"{o.case.surface} {o.case.mutation}: {o.kind} {', '.join(BENCH.defects(o))}: {o.message[:200]}"
+           for o in outcomes if o.kind != "refused" or BENCH.defects(o)]
+    assert not bad, "\n".join(bad)
+    assert all(o.code == 1 and o.message.startswith("Error: ") for o in outcomes)
 
 
 def test_the_fast_campaign_covers_every_surface_and_the_special_files(campaign):
