@@ -51,9 +51,10 @@ class CorrectRun:
         return len(self.track.hand.times) / self.seconds if self.seconds > 0 else math.inf
 
 
-#: the time guard: frames are corrected in chunks of CHUNK; past GUARD_SECONDS, a run slower than GUARD_RATE
-#: frames/s is stopped (a grasp's correction runs at 38-900 frames/s, docs/correct.md; the unit mix-ups of the
-#: review of issue 31 crawled at 3-7 and were then accepted)
+#: the time guard: frames are corrected in chunks of CHUNK; past GUARD_SECONDS of the process's CPU time, a run
+#: slower than GUARD_RATE frames per CPU second is stopped (a grasp's correction runs at 38-900 frames/s on a loaded
+#: machine, docs/correct.md; the unit mix-ups of the review of issue 31 crawled at 3-7 and were then accepted). CPU
+#: time, not wall time: a machine busy with other work must not stop a good run.
 CHUNK, GUARD_SECONDS, GUARD_RATE = 50, 60.0, 10.0
 
 
@@ -74,9 +75,9 @@ def _joined(parts: list[Correction]) -> Correction:
 
 
 def correct_in_chunks(hand: ObservedHand, grasp: GraspScene, options: CorrectOptions, *, progress=None,
-                      guard=None, clock=clock.perf_counter) -> Correction:
+                      guard=None, clock=clock.process_time) -> Correction:
     """:func:`~calibrate.observe.correct.correct_grasp` over chunks of :data:`CHUNK` frames, stopped with a
-    :class:`~calibrate.errors.SessionError` when, past ``guard[0]`` seconds, fewer than ``guard[1]`` frames/s are
+    :class:`~calibrate.errors.SessionError` when, past ``guard[0]`` CPU seconds, fewer than ``guard[1]`` frames/s are
     done (None: :data:`GUARD_SECONDS`, :data:`GUARD_RATE`): no run takes minutes to end in a correction nobody can use."""
     guard = (GUARD_SECONDS, GUARD_RATE) if guard is None else guard
     n = len(hand.times)
@@ -88,7 +89,7 @@ def correct_in_chunks(hand: ObservedHand, grasp: GraspScene, options: CorrectOpt
         parts.append(correct_grasp(*_chunk(hand, grasp, part), options))
         seconds, done = clock() - start, part.stop
         if done < n and seconds > guard[0] and done / seconds < guard[1]:
-            raise SessionError(f"correct: {done} of {n} frames in {seconds:.0f} s ({done / seconds:.2g} frames/s; a "
+            raise SessionError(f"correct: {done} of {n} frames in {seconds:.0f} s of CPU ({done / seconds:.2g} frames/s; a "
                                f"grasp's correction runs at 38-900): stopped after {guard[0]:g} s below "
                                f"{guard[1]:g} frames/s, nothing written; almost no frame has a correction near the "
                                "measurement: are the scene's units right (objects' units and pose_units, pad "

@@ -293,7 +293,7 @@ def test_a_correction_that_crawls_is_stopped_with_its_own_message(grasp, tmp_pat
     result = _run("correct", grasp / "g" / "tracked", grasp / "g" / "scene.toml", "-o", out, "--quiet")
     assert result.exit_code == 1, result.output
     line = result.output.strip()
-    assert "\n" not in line and re.search(r"^Error: correct: 10 of 120 frames in \d+ s \(.* frames/s; a grasp's "
+    assert "\n" not in line and re.search(r"^Error: correct: 10 of 120 frames in \d+ s of CPU \(.* frames/s; a grasp's "
                                           r"correction runs at 38-900\): stopped after 0 s below 1e\+12 frames/s, "
                                           r"nothing written", line), line
     assert _digest(out) == before
