@@ -16,7 +16,9 @@ a `suspect` finger whose lengths are 20-30 mm wrong with stds of 0.2 mm. A finge
 order's ratio fails the calibration, naming it. Markers 2 and 3 exchanged fit as well (1.31 against 1.25 on the
 sample's thumb: with the joints moving in step the model absorbs it) but give a distal phalanx of 1 mm, which the
 verdict fails only after the whole fit (122 s at load 8): a finger whose own fit gives a length no phalanx has
-(outside :data:`~.verdict.POSSIBLE`) is refitted too, and an order with every length plausible fails it. The right
+(outside :data:`~.verdict.POSSIBLE`) is refitted too, and an order that fits better with every length plausible
+fails it (better, not as well: at 1 mm of noise a short session's own fit of the right order may give a 4-5 mm
+phalanx, and other orders with plausible lengths then fit worse, 1.24-1.42 against 1.15-1.27). The right
 order of a good finger fits best (a marker that slipped leaves every order worse), so the check costs nothing on
 good sessions and a few seconds on a suspect one.
 """
@@ -95,7 +97,7 @@ def order_failures(session, fits, paths_w, noise: float, *, circle: str = "hyper
         lengths = ", ".join(f"a{k + 2} = {v * 1e3:.1f}" for k, v in enumerate(fit.finger.lengths))
         if best[0] <= ORDER_GAIN * declared:
             why = f"against {declared:.2f} times in the declared order"
-        elif impossible and _plausible(best[2]):     # m2 and m3 exchanged: as good a fit, but a phalanx of 1 mm
+        elif impossible and _plausible(best[2]) and best[0] < declared:   # m2 and m3 exchanged: a phalanx of 1 mm
             why = f"with lengths a hand has, against {lengths} mm (no phalanx) in the declared order"
         else:
             continue
