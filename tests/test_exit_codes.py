@@ -407,8 +407,11 @@ def test_ctrl_c_during_calibrate_arm_is_130_one_line_and_out_as_it_was(tmp_path)
     (out / "calibration.json").write_text("an earlier run's\n")
     (out / "notes.txt").write_text("the user's\n")
     before, parent = _tree(out), sorted(p.name for p in tmp_path.iterdir())
+    # SIGINT as a terminal gives it: a suite started under nohup (or as a background job) passes SIG_IGN on to its
+    # children, which keep ignoring it by design (the start-up handler is installed only when SIGINT is not ignored)
     process = subprocess.Popen([str(EXECUTABLE), "arm", str(session), "-o", str(out)], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(2.0)                     # past the imports, into the calibration
     assert process.poll() is None, "the calibration ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
