@@ -473,22 +473,21 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
     from ..errors import ModelError
     from ..kinematics.chain import load_model
     from ..kinematics.gravity import chain_masses
+    from .compliance_entry import check_compliance_entry
     from .document import contradiction
 
     entry = document.get("compliance")
-    if not entry:
+    if entry is None:
         return None
     try:
         source = str(document["robot"]["nominal_source"])
         n = len(document["joints"])
-        joints = [(int(j["joint"]) - 1, float(j["c_rad_per_Nm"]), j.get("std")) for j in entry["joints"]]
-        plays = [(int(j["joint"]) - 1, float(j["b_rad"]), j.get("std")) for j in entry.get("backlash") or []]
-    except (KeyError, TypeError, ValueError) as exc:
-        raise error(f"{path}: compliance: missing or malformed entry ({exc!r})") from None
-    if not (joints or plays) or any(not 0 <= j < n or not (math.isfinite(c) and c > 0) for j, c, _ in joints) or any(
-            not 0 <= j < n or not (math.isfinite(b) and b != 0) for j, b, _ in plays):
-        raise error(f"{path}: compliance: expected joints 1..{n} with finite c > 0 (b finite, not 0), found "
-                    f"{entry['joints']!r} {entry.get('backlash')!r}"[:300])
+    except (KeyError, TypeError) as exc:
+        raise error(f"{path}: robot.nominal_source and joints: missing ({exc!r}); expected the nominal model's "
+                    "source and the joints the compliance belongs to") from None
+    check_compliance_entry(entry, str(path), n, error=error)
+    joints = [(j["joint"] - 1, float(j["c_rad_per_Nm"]), j.get("std")) for j in entry["joints"]]
+    plays = [(j["joint"] - 1, float(j["b_rad"]), j.get("std")) for j in entry.get("backlash") or []]
     spec = source.split(":", 1)[1] if source.startswith("example-robot-data:") else source
     try:
         nominal = load_model(spec, base_dir=Path(path).parent)
@@ -504,10 +503,7 @@ def compliance_from_document(document: dict, path, error=ValueError) -> Complian
                     "deflection cannot be computed")
     payload = entry.get("payload")
     if payload:
-        try:
-            masses = masses.with_payload(float(payload["mass_kg"]), np.array(payload["centre_m"], dtype=float))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise error(f"{path}: compliance: payload: malformed ({exc!r})") from None
+        masses = masses.with_payload(float(payload["mass_kg"]), np.array(payload["centre_m"], dtype=float))
     def per_joint(entries):
         """(values (n,), std (n,) NaN where none or not a number, the joints) of (joint, value, std) entries."""
         values, spread = np.zeros(n), np.full(n, np.nan)

@@ -16,6 +16,7 @@ from pathlib import Path
 from ..errors import CalibrationError
 from ..io.files import read_json_document
 from ..io.shape import NUMBER, Each, Exactly, Length, Nullable, Optional, Within, check_shape
+from .compliance_entry import check_compliance_entry
 
 #: the format number of calibration.json (a contract: changed only compatibly)
 FORMAT = 1
@@ -108,6 +109,8 @@ def check_calibration_document(document, name: str, *, error=CalibrationError) -
         raise error(f"{name}: coupling.matrix is {len(coupling['matrix'])} rows (offset {len(coupling['offset'])}); "
                     f"expected {n} x {n} and {n} values for the {n} joints")
     _check_meaning(document, name, n, error)
+    if document.get("compliance") is not None:        # the entry validate and compensate compute with: report too
+        check_compliance_entry(document["compliance"], name, n, error=error)
 
 
 #: a reading beyond a thousand radians (or metres) is damage: the session reader refuses beyond 100 turns
