@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..kinematics.geometry import matrix_from_rpy, rpy_from_matrix, transform
+from ..kinematics.urdf_checks import check_urdf_file
 from .text import one_line, xml_problem
 
 #: effort and velocity are not identified by a kinematic calibration; URDF requires them on limits
@@ -52,8 +53,11 @@ def check_xml_names(names, what: str) -> None:
             raise ModelError(f"{what}: {where} is named '{one_line(name)}': {problem}; a URDF cannot be written "
                              "with it; rename it")
 def read_urdf_tree(path: str | os.PathLike) -> ET.ElementTree:
-    """The XML tree of a URDF file, comments kept; :class:`ModelError` when it is not readable XML."""
+    """The XML tree of a URDF file, comments kept; :class:`ModelError` when it is not readable XML or is nested
+    deeper than a URDF (:func:`calibrate.kinematics.urdf_checks.check_urdf_file`)."""
     path = Path(path)
+    if path.is_file():
+        check_urdf_file(path)
     try:
         parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
         return ET.parse(path, parser=parser)
@@ -84,8 +88,30 @@ def set_origin(element: ET.Element, pose) -> None:
     origin.set("rpy", " ".join(repr(float(v) + 0.0) for v in rpy_from_matrix(pose[:3, :3])))
 
 
+def _indent(root: ET.Element, space: str = "  ") -> None:
+    """:func:`xml.etree.ElementTree.indent` without recursion: the same whitespace, an explicit stack (issue 31:
+    a URDF nested 2,000 deep exhausted Python's recursion limit here). ElementTree's serialiser recurses too; the
+    trees it is given come through :func:`read_urdf_tree`, which refuses one nested beyond
+    :data:`calibrate.kinematics.urdf_checks.MAX_DEPTH`."""
+    stack = [(root, 0)]
+    while stack:
+        element, level = stack.pop()
+        children = list(element)
+        if not children:
+            continue
+        inner = "\n" + space * (level + 1)
+        if not element.text or not element.text.strip():
+            element.text = inner
+        for child in children:
+            if not child.tail or not child.tail.strip():
+                child.tail = inner
+            stack.append((child, level + 1))
+        if not children[-1].tail.strip():
+            children[-1].tail = "\n" + space * level
+
+
 def urdf_tree_text(tree: ET.ElementTree) -> str:
     """The XML text of an element tree, indented, with an XML declaration."""
     root = tree.getroot()
-    ET.indent(root, space="  ")
+    _indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -39,6 +39,7 @@ from .geometry import matrix_from_rpy, rotation_about, transform, transform_from
 from .rating import rated_payload_value
 from .truth import read_truth
 from .urdf_chain import direct_chain
+from .urdf_checks import check_urdf_file, checked_limits
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
 
@@ -435,13 +436,14 @@ def load_urdf(path: str | os.PathLike, root: str | None = None, tip: str | None 
         raise ModelError(f"{path}: {problem}; expected a URDF file")
     if path.stat().st_size > URDF_LIMIT:
         raise ModelError(f"{path}: {path.stat().st_size / MIB:.1f} MiB; expected a URDF of at most {URDF_LIMIT // MIB} MiB")
+    check_urdf_file(path)                # (the writers of robot.urdf walk its tree)
     direct = direct_chain(path, root, tip)
-    if direct is not None:
-        joints, tool, root, tip = direct
-        return SerialChain(name=name or path.stem, source=str(path), root_link=root, tip_link=tip, tool=tool,
-                           joints=tuple(Joint(name=n, kind=kind, origin=origin, axis=axis, limits=limits)
-                                        for n, kind, origin, axis, limits in joints))
-    return _pinocchio_chain(path, root, tip, name)
+    if direct is None:
+        return checked_limits(_pinocchio_chain(path, root, tip, name), path)
+    joints, tool, root, tip = direct
+    return checked_limits(SerialChain(name=name or path.stem, source=str(path), root_link=root, tip_link=tip, tool=tool,
+                                      joints=tuple(Joint(name=n, kind=kind, origin=origin, axis=axis, limits=limits)
+                                                   for n, kind, origin, axis, limits in joints)), path)
 
 
 def _pinocchio_chain(path: Path, root: str | None, tip: str | None, name: str | None) -> SerialChain:

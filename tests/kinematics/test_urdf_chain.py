@@ -11,6 +11,7 @@ import pytest
 from calibrate.errors import ModelError
 from calibrate.kinematics import chain as chains
 from calibrate.kinematics.urdf_chain import direct_chain
+from calibrate.kinematics.urdf_checks import checked_limits
 
 
 def _same(direct, reference):
@@ -42,14 +43,16 @@ def test_every_example_robot_urdf_it_reads_equals_pinocchios_chain():
                 fell_back += 1
                 continue
             try:
-                reference = chains._pinocchio_chain(path, None, tip, None)
+                reference = checked_limits(chains._pinocchio_chain(path, None, tip, None), path)   # (both readers'
+                # limits go through it: the file's, or +-2 pi where it gives none or an unbounded +-1e16)
             except ModelError:
                 continue                      # Pinocchio's tree has no such chain (its message stays)
             _same(chains.load_urdf(path, None, tip), reference)
             compared += 1
     for name, (relative, root, tip) in chains.EXAMPLE_ROBOTS.items():
         assert direct_chain(folder / relative, root, tip) is not None, name
-        _same(chains.load_urdf(folder / relative, root, tip), chains._pinocchio_chain(folder / relative, root, tip, None))
+        _same(chains.load_urdf(folder / relative, root, tip),
+              checked_limits(chains._pinocchio_chain(folder / relative, root, tip, None), folder / relative))
         compared += 1
     assert compared > 100 and fell_back > 0, (compared, fell_back)
 
