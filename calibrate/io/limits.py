@@ -33,7 +33,8 @@ def limit_warnings(key: str, poses: np.ndarray, model: SerialChain, *, coupling:
     Parameters
     ----------
     key : str
-        Where the poses are declared (``"validation"``, ``"poses 2"``), the start of each warning.
+        Where the poses are declared (``"validation"``, ``"poses 2"``; ``"home"``: the session's home readings, one
+        pose, not numbered), the start of each warning.
     poses : ndarray, shape (m, n)
         The controller's readings per pose, SI (rad, m).
     model : SerialChain
@@ -64,10 +65,13 @@ def limit_warnings(key: str, poses: np.ndarray, model: SerialChain, *, coupling:
         scale = ANGLE_UNITS[unit] if revolute else LENGTH_UNITS[unit]
         first = int(outside[0])
         others = f" (and {outside.size - 1} other pose{'s' if outside.size > 2 else ''})" if outside.size > 1 else ""
+        at = f"pose {first + 1}{others}: " if len(poses) > 1 or key != "home" else ""
+        consequence = ("the sweeps start from a configuration" if key == "home" else
+                       "the pose is compared with a configuration")
         what = "physical value (through the coupling)" if coupling is not None else "reading"
         wrap = "; a joint whose readings wrap belongs in 'continuous'" if revolute else ""
-        out.append(f"{key}: pose {first + 1}{others}: joint {joint + 1} ({model.joint_names[joint]})'s {what} is "
+        out.append(f"{key}: {at}joint {joint + 1} ({model.joint_names[joint]})'s {what} is "
                    f"{column[first] / scale:.6g} {unit}, outside its limits [{lower[joint] / scale:.6g}, "
-                   f"{upper[joint] / scale:.6g}] {unit} (robot {model.name}): a typing error? the pose is "
-                   f"compared with a configuration beyond the robot file's range{wrap}")
+                   f"{upper[joint] / scale:.6g}] {unit} (robot {model.name}): a typing error? {consequence} "
+                   f"beyond the robot file's range{wrap}")
     return out

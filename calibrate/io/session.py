@@ -527,6 +527,8 @@ def load_arm_session(path, *, allow_outside: bool = False) -> ArmSession:
     scale_bar = scale_bar_from_toml(path, doc["scale_bar"], allow_outside, named) if "scale_bar" in doc else None
     _distinct_pose_sets(path, validation, poses)
     check_omitted_joint_units(path, doc, model, home, home_declared, sweeps, [p for p in (validation, *poses) if p])
+    if home_declared:
+        warnings += limit_warnings("home", home[None], model, coupling=coupling, continuous=continuous, units=units)
     for key, pose_set in [("validation", validation)] + [(f"poses {k}", p) for k, p in enumerate(poses, start=1)]:
         if pose_set is not None:
             warnings += limit_warnings(key, pose_set.poses, model, coupling=coupling, continuous=continuous, units=units)
