@@ -271,6 +271,8 @@ def check_hand_document(document, name: str, *, error=CalibrationError) -> None:
     if document.get("format") != FORMAT or document.get("kind") != KIND:
         raise error(f"{name}: not a hand calibration of format {FORMAT} (format {document.get('format')!r}, "
                     f"kind {document.get('kind')!r})")
+    if document.get("schema", SCHEMA) != SCHEMA:      # as calibration.json's reader (an older file may have none)
+        raise error(f"{name}: schema {document['schema']!r}; this version reads {SCHEMA!r}")
     check_shape(document, SHAPE, name, error=error)
     if not document["fingers"]:
         raise error(f"{name}: fingers is empty; expected the names of the calibrated fingers")
