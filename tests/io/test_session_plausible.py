@@ -61,14 +61,19 @@ def test_limits_apply_to_the_physical_value_of_a_coupled_joint_and_not_to_a_cont
     identity = ", ".join("[" + ", ".join("1" if i == j else "0" for j in range(6)) + "]" for i in range(6))
     coupling = f"\n[coupling]\nmatrix = [{identity}]\noffset = [-5, 0, 0, 0, 0, 0]\n"
     inside = load_arm_session(_rv2a(tmp_path / "a", lambda text: _first_pose_j1("129.0")(text) + coupling))
-    assert not [w for w in inside.warnings if "outside its limits" in w], inside.warnings
+    # (the home's -41 deg is -46 deg through this coupling: outside too, warned of as "home: ..." since the home is
+    # checked as the poses are; these assertions are about the poses)
+    posed = lambda session: [w for w in session.warnings if not w.startswith("home:")]  # noqa: E731
+    assert not [w for w in posed(inside) if "outside its limits" in w], inside.warnings
     assert [w for w in load_arm_session(_rv2a(tmp_path / "r", _first_pose_j1("129.0"))).warnings
             if w.startswith("validation: pose 1: joint 1 (j1)'s reading is 129 deg")]       # uncoupled: outside
     outside = load_arm_session(_rv2a(tmp_path / "b", lambda text: _first_pose_j1("-41.0")(text) + coupling))
-    assert [w for w in outside.warnings if "outside its limits" in w] == [
+    assert [w for w in posed(outside) if "outside its limits" in w] == [
         w for w in outside.warnings if w.startswith("validation: pose 1: joint 1 (j1)'s physical value (through the "
                                                     "coupling) is -46 deg, outside its limits [-43, 125] deg")]
-    assert len(outside.warnings) == 1
+    assert len(posed(outside)) == 1
+    assert [w for w in outside.warnings if w.startswith("home: joint 1 (j1)'s physical value (through the coupling) "
+                                                        "is -46 deg")]
     wraps = load_arm_session(_rv2a(tmp_path / "c", lambda text: _first_pose_j1("-280.0")(text).replace(
         'tcp_marker = "TCP"', 'tcp_marker = "TCP"\ncontinuous = [1]')))
     assert not [w for w in wraps.warnings if "outside its limits" in w]
