@@ -91,13 +91,31 @@ def _to_si(chain, values, column=None):
     return values * (factor if column is None else factor[:, None])
 
 
+#: the keys of the tables below the top level (issue 31: a line appended to the sample's cell.toml lands in its
+#: last table, [working], and was ignored); [budget]'s are checked where it is read
+TABLE_KEYS = {"working": {"count", "poses"}, "link": {"link", "candidates_mm", "sample", "radius_mm"}}
+
+
+def _check_keys(path, data) -> None:
+    """Refuse a key ``cell.toml`` does not know, at the top level or in [working] and [[link]], naming it and the
+    keys known there."""
+    tables = [("", data, KNOWN)]
+    if isinstance(data.get("working"), dict):
+        tables.append(("working.", data["working"], TABLE_KEYS["working"]))
+    if isinstance(data.get("link"), list):
+        tables += [(f"link[{k}].", table, TABLE_KEYS["link"]) for k, table in enumerate(data["link"])
+                   if isinstance(table, dict)]
+    for where, table, known in tables:
+        unknown = sorted(set(table) - known)
+        if unknown:
+            _fail(path, where + unknown[0], f"one of {', '.join(sorted(known))}", unknown[0])
+
+
 def read_cell(path, nominal) -> Cell:
     """``cell.toml`` at ``path`` for the robot ``nominal`` (a SerialChain); :class:`SessionError` naming the key."""
     data = loads_toml(read_text(path, error=SessionError, what="a cell.toml", limit=TOML_LIMIT), path,
                       error=SessionError, what="a cell.toml")
-    unknown = sorted(set(data) - KNOWN)
-    if unknown:
-        _fail(path, unknown[0], f"one of {', '.join(sorted(KNOWN))}", unknown[0])
+    _check_keys(path, data)
     n, limits = nominal.n_joints, nominal.limits
     noise = _number(path, "noise_mm", data.get("noise_mm", 0.5), low=1e-6, high=100.0) * 1e-3
     readings = data.get("readings", False)
