@@ -1,6 +1,6 @@
 """The QA record of a session, ``[meta]``: who calibrated which robot where and when (docs/sessions.md).
 
-Every value is text; ``capture_date`` is a day (a TOML date or its ``YYYY-MM-DD`` text, kept as that
+Every value is text of at most 1 KiB (:data:`META_VALUE_LIMIT`); ``capture_date`` is a day (a TOML date or its ``YYYY-MM-DD`` text, kept as that
 text), never a time. Refusals name the session file and the key (:func:`.declaration.fail`).
 """
 
@@ -13,6 +13,9 @@ from .declaration import fail, shown
 
 #: the QA record of a session ([meta]): who calibrated which robot where and when, all text
 META_KEYS = ("serial", "robot_id", "operator", "cell", "customer", "capture_date")
+#: the longest value, bytes of UTF-8: a serial, a name or a customer's is a line; every output copies them
+#: (issue 31: a 10 MB serial was copied into calibration.json, report.json and the report)
+META_VALUE_LIMIT = 1024
 
 
 def meta_from_toml(path: Path, table) -> dict[str, str]:
@@ -32,6 +35,10 @@ def meta_from_toml(path: Path, table) -> dict[str, str]:
             value = _capture_date(path, value)
         if not isinstance(value, str):
             raise fail(path, f"meta: {key}", f"expected text, found {shown(value)}")
+        size = len(value.encode("utf-8", "surrogatepass"))
+        if size > META_VALUE_LIMIT:
+            raise fail(path, f"meta: {key}", f"expected text of at most {META_VALUE_LIMIT} bytes (1 KiB), found "
+                                             f"{size:,} bytes")
         meta[key] = value
     return meta
 
