@@ -19,6 +19,11 @@ Surfaces (the file mutated, the command that reads it; each run in a forked proc
     compensate  calibration.json                             calibrate compensate OUT --program P -o F
     program     a program CSV                                calibrate compensate OUT --program P -o F
     targets     a targets CSV                                calibrate compensate OUT --targets P -o F
+    urdf        ur5_robot.urdf beside samples/ur5            calibrate arm S -o OUT          (REVIEW31E: a curated
+    compliance  calibration.json's compliance entry          calibrate report OUT             list each, the fifth
+    hand_report hand.json of calibrate hand                  calibrate report H               review's causes 1, 3,
+    cell        samples/cell.toml                            calibrate plan R --cell F -o P   8, 9, 10 and 12)
+    meta        samples/rv2a's [meta]                        calibrate arm S -o OUT
 
 Mutations: a number swapped for NaN, Inf, 1e300, -1e308, a 5,000-digit integer, a string, a list, a
 boolean; values of the right type that nothing means (``PLAUSIBILITY``: a scale bar 1e12 mm long, a capture
@@ -439,6 +444,7 @@ def prepare(work: Path, surfaces) -> None:
     shutil.copy(REPO / "robots" / "hand_default.toml", work / "hand_file.toml")
     if "hand_file" in surfaces:
         _run(["simulate", "hand", "--hand", work / "hand_file.toml", "-o", work / "hand_sim", "--quiet"])
+    prepare_31e(work, surfaces)
 
 
 def _poses_region(text: str):
@@ -460,6 +466,8 @@ def _static_session(folder: Path) -> None:
 #: surface -> (file to mutate relative to the case folder, format, command, outputs that a refusal must leave alone,
 #:             the folders copied into the case folder)
 def _surface(name: str):
+    if name in SURFACES_31E:
+        return _surface_31e(name)
     arm = lambda s: ["arm", s, "-o", "out"]  # noqa: E731
     return {
         "session": ("rv2a/session.toml", "toml", arm("rv2a"), ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
@@ -502,6 +510,8 @@ PATHS = [('"../outside.c3d"', True), ('"/dev/zero"', True), ('"/etc/hostname"', 
 
 def realise(case: Case, good: str, fmt: str) -> Case:
     """The case's mutation of the good text ``good`` (deterministic in seed, surface and index)."""
+    if case.surface in SURFACES_31E:
+        return realise_31e(case, good)
     rng = random.Random(f"{SEED}/{case.surface}/{case.index}")
     plausibility = random.Random(f"{SEED}/{case.surface}/{case.index}/plausibility")   # the other cases unchanged
     if case.surface in PLAUSIBILITY and plausibility.random() < PLAUSIBILITY_SHARE:
@@ -548,6 +558,8 @@ def chosen(surface: str, good: str, fmt: str, count: int) -> list[Case]:
     """``count`` cases of ``surface`` for a fast run: the first whose mutation is each of a special file (FIFO,
     folder), deep nesting or junk, a non-finite or huge number, a BOM or CRLF line ends (to be accepted), then
     the next ones in order."""
+    if surface in SURFACES_31E:                  # the whole curated list, each case once (whatever ``count``)
+        return [realise_31e(Case(surface, index, "", False, None), good) for index in range(len(REVIEW31E[surface]))]
     wanted = [("fifo", "folder", "deep", "junk", "empty"), ("value nan", "value inf", "value NaN", "value Infinit",
                                                              "value 99999999", "value 1e300", "cell", "capture", "robot",
                                                              "pose row"), ("bom", "crlf")]
@@ -559,6 +571,127 @@ def chosen(surface: str, good: str, fmt: str, count: int) -> list[Case]:
             picked.append(hit)
     picked += [c for c in cases if c not in picked]
     return sorted(picked[:count], key=lambda c: c.index)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the fifth review's mutations (issue 31, review31's causes 1, 3, 8, 9, 10 and 12), surfaces of their own: each
+# case is one of a curated list, cycled through by index (every case of the list is plainly wrong unless marked)
+
+_PAN = 'lower="-6.28318530718" upper="6.28318530718"'
+#: a compliance entry as calibrate arm writes it (the simulator's FANUC, c2 and c3), put into rv2a's calibration.json
+GOOD_COMPLIANCE = {"model": "joint deflection = c * gravity torque of the nominal model's masses (rad/(N m))",
+                   "masses": "robot.toml", "gravity_m_s2": [0.0, 0.0, -9.80665],
+                   "payload": {"mass_kg": 20.0, "centre_m": [0.0, 0.0, -0.1]}, "candidates": [2, 3],
+                   "rms_rigid_m": 8.7e-4, "rms_m": 8.5e-4,
+                   "joints": [{"joint": 2, "c_rad_per_Nm": 1.4e-6, "std": 6e-8, "max_deflection_rad": 7.7e-3,
+                               "rms_without_m": 8.6e-4}], "backlash": [], "dropped": []}
+
+
+def _compliance(edit):
+    def apply(document):
+        entry = document["compliance"]
+        replaced = edit(entry)
+        if replaced is not None:
+            document["compliance"] = replaced
+    return lambda t: _json_edit(t, apply)
+
+
+REVIEW31E = {
+    "urdf": [   # ur5_robot.urdf beside samples/ur5 (calibrate arm); causes 1 and 8, and the origin of 1e308
+        ("nested 2000 deep", True, lambda t: t.replace("</robot>", "<x>" * 2000 + "</x>" * 2000 + "</robot>")),
+        ("nested 100000 deep", True, lambda t: t.replace("</robot>", "<x>" * 100000 + "</x>" * 100000 + "</robot>")),
+        ("first limit inverted", True, lambda t: t.replace(_PAN, 'lower="6.28318530718" upper="-6.28318530718"', 1)),
+        ("two limits inverted", True, lambda t: re.sub(r'lower="(-?[\d.]+)" upper="(-?[\d.]+)"', r'lower="\2" upper="\1"',
+                                                       t, count=2)),
+        ("limit nan", True, lambda t: t.replace(_PAN, 'lower="nan" upper="6.28318530718"', 1)),
+        ("limit inf", True, lambda t: t.replace(_PAN, 'lower="-1" upper="inf"', 1)),
+        ("origin xyz 1e308", True, lambda t: t.replace('xyz="0.0 0.0 0.089159"', 'xyz="0.0 0.0 1e308"')),
+        ("origin rpy nan", True, lambda t: re.sub(r'rpy="[^"]*"', 'rpy="0 nan 0"', t, count=3)),
+        ("limits +-0.1 rad, home 20 deg", False, lambda t: t.replace(_PAN, 'lower="-0.1" upper="0.1"', 1)),
+        ("limit 1e308 (unbounded)", False, lambda t: re.sub(r'upper="(-?[\d.]+)"', 'upper="1e308"', t, count=1)),
+        ("fifo", True, None),
+    ],
+    "compliance": [   # calibration.json's compliance entry (calibrate report); cause 3
+        ("c a string", True, _compliance(lambda e: e["joints"][0].update(c_rad_per_Nm="x"))),
+        ("c negative", True, _compliance(lambda e: e["joints"][0].update(c_rad_per_Nm=-1e-6))),
+        ("c 1e300", True, _compliance(lambda e: e["joints"][0].update(c_rad_per_Nm=1e300))),
+        ("joint 9", True, _compliance(lambda e: e["joints"][0].update(joint=9))),
+        ("joint 0", True, _compliance(lambda e: e["joints"][0].update(joint=0))),
+        ("joints missing", True, _compliance(lambda e: e.pop("joints") and None)),
+        ("payload mass NaN", True, _compliance(lambda e: e["payload"].update(mass_kg=float("nan")))),
+        ("gravity 2 values", True, _compliance(lambda e: e.update(gravity_m_s2=[0, -9.8]))),
+        ("compliance a list", True, _compliance(lambda e: [1e-6])),
+        ("compliance values only", True, _compliance(lambda e: {"values": [1e-6]})),
+        ("compliance null (none identified)", False, lambda t: _json_edit(t, lambda d: d.update(compliance=None))),
+    ],
+    "hand_report": [   # hand.json (calibrate report); cause 9 (track reads it through the same reader)
+        ("schema unknown", True, lambda t: _json_edit(t, lambda d: d.update(schema="urn:x"))),
+        ("schema of calibration.json", True, lambda t: _json_edit(t, lambda d: d.update(
+            schema="urn:calibrate:schema:calibration:1"))),
+        ("schema a number", True, lambda t: _json_edit(t, lambda d: d.update(schema=7))),
+        ("no schema (older file)", False, lambda t: _json_edit(t, lambda d: d.pop("schema"))),
+    ],
+    "cell": [   # cell.toml (calibrate plan); cause 10
+        ("foo appended (in [working])", True, lambda t: t + "foo = 1\n"),
+        ("unknown key in [[link]]", True, lambda t: t.replace("[[link]]", "[[link]]\nradius = 150", 1)),
+        ("unknown top-level key", True, lambda t: "noise = 0.5\n" + t),
+        ("working count 20", False, lambda t: t.replace("count = 50", "count = 20", 1)),
+    ],
+    "meta": [   # session.toml's [meta] (calibrate arm); cause 12
+        ("serial 10 MB", True, lambda t: t + '\n[meta]\nserial = "' + "A" * 10_000_000 + '"\n'),
+        ("operator 1025 bytes", True, lambda t: t + '\n[meta]\noperator = "' + "A" * 1025 + '"\n'),
+        ("customer 1026 bytes of UTF-8", True, lambda t: t + '\n[meta]\ncustomer = "' + "\u00e9" * 513 + '"\n'),
+        ("serial 1024 bytes", False, lambda t: t + '\n[meta]\nserial = "' + "S" * 1024 + '"\n'),
+    ],
+}
+SURFACES_31E = tuple(REVIEW31E)
+SURFACES = SURFACES + SURFACES_31E
+
+
+def _surface_31e(name: str):
+    """As :func:`_surface`, for the surfaces of :data:`REVIEW31E`."""
+    return {
+        "urdf": ("s/ur5.urdf", "xml", ["arm", "s", "-o", "out"], ["out"], {"s": "ur5_urdf", "out": "ur5_urdf_out"}),
+        "compliance": ("o/calibration.json", "json", ["report", "o"], ["o"], {"o": "rv2a_compliance_out"}),
+        "hand_report": ("h/hand.json", "json", ["report", "h"], ["h"], {"h": "hand_out"}),
+        "cell": ("cell.toml", "toml", ["plan", "melfa_rv2a", "--cell", "cell.toml", "-o", "p"], ["p"],
+                 {"cell.toml": "cell.toml", "p": "plan_out"}),
+        "meta": ("rv2a/session.toml", "toml", ["arm", "rv2a", "-o", "out"], ["out"], {"rv2a": "rv2a", "out": "rv2a_out"}),
+    }[name]
+
+
+def realise_31e(case: Case, good: str) -> Case:
+    """The case of :data:`REVIEW31E` at ``case.index`` (the list cycled through)."""
+    mutations = REVIEW31E[case.surface]
+    mutation, wrong, edit = mutations[case.index % len(mutations)]
+    return Case(case.surface, case.index, mutation, wrong, None if edit is None else edit(good).encode())
+
+
+def prepare_31e(work: Path, surfaces) -> None:
+    """The good inputs and outputs of the :data:`REVIEW31E` surfaces among ``surfaces``."""
+    surfaces = set(surfaces)
+    if "urdf" in surfaces:
+        from calibrate.kinematics.chain import example_robot_data_dir
+
+        session = work / "ur5_urdf"
+        shutil.copytree(REPO / "samples" / "ur5", session)
+        shutil.copy(example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf", session / "ur5.urdf")
+        text = (session / "session.toml").read_text()
+        (session / "session.toml").write_text(text.replace('robot = "ur5"', 'robot = "ur5.urdf"\nroot = "base_link"\n'
+                                                                             'tip = "tool0"', 1))
+        _run(["arm", session, "-o", work / "ur5_urdf_out"])
+    if "compliance" in surfaces:
+        out = work / "rv2a_compliance_out"
+        shutil.copytree(work / "rv2a_out", out)
+        document = json.loads((out / "calibration.json").read_text())
+        document["compliance"] = GOOD_COMPLIANCE
+        (out / "calibration.json").write_text(json.dumps(document, indent=1))
+        _run(["report", out])
+    if "hand_report" in surfaces and not (work / "hand_out").exists():
+        _run(["hand", work / "hand", "-o", work / "hand_out"])
+    if "cell" in surfaces:
+        shutil.copy(REPO / "samples" / "cell.toml", work / "cell.toml")
+        _run(["plan", "melfa_rv2a", "--cell", work / "cell.toml", "-o", work / "plan_out"])
 
 
 # ---------------------------------------------------------------------------------------------------------------

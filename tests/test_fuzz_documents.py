@@ -9,7 +9,8 @@ themselves (``arm``, ``hand``, ``simulate hand``, ``track``, ``report``, ``valid
 in a forked process with a time limit: three cases per surface, a FIFO or a folder in the file's place,
 deep nesting or junk; a non-finite or huge number (or a bad path, a pose row deleted); a BOM or CRLF. None may end in a
 traceback or a hang, accept a plainly wrong file, change the good output that was there when it refuses,
-refuse a BOM or CRLF line ends, or write a NaN.
+refuse a BOM or CRLF line ends, or write a NaN. The surfaces of the fifth review's curated mutations
+(``REVIEW31E``: a URDF robot file, calibration.json's compliance, hand.json's schema, cell.toml, [meta]) run whole.
 """
 
 from __future__ import annotations
