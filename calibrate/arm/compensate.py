@@ -58,6 +58,11 @@ NULL_SPACE = (None, "mid-range", "nearest")
 #: a table's joint beyond its limit by at most this share of the range is taken as read (a reading at a soft limit,
 #: TIAGo's torso 0.14 mm over); beyond it, refused: a program in degrees read as radians is 57 times off
 READING_SLACK = 0.005
+#: a row whose compensating commands leave the calibrated (deflecting) arm's tool farther than this from its target
+#: (m, rad) is refused: the IK converges to 1e-11 and the deflection's fixed point to 1e-10 rad, so beyond a micrometre
+#: the fixed point did not settle (a compliance of 1e-2 rad/(N m) on a heavy joint left 4.6 m, written with exit 0)
+AFTER_LIMIT = (1e-6, 1e-6)
+UNSETTLED_ROW = "unsettled"
 LARGE_CHANGE = (math.radians(5.0), 5e-3)  #: a joint change above this (revolute, prismatic) is flagged
 DEFAULT_OPTIONS = CLIKOptions(method="pinv", tolerance=1e-11, max_iterations=100)
 
@@ -269,6 +274,10 @@ def _finish(model, mode, position_only, orientation_given, q_input, targets, res
     status = list(result.status)
     if nominal is not None:
         status = [n if n != "converged" else c for n, c in zip(nominal.status, status)]
+    off = (after[0] > AFTER_LIMIT[0]) | (~np.isfinite(after[0]))
+    if not position_only:
+        off |= (after[1] > AFTER_LIMIT[1]) | (~np.isfinite(after[1]))
+    status = [UNSETTLED_ROW if s == "converged" and bad else s for s, bad in zip(status, off)]
     corrected = model.root2frame0 @ model.nominal.tool_pose(result.q)
     warnings = list(dict.fromkeys(model.warnings + (nominal.warnings if nominal is not None else ()) + result.warnings))
     warnings += [] if settled else [UNSETTLED]
@@ -324,7 +333,14 @@ def _refuse_failures(table: Table, model: CompensationModel, result: Compensatio
         status = result.status[r]
         ik = result.nominal_ik if result.nominal_ik is not None and result.nominal_ik.status[r] != "converged" else result.ik
         which = "the nominal model" if ik is result.nominal_ik else "the calibrated model"
-        if status == "limit":
+        if status == UNSETTLED_ROW:
+            left = f"{result.after_position[r] * 1e3:.4g} mm"
+            if not result.position_only:
+                left += f" and {math.degrees(result.after_angle[r]):.4g} deg"
+            problems.append(f"{table.where(r)}: the commands under which the calibrated arm deflects to the solution "
+                            f"leave its tool {left} off (the gravity deflection's fixed point did not settle: check "
+                            "calibration.json's compliance)")
+        elif status == "limit":
             i, value = ik.violations[r][0]
             lower, upper = model.calibrated.limits[i]
             needed = f"physical joint {i + 1}" if model.coupling is not None else f"column q{i + 1}"

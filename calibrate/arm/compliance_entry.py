@@ -57,6 +57,15 @@ def check_compliance_entry(entry, name: str, n: int, *, error) -> None:
                             f"{'a compliance > 0' if key == 'joints' else 'a backlash other than 0'}")
             if item.get("std") is not None and not item["std"] >= 0:
                 raise error(f"{where}.std is {item['std']!r}; expected a standard deviation (>= 0) or null")
+    for key in ("joints", "backlash"):
+        joints = [item["joint"] for item in entry.get(key) or []]
+        twice = sorted({j for j in joints if joints.count(j) > 1})
+        if twice:
+            raise error(f"{name}: compliance.{key} lists joint {twice[0]} {joints.count(twice[0])} times; expected each "
+                        "joint once")
+    outside = [j for j in entry.get("candidates") or [] if not 1 <= j <= n]
+    if outside:
+        raise error(f"{name}: compliance.candidates holds joint {outside[0]}; expected joints 1..{n}")
     if not (entry["joints"] or entry.get("backlash")):
         raise error(f"{name}: compliance.joints and compliance.backlash are empty; expected at least one joint's "
                     "compliance or backlash (or compliance null)")

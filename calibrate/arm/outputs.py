@@ -58,6 +58,14 @@ def _coupling_dict(coupling, declared) -> dict:
     return out
 
 
+def _absolute(source: str) -> str:
+    """A nominal model's source as calibration.json keeps it: a file's absolute path (a path relative to the folder
+    ``calibrate arm`` ran in could not be found from anywhere else: compensate and validate of a compliance, whose
+    masses come from that file, were refused from another folder), else the name as given."""
+    path = Path(source)
+    return str(path.resolve()) if source and path.is_file() else source
+
+
 def calibration_dict(cal: ArmCalibration) -> dict:
     """Everything ``calibration.json`` holds (SI units)."""
     session = cal.session
@@ -88,7 +96,7 @@ def calibration_dict(cal: ArmCalibration) -> dict:
         "created_utc": datetime.now(timezone.utc).replace(microsecond=0).isoformat(),
         "method": cal.method,
         "units": {"length": "m", "angle": "rad"},
-        "robot": {"session_robot": session.robot, "nominal": cal.nominal.name, "nominal_source": cal.nominal.source,
+        "robot": {"session_robot": session.robot, "nominal": cal.nominal.name, "nominal_source": _absolute(cal.nominal.source),
                   "joints": cal.nominal.n_joints},
         "home": session.home.tolist(),
         "joint_units": session.joint_units,

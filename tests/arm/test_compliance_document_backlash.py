@@ -35,5 +35,6 @@ def test_a_backlash_step_of_either_sign_is_read_back_and_predicts_its_deflection
 
 
 def test_a_zero_step_is_refused_naming_the_file(tmp_path):
-    with pytest.raises(ValueError, match="calibration.json: compliance: expected joints 1..6"):
+    with pytest.raises(ValueError, match=r"calibration.json: compliance.backlash\[0\].b_rad is 0.0; expected a backlash "
+                                         "other than 0"):
         compliance_from_document(_document(0.0), tmp_path / "calibration.json")

@@ -58,6 +58,9 @@ MUTATIONS = {
     "gravity 2 values": (_set(["gravity_m_s2"], [0, -9.8]), "compliance.gravity_m_s2", "an array of 3"),
     "a list": (lambda entry: [1e-6], "compliance: expected an object", "an array of 1"),
     "values only": (lambda entry: {"values": [1e-6]}, "compliance.joints is missing", "expected an array"),
+    # the re-review (review31b): a joint listed twice changed the program's joints, a candidate 9 of 6 passed
+    "joint twice": (_set(["joints", 1, "joint"], 2), "compliance.joints lists joint 2 2 times", "each joint once"),
+    "candidate 9": (_set(["candidates"], [2, 3, 9]), "compliance.candidates holds joint 9", "expected joints 1..6"),
     "nothing in it": (_set(["joints"], []), "compliance.joints and compliance.backlash are empty", "at least one"),
 }
 
@@ -112,3 +115,32 @@ def test_the_good_entry_of_the_mutants_is_read_by_report(out, tmp_path):
     folder = _with_compliance(out, tmp_path / "o", GOOD)
     result = CliRunner().invoke(main, ["report", str(folder), "--quiet"])
     assert result.exit_code == 0, result.output
+
+
+@pytest.fixture(scope="module")
+def ur5_out(tmp_path_factory):
+    """samples/ur5 calibrated: its nominal (the UR5 URDF) has the masses a compliance's torques need."""
+    out = tmp_path_factory.mktemp("ur5") / "out"
+    result = CliRunner().invoke(main, ["arm", str(REPO / "samples" / "ur5"), "-o", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+@pytest.mark.parametrize("c, settles", [(GOOD["joints"][0]["c_rad_per_Nm"], True), (1e-2, False)])
+def test_a_compensation_whose_deflection_does_not_settle_is_refused(ur5_out, tmp_path, c, settles):
+    """A compliance of 1e-2 rad/(N m) is within the document's bounds (TIAGo's wrist has 0.042) but on a UR5's
+    shoulder it deflects the arm past any fixed point: compensate wrote commands leaving the tool metres off, exit 0
+    (the re-review). A row whose commands leave the deflecting arm's tool more than a micrometre off is refused."""
+    entry = json.loads(json.dumps(GOOD))
+    entry["joints"][0]["c_rad_per_Nm"] = c
+    entry["masses"], entry["payload"] = None, None
+    del entry["masses"]
+    folder = _with_compliance(ur5_out, tmp_path / "o", entry)
+    result = CliRunner().invoke(main, _commands(folder, tmp_path)["compensate"])
+    if settles:
+        assert result.exit_code == 0 and (tmp_path / "c.csv").exists(), result.output
+        return
+    assert result.exit_code == 1, result.output
+    assert ("row 1 (line 2): the commands under which the calibrated arm deflects to the solution leave its tool "
+            in result.output and "the gravity deflection's fixed point did not settle" in result.output), result.output
+    assert not (tmp_path / "c.csv").exists()

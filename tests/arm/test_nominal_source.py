@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 from click.testing import CliRunner
 from conftest import REPO
@@ -43,3 +44,28 @@ def test_a_nominal_source_that_is_gone_falls_back_on_the_name(rv2a_out, tmp_path
     result = CliRunner().invoke(main, ["compensate", str(folder), "--program", str(program), "-o",
                                        str(tmp_path / "compensated.csv")])
     assert result.exit_code == 0, result.output
+
+
+def test_a_robot_file_given_relative_to_the_working_folder_is_stored_absolute(tmp_path, monkeypatch):
+    """The re-review: a session whose robot file was named relative to the folder calibrate arm ran in stored that
+    relative path, and compensate of its compliance, run from elsewhere, could not load the masses."""
+    import shutil
+
+    from click.testing import CliRunner
+
+    from calibrate.kinematics.chain import load_model
+    from cli import main
+
+    session = tmp_path / "work" / "s"
+    shutil.copytree(REPO / "samples" / "rv2a", session)
+    shutil.copy(REPO / "robots" / "melfa_rv2a.toml", session / "robot.toml")
+    text = (session / "session.toml").read_text()
+    (session / "session.toml").write_text(text.replace('robot = "melfa_rv2a"', 'robot = "robot.toml"'))
+    assert 'robot = "robot.toml"' in (session / "session.toml").read_text()
+    monkeypatch.chdir(tmp_path / "work")
+    result = CliRunner().invoke(main, ["arm", "s", "-o", "out", "--quiet"])
+    assert result.exit_code in (0, 3), result.output
+    source = json.loads((tmp_path / "work" / "out" / "calibration.json").read_text())["robot"]["nominal_source"]
+    assert Path(source).is_absolute() and Path(source) == (session / "robot.toml").resolve()
+    monkeypatch.chdir(tmp_path)
+    assert load_model(source).n_joints == 6
