@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import FitError
 from .finger import fit_finger
-from .verdict import PLAUSIBLE, POSSIBLE, RATIO_FAILED, RATIO_SUSPECT, finger_ratio
+from .verdict import RATIO_FAILED, RATIO_SUSPECT, finger_ratio, plausible_length, possible_length
 
 #: another order of a finger's markers that leaves at most this share of the declared order's ratio (and at most
 #: RATIO_SUSPECT) is taken for labels exchanged within the finger
@@ -61,13 +61,11 @@ def own_ratio(fit, paths, noise: float) -> float | None:
 
 
 def _possible(fit) -> bool:
-    lengths = np.asarray(fit.finger.lengths)
-    return bool(np.all((lengths >= POSSIBLE[0]) & (lengths <= POSSIBLE[1])))
+    return all(possible_length(length) for length in fit.finger.lengths)
 
 
 def _plausible(fit) -> bool:
-    lengths = np.asarray(fit.finger.lengths)
-    return bool(np.all((lengths >= PLAUSIBLE[0]) & (lengths <= PLAUSIBLE[1])))
+    return all(plausible_length(length) for length in fit.finger.lengths)
 
 
 def order_failures(session, fits, paths_w, noise: float, *, circle: str = "hyper") -> list[str]:

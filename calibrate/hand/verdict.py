@@ -34,6 +34,16 @@ PLAUSIBLE, POSSIBLE = (0.008, 0.075), (0.005, 0.15)
 LENGTH_INTERVAL = 1e-3
 
 
+def possible_length(length: float) -> bool:
+    """A phalanx length (m) some finger can have: inside :data:`POSSIBLE`."""
+    return POSSIBLE[0] < length < POSSIBLE[1]
+
+
+def plausible_length(length: float) -> bool:
+    """A phalanx length (m) an adult finger has: within :data:`PLAUSIBLE`."""
+    return PLAUSIBLE[0] <= length <= PLAUSIBLE[1]
+
+
 def finger_ratio(rms: float, samples: int, frames: int, noise: float) -> float | None:
     """Implied over consecutive-sample noise of one finger's fit (None without noise or samples).
 
@@ -89,10 +99,10 @@ def judge_hand(fingers, noise: float, *, depths=None, extra=(), failed=(), ridge
             elif ratio > RATIO_SUSPECT:
                 suspect.append(text)
         for k, length in enumerate(lengths, start=2):
-            if not POSSIBLE[0] < length < POSSIBLE[1]:
+            if not possible_length(length):
                 failed.append(f"finger '{name}': a{k} = {length * 1e3:.1f} mm cannot be a phalanx (markers in the wrong "
                               "order or on another finger?)")
-            elif not PLAUSIBLE[0] <= length <= PLAUSIBLE[1]:
+            elif not plausible_length(length):
                 suspect.append(f"finger '{name}': a{k} = {length * 1e3:.1f} mm is outside the range of adult phalanges "
                                f"({PLAUSIBLE[0] * 1e3:.0f}-{PLAUSIBLE[1] * 1e3:.0f} mm)")
     return verdict_from(failed, suspect + list(extra))
