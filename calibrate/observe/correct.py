@@ -22,7 +22,7 @@ corrected hand (a finger the correction made inconsistent joins the next round, 
 :data:`ROUNDS`). Where the aligned normals leave the frame unsolved (no convergence, a
 correction beyond ``max_sigma``, a finger still inconsistent), positions alone are asked: the
 alignment is a preference. Where that too is refused, the consistent touching pads are held at their
-height above the surface only and may slide along it (:func:`ATTEMPTS`). A consistent frame is returned exactly as measured, and so is a frame
+height above the surface only and may slide along it (:func:`attempts`). A consistent frame is returned exactly as measured, and so is a frame
 the solver could not make consistent (status ``not solved``, counted).
 
 A frame without an object pose, a hand pose or a force is passed through unchanged and counted.
@@ -53,7 +53,7 @@ STD_FLOOR = 1e-6
 HELD = 1e30
 
 
-def ATTEMPTS(orient: int) -> tuple:
+def attempts(orient: int) -> tuple:
     """The goals tried on an inconsistent frame, in order, as (fingers aligned, consistent fingers sliding): the
     seed's (``orient`` normals aligned, the consistent touching pads held in place), then positions alone (the
     alignment is a preference), then the consistent pads free to slide on the surface they touch (held in place,
@@ -371,7 +371,7 @@ def correct_grasp(hand: ObservedHand, scene: GraspScene, options: CorrectOptions
         weights = _weights(hand, k)
         base = None                                    # consistent: nothing to correct
         if not np.array_equal(before[k], measured[k]):
-            for orient, slide in ATTEMPTS(options.orient):
+            for orient, slide in attempts(options.orient):
                 base = _rounds(hand, scene, shapes, k, checks, measured[k], near, away, weights, orient, slide, options)
                 if base.acceptable(options.max_sigma, near, measured[k]):
                     break
